@@ -32,9 +32,10 @@ from .sh_basis import sh_basis
 from .sh_legendre import legendre_without_sine, sh_normalisation
 from .equirect import equirect_column_azimuth_edges, equirect_row_elevation_edges
 
-#: Texels per block of rows: 1M texels is 24 MB as float64 RGB, so an 8k x 4k map
-#: goes through in 32 blocks with little memory beyond the image itself.
-BLOCK_TEXELS = 1 << 20
+#: Texels per block of rows: 256k texels are 6 MB as float64 RGB, so an 8k x 4k map
+#: goes through in 128 blocks with little memory beyond the image itself, and each
+#: block is still one large matrix product.
+BLOCK_TEXELS = 1 << 18
 
 #: Gauss-Legendre nodes per row for the row integrals. The integrand is a
 #: trigonometric polynomial of degree <= bands + 1 in the elevation; 16 nodes
@@ -101,21 +102,22 @@ def equirect_row_factors(height, bands):
     return out
 
 
-def _rgb_block(block, first_row, name, clamp_negative):
-    """float64 (rows, width, 3) copy of an image block, NaN/Inf refused, negatives clamped and counted."""
-    rgb = np.asarray(block[..., :3], dtype=np.float64)
-    if block.shape[-1] == 1:
-        rgb = np.repeat(rgb, 3, axis=-1)
-    finite = np.isfinite(rgb)
-    if not finite.all():
-        bad = int(rgb.size - np.count_nonzero(finite))
-        raise ImageDataError(f"{name}: {bad} texel channel(s) are NaN or Inf "
-                             f"(first in row {first_row + int(np.argwhere(~finite)[0][0])})")
-    negative = rgb < 0.0
-    count = int(np.count_nonzero(negative))
+def _load_block(block, out, first_row, name, clamp_negative):
+    """Copy an image block into ``out`` (rows, 3, width) float64; return the negatives counted.
+
+    NaN and Inf are refused with the image's name; negative channels are counted and,
+    when ``clamp_negative``, set to zero in place. No temporary larger than ``out``/8.
+    """
+    rgb = block[..., :3] if block.shape[-1] >= 3 else np.repeat(block, 3, axis=-1)
+    np.copyto(out, rgb.transpose(0, 2, 1))
+    if not np.isfinite(out).all():
+        bad = ~np.isfinite(out)
+        raise ImageDataError(f"{name}: {int(np.count_nonzero(bad))} texel channel(s) are NaN or Inf "
+                             f"(first in row {first_row + int(np.argwhere(bad)[0][0])})")
+    count = int(np.count_nonzero(out < 0.0))
     if count and clamp_negative:
-        rgb = np.where(negative, 0.0, rgb)
-    return rgb, count
+        np.maximum(out, 0.0, out=out)
+    return count
 
 
 def check_image_shape(pixels, name="image"):
@@ -156,13 +158,14 @@ def project_equirect(pixels, bands, name="image", clamp_negative=True):
     per_row = np.empty((height, 2 * bands - 1, 3), dtype=np.float64)   # (rows, m, rgb)
     rows_per_block = max(1, BLOCK_TEXELS // width)
     negatives = 0
+    buffer = np.empty((rows_per_block, 3, width), dtype=np.float64)
     for start in range(0, height, rows_per_block):
         stop = min(height, start + rows_per_block)
-        rgb, count = _rgb_block(pixels[start:stop], start, name, clamp_negative)
-        negatives += count
-        # (rows, 3, width) @ (width, 2B-1) -> (rows, 3, 2B-1): one BLAS call per block.
-        flat = np.ascontiguousarray(rgb.transpose(0, 2, 1)).reshape(-1, width)
-        per_row[start:stop] = (flat @ column_factors).reshape(stop - start, 3, -1).transpose(0, 2, 1)
+        rows = buffer[:stop - start]
+        negatives += _load_block(pixels[start:stop], rows, start, name, clamp_negative)
+        # (rows * 3, width) @ (width, 2B-1): one BLAS call per block.
+        products = rows.reshape(-1, width) @ column_factors
+        per_row[start:stop] = products.reshape(stop - start, 3, -1).transpose(0, 2, 1)
     coefficients = np.einsum("kr,krc->kc", row_factors, per_row[:, m_column, :].transpose(1, 0, 2))
     return ProjectionResult(coefficients, negatives)
 

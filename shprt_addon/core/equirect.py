@@ -38,7 +38,9 @@ def equirect_texel_solid_angles(width, height):
     up to rounding.
     """
     edges = equirect_row_elevation_edges(height)
-    return (2.0 * math.pi / width) * np.diff(np.sin(edges))
+    # sin e1 - sin e0 = 2 cos((e0 + e1) / 2) sin((e1 - e0) / 2): no cancellation at the poles.
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    return (2.0 * math.pi / width) * 2.0 * np.cos(centres) * np.sin(0.5 * math.pi / height)
 
 
 def equirect_texel_solid_angles_midpoint(width, height):

@@ -1,0 +1,82 @@
+"""Reading a Blender image as linear float radiance, with clear errors."""
+
+import os
+
+import bpy
+import numpy as np
+
+#: Colour spaces whose pixels are already scene-linear Rec.709 (Blender's default
+#: working space), so they need no conversion.
+LINEAR_SPACES = {"Linear Rec.709", "Linear", "Non-Color", "Raw", "Working Space"}
+
+
+class ImageReadError(ValueError):
+    """An image cannot be read (missing file, no pixels, unsupported source)."""
+
+
+class ImageNeedsRender(Exception):
+    """The image's colour space needs OpenColorIO: project the world by rendering it."""
+
+
+def working_space():
+    """Name of the blend file's working colour space ('Linear Rec.709' before 5.0)."""
+    colorspace = getattr(bpy.data, "colorspace", None)
+    return getattr(colorspace, "working_space", "Linear Rec.709") or "Linear Rec.709"
+
+
+def srgb_to_linear(values):
+    """The sRGB transfer function's inverse (IEC 61966-2-1), elementwise, float32."""
+    v = np.asarray(values, dtype=np.float32)
+    return np.where(v <= 0.04045, v / 12.92, np.power((v + 0.055) / 1.055, 2.4)).astype(np.float32)
+
+
+def load_image_file(path):
+    """Load an image file into bpy.data (check_existing), or raise ImageReadError naming it."""
+    absolute = bpy.path.abspath(path)
+    if not os.path.isfile(absolute):
+        raise ImageReadError(f"image file '{path}' not found")
+    try:
+        return bpy.data.images.load(absolute, check_existing=True)
+    except RuntimeError as error:
+        raise ImageReadError(f"image file '{path}' cannot be read: {str(error).strip()}") from None
+
+
+def read_image_pixels(image):
+    """Linear float pixels of a Blender image.
+
+    Returns
+    -------
+    pixels : (height, width, channels) float32, row 0 at the bottom, linear.
+    notes : list of str, the repairs made (e.g. an 8-bit sRGB image decoded).
+    Raises ImageReadError when the image has no pixels (missing or unreadable file,
+    movie or tiled sources), ImageNeedsRender for colour spaces that only
+    OpenColorIO can convert.
+    """
+    label = f"image '{image.name}'"
+    if image.source not in {"FILE", "GENERATED"}:
+        raise ImageReadError(f"{label}: source {image.source} is not supported; use a single image file")
+    if image.source == "FILE" and image.packed_file is None:
+        path = bpy.path.abspath(image.filepath, library=image.library)
+        if not os.path.isfile(path):
+            raise ImageReadError(f"{label}: file '{image.filepath}' not found")
+    width, height = image.size
+    if width == 0 or height == 0:
+        raise ImageReadError(f"{label}: no pixels could be loaded from '{image.filepath}'")
+    channels = image.channels
+    buffer = np.empty(width * height * channels, dtype=np.float32)
+    image.pixels.foreach_get(buffer)
+    pixels = buffer.reshape(height, width, channels)
+    notes = []
+    space = image.colorspace_settings.name
+    linear_709 = working_space() == "Linear Rec.709"
+    if space in LINEAR_SPACES and (linear_709 or space == "Working Space"):
+        pass
+    elif space == "sRGB" and linear_709:
+        pixels[..., :3] = srgb_to_linear(pixels[..., :3])
+        notes.append(f"{label}: decoded from sRGB to linear")
+    else:
+        raise ImageNeedsRender(f"{label}: colour space '{space}' needs OpenColorIO")
+    if not image.is_float:
+        notes.append(f"{label} is an 8-bit image: its brightest light is clipped at 1.0, "
+                     "so the light is too dim and too flat; use an HDR (EXR or HDR) image")
+    return pixels, notes

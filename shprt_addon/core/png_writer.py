@@ -1,0 +1,36 @@
+"""A minimal 8-bit RGB PNG writer, so previews need neither PIL nor bpy. No bpy use."""
+
+import struct
+import zlib
+
+import numpy as np
+
+
+def _chunk(kind, data):
+    body = kind + data
+    return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body) & 0xFFFFFFFF)
+
+
+def encode_png(rgb):
+    """PNG file bytes of an (h, w, 3) uint8 image whose row 0 is the TOP."""
+    rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"encode_png needs (h, w, 3) uint8, got shape {rgb.shape}")
+    h, w = rgb.shape[:2]
+    rows = np.concatenate([np.zeros((h, 1), np.uint8), rgb.reshape(h, w * 3)], axis=1)
+    header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)   # 8-bit, truecolour
+    return (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", header)
+            + _chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)) + _chunk(b"IEND", b""))
+
+
+def write_png(path, rgb):
+    """Write an (h, w, 3) uint8 image (row 0 at the top) to ``path``."""
+    with open(path, "wb") as f:
+        f.write(encode_png(rgb))
+
+
+def linear_to_srgb_bytes(linear):
+    """(..., 3) linear values in [0, 1] (clipped) to sRGB-encoded uint8."""
+    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    srgb = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+    return np.round(srgb * 255.0).astype(np.uint8)

@@ -1,0 +1,49 @@
+# Two commands from a fresh clone: `make demo` and `make test`. Both create the
+# pinned .venv first (bpy 5.0.1 needs CPython 3.11).
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: venv demo test test-all test-slow bench sample-scene validate-manifest clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt
+	@command -v $(PYTHON) >/dev/null || { echo "make: $(PYTHON) not found (bpy 5.0.1 needs CPython 3.11); set PYTHON=..." >&2; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.txt
+	touch $(STAMP)
+
+# The main job on the bundled sample scene; outputs go to out/.
+demo: venv
+	@mkdir -p out
+	$(PY) -m shprt_addon project-env --scene sample_scenes/shprt_sample.blend \
+	    --json out/sample_light.json --preview out/sample_light.png
+	@echo "demo: wrote out/sample_light.json and out/sample_light.png (environment | 9-coefficient radiance | irradiance/pi)"
+
+# The fast default suite (what CI runs).
+test: venv
+	$(PY) -m pytest -q -m "not slow" tests
+
+test-slow: venv
+	$(PY) -m pytest -q -m slow tests
+
+test-all: venv
+	$(PY) -m pytest -q tests
+
+bench: venv
+	$(PY) benchmarks/bench_projection.py
+
+sample-scene: venv
+	$(PY) sample_scenes/build_sample_scene.py
+
+validate-manifest: venv
+	$(PY) tools/stage_extension.py build/extension >/dev/null
+	$(PY) $(VENV)/lib/python3.11/site-packages/bpy/5.0/scripts/addons_core/bl_pkg/cli/blender_ext.py \
+	    validate build/extension \
+	    --valid-tags $(VENV)/lib/python3.11/site-packages/bpy/5.0/scripts/modules/_bpy_internal/extensions/tags.py
+
+clean:
+	rm -rf out build dist .pytest_cache

@@ -1,0 +1,36 @@
+"""Embree occlusion through embreex: the fast back end."""
+
+import numpy as np
+
+try:
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+except ImportError:     # a plain Blender without the bundled wheel
+    rtcore_scene = None
+
+
+def embree_available():
+    return rtcore_scene is not None
+
+
+class EmbreeOccluder:
+    """One Embree scene of a TriangleScene (all objects together: they shadow each other).
+
+    ``occluded`` is thread-safe and releases the GIL inside Embree.
+    """
+
+    name = "embree"
+
+    def __init__(self, triangle_scene):
+        if rtcore_scene is None:
+            raise ImportError("embreex is not installed")
+        self.centre = triangle_scene.centre
+        self.diagonal = triangle_scene.diagonal
+        self._scene = rtcore_scene.EmbreeScene()
+        self._mesh = TriangleMesh(self._scene, triangle_scene.vertices, triangle_scene.triangles)
+
+    def occluded(self, origins, directions):
+        """(m,) bool: True where the ray from ``origins`` along ``directions`` hits a triangle."""
+        hits = self._scene.run(np.ascontiguousarray(origins, dtype=np.float32),
+                               np.ascontiguousarray(directions, dtype=np.float32), query='OCCLUDED')
+        return hits != -1

@@ -49,8 +49,8 @@ def read_image_pixels(image):
     pixels : (height, width, channels) float32, row 0 at the bottom, linear.
     notes : list of str, the repairs made (e.g. an 8-bit sRGB image decoded).
     Raises ImageReadError when the image has no pixels (missing or unreadable file,
-    movie or tiled sources), ImageNeedsRender for colour spaces that only
-    OpenColorIO can convert.
+    movie or tiled sources), ImageNeedsRender for the colour spaces of 8-bit images
+    that only OpenColorIO can convert (float images are always read linear).
     """
     label = f"image '{image.name}'"
     if image.source not in {"FILE", "GENERATED"}:
@@ -69,7 +69,14 @@ def read_image_pixels(image):
     notes = []
     space = image.colorspace_settings.name
     linear_709 = working_space() == "Linear Rec.709"
-    if space in LINEAR_SPACES and (linear_709 or space == "Working Space"):
+    if image.is_float:
+        # Blender converts a float buffer to the scene-linear working space when it
+        # loads it (or when its colour space changes), whatever the tag: a 16-bit PNG or
+        # an EXR tagged 'sRGB' already reads linear, and so does 'ACEScg' or 'Filmic
+        # sRGB' (each checked equal to what Cycles renders). Decoding again would
+        # apply the sRGB curve twice.
+        pass
+    elif space in LINEAR_SPACES and (linear_709 or space == "Working Space"):
         pass
     elif space == "sRGB" and linear_709:
         pixels[..., :3] = srgb_to_linear(pixels[..., :3])

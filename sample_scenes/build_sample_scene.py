@@ -7,8 +7,10 @@ Run from the repository root with the project's venv (PyPI bpy):
 The world is Blender's bundled CC0 "courtyard" HDRI (courtyard.exr beside this
 script, licence in courtyard-LICENSE.txt) through a Mapping node rotated about Z,
 so the scene exercises the direct projection path with a rotation. The objects
-stand close together on a ground plane: Suzanne (with a Subdivision modifier, so a
-bake must read the evaluated mesh), a pillar, a torus and a ball.
+stand close together on a ground plane: Suzanne (subdivided once, smooth), a pillar
+(flat shaded: its hard edges make the bake use the CORNER domain), a torus lifted by
+a Displace modifier (a modifier that keeps the topology: the bake reads the
+evaluated mesh) and a ball.
 """
 
 import math
@@ -43,18 +45,23 @@ def _finish(obj, material, smooth=True):
 def build_objects():
     grey = _material("Clay", (0.8, 0.8, 0.8))
     warm = _material("Terracotta", (0.8, 0.45, 0.3))
-    bpy.ops.mesh.primitive_plane_add(size=8.0, location=(0, 0, 0))
+    # A fine grid, so that per-vertex transfer can show the contact shadows on it.
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=64, y_subdivisions=64, size=8.0, location=(0, 0, 0))
     _finish(bpy.context.object, grey, smooth=False).name = "Ground"
     bpy.ops.mesh.primitive_monkey_add(size=1.6, location=(0, 0, 0.85), rotation=(math.radians(-20), 0, math.radians(15)))
     suzanne = _finish(bpy.context.object, warm)
     suzanne.name = "Suzanne"
     modifier = suzanne.modifiers.new("Subdivision", 'SUBSURF')
     modifier.levels = modifier.render_levels = 1
+    bpy.ops.object.modifier_apply(modifier="Subdivision")
     bpy.ops.mesh.primitive_cube_add(size=1.0, location=(1.25, 0.7, 1.0), scale=(0.45, 0.45, 2.0))
     _finish(bpy.context.object, grey, smooth=False).name = "Pillar"
     bpy.ops.mesh.primitive_torus_add(major_radius=0.7, minor_radius=0.22, location=(-1.2, 0.9, 0.92),
                                      rotation=(math.radians(90), 0, math.radians(30)))
-    _finish(bpy.context.object, warm).name = "Ring"
+    ring = _finish(bpy.context.object, warm)
+    ring.name = "Ring"
+    lift = ring.modifiers.new("Lift", 'DISPLACE')     # no texture: moves along normals by strength / 2
+    lift.strength = 0.05
     bpy.ops.mesh.primitive_uv_sphere_add(radius=0.5, location=(-0.9, -1.1, 0.5), segments=32, ring_count=16)
     _finish(bpy.context.object, grey).name = "Ball"
 
@@ -93,6 +100,7 @@ def main(out_path):
     build_objects()
     build_world(scene)
     build_camera(scene)
+    bpy.context.preferences.filepaths.save_version = 0   # no .blend1 backup beside it
     bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(out_path), compress=True, relative_remap=True)
     print(f"wrote {out_path}")
 

@@ -45,6 +45,27 @@ def build_parser():
                      help="deringing window applied to the coefficients (default none)")
     env.add_argument("--render-width", type=int, default=256, metavar="PIXELS",
                      help="equirect width used when the world must be rendered by Cycles (default 256)")
+    bake = commands.add_parser("bake", help="bake SH transfer into mesh color attributes")
+    bake.add_argument("blend", metavar="FILE.blend")
+    bake.add_argument("--objects", metavar="NAME,NAME",
+                      help="objects to bake as one group (default: every visible mesh object)")
+    bake.add_argument("--occluders", metavar="COLLECTION", help="collection of objects that only cast shadows")
+    bake.add_argument("--hdri", metavar="IMAGE", help="light the bake and the report with this image instead of the world")
+    bake.add_argument("--bands", type=_bands, default=3, help="SH bands (default 3)")
+    bake.add_argument("--rays", type=int, default=256, help="shadow rays per vertex (default 256)")
+    bake.add_argument("--method", default="float", choices=["float", "M1", "M2", "M3", "M4"],
+                      help="storage method (default float; M1-M4 arrive with compression)")
+    bake.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    bake.add_argument("--sampler", default="fibonacci", choices=["fibonacci", "stratified", "sobol"],
+                      help="ray directions (default fibonacci)")
+    bake.add_argument("--make-single-user", action="store_true",
+                      help="give objects that share a mesh their own copy instead of refusing")
+    bake.add_argument("--apply-modifiers", action="store_true",
+                      help="apply topology-changing modifiers of baked objects instead of refusing")
+    bake.add_argument("--workers", type=int, default=None, help="tracing threads (default: CPU count)")
+    bake.add_argument("--save", metavar="OUT.blend", help="save the baked scene here")
+    bake.add_argument("--gltf", metavar="OUT.glb", help="export glTF (arrives with the glTF issue)")
+    bake.add_argument("--report", metavar="OUT.json", help="write the bake report as JSON")
     return parser
 
 
@@ -109,7 +130,96 @@ def run_project_env(args):
     return 0
 
 
-COMMANDS = {"project-env": run_project_env}
+def _bake_objects_named(scene, names):
+    import bpy
+    if names is None:
+        return [o for o in scene.objects if o.type == 'MESH' and o.visible_get()]
+    objects = []
+    for name in [n.strip() for n in names.split(",") if n.strip()]:
+        obj = bpy.data.objects.get(name)
+        if obj is None or obj.name not in scene.objects:
+            raise CommandError(f"object '{name}' is not in scene '{scene.name}'")
+        objects.append(obj)
+    return objects
+
+
+def _bake_light(scene, args):
+    """Light coefficients for the report (None without a world); stored on the scene too."""
+    from .blender.light_store import store_light
+    from .blender.world_reader import WorldError, project_hdri_file, project_world
+    if args.hdri:
+        try:
+            light = project_hdri_file(args.hdri, args.bands)
+        except WorldError as error:
+            raise CommandError(str(error)) from None
+    elif scene.world is None:
+        return None, None
+    else:
+        try:
+            light = project_world(scene, args.bands, scene.shprt.world_render_width)
+        except WorldError as error:
+            print(f"shprt: note: no light for the report: {error}", file=sys.stderr)
+            return None, None
+    store_light(scene, light.coefficients, light.origin)
+    return light.coefficients.tolist(), light.origin
+
+
+def run_bake(args):
+    import bpy
+    from .blender.bake_geometry import BakeInputError
+    from .blender.bake_runner import bake_objects
+    from .core.transfer import TransferSettings
+
+    if args.method != "float":
+        raise CommandError(f"--method {args.method} is not available yet: this version stores float transfer only")
+    if args.gltf:
+        raise CommandError("--gltf is not available yet in this version")
+    try:
+        settings = TransferSettings(bands=args.bands, rays=args.rays, sampler=args.sampler, seed=args.seed)
+    except ValueError as error:
+        raise CommandError(str(error)) from None
+    if args.workers is not None and args.workers < 1:
+        raise CommandError(f"--workers must be at least 1, got {args.workers}")
+    scene = _open_blend(args.blend)
+    objects = _bake_objects_named(scene, args.objects)
+    occluders = None
+    if args.occluders:
+        occluders = bpy.data.collections.get(args.occluders)
+        if occluders is None:
+            raise CommandError(f"occluder collection '{args.occluders}' not found")
+    light, light_origin = _bake_light(scene, args)
+    try:
+        result = bake_objects(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders,
+                              args.make_single_user, args.apply_modifiers, workers=args.workers)
+    except BakeInputError as error:
+        raise CommandError(str(error)) from None
+    for note in result.notes:
+        print(f"shprt: note: {note}", file=sys.stderr)
+    print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
+          f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")
+    if args.save:
+        os.makedirs(os.path.dirname(os.path.abspath(args.save)), exist_ok=True)
+        bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(args.save), copy=True)
+    if args.report:
+        _write_json(args.report, {
+            "rays": int(result.rays),
+            "seconds": result.seconds,
+            "bands": args.bands,
+            "method": args.method,
+            "light": light,
+            "light_source": light_origin,
+            "rays_per_vertex": args.rays,
+            "sampler": args.sampler,
+            "seed": args.seed,
+            "backend": result.backend,
+            "rays_per_second": result.rays / max(result.seconds, 1e-9),
+            "notes": result.notes,
+            "objects": [o.as_report() for o in result.objects],
+        })
+    return 0
+
+
+COMMANDS = {"project-env": run_project_env, "bake": run_bake}
 
 
 def main(argv=None):

@@ -3,6 +3,14 @@
 import bpy
 
 from ..core.bands import MAX_BANDS
+from ..core.hemisphere_sampling import SAMPLERS
+from ..core.transfer import MAX_RAYS
+
+SAMPLER_DESCRIPTIONS = {
+    "fibonacci": ("Fibonacci", "One fixed low-discrepancy set, turned per vertex: the fastest and most accurate"),
+    "stratified": ("Stratified", "A jittered grid per vertex, as in the seed's stratified2D"),
+    "sobol": ("Sobol", "An Owen-scrambled Sobol set per vertex"),
+}
 
 #: The stored light holds up to MAX_BANDS bands: (bands**2, RGB).
 LIGHT_ROWS = MAX_BANDS * MAX_BANDS
@@ -37,6 +45,21 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         description="Width of the equirect render used for worlds that are not a plain "
                     "environment image (sky textures, mixes); the height is half of it",
         default=256, min=16, max=8192)
+
+    rays: bpy.props.IntProperty(
+        name="Rays",
+        description="Shadow rays per vertex; error falls roughly as 1 / rays^0.75 with the Fibonacci sampler",
+        default=256, min=1, max=MAX_RAYS, soft_max=4096)
+    sampler: bpy.props.EnumProperty(
+        name="Sampler", description="How ray directions are chosen",
+        items=[(name.upper(), *SAMPLER_DESCRIPTIONS[name]) for name in SAMPLERS],
+        default='FIBONACCI')
+    seed: bpy.props.IntProperty(
+        name="Seed", description="Random seed: the same seed gives bit-identical bakes",
+        default=0, min=0)
+    occluders: bpy.props.PointerProperty(
+        name="Occluders", type=bpy.types.Collection,
+        description="Objects that cast shadows on the baked objects but are not baked themselves")
 
     # The stored light (read and written by light_store.py).
     light_bands: bpy.props.IntProperty(

@@ -59,8 +59,20 @@ class _Plan:
         self.strength, self.node_name = strength, node_name
 
 
-def _source_node(socket):
-    """The node feeding an input socket, through reroutes; None when unlinked."""
+class _NeedsRender(Exception):
+    """The graph is one only Cycles can evaluate (e.g. a muted node passing a constant)."""
+
+
+def _source_node(socket, muted=None):
+    """The node feeding an input socket as Cycles sees it; (None, None) when it is unlinked.
+
+    Reroutes are followed, and so are muted nodes: Cycles replaces a muted node by
+    its internal link (a muted Mapping passes its Vector through unrotated), and
+    where the node has none for the output used (a muted Environment Texture or
+    Background) the input is as good as unlinked. The names of the muted nodes
+    passed are appended to ``muted`` when given. A muted node whose passed input is
+    itself unlinked gives that input's default value: _NeedsRender.
+    """
     while socket.is_linked:
         link = socket.links[0]
         if not link.is_valid or link.is_muted:
@@ -68,6 +80,16 @@ def _source_node(socket):
         node = link.from_node
         if node.type == 'REROUTE':
             socket = node.inputs[0]
+            continue
+        if node.mute:
+            if muted is not None:
+                muted.append(node.name)
+            through = [l for l in node.internal_links if l.to_socket == link.from_socket]
+            if not through:
+                return None, None
+            socket = through[0].from_socket
+            if not socket.is_linked:
+                raise _NeedsRender(f"muted node '{node.name}' passes its unlinked {socket.name} through")
             continue
         return node, link.from_socket
     return None, None
@@ -112,12 +134,23 @@ def _mapping_rotation(node):
 
 
 def _plan_world(world):
+    try:
+        return _plan_world_graph(world)
+    except _NeedsRender as why:
+        return _Plan('render', str(why))
+
+
+def _plan_world_graph(world):
     if not getattr(world, "use_nodes", True) or world.node_tree is None:
         return _Plan('constant', colour=np.array(world.color[:3], dtype=np.float64))
     output = _active_output(world.node_tree)
     if output is None:
         raise WorldError(f"world '{world.name}' has no World Output node, so it gives no light")
-    shader, _ = _source_node(output.inputs["Surface"])
+    muted = []
+    shader, _ = _source_node(output.inputs["Surface"], muted)
+    if shader is None and muted:
+        raise WorldError(f"world '{world.name}': node '{muted[0]}' is muted, so nothing reaches "
+                         "the World Output's Surface")
     if shader is None:
         raise WorldError(f"world '{world.name}': nothing is connected to the World Output's Surface")
     if shader.type != 'BACKGROUND':

@@ -1,0 +1,117 @@
+"""Writing transfer vectors into mesh color attributes, all meshes at once or none.
+
+interface.md: SHPRT_T0, SHPRT_T1, SHPRT_T2 are FLOAT_COLOR attributes holding the
+coefficients (0, 1, 2), (3, 4, 5), (6, 7, 8) in R, G, B with alpha 1 (SHPRT_T3 ...
+for 4 and 5 bands), and SHPRT_AO holds T_0 / 0.886227 in R, G and B. The domain is
+POINT, or CORNER where normals split (core/sample_points.py).
+
+A bake writes new attributes under temporary names first, for every mesh; only
+when all of them are written are the old attributes removed and the new ones
+renamed. A failure before that point removes the new ones and leaves every mesh
+as it was.
+"""
+
+import math
+
+import numpy as np
+
+ATTRIBUTE_PREFIX = "SHPRT_"
+STAGING_PREFIX = "SHPRT_staging_"
+AO_NAME = "SHPRT_AO"
+METADATA_KEY = "shprt"
+
+#: pi * Y00 = sqrt(pi) / 2: AO = T_0 / (pi Y00) (interface.md).
+AO_NORMALISER = math.sqrt(math.pi) / 2.0
+
+
+def transfer_attribute_names(bands):
+    """['SHPRT_T0', ...]: ceil(bands**2 / 3) names."""
+    return [f"{ATTRIBUTE_PREFIX}T{j}" for j in range(-(-bands * bands // 3))]
+
+
+def owned_attribute_names(mesh):
+    """Names of this add-on's attributes on a mesh (everything starting SHPRT_)."""
+    return [a.name for a in mesh.attributes if a.name.startswith(ATTRIBUTE_PREFIX)]
+
+
+def attribute_payloads(per_element):
+    """{name: (e, 4) float32 RGBA} for (e, bands**2) transfer: the T attributes and AO."""
+    e, count = per_element.shape
+    bands = int(round(math.sqrt(count)))
+    padded = np.zeros((e, 3 * len(transfer_attribute_names(bands))), dtype=np.float64)
+    padded[:, :count] = per_element
+    payloads = {}
+    for j, name in enumerate(transfer_attribute_names(bands)):
+        rgba = np.ones((e, 4), dtype=np.float32)
+        rgba[:, :3] = padded[:, 3 * j:3 * j + 3]
+        payloads[name] = rgba
+    ao = np.ones((e, 4), dtype=np.float32)
+    ao[:, :3] = (per_element[:, 0] / AO_NORMALISER)[:, None]
+    payloads[AO_NAME] = ao
+    return payloads
+
+
+def _stage(mesh, domain, payloads):
+    staged = []
+    try:
+        for name, rgba in payloads.items():
+            attribute = mesh.color_attributes.new(STAGING_PREFIX + name[len(ATTRIBUTE_PREFIX):], 'FLOAT_COLOR', domain)
+            staged.append(attribute.name)
+            if len(attribute.data) != rgba.shape[0]:
+                raise ValueError(f"mesh '{mesh.name}': {len(attribute.data)} {domain.lower()}s but "
+                                 f"{rgba.shape[0]} values")
+            attribute.data.foreach_set("color", rgba.ravel())
+    except Exception:
+        _remove(mesh, staged)
+        raise
+    return staged
+
+
+def _remove(mesh, names):
+    for name in names:
+        attribute = mesh.attributes.get(name)
+        if attribute is not None:
+            mesh.attributes.remove(attribute)
+
+
+def write_bakes(writes):
+    """Write every mesh's attributes and metadata, or none.
+
+    writes : list of (mesh, domain, per_element (e, bands**2) float64, metadata dict).
+    """
+    for mesh, _, values, _ in writes:
+        if not np.all(np.isfinite(values)):
+            raise FloatingPointError(f"mesh '{mesh.name}': the bake produced NaN or Inf; nothing was written")
+    staged = []
+    try:
+        for mesh, domain, values, _ in writes:
+            staged.append((mesh, _stage(mesh, domain, attribute_payloads(values))))
+    except Exception:
+        for mesh, names in staged:
+            _remove(mesh, names)
+        raise
+    for (mesh, names), (_, _, _, metadata) in zip(staged, writes):
+        active, default = mesh.color_attributes.active_color_name, mesh.color_attributes.default_color_name
+        _remove(mesh, [n for n in owned_attribute_names(mesh) if not n.startswith(STAGING_PREFIX)])
+        for name in names:
+            mesh.attributes[name].name = ATTRIBUTE_PREFIX + name[len(STAGING_PREFIX):]
+        _restore_active(mesh, active, default)
+        mesh[METADATA_KEY] = metadata
+
+
+def _restore_active(mesh, active, default):
+    """Keep the user's active and render color attributes where they were before the bake."""
+    colors = mesh.color_attributes
+    if active and active in colors:
+        colors.active_color_name = active
+    if default and default in colors:
+        colors.default_color_name = default
+
+
+def clear_bake(mesh):
+    """Remove this add-on's attributes and metadata from a mesh; returns how many attributes went."""
+    names = owned_attribute_names(mesh)
+    _remove(mesh, names)
+    if METADATA_KEY in mesh:
+        del mesh[METADATA_KEY]
+    return len(names)

@@ -1,0 +1,181 @@
+"""Reading the objects of a bake, and its occluders, from the evaluated depsgraph into arrays."""
+
+import numpy as np
+
+from ..core.sample_points import choose_sample_points
+
+#: Object types whose evaluated geometry can cast shadows (curves, text, surfaces
+#: and metaballs convert to meshes through the depsgraph).
+GEOMETRY_TYPES = {'MESH', 'CURVE', 'FONT', 'SURFACE', 'META'}
+
+#: A triangle whose area is below this fraction of the squared scene diagonal is
+#: dropped from the occluders (it cannot block a ray) and counted.
+ZERO_AREA_FRACTION = 1e-14
+
+
+class BakeInputError(ValueError):
+    """The objects given to a bake cannot be baked as they are; the message says why and what to do."""
+
+
+class MeshArrays:
+    """World-space arrays of one evaluated mesh.
+
+    positions (v, 3) float64; corner_vertices (c,) int64; corner_normals (c, 3)
+    float64; triangles (t, 3) int64 vertex indices; triangle_corners (t, 3) int64.
+    """
+
+    def __init__(self, positions, corner_vertices, corner_normals, triangles, triangle_corners):
+        self.positions, self.corner_vertices = positions, corner_vertices
+        self.corner_normals, self.triangles = corner_normals, triangles
+        self.triangle_corners = triangle_corners
+
+
+def _foreach(collection, name, count, width, dtype):
+    out = np.empty(count * width, dtype=dtype)
+    if count:
+        collection.foreach_get(name, out)
+    return out.reshape(count, width) if width > 1 else out
+
+
+def mesh_arrays(mesh, matrix_world):
+    """MeshArrays of a mesh datablock placed by a 4x4 world matrix (normals by its inverse transpose)."""
+    mesh.calc_loop_triangles()
+    v = _foreach(mesh.vertices, "co", len(mesh.vertices), 3, np.float32).astype(np.float64)
+    corners = _foreach(mesh.loops, "vertex_index", len(mesh.loops), 1, np.int32).astype(np.int64)
+    normals = _foreach(mesh.corner_normals, "vector", len(mesh.corner_normals), 3, np.float32).astype(np.float64)
+    tris = _foreach(mesh.loop_triangles, "vertices", len(mesh.loop_triangles), 3, np.int32).astype(np.int64)
+    tri_corners = _foreach(mesh.loop_triangles, "loops", len(mesh.loop_triangles), 3, np.int32).astype(np.int64)
+    m = np.array(matrix_world, dtype=np.float64)
+    positions = v @ m[:3, :3].T + m[:3, 3]
+    try:
+        normal_matrix = np.linalg.inv(m[:3, :3]).T
+    except np.linalg.LinAlgError:
+        normal_matrix = np.zeros((3, 3))       # a zero scale: every normal degenerate
+    return MeshArrays(positions, corners, normals @ normal_matrix.T, tris, tri_corners)
+
+
+def _evaluated_arrays(obj, depsgraph):
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        return mesh_arrays(mesh, evaluated.matrix_world), len(mesh.vertices), len(mesh.loops)
+    finally:
+        evaluated.to_mesh_clear()
+
+
+class BakeTarget:
+    """One object to bake: its mesh datablock, world-space arrays and the points to trace."""
+
+    def __init__(self, obj, arrays):
+        self.object = obj
+        self.name = obj.name
+        self.mesh = obj.data
+        self.arrays = arrays
+        self.samples = choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals)
+
+
+def check_linked_duplicates(objects, make_single_user):
+    """Refuse (or repair) objects sharing one mesh: one mesh cannot hold two objects' transfers."""
+    import bpy
+    baked = {obj.name for obj in objects}
+    problems = []
+    for obj in objects:
+        sharing = [o for o in bpy.data.objects if o.data == obj.data and o.name != obj.name]
+        if sharing:
+            problems.append((obj, sharing))
+    if not problems:
+        return []
+    if not make_single_user:
+        obj, sharing = problems[0]
+        others = ", ".join(f"'{o.name}'" for o in sharing[:3]) + (" ..." if len(sharing) > 3 else "")
+        where = "also baked" if any(o.name in baked for o in sharing) else "not baked"
+        raise BakeInputError(
+            f"object '{obj.name}' shares mesh '{obj.data.name}' with {others} ({where}); one mesh "
+            f"cannot hold two transfers: make them single-user (Object > Relation > Make Single User, "
+            f"or --make-single-user)")
+    repaired = []
+    for obj, _ in problems:
+        if obj.data.users > 1:
+            obj.data = obj.data.copy()
+            repaired.append(obj.name)
+    return repaired
+
+
+def gather_targets(objects, depsgraph, apply_modifiers=False):
+    """BakeTargets of mesh objects, read through the depsgraph; BakeInputError for what cannot be baked."""
+    if not objects:
+        raise BakeInputError("no objects to bake: select mesh objects (or name them with --objects)")
+    targets = []
+    for obj in objects:
+        if obj.type != 'MESH':
+            raise BakeInputError(f"object '{obj.name}' is a {obj.type.lower()}, not a mesh, so it cannot hold "
+                                 f"baked attributes; convert it to a mesh, or add it to the occluders to cast shadows")
+        arrays, eval_vertices, eval_corners = _evaluated_arrays(obj, depsgraph)
+        if (eval_vertices, eval_corners) != (len(obj.data.vertices), len(obj.data.loops)):
+            if not apply_modifiers:
+                names = ", ".join(m.name for m in obj.modifiers if m.show_viewport) or "?"
+                raise BakeInputError(
+                    f"object '{obj.name}': its modifiers ({names}) change the mesh's topology ({len(obj.data.vertices)} -> "
+                    f"{eval_vertices} vertices), so per-vertex transfer cannot be stored on its mesh; apply the "
+                    f"modifiers first (or use --apply-modifiers)")
+            _apply_modifiers(obj, depsgraph)
+            arrays, _, _ = _evaluated_arrays(obj, depsgraph)
+        if arrays.triangles.shape[0] == 0:
+            raise BakeInputError(f"object '{obj.name}' has no faces to bake")
+        if not np.all(np.isfinite(arrays.positions)):
+            raise BakeInputError(f"object '{obj.name}' has NaN or infinite vertex coordinates")
+        targets.append(BakeTarget(obj, arrays))
+    return targets
+
+
+def _apply_modifiers(obj, depsgraph):
+    """Replace the object's mesh by its evaluated mesh and drop its modifiers (--apply-modifiers)."""
+    import bpy
+    evaluated = obj.evaluated_get(depsgraph)
+    new_mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=depsgraph)
+    old = obj.data
+    obj.modifiers.clear()
+    obj.data = new_mesh
+    new_mesh.name = old.name
+    depsgraph.update()
+
+
+def occluder_objects(collection):
+    """Objects of a collection and its children that can cast shadows."""
+    if collection is None:
+        return []
+    return [o for o in collection.all_objects if o.type in GEOMETRY_TYPES or o.instance_type != 'NONE']
+
+
+def occluder_triangles(objects, depsgraph):
+    """World-space (vertices, triangles) of occluder objects and the instances they make."""
+    wanted = {o.original.name if hasattr(o, "original") else o.name for o in objects}
+    parts = []
+    for instance in depsgraph.object_instances:
+        owner = instance.parent if instance.is_instance else instance.object
+        if owner is None or owner.original.name not in wanted:
+            continue
+        obj = instance.object
+        if obj.type not in GEOMETRY_TYPES:
+            continue
+        try:
+            mesh = obj.to_mesh()
+        except RuntimeError:
+            continue
+        try:
+            if mesh is not None and len(mesh.polygons):
+                arrays = mesh_arrays(mesh, instance.matrix_world)
+                parts.append((arrays.positions, arrays.triangles))
+        finally:
+            obj.to_mesh_clear()
+    return parts
+
+
+def drop_zero_area(vertices, triangles, diagonal):
+    """Triangles with area above ZERO_AREA_FRACTION * diagonal^2, and how many were dropped."""
+    if triangles.shape[0] == 0:
+        return triangles, 0
+    a, b, c = vertices[triangles[:, 0]], vertices[triangles[:, 1]], vertices[triangles[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    keep = area > ZERO_AREA_FRACTION * max(diagonal, 1e-300) ** 2
+    return triangles[keep], int(triangles.shape[0] - keep.sum())

@@ -1,0 +1,134 @@
+"""A bake from start to finish: read the objects, build one occluder scene, trace, write.
+
+Used by the shprt.bake operator and by ``python -m shprt_addon bake``. Objects baked
+together go into one acceleration structure, so they shadow each other (the seed:
+"group objects together in acceleration structure"); an occluder collection adds
+objects that cast shadows but are not baked.
+"""
+
+import datetime
+import hashlib
+import time
+
+import numpy as np
+
+from .. import __version__
+from ..core.sample_points import scatter_to_elements
+from ..core.transfer import bake_transfer
+from ..raytrace.embree_occluder import EmbreeOccluder, embree_available
+from ..raytrace.triangle_scene import TriangleScene, merge_triangle_sets
+from .bake_attributes import write_bakes
+from .bake_geometry import (BakeInputError, check_linked_duplicates, drop_zero_area, gather_targets,
+                            occluder_objects, occluder_triangles)
+
+SLOW_BACKEND_WARNING = ("embreex is not available in this Python: baking with Blender's BVHTree, "
+                        "which is tens of times slower; install the extension build that bundles embreex")
+
+
+class ObjectResult:
+    """What a bake did to one object (the report's ``objects`` entries)."""
+
+    def __init__(self, name, vertices, points, domain, seconds, degenerate):
+        self.name, self.vertices, self.points = name, vertices, points
+        self.domain, self.seconds, self.degenerate = domain, seconds, degenerate
+
+    def as_report(self):
+        return {"name": self.name, "vertices": self.vertices, "sample_points": self.points,
+                "domain": self.domain, "seconds": self.seconds, "degenerate_elements": self.degenerate}
+
+
+class BakeResult:
+    def __init__(self, objects, rays, seconds, backend, notes):
+        self.objects, self.rays, self.seconds = objects, rays, seconds
+        self.backend, self.notes = backend, notes
+
+
+def geometry_hash(target):
+    """Hash of the world-space sample points and normals: a later edit or move makes the bake stale."""
+    digest = hashlib.sha1()
+    digest.update(np.ascontiguousarray(target.samples.positions, dtype=np.float32).tobytes())
+    digest.update(np.ascontiguousarray(target.samples.normals, dtype=np.float32).tobytes())
+    return digest.hexdigest()[:16]
+
+
+def make_occluder(triangle_scene, backend="auto"):
+    """The fastest available back end (or the one named); returns (occluder, notes)."""
+    if backend in ("auto", "embree") and embree_available():
+        return EmbreeOccluder(triangle_scene), []
+    if backend == "embree":
+        raise BakeInputError("the embree back end was asked for, but embreex cannot be imported")
+    from ..raytrace.bvhtree_occluder import BVHTreeOccluder
+    return BVHTreeOccluder(triangle_scene), [SLOW_BACKEND_WARNING]
+
+
+def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
+                 apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None):
+    """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
+
+    settings : core.transfer.TransferSettings.
+    progress : callable(points_done, points_total); should_cancel : callable() -> bool.
+    Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
+    """
+    notes = []
+    repaired = check_linked_duplicates(objects, make_single_user)
+    if repaired:
+        notes.append(f"made single-user: {', '.join(repaired)}")
+        depsgraph.update()
+    targets = gather_targets(objects, depsgraph, apply_modifiers)
+    parts = [(t.arrays.positions, t.arrays.triangles) for t in targets]
+    extra = [o for o in occluder_objects(occluder_collection) if o.name not in {t.name for t in targets}]
+    parts += occluder_triangles(extra, depsgraph)
+    vertices, triangles = merge_triangle_sets(parts)
+    scene = TriangleScene(vertices, triangles)
+    kept, dropped = drop_zero_area(vertices, triangles, scene.diagonal)
+    if dropped:
+        notes.append(f"{dropped} zero-area triangle(s) ignored as occluders")
+        if kept.shape[0] == 0:
+            raise BakeInputError("every triangle of the bake has zero area")
+        scene = TriangleScene(vertices, kept)
+    occluder, backend_notes = make_occluder(scene, backend)
+    notes += backend_notes
+
+    total = sum(t.samples.positions.shape[0] for t in targets)
+    done_before = [0]
+
+    def target_progress(done, _count):
+        if progress is not None:
+            progress(done_before[0] + done, total)
+
+    start_all = time.perf_counter()
+    results, writes, first_index = [], [], 0
+    for target in targets:
+        start = time.perf_counter()
+        samples = target.samples
+        per_point = bake_transfer(samples.positions, samples.normals, occluder, settings,
+                                  first_index=first_index, progress=target_progress,
+                                  should_cancel=should_cancel, workers=workers)
+        per_element = scatter_to_elements(per_point, samples.element_to_point)
+        writes.append((target.mesh, samples.domain, per_element, _metadata(target, settings, occluder)))
+        results.append(ObjectResult(target.name, len(target.mesh.vertices), samples.positions.shape[0],
+                                    samples.domain, time.perf_counter() - start, samples.degenerate))
+        if samples.degenerate:
+            notes.append(f"object '{target.name}': {samples.degenerate} element(s) with no usable normal "
+                         f"(loose vertices or degenerate faces) got zero transfer")
+        first_index += samples.positions.shape[0]
+        done_before[0] += samples.positions.shape[0]
+    seconds = time.perf_counter() - start_all
+    write_bakes(writes)
+    return BakeResult(results, total * settings.rays, seconds, occluder.name, notes)
+
+
+def _metadata(target, settings, occluder):
+    return {
+        "format": 1,
+        "bands": settings.bands,
+        "rays": settings.rays,
+        "sampler": settings.sampler,
+        "seed": settings.seed,
+        "offset_fraction": settings.offset_fraction,
+        "domain": target.samples.domain,
+        "backend": occluder.name,
+        "version": __version__,
+        "baked_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "geometry_hash": geometry_hash(target),
+    }

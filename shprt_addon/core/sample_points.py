@@ -1,0 +1,91 @@
+"""Which points a bake must trace: one per vertex, or one per distinct corner normal. No bpy use.
+
+Where every corner of a vertex shares one normal (smooth shading), a vertex needs
+one transfer vector and the attributes live in the POINT domain. Where a vertex's
+corners have different normals (hard edges, custom split normals) the transfer
+differs per corner, and the mesh's attributes live in the CORNER domain; even
+then, corners of a vertex that share a normal share one traced point, so only
+what the mesh requires is traced.
+"""
+
+import numpy as np
+
+#: Two corner normals of a vertex count as one when their components differ by
+#: less than this: Blender computes a smooth vertex's corner normals identically,
+#: so real splits differ by far more (a 1-degree crease is 1.7e-2).
+NORMAL_SPLIT_TOLERANCE = 1e-6
+
+
+class SamplePoints:
+    """The points to trace for one mesh and how results go back to its elements.
+
+    Attributes
+    ----------
+    domain : 'POINT' or 'CORNER'.
+    positions : (p, 3) float64 and normals : (p, 3) float64, unit; the points traced.
+    element_to_point : (e,) int64, for each vertex (POINT) or corner (CORNER) the
+        index of its traced point, or -1 where there is none (a loose vertex or a
+        degenerate normal: its transfer is written as 0).
+    degenerate : int, elements with no usable normal.
+    """
+
+    def __init__(self, domain, positions, normals, element_to_point, degenerate):
+        self.domain = domain
+        self.positions, self.normals = positions, normals
+        self.element_to_point = element_to_point
+        self.degenerate = degenerate
+
+
+def choose_sample_points(vertex_positions, corner_vertices, corner_normals):
+    """Sample points of a mesh from its vertices, corners and corner normals.
+
+    Parameters
+    ----------
+    vertex_positions : (v, 3) float64, world space.
+    corner_vertices : (c,) int, the vertex of each corner.
+    corner_normals : (c, 3) float64, world space (need not be normalised).
+    Returns
+    -------
+    SamplePoints.
+    """
+    positions = np.asarray(vertex_positions, dtype=np.float64).reshape(-1, 3)
+    corners = np.asarray(corner_vertices, dtype=np.int64).ravel()
+    normals = np.asarray(corner_normals, dtype=np.float64).reshape(-1, 3)
+    lengths = np.linalg.norm(normals, axis=1)
+    usable = np.isfinite(lengths) & (lengths > 1e-12)
+    unit = np.where(usable[:, None], normals / np.where(usable, lengths, 1.0)[:, None], 0.0)
+    # Is any vertex split? Compare each corner with the first corner of its vertex.
+    order = np.argsort(corners, kind="stable")
+    sorted_vertices = corners[order]
+    first_of_vertex = np.full(positions.shape[0], -1, dtype=np.int64)
+    starts = np.r_[True, sorted_vertices[1:] != sorted_vertices[:-1]] if corners.size else np.zeros(0, bool)
+    first_of_vertex[sorted_vertices[starts]] = order[starts]
+    reference = unit[first_of_vertex[corners]] if corners.size else unit
+    split = np.any(np.abs(unit - reference) > NORMAL_SPLIT_TOLERANCE, axis=1)
+    if not np.any(split):
+        has_corner = first_of_vertex >= 0
+        good = has_corner & usable[np.where(has_corner, first_of_vertex, 0)]
+        point_of_vertex = np.full(positions.shape[0], -1, dtype=np.int64)
+        point_of_vertex[good] = np.arange(int(good.sum()))
+        first = first_of_vertex[good]
+        return SamplePoints('POINT', positions[good], unit[first], point_of_vertex,
+                            int(positions.shape[0] - good.sum()))
+    # CORNER domain: one point per distinct (vertex, normal) pair among usable corners.
+    keys = np.column_stack([corners, np.round(unit / NORMAL_SPLIT_TOLERANCE).astype(np.int64)])
+    good_corners = np.flatnonzero(usable)
+    unique_keys, first_index, inverse = np.unique(keys[good_corners], axis=0, return_index=True,
+                                                  return_inverse=True)
+    chosen = good_corners[first_index]
+    corner_to_point = np.full(corners.shape[0], -1, dtype=np.int64)
+    corner_to_point[good_corners] = inverse.ravel()
+    return SamplePoints('CORNER', positions[corners[chosen]], unit[chosen], corner_to_point,
+                        int(corners.shape[0] - good_corners.size))
+
+
+def scatter_to_elements(per_point, element_to_point):
+    """(e, k) float64 of per-element values from (p, k) per-point values; unmapped elements get 0."""
+    per_point = np.asarray(per_point, dtype=np.float64)
+    out = np.zeros((element_to_point.shape[0], per_point.shape[1]))
+    mapped = element_to_point >= 0
+    out[mapped] = per_point[element_to_point[mapped]]
+    return out

@@ -3,8 +3,9 @@
 Sky textures, gradients, mixes and anything else are evaluated by Cycles itself, so
 the projection is exact up to the render's resolution and samples. The render
 happens in a temporary scene that only shares the world; nothing of the user's
-scenes or files changes, and every temporary datablock and file is removed, even
-when the render fails.
+scenes or files changes (a world hidden from camera rays is shown for the render
+and hidden again), and every temporary datablock and file is removed, even when
+the render fails.
 """
 
 import math
@@ -35,7 +36,14 @@ def render_world_equirect(world, width):
     handle, path = tempfile.mkstemp(suffix=".exr", prefix="shprt_world_")
     os.close(handle)
     image = None
+    # A world hidden from camera rays (World > Ray Visibility > Camera, common when the
+    # HDRI should light but not show) still lights the scene, but a camera render of
+    # it is black: show it for the render and restore the user's setting after.
+    visibility = getattr(world, "cycles_visibility", None)
+    hidden_from_camera = visibility is not None and not visibility.camera
     try:
+        if hidden_from_camera:
+            visibility.camera = True
         scene.world = world
         scene.render.engine = 'CYCLES'
         scene.cycles.device = 'CPU'
@@ -64,6 +72,8 @@ def render_world_equirect(world, width):
         image.pixels.foreach_get(pixels)
         return pixels.reshape(height, width, image.channels)
     finally:
+        if hidden_from_camera:
+            visibility.camera = False
         if image is not None:
             bpy.data.images.remove(image)
         bpy.data.objects.remove(camera)

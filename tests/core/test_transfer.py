@@ -1,0 +1,253 @@
+"""The transfer bake's core: known answers, determinism, chunking, samplers, bad settings."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shprt_addon.core.sh_convolution import clamped_cosine_coefficients
+from shprt_addon.core.transfer import (MAX_RAYS, BakeCancelled, LocalToWorld, TransferSettings,
+                                       bake_transfer)
+from shprt_addon.core.sh_basis import normalise_directions
+from shprt_addon.core.sh_rotation import sh_rotation_matrix
+from shprt_addon.core.vertex_frames import frames_from_normals, random_azimuth_frames
+from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
+from shprt_addon.raytrace.triangle_scene import TriangleScene, merge_triangle_sets
+from shprt_addon.reference.brute_force_occluder import BruteForceOccluder
+
+SAMPLERS = ["fibonacci", "stratified", "sobol"]
+#: float64 rounding through the fixed-point sums (2^-bits per ray) and the rotation fit.
+ROUNDING = 1e-9
+Y00_PI = math.sqrt(math.pi) / 2          # pi * Y00: T_0 of an unoccluded point
+
+
+def grid(size=1.0, n=4, z=0.0):
+    """(vertices, triangles) of a square grid in the plane z, from -size to size."""
+    xs = np.linspace(-size, size, n + 1)
+    x, y = np.meshgrid(xs, xs)
+    v = np.stack([x.ravel(), y.ravel(), np.full(x.size, z)], axis=1)
+    i = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
+    return v, np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+
+
+def closed_box(half=1.0):
+    """(vertices, triangles) of a closed axis-aligned cube of half-size ``half``."""
+    v = np.array([[x, y, z] for x in (-half, half) for y in (-half, half) for z in (-half, half)])
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    return v, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+
+
+def embree(vertices, triangles):
+    return EmbreeOccluder(TriangleScene(vertices, triangles))
+
+
+@pytest.mark.parametrize("sampler", SAMPLERS)
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e4])
+def test_open_plane_is_exact_at_every_scale(sampler, scale):
+    """Nothing occludes points on an open plane: T = A_l Y_lm(n), whatever the ray count."""
+    v, t = grid(scale)
+    points = np.random.default_rng(0).uniform(-0.9 * scale, 0.9 * scale, (40, 3))
+    points[:, 2] = 0
+    normals = np.tile([0.0, 0.0, 1.0], (40, 1))
+    got = bake_transfer(points, normals, embree(v, t), TransferSettings(rays=37, sampler=sampler))
+    np.testing.assert_allclose(got, clamped_cosine_coefficients(normals, 3), atol=ROUNDING)
+
+
+@pytest.mark.parametrize("bands", [1, 2, 3, 4, 5])
+def test_free_points_with_any_normal_are_exact(bands):
+    """Points far above a plane, facing anywhere up: T = A_l Y_lm(n) for every band count."""
+    v, t = grid(1.0)
+    rng = np.random.default_rng(bands)
+    normals = normalise_directions(rng.normal(size=(30, 3)) + [0, 0, 2.5])
+    normals = normals[normals[:, 2] > 0.2]
+    points = np.tile([0.0, 0.0, 1e6], (len(normals), 1))
+    occluder = embree(np.vstack([v, [[0, 0, 1e6]]]), t)
+    got = bake_transfer(points, normals, occluder, TransferSettings(bands=bands, rays=64))
+    np.testing.assert_allclose(got, clamped_cosine_coefficients(normals, bands), atol=ROUNDING)
+
+
+@pytest.mark.parametrize("sampler", SAMPLERS)
+def test_inside_a_closed_box_transfer_is_zero(sampler):
+    v, t = closed_box()
+    points = np.random.default_rng(1).uniform(-0.5, 0.5, (20, 3))
+    normals = normalise_directions(np.random.default_rng(2).normal(size=(20, 3)))
+    got = bake_transfer(points, normals, embree(v, t), TransferSettings(rays=50, sampler=sampler))
+    assert np.all(got == 0.0)
+
+
+def parallel_square_form_factor(half_side, height):
+    """Form factor from a point to a parallel square centred above it (Howell's catalogue, C-11, four corners)."""
+    a = b = half_side / height
+    one = (a / math.sqrt(1 + a * a) * math.atan(b / math.sqrt(1 + a * a))
+           + b / math.sqrt(1 + b * b) * math.atan(a / math.sqrt(1 + b * b))) / (2 * math.pi)
+    return 4 * one
+
+
+@pytest.mark.parametrize("sampler", SAMPLERS)
+def test_ambient_occlusion_under_a_square_roof(sampler):
+    """T_0 / (pi Y00) = 1 - F, F the form factor of a square roof seen from a point below its centre.
+
+    Tolerance: the estimate of a visible fraction p from N rays has standard error
+    <= sqrt(p (1 - p) / N) for independent rays; stratified and low-discrepancy sets
+    do better, so 3 such standard errors (N = 1024) is a bound none should exceed.
+    """
+    rays = 1024
+    v, t = grid(0.5, 1, z=0.3)
+    floor_point = np.array([[0.0, 0.0, 0.0]])
+    got = bake_transfer(floor_point, [[0, 0, 1.0]], embree(v, t), TransferSettings(rays=rays, sampler=sampler))
+    expected = 1 - parallel_square_form_factor(0.5, 0.3)
+    tolerance = 3 * math.sqrt(expected * (1 - expected) / rays)
+    assert abs(got[0, 0] / Y00_PI - expected) < tolerance
+
+
+def soup(n_triangles, seed):
+    rng = np.random.default_rng(seed)
+    centres = rng.uniform(-1, 1, (n_triangles, 1, 3))
+    v = (centres + 0.4 * rng.normal(size=(n_triangles, 3, 3))).reshape(-1, 3)
+    return v, np.arange(3 * n_triangles).reshape(-1, 3)
+
+
+def test_embree_agrees_with_brute_force():
+    """Same rays, same triangles: the two back ends agree on (nearly) every ray.
+
+    Rays that graze an edge can go either way in float32; allow 1 in 1000.
+    """
+    v, t = soup(60, 3)
+    scene = TriangleScene(v, t)
+    rng = np.random.default_rng(4)
+    origins = rng.uniform(-1.5, 1.5, (4000, 3)).astype(np.float32)
+    dirs = normalise_directions(rng.normal(size=(4000, 3))).astype(np.float32)
+    a = EmbreeOccluder(scene).occluded(origins, dirs)
+    b = BruteForceOccluder(scene).occluded(origins, dirs)
+    assert 0.1 < a.mean() < 0.9                       # the soup really occludes some rays
+    assert np.count_nonzero(a != b) <= 4
+
+
+@pytest.mark.parametrize("sampler", SAMPLERS)
+def test_deterministic_and_chunked_bakes_are_bit_identical(sampler):
+    """Same seed: same bits; chunks with first_index, other block sizes and threads: same bits."""
+    v, t = soup(40, 5)
+    occluder = embree(v, t)
+    rng = np.random.default_rng(6)
+    points = rng.uniform(-1, 1, (150, 3))
+    normals = normalise_directions(rng.normal(size=(150, 3)))
+    settings = TransferSettings(rays=96, sampler=sampler, seed=7)
+    whole = bake_transfer(points, normals, occluder, settings, workers=1)
+    again = bake_transfer(points, normals, occluder, settings, workers=2, rays_per_block=96 * 7)
+    cut = [0, 1, 64, 65, 150]
+    chunks = np.concatenate([bake_transfer(points[a:b], normals[a:b], occluder, settings, first_index=a,
+                                           rays_per_block=96 * (3 + i), workers=1 + i % 2)
+                             for i, (a, b) in enumerate(zip(cut[:-1], cut[1:]))])
+    assert np.array_equal(whole, again)
+    assert np.array_equal(whole, chunks)
+    other_seed = bake_transfer(points, normals, occluder, TransferSettings(rays=96, sampler=sampler, seed=8))
+    assert not np.array_equal(whole, other_seed)
+
+
+@pytest.mark.parametrize("exponent", [-10, 13])
+def test_power_of_two_scale_gives_identical_bits(exponent):
+    """Scaling a scene by 2^k scales every float exactly, so the transfer is bit-identical."""
+    v, t = soup(40, 9)
+    rng = np.random.default_rng(10)
+    points, normals = rng.uniform(-1, 1, (60, 3)), normalise_directions(rng.normal(size=(60, 3)))
+    s = 2.0 ** exponent
+    settings = TransferSettings(rays=64)
+    assert np.array_equal(bake_transfer(points, normals, embree(v, t), settings),
+                          bake_transfer(points * s, normals, embree(v * s, t), settings))
+
+
+@pytest.mark.parametrize("scale", [1e-4, 1e-3, 1e4, 1e5])
+def test_any_scale_gives_the_same_transfer(scale):
+    """Non-power-of-two scales round differently, so a few grazing rays may flip: at most 2 of 128 per point."""
+    v, t = soup(40, 11)
+    rng = np.random.default_rng(12)
+    points, normals = rng.uniform(-1, 1, (60, 3)), normalise_directions(rng.normal(size=(60, 3)))
+    settings = TransferSettings(rays=128)
+    ray_weight = math.pi / 128 * 0.6                  # one ray's largest effect on any coefficient (|Y| < 0.6 here)
+    a = bake_transfer(points, normals, embree(v, t), settings)
+    b = bake_transfer(points * scale, normals, embree(v * scale, t), settings)
+    assert np.abs(a - b).max() <= 2 * ray_weight + ROUNDING
+
+
+def test_offset_scene_far_from_origin():
+    """Centring the occluder scene keeps float32 precision: a plane at 1e6 bakes like one at 0."""
+    v, t = grid(1.0, 4)
+    points = np.array([[0.1, 0.2, 0.0], [-0.3, 0.4, 0.0]])
+    normals = np.array([[0, 0, 1.0], [0.6, 0, 0.8]])
+    shift = np.array([1e6, -1e6, 1e6])
+    s = TransferSettings(rays=64)
+    np.testing.assert_allclose(bake_transfer(points + shift, normals, embree(v + shift, t), s),
+                               bake_transfer(points, normals, embree(v, t), s), atol=ROUNDING)
+
+
+def test_error_falls_with_rays():
+    """Against a 16384-ray reference, every sampler's RMS error at 1024 rays is below a quarter of that at 16."""
+    v, t = soup(50, 13)
+    occluder = embree(v, t)
+    rng = np.random.default_rng(14)
+    points, normals = rng.uniform(-1, 1, (80, 3)), normalise_directions(rng.normal(size=(80, 3)))
+    reference = bake_transfer(points, normals, occluder, TransferSettings(rays=16384, sampler="sobol", seed=99))
+    for sampler in SAMPLERS:
+        errors = [np.sqrt(np.mean((bake_transfer(points, normals, occluder,
+                                                 TransferSettings(rays=n, sampler=sampler)) - reference) ** 2))
+                  for n in (16, 1024)]
+        assert errors[1] < errors[0] / 4, (sampler, errors)
+
+
+def test_local_to_world_matches_sh_rotation():
+    """The per-vertex fit rotation equals the general SH rotation matrix of each frame."""
+    normals = normalise_directions(np.random.default_rng(15).normal(size=(5, 3)))
+    frames = random_azimuth_frames(normals, 3, np.arange(5))
+    local = np.random.default_rng(16).normal(size=(5, 25))
+    world = LocalToWorld(5)(local, frames)
+    for i in range(5):
+        np.testing.assert_allclose(world[i], sh_rotation_matrix(frames[i], 5) @ local[i], atol=1e-12)
+
+
+def test_frames_are_orthonormal_even_at_the_poles():
+    normals = np.array([[0, 0, 1.0], [0, 0, -1.0], [1, 0, 0], [0, -1, 0], [1e-9, 0, -1]])
+    f = frames_from_normals(normalise_directions(normals))
+    for m in f:
+        np.testing.assert_allclose(m.T @ m, np.eye(3), atol=1e-12)
+        assert np.linalg.det(m) == pytest.approx(1.0)
+
+
+def test_progress_and_cancel():
+    v, t = grid()
+    points = np.zeros((50, 3))
+    normals = np.tile([0, 0, 1.0], (50, 1))
+    seen = []
+    bake_transfer(points, normals, embree(v, t), TransferSettings(rays=10), rays_per_block=100,
+                  workers=1, progress=lambda done, total: seen.append((done, total)))
+    assert seen[-1] == (50, 50) and len(seen) == 5
+    calls = []
+    with pytest.raises(BakeCancelled):
+        bake_transfer(points, normals, embree(v, t), TransferSettings(rays=10), rays_per_block=100,
+                      workers=1, should_cancel=lambda: calls.append(1) or len(calls) > 2)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"rays": 0}, "rays"), ({"rays": -5}, "rays"), ({"rays": MAX_RAYS + 1}, "rays"), ({"rays": 2.5}, "rays"),
+    ({"bands": 0}, "bands"), ({"bands": 6}, "bands"), ({"sampler": "halton"}, "sampler"),
+    ({"seed": -1}, "seed"), ({"offset_fraction": float("nan")}, "offset"),
+])
+def test_bad_settings_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        TransferSettings(**kwargs)
+
+
+def test_bad_points_and_normals_are_refused():
+    v, t = grid()
+    occ = embree(v, t)
+    with pytest.raises(ValueError, match="NaN"):
+        bake_transfer([[np.nan, 0, 0]], [[0, 0, 1]], occ, TransferSettings())
+    with pytest.raises(ValueError, match="zero length"):
+        bake_transfer([[0, 0, 0]], [[0, 0, 0]], occ, TransferSettings())
+    with pytest.raises(ValueError, match="no triangles"):
+        TriangleScene(np.zeros((3, 3)), np.zeros((0, 3), int))
+
+
+def test_merge_offsets_indices():
+    v, t = merge_triangle_sets([(np.zeros((3, 3)), [[0, 1, 2]]), (np.ones((3, 3)), [[0, 1, 2]])])
+    assert t.tolist() == [[0, 1, 2], [3, 4, 5]] and v.shape == (6, 3)

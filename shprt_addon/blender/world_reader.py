@@ -124,10 +124,10 @@ def _mapping_rotation(node):
             and getattr(source, "object", None) is None):
         return None, f"Mapping '{node.name}' is fed by {source.name}, not world directions"
     scale = np.array(node.inputs["Scale"].default_value)
-    location = np.array(node.inputs["Location"].default_value)
     if not (np.allclose(scale, scale[0]) and scale[0] > 0):
         return None, f"Mapping '{node.name}' has a non-uniform or negative scale"
-    if node.vector_type in {'POINT', 'TEXTURE'} and np.any(location != 0):
+    # VECTOR and NORMAL disable their Location socket: inputs["Location"] raises KeyError.
+    if node.vector_type in {'POINT', 'TEXTURE'} and np.any(np.array(node.inputs["Location"].default_value) != 0):
         return None, f"Mapping '{node.name}' has a location"
     r = np.array(Euler(node.inputs["Rotation"].default_value, 'XYZ').to_matrix())
     return (r.T if node.vector_type == 'TEXTURE' else r), ""

@@ -1,0 +1,206 @@
+"""Helpers for the bake tests: small scenes, attribute read-back, the bake and the CLI.
+
+Imported by tests/blender/test_bake_*.py (pytest puts this folder on sys.path).
+Every scene here is tiny (a few hundred vertices) so that a bake takes well
+under a second on two cores.
+"""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import bpy  # before bmesh, which is bpy's
+import bmesh
+import numpy as np
+import pytest
+from mathutils import Matrix
+
+from shprt_addon.blender import registration
+from shprt_addon.blender.bake_attributes import AO_NAME, METADATA_KEY, transfer_attribute_names
+from shprt_addon.blender.bake_runner import bake_objects
+from shprt_addon.core.sh_convolution import clamped_cosine_coefficients
+from shprt_addon.core.transfer import TransferSettings
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+#: pi * Y00 = sqrt(pi) / 2, spelled as interface.md spells it: AO = T0 / 0.886227.
+AO_DIVISOR = 0.886227
+
+#: T0 of an unoccluded point: A_0 Y_00 = pi * 0.282095 = sqrt(pi) / 2.
+T0_OPEN = math.sqrt(math.pi) / 2.0
+
+
+# --------------------------------------------------------------------------- Blender state
+
+def reset_blender():
+    """An empty file (no objects, no world) with the add-on's classes registered."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    if not registration.is_registered():
+        registration.register()
+    return bpy.context.scene
+
+
+@pytest.fixture
+def scene():
+    """A fresh, empty scene for one test (module-level: tests/blender/conftest.py may not exist)."""
+    return reset_blender()
+
+
+# --------------------------------------------------------------------------- meshes
+
+def _object_from_bmesh(bm, name, scene, smooth):
+    mesh = bpy.data.meshes.new(name)
+    bm.to_mesh(mesh)
+    bm.free()
+    if smooth:
+        mesh.shade_smooth()
+    else:
+        mesh.shade_flat()
+    obj = bpy.data.objects.new(name, mesh)
+    (scene.collection if scene is not None else bpy.context.scene.collection).objects.link(obj)
+    return obj
+
+
+def grid(scene, name="grid", segments=16, size=2.0, location=(0, 0, 0), smooth=False):
+    """A flat, upward-facing (+Z) square of side ``size`` with (segments + 1)^2 vertices."""
+    bm = bmesh.new()
+    bmesh.ops.create_grid(bm, x_segments=segments, y_segments=segments, size=size / 2,
+                          matrix=Matrix.Translation(location))
+    return _object_from_bmesh(bm, name, scene, smooth)
+
+
+def cube(scene, name="cube", size=1.0, location=(0, 0, 0), smooth=False, inward=False):
+    """A closed cube of 8 vertices (flat-shaded: its corners split 3 ways, CORNER domain)."""
+    bm = bmesh.new()
+    bmesh.ops.create_cube(bm, size=size, matrix=Matrix.Translation(location))
+    if inward:
+        bmesh.ops.reverse_faces(bm, faces=bm.faces[:])
+    return _object_from_bmesh(bm, name, scene, smooth)
+
+
+def uv_sphere(scene, name="sphere", segments=16, rings=8, radius=0.5, location=(0, 0, 0), smooth=True):
+    bm = bmesh.new()
+    bmesh.ops.create_uvsphere(bm, u_segments=segments, v_segments=rings, radius=radius,
+                              matrix=Matrix.Translation(location))
+    return _object_from_bmesh(bm, name, scene, smooth)
+
+
+def mesh_object(scene, name, vertices, faces, edges=(), smooth=False):
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(map(float, v)) for v in vertices], list(edges), [tuple(f) for f in faces])
+    mesh.update()
+    if smooth:
+        mesh.shade_smooth()
+    obj = bpy.data.objects.new(name, mesh)
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def collection(scene, name, objects=()):
+    """A child collection of the scene holding ``objects`` (linked there too)."""
+    coll = bpy.data.collections.new(name)
+    scene.collection.children.link(coll)
+    for obj in objects:
+        coll.objects.link(obj)
+    return coll
+
+
+# --------------------------------------------------------------------------- reading back
+
+def attribute_array(mesh, name):
+    """(elements, 4) float32 RGBA of a FLOAT_COLOR attribute."""
+    attribute = mesh.attributes[name]
+    out = np.empty(len(attribute.data) * 4, dtype=np.float32)
+    attribute.data.foreach_get("color", out)
+    return out.reshape(-1, 4)
+
+
+def transfer_of(mesh, bands=3):
+    """(elements, bands**2) float32 transfer read from SHPRT_T0 ...: coefficient 3j+c is T{j}[c]."""
+    columns = [attribute_array(mesh, name)[:, :3] for name in transfer_attribute_names(bands)]
+    return np.concatenate(columns, axis=1)[:, :bands * bands]
+
+
+def vertex_positions_world(obj):
+    mesh = obj.data
+    co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertices.foreach_get("co", co)
+    m = np.array(obj.matrix_world, dtype=np.float64)
+    return co.reshape(-1, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+
+
+def corner_vertices(mesh):
+    out = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", out)
+    return out
+
+
+#: How to read each attribute data type in bulk: (field, components, numpy dtype).
+_READERS = {
+    'FLOAT': ("value", 1, np.float32), 'INT': ("value", 1, np.int32), 'INT8': ("value", 1, np.int32),
+    'BOOLEAN': ("value", 1, bool), 'FLOAT_VECTOR': ("vector", 3, np.float32),
+    'FLOAT2': ("vector", 2, np.float32), 'FLOAT_COLOR': ("color", 4, np.float32),
+    'BYTE_COLOR': ("color", 4, np.float32), 'QUATERNION': ("value", 4, np.float32),
+    'INT32_2D': ("value", 2, np.int32),
+}
+
+
+def snapshot(mesh):
+    """Everything a bake may touch on a mesh, exactly: attributes (bytes), metadata, active names."""
+    attributes = {}
+    for attribute in mesh.attributes:
+        field, width, dtype = _READERS[attribute.data_type]
+        buf = np.empty(len(attribute.data) * width, dtype=dtype)
+        if len(buf):
+            attribute.data.foreach_get(field, buf)
+        attributes[attribute.name] = (attribute.domain, attribute.data_type, buf.tobytes())
+    metadata = mesh[METADATA_KEY].to_dict() if METADATA_KEY in mesh else None
+    colors = mesh.color_attributes
+    return {"attributes": attributes, "metadata": metadata, "active": colors.active_color_name,
+            "default": colors.default_color_name, "vertices": len(mesh.vertices)}
+
+
+def expected_open_transfer(normals, bands=3):
+    """A_l Y_lm(n): the transfer of a point that nothing occludes."""
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    return clamped_cosine_coefficients(n / np.linalg.norm(n, axis=1, keepdims=True), bands)
+
+
+# --------------------------------------------------------------------------- baking
+
+def bake(objects, bands=3, rays=64, seed=0, sampler="fibonacci", occluders=None, **kwargs):
+    """bake_objects on the current depsgraph with small settings; returns the BakeResult."""
+    settings = TransferSettings(bands=bands, rays=rays, seed=seed, sampler=sampler)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    return bake_objects(list(objects), depsgraph, settings, occluders, **kwargs)
+
+
+def save_blend(path):
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    return str(path)
+
+
+class CliResult:
+    def __init__(self, completed):
+        self.returncode = completed.returncode
+        self.stdout = completed.stdout
+        self.stderr = completed.stderr
+        self.shprt_lines = [line for line in completed.stderr.splitlines() if line.startswith("shprt:")]
+        self.errors = [line for line in self.shprt_lines if line.startswith("shprt: error:")]
+
+    def __repr__(self):
+        return f"CliResult(rc={self.returncode}, stderr={self.stderr[-2000:]!r})"
+
+
+def run_cli(*args, timeout=120):
+    """``python -m shprt_addon ARGS`` in a fresh process (bpy imports once per process)."""
+    completed = subprocess.run([sys.executable, "-m", "shprt_addon", *map(str, args)], cwd=REPO,
+                               capture_output=True, text=True, timeout=timeout)
+    return CliResult(completed)
+
+
+def read_json(path):
+    with open(path) as f:
+        return json.load(f)

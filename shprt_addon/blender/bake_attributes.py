@@ -100,12 +100,16 @@ def write_bakes(writes):
 
 
 def _restore_active(mesh, active, default):
-    """Keep the user's active and render color attributes where they were before the bake."""
+    """Keep the user's active and render color attributes where they were before the bake.
+
+    Blender makes the first color attribute added to a mesh with none its active and
+    render color; a mesh that had none (or had one of ours that this bake does not
+    write again) gets none back, so signed transfer data never becomes the render
+    color (which exporters write as COLOR_0) behind the user's back.
+    """
     colors = mesh.color_attributes
-    if active and active in colors:
-        colors.active_color_name = active
-    if default and default in colors:
-        colors.default_color_name = default
+    colors.active_color_name = active if active and active in colors else ""
+    colors.default_color_name = default if default and default in colors else ""
 
 
 def clear_bake(mesh):

@@ -273,3 +273,35 @@ def cap_truncation_error(half_angle_deg, radiance, bands, terms=400):
         i_l = (values[l - 1][0] - values[l + 1][0]) / (2 * l + 1)
         tail += a_l * (2 * l + 1) / 2 * i_l * values[l][1:]
     return radiance * float(np.abs(tail).max())
+
+
+# --------------------------------------------------------------------------- files
+
+def write_png16(path, width, height, value):
+    """A 16-bit RGB PNG of one constant ``value`` (0..65535), written by hand."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        body = kind + data
+        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body) & 0xFFFFFFFF)
+
+    row = b"\x00" + struct.pack(">H", value) * 3 * width
+    header = struct.pack(">IIBBBBB", width, height, 16, 2, 0, 0, 0)
+    with open(path, "wb") as f:
+        f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(row * height))
+                + chunk(b"IEND", b""))
+
+
+def srgb_decode(v):
+    """The sRGB EOTF (IEC 61966-2-1), in float64."""
+    v = np.asarray(v, dtype=np.float64)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+def assert_one_line_naming(error, *names):
+    """The error's message is one line and contains every one of ``names``."""
+    message = str(error)
+    assert message and "\n" not in message.strip(), message
+    for name in names:
+        assert name in message, f"{name!r} is not named in: {message}"

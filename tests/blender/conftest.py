@@ -44,8 +44,12 @@ def scene(addon):
     return current
 
 
-def run_cli(*args, timeout=180):
-    """Run ``python -m shprt_addon ARGS`` in a fresh process; returns the CompletedProcess."""
+@pytest.fixture
+def cli():
+    """Run ``python -m shprt_addon ARGS`` in a fresh process (bpy imports once per process)."""
     import subprocess
-    return subprocess.run([sys.executable, "-m", "shprt_addon", *map(str, args)], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout)
+
+    def run(*args, timeout=180):
+        return subprocess.run([sys.executable, "-m", "shprt_addon", *map(str, args)], cwd=REPO,
+                              capture_output=True, text=True, timeout=timeout)
+    return run

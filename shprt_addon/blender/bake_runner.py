@@ -69,6 +69,7 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     progress : callable(points_done, points_total); should_cancel : callable() -> bool.
     Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
     """
+    start_all = time.perf_counter()
     notes = []
     repaired = check_linked_duplicates(objects, make_single_user)
     if repaired:
@@ -96,7 +97,6 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
         if progress is not None:
             progress(done_before[0] + done, total)
 
-    start_all = time.perf_counter()
     results, writes, first_index = [], [], 0
     for target in targets:
         start = time.perf_counter()
@@ -113,8 +113,8 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
                          f"(loose vertices or degenerate faces) got zero transfer")
         first_index += samples.positions.shape[0]
         done_before[0] += samples.positions.shape[0]
-    seconds = time.perf_counter() - start_all
     write_bakes(writes)
+    seconds = time.perf_counter() - start_all      # reading, tracing and writing; no file I/O
     return BakeResult(results, total * settings.rays, seconds, occluder.name, notes)
 
 

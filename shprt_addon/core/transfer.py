@@ -56,8 +56,17 @@ RAY_OFFSET_FRACTION = 1e-5
 MAX_RAYS = 1 << 20
 
 #: Rays per block: large enough that Embree and numpy calls amortise their
-#: overhead, small enough that a block's arrays stay in cache-friendly megabytes.
-DEFAULT_RAYS_PER_BLOCK = 1 << 16
+#: overhead, small enough that a block's arrays stay a few megabytes.
+DEFAULT_RAYS_PER_BLOCK = 1 << 17
+
+#: The fixed sampler's local directions and the vertex frames are rounded to
+#: multiples of 2^-DIRECTION_GRID_BITS. Then every product of a frame entry and a
+#: direction component is a multiple of 2^-22 below 1, and a sum of three is below
+#: 2^24 units: exact in float32. So the world directions can come from one BLAS
+#: product, in any order, blocked any way, and still be bit-identical. The
+#: rounding turns a ray by at most ~0.05 degrees, far below the spacing of even
+#: 4096 rays (about 2 degrees).
+DIRECTION_GRID_BITS = 11
 
 
 class BakeCancelled(Exception):
@@ -85,6 +94,12 @@ class TransferSettings:
             raise ValueError(f"ray offset fraction must be finite and >= 0, got {self.offset_fraction!r}")
 
 
+def round_to_direction_grid(values):
+    """Values rounded to multiples of 2^-DIRECTION_GRID_BITS (see there)."""
+    scale = 2.0 ** DIRECTION_GRID_BITS
+    return np.round(np.asarray(values, dtype=np.float64) * scale) / scale
+
+
 def _fixed_point_bits(rays):
     """Bits below the point of the fixed-point grid: |Y| < 1 and sums of ``rays`` terms fit 52 bits."""
     return 51 - int(math.ceil(math.log2(rays + 1)))
@@ -109,7 +124,9 @@ class FixedDirectionTable:
 
     def __init__(self, rays, bands):
         bits = _fixed_point_bits(rays)
-        self.directions = fibonacci_hemisphere(rays)
+        self.grid_directions = round_to_direction_grid(fibonacci_hemisphere(rays)).astype(np.float32)
+        # The SH table is taken at the directions actually traced (in the local frame).
+        self.directions = self.grid_directions / np.linalg.norm(self.grid_directions, axis=1, keepdims=True)
         self.table = np.round(sh_basis(self.directions, bands) * 2.0 ** bits)
         self.scale = math.pi / rays * 2.0 ** -bits
         self.unoccluded_gap = unoccluded_local_transfer(bands) - self.table.sum(axis=0) * self.scale
@@ -146,12 +163,27 @@ class LocalToWorld:
         return world
 
 
-def _world_directions(frames, local):
-    """World directions R l: local (rays, 3) shared or (n, rays, 3) per point -> (n, rays, 3)."""
-    if local.ndim == 2:
-        local = local[None]
-    return (frames[:, None, :, 0] * local[..., 0, None] + frames[:, None, :, 1] * local[..., 1, None]
-            + frames[:, None, :, 2] * local[..., 2, None])
+def world_directions(frames, local):
+    """(n * rays, 3) float32 world directions R l of local (rays, 3) shared or (n, rays, 3) per point.
+
+    Component by component, each a sum of three (n, rays) products written into a
+    strided view of the interleaved output: elementwise (a point's directions never
+    depend on its block), float32 (what Embree takes), and with long inner loops.
+    """
+    n = frames.shape[0]
+    rays = local.shape[-2]
+    f = frames.astype(np.float32)
+    l = np.asarray(local, dtype=np.float32)
+    l = l[None] if l.ndim == 2 else l
+    out = np.empty((n, rays, 3), dtype=np.float32)
+    scratch = np.empty((n, rays), dtype=np.float32)
+    for j in range(3):
+        view = out[:, :, j]
+        np.multiply(f[:, j, 0, None], l[..., 0], out=view)
+        for k in (1, 2):
+            np.multiply(f[:, j, k, None], l[..., k], out=scratch)
+            np.add(view, scratch, out=view)
+    return out.reshape(-1, 3)
 
 
 def check_points_and_normals(points, normals):
@@ -178,6 +210,7 @@ class _BlockBaker:
         self.bands = settings.bands
         self.gap = unoccluded_local_transfer(self.bands)
         self.to_world = LocalToWorld(self.bands)
+        self._local = threading.local()
         if settings.sampler == "fibonacci":
             self.table = FixedDirectionTable(settings.rays, self.bands)
         else:
@@ -191,24 +224,51 @@ class _BlockBaker:
             return stratified_hemisphere(s.rays, s.seed, indices)
         return sobol_owen_hemisphere(s.rays, s.seed, indices)
 
+    def scratch(self, points):
+        """This thread's reusable ray buffers for ``points`` points.
+
+        Fresh multi-megabyte arrays per block cost page faults comparable to the
+        numpy work itself; each worker thread keeps its own buffers instead.
+        """
+        rays = self.settings.rays
+        buffers = getattr(self._local, "buffers", None)
+        if buffers is None or buffers[0].shape[0] < points:
+            buffers = (np.empty((points, rays, 4), dtype=np.float32),    # origins, padded to 16 bytes
+                       np.empty((points, rays, 3), dtype=np.float32),    # directions
+                       np.empty((points, rays), dtype=np.float64))       # visibility 0/1
+            self._local.buffers = buffers
+        return [b[:points] for b in buffers]
+
     def trace(self, start, stop):
         """Visibility (n, rays) float64 0/1, frames and local directions of points [start, stop)."""
         s = self.settings
+        count = stop - start
         indices = np.arange(self.first_index + start, self.first_index + stop, dtype=np.int64)
         normals = self.normals[start:stop]
         frames = random_azimuth_frames(normals, s.seed, indices)
-        local = self.local_directions(indices)
-        directions = _world_directions(frames, local).astype(np.float32).reshape(-1, 3)
-        lifted = (self.points[start:stop] - self.occluder.centre) + normals * self.offset
-        origins = np.repeat(lifted.astype(np.float32), s.rays, axis=0)
-        blocked = self.occluder.occluded(origins, directions).reshape(stop - start, s.rays)
-        return (~blocked).astype(np.float64), frames, local
+        origins, directions, visible = self.scratch(count)
+        # Each point's lifted origin, repeated over its rays as one 16-byte item.
+        lifted = np.zeros((count, 4), dtype=np.float32)
+        lifted[:, :3] = (self.points[start:stop] - self.occluder.centre) + normals * self.offset
+        origins.view(np.complex128)[..., 0][:] = lifted.view(np.complex128)
+        if s.sampler == "fibonacci":
+            # One exact float32 product per point (DIRECTION_GRID_BITS): R l for every fixed l.
+            grid_frames = np.ascontiguousarray(round_to_direction_grid(frames).astype(np.float32).transpose(0, 2, 1))
+            np.matmul(self.table.grid_directions[None], grid_frames, out=directions)
+            local = self.table.directions
+        else:
+            local = self.local_directions(indices)
+            directions[:] = world_directions(frames, local).reshape(count, s.rays, 3)
+        blocked = self.occluder.occluded(origins.reshape(-1, 4)[:, :3], directions.reshape(-1, 3))
+        np.logical_not(blocked.reshape(count, s.rays), out=visible, casting="unsafe")
+        return visible, frames, local
 
     def bake(self, start, stop):
         """(stop - start, bands**2) float64 world transfer of points [start, stop)."""
         visible, frames, local = self.trace(start, stop)
         fraction = visible.sum(axis=1, keepdims=True) / self.settings.rays   # an exact integer sum
         if self.settings.sampler == "fibonacci":
+            # Integer-valued table and 0/1 mask: the product is exact, blocked any way.
             local_t = (visible @ self.table.table) * self.table.scale + fraction * self.table.unoccluded_gap
             return self.to_world(local_t, frames)
         # Per-point directions: project in the local frame too (the basis of local

@@ -31,6 +31,8 @@ class EmbreeOccluder:
 
     def occluded(self, origins, directions):
         """(m,) bool: True where the ray from ``origins`` along ``directions`` hits a triangle."""
-        hits = self._scene.run(np.ascontiguousarray(origins, dtype=np.float32),
-                               np.ascontiguousarray(directions, dtype=np.float32), query='OCCLUDED')
+        # embreex reads float32 (m, 3) arrays through their strides, so a strided
+        # view (the bake's padded origins) goes in without a copy.
+        hits = self._scene.run(np.asarray(origins, dtype=np.float32),
+                               np.asarray(directions, dtype=np.float32), query='OCCLUDED')
         return hits != -1

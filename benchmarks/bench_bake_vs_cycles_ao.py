@@ -1,0 +1,131 @@
+"""Benchmark 2 of the Bake issue: equal-error speed against Cycles' own AO vertex bake.
+
+Scene: Suzanne subdivided three times (31k vertices), resting on a plane. A
+high-sample Cycles AO bake is the reference. Cycles, with adaptive sampling off,
+bakes AO at several sample counts; shprt bakes its full 9-coefficient transfer at
+several ray counts, and its AO is T_0 / 0.886227. For each, the AO RMSE against the
+reference (the reference's own noise removed in quadrature) and the wall time are
+recorded; the time each needs to reach the same RMSE is interpolated log-log, and
+the speed ratio is reported at two error levels.
+
+Usage: .venv/bin/python benchmarks/bench_bake_vs_cycles_ao.py [--reference-samples 1024] [--json OUT]
+"""
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import bpy  # noqa: E402
+from bench_scenes import suzanne_on_plane  # noqa: E402
+from shprt_addon.blender.bake_attributes import AO_NAME  # noqa: E402
+from shprt_addon.blender.bake_runner import bake_objects  # noqa: E402
+from shprt_addon.core.transfer import TransferSettings  # noqa: E402
+
+CYCLES_SAMPLES = [4, 16, 64, 256]
+SHPRT_RAYS = [16, 32, 64, 128, 256, 512, 1024]
+
+
+def cycles_ao(obj, samples):
+    """(v,) AO baked by Cycles into a FLOAT_COLOR POINT attribute, and the bake's wall time."""
+    scene = bpy.context.scene
+    scene.render.engine = 'CYCLES'
+    scene.cycles.device = 'CPU'
+    scene.cycles.samples = samples
+    scene.cycles.use_adaptive_sampling = False
+    scene.cycles.use_denoising = False
+    scene.render.bake.target = 'VERTEX_COLORS'
+    mesh = obj.data
+    name = f"cycles_ao_{samples}"
+    attribute = mesh.color_attributes.new(name, 'FLOAT_COLOR', 'POINT')
+    mesh.color_attributes.active_color = attribute
+    bpy.ops.object.select_all(action='DESELECT')
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    start = time.perf_counter()
+    bpy.ops.object.bake(type='AO', target='VERTEX_COLORS')
+    seconds = time.perf_counter() - start
+    values = np.empty(len(mesh.vertices) * 4, dtype=np.float32)
+    mesh.color_attributes[name].data.foreach_get("color", values)
+    return values.reshape(-1, 4)[:, 0].astype(np.float64), seconds
+
+
+def shprt_ao(obj, occluders, rays):
+    settings = TransferSettings(bands=3, rays=rays)
+    start = time.perf_counter()
+    bake_objects([obj], bpy.context.evaluated_depsgraph_get(), settings, occluders)
+    seconds = time.perf_counter() - start
+    values = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
+    obj.data.color_attributes[AO_NAME].data.foreach_get("color", values)
+    return values.reshape(-1, 4)[:, 0].astype(np.float64), seconds
+
+
+def time_at_error(rows, target):
+    """Log-log interpolation of seconds at RMSE ``target`` from rows of (rmse, seconds), or None."""
+    rows = sorted(rows, key=lambda r: -r[0])
+    for (e0, t0), (e1, t1) in zip(rows[:-1], rows[1:]):
+        if e1 <= target <= e0 and e0 > e1:
+            f = (math.log(target) - math.log(e0)) / (math.log(e1) - math.log(e0))
+            return math.exp(math.log(t0) + f * (math.log(t1) - math.log(t0)))
+    return None
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--reference-samples", type=int, default=1024)
+    parser.add_argument("--levels", type=int, default=3)
+    parser.add_argument("--json")
+    args = parser.parse_args()
+
+    suzanne, ground = suzanne_on_plane(args.levels)
+    bpy.context.scene.world = bpy.data.worlds.new("White")
+    bpy.context.scene.world.light_settings.distance = 1000.0     # AO rays reach past the scene
+    occluders = bpy.data.collections.new("Occluders")
+    occluders.objects.link(ground)
+    print(f"Suzanne: {len(suzanne.data.vertices):,} vertices; reference: Cycles AO at {args.reference_samples} spp")
+    reference, ref_seconds = cycles_ao(suzanne, args.reference_samples)
+    # Per-vertex noise of a cosine-weighted visibility estimate is sqrt(p(1-p)/N) for N
+    # independent samples; the reference's RMSE noise is that, averaged over vertices.
+    ref_noise = math.sqrt(np.mean(reference * (1 - reference)) / args.reference_samples)
+    print(f"  reference took {ref_seconds:.1f} s; its own RMS noise is about {ref_noise:.4f}")
+
+    def rmse(values):
+        raw = float(np.sqrt(np.mean((values - reference) ** 2)))
+        return math.sqrt(max(raw * raw - ref_noise * ref_noise, 0.0)), raw
+
+    cycles_rows, shprt_rows = [], []
+    for samples in CYCLES_SAMPLES:
+        ao, seconds = cycles_ao(suzanne, samples)
+        err, raw = rmse(ao)
+        cycles_rows.append({"samples": samples, "seconds": seconds, "rmse": err, "raw_rmse": raw})
+        print(f"  Cycles {samples:>5} spp: {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f})")
+    for rays in SHPRT_RAYS:
+        ao, seconds = shprt_ao(suzanne, occluders, rays)
+        err, raw = rmse(ao)
+        bias = float(np.mean(ao - reference))
+        shprt_rows.append({"rays": rays, "seconds": seconds, "rmse": err, "raw_rmse": raw, "bias": bias})
+        print(f"  shprt  {rays:>5} rays: {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f}), bias {bias:+.4f}")
+    results = {"vertices": len(suzanne.data.vertices), "reference_samples": args.reference_samples,
+               "reference_noise": ref_noise, "cycles": cycles_rows, "shprt": shprt_rows, "ratios": []}
+    levels = sorted({r["rmse"] for r in cycles_rows[1:3]}, reverse=True)
+    for level in levels:
+        tc = time_at_error([(r["rmse"], r["seconds"]) for r in cycles_rows], level)
+        ts = time_at_error([(r["rmse"], r["seconds"]) for r in shprt_rows], level)
+        ratio = tc / ts if tc and ts else None
+        results["ratios"].append({"rmse": level, "cycles_seconds": tc, "shprt_seconds": ts, "speedup": ratio})
+        print(f"  at RMSE {level:.4f}: Cycles {tc and round(tc, 2)} s, shprt {ts and round(ts, 3)} s, "
+              f"speed-up {ratio and round(ratio, 1)}x")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,100 @@
+"""Benchmark 1 of the Bake issue: bake rays/s divided by raw embreex occlusion rays/s.
+
+Same scene (Suzanne subdivided 3 times, over a plane), same rays, same process,
+same threads: the raw run traces exactly the rays the bake traces (they are
+generated once beforehand, block by block, and not timed), so the ratio measures
+everything the bake adds per ray: making directions and origins, projecting onto
+SH, rotating to world space. The goal is >= 0.95; below 0.85 is a defect.
+The machine is shared and noisy: each figure is the median of several
+alternating runs.
+
+Usage: .venv/bin/python benchmarks/bench_bake_vs_embree.py [--rays 256] [--runs 5] [--levels 3]
+"""
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import bpy  # noqa: E402
+from bench_scenes import suzanne_on_plane  # noqa: E402
+from shprt_addon.blender.bake_geometry import gather_targets  # noqa: E402
+from shprt_addon.core.transfer import DEFAULT_RAYS_PER_BLOCK, TransferSettings, _BlockBaker, bake_transfer  # noqa: E402
+from shprt_addon.raytrace.embree_occluder import EmbreeOccluder  # noqa: E402
+from shprt_addon.raytrace.triangle_scene import TriangleScene, merge_triangle_sets  # noqa: E402
+
+
+class _Recorder:
+    """Wraps an occluder and keeps the rays of each block (to replay them untimed)."""
+
+    def __init__(self, occluder):
+        self.inner, self.centre, self.diagonal = occluder, occluder.centre, occluder.diagonal
+        self.rays = []
+
+    def occluded(self, origins, directions):
+        self.rays.append((origins.copy(), directions.copy()))
+        return self.inner.occluded(origins, directions)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rays", type=int, default=256)
+    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--levels", type=int, default=3)
+    parser.add_argument("--sampler", default="fibonacci")
+    parser.add_argument("--workers", type=int, default=os.cpu_count())
+    parser.add_argument("--json")
+    args = parser.parse_args()
+
+    suzanne, ground = suzanne_on_plane(args.levels)
+    targets = gather_targets([suzanne, ground], bpy.context.evaluated_depsgraph_get())
+    vertices, triangles = merge_triangle_sets([(t.arrays.positions, t.arrays.triangles) for t in targets])
+    occluder = EmbreeOccluder(TriangleScene(vertices, triangles))
+    points = np.concatenate([t.samples.positions for t in targets])
+    normals = np.concatenate([t.samples.normals for t in targets])
+    settings = TransferSettings(rays=args.rays, sampler=args.sampler)
+    total_rays = points.shape[0] * args.rays
+
+    # The rays of the bake, block by block, exactly as bake_transfer makes them.
+    recorder = _Recorder(occluder)
+    bake_transfer(points, normals, recorder, settings, workers=1)
+    blocks = recorder.rays
+
+    def raw_run():
+        with ThreadPoolExecutor(args.workers) as pool:
+            list(pool.map(lambda block: occluder.occluded(*block), blocks))
+
+    def bake_run():
+        bake_transfer(points, normals, occluder, settings, workers=args.workers)
+
+    raw, bake = [], []
+    raw_run(), bake_run()                      # warm-up
+    for _ in range(args.runs):
+        for runner, times in ((raw_run, raw), (bake_run, bake)):
+            start = time.perf_counter()
+            runner()
+            times.append(time.perf_counter() - start)
+    raw_rate = total_rays / statistics.median(raw)
+    bake_rate = total_rays / statistics.median(bake)
+    row = {"triangles": int(triangles.shape[0]), "points": int(points.shape[0]), "rays_per_vertex": args.rays,
+           "sampler": args.sampler, "workers": args.workers, "rays": total_rays,
+           "raw_embree_rays_per_second": raw_rate, "bake_rays_per_second": bake_rate,
+           "ratio": bake_rate / raw_rate, "raw_seconds": raw, "bake_seconds": bake}
+    print(f"{triangles.shape[0]:,} triangles, {points.shape[0]:,} points x {args.rays} rays ({args.sampler}, "
+          f"{args.workers} threads): raw embreex {raw_rate / 1e6:.2f} M rays/s, bake {bake_rate / 1e6:.2f} M rays/s, "
+          f"ratio {bake_rate / raw_rate:.3f} (median of {args.runs})")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(row, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()

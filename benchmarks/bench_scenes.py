@@ -1,0 +1,25 @@
+"""Scenes the benchmarks build with bpy (nothing here is committed as data)."""
+
+import bpy
+
+
+def suzanne_on_plane(levels, plane_subdivisions=64):
+    """Reset bpy and build Suzanne subdivided ``levels`` times (applied), smooth, resting on a grid.
+
+    Returns (suzanne, ground) objects.
+    """
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=plane_subdivisions, y_subdivisions=plane_subdivisions,
+                                    size=6.0, location=(0, 0, 0))
+    ground = bpy.context.object
+    ground.name = "Ground"
+    bpy.ops.mesh.primitive_monkey_add(size=2.0, location=(0, 0, 1.0), rotation=(-0.35, 0, 0.3))
+    suzanne = bpy.context.object
+    suzanne.name = "Suzanne"
+    if levels:
+        modifier = suzanne.modifiers.new("Subdivision", 'SUBSURF')
+        modifier.levels = modifier.render_levels = levels
+        bpy.ops.object.modifier_apply(modifier="Subdivision")
+    for polygon in suzanne.data.polygons:
+        polygon.use_smooth = True
+    return suzanne, ground

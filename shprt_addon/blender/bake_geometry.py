@@ -12,6 +12,44 @@ GEOMETRY_TYPES = {'MESH', 'CURVE', 'FONT', 'SURFACE', 'META'}
 #: dropped from the occluders (it cannot block a ray) and counted.
 ZERO_AREA_FRACTION = 1e-14
 
+#: Coordinates at or beyond float32's range cannot be traced (the occluder scene is
+#: float32). Blender itself stores an infinite coordinate set from Python as this
+#: value, so it counts as infinite.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _finite_coordinates(positions):
+    return bool(np.all(np.isfinite(positions)) and np.all(np.abs(positions) < FLOAT32_MAX))
+
+
+def triangle_areas(positions, triangles):
+    """(t,) float64 areas of triangles (t, 3) of vertex indices into positions (v, 3)."""
+    a, b, c = positions[triangles[:, 0]], positions[triangles[:, 1]], positions[triangles[:, 2]]
+    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+
+
+def drop_normals_of_zero_area_vertices(arrays):
+    """Zero the corner normals of vertices that lie only on zero-area triangles.
+
+    Blender gives a zero-area face the normal +Z, which would make such vertices
+    trace as if they faced up; with a zero normal they get zero transfer and are
+    counted as degenerate (core/sample_points.py). The threshold is the object's own
+    ZERO_AREA_FRACTION of its squared diagonal. Returns how many vertices.
+    """
+    if arrays.triangles.shape[0] == 0:
+        return 0
+    used = np.unique(arrays.triangles)
+    span = arrays.positions[used].max(axis=0) - arrays.positions[used].min(axis=0)
+    diagonal = float(np.linalg.norm(span))
+    good = triangle_areas(arrays.positions, arrays.triangles) > ZERO_AREA_FRACTION * max(diagonal, 1e-300) ** 2
+    on_good = np.zeros(arrays.positions.shape[0], dtype=bool)
+    on_good[arrays.triangles[good].ravel()] = True
+    only_degenerate = np.zeros(arrays.positions.shape[0], dtype=bool)
+    only_degenerate[used] = ~on_good[used]
+    if np.any(only_degenerate):
+        arrays.corner_normals[only_degenerate[arrays.corner_vertices]] = 0.0
+    return int(only_degenerate.sum())
+
 
 class BakeInputError(ValueError):
     """The objects given to a bake cannot be baked as they are; the message says why and what to do."""
@@ -122,8 +160,9 @@ def gather_targets(objects, depsgraph, apply_modifiers=False):
             arrays, _, _ = _evaluated_arrays(obj, depsgraph)
         if arrays.triangles.shape[0] == 0:
             raise BakeInputError(f"object '{obj.name}' has no faces to bake")
-        if not np.all(np.isfinite(arrays.positions)):
+        if not _finite_coordinates(arrays.positions):
             raise BakeInputError(f"object '{obj.name}' has NaN or infinite vertex coordinates")
+        drop_normals_of_zero_area_vertices(arrays)
         targets.append(BakeTarget(obj, arrays))
     return targets
 
@@ -165,6 +204,9 @@ def occluder_triangles(objects, depsgraph):
         try:
             if mesh is not None and len(mesh.polygons):
                 arrays = mesh_arrays(mesh, instance.matrix_world)
+                if not _finite_coordinates(arrays.positions):
+                    raise BakeInputError(f"occluder object '{owner.original.name}' has NaN or infinite vertex "
+                                         f"coordinates; fix it or take it out of the occluder collection")
                 parts.append((arrays.positions, arrays.triangles))
         finally:
             obj.to_mesh_clear()
@@ -175,7 +217,5 @@ def drop_zero_area(vertices, triangles, diagonal):
     """Triangles with area above ZERO_AREA_FRACTION * diagonal^2, and how many were dropped."""
     if triangles.shape[0] == 0:
         return triangles, 0
-    a, b, c = vertices[triangles[:, 0]], vertices[triangles[:, 1]], vertices[triangles[:, 2]]
-    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    keep = area > ZERO_AREA_FRACTION * max(diagonal, 1e-300) ** 2
+    keep = triangle_areas(vertices, triangles) > ZERO_AREA_FRACTION * max(diagonal, 1e-300) ** 2
     return triangles[keep], int(triangles.shape[0] - keep.sum())

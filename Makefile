@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv demo test test-all test-slow bench sample-scene validate-manifest clean
+.PHONY: venv demo test test-all test-slow bench bench-slow sample-scene validate-manifest clean
 
 venv: $(STAMP)
 
@@ -21,7 +21,12 @@ demo: venv
 	@mkdir -p out
 	$(PY) -m shprt_addon project-env --scene sample_scenes/shprt_sample.blend \
 	    --json out/sample_light.json --preview out/sample_light.png
-	@echo "demo: wrote out/sample_light.json and out/sample_light.png (environment | 9-coefficient radiance | irradiance/pi)"
+	$(PY) -m shprt_addon bake sample_scenes/shprt_sample.blend --rays 256 \
+	    --save out/sample_baked.blend --report out/sample_bake_report.json
+	$(PY) -m shprt_addon render-preview out/sample_baked.blend --out out/sample_prt.png
+	@echo "demo: wrote out/sample_light.json, out/sample_light.png (environment | 9-coefficient radiance | irradiance/pi),"
+	@echo "      out/sample_baked.blend (SHPRT_T0..T2, SHPRT_AO on every mesh), out/sample_bake_report.json"
+	@echo "      and out/sample_prt.png (Cycles render of the PRT shading E/pi x grey, through the SHPRT Preview node group)"
 
 # The fast default suite (what CI runs).
 test: venv
@@ -35,6 +40,12 @@ test-all: venv
 
 bench: venv
 	$(PY) benchmarks/bench_projection.py
+	$(PY) benchmarks/bench_bake_vs_embree.py
+	$(PY) benchmarks/compare_samplers.py
+
+bench-slow: venv
+	$(PY) benchmarks/bench_bake_vs_cycles_ao.py
+	$(PY) benchmarks/bench_bake_million.py
 
 sample-scene: venv
 	$(PY) sample_scenes/build_sample_scene.py

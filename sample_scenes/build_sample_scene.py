@@ -88,7 +88,10 @@ def build_world(scene):
 
 
 def build_camera(scene):
-    bpy.ops.object.camera_add(location=(5.5, -5.5, 3.6), rotation=(math.radians(66), 0, math.radians(45)))
+    from mathutils import Vector
+    location, target = Vector((6.2, -7.0, 4.4)), Vector((-0.1, 0.0, 0.7))
+    rotation = (target - location).to_track_quat('-Z', 'Y').to_euler()
+    bpy.ops.object.camera_add(location=location, rotation=rotation)
     scene.camera = bpy.context.object
     scene.render.resolution_x, scene.render.resolution_y = 960, 540
 

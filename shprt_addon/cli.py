@@ -66,6 +66,14 @@ def build_parser():
     bake.add_argument("--save", metavar="OUT.blend", help="save the baked scene here")
     bake.add_argument("--gltf", metavar="OUT.glb", help="export glTF (arrives with the glTF issue)")
     bake.add_argument("--report", metavar="OUT.json", help="write the bake report as JSON")
+    preview = commands.add_parser("render-preview",
+                                  help="render a baked scene's PRT shading (E/pi x grey) with Cycles to a PNG")
+    preview.add_argument("blend", metavar="FILE.blend")
+    preview.add_argument("--out", metavar="OUT.png", required=True)
+    preview.add_argument("--width", type=int, default=640, help="image width (height from the scene's aspect)")
+    preview.add_argument("--samples", type=int, default=8, help="Cycles samples per pixel (anti-aliasing only)")
+    preview.add_argument("--standard-view", action="store_true",
+                         help="the Standard view transform (pixel = linear value, clipped) instead of the scene's")
     return parser
 
 
@@ -219,7 +227,48 @@ def run_bake(args):
     return 0
 
 
-COMMANDS = {"project-env": run_project_env, "bake": run_bake}
+def run_render_preview(args):
+    import bpy
+    from .blender.light_store import stored_light
+    from .blender.preview_material import preview_material, update_preview_light
+    from .blender.world_reader import WorldError, project_world
+
+    scene = _open_blend(args.blend)
+    if scene.camera is None:
+        raise CommandError(f"scene '{scene.name}' has no camera to render from")
+    light = stored_light(scene)
+    if light is None:
+        try:
+            light = project_world(scene, 3).coefficients
+        except WorldError as error:
+            raise CommandError(f"no stored light and {error}") from None
+    baked = [o for o in scene.objects if o.type == 'MESH' and "SHPRT_T0" in o.data.attributes]
+    if not baked:
+        raise CommandError(f"blend file '{args.blend}' has no baked meshes (no SHPRT_T0 attributes)")
+    update_preview_light(light)
+    material = preview_material()
+    for obj in baked:
+        obj.data.materials.clear()
+        obj.data.materials.append(material)
+    render = scene.render
+    aspect = render.resolution_y / render.resolution_x
+    render.resolution_x, render.resolution_y = args.width, max(1, round(args.width * aspect))
+    render.resolution_percentage = 100
+    render.engine = 'CYCLES'
+    scene.cycles.device = 'CPU'
+    scene.cycles.samples = args.samples
+    scene.cycles.use_denoising = False
+    if args.standard_view:
+        scene.view_settings.view_transform = 'Standard'
+    render.image_settings.file_format = 'PNG'
+    render.filepath = os.path.abspath(args.out)
+    os.makedirs(os.path.dirname(render.filepath), exist_ok=True)
+    bpy.ops.render.render(write_still=True)
+    print(f"shprt: rendered {len(baked)} baked object(s) to {args.out}")
+    return 0
+
+
+COMMANDS = {"project-env": run_project_env, "bake": run_bake, "render-preview": run_render_preview}
 
 
 def main(argv=None):

@@ -82,16 +82,21 @@ def write_bakes(writes):
     for mesh, _, values, _ in writes:
         if not np.all(np.isfinite(values)):
             raise FloatingPointError(f"mesh '{mesh.name}': the bake produced NaN or Inf; nothing was written")
+    # Blender changes the active and render color when color attributes are added or
+    # removed, so both are taken before anything is staged and put back either way.
+    chosen = [(mesh.color_attributes.active_color_name, mesh.color_attributes.default_color_name)
+              for mesh, _, _, _ in writes]
     staged = []
     try:
         for mesh, domain, values, _ in writes:
             staged.append((mesh, _stage(mesh, domain, attribute_payloads(values))))
-    except Exception:
+    except BaseException:
         for mesh, names in staged:
             _remove(mesh, names)
+        for (mesh, _, _, _), (active, default) in zip(writes, chosen):
+            _restore_active(mesh, active, default)
         raise
-    for (mesh, names), (_, _, _, metadata) in zip(staged, writes):
-        active, default = mesh.color_attributes.active_color_name, mesh.color_attributes.default_color_name
+    for (mesh, names), (_, _, _, metadata), (active, default) in zip(staged, writes, chosen):
         _remove(mesh, [n for n in owned_attribute_names(mesh) if not n.startswith(STAGING_PREFIX)])
         for name in names:
             mesh.attributes[name].name = ATTRIBUTE_PREFIX + name[len(STAGING_PREFIX):]

@@ -102,18 +102,33 @@ def _evaluated_arrays(obj, depsgraph):
 
 
 class BakeTarget:
-    """One object to bake: its mesh datablock, world-space arrays and the points to trace."""
+    """One object to bake: the mesh datablock its results go into, world-space arrays, the points to trace.
 
-    def __init__(self, obj, arrays):
+    ``mesh`` is the object's own mesh, or, when the bake repairs the object
+    (``--make-single-user``, ``--apply-modifiers``), a new mesh that is not yet the
+    object's: :func:`commit_targets` gives it to the object once everything is
+    written, and :func:`discard_targets` deletes it if the bake fails, so a failed or
+    cancelled bake leaves objects and meshes as they were.
+    """
+
+    def __init__(self, obj, arrays, mesh=None, clears_modifiers=False):
         self.object = obj
         self.name = obj.name
-        self.mesh = obj.data
+        self.mesh = obj.data if mesh is None else mesh
+        self.replaces_mesh = mesh is not None
+        self.clears_modifiers = clears_modifiers
         self.arrays = arrays
         self.samples = choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals)
 
 
 def check_linked_duplicates(objects, make_single_user):
-    """Refuse (or repair) objects sharing one mesh: one mesh cannot hold two objects' transfers."""
+    """Objects that share a mesh: one mesh cannot hold two objects' transfers.
+
+    Refuses them (BakeInputError), or with ``make_single_user`` returns the names of
+    the objects that will get their own copy of the mesh: every baked object sharing
+    one, except the last user left. Nothing is changed here (gather_targets makes the
+    copies, commit_targets assigns them).
+    """
     import bpy
     baked = {obj.name for obj in objects}
     problems = []
@@ -131,52 +146,89 @@ def check_linked_duplicates(objects, make_single_user):
             f"object '{obj.name}' shares mesh '{obj.data.name}' with {others} ({where}); one mesh "
             f"cannot hold two transfers: make them single-user (Object > Relation > Make Single User, "
             f"or --make-single-user)")
+    users_left = {}
     repaired = []
     for obj, _ in problems:
-        if obj.data.users > 1:
-            obj.data = obj.data.copy()
+        left = users_left.setdefault(obj.data.name, obj.data.users)
+        if left > 1:
+            users_left[obj.data.name] = left - 1
             repaired.append(obj.name)
     return repaired
 
 
-def gather_targets(objects, depsgraph, apply_modifiers=False):
-    """BakeTargets of mesh objects, read through the depsgraph; BakeInputError for what cannot be baked."""
+def gather_targets(objects, depsgraph, apply_modifiers=False, single_user=()):
+    """BakeTargets of mesh objects, read through the depsgraph; BakeInputError for what cannot be baked.
+
+    single_user : names of objects that get their own copy of their mesh (check_linked_duplicates).
+    The new meshes of repaired objects are made here but not assigned; on an error
+    they are deleted again before it propagates.
+    """
     if not objects:
         raise BakeInputError("no objects to bake: select mesh objects (or name them with --objects)")
     targets = []
-    for obj in objects:
-        if obj.type != 'MESH':
-            raise BakeInputError(f"object '{obj.name}' is a {obj.type.lower()}, not a mesh, so it cannot hold "
-                                 f"baked attributes; convert it to a mesh, or add it to the occluders to cast shadows")
-        arrays, eval_vertices, eval_corners = _evaluated_arrays(obj, depsgraph)
-        if (eval_vertices, eval_corners) != (len(obj.data.vertices), len(obj.data.loops)):
-            if not apply_modifiers:
-                names = ", ".join(m.name for m in obj.modifiers if m.show_viewport) or "?"
-                raise BakeInputError(
-                    f"object '{obj.name}': its modifiers ({names}) change the mesh's topology ({len(obj.data.vertices)} -> "
-                    f"{eval_vertices} vertices), so per-vertex transfer cannot be stored on its mesh; apply the "
-                    f"modifiers first (or use --apply-modifiers)")
-            _apply_modifiers(obj, depsgraph)
-            arrays, _, _ = _evaluated_arrays(obj, depsgraph)
-        if arrays.triangles.shape[0] == 0:
-            raise BakeInputError(f"object '{obj.name}' has no faces to bake")
-        if not _finite_coordinates(arrays.positions):
-            raise BakeInputError(f"object '{obj.name}' has NaN or infinite vertex coordinates")
-        drop_normals_of_zero_area_vertices(arrays)
-        targets.append(BakeTarget(obj, arrays))
+    try:
+        for obj in objects:
+            targets.append(_gather_target(obj, depsgraph, apply_modifiers, obj.name in single_user))
+    except BaseException:
+        discard_targets(targets)
+        raise
     return targets
 
 
-def _apply_modifiers(obj, depsgraph):
-    """Replace the object's mesh by its evaluated mesh and drop its modifiers (--apply-modifiers)."""
+def _gather_target(obj, depsgraph, apply_modifiers, single_user):
+    if obj.type != 'MESH':
+        raise BakeInputError(f"object '{obj.name}' is a {obj.type.lower()}, not a mesh, so it cannot hold "
+                             f"baked attributes; convert it to a mesh, or add it to the occluders to cast shadows")
+    arrays, eval_vertices, eval_corners = _evaluated_arrays(obj, depsgraph)
+    applies = (eval_vertices, eval_corners) != (len(obj.data.vertices), len(obj.data.loops))
+    if applies and not apply_modifiers:
+        names = ", ".join(m.name for m in obj.modifiers if m.show_viewport) or "?"
+        raise BakeInputError(
+            f"object '{obj.name}': its modifiers ({names}) change the mesh's topology ({len(obj.data.vertices)} -> "
+            f"{eval_vertices} vertices), so per-vertex transfer cannot be stored on its mesh; apply the "
+            f"modifiers first (or use --apply-modifiers)")
+    if arrays.triangles.shape[0] == 0:
+        raise BakeInputError(f"object '{obj.name}' has no faces to bake")
+    if not _finite_coordinates(arrays.positions):
+        raise BakeInputError(f"object '{obj.name}' has NaN or infinite vertex coordinates")
+    drop_normals_of_zero_area_vertices(arrays)
+    if applies:
+        return BakeTarget(obj, arrays, _evaluated_mesh_copy(obj, depsgraph), clears_modifiers=True)
+    if single_user:
+        return BakeTarget(obj, arrays, obj.data.copy())
+    return BakeTarget(obj, arrays)
+
+
+def _evaluated_mesh_copy(obj, depsgraph):
+    """A new mesh datablock holding the object's evaluated mesh (what --apply-modifiers makes its mesh)."""
     import bpy
     evaluated = obj.evaluated_get(depsgraph)
-    new_mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=depsgraph)
-    old = obj.data
-    obj.modifiers.clear()
-    obj.data = new_mesh
-    new_mesh.name = old.name
-    depsgraph.update()
+    return bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=depsgraph)
+
+
+def commit_targets(targets):
+    """Give repaired objects their new meshes (dropping applied modifiers); call once everything is written."""
+    import bpy
+    for target in targets:
+        if not target.replaces_mesh:
+            continue
+        obj, old = target.object, target.object.data
+        if target.clears_modifiers:
+            obj.modifiers.clear()
+        obj.data = target.mesh
+        if old.users == 0:               # an applied mesh nobody else uses: the new one takes its name
+            name = old.name
+            bpy.data.meshes.remove(old)
+            target.mesh.name = name
+
+
+def discard_targets(targets):
+    """Delete the not-yet-assigned meshes of repaired objects (a bake that failed or was cancelled)."""
+    import bpy
+    for target in targets:
+        if target.replaces_mesh and target.mesh is not None and target.mesh.users == 0:
+            bpy.data.meshes.remove(target.mesh)
+            target.mesh = None
 
 
 def occluder_objects(collection):

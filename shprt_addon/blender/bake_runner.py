@@ -18,8 +18,8 @@ from ..core.transfer import bake_transfer
 from ..raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ..raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from .bake_attributes import write_bakes
-from .bake_geometry import (BakeInputError, check_linked_duplicates, drop_zero_area, gather_targets,
-                            occluder_objects, occluder_triangles)
+from .bake_geometry import (BakeInputError, check_linked_duplicates, commit_targets, discard_targets,
+                            drop_zero_area, gather_targets, occluder_objects, occluder_triangles)
 
 SLOW_BACKEND_WARNING = ("embreex is not available in this Python: baking with Blender's BVHTree, "
                         "which is tens of times slower; install the extension build that bundles embreex")
@@ -74,8 +74,19 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     repaired = check_linked_duplicates(objects, make_single_user)
     if repaired:
         notes.append(f"made single-user: {', '.join(repaired)}")
-        depsgraph.update()
-    targets = gather_targets(objects, depsgraph, apply_modifiers)
+    # Repairs (single-user copies, applied modifiers) make new meshes that the objects
+    # get only once every attribute is written; any failure before deletes them.
+    targets = gather_targets(objects, depsgraph, apply_modifiers, repaired)
+    try:
+        return _bake_targets(targets, depsgraph, settings, occluder_collection, backend, progress, should_cancel,
+                             workers, notes, start_all)
+    except BaseException:
+        discard_targets(targets)
+        raise
+
+
+def _bake_targets(targets, depsgraph, settings, occluder_collection, backend, progress, should_cancel, workers,
+                  notes, start_all):
     parts = [(t.arrays.positions, t.arrays.triangles) for t in targets]
     extra = [o for o in occluder_objects(occluder_collection) if o.name not in {t.name for t in targets}]
     parts += occluder_triangles(extra, depsgraph)
@@ -114,6 +125,7 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
         first_index += samples.positions.shape[0]
         done_before[0] += samples.positions.shape[0]
     write_bakes(writes)
+    commit_targets(targets)
     seconds = time.perf_counter() - start_all      # reading, tracing and writing; no file I/O
     return BakeResult(results, total * settings.rays, seconds, occluder.name, notes)
 

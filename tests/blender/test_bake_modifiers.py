@@ -89,6 +89,7 @@ def test_topology_changing_modifier_cli_refuses_then_applies(scene, tmp_path):
     bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
     obj = bpy.data.objects["subdivided"]
     assert len(obj.data.vertices) == 49 and len(obj.modifiers) == 0
+    assert obj.data.name == "subdivided", "the applied mesh takes the old, now unused, mesh's name"
     stored = transfer_of(obj.data)
     assert stored.shape == (49, 9)
     np.testing.assert_allclose(stored, np.broadcast_to(expected_open_transfer([[0, 0, 1]])[0], stored.shape),

@@ -18,7 +18,6 @@ the same world.
 """
 
 import glob
-import math
 import os
 import tempfile
 
@@ -46,15 +45,12 @@ BLUR_MARGIN = 2.5
 BLUR = (1 / 8, 3 / 4, 1 / 8)
 
 
-def test_environment(width, height, seed=0):
+def noisy_environment(width, height, seed=0):
     """(h, w, 3): a smooth colour gradient, a bright oblique cap, 20 % texel noise."""
     d = equirect_directions(width, height)
     pixels = 1.0 + 0.5 * d
     pixels += ws.equirect_cap(width, height, (0.8, -0.48, 0.36), 10.0, 20.0)
     return pixels * (1.0 + 0.2 * np.random.default_rng(seed).random((height, width, 1)))
-
-
-test_environment.__test__ = False      # a helper, not a test
 
 
 def blurred(pixels):
@@ -97,7 +93,7 @@ def direct_then_rendered(scene, pixels, interpolation, force, bands=3, render_wi
 
 def test_render_fallback_equals_direct_path_linear(scene):
     """Linear interpolation: render and direct differ by the bilinear blur, and no more."""
-    pixels = test_environment(*RENDER_SIZE)
+    pixels = noisy_environment(*RENDER_SIZE)
     direct, rendered = direct_then_rendered(scene, pixels, 'Linear', force_render_by_value_node)
     model = project_equirect(blurred(pixels), 3).coefficients
     blur_effect = np.abs(model - direct).max()
@@ -111,7 +107,7 @@ def test_render_fallback_equals_direct_path_linear(scene):
 
 def test_render_fallback_equals_direct_path_closest(scene):
     """Closest interpolation, forced to render by a Mix shader: equal to rounding."""
-    pixels = test_environment(*RENDER_SIZE, seed=1)
+    pixels = noisy_environment(*RENDER_SIZE, seed=1)
     direct, rendered = direct_then_rendered(scene, pixels, 'Closest', force_render_by_mix_shader)
     assert np.abs(rendered - direct).max() < CLOSEST_RELATIVE * direct[0].max()
     # One column of shift (1.4 degrees about Z) would be far outside that tolerance:
@@ -135,7 +131,7 @@ def test_render_of_world_hidden_from_camera_still_gives_its_light(scene):
 
     The render also leaves no datablock and no temporary file behind.
     """
-    pixels = test_environment(64, 32)
+    pixels = noisy_environment(64, 32)
     world = ws.environment_world(scene, ws.float_image("env", pixels), interpolation='Closest')
     direct = project_world(scene, 3).coefficients
     force_render_by_value_node(world)

@@ -1,6 +1,7 @@
 """Helpers for the bake tests: small scenes, attribute read-back, the bake and the CLI.
 
-Imported by tests/blender/test_bake_*.py (pytest puts this folder on sys.path).
+Imported by tests/blender/test_bake_*.py (pytest puts this folder on sys.path); the
+tests take their clean state from conftest.py's ``scene`` fixture.
 Every scene here is tiny (a few hundred vertices) so that a bake takes well
 under a second on two cores.
 """
@@ -14,10 +15,8 @@ import sys
 import bpy  # before bmesh, which is bpy's
 import bmesh
 import numpy as np
-import pytest
 from mathutils import Matrix
 
-from shprt_addon.blender import registration
 from shprt_addon.blender.bake_attributes import AO_NAME, METADATA_KEY, transfer_attribute_names
 from shprt_addon.blender.bake_runner import bake_objects
 from shprt_addon.core.sh_convolution import clamped_cosine_coefficients
@@ -35,17 +34,9 @@ T0_OPEN = math.sqrt(math.pi) / 2.0
 # --------------------------------------------------------------------------- Blender state
 
 def reset_blender():
-    """An empty file (no objects, no world) with the add-on's classes registered."""
+    """An empty file (no objects, no world), for module-scoped set-ups; tests use conftest's ``scene``."""
     bpy.ops.wm.read_homefile(use_empty=True)
-    if not registration.is_registered():
-        registration.register()
     return bpy.context.scene
-
-
-@pytest.fixture
-def scene():
-    """A fresh, empty scene for one test (module-level: tests/blender/conftest.py may not exist)."""
-    return reset_blender()
 
 
 # --------------------------------------------------------------------------- meshes
@@ -96,6 +87,21 @@ def mesh_object(scene, name, vertices, faces, edges=(), smooth=False):
     obj = bpy.data.objects.new(name, mesh)
     scene.collection.objects.link(obj)
     return obj
+
+
+def constant_world(scene, colour, strength=1.0):
+    """A world of constant radiance colour * strength (Background node only)."""
+    world = bpy.data.worlds.new("Constant")
+    scene.world = world
+    world.use_nodes = True
+    nodes = world.node_tree.nodes
+    nodes.clear()
+    background = nodes.new('ShaderNodeBackground')
+    background.inputs['Color'].default_value = (*colour, 1.0)
+    background.inputs['Strength'].default_value = strength
+    output = nodes.new('ShaderNodeOutputWorld')
+    world.node_tree.links.new(background.outputs['Background'], output.inputs['Surface'])
+    return world
 
 
 def collection(scene, name, objects=()):

@@ -12,7 +12,6 @@ from shprt_addon.blender import bake_attributes
 from shprt_addon.blender.bake_geometry import BakeInputError
 from shprt_addon.core.transfer import BakeCancelled
 from bake_scenes import bake, cube, grid, mesh_object, snapshot, transfer_of
-from bake_scenes import scene  # noqa: F401  (fixture)
 
 pytestmark = pytest.mark.blender
 

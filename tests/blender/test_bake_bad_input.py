@@ -20,7 +20,6 @@ from mathutils import Matrix
 from shprt_addon.blender.bake_geometry import BakeInputError
 from bake_scenes import (T0_OPEN, attribute_array, bake, collection, cube, expected_open_transfer, grid, mesh_object,
                          read_json, reset_blender, run_cli, save_blend, snapshot, transfer_of, vertex_positions_world)
-from bake_scenes import scene  # noqa: F401  (fixture)
 
 pytestmark = pytest.mark.blender
 
@@ -31,7 +30,7 @@ FLOAT32_ATOL = float(np.finfo(np.float32).eps)
 # --------------------------------------------------------------------------- one file of bad objects
 
 @pytest.fixture(scope="module")
-def bad_blend(tmp_path_factory):
+def bad_blend(addon, tmp_path_factory):
     """A .blend with a good grid and one object of each bad kind (built once for the CLI cases)."""
     scene = reset_blender()
     grid(scene, "good", segments=4)

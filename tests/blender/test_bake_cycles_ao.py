@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from bake_scenes import attribute_array, bake, grid, uv_sphere
-from bake_scenes import scene  # noqa: F401  (fixture)
 
 pytestmark = pytest.mark.blender
 

@@ -17,7 +17,6 @@ import pytest
 import shprt_addon
 from bake_scenes import (AO_DIVISOR, attribute_array, bake, corner_vertices, cube, expected_open_transfer, grid,
                          snapshot, transfer_of, uv_sphere)
-from bake_scenes import scene  # noqa: F401  (fixture)
 
 pytestmark = pytest.mark.blender
 

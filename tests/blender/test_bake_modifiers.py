@@ -7,7 +7,6 @@ import pytest
 from shprt_addon.blender.bake_geometry import BakeInputError
 from bake_scenes import (T0_OPEN, bake, collection, expected_open_transfer, grid, read_json, run_cli, save_blend,
                          snapshot, transfer_of)
-from bake_scenes import scene  # noqa: F401  (fixture)
 
 pytestmark = pytest.mark.blender
 

@@ -15,7 +15,6 @@ import pytest
 from shprt_addon.blender.bake_attributes import clear_bake
 from bake_scenes import (T0_OPEN, attribute_array, bake, collection, cube, expected_open_transfer, grid,
                          transfer_of, vertex_positions_world)
-from bake_scenes import scene  # noqa: F401  (fixture)
 
 pytestmark = pytest.mark.blender
 

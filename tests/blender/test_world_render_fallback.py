@@ -34,7 +34,8 @@ from shprt_addon.core.equirect import equirect_directions
 RENDER_SIZE = (256, 128)
 #: Relative to L00: the Closest render equals the image except where one of a
 #: pixel's 64 jittered samples crosses into the neighbouring texel (0.7 % of the
-#: pixels of a random image); measured 4e-6 of L00, allowed 25 times that.
+#: pixels of a random image); measured 1.7e-5 of L00 on the noisy test image
+#: (4e-6 on a smoother one), allowed 6 times that.
 CLOSEST_RELATIVE = 1e-4
 #: |render - direct| may be up to this many times the effect of the [1/8, 3/4, 1/8]
 #: blur on the coefficients. Measured 1.38 times on the test image (0.94 on one with

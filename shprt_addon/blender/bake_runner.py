@@ -71,6 +71,12 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     """
     start_all = time.perf_counter()
     notes = []
+    # An object named twice (--objects A,A) is baked once: twice would stage two sets
+    # of attributes on one mesh and leave them named SHPRT_T0.001 ...
+    unique = {}
+    for obj in objects:
+        unique.setdefault(obj.name, obj)
+    objects = list(unique.values())
     repaired = check_linked_duplicates(objects, make_single_user)
     if repaired:
         notes.append(f"made single-user: {', '.join(repaired)}")

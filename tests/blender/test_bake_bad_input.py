@@ -91,6 +91,8 @@ CLI_REFUSALS = [
     (["--objects", " , "], ["no objects to bake"]),
     (["--objects", "good,missing_one"], ["'missing_one'"]),
     (["--objects", "good", "--occluders", "NoSuchCollection"], ["'NoSuchCollection'"]),
+    (["--objects", "good", "--seed", "-1"], ["seed", "-1"]),
+    (["--objects", "good", "--workers", "0"], ["--workers", "0"]),
 ]
 
 
@@ -329,3 +331,41 @@ def test_linked_duplicates_in_process(scene):
     assert low.data != high.data and low.data.users == 1 and high.data.users == 1
     assert not np.array_equal(transfer_of(low.data), transfer_of(high.data))
     assert any("made single-user" in n for n in result.notes)
+
+
+def test_an_object_named_twice_is_baked_once(scene, tmp_path):
+    """--objects good,good bakes 'good' once: its attributes are SHPRT_T0 ... (not SHPRT_T0.001 from a second
+    staging on the same mesh), the report lists it once, and its lone grid is unoccluded."""
+    grid(scene, "good", segments=4)
+    blend = save_blend(tmp_path / "twice.blend")
+    out, report = tmp_path / "out.blend", tmp_path / "report.json"
+    result = run_cli("bake", blend, "--objects", "good,good", "--rays", 16, "--save", out, "--report", report)
+    assert result.returncode == 0, result
+    assert [o["name"] for o in read_json(report)["objects"]] == ["good"]
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    mesh = bpy.data.objects["good"].data
+    assert sorted(a.name for a in mesh.attributes if a.name.startswith("SHPRT_")) == \
+        ["SHPRT_AO", "SHPRT_T0", "SHPRT_T1", "SHPRT_T2"]
+    np.testing.assert_allclose(transfer_of(mesh), np.broadcast_to(expected_open_transfer([[0, 0, 1]])[0], (25, 9)),
+                               rtol=0, atol=FLOAT32_ATOL)
+
+
+def test_collection_instance_in_the_occluders_casts_shadows(scene):
+    """An empty instancing a collection (whose cube is in no scene collection) casts the cube's shadow from
+    the occluder collection: the grid under it is as dark as under a real cube there, bit for bit."""
+    ground = grid(scene, "ground", segments=8, size=2.0)
+    source = bpy.data.collections.new("Source")
+    source.objects.link(bpy.data.objects.new("instanced_cube", cube(scene, "real_cube", size=0.6).data.copy()))
+    instancer = bpy.data.objects.new("instancer", None)
+    instancer.instance_type = 'COLLECTION'
+    instancer.instance_collection = source
+    instancer.location = (0, 0, 0.45)
+    real = bpy.data.objects["real_cube"]
+    real.location = (0, 0, 0.45)
+    scene.collection.objects.unlink(real)
+    bake([ground], rays=128, occluders=collection(scene, "Real", [real]))
+    with_real = transfer_of(ground.data).copy()
+    bake([ground], rays=128, occluders=collection(scene, "Instances", [instancer]))
+    with_instance = transfer_of(ground.data)
+    assert with_instance[:, 0].min() < 0.5 * T0_OPEN
+    assert np.array_equal(with_instance, with_real)

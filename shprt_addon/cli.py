@@ -28,9 +28,16 @@ def _bands(text):
     return value
 
 
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr (interface.md), still exit status 2."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"shprt: error: {self.prog.split()[-1]}: {message}\n")
+
+
 def build_parser():
-    parser = argparse.ArgumentParser(prog="python -m shprt_addon",
-                                     description="Spherical-harmonics PRT for Blender scenes.")
+    parser = OneLineArgumentParser(prog="python -m shprt_addon",
+                                   description="Spherical-harmonics PRT for Blender scenes.")
     commands = parser.add_subparsers(dest="command", required=True)
     env = commands.add_parser("project-env", help="project an environment to SH light coefficients")
     source = env.add_mutually_exclusive_group(required=True)

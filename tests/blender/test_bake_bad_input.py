@@ -104,8 +104,6 @@ def test_cli_refuses_bad_input_cleanly(bad_blend, tmp_path, args, names):
 
 
 @pytest.mark.parametrize("bands", ["0", "6"])
-@pytest.mark.xfail(strict=True, reason="bug (cli.build_parser, outside run_bake): argparse rejects --bands "
-                   "with its usage text and 'python -m shprt_addon bake: error:', not one 'shprt: error:' line")
 def test_cli_refuses_bad_band_counts_cleanly(bad_blend, tmp_path, bands):
     """--bands 0 and --bands 6 are refused like every other bad input: exit 2 and one 'shprt: error:' line
     naming bands, nothing written."""

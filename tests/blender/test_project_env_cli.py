@@ -130,11 +130,6 @@ def test_hdri_with_nan_texel_is_one_line(scene, cli, tmp_path):
     assert_cli_error(cli("project-env", "--hdri", path), "image 'nan.exr'", "NaN or Inf")
 
 
-ARGPARSE_BUG = ("cli.py lets argparse report bad arguments: a usage block of several lines and "
-                "'python -m shprt_addon project-env: error: ...', not one 'shprt: error:' line")
-
-
-@pytest.mark.xfail(strict=True, reason=ARGPARSE_BUG)
 @pytest.mark.parametrize("bands", [0, 6])
 def test_bands_out_of_range_is_one_line(cli, tmp_path, bands):
     result = cli("project-env", "--hdri", tmp_path / "any.exr", "--bands", bands)
@@ -142,6 +137,5 @@ def test_bands_out_of_range_is_one_line(cli, tmp_path, bands):
     assert_cli_error(result, "bands", str(bands))
 
 
-@pytest.mark.xfail(strict=True, reason=ARGPARSE_BUG)
 def test_no_source_is_one_line(cli):
     assert_cli_error(cli("project-env"), "--hdri", "--scene")

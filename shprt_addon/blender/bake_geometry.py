@@ -238,8 +238,12 @@ def occluder_objects(collection):
     return [o for o in collection.all_objects if o.type in GEOMETRY_TYPES or o.instance_type != 'NONE']
 
 
-def occluder_triangles(objects, depsgraph):
-    """World-space (vertices, triangles) of occluder objects and the instances they make."""
+def occluder_triangles(objects, depsgraph, cast=None):
+    """World-space (vertices, triangles) of occluder objects and the instances they make.
+
+    cast : optional set, filled with the names of the objects whose geometry went in
+    (the occluders themselves and the objects they instance).
+    """
     wanted = {o.original.name if hasattr(o, "original") else o.name for o in objects}
     parts = []
     for instance in depsgraph.object_instances:
@@ -249,6 +253,8 @@ def occluder_triangles(objects, depsgraph):
         obj = instance.object
         if obj.type not in GEOMETRY_TYPES:
             continue
+        if cast is not None:
+            cast.update((owner.original.name, obj.original.name))
         try:
             mesh = obj.to_mesh()
         except RuntimeError:

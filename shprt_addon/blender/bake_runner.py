@@ -18,8 +18,8 @@ from ..core.transfer import bake_transfer
 from ..raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ..raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from .bake_attributes import write_bakes
-from .bake_geometry import (BakeInputError, check_linked_duplicates, commit_targets, discard_targets,
-                            drop_zero_area, gather_targets, occluder_objects, occluder_triangles)
+from .bake_geometry import (GEOMETRY_TYPES, BakeInputError, check_linked_duplicates, commit_targets,
+                            discard_targets, drop_zero_area, gather_targets, occluder_objects, occluder_triangles)
 
 SLOW_BACKEND_WARNING = ("embreex is not available in this Python: baking with Blender's BVHTree, "
                         "which is tens of times slower; install the extension build that bundles embreex")
@@ -95,7 +95,14 @@ def _bake_targets(targets, depsgraph, settings, occluder_collection, backend, pr
                   notes, start_all):
     parts = [(t.arrays.positions, t.arrays.triangles) for t in targets]
     extra = [o for o in occluder_objects(occluder_collection) if o.name not in {t.name for t in targets}]
-    parts += occluder_triangles(extra, depsgraph)
+    cast = set()
+    parts += occluder_triangles(extra, depsgraph, cast)
+    hidden = sorted(o.name for o in extra if o.name not in cast and o.type in GEOMETRY_TYPES and not o.visible_get())
+    if hidden:
+        # The depsgraph does not evaluate hidden objects, so they cannot cast shadows:
+        # say so rather than bake a silently unshadowed result.
+        shown = ", ".join(f"'{n}'" for n in hidden[:5]) + (" ..." if len(hidden) > 5 else "")
+        notes.append(f"{len(hidden)} occluder object(s) hidden in the view layer cast no shadow: {shown}")
     vertices, triangles = merge_triangle_sets(parts)
     scene = TriangleScene(vertices, triangles)
     kept, dropped = drop_zero_area(vertices, triangles, scene.diagonal)

@@ -164,3 +164,42 @@ def test_occluder_collection_casts_the_same_shadow_and_gets_nothing(scene):
     assert np.array_equal(alone, together)
     assert not [a.name for a in box.data.attributes if a.name.startswith("SHPRT_")]
     assert "shprt" not in box.data
+
+
+@pytest.mark.parametrize("hide", ["hide_set", "hide_viewport", "exclude_collection"])
+def test_hidden_occluder_is_reported_not_silently_dropped(scene, hide):
+    """The depsgraph does not evaluate hidden objects, so a hidden occluder casts no shadow; the bake must say
+    so in a note naming it (the grid is then unoccluded, exactly)."""
+    ground, box = _shadow_scene(scene)
+    scene.collection.objects.unlink(box)
+    occluders = collection(scene, "Occluders", [box])
+    if hide == "hide_set":
+        box.hide_set(True)
+    elif hide == "hide_viewport":
+        box.hide_viewport = True
+    else:
+        bpy.context.view_layer.layer_collection.children["Occluders"].exclude = True
+    bpy.context.view_layer.update()
+    result = bake([ground], rays=64, occluders=occluders)
+    assert any("hidden" in note and "'box'" in note for note in result.notes), result.notes
+    assert np.abs(transfer_of(ground.data)[:, 0] - T0_OPEN).max() <= FLOAT32_ATOL
+
+
+def test_hidden_source_of_a_visible_instance_is_not_reported(scene):
+    """A hidden collection whose objects are instanced by a visible empty in the occluders does cast shadows
+    (through the instance), so no 'hidden' note names it."""
+    ground = grid(scene, "ground", segments=8, size=2.0)
+    source = collection(scene, "Source", [cube(scene, "source_cube", size=0.6)])
+    scene.collection.objects.unlink(bpy.data.objects["source_cube"])
+    instancer = bpy.data.objects.new("instancer", None)
+    instancer.instance_type = 'COLLECTION'
+    instancer.instance_collection = source
+    instancer.location = (0, 0, 0.45)
+    occluders = collection(scene, "Occluders", [instancer])
+    scene.collection.children.unlink(source)
+    occluders.children.link(source)
+    bpy.context.view_layer.layer_collection.children["Occluders"].children["Source"].exclude = True
+    bpy.context.view_layer.update()
+    result = bake([ground], rays=64, occluders=occluders)
+    assert transfer_of(ground.data)[:, 0].min() < 0.5 * T0_OPEN
+    assert not any("hidden" in note for note in result.notes), result.notes

@@ -92,6 +92,7 @@ CLI_REFUSALS = [
     (["--objects", "good,missing_one"], ["'missing_one'"]),
     (["--objects", "good", "--occluders", "NoSuchCollection"], ["'NoSuchCollection'"]),
     (["--objects", "good", "--seed", "-1"], ["seed", "-1"]),
+    (["--objects", "good", "--hdri", "/nonexistent/sky.exr"], ["'/nonexistent/sky.exr'"]),
     (["--objects", "good", "--workers", "0"], ["--workers", "0"]),
 ]
 

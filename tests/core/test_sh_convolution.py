@@ -1,0 +1,98 @@
+"""Irradiance convolution, deringing windows and the light's range check."""
+
+import math
+
+import numpy as np
+import pytest
+
+from shprt_addon.core.env_projection import project_equirect
+from shprt_addon.core.sh_basis import sh_basis
+from shprt_addon.core.sh_convolution import (apply_window, clamped_cosine_band_factor,
+                                             clamped_cosine_coefficients, irradiance, irradiance_range,
+                                             window_factors)
+from shprt_addon.core.sh_rotation import rotate_sh, sh_rotation_matrix, sh_rotation_matrix_by_quadrature
+from shprt_addon.core.sphere_points import fibonacci_sphere, gauss_sphere_quadrature
+
+
+def test_band_factors_closed_forms():
+    """A_0 = pi, A_1 = 2pi/3, A_2 = pi/4, A_3 = 0, A_4 = -pi/24 (Ramamoorthi and Hanrahan 2001)."""
+    expected = [math.pi, 2 * math.pi / 3, math.pi / 4, 0.0, -math.pi / 24, 0.0]
+    assert [clamped_cosine_band_factor(l) for l in range(6)] == pytest.approx(expected, abs=1e-15)
+
+
+def test_clamped_cosine_projection_by_quadrature():
+    """Projecting max(0, n.w) numerically gives A_l Y_lm(n); the kink limits a 400-degree rule to ~1e-5."""
+    n = np.array([[0.36, -0.48, 0.8]])
+    dirs, weights = gauss_sphere_quadrature(400)
+    numeric = (sh_basis(dirs, 5) * weights[:, None]).T @ np.maximum(dirs @ n[0], 0.0)
+    np.testing.assert_allclose(numeric, clamped_cosine_coefficients(n, 5)[0], atol=2e-5)
+
+
+def test_constant_light_gives_pi_times_radiance():
+    c = np.zeros((9, 3))
+    c[0] = np.array([1.0, 2.0, 0.5]) * math.sqrt(4 * math.pi)
+    e = irradiance(c, fibonacci_sphere(50))
+    np.testing.assert_allclose(e, np.tile([math.pi, 2 * math.pi, 0.5 * math.pi], (50, 1)), rtol=1e-12)
+    r = irradiance_range(c)
+    assert not r["negative"] and r["contrast"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_window_values():
+    """Hanning and Lanczos with width w = bands + 1 = 4 at l = 1, 2; 'none' is all ones."""
+    h = window_factors(3, "hanning")
+    assert h[[0, 1, 4]] == pytest.approx([1.0, (1 + math.cos(math.pi / 4)) / 2, 0.5])
+    z = window_factors(3, "lanczos")
+    assert z[[0, 1, 4]] == pytest.approx([1.0, math.sin(math.pi / 4) / (math.pi / 4), math.sin(math.pi / 2) / (math.pi / 2)])
+    assert np.all(window_factors(5, "none") == 1.0)
+    with pytest.raises(ValueError, match="window"):
+        window_factors(3, "kaiser")
+
+
+def test_bright_sun_rings_and_windows_trade_ringing_for_contrast():
+    """A 1e5 sun over a dark sky: 3-band irradiance goes negative (about -3.7% of its peak);
+    Hanning and Lanczos make the dip shallower relative to the peak, and cost contrast."""
+    sky = np.full((64, 128, 3), 0.05)
+    sky[50:52, 30:32] = 1e5
+    light = project_equirect(sky, 3).coefficients
+    raw = irradiance_range(light)
+    assert raw["negative"] and raw["min_luminance"] / raw["max_luminance"] < -0.03
+    for window in ("hanning", "lanczos"):
+        windowed = irradiance_range(light, window)
+        assert windowed["min_luminance"] / windowed["max_luminance"] > raw["min_luminance"] / raw["max_luminance"]
+        assert windowed["contrast"] < raw["contrast"]
+    # The reported direction of the minimum really is where the irradiance is lowest.
+    lowest = irradiance(light, np.array([raw["min_direction"]])) @ [0.2126, 0.7152, 0.0722]
+    assert lowest[0] == pytest.approx(raw["min_luminance"])
+
+
+def test_window_commutes_with_rotation():
+    """Windows act per band and rotations mix only within a band, so the order does not matter."""
+    q, _ = np.linalg.qr(np.random.default_rng(1).normal(size=(3, 3)))
+    q *= np.sign(np.linalg.det(q))
+    c = np.random.default_rng(2).normal(size=(25, 3))
+    np.testing.assert_allclose(apply_window(rotate_sh(c, q), "hanning"), rotate_sh(apply_window(c, "hanning"), q),
+                               atol=1e-12)
+
+
+@pytest.mark.parametrize("bands", [1, 2, 3, 4, 5])
+def test_rotation_fit_equals_quadrature_and_is_orthogonal(bands):
+    q, _ = np.linalg.qr(np.random.default_rng(bands).normal(size=(3, 3)))
+    q *= np.sign(np.linalg.det(q))
+    m = sh_rotation_matrix(q, bands)
+    np.testing.assert_allclose(m, sh_rotation_matrix_by_quadrature(q, bands), atol=1e-12)
+    np.testing.assert_allclose(m @ m.T, np.eye(bands * bands), atol=1e-12)
+
+
+def test_rotation_moves_a_feature_to_r_d():
+    """The SH of the basis at d0, rotated by R, is the SH of the basis at R d0."""
+    q, _ = np.linalg.qr(np.random.default_rng(9).normal(size=(3, 3)))
+    q *= np.sign(np.linalg.det(q))
+    d0 = np.array([[0.6, 0.0, 0.8]])
+    np.testing.assert_allclose(rotate_sh(sh_basis(d0, 4)[0], q), sh_basis(d0 @ q.T, 4)[0], atol=1e-12)
+
+
+def test_rotation_refuses_reflections_and_bad_shapes():
+    with pytest.raises(ValueError, match="rotation"):
+        sh_rotation_matrix(np.diag([1.0, 1.0, -1.0]), 3)
+    with pytest.raises(ValueError, match="3x3"):
+        sh_rotation_matrix(np.eye(4), 3)

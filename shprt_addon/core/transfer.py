@@ -137,9 +137,12 @@ class LocalToWorld:
 
     For a frame R (local -> world), the world function is g(w) = f(R^T w); it is
     band-limited, so its coefficients are pinv(Y(D)) g(D) for a fixed, well-spread
-    set D of 2 * bands**2 directions, and g(d_i) = Y(R^T d_i) . f. All sums run in
-    explicit loops of elementwise operations, so a point's result never depends on
-    which other points share its block (no BLAS blocking reorders its sums).
+    set D of 2 * bands**2 directions, and g(d_i) = Y(R^T d_i) . f.
+
+    Every sum here runs along a short fixed axis of one point's own data (batched
+    matmul over points, einsum without optimisation), never across points, so a
+    point's result does not depend on which other points share its block; the
+    chunking tests hold that.
     """
 
     def __init__(self, bands):
@@ -149,18 +152,11 @@ class LocalToWorld:
 
     def __call__(self, local, frames):
         """local : (n, B^2) float64; frames : (n, 3, 3). Returns (n, B^2) float64."""
-        d = self.fit_directions
-        # R^T d_i for every point: component j is sum_m d_i[m] R[m, j].
-        turned = (d[None, :, 0, None] * frames[:, None, 0, :] + d[None, :, 1, None] * frames[:, None, 1, :]
-                  + d[None, :, 2, None] * frames[:, None, 2, :])                  # (n, K, 3)
-        basis = sh_basis(turned.reshape(-1, 3), self.bands).reshape(local.shape[0], len(d), -1)
-        values = basis[:, :, 0] * local[:, None, 0]
-        for k in range(1, local.shape[1]):
-            values = values + basis[:, :, k] * local[:, None, k]                # (n, K)
-        world = values[:, 0, None] * self.projector[None, :, 0]
-        for i in range(1, values.shape[1]):
-            world = world + values[:, i, None] * self.projector[None, :, i]
-        return world
+        count, k = local.shape[0], len(self.fit_directions)
+        turned = np.matmul(self.fit_directions[None], frames)          # row i: (R^T d_i)^T
+        basis = sh_basis(turned.reshape(-1, 3), self.bands).reshape(count, k, -1)
+        values = np.einsum("pkb,pb->pk", basis, local)                 # g(d_i) per point
+        return np.einsum("pk,bk->pb", values, self.projector)
 
 
 def world_directions(frames, local):

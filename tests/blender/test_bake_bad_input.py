@@ -224,10 +224,16 @@ MIRROR_SIGMA = T0_OPEN * math.sqrt(2) / (2 * math.sqrt(MIRROR_RAYS))
 #: the difference of the twins.
 MIRROR_SIGMA_ANY = math.pi * MAX_ABS_Y * math.sqrt(2) / math.sqrt(MIRROR_RAYS)
 
+#: The RMS over 304 corners of differences with sigma <= the bound is at most the
+#: bound in expectation, with a relative spread of ~sqrt(2 / 304) = 8 %: 1.25 x is
+#: over 3 spreads above it. A single corner may stray up to MAX_SIGMAS.
+RMS_SLACK = 1.25
+MAX_SIGMAS = 5.0
+
 
 def test_negative_scale_gives_the_mirrored_transfer(scene):
     """An object mirrored by scale (-1, 1, 1) bakes as the mirror image of its twin: T0 at corresponding
-    corners agrees within Monte Carlo bounds (RMS within 1.25 sigma, every corner within 5 sigma), and
+    corners agrees within Monte Carlo bounds (RMS within RMS_SLACK sigma, every corner within MAX_SIGMAS), and
     the full transfer is the twin's with the x-odd coefficients (Y11, Y2-2, Y21) negated. Normals
     transformed without the mirror would point into the floor and darken everything."""
     original = bpy.data.objects.new("original", _bracket_mesh("original"))
@@ -244,13 +250,14 @@ def test_negative_scale_gives_the_mirrored_transfer(scene):
     a, b = transfer_of(original.data).astype(np.float64), transfer_of(mirrored.data).astype(np.float64)
     assert a[:, 0].min() < 0.5 * T0_OPEN, "the object must shadow itself"
     difference = b[:, 0] - a[:, 0]
-    assert np.sqrt(np.mean(difference ** 2)) <= 1.25 * MIRROR_SIGMA
-    assert np.abs(difference).max() <= 5 * MIRROR_SIGMA
+    assert np.sqrt(np.mean(difference ** 2)) <= RMS_SLACK * MIRROR_SIGMA
+    assert np.abs(difference).max() <= MAX_SIGMAS * MIRROR_SIGMA
     flip = np.ones(9)
     flip[[3, 4, 7]] = -1
     full = b - a * flip
-    assert np.sqrt(np.mean(full ** 2)) <= 1.25 * MIRROR_SIGMA_ANY
-    assert np.sqrt(np.mean((b - a) ** 2)) > 1.5 * MIRROR_SIGMA_ANY, "without the flip the twins must differ"
+    assert np.sqrt(np.mean(full ** 2)) <= RMS_SLACK * MIRROR_SIGMA_ANY
+    assert np.sqrt(np.mean((b - a) ** 2)) > 1.2 * RMS_SLACK * MIRROR_SIGMA_ANY, \
+        "without the flip the twins must differ by more than the tolerance, or the flip check means nothing"
 
 
 # --------------------------------------------------------------------------- non-mesh objects
@@ -268,6 +275,8 @@ def test_text_in_the_occluder_collection_casts_shadows(scene):
     assert np.abs(transfer_of(ground.data)[:, 0] - T0_OPEN).max() <= FLOAT32_ATOL
     bake([ground], rays=256, occluders=occluders)
     t0 = transfer_of(ground.data)[:, 0]
+    # Letters 0.15 above the grid: the deepest point loses well over a third of its sky,
+    # and a band of vertices under the strokes is visibly darker.
     assert t0.min() < 0.6 * T0_OPEN
     assert np.count_nonzero(t0 < 0.9 * T0_OPEN) >= 10
     assert "shprt" not in text_curve

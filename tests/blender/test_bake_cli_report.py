@@ -24,6 +24,10 @@ RAYS = 32
 CONSTANT_RTOL = 1e-5
 CONSTANT_ATOL = 1e-5
 
+#: The bake of 49 points x 32 rays takes milliseconds; the process around it
+#: (importing bpy, reading the file) takes most of a second.
+BAKE_SHARE_OF_WALL = 0.5
+
 
 def _two_object_file(path):
     ground = grid(bpy.context.scene, "ground", segments=4)        # 25 vertices, POINT: 25 points
@@ -99,5 +103,5 @@ def test_report_seconds_is_the_bake_not_the_file_work(scene, tmp_path):
     wall = time.perf_counter() - start
     assert result.returncode == 0, result
     report = read_json(report_path)
-    assert report["seconds"] < 0.5 * wall
+    assert report["seconds"] < BAKE_SHARE_OF_WALL * wall
     assert sum(o["seconds"] for o in report["objects"]) <= report["seconds"]

@@ -113,12 +113,17 @@ def _under_the_box(ground):
 
 SHADOW_RAYS = 4096
 
+#: From a far corner of the grid the cube is 1.4 away, about 16 degrees above the
+#: horizon: it covers < 0.25 sr, weighted by cos(zenith) < 0.3, so it blocks < 0.025
+#: of the cosine-weighted hemisphere; with the Monte Carlo allowance AO > 0.95.
+FAR_CORNER_AO_MIN = 0.95
+
 
 def test_cube_casts_its_known_shadow_when_baked_together(scene):
     """Baked as one group, the cube darkens the grid: under its footprint the grid's AO is
     1 - F (F the form factor of the cube's bottom square, 0.77 at the centre), within SIGMA_COUNT
-    Monte Carlo bounds; away from the cube the grid is unaffected (AO of the far corners is 1 within the
-    same bound)."""
+    Monte Carlo bounds; away from the cube the grid is hardly affected (AO of the far corners is above
+    FAR_CORNER_AO_MIN)."""
     ground, box = _shadow_scene(scene)
     bake([ground, box], rays=SHADOW_RAYS)
     p, inside = _under_the_box(ground)
@@ -128,7 +133,7 @@ def test_cube_casts_its_known_shadow_when_baked_together(scene):
     np.testing.assert_allclose(ao[inside], expected, rtol=0, atol=SIGMA_COUNT * mc_bound(SHADOW_RAYS))
     far = np.all(np.abs(p[:, :2]) == 1.0, axis=1)
     assert far.sum() == 4
-    assert np.all(ao[far] > 1 - SIGMA_COUNT * mc_bound(SHADOW_RAYS) - 0.01)
+    assert np.all(ao[far] > FAR_CORNER_AO_MIN)
 
 
 def test_baked_apart_there_is_no_shadow(scene):

@@ -175,6 +175,8 @@ def _bake_light(scene, args):
         except WorldError as error:
             print(f"shprt: note: no light for the report: {error}", file=sys.stderr)
             return None, None
+    for note in light.notes:
+        print(f"shprt: note: {note}", file=sys.stderr)
     store_light(scene, light.coefficients, light.origin)
     return light.coefficients.tolist(), light.origin
 

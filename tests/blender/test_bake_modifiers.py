@@ -93,3 +93,29 @@ def test_topology_changing_modifier_cli_refuses_then_applies(scene, tmp_path):
     assert stored.shape == (49, 9)
     np.testing.assert_allclose(stored, np.broadcast_to(expected_open_transfer([[0, 0, 1]])[0], stored.shape),
                                rtol=0, atol=FLOAT32_ATOL)
+
+
+def test_a_reordering_modifier_with_the_same_counts_is_refused(scene):
+    """A Geometry Nodes 'Sort Elements' keeps the counts but renumbers vertices: writing the
+    evaluated order onto the original mesh would put transfers on the wrong vertices."""
+    import bpy
+    from shprt_addon.blender.bake_geometry import BakeInputError, gather_targets
+
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=3, y_subdivisions=3)
+    grid = bpy.context.object
+    tree = bpy.data.node_groups.new("Reverse", 'GeometryNodeTree')
+    tree.interface.new_socket("Geometry", in_out='INPUT', socket_type='NodeSocketGeometry')
+    tree.interface.new_socket("Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
+    group_in, group_out = tree.nodes.new('NodeGroupInput'), tree.nodes.new('NodeGroupOutput')
+    sort = tree.nodes.new('GeometryNodeSortElements')
+    index = tree.nodes.new('GeometryNodeInputIndex')
+    negate = tree.nodes.new('ShaderNodeMath')
+    negate.operation = 'MULTIPLY'
+    negate.inputs[1].default_value = -1.0
+    tree.links.new(index.outputs[0], negate.inputs[0])
+    tree.links.new(negate.outputs[0], sort.inputs["Sort Weight"])
+    tree.links.new(group_in.outputs[0], sort.inputs["Geometry"])
+    tree.links.new(sort.outputs[0], group_out.inputs[0])
+    grid.modifiers.new("Reverse", 'NODES').node_group = tree
+    with pytest.raises(BakeInputError, match="'Grid'.*Reverse"):
+        gather_targets([grid], bpy.context.evaluated_depsgraph_get())

@@ -47,7 +47,7 @@ class _Recorder:
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rays", type=int, default=256)
-    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--runs", type=int, default=9)
     parser.add_argument("--levels", type=int, default=3)
     parser.add_argument("--sampler", default="fibonacci")
     parser.add_argument("--workers", type=int, default=os.cpu_count())
@@ -84,13 +84,15 @@ def main():
             times.append(time.perf_counter() - start)
     raw_rate = total_rays / statistics.median(raw)
     bake_rate = total_rays / statistics.median(bake)
+    # Each pair ran back to back, so the ratio of a pair sees the same machine load.
+    paired = statistics.median(r / b for r, b in zip(raw, bake))
     row = {"triangles": int(triangles.shape[0]), "points": int(points.shape[0]), "rays_per_vertex": args.rays,
            "sampler": args.sampler, "workers": args.workers, "rays": total_rays,
            "raw_embree_rays_per_second": raw_rate, "bake_rays_per_second": bake_rate,
-           "ratio": bake_rate / raw_rate, "raw_seconds": raw, "bake_seconds": bake}
+           "ratio": paired, "raw_seconds": raw, "bake_seconds": bake}
     print(f"{triangles.shape[0]:,} triangles, {points.shape[0]:,} points x {args.rays} rays ({args.sampler}, "
           f"{args.workers} threads): raw embreex {raw_rate / 1e6:.2f} M rays/s, bake {bake_rate / 1e6:.2f} M rays/s, "
-          f"ratio {bake_rate / raw_rate:.3f} (median of {args.runs})")
+          f"ratio {paired:.3f} (median of {args.runs} back-to-back pairs)")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(row, f, indent=2)

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .bands import check_bands
+from .blas_threads import single_threaded_blas
 from .hemisphere_sampling import (check_sampler, fibonacci_hemisphere, sobol_owen_hemisphere,
                                   stratified_hemisphere)
 from .sh_basis import sh_basis
@@ -137,7 +138,8 @@ class LocalToWorld:
 
     For a frame R (local -> world), the world function is g(w) = f(R^T w); it is
     band-limited, so its coefficients are pinv(Y(D)) g(D) for a fixed, well-spread
-    set D of 2 * bands**2 directions, and g(d_i) = Y(R^T d_i) . f.
+    set D of bands**2 + 2 Fibonacci directions (condition number <= 2.4 up to 5
+    bands: the fit is exact, only rounding scales with it), and g(d_i) = Y(R^T d_i) . f.
 
     Every sum here runs along a short fixed axis of one point's own data (batched
     matmul over points, einsum without optimisation), never across points, so a
@@ -147,7 +149,7 @@ class LocalToWorld:
 
     def __init__(self, bands):
         self.bands = bands
-        self.fit_directions = fibonacci_sphere(2 * bands * bands)
+        self.fit_directions = fibonacci_sphere(bands * bands + 2)
         self.projector = np.linalg.pinv(sh_basis(self.fit_directions, bands))   # (B^2, K)
 
     def __call__(self, local, frames):
@@ -334,7 +336,8 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
             if cancelled.is_set():
                 break
     else:
-        with ThreadPoolExecutor(max_workers=workers) as pool:
+        # Our threads already fill the cores: BLAS threads would only spin against them.
+        with single_threaded_blas(), ThreadPoolExecutor(max_workers=workers) as pool:
             pending = [pool.submit(run, block) for block in blocks]
             for future in pending:
                 future.result()

@@ -13,9 +13,11 @@ import subprocess
 import sys
 
 import bpy  # before bmesh, which is bpy's
+
 import bmesh
 import numpy as np
 from mathutils import Matrix
+from world_scenes import constant_world  # noqa: F401  (bake tests build constant worlds too)
 
 from shprt_addon.blender.bake_attributes import AO_NAME, METADATA_KEY, transfer_attribute_names
 from shprt_addon.blender.bake_runner import bake_objects
@@ -87,21 +89,6 @@ def mesh_object(scene, name, vertices, faces, edges=(), smooth=False):
     obj = bpy.data.objects.new(name, mesh)
     scene.collection.objects.link(obj)
     return obj
-
-
-def constant_world(scene, colour, strength=1.0):
-    """A world of constant radiance colour * strength (Background node only)."""
-    world = bpy.data.worlds.new("Constant")
-    scene.world = world
-    world.use_nodes = True
-    nodes = world.node_tree.nodes
-    nodes.clear()
-    background = nodes.new('ShaderNodeBackground')
-    background.inputs['Color'].default_value = (*colour, 1.0)
-    background.inputs['Strength'].default_value = strength
-    output = nodes.new('ShaderNodeOutputWorld')
-    world.node_tree.links.new(background.outputs['Background'], output.inputs['Surface'])
-    return world
 
 
 def collection(scene, name, objects=()):

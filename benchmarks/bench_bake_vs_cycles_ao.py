@@ -1,7 +1,9 @@
 """Benchmark 2 of the Bake issue: equal-error speed against Cycles' own AO vertex bake.
 
-Scene: Suzanne subdivided three times (31k vertices), resting on a plane. A
-high-sample Cycles AO bake is the reference. Cycles, with adaptive sampling off,
+Scene: Suzanne subdivided three times (31k vertices), resting on a plane. The
+reference is the mean of two high-sample Cycles AO bakes with different seeds;
+half the RMS of their difference is the reference's own noise (Cycles' samples are
+low-discrepancy, so the independent-sample formula would overstate it). Cycles, with adaptive sampling off,
 bakes AO at several sample counts; shprt bakes its full 9-coefficient transfer at
 several ray counts, and its AO is T_0 / 0.886227. For each, the AO RMSE against the
 reference (the reference's own noise removed in quadrature) and the wall time are
@@ -33,17 +35,18 @@ CYCLES_SAMPLES = [4, 16, 64, 256]
 SHPRT_RAYS = [16, 32, 64, 128, 256, 512, 1024]
 
 
-def cycles_ao(obj, samples):
+def cycles_ao(obj, samples, seed=0):
     """(v,) AO baked by Cycles into a FLOAT_COLOR POINT attribute, and the bake's wall time."""
     scene = bpy.context.scene
     scene.render.engine = 'CYCLES'
     scene.cycles.device = 'CPU'
+    scene.cycles.seed = seed
     scene.cycles.samples = samples
     scene.cycles.use_adaptive_sampling = False
     scene.cycles.use_denoising = False
     scene.render.bake.target = 'VERTEX_COLORS'
     mesh = obj.data
-    name = f"cycles_ao_{samples}"
+    name = f"cycles_ao_{samples}_{seed}"
     attribute = mesh.color_attributes.new(name, 'FLOAT_COLOR', 'POINT')
     mesh.color_attributes.active_color = attribute
     bpy.ops.object.select_all(action='DESELECT')
@@ -90,11 +93,11 @@ def main():
     occluders = bpy.data.collections.new("Occluders")
     occluders.objects.link(ground)
     print(f"Suzanne: {len(suzanne.data.vertices):,} vertices; reference: Cycles AO at {args.reference_samples} spp")
-    reference, ref_seconds = cycles_ao(suzanne, args.reference_samples)
-    # Per-vertex noise of a cosine-weighted visibility estimate is sqrt(p(1-p)/N) for N
-    # independent samples; the reference's RMSE noise is that, averaged over vertices.
-    ref_noise = math.sqrt(np.mean(reference * (1 - reference)) / args.reference_samples)
-    print(f"  reference took {ref_seconds:.1f} s; its own RMS noise is about {ref_noise:.4f}")
+    first, ref_seconds = cycles_ao(suzanne, args.reference_samples, seed=101)
+    second, _ = cycles_ao(suzanne, args.reference_samples, seed=202)
+    reference = 0.5 * (first + second)
+    ref_noise = 0.5 * float(np.sqrt(np.mean((first - second) ** 2)))   # RMS noise of the mean of two
+    print(f"  each reference bake took {ref_seconds:.1f} s; the reference's own RMS noise is {ref_noise:.4f}")
 
     def rmse(values):
         raw = float(np.sqrt(np.mean((values - reference) ** 2)))
@@ -114,7 +117,8 @@ def main():
         print(f"  shprt  {rays:>5} rays: {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f}), bias {bias:+.4f}")
     results = {"vertices": len(suzanne.data.vertices), "reference_samples": args.reference_samples,
                "reference_noise": ref_noise, "cycles": cycles_rows, "shprt": shprt_rows, "ratios": []}
-    levels = sorted({r["rmse"] for r in cycles_rows[1:3]}, reverse=True)
+    # The two error levels: Cycles' own at 64 and 256 samples per pixel.
+    levels = [r["rmse"] for r in cycles_rows if r["samples"] in (64, 256)]
     for level in levels:
         tc = time_at_error([(r["rmse"], r["seconds"]) for r in cycles_rows], level)
         ts = time_at_error([(r["rmse"], r["seconds"]) for r in shprt_rows], level)

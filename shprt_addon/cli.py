@@ -60,8 +60,12 @@ def build_parser():
     bake.add_argument("--hdri", metavar="IMAGE", help="light the bake and the report with this image instead of the world")
     bake.add_argument("--bands", type=_bands, default=3, help="SH bands (default 3)")
     bake.add_argument("--rays", type=int, default=256, help="shadow rays per vertex (default 256)")
-    bake.add_argument("--method", default="float", choices=["float", "M1", "M2", "M3", "M4"],
-                      help="storage method (default float; M1-M4 arrive with compression)")
+    bake.add_argument("--method", default="float", choices=["float", "M1", "M2", "M3", "M4", "auto"],
+                      help="storage: float, the seed's M1 (9 bytes), M2/M3 (6), M4 (4), or auto (--budget bits)")
+    bake.add_argument("--quantizer", default="midrise", choices=["midrise", "midtread"],
+                      help="uniform quantizer of M1-M4 (default midrise: range ends, so the DC level, exact)")
+    bake.add_argument("--budget", type=int, default=48, choices=[32, 48, 64],
+                      help="bits per vertex of --method auto (default 48)")
     bake.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     bake.add_argument("--sampler", default="fibonacci", choices=["fibonacci", "stratified", "sobol"],
                       help="ray directions (default fibonacci)")
@@ -187,8 +191,12 @@ def run_bake(args):
     from .blender.bake_runner import bake_objects
     from .core.transfer import TransferSettings
 
-    if args.method != "float":
-        raise CommandError(f"--method {args.method} is not available yet: this version stores float transfer only")
+    from .core.compression import CompressionSettings
+    try:
+        compression = CompressionSettings(args.method, args.quantizer, args.budget)
+        compression.check_bands(args.bands)
+    except ValueError as error:
+        raise CommandError(str(error)) from None
     if args.gltf:
         raise CommandError("--gltf is not available yet in this version")
     try:
@@ -207,7 +215,8 @@ def run_bake(args):
     light, light_origin = _bake_light(scene, args)
     try:
         result = bake_objects(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders,
-                              args.make_single_user, args.apply_modifiers, workers=args.workers)
+                              args.make_single_user, args.apply_modifiers, workers=args.workers,
+                              compression=compression, light=light)
     except BakeInputError as error:
         raise CommandError(str(error)) from None
     for note in result.notes:
@@ -222,7 +231,8 @@ def run_bake(args):
             "rays": int(result.rays),
             "seconds": result.seconds,
             "bands": args.bands,
-            "method": args.method,
+            "method": args.method if args.method != "auto" else f"auto{args.budget}",
+            "quantizer": args.quantizer if compression.quantized else None,
             "light": light,
             "light_source": light_origin,
             "rays_per_vertex": args.rays,

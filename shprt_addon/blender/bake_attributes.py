@@ -51,16 +51,53 @@ def attribute_payloads(per_element):
     return payloads
 
 
+def packed_attribute_names(byte_count):
+    """['SHPRT_Q0', ...]: one INT attribute per 4 bytes of packed codes."""
+    return [f"{ATTRIBUTE_PREFIX}Q{j}" for j in range(-(-byte_count // 4))]
+
+
+def packed_payloads(packed):
+    """{name: (e,) int32} for (e, bytes) uint8 packed codes.
+
+    Bytes b0..b3 of a vertex are one big-endian 32-bit word (b0 most significant),
+    reinterpreted as a signed int: INT attributes survive save and reload exactly,
+    where BYTE_COLOR would be sRGB-encoded (blender-facts.md). Q1 holds b4..b7 and Q2
+    b8 (unused bytes 0), matching glTF's _SHPRT_Q0..Q2 (interface.md).
+    """
+    packed = np.asarray(packed, dtype=np.uint8)
+    names = packed_attribute_names(packed.shape[1])
+    padded = np.zeros((packed.shape[0], 4 * len(names)), dtype=np.uint8)
+    padded[:, :packed.shape[1]] = packed
+    words = padded.view(">i4").astype(np.int32)
+    return {name: np.ascontiguousarray(words[:, j]) for j, name in enumerate(names)}
+
+
+def packed_from_attributes(mesh, byte_count):
+    """(e, byte_count) uint8 packed codes read back from a mesh's SHPRT_Q attributes."""
+    names = packed_attribute_names(byte_count)
+    first = mesh.attributes[names[0]]
+    words = np.empty((len(first.data), len(names)), dtype=np.int32)
+    for j, name in enumerate(names):
+        column = np.empty(len(first.data), dtype=np.int32)
+        mesh.attributes[name].data.foreach_get("value", column)
+        words[:, j] = column
+    return np.ascontiguousarray(words.astype(">i4")).view(np.uint8).reshape(len(first.data), -1)[:, :byte_count]
+
+
 def _stage(mesh, domain, payloads):
     staged = []
     try:
-        for name, rgba in payloads.items():
-            attribute = mesh.color_attributes.new(STAGING_PREFIX + name[len(ATTRIBUTE_PREFIX):], 'FLOAT_COLOR', domain)
+        for name, values in payloads.items():
+            staged_name = STAGING_PREFIX + name[len(ATTRIBUTE_PREFIX):]
+            if values.ndim == 2:
+                attribute = mesh.color_attributes.new(staged_name, 'FLOAT_COLOR', domain)
+            else:
+                attribute = mesh.attributes.new(staged_name, 'INT', domain)
             staged.append(attribute.name)
-            if len(attribute.data) != rgba.shape[0]:
+            if len(attribute.data) != values.shape[0]:
                 raise ValueError(f"mesh '{mesh.name}': {len(attribute.data)} {domain.lower()}s but "
-                                 f"{rgba.shape[0]} values")
-            attribute.data.foreach_set("color", rgba.ravel())
+                                 f"{values.shape[0]} values")
+            attribute.data.foreach_set("color" if values.ndim == 2 else "value", values.ravel())
     except Exception:
         _remove(mesh, staged)
         raise
@@ -74,11 +111,13 @@ def _remove(mesh, names):
             mesh.attributes.remove(attribute)
 
 
-def write_bakes(writes):
+def write_bakes(writes, packed=None):
     """Write every mesh's attributes and metadata, or none.
 
     writes : list of (mesh, domain, per_element (e, bands**2) float64, metadata dict).
+    packed : optional list (one per write) of (e, bytes) uint8 packed codes, or None.
     """
+    packed = packed or [None] * len(writes)
     for mesh, _, values, _ in writes:
         if not np.all(np.isfinite(values)):
             raise FloatingPointError(f"mesh '{mesh.name}': the bake produced NaN or Inf; nothing was written")
@@ -88,8 +127,11 @@ def write_bakes(writes):
               for mesh, _, _, _ in writes]
     staged = []
     try:
-        for mesh, domain, values, _ in writes:
-            staged.append((mesh, _stage(mesh, domain, attribute_payloads(values))))
+        for (mesh, domain, values, _), codes in zip(writes, packed):
+            payloads = attribute_payloads(values)
+            if codes is not None:
+                payloads.update(packed_payloads(codes))
+            staged.append((mesh, _stage(mesh, domain, payloads)))
     except BaseException:
         for mesh, names in staged:
             _remove(mesh, names)

@@ -13,6 +13,8 @@ import time
 import numpy as np
 
 from .. import __version__
+from ..core.compression import CompressionSettings
+from ..core.compression_metrics import coefficient_errors, energy_by_coefficient, json_number, shaded_errors
 from ..core.sample_points import scatter_to_elements
 from ..core.transfer import bake_transfer
 from ..raytrace.embree_occluder import EmbreeOccluder, embree_available
@@ -31,10 +33,28 @@ class ObjectResult:
     def __init__(self, name, vertices, points, domain, seconds, degenerate):
         self.name, self.vertices, self.points = name, vertices, points
         self.domain, self.seconds, self.degenerate = domain, seconds, degenerate
+        self.bytes_per_vertex, self.errors, self.energy = None, None, None
 
     def as_report(self):
-        return {"name": self.name, "vertices": self.vertices, "sample_points": self.points,
-                "domain": self.domain, "seconds": self.seconds, "degenerate_elements": self.degenerate}
+        report = {"name": self.name, "vertices": self.vertices, "sample_points": self.points,
+                  "domain": self.domain, "seconds": self.seconds, "degenerate_elements": self.degenerate,
+                  "energy_by_coefficient": self.energy}
+        if self.bytes_per_vertex is not None:
+            report["bytes_per_vertex"] = self.bytes_per_vertex
+            report.update({k: ([json_number(x) for x in v] if isinstance(v, list) else json_number(v))
+                           for k, v in self.errors.items()})
+        return report
+
+
+def compression_figures(per_element, codec, light):
+    """Packed codes and the error figures of one mesh (core/compression_metrics.py)."""
+    packed = codec.encode(per_element)
+    decoded = codec.decode(packed)
+    errors = coefficient_errors(per_element, decoded)
+    errors.update(shaded_errors(per_element, decoded, light) if light is not None else
+                  {"shaded_rms_percent": None, "shaded_max_percent": None, "shaded_psnr": None})
+    errors["exact"] = bool(errors["max_abs_error"] == 0.0)
+    return packed, errors
 
 
 class BakeResult:
@@ -62,14 +82,22 @@ def make_occluder(triangle_scene, backend="auto"):
 
 
 def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
-                 apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None):
+                 apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None,
+                 compression=None, light=None):
     """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
 
     settings : core.transfer.TransferSettings.
+    compression : core.compression.CompressionSettings (default float: no packed codes).
+    light : optional (bands**2, 3) light, for the shaded error figures of a quantized method.
     progress : callable(points_done, points_total); should_cancel : callable() -> bool.
     Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
     """
     start_all = time.perf_counter()
+    compression = compression or CompressionSettings()
+    try:
+        compression.check_bands(settings.bands)
+    except ValueError as error:
+        raise BakeInputError(str(error)) from None
     notes = []
     # An object named twice (--objects A,A) is baked once: twice would stage two sets
     # of attributes on one mesh and leave them named SHPRT_T0.001 ...
@@ -85,14 +113,14 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     targets = gather_targets(objects, depsgraph, apply_modifiers, repaired)
     try:
         return _bake_targets(targets, depsgraph, settings, occluder_collection, backend, progress, should_cancel,
-                             workers, notes, start_all)
+                             workers, notes, start_all, compression, light)
     except BaseException:
         discard_targets(targets)
         raise
 
 
 def _bake_targets(targets, depsgraph, settings, occluder_collection, backend, progress, should_cancel, workers,
-                  notes, start_all):
+                  notes, start_all, compression, light):
     parts = [(t.arrays.positions, t.arrays.triangles) for t in targets]
     extra = [o for o in occluder_objects(occluder_collection) if o.name not in {t.name for t in targets}]
     cast = set()
@@ -121,7 +149,7 @@ def _bake_targets(targets, depsgraph, settings, occluder_collection, backend, pr
         if progress is not None:
             progress(done_before[0] + done, total)
 
-    results, writes, first_index = [], [], 0
+    results, writes, packed, first_index = [], [], [], 0
     for target in targets:
         start = time.perf_counter()
         samples = target.samples
@@ -129,15 +157,27 @@ def _bake_targets(targets, depsgraph, settings, occluder_collection, backend, pr
                                   first_index=first_index, progress=target_progress,
                                   should_cancel=should_cancel, workers=workers)
         per_element = scatter_to_elements(per_point, samples.element_to_point)
-        writes.append((target.mesh, samples.domain, per_element, _metadata(target, settings, occluder)))
-        results.append(ObjectResult(target.name, len(target.mesh.vertices), samples.positions.shape[0],
-                                    samples.domain, time.perf_counter() - start, samples.degenerate))
+        metadata = _metadata(target, settings, occluder)
+        result = ObjectResult(target.name, len(target.mesh.vertices), samples.positions.shape[0],
+                              samples.domain, 0.0, samples.degenerate)
+        result.energy = energy_by_coefficient(per_element)
+        codes = None
+        if compression.quantized:
+            codec = compression.design(per_element)
+            codes, result.errors = compression_figures(per_element, codec, light)
+            result.bytes_per_vertex = codec.bytes_per_vertex
+            metadata["codec"] = codec.as_metadata()
+            metadata["codec"]["quantizer"] = compression.quantizer
+        result.seconds = time.perf_counter() - start
+        writes.append((target.mesh, samples.domain, per_element, metadata))
+        packed.append(codes)
+        results.append(result)
         if samples.degenerate:
             notes.append(f"object '{target.name}': {samples.degenerate} element(s) with no usable normal "
                          f"(loose vertices or degenerate faces) got zero transfer")
         first_index += samples.positions.shape[0]
         done_before[0] += samples.positions.shape[0]
-    write_bakes(writes)
+    write_bakes(writes, packed)
     commit_targets(targets)
     seconds = time.perf_counter() - start_all      # reading, tracing and writing; no file I/O
     return BakeResult(results, total * settings.rays, seconds, occluder.name, notes)

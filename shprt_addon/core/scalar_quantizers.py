@@ -1,0 +1,93 @@
+"""Scalar quantizers as the seed uses the words, each a table of reconstruction levels. No bpy use.
+
+Ko and Ko 2008, "Scalar Quantizer and Scale-Bias": a coefficient's range over the
+mesh, [low, high], is scanned first ("Scan each sets of coefficients to get
+range"); then, with b bits,
+
+- **mid-rise** (the seed's M1): 2^b - 1 equal steps, levels low + i (high - low) /
+  (2^b - 1) for i = 0 .. 2^b - 1. The ends of the range, and so the DC level, are
+  reconstructed exactly ("can construct the DC-level exactly"). Encoding rounds:
+  ``floor((x - low) * scale + 0.5)`` (the seed's ``half = 0.5``).
+- **mid-tread** (the seed's "mid-thread"): 2^b equal bins, reconstructed at their
+  centres low + (i + 1/2)(high - low) / 2^b. "More accurate overall but cannot
+  reconstruct the DC-level". Encoding truncates: ``floor((x - low) * scale)``
+  (the seed's ``half = 0``), clamped to the last bin.
+
+Every quantizer is returned as a sorted table of levels; the decoded value of code
+p is ``levels[p]`` for every method (interface.md), and uniform tables also carry
+their scale and bias for shaders that decode arithmetically.
+"""
+
+import numpy as np
+
+QUANTIZER_KINDS = ("midrise", "midtread")
+
+#: Largest field width any method uses (the automatic allocation's cap).
+MAX_FIELD_BITS = 16
+
+
+class Quantizer:
+    """A quantizer of one coefficient: its levels and how to find a value's code.
+
+    Attributes
+    ----------
+    bits : int, 0 .. MAX_FIELD_BITS (0: one level, nothing stored).
+    levels : (2**bits,) float64, non-decreasing reconstruction levels.
+    kind : 'midrise', 'midtread' or 'lloyd-max'.
+    bias, step : floats for uniform kinds: level i = bias + step * i.
+    """
+
+    def __init__(self, bits, levels, kind, bias=None, step=None):
+        self.bits, self.levels, self.kind = bits, np.asarray(levels, dtype=np.float64), kind
+        self.bias, self.step = bias, step
+
+    def encode(self, values):
+        """(n,) uint32 codes of (n,) values: the nearest level (uniform kinds as the seed rounds)."""
+        x = np.asarray(values, dtype=np.float64)
+        top = len(self.levels) - 1
+        if top == 0 or (self.kind in QUANTIZER_KINDS and not self.step):
+            return np.zeros(x.shape, dtype=np.uint32)      # one level, or a constant coefficient
+        if self.kind in QUANTIZER_KINDS:
+            scaled = (x - self.levels[0]) / self.step if self.kind == "midrise" else \
+                (x - self.bias) / self.step + 0.5
+            codes = np.floor(scaled + 0.5) if self.kind == "midrise" else np.floor(scaled)
+            return np.clip(codes, 0, top).astype(np.uint32)
+        # Nearest level: decision thresholds at the midpoints (Lloyd-Max's rule too).
+        thresholds = 0.5 * (self.levels[1:] + self.levels[:-1])
+        return np.searchsorted(thresholds, x, side="right").astype(np.uint32)
+
+    def decode(self, codes):
+        return self.levels[np.asarray(codes, dtype=np.int64)]
+
+
+def value_range(values):
+    """(low, high) of finite values; ValueError on NaN or Inf (nothing is quantized silently)."""
+    x = np.asarray(values, dtype=np.float64)
+    if x.size == 0:
+        raise ValueError("cannot quantize an empty set of values")
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{int(np.count_nonzero(~np.isfinite(x)))} values are NaN or Inf")
+    return float(x.min()), float(x.max())
+
+
+def uniform_quantizer(values, bits, kind="midrise"):
+    """The seed's scale-bias quantizer of ``values`` with ``bits`` bits, as a level table."""
+    if kind not in QUANTIZER_KINDS:
+        raise ValueError(f"quantizer kind must be one of {', '.join(QUANTIZER_KINDS)}, got {kind!r}")
+    if not 0 <= bits <= MAX_FIELD_BITS:
+        raise ValueError(f"a field has 0 to {MAX_FIELD_BITS} bits, got {bits}")
+    low, high = value_range(values)
+    count = 1 << bits
+    if bits == 0 or high == low:
+        # One level (or a constant coefficient): the range's middle, exact for a constant.
+        middle = 0.5 * (low + high) if bits == 0 else low
+        levels = np.full(count, middle)
+        return Quantizer(bits, levels, kind, bias=middle, step=0.0)
+    if kind == "midrise":
+        step = (high - low) / (count - 1)
+        levels = low + step * np.arange(count)
+        levels[-1] = high                               # exact ends
+        return Quantizer(bits, levels, kind, bias=low, step=step)
+    step = (high - low) / count
+    levels = low + step * (np.arange(count) + 0.5)
+    return Quantizer(bits, levels, kind, bias=low + 0.5 * step, step=step)

@@ -75,7 +75,8 @@ def build_parser():
                       help="apply topology-changing modifiers of baked objects instead of refusing")
     bake.add_argument("--workers", type=int, default=None, help="tracing threads (default: CPU count)")
     bake.add_argument("--save", metavar="OUT.blend", help="save the baked scene here")
-    bake.add_argument("--gltf", metavar="OUT.glb", help="export glTF (arrives with the glTF issue)")
+    bake.add_argument("--gltf", metavar="OUT.glb", help="export the baked scene as glTF binary (.glb) or .gltf")
+    bake.add_argument("--no-ao-colour", action="store_true", help="glTF: do not write the AO as COLOR_0")
     bake.add_argument("--report", metavar="OUT.json", help="write the bake report as JSON")
     preview = commands.add_parser("render-preview",
                                   help="render a baked scene's PRT shading (E/pi x grey) with Cycles to a PNG")
@@ -185,6 +186,21 @@ def _bake_light(scene, args):
     return light.coefficients.tolist(), light.origin
 
 
+def export_gltf(path):
+    """Export the open scene through Blender's glTF exporter, with shprt's hooks (interface.md)."""
+    import bpy
+    from .blender.gltf_export import remove_helpers
+    path = os.path.abspath(path)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    try:
+        bpy.ops.export_scene.gltf(filepath=path, export_format='GLB' if path.lower().endswith(".glb") else 'GLTF_SEPARATE',
+                                  export_attributes=True, export_apply=True, export_extras=True)
+    except RuntimeError as error:
+        raise CommandError(f"glTF export to '{path}' failed: {str(error).strip()}") from None
+    finally:
+        remove_helpers()          # also when the exporter failed before its post-export hook
+
+
 def run_bake(args):
     import bpy
     from .blender.bake_geometry import BakeInputError
@@ -197,8 +213,6 @@ def run_bake(args):
         compression.check_bands(args.bands)
     except ValueError as error:
         raise CommandError(str(error)) from None
-    if args.gltf:
-        raise CommandError("--gltf is not available yet in this version")
     try:
         settings = TransferSettings(bands=args.bands, rays=args.rays, sampler=args.sampler, seed=args.seed)
     except ValueError as error:
@@ -226,6 +240,9 @@ def run_bake(args):
     if args.save:
         os.makedirs(os.path.dirname(os.path.abspath(args.save)), exist_ok=True)
         bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(args.save), copy=True)
+    if args.gltf:
+        scene.shprt.export_ao_colour = not args.no_ao_colour
+        export_gltf(args.gltf)
     if args.report:
         _write_json(args.report, {
             "rays": int(result.rays),
@@ -292,9 +309,11 @@ COMMANDS = {"project-env": run_project_env, "bake": run_bake, "render-preview": 
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
-    from .blender import registration
-    if not registration.is_registered():
-        registration.register()
+    # Enabled as an add-on (not just registered), so that the glTF exporter finds our hooks.
+    import bpy                    # before addon_utils, which bpy puts on the path
+    import addon_utils
+    if __package__ not in bpy.context.preferences.addons:
+        addon_utils.enable(__package__, default_set=True)
     try:
         return COMMANDS[args.command](args)
     except CommandError as error:

@@ -61,6 +61,11 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         name="Occluders", type=bpy.types.Collection,
         description="Objects that cast shadows on the baked objects but are not baked themselves")
 
+    export_ao_colour: bpy.props.BoolProperty(
+        name="AO as COLOR_0",
+        description="glTF export: write the ambient occlusion as COLOR_0, so that plain glTF viewers show something",
+        default=True)
+
     # The stored light (read and written by light_store.py).
     light_bands: bpy.props.IntProperty(
         name="Light Bands", description="Bands of the stored light; 0 when none is stored",

@@ -8,12 +8,16 @@ classes = properties.classes + operators.classes + panel.classes
 
 
 def register():
+    if is_registered():          # enabling through addon_utils after a direct register()
+        return
     for cls in classes:
         bpy.utils.register_class(cls)
     properties.register()
 
 
 def unregister():
+    if not is_registered():
+        return
     properties.unregister()
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

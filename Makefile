@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv demo test test-all test-slow bench bench-slow sample-scene validate-manifest clean
+.PHONY: venv demo test test-all test-slow bench bench-slow sample-scene validate-manifest package clean
 
 venv: $(STAMP)
 
@@ -55,6 +55,12 @@ validate-manifest: venv
 	$(PY) $(VENV)/lib/python3.11/site-packages/bpy/5.0/scripts/addons_core/bl_pkg/cli/blender_ext.py \
 	    validate build/extension \
 	    --valid-tags $(VENV)/lib/python3.11/site-packages/bpy/5.0/scripts/modules/_bpy_internal/extensions/tags.py
+
+# One zip per platform in dist/, each with its embreex wheel (downloaded once into
+# build/wheel-cache/; later runs work offline). Install one with Edit > Preferences >
+# Get Extensions > Install from Disk.
+package: venv
+	$(PY) tools/build_extension.py --output-dir dist
 
 clean:
 	rm -rf out build dist .pytest_cache

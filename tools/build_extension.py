@@ -1,0 +1,239 @@
+"""Build the extension's zips, one per platform, each with that platform's embreex wheel.
+
+Steps:
+1. stage shprt_addon/'s contents and the manifest (tools/stage_extension.py);
+2. fetch the embreex wheel (cp311, the version requirements.txt pins) for every
+   platform with ``pip download --no-deps --only-binary=:all:``, into a cache
+   (build/wheel-cache/<platform>/) that later runs reuse without the network;
+   embreex needs only numpy, which Blender bundles, hence --no-deps;
+3. copy them into the staged folder's wheels/ and write ``platforms`` and ``wheels``
+   into the STAGED manifest only: the repository's manifest names no wheel files, so
+   the file names (whose tags pip decides) cannot drift from the files shipped,
+   and staging for ``validate`` needs no download;
+4. run Blender's builder (blender_ext.py build --split-platforms) into dist/;
+5. check every zip: its platform's wheel and no other, __init__.py and the manifest at
+   the root, and a size no bigger than the wheel plus the source allows.
+
+Usage: python tools/build_extension.py [--output-dir dist] [--platform linux-x64 ...]
+Prints one line per zip: name, size, wheel. Exit status 1 on any failure.
+"""
+
+import argparse
+import glob
+import importlib.util
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import tomllib
+import zipfile
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from stage_extension import REPO, stage  # noqa: E402
+
+PYTHON_VERSION = "3.11"          # Blender 4.2 to 5.0 embed CPython 3.11
+PYTHON_TAG = "cp311"
+
+#: Blender platform -> pip's --platform. pip takes a macOS tag as "this version or
+#: older", so macosx_13_0 accepts embreex's macosx_13_0 wheels and any older ones.
+PIP_PLATFORMS = {
+    "linux-x64": "manylinux_2_28_x86_64",
+    "windows-x64": "win_amd64",
+    "macos-arm64": "macosx_13_0_arm64",
+    "macos-x64": "macosx_13_0_x86_64",
+}
+
+#: What a zip may hold besides its wheel: the add-on's source (about 0.5 MB today).
+MAX_SOURCE_BYTES = 5 * 1024 * 1024
+
+
+class BuildError(Exception):
+    pass
+
+
+def pinned_version(package, requirements=os.path.join(REPO, "requirements.txt")):
+    """The version requirements.txt pins with ``package==X``: one place for the pin."""
+    with open(requirements) as f:
+        match = re.search(rf"^{re.escape(package)}==(\S+)", f.read(), re.M | re.I)
+    if not match:
+        raise BuildError(f"{requirements} does not pin {package}==VERSION")
+    return match.group(1)
+
+
+def wheel_platforms(filename):
+    """Blender platforms a wheel file name is for (its platform tag, compressed tag sets too)."""
+    tags = os.path.basename(filename)[:-len(".whl")].split("-")[-1].split(".")
+    found = set()
+    for tag in tags:
+        if tag == "any":
+            return set(PIP_PLATFORMS)
+        if "linux" in tag and tag.endswith("x86_64"):
+            found.add("linux-x64")
+        elif tag == "win_amd64":
+            found.add("windows-x64")
+        elif tag.startswith("macosx_") and tag.endswith(("arm64", "universal2")):
+            found.add("macos-arm64")
+        if tag.startswith("macosx_") and tag.endswith(("x86_64", "universal2")):
+            found.add("macos-x64")
+    return found
+
+
+def wheel_ok(path):
+    try:
+        with zipfile.ZipFile(path) as z:
+            return z.testzip() is None
+    except (zipfile.BadZipFile, OSError):
+        return False
+
+
+def fetch_wheel(package, version, platform, cache_dir):
+    """The cached wheel of ``package==version`` for a Blender platform; downloads it on a miss."""
+    folder = os.path.join(cache_dir, platform)
+    pattern = f"{package}-{version}-{PYTHON_TAG}-*.whl"
+    cached = [p for p in glob.glob(os.path.join(folder, pattern)) if platform in wheel_platforms(p)]
+    if len(cached) == 1 and wheel_ok(cached[0]):
+        return cached[0], False
+    os.makedirs(cache_dir, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=cache_dir, prefix=".download-") as temp:
+        command = [sys.executable, "-m", "pip", "download", "--quiet", "--disable-pip-version-check",
+                   "--no-deps", "--only-binary=:all:", "--platform", PIP_PLATFORMS[platform],
+                   "--python-version", PYTHON_VERSION, "--implementation", "cp",
+                   "--dest", temp, f"{package}=={version}"]
+        result = subprocess.run(command, capture_output=True, text=True)
+        if result.returncode != 0:
+            lines = (result.stderr or result.stdout).strip().splitlines() or ["(no output)"]
+            raise BuildError(f"pip download of {package}=={version} for {platform} failed: {lines[-1]}")
+        wheels = glob.glob(os.path.join(temp, "*.whl"))
+        if len(wheels) != 1 or platform not in wheel_platforms(wheels[0]):
+            raise BuildError(f"pip download for {platform} gave {[os.path.basename(w) for w in wheels]}")
+        # Replace the cache folder only once the download is whole.
+        if os.path.isdir(folder):
+            shutil.rmtree(folder)
+        os.makedirs(folder)
+        target = os.path.join(folder, os.path.basename(wheels[0]))
+        shutil.move(wheels[0], target)
+    return target, True
+
+
+def write_manifest_lists(manifest_path, platforms, wheels):
+    """Insert top-level ``platforms`` and ``wheels`` before the manifest's first [table]."""
+    with open(manifest_path, "rb") as f:
+        existing = tomllib.load(f)
+    clash = {"platforms", "wheels"} & set(existing)
+    if clash:
+        raise BuildError(f"{manifest_path} already sets {sorted(clash)}; the build writes them")
+    with open(manifest_path) as f:
+        lines = f.read().splitlines(keepends=True)
+    first_table = next((i for i, line in enumerate(lines) if line.lstrip().startswith("[")), len(lines))
+    block = ["\n", "# Written by tools/build_extension.py into the staged copy only.\n",
+             "platforms = [" + ", ".join(f'"{p}"' for p in platforms) + "]\n",
+             "wheels = [\n", *(f'    "./wheels/{os.path.basename(w)}",\n' for w in wheels), "]\n", "\n"]
+    with open(manifest_path, "w") as f:
+        f.writelines(lines[:first_table] + block + lines[first_table:])
+    with open(manifest_path, "rb") as f:
+        written = tomllib.load(f)
+    assert written["platforms"] == list(platforms) and len(written["wheels"]) == len(wheels)
+    return written
+
+
+def blender_tools():
+    """Paths of Blender's extension CLI and its tag list inside the installed bpy module."""
+    spec = importlib.util.find_spec("bpy")
+    if spec is None or spec.origin is None:
+        raise BuildError("the bpy module is not installed here, so Blender's extension builder is missing "
+                         "(run with .venv/bin/python)")
+    folder = os.path.join(os.path.dirname(spec.origin), "5.0", "scripts")
+    cli = os.path.join(folder, "addons_core", "bl_pkg", "cli", "blender_ext.py")
+    tags = os.path.join(folder, "modules", "_bpy_internal", "extensions", "tags.py")
+    for path in (cli, tags):
+        if not os.path.exists(path):
+            raise BuildError(f"{path} is missing from the bpy module")
+    return cli, tags
+
+
+def check_zip(path, platform, wheel, source_bytes):
+    """Problems with one built zip (empty when it is right)."""
+    problems = []
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+        manifest = tomllib.loads(z.read("blender_manifest.toml").decode()) \
+            if "blender_manifest.toml" in names else None
+    wheels_inside = sorted(n for n in names if n.endswith(".whl"))
+    expected = f"wheels/{os.path.basename(wheel)}"
+    if wheels_inside != [expected]:
+        problems.append(f"holds wheels {wheels_inside}, expected only {expected}")
+    if "__init__.py" not in names:
+        problems.append("has no __init__.py at its root")
+    if manifest is None:
+        problems.append("has no blender_manifest.toml at its root")
+    elif manifest.get("build", {}).get("generated", {}).get("platforms") != [platform]:
+        problems.append(f"manifest's generated platforms are not [{platform!r}]")
+    limit = os.path.getsize(wheel) + max(source_bytes, MAX_SOURCE_BYTES)
+    if os.path.getsize(path) > limit:
+        problems.append(f"is {os.path.getsize(path):,} bytes, more than wheel + source ({limit:,})")
+    return problems
+
+
+def folder_bytes(folder):
+    return sum(os.path.getsize(os.path.join(d, f)) for d, _, files in os.walk(folder) for f in files)
+
+
+def build(output_dir, platforms, stage_dir, cache_dir, log=print):
+    """Stage, fetch wheels, build and check; returns {platform: zip path}."""
+    cli, tags = blender_tools()
+    version = pinned_version("embreex")
+    stage(stage_dir)
+    source_bytes = folder_bytes(stage_dir)
+    wheels = {}
+    for platform in platforms:
+        wheels[platform], downloaded = fetch_wheel("embreex", version, platform, cache_dir)
+        log(f"{'downloaded' if downloaded else 'cached    '} {os.path.basename(wheels[platform])}")
+    staged_wheels = os.path.join(stage_dir, "wheels")
+    os.makedirs(staged_wheels)
+    unique = list(dict.fromkeys(wheels.values()))   # a universal2 wheel would serve both macOS
+    for wheel in unique:
+        shutil.copy2(wheel, staged_wheels)
+    manifest = write_manifest_lists(os.path.join(stage_dir, "blender_manifest.toml"), platforms, unique)
+    os.makedirs(output_dir, exist_ok=True)
+    result = subprocess.run([sys.executable, cli, "build", "--source-dir", stage_dir, "--output-dir", output_dir,
+                             "--split-platforms", "--valid-tags", tags], capture_output=True, text=True)
+    if result.returncode != 0:
+        raise BuildError(f"Blender's builder failed:\n{result.stdout}{result.stderr}")
+    zips, problems = {}, []
+    for platform in platforms:
+        path = os.path.join(output_dir, f"{manifest['id']}-{manifest['version']}-{platform.replace('-', '_')}.zip")
+        if not os.path.exists(path):
+            problems.append(f"{os.path.basename(path)}: not built")
+            continue
+        problems += [f"{os.path.basename(path)}: {p}" for p in check_zip(path, platform, wheels[platform],
+                                                                         source_bytes)]
+        zips[platform] = path
+        log(f"{os.path.basename(path)}  {os.path.getsize(path) / 1e6:.1f} MB  "
+            f"({os.path.basename(wheels[platform])})")
+    if problems:
+        raise BuildError("\n".join(problems))
+    return zips
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--output-dir", default=os.path.join(REPO, "dist"))
+    parser.add_argument("--platform", action="append", choices=sorted(PIP_PLATFORMS),
+                        help="build only this platform (repeatable; default all four)")
+    parser.add_argument("--stage-dir", default=os.path.join(REPO, "build", "extension"))
+    parser.add_argument("--cache-dir", default=os.path.join(REPO, "build", "wheel-cache"))
+    args = parser.parse_args(argv)
+    platforms = args.platform or list(PIP_PLATFORMS)
+    try:
+        build(os.path.abspath(args.output_dir), platforms, os.path.abspath(args.stage_dir),
+              os.path.abspath(args.cache_dir))
+    except BuildError as error:
+        print(f"build_extension: error: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -22,21 +22,35 @@ MAX_ITERATIONS = 500
 
 
 class _SortedValues:
+    """Sorted values and prefix sums of (x - centre) and its square, centre the middle of the range.
+
+    Centring matters: a bin's squared error S2 - 2 q S1 + n q^2 is a difference of
+    prefix sums of size n x^2, so for values far from 0 compared with their spread
+    (0.5 + 1e-12 u, or 1e3 + 1e-3 u) the raw sums cancel to noise and the MSE that
+    picks the winning start and stops the iteration is garbage. About the centre
+    the sums are of size n (range / 2)^2, and the error is relative to the range.
+    """
+
     def __init__(self, values):
         self.x = np.sort(np.asarray(values, dtype=np.float64).ravel())
-        self.sums = np.concatenate([[0.0], np.cumsum(self.x)])
-        self.squares = np.concatenate([[0.0], np.cumsum(self.x * self.x)])
+        self.centre = 0.5 * (self.x[0] + self.x[-1])
+        y = self.x - self.centre
+        self.sums = np.concatenate([[0.0], np.cumsum(y)])
+        self.squares = np.concatenate([[0.0], np.cumsum(y * y)])
 
     def mse_and_centroids(self, levels):
         """MSE of nearest-level quantization with ``levels`` (sorted), and each bin's centroid."""
         thresholds = 0.5 * (levels[1:] + levels[:-1])
-        edges = np.concatenate([[0], np.searchsorted(self.x, thresholds, side="right"), [self.x.size]])
+        # A value on a threshold goes to the upper bin, as Quantizer.encode sends it (a rounded
+        # threshold is not exactly halfway, so the side changes the error of such a value).
+        edges = np.concatenate([[0], np.searchsorted(self.x, thresholds, side="left"), [self.x.size]])
         counts = np.diff(edges)
         sums = np.diff(self.sums[edges])
         squares = np.diff(self.squares[edges])
-        # sum over a bin of (x - q)^2 = S2 - 2 q S1 + n q^2
-        sse = np.sum(squares - 2.0 * levels * sums + counts * levels * levels)
-        centroids = np.where(counts > 0, sums / np.maximum(counts, 1), levels)
+        # sum over a bin of (y - p)^2 = S2 - 2 p S1 + n p^2, with y = x - centre and p = q - centre
+        shifted = levels - self.centre
+        sse = np.sum(squares - 2.0 * shifted * sums + counts * shifted * shifted)
+        centroids = np.where(counts > 0, self.centre + sums / np.maximum(counts, 1), levels)
         return max(float(sse), 0.0) / self.x.size, centroids
 
 

@@ -29,6 +29,9 @@ def check_codes(codes, bits):
             raise ValueError(f"field {k} has {b} bits; 0 to 32 are supported")
         if codes.shape[0] and int(codes[:, k].max()) >= (1 << int(b)):
             raise ValueError(f"field {k}: a code does not fit in {b} bits")
+        # A negative code would wrap to 2^64 - 1 ... in uint64 and spill into the other fields.
+        if codes.shape[0] and int(codes[:, k].min()) < 0:
+            raise ValueError(f"field {k}: a code is negative")
     return codes.astype(np.uint64)
 
 

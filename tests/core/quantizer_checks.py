@@ -1,0 +1,47 @@
+"""Helpers for the quantizer and compression tests: error bounds written out independently of the code.
+
+Imported by tests/core/test_quantizers.py and test_compression.py (pytest puts this
+folder on sys.path). No bpy use.
+"""
+
+import numpy as np
+
+#: The scale-bias arithmetic ((x - bias) / step, bias + step * i) rounds by about
+#: one ulp of the values' magnitude per operation; 8 ulps covers encode and decode
+#: together with margin, and is still far below any step a test uses
+#: (16 bits of a range 1e-12 wide is 1.5e-17, against 8 ulps of 0.5 = 8.9e-16 ...
+#: so such a test compares against step / 2 + slack, which a wrong level still fails).
+ROUNDING_ULPS = 8
+
+
+def rounding_slack(low, high):
+    """Float64 slack of a bound on values in [low, high]: ROUNDING_ULPS ulps of the larger magnitude."""
+    return ROUNDING_ULPS * float(np.spacing(max(abs(low), abs(high), np.finfo(float).tiny)))
+
+
+def uniform_step(low, high, bits, kind):
+    """The seed's step, from the range alone: mid-rise (high - low) / (2^b - 1), mid-tread (high - low) / 2^b."""
+    if bits == 0:
+        return high - low                 # one level, at the middle: |error| <= (high - low) / 2
+    return (high - low) / ((1 << bits) - 1 if kind == "midrise" else 1 << bits)
+
+
+def nearest_level_bound(levels, low, high):
+    """Largest distance from any x in [low, high] to the nearest of ``levels`` (sorted): half the widest gap
+    between adjacent levels, or the distance from an end level to its end of the range."""
+    levels = np.asarray(levels, dtype=np.float64)
+    gaps = np.diff(levels)
+    return max(levels[0] - low, high - levels[-1], float(gaps.max()) / 2 if gaps.size else 0.0)
+
+
+def quantizer_bound(quantizer, low, high):
+    """|decode(encode(x)) - x| bound of one quantizer over [low, high]: step / 2 for the uniform kinds
+    (step from the range, not from the quantizer), the nearest-level bound for Lloyd-Max."""
+    if quantizer.kind in ("midrise", "midtread"):
+        return uniform_step(low, high, quantizer.bits, quantizer.kind) / 2
+    return nearest_level_bound(quantizer.levels, low, high)
+
+
+def mse(quantizer, values):
+    error = quantizer.decode(quantizer.encode(values)) - values
+    return float(np.mean(error * error))

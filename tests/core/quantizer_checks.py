@@ -6,11 +6,10 @@ folder on sys.path). No bpy use.
 
 import numpy as np
 
-#: The scale-bias arithmetic ((x - bias) / step, bias + step * i) rounds by about
-#: one ulp of the values' magnitude per operation; 8 ulps covers encode and decode
-#: together with margin, and is still far below any step a test uses
-#: (16 bits of a range 1e-12 wide is 1.5e-17, against 8 ulps of 0.5 = 8.9e-16 ...
-#: so such a test compares against step / 2 + slack, which a wrong level still fails).
+#: The scale-bias arithmetic ((x - bias) / step, bias + step * i) and the midpoint
+#: thresholds each round by about an ulp of the values' magnitude; 8 ulps covers
+#: encode and decode together. It matters only for columns whose range is a few
+#: ulps of their magnitude (0.5 + 1e-12 u); elsewhere it is ~1e-10 of a 16-bit step.
 ROUNDING_ULPS = 8
 
 

@@ -34,8 +34,12 @@ def owned_attribute_names(mesh):
     return [a.name for a in mesh.attributes if a.name.startswith(ATTRIBUTE_PREFIX)]
 
 
-def attribute_payloads(per_element):
-    """{name: (e, 4) float32 RGBA} for (e, bands**2) transfer: the T attributes and AO."""
+def attribute_payloads(per_element, prefix="SHPRT_T", with_ao=True):
+    """{name: (e, 4) float32 RGBA} for (e, bands**2) transfer: the T attributes and AO.
+
+    With ``prefix`` 'SHPRT_D' and no AO: the decoded transfer of a quantized method,
+    which the preview material shows beside the float one.
+    """
     e, count = per_element.shape
     bands = int(round(math.sqrt(count)))
     padded = np.zeros((e, 3 * len(transfer_attribute_names(bands))), dtype=np.float64)
@@ -44,7 +48,9 @@ def attribute_payloads(per_element):
     for j, name in enumerate(transfer_attribute_names(bands)):
         rgba = np.ones((e, 4), dtype=np.float32)
         rgba[:, :3] = padded[:, 3 * j:3 * j + 3]
-        payloads[name] = rgba
+        payloads[prefix + name[len("SHPRT_T"):]] = rgba
+    if not with_ao:
+        return payloads
     ao = np.ones((e, 4), dtype=np.float32)
     ao[:, :3] = (per_element[:, 0] / AO_NORMALISER)[:, None]
     payloads[AO_NAME] = ao
@@ -111,13 +117,15 @@ def _remove(mesh, names):
             mesh.attributes.remove(attribute)
 
 
-def write_bakes(writes, packed=None):
+def write_bakes(writes, packed=None, decoded=None):
     """Write every mesh's attributes and metadata, or none.
 
     writes : list of (mesh, domain, per_element (e, bands**2) float64, metadata dict).
     packed : optional list (one per write) of (e, bytes) uint8 packed codes, or None.
+    decoded : optional list (one per write) of (e, bands**2) decoded transfer, or None.
     """
     packed = packed or [None] * len(writes)
+    decoded = decoded or [None] * len(writes)
     for mesh, _, values, _ in writes:
         if not np.all(np.isfinite(values)):
             raise FloatingPointError(f"mesh '{mesh.name}': the bake produced NaN or Inf; nothing was written")
@@ -127,10 +135,12 @@ def write_bakes(writes, packed=None):
               for mesh, _, _, _ in writes]
     staged = []
     try:
-        for (mesh, domain, values, _), codes in zip(writes, packed):
+        for (mesh, domain, values, _), codes, decoded_values in zip(writes, packed, decoded):
             payloads = attribute_payloads(values)
             if codes is not None:
                 payloads.update(packed_payloads(codes))
+            if decoded_values is not None:
+                payloads.update(attribute_payloads(decoded_values, "SHPRT_D", with_ao=False))
             staged.append((mesh, _stage(mesh, domain, payloads)))
     except BaseException:
         for mesh, names in staged:

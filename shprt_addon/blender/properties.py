@@ -61,6 +61,40 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         name="Occluders", type=bpy.types.Collection,
         description="Objects that cast shadows on the baked objects but are not baked themselves")
 
+    method: bpy.props.EnumProperty(
+        name="Method",
+        description="How the transfer is stored per vertex",
+        items=[('FLOAT', "Float", "36 bytes: the float coefficients only"),
+               ('M1', "M1 (9 bytes)", "8 bits per coefficient, scale-bias (the seed's Method 1)"),
+               ('M2', "M2 (6 bytes)", "8; 6,6,6; 6,4,4,4,4 bits (the seed's Method 2)"),
+               ('M3', "M3 (6 bytes)", "M2's bits with Lloyd-Max levels on the four 4-bit terms"),
+               ('M4', "M4 (4 bytes)", "5; 4,4,4; 3,3,3,3,3 bits (the seed's Method 4)"),
+               ('AUTO', "Automatic", "Bits per coefficient chosen per mesh for the budget")],
+        default='FLOAT')
+    quantizer: bpy.props.EnumProperty(
+        name="Quantizer",
+        description="Uniform quantizer of M1-M4",
+        items=[('MIDRISE', "Mid-rise", "2^b - 1 steps; the range's ends (and the DC level) are exact"),
+               ('MIDTREAD', "Mid-tread", "2^b bins reconstructed at their centres")],
+        default='MIDRISE')
+    budget: bpy.props.EnumProperty(
+        name="Budget",
+        description="Bits per vertex of the automatic method",
+        items=[('32', "32 bits", "4 bytes per vertex"), ('48', "48 bits", "6 bytes per vertex"),
+               ('64', "64 bits", "8 bytes per vertex")],
+        default='48')
+    preview_mode: bpy.props.EnumProperty(
+        name="Preview",
+        description="What the SHPRT Preview material shows",
+        items=[('FLOAT', "Float", "Shading from the float transfer"),
+               ('DECODED', "Decoded", "Shading from the quantized method's decoded transfer"),
+               ('DIFFERENCE', "Difference x10", "How far the decoded shading is from the float shading, x10")],
+        default='FLOAT', update=lambda self, context: _preview_mode_changed(self, context))
+    live_light: bpy.props.BoolProperty(
+        name="Live Light",
+        description="Project the world again when it changes or rotates (direct worlds only; sky textures "
+                    "and other rendered worlds need Project World)",
+        default=True)
     export_ao_colour: bpy.props.BoolProperty(
         name="AO as COLOR_0",
         description="glTF export: write the ambient occlusion as COLOR_0, so that plain glTF viewers show something",
@@ -81,6 +115,11 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         name="Minimum Irradiance",
         description="Lowest luminance of the stored light's irradiance over the sphere; "
                     "negative means ringing", default=0.0)
+
+
+def _preview_mode_changed(settings, context):
+    from .preview_material import set_preview_mode
+    set_preview_mode(settings.preview_mode)
 
 
 classes = (SHPRT_PG_settings,)

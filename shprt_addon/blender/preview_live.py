@@ -1,0 +1,120 @@
+"""Keeping the viewport preview live: the light follows the world, staleness follows edits.
+
+A depsgraph handler watches for changes:
+
+- When the world (or its node tree) changes and the scene's ``live_light`` is on,
+  the light is projected again and written into the SHPRT Preview group and the
+  scene. An environment image is projected once and cached in its own frame; a
+  rotation of its Mapping node is then only an SH rotation (no new projection, no
+  new bake). Worlds that need a Cycles render are left to Project World.
+- When a baked object's geometry or transform changes, its cached "stale" verdict
+  is dropped, and the panel recomputes it for the active object on its next draw.
+"""
+
+import bpy
+from bpy.app.handlers import persistent
+
+from ..core.sh_convolution import apply_window, irradiance_range
+from ..core.sh_rotation import rotate_sh
+from .light_projection import WINDOW_NAMES
+from .light_store import store_light
+
+_stale_cache = {}
+_texture_cache = {}
+_busy = [False]
+
+
+def stale_reason_cached(obj):
+    """'' when the active object's bake matches it, else why not (cached until it changes)."""
+    key = obj.name
+    if key not in _stale_cache:
+        from .bake_attributes import METADATA_KEY
+        from .gltf_export import stale_reason
+        try:
+            _stale_cache[key] = stale_reason(obj, obj.data[METADATA_KEY].to_dict(),
+                                             bpy.context.evaluated_depsgraph_get())
+        except Exception as error:            # the panel must draw whatever happens
+            _stale_cache[key] = f"cannot check: {error}"
+    return _stale_cache[key]
+
+
+def _texture_frame_light(plan, bands):
+    """An environment image's coefficients in its own frame, projected once per image state."""
+    from .image_pixels import read_image_pixels
+    from .world_reader import project_image_pixels
+    image = plan.image
+    key = (image.name, image.filepath, tuple(image.size), plan.projection, bands)
+    if key not in _texture_cache:
+        pixels, _ = read_image_pixels(image)
+        _texture_cache[key] = project_image_pixels(pixels, plan.projection, bands, f"image '{image.name}'")[0]
+    return _texture_cache[key]
+
+
+def live_world_light(scene):
+    """(bands**2, 3) light of the scene's world by the direct path, or None when it needs a render."""
+    from .world_reader import _constant_light, _plan_world
+    settings = scene.shprt
+    plan = _plan_world(scene.world)
+    if plan.kind == 'image':
+        light = rotate_sh(_texture_frame_light(plan, settings.bands), plan.rotation.T) * plan.strength
+    elif plan.kind == 'constant':
+        light = _constant_light(plan.colour, plan.strength, settings.bands)
+    else:
+        return None
+    return apply_window(light, WINDOW_NAMES[settings.window])
+
+
+def refresh_light(scene):
+    """Project the world again (direct path) and update the stored light and the preview group."""
+    from .preview_material import update_preview_light
+    light = live_world_light(scene)
+    if light is None:
+        return False
+    store_light(scene, light, scene.shprt.light_origin or f"world '{scene.world.name}'",
+                irradiance_range(light)["min_luminance"])
+    update_preview_light(light)
+    return True
+
+
+@persistent
+def on_depsgraph_update(scene, depsgraph):
+    if _busy[0] or not hasattr(scene, "shprt"):
+        return
+    _busy[0] = True
+    try:
+        world_changed = False
+        for update in depsgraph.updates:
+            target = update.id
+            if isinstance(target, bpy.types.Object) and (update.is_updated_geometry or update.is_updated_transform):
+                _stale_cache.pop(target.original.name, None)
+            elif isinstance(target, (bpy.types.World, bpy.types.ShaderNodeTree)):
+                world_changed = True
+            elif isinstance(target, bpy.types.Image):
+                _texture_cache.clear()
+        if world_changed and scene.world is not None and scene.shprt.live_light and scene.shprt.light_bands:
+            try:
+                refresh_light(scene)
+            except Exception:          # a half-edited world: keep the last good light
+                pass
+    finally:
+        _busy[0] = False
+
+
+@persistent
+def on_load(_dummy=None):
+    _stale_cache.clear()
+    _texture_cache.clear()
+
+
+def register():
+    bpy.app.handlers.depsgraph_update_post.append(on_depsgraph_update)
+    bpy.app.handlers.load_post.append(on_load)
+
+
+def unregister():
+    for handlers, function in ((bpy.app.handlers.depsgraph_update_post, on_depsgraph_update),
+                               (bpy.app.handlers.load_post, on_load)):
+        while function in handlers:
+            handlers.remove(function)
+    _stale_cache.clear()
+    _texture_cache.clear()

@@ -1,4 +1,4 @@
-"""The headless command line: ``python -m shprt_addon CMD ...`` (and, later, ``blender -b -c shprt``).
+"""The headless command line: ``python -m shprt_addon CMD ...`` and ``blender -b -c shprt CMD ...``.
 
 Commands and their flags follow ../shared/notes/interface.md; flags beyond it are
 extensions. Bad input exits with status 2 and one line on stderr.
@@ -307,15 +307,38 @@ def run_render_preview(args):
 COMMANDS = {"project-env": run_project_env, "bake": run_bake, "render-preview": run_render_preview}
 
 
-def main(argv=None):
-    args = build_parser().parse_args(argv)
-    # Enabled as an add-on (not just registered), so that the glTF exporter finds our hooks.
+def _ensure_enabled():
+    """Enable this package as an add-on (not just registered), so that the glTF exporter
+    finds our hooks. Its name is whatever this package is imported as: ``shprt_addon``
+    under ``python -m shprt_addon``, ``bl_ext.<repo>.shprt`` once installed. Under
+    ``blender -c shprt`` it is enabled already (that is what registered the command)."""
     import bpy                    # before addon_utils, which bpy puts on the path
     import addon_utils
-    if __package__ not in bpy.context.preferences.addons:
-        addon_utils.enable(__package__, default_set=True)
+    name = __package__
+    if name not in bpy.context.preferences.addons:
+        addon_utils.enable(name, default_set=True)
+        if name not in bpy.context.preferences.addons:
+            raise CommandError(f"could not enable the add-on {name!r}")
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     try:
+        _ensure_enabled()
         return COMMANDS[args.command](args)
     except CommandError as error:
         print(f"shprt: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+
+
+def blender_command(argv):
+    """The handler of ``blender -c shprt ARGS``, registered by the add-on's register().
+
+    Blender passes the arguments after the command id and wants an exit status back;
+    argparse's exits (usage errors: 2, --help: 0) become return values instead of a
+    SystemExit escaping into Blender."""
+    try:
+        return main(list(argv))
+    except SystemExit as exit_:
+        code = exit_.code
+        return code if isinstance(code, int) else (0 if code is None else 1)

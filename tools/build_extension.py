@@ -53,6 +53,10 @@ class BuildError(Exception):
     pass
 
 
+class DownloadError(BuildError):
+    """pip could not fetch a wheel (no network, index down): the only failure a test may skip on."""
+
+
 def pinned_version(package, requirements=os.path.join(REPO, "requirements.txt")):
     """The version requirements.txt pins with ``package==X``: one place for the pin."""
     with open(requirements) as f:
@@ -98,13 +102,14 @@ def fetch_wheel(package, version, platform, cache_dir):
     os.makedirs(cache_dir, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=cache_dir, prefix=".download-") as temp:
         command = [sys.executable, "-m", "pip", "download", "--quiet", "--disable-pip-version-check",
-                   "--no-deps", "--only-binary=:all:", "--platform", PIP_PLATFORMS[platform],
+                   "--no-deps", "--only-binary=:all:", "--retries", "1", "--timeout", "20", "--platform", PIP_PLATFORMS[platform],
                    "--python-version", PYTHON_VERSION, "--implementation", "cp",
                    "--dest", temp, f"{package}=={version}"]
         result = subprocess.run(command, capture_output=True, text=True)
         if result.returncode != 0:
-            lines = (result.stderr or result.stdout).strip().splitlines() or ["(no output)"]
-            raise BuildError(f"pip download of {package}=={version} for {platform} failed: {lines[-1]}")
+            lines = (result.stderr + result.stdout).strip().splitlines() or ["(no output)"]
+            why = [line.strip() for line in lines if "ERROR" in line or "onnection" in line][-3:] or lines[-1:]
+            raise DownloadError(f"pip download of {package}=={version} for {platform} failed: {' / '.join(why)}")
         wheels = glob.glob(os.path.join(temp, "*.whl"))
         if len(wheels) != 1 or platform not in wheel_platforms(wheels[0]):
             raise BuildError(f"pip download for {platform} gave {[os.path.basename(w) for w in wheels]}")

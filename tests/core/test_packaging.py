@@ -42,3 +42,52 @@ def test_blender_validator_accepts_the_staged_extension(tmp_path):
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "Success" in result.stdout
+
+
+def load_builder():
+    spec = importlib.util.spec_from_file_location("build_extension", os.path.join(REPO, "tools", "build_extension.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+FAKE_WHEEL_TAGS = {"linux-x64": "manylinux_2_27_x86_64.manylinux_2_28_x86_64", "windows-x64": "win_amd64",
+                   "macos-arm64": "macosx_13_0_arm64", "macos-x64": "macosx_13_0_x86_64"}
+
+
+def test_build_splits_platforms_from_a_cache_without_the_network(tmp_path):
+    """tools/build_extension.py with a pre-filled wheel cache (stand-in wheels, so no download):
+    one zip per platform, each with its own wheel alone, and the repository's manifest untouched."""
+    import zipfile
+    bpy_folder()
+    builder = load_builder()
+    version = builder.pinned_version("embreex")
+    cache = tmp_path / "cache"
+    for platform, tag in FAKE_WHEEL_TAGS.items():
+        (cache / platform).mkdir(parents=True)
+        with zipfile.ZipFile(cache / platform / f"embreex-{version}-cp311-cp311-{tag}.whl", "w") as z:
+            z.writestr("embreex/__init__.py", f"# stand-in for {platform}\n")
+    with open(os.path.join(REPO, "blender_manifest.toml")) as f:
+        manifest_before = f.read()
+    lines = []
+    zips = builder.build(str(tmp_path / "dist"), list(FAKE_WHEEL_TAGS), str(tmp_path / "stage"), str(cache),
+                         log=lines.append)
+    assert sorted(os.path.basename(p) for p in zips.values()) == sorted(
+        f"shprt-{manifest_version()}-{p.replace('-', '_')}.zip" for p in FAKE_WHEEL_TAGS)
+    assert all(line.startswith("cached") for line in lines[:4]), lines
+    for platform, path in zips.items():
+        with zipfile.ZipFile(path) as z:
+            wheels = [n for n in z.namelist() if n.endswith(".whl")]
+        assert wheels == [f"wheels/embreex-{version}-cp311-cp311-{FAKE_WHEEL_TAGS[platform]}.whl"], (platform, wheels)
+    with open(os.path.join(REPO, "blender_manifest.toml")) as f:
+        assert f.read() == manifest_before
+
+
+def test_wheel_platform_names_follow_blenders_mapping():
+    builder = load_builder()
+    assert builder.wheel_platforms("embreex-1-cp311-cp311-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl") == {"linux-x64"}
+    assert builder.wheel_platforms("x-1-cp311-cp311-macosx_10_9_universal2.whl") == {"macos-arm64", "macos-x64"}
+    assert builder.wheel_platforms("x-1-cp311-cp311-macosx_13_0_x86_64.whl") == {"macos-x64"}
+    assert builder.wheel_platforms("x-1-cp311-cp311-win_amd64.whl") == {"windows-x64"}
+    assert builder.wheel_platforms("x-1-py3-none-any.whl") == set(builder.PIP_PLATFORMS)
+    assert builder.wheel_platforms("x-1-cp311-cp311-manylinux2014_aarch64.whl") == set()

@@ -1,0 +1,167 @@
+"""The viewport preview: Cycles renders the SHPRT Preview material as the numpy reconstruction,
+the decoded/difference toggle, the live light, presets."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+import bpy
+
+from bake_scenes import bake, cube, grid, transfer_of, vertex_positions_world
+from world_scenes import environment_world, float_image
+
+from shprt_addon.blender.light_store import store_light, stored_light
+from shprt_addon.blender.preview_live import refresh_light
+from shprt_addon.blender.preview_material import preview_material, set_preview_mode, update_preview_light
+from shprt_addon.blender.world_reader import project_world
+from shprt_addon.core.compression import CompressionSettings
+from shprt_addon.core.env_lookup import lookup_environment  # noqa: F401  (documents the frame used)
+from shprt_addon.core.sh_rotation import rotate_sh
+
+SEGMENTS = 8              # a 9 x 9 vertex grid, one pixel per vertex
+BASE = 0.8                # the preview material's default base colour
+#: The render samples each pixel within 0.005 px of its centre (box filter of width
+#: 0.01), where the surface value is the vertex's within |grad E| * 0.00125 scene
+#: units; with float32 the pixel agrees with the vertex value to 2e-3 relative.
+PIXEL_TOLERANCE = 2e-3
+
+
+def sky_image():
+    """A smooth, asymmetric environment (brighter towards +X+Z, tinted), 64 x 32."""
+    w, h = 64, 32
+    v = (np.arange(h) + 0.5) / h
+    u = (np.arange(w) + 0.5) / w
+    elevation = np.pi * (v[:, None] - 0.5)
+    phi = np.pi - 2 * np.pi * u[None, :]
+    x = np.cos(elevation) * np.cos(phi)
+    z = np.sin(elevation) * np.ones_like(phi)
+    base = 1.0 + 0.8 * x + 0.6 * z
+    pixels = np.stack([base, 0.9 * base, 0.7 * base + 0.2, np.ones_like(base)], axis=-1)
+    return float_image("sky", pixels.astype(np.float32))
+
+
+def render_top_view(scene, tmp_path, size=2.0):
+    """Render the scene from straight above, orthographic, one pixel centre on each grid vertex."""
+    camera_data = bpy.data.cameras.new("top")
+    camera_data.type = 'ORTHO'
+    camera_data.ortho_scale = size * (SEGMENTS + 1) / SEGMENTS
+    camera = bpy.data.objects.new("top", camera_data)
+    camera.location = (0.0, 0.0, 5.0)
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    render = scene.render
+    render.resolution_x = render.resolution_y = SEGMENTS + 1
+    render.resolution_percentage = 100
+    render.engine = 'CYCLES'
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False
+    scene.cycles.pixel_filter_type = 'BOX'
+    scene.cycles.filter_width = 0.01
+    scene.view_settings.view_transform = 'Standard'
+    render.image_settings.file_format = 'OPEN_EXR'
+    render.image_settings.color_depth = '32'
+    path = str(tmp_path / "top.exr")
+    render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    image = bpy.data.images.load(path)
+    pixels = np.empty((SEGMENTS + 1) ** 2 * 4, dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(SEGMENTS + 1, SEGMENTS + 1, 4)[..., :3]
+
+
+def vertex_pixels(rendered, positions, size=2.0):
+    """The rendered value at each vertex's pixel (row 0 is the image's bottom, -Y)."""
+    step = size / SEGMENTS
+    cols = np.rint((positions[:, 0] + size / 2) / step).astype(int)
+    rows = np.rint((positions[:, 1] + size / 2) / step).astype(int)
+    return rendered[rows, cols]
+
+
+def interior(positions, size=2.0):
+    """Vertices off the grid's rim: a rim vertex's pixel centre lies on the mesh's edge, so
+    part of its (tiny) footprint sees the world behind."""
+    return np.all(np.abs(positions[:, :2]) < size / 2 - 1e-6, axis=1)
+
+
+def baked_scene(scene, method="float"):
+    ground = grid(scene, segments=SEGMENTS)
+    block = cube(scene, size=0.6, location=(0.3, -0.2, 0.5))
+    environment_world(scene, sky_image(), interpolation='Closest')
+    light = project_world(scene, 3).coefficients
+    store_light(scene, light)
+    bake([ground, block], rays=64, compression=CompressionSettings(method), light=light)
+    update_preview_light(light)
+    ground.data.materials.append(preview_material())
+    block.hide_render = True           # only the ground is looked at; it still shadowed the bake
+    return ground, light
+
+
+def expected_pixels(transfer, light):
+    return transfer @ light[:9] / math.pi * BASE
+
+
+def test_cycles_render_of_the_preview_equals_the_numpy_reconstruction(scene, tmp_path):
+    """Each vertex's pixel is E/pi * base = (sum_k L_k T_k) / pi * 0.8, channel by channel."""
+    ground, light = baked_scene(scene)
+    positions = vertex_positions_world(ground)
+    inner = interior(positions)
+    rendered = vertex_pixels(render_top_view(scene, tmp_path), positions)[inner]
+    expected = expected_pixels(transfer_of(ground.data), light)[inner]
+    assert expected.min() < 0.8 * expected.max()            # the cube's shadow is in the picture
+    np.testing.assert_allclose(rendered, expected, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * expected.max())
+
+
+def test_decoded_and_difference_modes(scene, tmp_path):
+    """DECODED shows the quantized method's transfer; DIFFERENCE shows |decoded - float| x 10."""
+    ground, light = baked_scene(scene, method="M4")
+    positions = vertex_positions_world(ground)
+    inner = interior(positions)
+    floated = expected_pixels(transfer_of(ground.data), light)[inner]
+    decoded = expected_pixels(_attribute_transfer(ground.data, "SHPRT_D"), light)[inner]
+    assert np.abs(decoded - floated).max() > 1e-3           # M4 really loses something here
+    set_preview_mode('DECODED')
+    got = vertex_pixels(render_top_view(scene, tmp_path), positions)[inner]
+    np.testing.assert_allclose(got, decoded, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * decoded.max())
+    set_preview_mode('DIFFERENCE')
+    got = vertex_pixels(render_top_view(scene, tmp_path), positions)[inner]
+    difference = np.abs(decoded - floated) * 10
+    np.testing.assert_allclose(got, difference, atol=PIXEL_TOLERANCE * floated.max() * 10)
+    set_preview_mode('FLOAT')
+
+
+def _attribute_transfer(mesh, prefix):
+    columns = []
+    for j in range(3):
+        attribute = mesh.attributes[f"{prefix}{j}"]
+        rgba = np.empty(len(attribute.data) * 4, dtype=np.float32)
+        attribute.data.foreach_get("color", rgba)
+        columns.append(rgba.reshape(-1, 4)[:, :3])
+    return np.concatenate(columns, axis=1).astype(np.float64)
+
+
+def test_live_light_follows_a_mapping_rotation_by_sh_rotation(scene):
+    """Turning the world's Mapping node updates the stored light to the new world's projection,
+    and equals the old light turned by the rotation's change (no new bake, no new projection)."""
+    world = environment_world(scene, sky_image(), interpolation='Closest', rotation_deg=(0, 0, 0))
+    scene.shprt.bands = 3
+    store_light(scene, project_world(scene, 3).coefficients)
+    before = stored_light(scene)
+    mapping = next(n for n in world.node_tree.nodes if n.type == 'MAPPING')
+    mapping.inputs['Rotation'].default_value = (0.0, 0.0, math.radians(90))
+    assert refresh_light(scene)
+    after = stored_light(scene)
+    fresh = project_world(scene, 3).coefficients
+    np.testing.assert_allclose(after, fresh, atol=1e-5 * np.abs(fresh).max())   # float32 storage
+    # A feature the texture shows at direction f appears at R^T f: the light turns by R^T.
+    c, s = 0.0, 1.0
+    rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    np.testing.assert_allclose(after, rotate_sh(before, rz.T), atol=1e-5 * np.abs(fresh).max())
+
+
+def test_presets_set_bands_rays_and_method(scene):
+    bpy.ops.shprt.apply_preset(preset='MOBILE')
+    assert (scene.shprt.rays, scene.shprt.method) == (256, 'M4')
+    bpy.ops.shprt.apply_preset(preset='PREVIEW')
+    assert (scene.shprt.rays, scene.shprt.method) == (32, 'FLOAT')

@@ -12,16 +12,24 @@ post-processes files or reimplements the exporter:
   are encoded again in glTF's frame with the mesh's method (the Y-up rotation mixes
   band-2 coefficients, so Blender-frame codes would not decode to glTF-frame
   transfer). A stale bake (the mesh or its object changed since) is left out with a
-  warning.
+  warning, and so is a mesh that already has attributes of the helpers' names that
+  shprt did not put there (a shprt glb imported into Blender): those are the user's.
+  Warnings go to the exporter's log as popups, so that the export operator reports
+  them (Blender's Info editor; 'Warning: ...' on stdout in background mode).
 - ``gather_attribute_change``: ``_SHPRT_Q*`` become real UNSIGNED_BYTE VEC4 accessors
   (plain component type 5121, so that 4.2's exporter works too).
 - ``gather_mesh_hook``: ``meshes[i].extras.shprt`` gets format, bands, method, frame,
   bits, levels, scale and bias; COLOR_0 becomes the AO (unless turned off, or the
-  exporter already wrote one for a material).
+  exporter already wrote one for a material). A baked mesh left out loses the
+  Blender-side bake metadata that export_extras would otherwise write as its
+  extras.shprt (Blender-frame codec, no matching attributes).
 - ``gather_scene_hook``: ``scenes[0].extras.shprt_light``, the light in glTF's frame.
-- The helpers are removed in ``post_export_hook``, in a timer that runs after a
-  failed export too, and at the start of the next export; the user's scene is as it
-  was.
+- The helpers are removed once the exporter has gathered everything
+  (``gather_gltf_extensions_hook``, after the buffer is built and before the file is
+  written, so a failed write leaves none even in background mode, where timers never
+  run), again in ``post_export_hook``, in a timer (the UI's safety net for a failure
+  while gathering), and at the start of the next export. Only the attributes this
+  module added are removed; the user's scene is as it was.
 """
 
 import numpy as np
@@ -40,21 +48,44 @@ BLENDER_TO_GLTF = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 UNSIGNED_BYTE = 5121
 FORMAT_VERSION = 1
 
-#: Meshes that carry helper attributes right now (names), for clean-up.
-_helpers_on = set()
+#: The helper attributes this module put on meshes and has not removed yet:
+#: {mesh name: [attribute names]}. Only these are ever removed: an attribute named
+#: _SHPRT_* that shprt did not add (an imported shprt glb) belongs to the user.
+_helpers_on = {}
 
 
 def remove_helpers():
     """Remove every helper attribute this module put on any mesh (safe to call twice)."""
-    for mesh in bpy.data.meshes:
-        for name in [a.name for a in mesh.attributes if a.name.startswith(HELPER_PREFIX)]:
-            mesh.attributes.remove(mesh.attributes[name])
+    for mesh_name, names in _helpers_on.items():
+        mesh = bpy.data.meshes.get(mesh_name)
+        for name in names if mesh is not None else ():
+            attribute = mesh.attributes.get(name)
+            if attribute is not None:
+                mesh.attributes.remove(attribute)
     _helpers_on.clear()
 
 
 def _cleanup_timer():
     remove_helpers()
     return None
+
+
+def warn(log, message):
+    """A warning in the exporter's log that the export operator also reports (popup=True).
+
+    Without popup the message only reaches the console: Blender's glTF exporter
+    reports to the user just the log messages marked as popups.
+    """
+    try:
+        log.warning(message, popup=True)
+    except TypeError:                          # an exporter whose Log has no popups
+        log.warning(message)
+
+
+def foreign_helper_names(mesh):
+    """Attributes named like the helpers (_SHPRT_*) on a mesh that this module did not add."""
+    ours = set(_helpers_on.get(mesh.name, ()))
+    return [a.name for a in mesh.attributes if a.name.startswith(HELPER_PREFIX) and a.name not in ours]
 
 
 def read_transfer(mesh, bands):
@@ -82,6 +113,7 @@ def stale_reason(obj, metadata, depsgraph):
 
 def _add_helper(mesh, name, data_type, domain, values):
     attribute = mesh.attributes.new(HELPER_PREFIX + name, data_type, domain)
+    _helpers_on.setdefault(mesh.name, []).append(attribute.name)
     attribute.data.foreach_set("vector" if data_type == 'FLOAT_VECTOR' else "value",
                                np.ascontiguousarray(values, dtype=np.float32).ravel())
 
@@ -121,7 +153,6 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True):
         extras.update({"method": data["method"], "quantizer": codec_data.get("quantizer"),
                        "bits": data["bits"], "levels": data["levels"], "scale": data["step"],
                        "bias": data["bias"], "bytes_per_vertex": codec.bytes_per_vertex})
-    _helpers_on.add(mesh.name)
     return extras
 
 
@@ -147,19 +178,24 @@ class glTF2ExportUserExtension:
             return
         if not export_settings.get("gltf_attributes", False):
             export_settings["gltf_attributes"] = True
-            log.warning("shprt: turned on 'Attributes' so that the PRT data is exported")
+            warn(log, "shprt: turned on 'Attributes' so that the PRT data is exported")
         if export_settings.get("gltf_all_vertex_colors", False):
             # Otherwise every SHPRT_* color attribute is written again as a clamped COLOR_n.
             export_settings["gltf_all_vertex_colors"] = False
-            log.warning("shprt: 'export all vertex colors' is off for this export, so that shprt's signed "
-                        "data is not written again as clamped COLOR_n; colors used by materials still export")
+            warn(log, "shprt: 'export all vertex colors' is off for this export, so that shprt's signed "
+                      "data is not written again as clamped COLOR_n; colors used by materials still export")
         bpy.app.timers.register(_cleanup_timer, first_interval=0.0)
         for mesh_name, objects in baked.items():
             mesh = bpy.data.meshes[mesh_name]
             metadata = mesh[METADATA_KEY].to_dict()
             reason = stale_reason(objects[0], metadata, depsgraph)
+            if not reason:
+                foreign = foreign_helper_names(mesh)
+                if foreign:
+                    reason = (f"it already has attributes named {', '.join(foreign)} that shprt did not add "
+                              f"(from an imported glTF?); rename or remove them")
             if reason:
-                log.warning(f"shprt: mesh '{mesh_name}' exported without PRT data: {reason}; bake it again")
+                warn(log, f"shprt: mesh '{mesh_name}' exported without PRT data: {reason}; bake it again")
                 continue
             domain = mesh.attributes["SHPRT_T0"].domain
             self.extras_by_mesh[mesh_name] = prepare_mesh(mesh, domain, metadata, self.ao_colour)
@@ -178,6 +214,10 @@ class glTF2ExportUserExtension:
                          materials, export_settings):
         extras = self._extras_for(blender_mesh)
         if extras is None:
+            if METADATA_KEY in blender_mesh and "SHPRT_T0" in blender_mesh.attributes and gltf_mesh.extras:
+                # A baked mesh left out (stale): export_extras copied its Blender-side bake
+                # metadata into extras.shprt, which would describe data the file lacks.
+                gltf_mesh.extras = {k: v for k, v in gltf_mesh.extras.items() if k != METADATA_KEY} or None
             return
         gltf_mesh.extras = dict(gltf_mesh.extras or {}, shprt=extras)
         for primitive in gltf_mesh.primitives:
@@ -187,19 +227,20 @@ class glTF2ExportUserExtension:
                 attributes["COLOR_0"] = ao
 
     def _extras_for(self, blender_mesh):
+        # The exporter's evaluated copy (modifiers applied) keeps the original mesh's name.
+        # No looser match: 'ball.001' (say, an imported shprt glb) is not 'ball'.
         for name in (blender_mesh.name, getattr(blender_mesh.original, "name", None)):
             if name in self.extras_by_mesh:
                 return self.extras_by_mesh[name]
-        if HELPER_PREFIX + "T0" in blender_mesh.attributes and METADATA_KEY in blender_mesh:
-            # An evaluated copy (modifiers applied): it carries the original's metadata.
-            for name, extras in self.extras_by_mesh.items():
-                if blender_mesh.name.startswith(name):
-                    return extras
         return None
 
     def gather_scene_hook(self, gltf_scene, blender_scene, export_settings):
         if self.light is not None:
             gltf_scene.extras = dict(gltf_scene.extras or {}, shprt_light=self.light)
+
+    def gather_gltf_extensions_hook(self, gltf, export_settings):
+        # Everything is gathered and the buffer built: the file has not been written yet.
+        remove_helpers()
 
     def post_export_hook(self, export_settings):
         remove_helpers()

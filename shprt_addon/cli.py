@@ -186,17 +186,34 @@ def _bake_light(scene, args):
     return light.coefficients.tolist(), light.origin
 
 
+def _last_error_line(error):
+    """The one line that says what went wrong in an operator's RuntimeError.
+
+    Blender puts the whole Python traceback of a failed operator into the message
+    ("Error: Python: Traceback ...", then "Location: ..."); its last line before
+    Location names the exception, e.g. "IsADirectoryError: [Errno 21] Is a directory: ...".
+    """
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    lines = [line for line in lines if not line.startswith("Location:")] or ["unknown error"]
+    return lines[-1]
+
+
 def export_gltf(path):
     """Export the open scene through Blender's glTF exporter, with shprt's hooks (interface.md)."""
     import bpy
     from .blender.gltf_export import remove_helpers
     path = os.path.abspath(path)
-    os.makedirs(os.path.dirname(path), exist_ok=True)
+    if os.path.isdir(path):
+        raise CommandError(f"glTF export to '{path}' failed: it is a folder")
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+    except OSError as error:
+        raise CommandError(f"glTF export to '{path}' failed: cannot make its folder: {error.strerror}") from None
     try:
         bpy.ops.export_scene.gltf(filepath=path, export_format='GLB' if path.lower().endswith(".glb") else 'GLTF_SEPARATE',
                                   export_attributes=True, export_apply=True, export_extras=True)
     except RuntimeError as error:
-        raise CommandError(f"glTF export to '{path}' failed: {str(error).strip()}") from None
+        raise CommandError(f"glTF export to '{path}' failed: {_last_error_line(error)}") from None
     finally:
         remove_helpers()          # also when the exporter failed before its post-export hook
 

@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv demo test test-all test-slow bench bench-slow sample-scene validate-manifest package clean
+.PHONY: venv demo test test-all test-slow bench bench-slow trade sample-scene validate-manifest package clean
 
 venv: $(STAMP)
 
@@ -42,6 +42,10 @@ bench: venv
 	$(PY) benchmarks/bench_projection.py
 	$(PY) benchmarks/bench_bake_vs_embree.py
 	$(PY) benchmarks/compare_samplers.py
+
+trade: venv
+	$(PY) -m pip install --quiet -r requirements-bench.txt
+	$(PY) benchmarks/trade.py
 
 bench-slow: venv
 	$(PY) benchmarks/bench_bake_vs_cycles_ao.py

@@ -23,3 +23,43 @@ def suzanne_on_plane(levels, plane_subdivisions=64):
     for polygon in suzanne.data.polygons:
         polygon.use_smooth = True
     return suzanne, ground
+
+
+def read_off(path):
+    """(vertices (v, 3) float64, faces list of index lists) of an OFF file."""
+    import numpy as np
+    with open(path) as f:
+        tokens = [line.split("#")[0].split() for line in f]
+    tokens = [t for t in tokens if t]
+    header = tokens[0]
+    start = 1
+    if header[0].upper() == "OFF" and len(header) == 1:
+        counts = [int(x) for x in tokens[1]]
+        start = 2
+    else:
+        counts = [int(x) for x in header[1:4]]
+    n_vertices, n_faces = counts[0], counts[1]
+    vertices = np.array([[float(x) for x in t[:3]] for t in tokens[start:start + n_vertices]])
+    faces = [[int(x) for x in t[1:1 + int(t[0])]] for t in tokens[start + n_vertices:start + n_vertices + n_faces]]
+    return vertices, faces
+
+
+def mesh_from_arrays(name, vertices, faces, smooth=True):
+    """A linked mesh object from arrays (the OFF armadillo)."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(v) for v in vertices], [], faces)
+    mesh.update()
+    if smooth:
+        mesh.shade_smooth()
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def import_obj(path, smooth=True):
+    """The first object of an OBJ import (the Stanford bunny)."""
+    bpy.ops.wm.obj_import(filepath=path)
+    obj = bpy.context.selected_objects[0]
+    if smooth:
+        obj.data.shade_smooth()
+    return obj

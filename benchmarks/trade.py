@@ -1,0 +1,243 @@
+"""The speed/accuracy trade, measured: `make trade`.
+
+Sweeps three scenes (the bundled sample scene, the Stanford bunny and the
+armadillo from ../shared/data, each under an HDRI world) over rays per vertex
+(16 .. 1024), bands (1 .. 5, the float path) and methods (float, M1-M4, auto at
+3 bands). Per configuration it records
+
+- ``seconds``: tracing and projecting (the core bake; reading the scene, building
+  Embree and writing attributes are a fixed cost measured once per scene:
+  ``fixed_seconds``), and ``rays_per_second``;
+- ``bytes_per_vertex``;
+- ``ao_rmse``: AO against shprt's own 4096-ray bake (the converged AO);
+- ``irradiance_rms_percent`` / ``irradiance_bias_percent``: E/pi against Cycles'
+  DIFFUSE DIRECT vertex bake of the same world (128 spp), as % of the mean; this
+  includes the truncation of the light to ``bands`` bands;
+- ``coefficient_psnr`` and ``shaded_psnr`` of the quantized methods against the
+  same bake's float transfer.
+
+Writes docs/trade.csv and the plots docs/trade_error_vs_time.png and
+docs/trade_error_vs_bytes.png (Pareto fronts marked). A benchmark, not a test.
+
+Usage: .venv/bin/python benchmarks/trade.py [--quick]
+"""
+
+import argparse
+import csv
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, REPO)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import bpy  # noqa: E402
+from bench_scenes import import_obj, mesh_from_arrays, read_off  # noqa: E402
+from shprt_addon.blender.bake_geometry import gather_targets  # noqa: E402
+from shprt_addon.blender.bake_runner import BakeJob  # noqa: E402
+from shprt_addon.blender.world_reader import project_world  # noqa: E402
+from shprt_addon.core.compression import CompressionSettings  # noqa: E402
+from shprt_addon.core.compression_metrics import coefficient_errors, shaded_errors  # noqa: E402
+from shprt_addon.core.sample_points import scatter_to_elements  # noqa: E402
+from shprt_addon.core.transfer import TransferSettings, bake_transfer  # noqa: E402
+
+DATA = os.path.join(os.path.dirname(REPO), "shared", "data")
+RAYS = [16, 32, 64, 128, 256, 512, 1024]
+BANDS = [1, 2, 3, 4, 5]
+METHODS = [("M1", "midrise", 48), ("M2", "midrise", 48), ("M3", "midrise", 48), ("M4", "midrise", 48),
+           ("auto", "midrise", 32), ("auto", "midrise", 48), ("auto", "midrise", 64)]
+REFERENCE_RAYS = 4096
+CYCLES_SAMPLES = 128
+AO_NORMALISER = math.sqrt(math.pi) / 2
+
+
+def hdri_world(name):
+    folder = bpy.utils.system_resource('DATAFILES', path='studiolights/world')
+    world = bpy.data.worlds.new(name)
+    bpy.context.scene.world = world
+    world.use_nodes = True
+    nodes, links = world.node_tree.nodes, world.node_tree.links
+    nodes.clear()
+    env = nodes.new('ShaderNodeTexEnvironment')
+    env.image = bpy.data.images.load(os.path.join(folder, name))
+    env.interpolation = 'Closest'
+    background, output = nodes.new('ShaderNodeBackground'), nodes.new('ShaderNodeOutputWorld')
+    links.new(env.outputs['Color'], background.inputs['Color'])
+    links.new(background.outputs['Background'], output.inputs['Surface'])
+
+
+def ground_under(obj):
+    """A grid under an object's lowest point, as an occluder (it is not measured)."""
+    corners = np.array([obj.matrix_world @ __import__("mathutils").Vector(c) for c in obj.bound_box])
+    size = 3 * float(np.max(corners.max(0) - corners.min(0)))
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=32, y_subdivisions=32, size=size,
+                                    location=(*corners.mean(0)[:2], corners[:, 2].min()))
+    return bpy.context.object
+
+
+def scenes():
+    """(name, measured objects, all objects) after setting up each scene."""
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(REPO, "sample_scenes", "shprt_sample.blend"))
+    objects = [o for o in bpy.context.scene.objects if o.type == 'MESH']
+    yield "sample", [o for o in objects if o.name != "Pillar"], objects
+    bunny_path = os.path.join(DATA, "meshes", "stanford-bunny_ajacobson.obj")
+    if os.path.exists(bunny_path):
+        bpy.ops.wm.read_homefile(use_empty=True)
+        hdri_world("forest.exr")
+        bunny = import_obj(bunny_path)
+        yield "bunny", [bunny], [bunny, ground_under(bunny)]
+    armadillo_path = os.path.join(DATA, "meshes", "armadillo_52k_cgal.off")
+    if os.path.exists(armadillo_path):
+        bpy.ops.wm.read_homefile(use_empty=True)
+        hdri_world("courtyard.exr")
+        vertices, faces = read_off(armadillo_path)
+        vertices = vertices[:, [0, 2, 1]] * np.array([1, -1, 1])         # its Y up -> Blender's Z up
+        armadillo = mesh_from_arrays("Armadillo", vertices, faces)
+        yield "armadillo", [armadillo], [armadillo, ground_under(armadillo)]
+
+
+def cycles_irradiance(objects):
+    """Per measured object, (v,) luminance of Cycles' DIFFUSE DIRECT bake (= E / pi)."""
+    scene = bpy.context.scene
+    scene.render.engine = 'CYCLES'
+    scene.cycles.device = 'CPU'
+    scene.cycles.samples = CYCLES_SAMPLES
+    scene.cycles.use_adaptive_sampling = False
+    scene.cycles.use_denoising = False
+    scene.render.bake.target = 'VERTEX_COLORS'
+    out = []
+    for obj in objects:
+        mesh = obj.data
+        attribute = mesh.color_attributes.new("cycles_diffuse", 'FLOAT_COLOR', 'POINT')
+        mesh.color_attributes.active_color = attribute
+        bpy.ops.object.select_all(action='DESELECT')
+        obj.select_set(True)
+        bpy.context.view_layer.objects.active = obj
+        bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT'}, target='VERTEX_COLORS')
+        rgba = np.empty(len(mesh.vertices) * 4, dtype=np.float32)
+        mesh.color_attributes["cycles_diffuse"].data.foreach_get("color", rgba)
+        out.append(rgba.reshape(-1, 4)[:, :3].astype(np.float64))
+        mesh.color_attributes.remove(mesh.color_attributes["cycles_diffuse"])
+    return out
+
+
+def pareto(points):
+    """Indices of the points not dominated in (cost, error), both lower is better."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], math.inf
+    for i in order:
+        if points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer ray counts (a smoke run)")
+    parser.add_argument("--out", default=os.path.join(REPO, "docs"))
+    args = parser.parse_args()
+    rays_list = [16, 64, 256] if args.quick else RAYS
+    rows = []
+    for scene_name, measured, objects in scenes():
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        start = time.perf_counter()
+        job = BakeJob(objects, depsgraph, TransferSettings(rays=16))
+        fixed = time.perf_counter() - start
+        targets = {t.name: t for t in job.targets}
+        chosen = [targets[o.name] for o in measured]
+        points = np.concatenate([t.samples.positions for t in chosen])
+        normals = np.concatenate([t.samples.normals for t in chosen])
+        splits = np.cumsum([0] + [t.samples.positions.shape[0] for t in chosen])
+
+        def per_vertex(per_point):
+            return [scatter_to_elements(per_point[a:b], t.samples.element_to_point)
+                    for t, a, b in zip(chosen, splits[:-1], splits[1:])]
+
+        cycles = np.concatenate(cycles_irradiance(measured))
+        cycles_mean = float(np.mean(cycles @ [0.2126, 0.7152, 0.0722]))
+        reference = np.concatenate(per_vertex(bake_transfer(points, normals, job.occluder,
+                                                            TransferSettings(bands=1, rays=REFERENCE_RAYS, seed=77))))
+        lights = {b: project_world(bpy.context.scene, b).coefficients for b in BANDS}
+        print(f"{scene_name}: {points.shape[0]:,} points; fixed cost {fixed:.2f} s")
+        for bands in BANDS:
+            for rays in rays_list:
+                settings = TransferSettings(bands=bands, rays=rays)
+                start = time.perf_counter()
+                per_point = bake_transfer(points, normals, job.occluder, settings)
+                seconds = time.perf_counter() - start
+                transfer = np.concatenate(per_vertex(per_point))
+                configs = [("float", None)] + ([(m, CompressionSettings(m, q, b)) for m, q, b in METHODS]
+                                               if bands == 3 else [])
+                for method, compression in configs:
+                    decoded, extra, size = transfer, {}, 4 * bands * bands
+                    if compression is not None:
+                        # One codec per mesh, as a bake makes them.
+                        codecs = [(compression.design(x), x) for x in per_vertex(per_point)]
+                        decoded = np.concatenate([c.decode(c.encode(x)) for c, x in codecs])
+                        size = codecs[0][0].bytes_per_vertex
+                        method = codecs[0][0].method
+                        extra = {"coefficient_psnr": float(np.mean([coefficient_errors(x, c.decode(c.encode(x)))
+                                                                    ["coefficient_psnr"] for c, x in codecs])),
+                                 "shaded_psnr": shaded_errors(transfer, decoded, lights[3])["shaded_psnr"]}
+                    e = decoded @ lights[bands] / math.pi
+                    difference = (e - cycles) @ [0.2126, 0.7152, 0.0722]
+                    ao = decoded[:, 0] / AO_NORMALISER
+                    rows.append({
+                        "scene": scene_name, "rays": rays, "bands": bands, "method": method,
+                        "seconds": seconds, "fixed_seconds": fixed,
+                        "rays_per_second": points.shape[0] * rays / seconds,
+                        "bytes_per_vertex": size,
+                        "ao_rmse": float(np.sqrt(np.mean((ao - reference[:, 0] / AO_NORMALISER) ** 2))),
+                        "irradiance_rms_percent": 100 * float(np.sqrt(np.mean(difference ** 2))) / cycles_mean,
+                        "irradiance_bias_percent": 100 * float(np.mean(difference)) / cycles_mean,
+                        "coefficient_psnr": extra.get("coefficient_psnr", ""),
+                        "shaded_psnr": extra.get("shaded_psnr", ""),
+                    })
+                    r = rows[-1]
+                    print(f"  {bands} bands {rays:>5} rays {method:>7}: {seconds:6.2f} s, {size:>3} B, "
+                          f"AO RMSE {r['ao_rmse']:.4f}, irradiance {r['irradiance_rms_percent']:5.2f}% "
+                          f"(bias {r['irradiance_bias_percent']:+.2f}%)")
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "trade.csv"), "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        writer.writeheader()
+        writer.writerows(rows)
+    plot(rows, args.out)
+
+
+def plot(rows, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    for x_key, x_label, name in (("seconds", "bake seconds (tracing and projecting)", "trade_error_vs_time.png"),
+                                 ("bytes_per_vertex", "bytes per vertex", "trade_error_vs_bytes.png")):
+        scenes = sorted({r["scene"] for r in rows})
+        figure, axes = plt.subplots(1, len(scenes), figsize=(5 * len(scenes), 4), squeeze=False)
+        for axis, scene in zip(axes[0], scenes):
+            mine = [r for r in rows if r["scene"] == scene]
+            for method in sorted({r["method"] for r in mine}):
+                pts = [(r[x_key], r["ao_rmse"]) for r in mine if r["method"] == method and r["bands"] == 3] or \
+                      [(r[x_key], r["ao_rmse"]) for r in mine if r["method"] == method]
+                axis.scatter([p[0] for p in pts], [p[1] for p in pts], s=12, label=method)
+            everything = [(r[x_key], r["ao_rmse"]) for r in mine]
+            front = pareto(everything)
+            axis.plot([everything[i][0] for i in front], [everything[i][1] for i in front], "k--", lw=1,
+                      label="Pareto front")
+            axis.set_xscale("log")
+            axis.set_yscale("log")
+            axis.set_title(scene)
+            axis.set_xlabel(x_label)
+            axis.set_ylabel("AO RMSE vs 4096-ray reference")
+            axis.legend(fontsize=7)
+        figure.tight_layout()
+        figure.savefig(os.path.join(out, name), dpi=110)
+        plt.close(figure)
+
+
+if __name__ == "__main__":
+    main()

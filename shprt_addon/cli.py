@@ -66,6 +66,9 @@ def build_parser():
                       help="uniform quantizer of M1-M4 (default midrise: range ends, so the DC level, exact)")
     bake.add_argument("--budget", type=int, default=48, choices=[32, 48, 64],
                       help="bits per vertex of --method auto (default 48)")
+    bake.add_argument("--objective", default="coefficients", choices=["coefficients", "shading"],
+                      help="what --method auto minimises: coefficient error (default) or the shaded error "
+                           "under the bake's light (needs a light; rotation-proof)")
     bake.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     bake.add_argument("--sampler", default="fibonacci", choices=["fibonacci", "stratified", "sobol"],
                       help="ray directions (default fibonacci)")
@@ -226,7 +229,7 @@ def run_bake(args):
 
     from .core.compression import CompressionSettings
     try:
-        compression = CompressionSettings(args.method, args.quantizer, args.budget)
+        compression = CompressionSettings(args.method, args.quantizer, args.budget, args.objective)
         compression.check_bands(args.bands)
     except ValueError as error:
         raise CommandError(str(error)) from None

@@ -172,7 +172,7 @@ class BakeJob:
             result.energy = energy_by_coefficient(per_element)
             codes = decoded = None
             if self.compression.quantized:
-                codec = self.compression.design(per_element)
+                codec = self.compression.design(per_element, self.light)
                 codes, decoded, result.errors = compression_figures(per_element, codec, self.light)
                 result.bytes_per_vertex = codec.bytes_per_vertex
                 metadata["codec"] = codec.as_metadata()

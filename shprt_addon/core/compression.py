@@ -62,12 +62,17 @@ class CompressionSettings:
     method: str = "float"
     quantizer: str = "midrise"
     budget: int = 48
+    #: What the automatic allocation minimises: 'coefficients' (the coefficient
+    #: PSNR) or 'shading' (the shaded error under the bake's light, rotation-proof).
+    objective: str = "coefficients"
 
     def __post_init__(self):
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.quantizer not in QUANTIZER_KINDS:
             raise ValueError(f"quantizer must be one of {', '.join(QUANTIZER_KINDS)}, got {self.quantizer!r}")
+        if self.objective not in ("coefficients", "shading"):
+            raise ValueError(f"objective must be 'coefficients' or 'shading', got {self.objective!r}")
         if self.method == "auto" and self.budget not in AUTO_BUDGETS:
             raise ValueError(f"the automatic allocation's budget is one of {AUTO_BUDGETS} bits, got {self.budget}")
 
@@ -79,8 +84,11 @@ class CompressionSettings:
         if self.quantized and bands > 3:
             raise ValueError(f"method {self.method} stores at most 3 bands; {bands} bands need --method float")
 
-    def design(self, transfer):
-        return design_codec(transfer, self.method, self.quantizer, self.budget)
+    def design(self, transfer, light=None):
+        weights = None
+        if self.method == "auto" and self.objective == "shading" and light is not None:
+            weights = shading_weights(transfer, light)
+        return design_codec(transfer, self.method, self.quantizer, self.budget, weights)
 
 
 class Codec:
@@ -176,12 +184,30 @@ def best_quantizer(values, bits):
     return candidates[int(np.argmin(errors))], min(errors)
 
 
-def allocate_bits(transfer, budget, max_field_bits=AUTO_MAX_FIELD_BITS):
+def shading_weights(transfer, light):
+    """(k,) weights that turn MSE / range^2 into the expected shaded squared error.
+
+    The irradiance error is sum_k L_k delta_k; with independent errors its variance
+    is sum_k L_k^2 MSE_k. The light may rotate after the bake, which mixes L within
+    a band, so each coefficient takes its band's mean of (luminance L_lm)^2, which
+    a rotation keeps.
+    """
+    t = check_transfer(transfer)
+    k = t.shape[1]
+    lum = np.asarray(light, dtype=np.float64)[:k] @ np.array([0.2126, 0.7152, 0.0722])
+    band_of = [int(np.sqrt(j)) for j in range(k)]
+    power = {l: float(np.mean([lum[j] ** 2 for j in range(k) if band_of[j] == l])) for l in set(band_of)}
+    ranges = t.max(axis=0) - t.min(axis=0)
+    return np.array([ranges[j] ** 2 * power[band_of[j]] for j in range(k)])
+
+
+def allocate_bits(transfer, budget, max_field_bits=AUTO_MAX_FIELD_BITS, weights=None):
     """Optimal bits per coefficient for a budget: exact dynamic programming over
     the measured distortion of each coefficient's best quantizer at each width.
 
     The objective is the sum over coefficients of MSE / range^2, the quantity whose
-    mean sets the coefficient PSNR (compression_metrics.py). A greedy allocation
+    mean sets the coefficient PSNR (compression_metrics.py), each term times
+    ``weights[k]`` when given (:func:`shading_weights`: the shaded error). A greedy allocation
     is optimal only when every coefficient's distortion is convex in its bits; the
     DP is optimal regardless, and it may leave a coefficient at 0 bits (its level is
     the range's middle). Returns (bits, quantizers).
@@ -204,7 +230,7 @@ def allocate_bits(transfer, budget, max_field_bits=AUTO_MAX_FIELD_BITS):
                 total = used + b
                 if total > budget:
                     break
-                value = best[used] + table[j][b][1]
+                value = best[used] + table[j][b][1] * (1.0 if weights is None else weights[j])
                 if value < new[total]:
                     new[total], pick[total] = value, b
         choices.append(pick)
@@ -217,8 +243,10 @@ def allocate_bits(transfer, budget, max_field_bits=AUTO_MAX_FIELD_BITS):
     return bits, [table[j][bits[j]][0] for j in range(k)]
 
 
-def design_codec(transfer, method, quantizer_kind="midrise", budget=48):
-    """The codec of ``method`` for one mesh's (n, bands**2) transfer (bands <= 3)."""
+def design_codec(transfer, method, quantizer_kind="midrise", budget=48, weights=None):
+    """The codec of ``method`` for one mesh's (n, bands**2) transfer (bands <= 3).
+
+    weights : optional (k,) per-coefficient weights for the automatic allocation."""
     t = check_transfer(transfer)
     k = t.shape[1]
     if k > 9:
@@ -226,7 +254,7 @@ def design_codec(transfer, method, quantizer_kind="midrise", budget=48):
     if method == "auto":
         if budget not in AUTO_BUDGETS:
             raise ValueError(f"the automatic allocation's budget is one of {AUTO_BUDGETS} bits, got {budget}")
-        bits, quantizers = allocate_bits(t, budget)
+        bits, quantizers = allocate_bits(t, budget, weights=weights)
         return Codec(f"auto{budget}", bits, quantizers)
     if method not in METHOD_BITS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")

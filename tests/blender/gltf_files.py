@@ -478,6 +478,33 @@ def sides(addon, exports):
 
 
 @pytest.fixture(scope="session")
+def gltf_hooks(addon):
+    """shprt enabled as an add-on in this process, so that Blender's glTF exporter calls its hooks
+    (blender-facts.md: a bare register() is not enough)."""
+    import addon_utils
+    import bpy
+    if "shprt_addon" not in bpy.context.preferences.addons:
+        addon_utils.enable("shprt_addon", default_set=True)
+    assert "shprt_addon" in bpy.context.preferences.addons
+    return bpy.context.preferences.addons["shprt_addon"]
+
+
+def export_gltf(path, **options):
+    """bpy.ops.export_scene.gltf with the CLI's options (attributes, apply, extras) plus ``options``."""
+    import bpy
+    settings = dict(filepath=str(path), export_format='GLB', export_attributes=True, export_apply=True,
+                    export_extras=True)
+    settings.update(options)
+    return bpy.ops.export_scene.gltf(**settings)
+
+
+def shprt_helpers_left():
+    """[(mesh, attribute)] of every attribute named _SHPRT_* on any mesh of the open file."""
+    import bpy
+    return [(m.name, a.name) for m in bpy.data.meshes for a in m.attributes if a.name.startswith("_SHPRT_")]
+
+
+@pytest.fixture(scope="session")
 def validator():
     """The Khronos glTF-Validator's module folder (installed once); skips when node is absent."""
     if shutil.which("node") is None:

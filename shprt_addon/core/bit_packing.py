@@ -21,67 +21,102 @@ def byte_count(bits):
 
 
 def check_codes(codes, bits):
+    """(n, k) codes as uint64, or ValueError when a code is negative or does not fit its field."""
     codes = np.asarray(codes)
     if codes.ndim != 2 or codes.shape[1] != len(bits):
         raise ValueError(f"codes must be (n, {len(bits)}), got {codes.shape}")
+    _check_columns(codes.T, bits)
+    return codes.astype(np.uint64)
+
+
+def _check_columns(columns, bits):
+    """Refuse bad codes in (k, n) columns (one reduction per field, on contiguous rows where possible)."""
     for k, b in enumerate(bits):
         if b < 0 or b > 32:
             raise ValueError(f"field {k} has {b} bits; 0 to 32 are supported")
-        if codes.shape[0] and int(codes[:, k].max()) >= (1 << int(b)):
+    if columns.shape[1] == 0:
+        return
+    highs, lows = columns.max(axis=1), columns.min(axis=1)
+    for k, b in enumerate(bits):
+        if int(highs[k]) >= (1 << int(b)):
             raise ValueError(f"field {k}: a code does not fit in {b} bits")
         # A negative code would wrap to 2^64 - 1 ... in uint64 and spill into the other fields.
-        if codes.shape[0] and int(codes[:, k].min()) < 0:
+        if int(lows[k]) < 0:
             raise ValueError(f"field {k}: a code is negative")
-    return codes.astype(np.uint64)
 
 
 def pack_fields(codes, bits):
     """(n, byte_count(bits)) uint8 of (n, k) codes, fields MSB-first in order."""
-    codes = check_codes(codes, bits)
-    n, total = codes.shape[0], int(sum(bits))
-    words = np.zeros((n, max(1, -(-total // 64))), dtype=np.uint64)
+    codes = np.asarray(codes)
+    if codes.ndim != 2 or codes.shape[1] != len(bits):
+        raise ValueError(f"codes must be (n, {len(bits)}), got {codes.shape}")
+    return pack_columns(codes.T, bits)
+
+
+def pack_columns(columns, bits):
+    """:func:`pack_fields` of codes given as (k, n) columns (one row per field, the codecs' layout).
+
+    Fields are OR-ed into (words, n) rows of uint64, so every operation runs over
+    contiguous memory; the rows are then interleaved into big-endian bytes once.
+    """
+    columns = np.asarray(columns)
+    if columns.ndim != 2 or columns.shape[0] != len(bits):
+        raise ValueError(f"code columns must be ({len(bits)}, n), got {columns.shape}")
+    _check_columns(columns, bits)
+    n, total = columns.shape[1], int(sum(bits))
+    words = np.zeros((max(1, -(-total // 64)), n), dtype=np.uint64)
+    value = np.empty(n, dtype=np.uint64)
     for k, (offset, width) in enumerate(zip(field_offsets(bits), bits)):
         width = int(width)
         if width == 0:
             continue
         end = int(offset) + width                          # one past the field's last bit
         first, last = int(offset) // 64, (end - 1) // 64
-        value = codes[:, k]
+        value[...] = columns[k]
         if first == last:
-            words[:, first] |= value << np.uint64(64 * (first + 1) - end)
+            value <<= np.uint64(64 * (first + 1) - end)
+            words[first] |= value
         else:                                              # split across two words
             low_bits = end - 64 * last
-            words[:, first] |= value >> np.uint64(low_bits)
-            words[:, last] |= (value & np.uint64((1 << low_bits) - 1)) << np.uint64(64 - low_bits)
-    stream = words.astype(">u8").view(np.uint8).reshape(n, -1)
+            words[first] |= value >> np.uint64(low_bits)
+            value &= np.uint64((1 << low_bits) - 1)
+            value <<= np.uint64(64 - low_bits)
+            words[last] |= value
+    stream = words.T.astype(">u8", order="C").view(np.uint8).reshape(n, -1)
     return np.ascontiguousarray(stream[:, :byte_count(bits)])
 
 
 def unpack_fields(packed, bits):
     """(n, k) uint32 codes from (n, >= byte_count(bits)) uint8, the inverse of :func:`pack_fields`."""
+    return np.ascontiguousarray(unpack_columns(packed, bits).T)
+
+
+def unpack_columns(packed, bits):
+    """(k, n) uint32 code columns from (n, >= byte_count(bits)) uint8 (the inverse of :func:`pack_columns`)."""
     packed = np.asarray(packed, dtype=np.uint8)
     n, total = packed.shape[0], int(sum(bits))
     word_count = max(1, -(-total // 64))
     padded = np.zeros((n, 8 * word_count), dtype=np.uint8)
     used = min(packed.shape[1], 8 * word_count)
     padded[:, :used] = packed[:, :used]
-    words = padded.view(">u8").astype(np.uint64)
-    codes = np.zeros((n, len(bits)), dtype=np.uint32)
+    words = np.ascontiguousarray(padded.view(">u8").astype(np.uint64).T)      # (words, n)
+    columns = np.zeros((len(bits), n), dtype=np.uint32)
+    value = np.empty(n, dtype=np.uint64)
     for k, (offset, width) in enumerate(zip(field_offsets(bits), bits)):
         width = int(width)
         if width == 0:
             continue
         end = int(offset) + width
         first, last = int(offset) // 64, (end - 1) // 64
-        mask = np.uint64((1 << width) - 1)
         if first == last:
-            codes[:, k] = (words[:, first] >> np.uint64(64 * (first + 1) - end)) & mask
+            np.right_shift(words[first], np.uint64(64 * (first + 1) - end), out=value)
         else:
             low_bits = end - 64 * last
-            high = words[:, first] << np.uint64(low_bits)
-            low = words[:, last] >> np.uint64(64 - low_bits)
-            codes[:, k] = (high | low) & mask
-    return codes
+            np.left_shift(words[first], np.uint64(low_bits), out=value)
+            value |= words[last] >> np.uint64(64 - low_bits)
+        value &= np.uint64((1 << width) - 1)
+        columns[k] = value
+    return columns
 
 
 def pack_fields_reference(codes, bits):

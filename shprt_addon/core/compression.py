@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bit_packing import byte_count, pack_fields, unpack_fields
+from .bit_packing import byte_count, pack_columns, unpack_columns
 from .lloyd_max import lloyd_max_quantizer
 from .scalar_quantizers import QUANTIZER_KINDS, Quantizer, uniform_quantizer, value_range
 
@@ -114,13 +114,20 @@ class Codec:
     def encode(self, transfer):
         """(n, byte_count) uint8 packed codes of (n, k) transfer."""
         t = check_transfer(transfer, len(self.bits))
-        codes = np.stack([q.encode(t[:, k]) for k, q in enumerate(self.quantizers)], axis=1)
-        return pack_fields(codes, self.bits)
+        # One coefficient per contiguous row: quantizing and packing a strided column costs twice as much.
+        columns = np.ascontiguousarray(t.T)
+        codes = np.empty(columns.shape, dtype=np.uint32)
+        for k, q in enumerate(self.quantizers):
+            codes[k] = q.encode(columns[k])
+        return pack_columns(codes, self.bits)
 
     def decode(self, packed):
         """(n, k) float64 transfer from packed codes: levels[k][p_k] (interface.md)."""
-        codes = unpack_fields(packed, self.bits)
-        return np.stack([q.levels[codes[:, k]] for k, q in enumerate(self.quantizers)], axis=1)
+        codes = unpack_columns(packed, self.bits)
+        columns = np.empty(codes.shape, dtype=np.float64)
+        for k, q in enumerate(self.quantizers):
+            np.take(q.levels, codes[k], out=columns[k])
+        return np.ascontiguousarray(columns.T)
 
     def as_metadata(self):
         """JSON-ready description: enough for any decoder (levels) or an arithmetic one (scale, bias)."""

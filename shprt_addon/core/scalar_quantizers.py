@@ -48,10 +48,13 @@ class Quantizer:
         if top == 0 or (self.kind in QUANTIZER_KINDS and not self.step):
             return np.zeros(x.shape, dtype=np.uint32)      # one level, or a constant coefficient
         if self.kind in QUANTIZER_KINDS:
-            scaled = (x - self.levels[0]) / self.step if self.kind == "midrise" else \
-                (x - self.bias) / self.step + 0.5
-            codes = np.floor(scaled + 0.5) if self.kind == "midrise" else np.floor(scaled)
-            return np.clip(codes, 0, top).astype(np.uint32)
+            # mid-rise floor((x - low) / step + 0.5); mid-tread floor((x - bias) / step + 0.5), in place
+            scaled = np.subtract(x, self.levels[0] if self.kind == "midrise" else self.bias)
+            scaled /= self.step
+            scaled += 0.5
+            np.floor(scaled, out=scaled)
+            np.clip(scaled, 0, top, out=scaled)
+            return scaled.astype(np.uint32)
         # Nearest level: decision thresholds at the midpoints (Lloyd-Max's rule too).
         thresholds = 0.5 * (self.levels[1:] + self.levels[:-1])
         return np.searchsorted(thresholds, x, side="right").astype(np.uint32)

@@ -154,3 +154,30 @@ def test_float_method_has_no_codes(exports, sides):
         assert data["extras"]["method"] == "float" and "bits" not in data["extras"] and "levels" not in data["extras"]
         expected = gltf_frame_transfer(elements["transfer"].astype(np.float64))[match].astype(np.float32)
         assert np.array_equal(data["transfer"], expected), name
+
+
+def test_format_doc_worked_example_decodes():
+    """docs/FORMAT.md's worked example is self-consistent: for each method, its 'bytes' line cut into the
+    method's fields MSB-first gives its 'fields' bit strings and its 'p' codes (this decoder and shprt's)."""
+    import os
+    import re
+
+    from gltf_files import REPO
+    from shprt_addon.core.bit_packing import unpack_fields
+    with open(os.path.join(REPO, "docs", "FORMAT.md")) as f:
+        text = f.read()
+    example = text[text.index("### Worked example: one vertex, every method"):]
+    bits_of = dict(INTERFACE_BITS, auto=[4] * 9)
+    found = []
+    for method, body in re.findall(r"\n\*\*(M1|M2|M3|M4|auto)\*\* (.*?)(?=\n\*\*|\n### )", example, re.S):
+        lines = {line.split()[0]: line.split()[1:] for line in body.splitlines()
+                 if line.startswith("    ") and line.split()[0] in ("bytes", "fields", "p")}
+        code_bytes = np.array([[int(b, 16) for b in lines["bytes"] if b != "|"]], dtype=np.uint8)
+        bits = bits_of[method]
+        p = unpack_fields_msb_first(code_bytes, bits)[0]
+        assert p.tolist() == [int(x) for x in lines["p"]], method
+        assert [len(field) for field in lines["fields"]] == bits, method
+        assert [int(field, 2) for field in lines["fields"]] == p.tolist(), method
+        assert unpack_fields(code_bytes, bits)[0].tolist() == p.tolist(), method
+        found.append(method)
+    assert found == ["M1", "M2", "M3", "M4", "auto"]

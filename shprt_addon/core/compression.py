@@ -180,11 +180,14 @@ def normalised_mse(values, quantizer):
     return float(np.mean(error * error)) / (high - low) ** 2
 
 
-def best_quantizer(values, bits):
+def best_quantizer(values, bits, sample=None):
     """The lowest-MSE of mid-rise, mid-tread and (up to LLOYD_MAX_MAX_BITS) Lloyd-Max,
-    compared on the design sample (the full range is kept in it)."""
-    sample = _design_sample(values)
-    candidates = [uniform_quantizer(values, bits, kind) for kind in QUANTIZER_KINDS]
+    compared on the design sample (the full range is kept in it). ``sample``: the
+    values' design sample when the caller already drew it (allocate_bits draws it
+    once per coefficient rather than once per width)."""
+    sample = _design_sample(values) if sample is None else sample
+    # The sample holds the values' minimum and maximum, so its uniform quantizers are the values'.
+    candidates = [uniform_quantizer(sample, bits, kind) for kind in QUANTIZER_KINDS]
     if 0 < bits <= LLOYD_MAX_MAX_BITS:
         candidates.append(lloyd_max_quantizer(sample, bits))
     errors = [normalised_mse(sample, q) for q in candidates]
@@ -222,7 +225,8 @@ def allocate_bits(transfer, budget, max_field_bits=AUTO_MAX_FIELD_BITS, weights=
     t = check_transfer(transfer)
     k = t.shape[1]
     widths = range(0, max_field_bits + 1)
-    table = [[best_quantizer(t[:, j], b) for b in widths] for j in range(k)]
+    samples = [_design_sample(t[:, j]) for j in range(k)]
+    table = [[best_quantizer(t[:, j], b, samples[j]) for b in widths] for j in range(k)]
     # cost[j][b] and DP over the budget.
     infinity = float("inf")
     best = [0.0] + [infinity] * budget           # best[used] after the coefficients so far

@@ -3,7 +3,10 @@
 - **Coefficient PSNR of coefficient k**: 10 log10(range_k^2 / MSE_k), range_k the
   coefficient's range over the mesh (the seed's scale-bias range). For a uniform
   b-bit quantizer of uniformly spread values it is 10 log10(12 (2^b - 1)^2):
-  58.9 dB at 8 bits, the ceiling the seed's "PSNR > 78 dB" for M1 cannot be.
+  58.9 dB at 8 bits. Values that sit exactly on levels have no error (mid-rise's
+  range ends: every unoccluded vertex of a ground plane), so real meshes reach
+  59-60 dB, but no 8-bit scale-bias quantizer comes near the seed's "PSNR > 78 dB"
+  for M1 by this measure (docs/NOTES-compression.md: what could give 78 dB).
 - **Coefficient PSNR** (one number per mesh): 10 log10(1 / mean_k(MSE_k / range_k^2))
   over the coefficients with a non-zero range: the per-coefficient peak, pooled.
 - **Maximum absolute error**: over all vertices and coefficients.

@@ -40,6 +40,7 @@ class Quantizer:
     def __init__(self, bits, levels, kind, bias=None, step=None):
         self.bits, self.levels, self.kind = bits, np.asarray(levels, dtype=np.float64), kind
         self.bias, self.step = bias, step
+        self._buckets = None                                 # built on the first nearest-level encode
 
     def encode(self, values):
         """(n,) uint32 codes of (n,) values: the nearest level (uniform kinds as the seed rounds)."""
@@ -55,12 +56,75 @@ class Quantizer:
             np.floor(scaled, out=scaled)
             np.clip(scaled, 0, top, out=scaled)
             return scaled.astype(np.uint32)
-        # Nearest level: decision thresholds at the midpoints (Lloyd-Max's rule too).
-        thresholds = 0.5 * (self.levels[1:] + self.levels[:-1])
-        return np.searchsorted(thresholds, x, side="right").astype(np.uint32)
+        # Nearest level: decision thresholds at the midpoints (Lloyd-Max's rule too); the
+        # code is the number of thresholds <= x.
+        if self._buckets is None:
+            self._buckets = ThresholdBuckets(0.5 * (self.levels[1:] + self.levels[:-1]))
+        return self._buckets.count_at_or_below(x)
 
     def decode(self, codes):
         return self.levels[np.asarray(codes, dtype=np.int64)]
+
+
+class ThresholdBuckets:
+    """Counts of sorted thresholds <= x, for many x: a binary search (np.searchsorted) made cheaper.
+
+    A uniform grid of cells (width w) spans the thresholds. For x in cell c, exactly
+    the thresholds below the edge of cell c - 1 are surely <= x, and none above the
+    edge of cell c + 2 can be: the count starts at the first number and then steps
+    up one threshold at a time, ``steps`` times (the most thresholds any three
+    adjacent cells hold). A step past the true count changes nothing (the next
+    threshold is > x), so the result equals searchsorted(thresholds, x, 'right')
+    exactly, whatever the rounding of the cell index, which is far below a cell.
+    A pass over 1M values costs a gather and a compare; 255 thresholds take about
+    half the binary search's time. Thresholds too clustered for the grid (more
+    than MAX_STEPS in three cells), or a grid too fine for float64 near the values,
+    fall back to the binary search.
+    """
+
+    #: Cells per threshold: more cells, fewer steps, a larger table (16 x 255 = 4080 cells at 8 bits).
+    CELLS_PER_THRESHOLD = 16
+    MAX_STEPS = 8
+    #: A cell must be this many ulps of the values wide, so that rounding moves an index by << 1 cell.
+    MIN_CELL_ULPS = 1 << 20
+
+    def __init__(self, thresholds):
+        self.thresholds = np.asarray(thresholds, dtype=np.float64)
+        self.table = None
+        t = self.thresholds
+        if t.size < 2 or not t[-1] > t[0]:
+            return
+        cells = self.CELLS_PER_THRESHOLD * t.size
+        width = (t[-1] - t[0]) / cells
+        if width < self.MIN_CELL_ULPS * np.spacing(max(abs(t[0]), abs(t[-1]))):
+            return
+        c = np.arange(cells)
+        # Surely <= x in cell c: thresholds below edge c - 1; possibly: up to edge c + 2.
+        low = np.searchsorted(t, t[0] + (c - 1) * width, side="left")
+        high = np.searchsorted(t, t[0] + (c + 2) * width, side="right")
+        low[0], high[-1] = 0, t.size                   # below and above the grid
+        steps = int((high - low).max())
+        if steps > self.MAX_STEPS:
+            return
+        # The sentinel after the last threshold is NaN, which no x (not even +inf) is >= to.
+        self.table = (t[0], 1.0 / width, low.astype(np.intp), steps, np.append(t, np.nan))
+
+    def count_at_or_below(self, values):
+        """(n,) uint32: for each value, how many thresholds are <= it (searchsorted 'right')."""
+        x = np.asarray(values, dtype=np.float64)
+        if self.table is None:
+            return np.searchsorted(self.thresholds, x, side="right").astype(np.uint32)
+        origin, scale, low, steps, padded = self.table
+        cells = np.subtract(x, origin)
+        cells *= scale
+        # Clamp before the cast (no overflow; truncation is then floor); fmax/fmin also send a NaN
+        # to cell 0 rather than to an invalid index (callers refuse NaN before: check_transfer).
+        np.fmax(cells, 0, out=cells)
+        np.fmin(cells, len(low) - 1, out=cells)
+        counts = low[cells.astype(np.intp)]
+        for _ in range(steps):
+            counts += x >= padded[counts]
+        return counts.astype(np.uint32)
 
 
 def value_range(values):

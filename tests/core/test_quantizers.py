@@ -12,7 +12,8 @@ import pytest
 from quantizer_checks import mse, nearest_level_bound, rounding_slack, uniform_step
 from shprt_addon.core.bit_packing import byte_count, pack_fields, pack_fields_reference, unpack_fields
 from shprt_addon.core.lloyd_max import lloyd_max_quantizer
-from shprt_addon.core.scalar_quantizers import MAX_FIELD_BITS, QUANTIZER_KINDS, uniform_quantizer, value_range
+from shprt_addon.core.scalar_quantizers import (MAX_FIELD_BITS, QUANTIZER_KINDS, ThresholdBuckets,
+                                                uniform_quantizer, value_range)
 
 KINDS = list(QUANTIZER_KINDS)
 
@@ -202,6 +203,49 @@ def test_lloyd_max_beats_uniform_on_peaked_values():
     best_uniform = min(mse(uniform_quantizer(values, 4, kind), values) for kind in KINDS)
     gain = 10 * math.log10(best_uniform / mse(lloyd_max_quantizer(values, 4), values))
     assert gain > LAPLACE_GAIN_DB
+
+
+def _threshold_sets():
+    """Named sorted threshold sets: Lloyd-Max midpoints of several distributions and widths, and edge cases."""
+    sets = {}
+    for name in ("uniform", "laplace", "bimodal", "offset_1e3", "near_constant_1e-12"):
+        for bits in (1, 2, 4, 6, 8):
+            levels = lloyd_max_quantizer(DISTRIBUTIONS[name], bits).levels
+            sets[f"{name}-{bits}"] = 0.5 * (levels[1:] + levels[:-1])
+    rng = np.random.default_rng(11)
+    sets["clustered"] = np.sort(np.concatenate([rng.normal(0, 1e-4, 200), rng.normal(5, 1, 55)]))
+    sets["repeated"] = np.array([0.1, 0.2, 0.2, 0.2, 0.7])
+    sets["all_equal"] = np.full(7, 0.3)
+    sets["one"] = np.array([0.25])
+    return sets
+
+
+THRESHOLD_SETS = _threshold_sets()
+
+
+@pytest.mark.parametrize("name", sorted(THRESHOLD_SETS))
+def test_threshold_buckets_equal_binary_search(name):
+    """The bucketed count of thresholds <= x (the nearest-level encoder) equals np.searchsorted(..., 'right')
+    exactly: for values spread over and beyond the thresholds, values exactly on each threshold and on its
+    float neighbours, and +-inf; clustered or repeated thresholds take the binary search itself."""
+    t = THRESHOLD_SETS[name]
+    rng = np.random.default_rng(len(t))
+    span = max(t[-1] - t[0], 1e-12)
+    x = np.concatenate([rng.uniform(t[0] - 0.1 * span, t[-1] + 0.1 * span, 20000), t,
+                        np.nextafter(t, -np.inf), np.nextafter(t, np.inf), [-np.inf, np.inf]])
+    got = ThresholdBuckets(t).count_at_or_below(x)
+    assert got.dtype == np.uint32
+    assert np.array_equal(got, np.searchsorted(t, x, side="right"))
+
+
+def test_threshold_buckets_use_the_grid_for_lloyd_max_levels():
+    """Lloyd-Max levels of real-looking data (Laplacian, 4 and 8 bits) get the grid, not the fallback, and
+    need few steps; thresholds clustered far below the grid's resolution fall back."""
+    for bits in (4, 8):
+        levels = lloyd_max_quantizer(DISTRIBUTIONS["laplace"], bits).levels
+        buckets = ThresholdBuckets(0.5 * (levels[1:] + levels[:-1]))
+        assert buckets.table is not None and buckets.table[3] <= ThresholdBuckets.MAX_STEPS
+    assert ThresholdBuckets(THRESHOLD_SETS["clustered"]).table is None
 
 
 # --------------------------------------------------------------------------- bit packing

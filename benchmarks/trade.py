@@ -140,7 +140,11 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer ray counts (a smoke run)")
     parser.add_argument("--out", default=os.path.join(REPO, "docs"))
+    parser.add_argument("--plot-only", action="store_true", help="redraw the plots from OUT/trade.csv")
     args = parser.parse_args()
+    if args.plot_only:
+        plot_from_csv(os.path.join(args.out, "trade.csv"), args.out)
+        return
     rays_list = [16, 64, 256] if args.quick else RAYS
     rows = []
     for scene_name, measured, objects in scenes():
@@ -210,33 +214,50 @@ def main():
     plot(rows, args.out)
 
 
+def _label(row):
+    return row["method"] if row["bands"] == 3 else f"float, {row['bands']} band{'s' if row['bands'] > 1 else ''}"
+
+
 def plot(rows, out):
+    """Two figures (against time, against bytes per vertex), each with a row for AO error
+    and a row for irradiance error; every configuration is a point, the Pareto front of
+    all of them is the dashed line."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    errors = (("ao_rmse", "AO RMSE vs 4096-ray bake"), ("irradiance_rms_percent", "irradiance RMS % vs Cycles"))
     for x_key, x_label, name in (("seconds", "bake seconds (tracing and projecting)", "trade_error_vs_time.png"),
                                  ("bytes_per_vertex", "bytes per vertex", "trade_error_vs_bytes.png")):
         scenes = sorted({r["scene"] for r in rows})
-        figure, axes = plt.subplots(1, len(scenes), figsize=(5 * len(scenes), 4), squeeze=False)
-        for axis, scene in zip(axes[0], scenes):
+        figure, axes = plt.subplots(2, len(scenes), figsize=(5 * len(scenes), 8), squeeze=False)
+        for column, scene in enumerate(scenes):
             mine = [r for r in rows if r["scene"] == scene]
-            for method in sorted({r["method"] for r in mine}):
-                pts = [(r[x_key], r["ao_rmse"]) for r in mine if r["method"] == method and r["bands"] == 3] or \
-                      [(r[x_key], r["ao_rmse"]) for r in mine if r["method"] == method]
-                axis.scatter([p[0] for p in pts], [p[1] for p in pts], s=12, label=method)
-            everything = [(r[x_key], r["ao_rmse"]) for r in mine]
-            front = pareto(everything)
-            axis.plot([everything[i][0] for i in front], [everything[i][1] for i in front], "k--", lw=1,
-                      label="Pareto front")
-            axis.set_xscale("log")
-            axis.set_yscale("log")
-            axis.set_title(scene)
-            axis.set_xlabel(x_label)
-            axis.set_ylabel("AO RMSE vs 4096-ray reference")
-            axis.legend(fontsize=7)
+            for row_index, (y_key, y_label) in enumerate(errors):
+                axis = axes[row_index][column]
+                for i, label in enumerate(sorted({_label(r) for r in mine})):
+                    pts = [(float(r[x_key]), float(r[y_key])) for r in mine if _label(r) == label]
+                    axis.scatter([p[0] for p in pts], [p[1] for p in pts], s=12, label=label,
+                                 color=plt.cm.tab20(i / 20), marker="os^vD"[i % 5])
+                everything = [(float(r[x_key]), float(r[y_key])) for r in mine]
+                front = pareto(everything)
+                axis.plot([everything[i][0] for i in front], [everything[i][1] for i in front], "k--", lw=1,
+                          label="Pareto front")
+                axis.set_xscale("log")
+                axis.set_yscale("log")
+                axis.set_title(f"{scene}: {y_label}")
+                axis.set_xlabel(x_label)
+                axis.set_ylabel(y_label)
+                if row_index == 0 and column == 0:
+                    axis.legend(fontsize=7, ncol=2)
         figure.tight_layout()
-        figure.savefig(os.path.join(out, name), dpi=110)
+        figure.savefig(os.path.join(out, name), dpi=100)
         plt.close(figure)
+
+
+def plot_from_csv(path, out):
+    with open(path) as f:
+        rows = [dict(r, bands=int(r["bands"])) for r in csv.DictReader(f)]
+    plot(rows, out)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,149 @@
+"""The transfer bake at its extremes: ray counts, ray offsets, and the float32 range of Embree.
+
+Not repeated here (they have their own tests): the SH basis at the poles, denormal
+and float32 directions (test_sh_basis.py), scales 1e-4 .. 1e5 and bands 1 .. 5
+(test_transfer.py), the 1e5 sun's ringing (test_sh_convolution.py), degenerate
+quantizers (test_compression.py, test_quantizers.py).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from shprt_addon.core.sh_basis import normalise_directions
+from shprt_addon.core.sh_convolution import clamped_cosine_coefficients
+from shprt_addon.core.transfer import RAY_OFFSET_FRACTION, TransferSettings, bake_transfer
+from shprt_addon.raytrace.triangle_scene import TriangleScene
+from shprt_addon.reference.brute_force_occluder import BruteForceOccluder
+from test_transfer import ROUNDING, Y00_PI, closed_box, embree, grid, parallel_square_form_factor, soup
+
+SAMPLERS = ["fibonacci", "stratified", "sobol"]
+#: 1, 2 and 3 (a prime: the stratified grid is then 1 x 3) rays per vertex, and the
+#: high counts where the fixed-point grid is coarsest (2^-36 at 16384 rays).
+RAY_COUNTS = [1, 2, 3, 4096, 16384]
+
+
+def free_points(count, seed):
+    """Points far above a small plane, with normals in every direction: nothing can occlude them."""
+    v, t = grid(1.0)
+    normals = normalise_directions(np.random.default_rng(seed).normal(size=(count, 3)))
+    points = np.tile([0.0, 0.0, 1e6], (count, 1))
+    return points, normals, embree(np.vstack([v, [[0.0, 0.0, 1e6]]]), t)
+
+
+@pytest.mark.parametrize("sampler", SAMPLERS)
+@pytest.mark.parametrize("rays", RAY_COUNTS)
+def test_any_ray_count_is_exact_open_zero_closed_and_bounded(rays, sampler):
+    """At 1, 2, 3, 4096 and 16384 rays: an unoccluded point gets exactly A_l Y_lm(n) (the estimator's
+    correction makes the ray count irrelevant there), a point inside a closed box exactly 0, and a point
+    in a triangle soup finite values with 0 <= T_0 <= pi Y00 (T_0 is pi Y00 times a visible fraction)."""
+    few = rays < 1000                    # fewer points at high ray counts: the test stays light
+    points, normals, occluder = free_points(30 if few else 6, rays)
+    np.testing.assert_allclose(bake_transfer(points, normals, occluder, TransferSettings(rays=rays, sampler=sampler)),
+                               clamped_cosine_coefficients(normals, 3), rtol=0, atol=ROUNDING)
+    v, t = closed_box()
+    rng = np.random.default_rng(rays + 1)
+    count = 20 if few else 4
+    inside = bake_transfer(rng.uniform(-0.5, 0.5, (count, 3)), normalise_directions(rng.normal(size=(count, 3))),
+                           embree(v, t), TransferSettings(rays=rays, sampler=sampler))
+    assert np.all(inside == 0.0)
+    v, t = soup(40, 5)
+    count = 200 if few else 20
+    got = bake_transfer(rng.uniform(-1, 1, (count, 3)), normalise_directions(rng.normal(size=(count, 3))),
+                        embree(v, t), TransferSettings(rays=rays, sampler=sampler))
+    assert np.all(np.isfinite(got))
+    assert got[:, 0].min() >= 0.0 and got[:, 0].max() <= Y00_PI * (1 + ROUNDING)
+    assert 0.05 < got[:, 0].mean() / Y00_PI < 0.95, "the soup must occlude some rays, not all"
+
+
+@pytest.mark.parametrize("sampler", SAMPLERS)
+def test_one_ray_gives_all_or_nothing(sampler):
+    """With one ray a point is either unoccluded or not, and the estimator says so exactly: its transfer is
+    exactly 0 or exactly the open transfer A_l Y_lm(n), never a one-ray projection of the basis."""
+    v, t = soup(40, 5)
+    rng = np.random.default_rng(7)
+    normals = normalise_directions(rng.normal(size=(300, 3)))
+    got = bake_transfer(rng.uniform(-1, 1, (300, 3)), normals, embree(v, t), TransferSettings(rays=1, sampler=sampler))
+    zero = np.all(got == 0.0, axis=1)
+    open_ = np.all(np.abs(got - clamped_cosine_coefficients(normals, 3)) <= ROUNDING, axis=1)
+    assert np.all(zero | open_)
+    assert zero.sum() > 30 and open_.sum() > 30, "both outcomes must occur"
+
+
+@pytest.mark.parametrize("sampler", SAMPLERS)
+@pytest.mark.parametrize("rays", [4096, 16384])
+def test_many_rays_converge_to_the_roof_form_factor(rays, sampler):
+    """At 4096 and 16384 rays the AO under a square roof is 1 - F (Howell's form factor) within 3 standard
+    errors of an independent-ray estimate, sqrt(p (1 - p) / N): the fixed-point sums lose nothing at high
+    ray counts."""
+    v, t = grid(0.5, 1, z=0.3)
+    got = bake_transfer(np.zeros((1, 3)), [[0.0, 0.0, 1.0]], embree(v, t), TransferSettings(rays=rays, sampler=sampler))
+    expected = 1 - parallel_square_form_factor(0.5, 0.3)
+    assert abs(got[0, 0] / Y00_PI - expected) < 3 * math.sqrt(expected * (1 - expected) / rays)
+
+
+def tilted_plane(seed=0, segments=16):
+    """An off-centre plane in a random orientation (no coordinate exact in float32) and 400 points on it."""
+    rng = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    v, t = grid(1.0, segments)
+    v = v @ q.T + [0.3, -0.7, 0.2]
+    on = t[rng.integers(0, len(t), 400)]
+    points = np.einsum("ij,ijk->ik", rng.dirichlet([1, 1, 1], 400), v[on])
+    return v, t, points, np.tile(q @ [0.0, 0.0, 1.0], (400, 1))
+
+
+#: Ray offsets (fractions of the scene's diagonal) that must show no acne: 1e-7 is
+#: about one float32 ulp of a coordinate of the scene's size (after centring), 100
+#: times below the default RAY_OFFSET_FRACTION (1e-5).
+CLEAN_OFFSETS = [1e-7, 1e-6, RAY_OFFSET_FRACTION]
+
+
+def test_self_shadow_acne_starts_only_below_float32_precision():
+    """A flat, tilted plane can only shadow itself through rounding: with the ray origin lifted by 1e-7 of
+    the diagonal or more, none of 400 random points on it is darkened; with no lift (0) or 1e-9, rays
+    start below the float32 surface and many points are (measured: 52% and 30% of them; 0.3% at 1e-8,
+    none at 3e-8). The default offset has a 300-fold margin."""
+    v, t, points, normals = tilted_plane()
+    occluder = embree(v, t)
+
+    def darkened(offset):
+        got = bake_transfer(points, normals, occluder, TransferSettings(rays=64, offset_fraction=offset))
+        return float(np.mean(got[:, 0] < Y00_PI * (1 - 1e-9)))
+
+    for offset in CLEAN_OFFSETS:
+        assert darkened(offset) == 0.0, offset
+    assert darkened(0.0) > 0.2 and darkened(1e-9) > 0.1
+
+
+@pytest.mark.parametrize("exponent", [-40, 40])
+def test_scales_within_embrees_float32_range_are_bit_identical(exponent):
+    """A scene 2^-40 (1e-12) or 2^40 (1e12) times the unit one bakes to the same bits (scaling by a power of
+    two is exact everywhere), extending test_transfer's 2^-10 and 2^13 to the edges of what Embree can do."""
+    v, t = soup(40, 11)
+    rng = np.random.default_rng(12)
+    points, normals = rng.uniform(-1, 1, (60, 3)), normalise_directions(rng.normal(size=(60, 3)))
+    s, settings = 2.0 ** exponent, TransferSettings(rays=64)
+    assert np.array_equal(bake_transfer(points, normals, embree(v, t), settings),
+                          bake_transfer(points * s, normals, embree(v * s, t), settings))
+
+
+@pytest.mark.xfail(strict=True, reason="BUG: Embree intersects in float32 with terms cubic in the coordinates "
+                   "(e.g. dot(cross(e1, e0), v0)); beyond a scene size of about 5e12 they overflow and every ray "
+                   "misses (AO 1, no shadows at 7e13), below about 1e-13 they flush to zero and rays are blocked "
+                   "wrongly; nothing warns. The brute-force reference is bit-identical at these scales. Fix: "
+                   "give Embree the centred scene scaled by a power of two to a unit diagonal (exact, so every "
+                   "bake stays bit-identical) and scale the ray origins and offset alike.")
+@pytest.mark.parametrize("exponent", [-50, 50])
+def test_scales_beyond_embrees_float32_range_bake_as_the_unit_scene(exponent):
+    """At 2^-50 (9e-16) and 2^50 (1e15) the scene is still far inside float32's range (1e-38 .. 3e38), and
+    the brute-force back end bakes it bit-identically to the unit scene; Embree should too."""
+    v, t = soup(40, 11)
+    rng = np.random.default_rng(12)
+    points, normals = rng.uniform(-1, 1, (20, 3)), normalise_directions(rng.normal(size=(20, 3)))
+    s, settings = 2.0 ** exponent, TransferSettings(rays=64)
+    unit = bake_transfer(points, normals, embree(v, t), settings)
+    reference = bake_transfer(points * s, normals, BruteForceOccluder(TriangleScene(v * s, t)), settings)
+    assert np.array_equal(reference, bake_transfer(points, normals, BruteForceOccluder(TriangleScene(v, t)), settings))
+    assert np.array_equal(bake_transfer(points * s, normals, embree(v * s, t), settings), unit)

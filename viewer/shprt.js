@@ -1,0 +1,499 @@
+// shprt's glTF data in the browser, without three.js: reading meshes[i].extras.shprt and
+// scenes[0].extras.shprt_light, the GLSL decoders (the add-on's shipped files, or text
+// generated here for codecs whose bits are chosen per mesh), the decoder's uniforms, the
+// viewer's vertex and fragment shaders, and the rotation of 3-band SH light.
+//
+// The byte format is /work/shared/notes/interface.md's (glTF section); the decoders'
+// interface is docs/FORMAT.md's "GLSL decoders" section. The generator below is a port of
+// shprt_addon/core/glsl_decoders.py: for the same layout it writes the same GLSL code
+// (tests/blender/test_viewer_decode.py compares the two, the header comments aside).
+
+export const FORMAT_VERSION = 1;
+export const COEFFICIENTS = 9;
+export const VARIANTS = ['float', 'int'];
+export const METHOD_BITS = {
+  M1: [8, 8, 8, 8, 8, 8, 8, 8, 8],
+  M2: [8, 6, 6, 6, 6, 4, 4, 4, 4],
+  M3: [8, 6, 6, 6, 6, 4, 4, 4, 4],
+  M4: [5, 4, 4, 4, 3, 3, 3, 3, 3],
+};
+/** The add-on's shipped decoders, relative to this module (the repository's layout). */
+export const SHADER_DIR = new URL('../shprt_addon/shaders/', import.meta.url);
+/** glTF (x, y, z) = Blender (x, z, -y): a glTF vector is this matrix times a Blender one. */
+export const GLTF_FROM_BLENDER = [[1, 0, 0], [0, 0, 1], [0, -1, 0]];
+const UNIFORM_KINDS = ['midrise', 'midtread'];
+const MAX_BYTES = 12;
+const COMPONENTS = 'xyzw';
+
+// ------------------------------------------------------------------ reading the extras
+
+/** Why a mesh's extras.shprt cannot be used, or '' when it can. */
+export function extrasProblem(extras) {
+  if (extras === undefined || extras === null) return 'no extras.shprt';
+  if (typeof extras !== 'object') return 'extras.shprt is not an object';
+  if (extras.format !== FORMAT_VERSION) {
+    return `extras.shprt.format is ${JSON.stringify(extras.format)}, but this viewer reads format ` +
+      `${FORMAT_VERSION} only (a newer add-on wrote this file? update the viewer)`;
+  }
+  if (extras.frame !== undefined && extras.frame !== 'gltf') {
+    return `extras.shprt.frame is ${JSON.stringify(extras.frame)}; this viewer reads 'gltf' only`;
+  }
+  const bands = extras.bands;
+  if (!Number.isInteger(bands) || bands < 1) return `extras.shprt.bands is ${JSON.stringify(bands)}`;
+  if (extras.method !== 'float') {
+    const k = Math.min(bands * bands, COEFFICIENTS);
+    for (const key of ['bits', 'levels', 'scale', 'bias']) {
+      if (!Array.isArray(extras[key]) || extras[key].length !== k) {
+        return `extras.shprt.${key} should list ${k} entries for method ${extras.method}`;
+      }
+    }
+    for (let i = 0; i < k; i++) {
+      const b = extras.bits[i];
+      if (!Number.isInteger(b) || b < 0 || b > 24) return `extras.shprt.bits[${i}] is ${JSON.stringify(b)}`;
+      if (!Array.isArray(extras.levels[i]) || extras.levels[i].length !== 2 ** b) {
+        return `extras.shprt.levels[${i}] should hold 2^${b} levels`;
+      }
+    }
+    if (bands > 3) return `method ${extras.method} with ${bands} bands: packed codes hold at most 3 bands`;
+  }
+  return '';
+}
+
+/**
+ * The light of a file: {light: 9 rows of [r, g, b] (glTF frame; zero rows beyond the stored
+ * bands), bands, notice}. light is null when scenes[0].extras.shprt_light is missing or bad.
+ */
+export function sceneLight(json) {
+  const scene = (json.scenes || [])[json.scene || 0] || (json.scenes || [])[0];
+  const rows = scene && scene.extras && scene.extras.shprt_light;
+  if (rows === undefined) return { light: null, bands: 0, notice: 'the file has no scenes[0].extras.shprt_light' };
+  return lightRows(rows, 'scenes[0].extras.shprt_light');
+}
+
+/** Rows of [r, g, b] (bands**2 of them) as 9 rows, or {light: null, notice}. */
+export function lightRows(rows, where) {
+  const bands = Math.round(Math.sqrt(Array.isArray(rows) ? rows.length : 0));
+  const ok = Array.isArray(rows) && bands >= 1 && bands * bands === rows.length &&
+    rows.every(r => Array.isArray(r) && r.length === 3 && r.every(Number.isFinite));
+  if (!ok) return { light: null, bands: 0, notice: `${where} is not bands^2 rows of [r, g, b]` };
+  const light = [];
+  for (let k = 0; k < COEFFICIENTS; k++) light.push(k < rows.length ? rows[k].map(Number) : [0, 0, 0]);
+  const notice = bands > 3 ? `${where} has ${bands} bands; this viewer shades with the first 3` : '';
+  return { light, bands, notice };
+}
+
+/**
+ * A light file as `project-env --json` writes it ({frame, bands, coefficients}) in glTF's frame:
+ * {light, bands, notice}. frame 'blender' (project-env's) is turned by the SH rotation of
+ * glTF's Y-up axes, as the exporter does; 'gltf' is used as it is.
+ */
+export function lightFromJson(data) {
+  if (!data || !Array.isArray(data.coefficients)) return { light: null, bands: 0, notice: 'the light file has no coefficients' };
+  const read = lightRows(data.coefficients, 'the light file');
+  if (!read.light) return read;
+  const frame = data.frame || 'blender';
+  if (frame === 'blender') read.light = rotateLight(read.light, GLTF_FROM_BLENDER);
+  else if (frame !== 'gltf') return { light: null, bands: 0, notice: `the light file's frame ${JSON.stringify(frame)} is unknown` };
+  return read;
+}
+
+// ------------------------------------------------------------------ SH basis and rotation
+
+const C0 = 0.5 / Math.sqrt(Math.PI);
+const C1 = Math.sqrt(3 / (4 * Math.PI));
+const C2 = 0.5 * Math.sqrt(15 / Math.PI);
+const C20 = 0.25 * Math.sqrt(5 / Math.PI);
+const C22 = 0.25 * Math.sqrt(15 / Math.PI);
+
+/** The 9 real SH of interface.md (no Condon-Shortley phase) at a unit direction. */
+export function shBasis9([x, y, z]) {
+  return [C0, C1 * y, C1 * z, C1 * x, C2 * x * y, C2 * y * z, C20 * (3 * z * z - 1), C2 * x * z, C22 * (x * x - y * y)];
+}
+
+// The 12 vertices of an icosahedron, a spherical 5-design: the mean over them of any
+// polynomial of degree <= 5 is its mean over the sphere. A product of two functions of
+// bands 0..2 (degree <= 2 each, also after a rotation) has degree <= 4, so the 12-point
+// sum below is the integral exactly: the least-squares fit of the rotated basis in closed
+// form (the points make the normal equations diagonal).
+const PHI = (1 + Math.sqrt(5)) / 2;
+const DESIGN = (() => {
+  const out = [];
+  for (const a of [-1, 1]) for (const b of [-PHI, PHI]) out.push([0, a, b], [a, b, 0], [b, 0, a]);
+  return out.map(v => { const n = Math.hypot(...v); return v.map(c => c / n); });
+})();
+
+export function matVec(m, v) { return m.map(row => row.reduce((s, c, j) => s + c * v[j], 0)); }
+export function matMul(a, b) { return a.map(row => b[0].map((_, j) => row.reduce((s, c, k) => s + c * b[k][j], 0))); }
+export function transpose(m) { return m[0].map((_, j) => m.map(row => row[j])); }
+
+/**
+ * The 9x9 matrix M (rows) that rotates 3-band SH coefficients by the 3x3 rotation R (rows):
+ * if c are the coefficients of f, M c are those of g(w) = f(R^T w), the function turned by R
+ * (shprt_addon.core.sh_rotation.sh_rotation_matrix's meaning). M_ij = integral of
+ * Y_i(w) Y_j(R^T w) dw, summed exactly over the icosahedron's vertices.
+ */
+export function shRotationMatrix(R) {
+  const Rt = transpose(R);
+  const m = Array.from({ length: COEFFICIENTS }, () => new Array(COEFFICIENTS).fill(0));
+  const weight = 4 * Math.PI / DESIGN.length;
+  for (const w of DESIGN) {
+    const y = shBasis9(w);
+    const yr = shBasis9(matVec(Rt, w));
+    for (let i = 0; i < COEFFICIENTS; i++) for (let j = 0; j < COEFFICIENTS; j++) m[i][j] += weight * y[i] * yr[j];
+  }
+  return m;
+}
+
+/** 9 rows of [r, g, b] light turned by R: rows' = M rows. */
+export function rotateLight(light, R) {
+  const m = shRotationMatrix(R);
+  return m.map(row => [0, 1, 2].map(c => row.reduce((s, mij, j) => s + mij * light[j][c], 0)));
+}
+
+/** Rotation by `angle` radians about glTF's up axis (+Y), then the tilt about +X. */
+export function lightRotation(azimuth, tilt = 0) {
+  const ca = Math.cos(azimuth), sa = Math.sin(azimuth), ct = Math.cos(tilt), st = Math.sin(tilt);
+  const ry = [[ca, 0, sa], [0, 1, 0], [-sa, 0, ca]];
+  const rx = [[1, 0, 0], [0, ct, -st], [0, st, ct]];
+  return matMul(ry, rx);
+}
+
+// ------------------------------------------------------------------ decoder layouts
+
+/** Bytes of a vertex's codes: ceil(sum(bits) / 8). */
+export function byteCount(bits) { return Math.ceil(bits.reduce((s, b) => s + b, 0) / 8); }
+
+/**
+ * A decoder layout {name, bits, table (per field: looked up in shprt_levels), kinds}, checked.
+ */
+export function makeLayout(name, bits, kinds) {
+  const table = kinds.map(kind => !UNIFORM_KINDS.includes(kind));
+  if (bits.length < 1 || bits.length > COEFFICIENTS) throw new Error(`a decoder has 1 to 9 fields, got ${bits.length}`);
+  if (byteCount(bits) > MAX_BYTES) throw new Error(`${bits.reduce((s, b) => s + b, 0)} bits need more than the 12 bytes of _SHPRT_Q0..Q2`);
+  return { name, bits: bits.slice(), table, kinds: kinds.slice() };
+}
+
+export function layoutBytes(layout) { return byteCount(layout.bits); }
+export function layoutAttributes(layout) { return Math.ceil(layoutBytes(layout) / 4); }
+export function levelOffsets(layout) {
+  let at = 0;
+  return layout.bits.map((b, k) => { const o = layout.table[k] ? at : null; if (layout.table[k]) at += 2 ** b; return o; });
+}
+export function levelCount(layout) { return layout.bits.reduce((s, b, k) => s + (layout.table[k] ? 2 ** b : 0), 0); }
+
+/**
+ * The layout of a mesh's extras: a field whose scale (step) is positive decodes
+ * arithmetically (its quantizer kind, extras.quantizer, is uniform), any other by its level
+ * table (Lloyd-Max: the exporter writes scale 0 for it).
+ */
+export function layoutFromExtras(extras) {
+  const uniformKind = UNIFORM_KINDS.includes(extras.quantizer) ? extras.quantizer : 'midrise';
+  const kinds = extras.bits.map((_, k) => (extras.scale[k] > 0 ? uniformKind : 'lloyd-max'));
+  return makeLayout(String(extras.method), extras.bits.map(Number), kinds);
+}
+
+/** The layout a shipped decoder's text implements, read from its field and coefficient lines. */
+export function parseShippedLayout(text, name) {
+  const bits = [], kinds = [];
+  for (const line of text.split('\n')) {
+    let m = line.match(/^\s*p\[(\d+)\] = .*\/\/ (?:stream .*\((\d+) bits\)|0 bits: nothing stored)/);
+    if (m) bits[Number(m[1])] = m[2] === undefined ? 0 : Number(m[2]);
+    m = line.match(/^\s*t\[(\d+)\] = (shprt_bias|shprt_levels)/);
+    if (m) kinds[Number(m[1])] = m[2] === 'shprt_bias' ? 'midrise' : 'lloyd-max';
+  }
+  const n = bits.filter(b => b !== undefined).length;
+  if (n === 0 || kinds.slice(0, n).some(k => k === undefined)) throw new Error(`cannot read the fields of decoder ${name}`);
+  return makeLayout(name, bits.slice(0, n), kinds.slice(0, n));
+}
+
+/**
+ * Why a layout does not decode a mesh's extras right, or '' when it does: its bits must be the
+ * extras' bits, and an arithmetic field's levels must be bias + scale * i.
+ */
+export function layoutMismatch(layout, extras) {
+  if (layout.bits.length !== extras.bits.length || layout.bits.some((b, k) => b !== extras.bits[k])) {
+    return `its bits ${layout.bits.join(',')} are not the file's ${extras.bits.join(',')}`;
+  }
+  for (let k = 0; k < layout.bits.length; k++) {
+    if (layout.table[k]) continue;
+    const levels = extras.levels[k];
+    const span = Math.max(...levels.map(Math.abs), 1e-30);
+    for (let i = 0; i < levels.length; i++) {
+      if (Math.abs(extras.bias[k] + extras.scale[k] * i - levels[i]) > 1e-6 * span) {
+        return `field ${k} decodes as bias + step * p, but the file's levels[${k}] are not uniform`;
+      }
+    }
+  }
+  return '';
+}
+
+/** {shprt_bias, shprt_step, shprt_levels} (plain arrays) for a layout and a mesh's extras. */
+export function uniformValues(layout, extras) {
+  const bias = new Array(COEFFICIENTS).fill(0), step = new Array(COEFFICIENTS).fill(0), levels = [];
+  layout.bits.forEach((_, k) => {
+    if (layout.table[k]) levels.push(...extras.levels[k].map(Number));
+    else { bias[k] = Number(extras.bias[k]); step[k] = Number(extras.scale[k]); }
+  });
+  return { shprt_bias: bias, shprt_step: step, shprt_levels: levels };
+}
+
+// ------------------------------------------------------------------ the generator (port of glsl_decoders.py)
+
+/** Per field, its pieces that lie in one byte: {byte, shift, width, place}, most significant first. */
+export function fieldSegments(bits) {
+  const out = [];
+  let offset = 0;
+  for (const width of bits) {
+    const start = offset, end = offset + width, pieces = [];
+    let position = start;
+    while (position < end) {
+      const byte = Math.floor(position / 8);
+      const stop = Math.min(end, 8 * (byte + 1));
+      pieces.push({ byte, shift: 8 * (byte + 1) - stop, width: stop - position, place: end - stop });
+      position = stop;
+    }
+    out.push(pieces);
+    offset = end;
+  }
+  return out;
+}
+
+function floatSegment(s) {
+  const b = ['byte', s.byte], r = s.shift, n = s.width, l = s.place;
+  let term;
+  if (r === 0 && n === 8) term = b;
+  else if (r + n === 8) term = ['floor', ['mul', b, 2 ** -r]];
+  else if (r === 0) return ['mul', ['fract', ['mul', b, 2 ** -n]], 2 ** (n + l)];
+  else term = ['floor', ['mul', ['fract', ['mul', b, 2 ** -(r + n)]], 2 ** n]];
+  return l ? ['mul', term, 2 ** l] : term;
+}
+
+function intSegment(s) {
+  let term = ['byte', s.byte];
+  const r = s.shift, n = s.width, l = s.place;
+  if (r) term = ['shr', term, r];
+  if (r + n < 8) term = ['and', term, 2 ** n - 1];
+  return l ? ['shl', term, l] : term;
+}
+
+/** The expression tree of one field from its segments (nested arrays [op, ...]). */
+export function fieldExpression(segments, variant) {
+  if (!segments.length) return ['zero'];
+  const [make, join] = variant === 'float' ? [floatSegment, 'add'] : [intSegment, 'or'];
+  let tree = make(segments[0]);
+  for (const s of segments.slice(1)) tree = [join, tree, make(s)];
+  return tree;
+}
+
+function floatLiteral(value) {
+  // Python's repr of these powers of two (2^-8 .. 2^24): integers get '.0'.
+  const text = String(value);
+  if (/e/i.test(text)) throw new Error(`${value} has no short exact decimal form`);
+  return Number.isInteger(value) ? `${text}.0` : text;
+}
+
+/** GLSL text of an expression tree. */
+export function toGlsl(tree, variant) {
+  const op = tree[0];
+  if (op === 'byte') return `q${Math.floor(tree[1] / 4)}.${COMPONENTS[tree[1] % 4]}`;
+  if (op === 'zero') return variant === 'float' ? '0.0' : '0u';
+  if (op === 'mul') return `${toGlsl(tree[1], variant)} * ${floatLiteral(tree[2])}`;
+  if (op === 'floor' || op === 'fract') return `${op}(${toGlsl(tree[1], variant)})`;
+  if (op === 'add') return `${toGlsl(tree[1], variant)} + ${toGlsl(tree[2], variant)}`;
+  const operand = node => { const t = toGlsl(node, variant); return node[0] === 'byte' ? t : `(${t})`; };
+  if (op === 'shr' || op === 'shl') return `${operand(tree[1])} ${op === 'shr' ? '>>' : '<<'} ${tree[2]}u`;
+  if (op === 'and') return `${operand(tree[1])} & 0x${tree[2].toString(16).toUpperCase()}u`;
+  if (op === 'or') {
+    const left = tree[1][0] === 'or' ? toGlsl(tree[1], variant) : operand(tree[1]);
+    return `${left} | ${operand(tree[2])}`;
+  }
+  throw new Error(`unknown expression node ${op}`);
+}
+
+function align(lines) {
+  const width = Math.max(...lines.map(([code]) => code.length));
+  return lines.map(([code, comment]) => (comment ? `${code.padEnd(width)}  ${comment}` : code));
+}
+
+const bitSpan = (first, last) => (first === last ? `bit ${first}` : `bits ${first}..${last}`);
+const segmentComment = s => {
+  const high = s.shift + s.width - 1, low = s.shift;
+  return high === low ? `b${s.byte}[${high}]` : `b${s.byte}[${high}..${low}]`;
+};
+
+/** GLSL text of the decoder of a layout (see glsl_decoders.generate_decoder; same code lines). */
+export function generateDecoder(layout, variant) {
+  if (!VARIANTS.includes(variant)) throw new Error(`variant must be float or int, got ${variant}`);
+  const limit = variant === 'float' ? 24 : 32;
+  if (Math.max(...layout.bits) > limit) throw new Error(`the ${variant} variant extracts fields of at most ${limit} bits`);
+  const segments = fieldSegments(layout.bits);
+  const offsets = [];
+  layout.bits.reduce((at, b) => { offsets.push(at); return at + b; }, 0);
+  const a = layoutAttributes(layout), n = layout.bits.length, bytes = layoutBytes(layout);
+  const [scalar, vector] = variant === 'float' ? ['float', 'vec4'] : ['uint', 'uvec4'];
+  const params = Array.from({ length: a }, (_, j) => `in highp ${vector} q${j}`).join(', ');
+  const args = Array.from({ length: a }, (_, j) => `q${j}`).join(', ');
+  const lo = levelOffsets(layout), count = levelCount(layout), arithmetic = !layout.table.every(Boolean);
+
+  const header = [
+    `// shprt PRT transfer decoder for method ${layout.name}, ${variant} variant,`,
+    '// generated in the browser by viewer/shprt.js (a port of shprt_addon/core/glsl_decoders.py:',
+    '// the same code for the same layout; docs/FORMAT.md, section "GLSL decoders").',
+    `// Fields: ${layout.bits.map((b, k) => `p${k} ${b} bits ${UNIFORM_KINDS.includes(layout.kinds[k]) ? 'uniform' : layout.kinds[k]}`).join(', ')};`,
+    `// ${bytes} bytes in _SHPRT_Q0..Q${a - 1}.`,
+  ];
+  if (count) header.push(`// shprt_levels offsets: ${lo.map((o, k) => (o === null ? null : `p${k} at ${o}`)).filter(Boolean).join(', ')}.`);
+  if (n < COEFFICIENTS) header.push(`// Coefficients ${n}..${COEFFICIENTS - 1} are not stored (fewer bands): they decode to 0.`);
+
+  let body = ['', '#ifndef SHPRT_DECODER', '#define SHPRT_DECODER 1', `#define SHPRT_VARIANT_${variant.toUpperCase()} 1`,
+    `#define SHPRT_ATTRIBUTES ${a}`, `#define SHPRT_BYTES ${bytes}`, ''];
+  if (arithmetic) body.push('uniform highp float shprt_bias[9];', 'uniform highp float shprt_step[9];');
+  if (count) body.push(`#define SHPRT_LEVEL_COUNT ${count}`, 'uniform highp float shprt_levels[SHPRT_LEVEL_COUNT];');
+  body.push('', `// The codes p_k of one vertex (${variant === 'float' ? 'integer-valued floats' : 'uints'} 0 .. 2^bits - 1).`,
+    `void shprt_fields(${params}, out highp ${scalar} p[9])`, '{');
+  let lines = [];
+  for (let k = 0; k < n; k++) {
+    const bits = layout.bits[k];
+    const where = bits === 0 ? '0 bits: nothing stored, code 0'
+      : `stream ${bitSpan(offsets[k], offsets[k] + bits - 1)} (${bits} bits) = ` + segments[k].map(segmentComment).join(' : ');
+    lines.push([`    p[${k}] = ${toGlsl(fieldExpression(segments[k], variant), variant)};`, `// ${where}`]);
+  }
+  for (let k = n; k < COEFFICIENTS; k++) lines.push([`    p[${k}] = ${variant === 'float' ? '0.0' : '0u'};`, '// not stored']);
+  body = body.concat(align(lines), ['}', '',
+    '// The transfer coefficients t_k = levels[k][p_k] (interface.md), layout as SHPRT_T0..T2:',
+    '// (t0, t1, t2), (t3, t4, t5), (t6, t7, t8).',
+    `void shprt_decode(${params}, out highp float t[9])`, '{',
+    `    highp ${scalar} p[9];`, `    shprt_fields(${args}, p);`]);
+  lines = [];
+  for (let k = 0; k < COEFFICIENTS; k++) {
+    const asFloat = variant === 'float' ? `p[${k}]` : `float(p[${k}])`;
+    if (k >= n) lines.push([`    t[${k}] = 0.0;`, '// not stored']);
+    else if (lo[k] === null) lines.push([`    t[${k}] = shprt_bias[${k}] + shprt_step[${k}] * ${asFloat};`, '// uniform: level p = bias + step * p']);
+    else lines.push([`    t[${k}] = shprt_levels[${lo[k]} + int(p[${k}])];`, `// ${layout.kinds[k]}: table levels[${k}] at ${lo[k]}`]);
+  }
+  body = body.concat(align(lines), ['}', '',
+    '// Irradiance E = sum_k L_k t_k for light coefficients L (interface.md; E / pi is',
+    "// Cycles' diffuse direct bake).",
+    'vec3 shprt_irradiance(in vec3 L[9], in highp float t[9])', '{',
+    '    return L[0] * t[0] + L[1] * t[1] + L[2] * t[2]',
+    '         + L[3] * t[3] + L[4] * t[4] + L[5] * t[5]',
+    '         + L[6] * t[6] + L[7] * t[7] + L[8] * t[8];', '}', '',
+    '#endif // SHPRT_DECODER', '']);
+  return header.concat(body).join('\n');
+}
+
+// ------------------------------------------------------------------ choosing a decoder
+
+const shippedCache = new Map();
+
+/** The text of a shipped decoder (fetched once), e.g. shprt_M2_float.glsl. */
+export function fetchShipped(method, variant, fetchText = defaultFetchText) {
+  const url = new URL(`shprt_${method}_${variant}.glsl`, SHADER_DIR).href;
+  if (!shippedCache.has(url)) shippedCache.set(url, fetchText(url));
+  return shippedCache.get(url);
+}
+
+async function defaultFetchText(url) {
+  const response = await fetch(url);
+  if (!response.ok) throw new Error(`${url}: HTTP ${response.status}`);
+  return response.text();
+}
+
+/**
+ * The decoder of a mesh: {source: 'shipped' | 'generated', file, text, layout, uniforms, notice}.
+ * A fixed method (M1-M4) uses the add-on's shipped file when it decodes the mesh's extras
+ * (same bits; uniform fields whose levels are bias + step * i); anything else (auto codecs,
+ * fewer bands, a shipped file that cannot be fetched) gets text generated from the extras.
+ */
+export async function decoderFor(extras, variant, fetchText) {
+  let notice = '';
+  if (METHOD_BITS[extras.method]) {
+    const file = `shprt_${extras.method}_${variant}.glsl`;
+    try {
+      const text = await fetchShipped(extras.method, variant, fetchText);
+      const layout = parseShippedLayout(text, extras.method);
+      const mismatch = layoutMismatch(layout, extras);
+      if (!mismatch) return { source: 'shipped', file, text, layout, uniforms: uniformValues(layout, extras), notice };
+      notice = `the shipped ${file} does not fit this mesh (${mismatch}); using a generated decoder`;
+    } catch (error) {
+      notice = `could not load the shipped decoder ${file} from ${SHADER_DIR.href} (${error.message}); ` +
+        'using a generated one: serve the repository root (see viewer/README)';
+    }
+  }
+  const layout = layoutFromExtras(extras);
+  const mismatch = layoutMismatch(layout, extras);
+  if (mismatch) throw new Error(mismatch);
+  return { source: 'generated', file: null, text: generateDecoder(layout, variant), layout,
+    uniforms: uniformValues(layout, extras), notice };
+}
+
+// ------------------------------------------------------------------ the viewer's shaders
+
+export const MODES = { decoded: 0, float: 1, difference: 2, ao: 3 };
+export const DIFFERENCE_GAIN = 10.0;
+export const ALBEDO = 0.8;
+
+/**
+ * Vertex shader (GLSL ES 3.00 without its #version line, which three.js adds) of a PRT mesh.
+ * have: {t: number of _SHPRT_T attributes, color: COLOR_0 present}; decoder: decoderFor's result
+ * or null (float transfer only). probe: write E / pi of vertex gl_VertexID to pixel
+ * (gl_VertexID % width, gl_VertexID / width) of a float target instead of drawing the mesh.
+ */
+export function vertexShader({ decoder, variant, have, probe = false }) {
+  const q = decoder ? layoutAttributes(decoder.layout) : 0;
+  const qType = variant === 'int' ? 'uvec4' : 'vec4';
+  const out = ['precision highp float;', 'precision highp int;', ''];
+  if (decoder) out.push('// ---- decoder: ' + (decoder.file ? `shprt_addon/shaders/${decoder.file}` : 'generated from the extras'),
+    decoder.text, '// ---- end of decoder', '');
+  out.push('in vec3 position;');
+  for (let j = 0; j < have.t; j++) out.push(`in vec3 shprt_t${j};`);
+  for (let j = 0; j < q; j++) out.push(`in ${qType} shprt_q${j};`);
+  if (have.color) out.push('in vec4 color;');
+  out.push('uniform mat4 modelViewMatrix;', 'uniform mat4 projectionMatrix;', 'uniform vec3 shprt_light[9];',
+    'uniform int shprt_mode;', 'uniform vec2 shprt_probe_size;');
+  out.push(probe ? 'flat out vec3 v_radiance;' : 'out vec3 v_radiance;', '',
+    '// sum_k L_k t_k without the decoder (float transfer only)',
+    'vec3 shprt_sum(in vec3 L[9], in highp float t[9])', '{', '    vec3 e = vec3(0.0);',
+    '    for (int k = 0; k < 9; k++) e += L[k] * t[k];', '    return e;', '}', '',
+    'void main()', '{', '    highp float tf[9];');
+  for (let k = 0; k < COEFFICIENTS; k++) {
+    const j = Math.floor(k / 3);
+    out.push(`    tf[${k}] = ${j < have.t ? `shprt_t${j}.${COMPONENTS[k % 3]}` : '0.0'};`);
+  }
+  out.push('    vec3 e_float = shprt_sum(shprt_light, tf);');
+  if (decoder) {
+    out.push('    highp float td[9];',
+      `    shprt_decode(${Array.from({ length: q }, (_, j) => `shprt_q${j}`).join(', ')}, td);`,
+      '    vec3 e_decoded = shprt_irradiance(shprt_light, td);');
+  } else out.push('    vec3 e_decoded = e_float;');
+  const pi = '3.14159265358979';
+  out.push(`    vec3 shaded = (shprt_mode == 1 ? e_float : e_decoded) / ${pi};`,
+    `    if (shprt_mode == 2) shaded = abs(e_decoded - e_float) / ${pi} * ${DIFFERENCE_GAIN.toFixed(1)};`,
+    `    if (shprt_mode == 3) shaded = ${have.color ? 'color.rgb' : 'tf[0] / 0.886227 * vec3(1.0)'};`);
+  if (probe) {
+    out.push('    // E / pi (not times the albedo) of this vertex, to one pixel of the float target',
+      '    v_radiance = shaded;',
+      '    float w = shprt_probe_size.x;',
+      '    vec2 pixel = vec2(mod(float(gl_VertexID), w), floor(float(gl_VertexID) / w)) + 0.5;',
+      '    gl_Position = vec4(pixel / shprt_probe_size * 2.0 - 1.0, 0.0, 1.0);',
+      '    gl_PointSize = 1.0;');
+  } else {
+    out.push(`    v_radiance = shprt_mode == 3 ? shaded : shaded * ${ALBEDO.toFixed(1)};   // E / pi times the grey albedo`,
+      '    gl_Position = projectionMatrix * modelViewMatrix * vec4(position, 1.0);');
+  }
+  out.push('}', '');
+  return out.join('\n');
+}
+
+/** Fragment shader: linear radiance, clamped and sRGB-encoded for the canvas; raw for a probe. */
+export function fragmentShader({ probe = false } = {}) {
+  if (probe) {
+    return ['precision highp float;', 'flat in vec3 v_radiance;', 'out highp vec4 fragColor;',
+      'void main() { fragColor = vec4(v_radiance, 1.0); }', ''].join('\n');
+  }
+  return ['precision highp float;', 'in vec3 v_radiance;', 'out highp vec4 fragColor;',
+    '// the sRGB transfer function (what Blender\'s "Standard" view applies)',
+    'vec3 srgb(vec3 c)', '{', '    c = clamp(c, 0.0, 1.0);',
+    '    return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), c));', '}',
+    'void main() { fragColor = vec4(srgb(v_radiance), 1.0); }', ''].join('\n');
+}

@@ -1,0 +1,252 @@
+"""Helpers for the viewer's browser tests (tests/blender/test_viewer_*.py).
+
+- Chromium: Debian's ``chromium`` package at /usr/bin/chromium, installed with apt-get when it
+  is missing and we are root (SHPRT_NO_APT=1 forbids that); the tests skip, saying why, only
+  when it cannot be installed. Driven by playwright-core from viewer/node_modules (never
+  ``npx playwright install``), with web-facts.md's flags (tests/web/drive.mjs).
+- viewer/node_modules: ``npm ci`` in viewer/ when the installed three / playwright-core are not
+  the lockfile's.
+- A local HTTP server of the repository root (the viewer fetches ../shprt_addon/shaders/),
+  with the session's files under /_data/.
+- The sample scene baked and exported with every method, as the README's commands do.
+- An independent numpy reading of a glb's per-vertex E / pi (gltf_files' GLB reader and
+  MSB-first decoder, not shprt's code).
+
+Run as a script, ``python viewer_browser.py export-with-camera BAKED.blend OUT.glb`` exports a
+baked .blend through Blender's glTF exporter with shprt's hooks and the scene camera.
+"""
+
+import base64
+import functools
+import http.server
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+VIEWER = os.path.join(REPO, "viewer")
+DRIVER = os.path.join(REPO, "tests", "web", "drive.mjs")
+SAMPLE = os.path.join(REPO, "sample_scenes", "shprt_sample.blend")
+CHROMIUM = "/usr/bin/chromium"
+APT_TIMEOUT = 900
+#: The methods of the bake CLI, as the viewer tests export them (auto with a 48-bit budget).
+METHODS = ("float", "M1", "M2", "M3", "M4", "auto48")
+#: Rays per vertex of the test bakes: the values only have to be a real bake's, not converged.
+RAYS = 64
+PREVIEW_WIDTH = 640
+
+_BUILT = {}
+
+
+# ----------------------------------------------------------------------------- Chromium, node modules
+
+def _apt_install(package):
+    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
+    install = ["apt-get", "install", "-y", "-q", package]
+    log = []
+    for commands in ([install], [["apt-get", "update", "-q"], install]):    # lists may be absent or stale
+        try:
+            for command in commands:
+                result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=APT_TIMEOUT)
+                log.append(f"{' '.join(command)}: exit {result.returncode}: {result.stderr.strip()[-300:]}")
+                if result.returncode:
+                    break
+        except (OSError, subprocess.TimeoutExpired) as error:
+            log.append(f"{' '.join(command)}: {error}")
+        if os.path.exists(CHROMIUM):
+            return ""
+    return " | ".join(log)
+
+
+def ensure_chromium():
+    """/usr/bin/chromium, installed by apt-get if needed; pytest.skip with the reason if it cannot be."""
+    if os.path.exists(CHROMIUM):
+        return CHROMIUM
+    if os.environ.get("SHPRT_NO_APT"):
+        pytest.skip(f"{CHROMIUM} is missing and SHPRT_NO_APT forbids apt-get install chromium")
+    if not hasattr(os, "geteuid") or os.geteuid() != 0 or not shutil.which("apt-get"):
+        pytest.skip(f"{CHROMIUM} is missing, and installing Debian's chromium needs apt-get as root")
+    log = _apt_install("chromium")
+    if not os.path.exists(CHROMIUM):
+        pytest.skip("chromium cannot be installed: apt-get install chromium failed: " + log)
+    return CHROMIUM
+
+
+def _locked_versions():
+    with open(os.path.join(VIEWER, "package-lock.json"), encoding="utf-8") as f:
+        lock = json.load(f)
+    return {path[len("node_modules/"):]: entry["version"] for path, entry in lock["packages"].items()
+            if path.count("node_modules/") == 1 and path.startswith("node_modules/")}
+
+
+def _installed_version(name):
+    try:
+        with open(os.path.join(VIEWER, "node_modules", name, "package.json"), encoding="utf-8") as f:
+            return json.load(f)["version"]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def ensure_node_modules():
+    """viewer/node_modules as the lockfile pins it (npm ci when it is not); skips without node/npm."""
+    if shutil.which("node") is None or shutil.which("npm") is None:
+        pytest.skip("node and npm are needed to drive Chromium (playwright-core) and to install three")
+    locked = _locked_versions()
+    if any(_installed_version(name) != version for name, version in locked.items()):
+        done = subprocess.run(["npm", "ci", "--no-audit", "--no-fund", "--loglevel=error"], cwd=VIEWER,
+                              capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, f"npm ci in viewer/ failed: {done.stderr[-2000:]}"
+    for name, version in locked.items():
+        assert _installed_version(name) == version, (name, version, _installed_version(name))
+    return os.path.join(VIEWER, "node_modules")
+
+
+# ----------------------------------------------------------------------------- HTTP server
+
+class _Handler(http.server.SimpleHTTPRequestHandler):
+    """The repository root, and DATA_DIR under /_data/ (the session's glbs, light files)."""
+
+    data_dir = None
+
+    def translate_path(self, path):
+        clean = path.split("?", 1)[0].split("#", 1)[0]
+        if clean.startswith("/_data/") and self.data_dir:
+            return os.path.join(self.data_dir, *[p for p in clean[len("/_data/"):].split("/") if p not in ("", ".", "..")])
+        return super().translate_path(path)
+
+    def end_headers(self):
+        self.send_header("Cache-Control", "no-store")
+        super().end_headers()
+
+    def log_message(self, *args):
+        pass
+
+
+def start_server(data_dir):
+    """(base URL, server) of a threaded HTTP server on a free port of 127.0.0.1."""
+    handler = functools.partial(type("Handler", (_Handler,), {"data_dir": data_dir}), directory=REPO)
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return f"http://127.0.0.1:{server.server_address[1]}", server
+
+
+def run_browser(base, tasks, folder, executable=CHROMIUM, timeout=600):
+    """Run tasks (see tests/web/drive.mjs) in one Chromium; returns (results, seconds of the node run)."""
+    job = os.path.join(folder, f"job-{time.monotonic_ns()}.json")
+    out = job.replace("job-", "out-")
+    with open(job, "w") as f:
+        json.dump({"base": base, "executable": executable, "tasks": tasks}, f)
+    start = time.perf_counter()
+    done = subprocess.run(["node", DRIVER, job, out, os.path.join(VIEWER, "node_modules")],
+                          capture_output=True, text=True, timeout=timeout)
+    seconds = time.perf_counter() - start
+    assert done.returncode == 0, f"drive.mjs failed: {done.stdout[-2000:]} {done.stderr[-3000:]}"
+    with open(out) as f:
+        return json.load(f)["results"], seconds
+
+
+def probe_values(result_mesh):
+    """(count, 3) float32 E / pi read back for one mesh, and (count,) its alpha (1 where drawn)."""
+    rgba = np.frombuffer(base64.b64decode(result_mesh["rgba"]), dtype="<f4").reshape(-1, 4)
+    return rgba[:, :3], rgba[:, 3]
+
+
+# ----------------------------------------------------------------------------- the sample's exports
+
+def run_checked(args, timeout=300):
+    done = subprocess.run([sys.executable, *map(str, args)], cwd=REPO, capture_output=True, text=True, timeout=timeout)
+    assert done.returncode == 0, (args, done.stdout[-3000:], done.stderr[-3000:])
+    return done
+
+
+def sample_exports(folder):
+    """{method: glb path}: the sample scene baked with every method by ``python -m shprt_addon bake
+    --method M [--budget 48] --gltf`` (once per session), and 'float' also saved as a .blend."""
+    if "exports" in _BUILT:
+        return _BUILT["exports"]
+    os.makedirs(folder, exist_ok=True)
+    out = {}
+    for method in METHODS:
+        glb = os.path.join(folder, f"sample_{method}.glb")
+        args = ["-m", "shprt_addon", "bake", SAMPLE, "--rays", RAYS, "--gltf", glb]
+        args += ["--method", "auto", "--budget", "48"] if method.startswith("auto") else ["--method", method]
+        if method == "float":
+            args += ["--save", os.path.join(folder, "sample_float.blend")]
+        run_checked(args)
+        out[method] = glb
+    _BUILT["exports"] = out
+    return out
+
+
+def camera_export(folder, exports):
+    """(glb with the scene camera, Cycles render of the preview material from that camera)."""
+    if "camera" in _BUILT:
+        return _BUILT["camera"]
+    blend = os.path.join(folder, "sample_float.blend")
+    glb = os.path.join(folder, "sample_camera.glb")
+    png = os.path.join(folder, "cycles_preview.png")
+    run_checked([os.path.abspath(__file__), "export-with-camera", blend, glb])
+    run_checked(["-m", "shprt_addon", "render-preview", blend, "--out", png, "--standard-view",
+                 "--width", PREVIEW_WIDTH])
+    _BUILT["camera"] = (glb, png)
+    return _BUILT["camera"]
+
+
+def export_with_camera(blend, glb):
+    """Export a baked .blend with shprt's hooks (the add-on enabled) and the scene's camera."""
+    sys.path.insert(0, REPO)
+    import bpy
+    import addon_utils
+    bpy.ops.wm.open_mainfile(filepath=blend, load_ui=False)
+    addon_utils.enable("shprt_addon", default_set=True)
+    assert "shprt_addon" in bpy.context.preferences.addons
+    bpy.ops.export_scene.gltf(filepath=glb, export_format='GLB', export_attributes=True, export_apply=True,
+                              export_extras=True, export_cameras=True)
+
+
+# ----------------------------------------------------------------------------- the numpy side
+
+def primitive_attribute(glb, mesh, primitive, name):
+    """One attribute of meshes[mesh].primitives[primitive], through gltf_files' reader."""
+    return glb.accessor(glb.json["meshes"][mesh]["primitives"][primitive]["attributes"][name])
+
+
+def expected_radiance(glb, mesh, primitive, mode="decoded"):
+    """(count, 3) float64 E / pi per vertex and (count, 3) the scale of its float32 rounding,
+    sum_k |L_k| m_k / pi, from the glb alone: t from the levels (decoded) or _SHPRT_T* (float);
+    m_k = |t_k|, or |bias_k| + step_k p_k for a uniform field (what a GPU adds up)."""
+    from gltf_files import decode_by_levels, unpack_fields_msb_first
+    extras = glb.json["meshes"][mesh]["extras"]["shprt"]
+    light = glb.scene_light()
+    k = min(extras["bands"] ** 2, 9)
+    if mode == "decoded" and extras["method"] != "float":
+        attributes = glb.json["meshes"][mesh]["primitives"][primitive]["attributes"]
+        columns = [glb.accessor(attributes[f"_SHPRT_Q{j}"]) for j in range(3) if f"_SHPRT_Q{j}" in attributes]
+        fields = unpack_fields_msb_first(np.concatenate(columns, axis=1), extras["bits"])
+        transfer = decode_by_levels(fields, extras["levels"])
+        # A uniform field decodes as bias + step * p in float32: its rounding is relative to
+        # |bias| + step * p, not to the level (which can be near 0 between the two).
+        scale = np.asarray(extras["scale"], dtype=np.float64)
+        magnitude = np.where(scale > 0, np.abs(np.asarray(extras["bias"], dtype=np.float64)) + scale * fields,
+                             np.abs(transfer))
+    else:
+        columns = [primitive_attribute(glb, mesh, primitive, f"_SHPRT_T{j}") for j in range(-(-k // 3))]
+        transfer = np.concatenate(columns, axis=1)[:, :k].astype(np.float64)
+        magnitude = np.abs(transfer)
+    terms = transfer[:, :, None] * light[None, :k, :]
+    return terms.sum(axis=1) / math.pi, (magnitude[:, :, None] * np.abs(light[None, :k, :])).sum(axis=1) / math.pi
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 4 and sys.argv[1] == "export-with-camera":
+        export_with_camera(sys.argv[2], sys.argv[3])
+    else:
+        sys.exit("usage: viewer_browser.py export-with-camera BAKED.blend OUT.glb")

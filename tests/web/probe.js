@@ -1,0 +1,57 @@
+// window.shprtProbe(url, {variant, mode, width}) -> per PRT mesh: E / pi of every vertex, read
+// back from a float render target (EXT_color_buffer_float), as base64 of a Float32Array (RGBA).
+import * as THREE from 'three';
+import * as S from '/viewer/shprt.js';
+import * as P from '/viewer/prt-three.js';
+
+const renderer = new THREE.WebGLRenderer({ canvas: document.getElementById('gl'), antialias: false });
+
+function base64(floats) {
+  const bytes = new Uint8Array(floats.buffer, floats.byteOffset, floats.byteLength);
+  let text = '';
+  for (let i = 0; i < bytes.length; i += 0x8000) text += String.fromCharCode.apply(null, bytes.subarray(i, i + 0x8000));
+  return btoa(text);
+}
+
+window.shprtProbe = async (url, { variant = 'float', mode = 'decoded', width = 1024 } = {}) => {
+  const gl = renderer.getContext();
+  if (!(gl instanceof WebGL2RenderingContext)) throw new Error('no WebGL2');
+  if (!gl.getExtension('EXT_color_buffer_float')) throw new Error('no EXT_color_buffer_float');
+  const gltf = await P.loadGltf(url);
+  const info = P.inspect(gltf);
+  const shared = P.sharedUniforms();
+  P.setLight(shared, info.light);
+  shared.shprt_mode.value = S.MODES[mode];
+  const notices = [...info.notices, ...await P.buildMaterials(info, shared, { variant, probe: true })];
+  const meshes = [];
+  for (const m of info.meshes) {
+    if (m.problem) { meshes.push({ name: m.name, problem: m.problem }); continue; }
+    const source = m.object.geometry;
+    const count = source.getAttribute('position').count;
+    const geometry = new THREE.BufferGeometry();            // no index: gl_VertexID = 0 .. count - 1
+    for (const [name, attribute] of Object.entries(source.attributes)) geometry.setAttribute(name, attribute);
+    const points = new THREE.Points(geometry, m.material);
+    points.frustumCulled = false;
+    const scene = new THREE.Scene();
+    scene.add(points);
+    const height = Math.ceil(count / width);
+    const target = new THREE.WebGLRenderTarget(width, height, { type: THREE.FloatType, format: THREE.RGBAFormat,
+      depthBuffer: false, minFilter: THREE.NearestFilter, magFilter: THREE.NearestFilter });
+    shared.shprt_probe_size.value.set(width, height);
+    renderer.setRenderTarget(target);
+    renderer.setClearColor(0x000000, 0);
+    renderer.clear();
+    renderer.render(scene, new THREE.Camera());
+    const pixels = new Float32Array(width * height * 4);
+    renderer.readRenderTargetPixels(target, 0, 0, width, height, pixels);
+    renderer.setRenderTarget(null);
+    target.dispose();
+    const association = gltf.parser.associations.get(m.object) || {};
+    const d = m.decoder;
+    meshes.push({ name: m.name, mesh: association.meshes, primitive: association.primitives, count,
+      method: m.extras.method, source: d ? d.source : 'float', file: d ? d.file : null,
+      decoder: d ? d.text : null, rgba: base64(pixels.subarray(0, count * 4)) });
+  }
+  return { meshes, notices, renderer: gl.getParameter(gl.VERSION) };
+};
+document.title = 'probe ready';

@@ -340,7 +340,7 @@ export function generateDecoder(layout, variant) {
     '// generated in the browser by viewer/shprt.js (a port of shprt_addon/core/glsl_decoders.py:',
     '// the same code for the same layout; docs/FORMAT.md, section "GLSL decoders").',
     `// Fields: ${layout.bits.map((b, k) => `p${k} ${b} bits ${UNIFORM_KINDS.includes(layout.kinds[k]) ? 'uniform' : layout.kinds[k]}`).join(', ')};`,
-    `// ${bytes} bytes in _SHPRT_Q0..Q${a - 1}.`,
+    `// ${bytes} bytes in ${a === 1 ? "_SHPRT_Q0" : `_SHPRT_Q0.._SHPRT_Q${a - 1}`}.`,
   ];
   if (count) header.push(`// shprt_levels offsets: ${lo.map((o, k) => (o === null ? null : `p${k} at ${o}`)).filter(Boolean).join(', ')}.`);
   if (n < COEFFICIENTS) header.push(`// Coefficients ${n}..${COEFFICIENTS - 1} are not stored (fewer bands): they decode to 0.`);

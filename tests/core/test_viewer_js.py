@@ -1,0 +1,159 @@
+"""viewer/shprt.js's arithmetic against the add-on's numpy: SH rotation, decoder generation, extras.
+
+Runs the module's pure functions in node (tests/web/node_checks.mjs; no browser, no
+three.js, no node_modules). The browser tests (tests/blender/test_viewer_*.py) check the
+same code inside WebGL.
+"""
+
+import json
+import math
+import os
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from shprt_addon.core import glsl_decoders as gd
+from shprt_addon.core.compression import METHOD_BITS, M3_LLOYD_MAX
+from shprt_addon.core.sh_rotation import sh_rotation_matrix
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+CHECKS = os.path.join(REPO, "tests", "web", "node_checks.mjs")
+BLENDER_TO_GLTF = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+@pytest.fixture(scope="module")
+def node():
+    path = shutil.which("node")
+    if path is None:
+        pytest.skip("node is not installed: the viewer's JavaScript runs on node here")
+    return path
+
+
+def run(node, tmp_path, request):
+    path = tmp_path / "request.json"
+    path.write_text(json.dumps(request))
+    done = subprocess.run([node, CHECKS, str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout)
+
+
+def random_rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q @ np.diag(np.sign(np.diag(r)))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def test_sh_rotation_equals_numpy(node, tmp_path):
+    """shRotationMatrix (12-point exact quadrature) equals sh_rotation_matrix (least squares) to 1e-12
+    for random rotations, the glTF axis turn and a half turn; rotateLight is M @ rows."""
+    rng = np.random.default_rng(7)
+    rotations = [random_rotation(rng) for _ in range(6)] + [BLENDER_TO_GLTF, np.diag([-1.0, 1.0, -1.0])]
+    light = rng.normal(size=(9, 3))
+    answer = run(node, tmp_path, {"rotations": [r.tolist() for r in rotations],
+                                  "lights": [{"light": light.tolist(), "rotation": r.tolist()} for r in rotations]})
+    for r, js, rotated in zip(rotations, answer["rotations"], answer["lights"]):
+        m = sh_rotation_matrix(r, 3)
+        np.testing.assert_allclose(np.array(js), m, atol=1e-12)
+        np.testing.assert_allclose(np.array(rotated), m @ light, atol=1e-12)
+
+
+def test_light_rotation_turns_about_gltf_up(node, tmp_path):
+    """lightRotation(azimuth, tilt) = R_y(azimuth) R_x(tilt) (glTF's +Y is up): a light lobe toward +X
+    turned by +90 degrees points to -Z; the rotated light's band-1 vector follows the same matrix."""
+    answer = run(node, tmp_path, {"light_rotations": [[math.pi / 2, 0.0], [0.3, -0.7]]})
+    quarter = np.array(answer["light_rotations"][0])
+    np.testing.assert_allclose(quarter @ [1.0, 0.0, 0.0], [0.0, 0.0, -1.0], atol=1e-15)
+    a, t = 0.3, -0.7
+    ry = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+    rx = np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
+    np.testing.assert_allclose(np.array(answer["light_rotations"][1]), ry @ rx, atol=1e-15)
+    # A lobe c * (y, z, x) in band 1 (Y1-1 ~ y, Y10 ~ z, Y11 ~ x) toward +X, turned a quarter.
+    light = np.zeros((9, 3))
+    light[3] = 1.0
+    rotated = run(node, tmp_path, {"lights": [{"light": light.tolist(), "rotation": quarter.tolist()}]})["lights"][0]
+    np.testing.assert_allclose(np.array(rotated)[:, 0], [0, 0, -1, 0, 0, 0, 0, 0, 0], atol=1e-12)
+
+
+def test_light_file_from_blender_frame(node, tmp_path):
+    """A project-env light (frame 'blender') is turned into glTF's frame like the exporter does;
+    frame 'gltf' is kept; an unknown frame is refused with a message."""
+    rng = np.random.default_rng(3)
+    light = rng.normal(size=(9, 3))
+    answer = run(node, tmp_path, {"light_files": [{"frame": "blender", "bands": 3, "coefficients": light.tolist()},
+                                                  {"frame": "gltf", "bands": 3, "coefficients": light.tolist()},
+                                                  {"frame": "z-down", "bands": 3, "coefficients": light.tolist()}]})
+    blender, gltf, odd = answer["light_files"]
+    np.testing.assert_allclose(np.array(blender["light"]), sh_rotation_matrix(BLENDER_TO_GLTF, 3) @ light, atol=1e-12)
+    np.testing.assert_allclose(np.array(gltf["light"]), light, atol=0)
+    assert odd["light"] is None and "z-down" in odd["notice"]
+
+
+def _layouts():
+    """(name, bits, kinds) covering the fixed methods, auto-like mixes and the generator's edge cases."""
+    rng = np.random.default_rng(11)
+    out = [(m, list(METHOD_BITS[m]), ["lloyd-max" if m == "M3" and k in M3_LLOYD_MAX else "midrise"
+                                       for k in range(9)]) for m in METHOD_BITS]
+    for i in range(12):
+        bits = [int(b) for b in rng.integers(0, 13, size=9)]
+        while sum(bits) > 96:
+            bits[int(np.argmax(bits))] -= 1
+        kinds = [str(rng.choice(["midrise", "midtread", "lloyd-max"])) for _ in bits]
+        out.append((f"auto{i}", bits, kinds))
+    out += [("edge-zero", [0, 8, 0, 3, 5, 0, 7, 1, 0], ["midrise"] * 9),
+            ("edge-12", [12, 12, 12, 12, 12, 12, 12, 12], ["midtread"] * 8),
+            ("edge-24", [24, 24, 24, 24], ["lloyd-max", "midrise", "midrise", "lloyd-max"]),
+            ("edge-bands2", [8, 6, 6, 6], ["midrise"] * 4), ("edge-one", [5], ["lloyd-max"])]
+    return out
+
+
+def code_lines(text):
+    return text[text.index("#ifndef SHPRT_DECODER"):]
+
+
+def test_generated_decoders_equal_python(node, tmp_path):
+    """For every layout and variant, the JavaScript generator writes glsl_decoders.generate_decoder's
+    code (from '#ifndef SHPRT_DECODER' on; the headers say who generated them)."""
+    layouts = _layouts()
+    request = [{"name": n, "bits": b, "kinds": k, "variant": v} for n, b, k in layouts for v in gd.VARIANTS]
+    answer = run(node, tmp_path, {"layouts": request})["layouts"]
+    for case, js in zip(request, answer):
+        if case["variant"] == "float" and max(case["bits"]) > 24:
+            continue
+        python = gd.generate_decoder({"method": case["name"], "bits": case["bits"], "quantizers": case["kinds"]},
+                                     case["variant"])
+        assert not isinstance(js, dict), (case, js)
+        assert code_lines(js) == code_lines(python), case
+
+
+def test_shipped_files_read_back(node, tmp_path):
+    """parseShippedLayout reads each shipped file's bits and its looked-up fields (M3: p5..p8)."""
+    shipped = {f"{m}_{v}": open(path, encoding="utf-8").read() for m, v, path in gd.shipped_shaders()}
+    answer = run(node, tmp_path, {"shipped": shipped})["shipped"]
+    for name, layout in answer.items():
+        method = name.split("_")[0]
+        assert layout["bits"] == METHOD_BITS[method], name
+        assert layout["table"] == [method == "M3" and k in M3_LLOYD_MAX for k in range(9)], name
+
+
+def test_extras_checks(node, tmp_path):
+    """Unknown format versions and malformed extras get a message naming the problem; a valid M2 and a
+    float extras pass; an auto extras' fields with scale 0 are looked up, the rest decode arithmetically."""
+    levels = [[0.1 * i for i in range(2 ** b)] for b in METHOD_BITS["M2"]]
+    m2 = {"format": 1, "bands": 3, "method": "M2", "frame": "gltf", "quantizer": "midrise",
+          "bits": METHOD_BITS["M2"], "levels": levels, "scale": [0.1] * 9, "bias": [0.0] * 9}
+    cases = [m2, {"format": 1, "bands": 3, "method": "float", "frame": "gltf"}, dict(m2, format=2),
+             dict(m2, format="1"), dict(m2, frame="blender"), dict(m2, bits=[8, 6]), None]
+    answer = run(node, tmp_path, {"extras": cases, "extras_layouts": [
+        dict(m2, method="auto48", scale=[0.1, 0, 0.1, 0, 0.1, 0, 0.1, 0, 0.1])]})
+    problems = answer["extras"]
+    assert problems[:2] == ["", ""]
+    assert "format is 2" in problems[2] and "reads format 1" in problems[2]
+    assert 'format is "1"' in problems[3]
+    assert "frame" in problems[4]
+    assert "bits" in problems[5]
+    assert problems[6] == "no extras.shprt"
+    auto = answer["extras_layouts"][0]
+    assert auto["table"] == [k % 2 == 1 for k in range(9)] and auto["mismatch"] == ""
+    assert len(auto["uniforms"]["shprt_levels"]) == sum(2 ** b for k, b in enumerate(METHOD_BITS["M2"]) if k % 2)

@@ -336,20 +336,30 @@ _BUILT = {}
 
 
 def method_exports(folder):
-    """{method: {'blend', 'glb', 'report', 'stdout', 'stderr'}}: the test scene baked with every method
-    by ``python -m shprt_addon bake --hdri courtyard.exr --save --gltf --report`` (built once per session)."""
+    """{method: {'blend', 'glb', 'json', 'stdout', 'stderr'}}: the test scene baked with every method by
+    ``python -m shprt_addon bake --hdri courtyard.exr --save --gltf --report`` (built once per session).
+
+    Two bakes run at a time (importing bpy is most of each one's second; the machine has two cores).
+    """
     if "exports" in _BUILT:
         return _BUILT["exports"]
     os.makedirs(folder, exist_ok=True)
     scene = os.path.join(folder, "scene.blend")
     run_python([os.path.abspath(__file__), "make-scene", scene])
     exports = {}
-    for method in METHODS:
-        out = {kind: os.path.join(folder, f"{method}.{kind}") for kind in ("blend", "glb", "json")}
-        done = run_python(["-m", "shprt_addon", "bake", scene, "--method", method, "--rays", RAYS,
-                           "--hdri", HDRI, "--save", out["blend"], "--gltf", out["glb"], "--report", out["json"]])
-        out.update(stdout=done.stdout, stderr=done.stderr)
-        exports[method] = out
+    for pair in (METHODS[i:i + 2] for i in range(0, len(METHODS), 2)):
+        running = {}
+        for method in pair:
+            out = {kind: os.path.join(folder, f"{method}.{kind}") for kind in ("blend", "glb", "json")}
+            command = [sys.executable, "-m", "shprt_addon", "bake", scene, "--method", method, "--rays", str(RAYS),
+                       "--hdri", HDRI, "--save", out["blend"], "--gltf", out["glb"], "--report", out["json"]]
+            running[method] = (out, subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE,
+                                                     stderr=subprocess.PIPE, text=True))
+        for method, (out, process) in running.items():
+            stdout, stderr = process.communicate(timeout=120)
+            assert process.returncode == 0, (method, stdout[-3000:], stderr[-3000:])
+            out.update(stdout=stdout, stderr=stderr)
+            exports[method] = out
     _BUILT["exports"] = exports
     return exports
 

@@ -178,6 +178,7 @@ for (const id of ['azimuth', 'tilt']) {
 $('reset-light').addEventListener('click', () => { $('azimuth').value = 0; $('tilt').value = 0; applyLight(); });
 $('file-camera').addEventListener('click', useFileCamera);
 $('frame').addEventListener('click', frameAll);
+$('title').addEventListener('click', () => $('panel').classList.toggle('collapsed'));
 $('load').addEventListener('click', () => {
   const url = $('file').value.trim();
   if (!url) return;

@@ -25,8 +25,10 @@ import os
 import shutil
 import subprocess
 import sys
+import struct
 import threading
 import time
+import zlib
 
 import numpy as np
 import pytest
@@ -42,6 +44,8 @@ METHODS = ("float", "M1", "M2", "M3", "M4", "auto48")
 #: Rays per vertex of the test bakes: the values only have to be a real bake's, not converged.
 RAYS = 64
 PREVIEW_WIDTH = 640
+#: The bake saved as a .blend, exported again with the camera and rendered by Cycles.
+CAMERA_METHOD = "M2"
 
 _BUILT = {}
 
@@ -169,7 +173,8 @@ def run_checked(args, timeout=300):
 
 def sample_exports(folder):
     """{method: glb path}: the sample scene baked with every method by ``python -m shprt_addon bake
-    --method M [--budget 48] --gltf`` (once per session), and 'float' also saved as a .blend."""
+    --method M [--budget 48] --gltf`` (once per session); the M2 bake is also saved as a .blend, for
+    :func:`camera_export` (its glb then holds both the float transfer and M2's codes)."""
     if "exports" in _BUILT:
         return _BUILT["exports"]
     os.makedirs(folder, exist_ok=True)
@@ -178,8 +183,8 @@ def sample_exports(folder):
         glb = os.path.join(folder, f"sample_{method}.glb")
         args = ["-m", "shprt_addon", "bake", SAMPLE, "--rays", RAYS, "--gltf", glb]
         args += ["--method", "auto", "--budget", "48"] if method.startswith("auto") else ["--method", method]
-        if method == "float":
-            args += ["--save", os.path.join(folder, "sample_float.blend")]
+        if method == CAMERA_METHOD:
+            args += ["--save", os.path.join(folder, f"sample_{CAMERA_METHOD}.blend")]
         run_checked(args)
         out[method] = glb
     _BUILT["exports"] = out
@@ -190,7 +195,7 @@ def camera_export(folder, exports):
     """(glb with the scene camera, Cycles render of the preview material from that camera)."""
     if "camera" in _BUILT:
         return _BUILT["camera"]
-    blend = os.path.join(folder, "sample_float.blend")
+    blend = os.path.join(folder, f"sample_{CAMERA_METHOD}.blend")
     glb = os.path.join(folder, "sample_camera.glb")
     png = os.path.join(folder, "cycles_preview.png")
     run_checked([os.path.abspath(__file__), "export-with-camera", blend, glb])
@@ -198,6 +203,25 @@ def camera_export(folder, exports):
                  "--width", PREVIEW_WIDTH])
     _BUILT["camera"] = (glb, png)
     return _BUILT["camera"]
+
+
+def plain_export(folder):
+    """The unbaked sample scene exported by Blender's glTF exporter (with its camera): a glb without shprt data."""
+    glb = os.path.join(folder, "sample_plain.glb")
+    if not os.path.exists(glb):
+        run_checked([os.path.abspath(__file__), "export-with-camera", SAMPLE, glb])
+    return glb
+
+
+def write_glb(path, document, binary):
+    """A .glb of a JSON document and a BIN chunk (both padded to 4 bytes)."""
+    text = json.dumps(document).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    binary = bytes(binary) + b"\0" * (-len(binary) % 4)
+    with open(path, "wb") as f:
+        f.write(struct.pack("<4sII", b"glTF", 2, 12 + 8 + len(text) + 8 + len(binary)))
+        f.write(struct.pack("<II", len(text), 0x4E4F534A) + text)
+        f.write(struct.pack("<II", len(binary), 0x004E4942) + binary)
 
 
 def export_with_camera(blend, glb):
@@ -210,6 +234,52 @@ def export_with_camera(blend, glb):
     assert "shprt_addon" in bpy.context.preferences.addons
     bpy.ops.export_scene.gltf(filepath=glb, export_format='GLB', export_attributes=True, export_apply=True,
                               export_extras=True, export_cameras=True)
+
+
+# ----------------------------------------------------------------------------- PNG reading
+
+def read_png(path):
+    """(h, w, channels) uint8 of an 8-bit, non-interlaced greyscale, RGB or RGBA PNG (no PIL needed)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
+    at, chunks, header = 8, [], None
+    while at < len(data):
+        length, kind = struct.unpack(">I4s", data[at:at + 8])
+        body = data[at + 8:at + 8 + length]
+        if kind == b"IHDR":
+            header = struct.unpack(">IIBBBBB", body)
+        elif kind == b"IDAT":
+            chunks.append(body)
+        at += 12 + length
+    width, height, depth, colour, _, _, interlace = header
+    channels = {0: 1, 2: 3, 6: 4}.get(colour)
+    assert depth == 8 and channels and not interlace, f"{path}: depth {depth}, colour type {colour}, interlace {interlace}"
+    stride = width * channels
+    raw = zlib.decompress(b"".join(chunks))
+    out = bytearray(height * stride)
+    previous = bytes(stride)
+    for y in range(height):
+        kind, line = raw[y * (stride + 1)], raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)]
+        row = bytearray(line)
+        if kind == 2:
+            row = bytearray((v + u) & 255 for v, u in zip(line, previous))
+        elif kind in (1, 3, 4):                 # Sub, Average, Paeth: each byte needs its left neighbour's result
+            for x in range(stride):
+                a = row[x - channels] if x >= channels else 0
+                b = previous[x]
+                if kind == 1:
+                    predicted = a
+                elif kind == 3:
+                    predicted = (a + b) >> 1
+                else:
+                    c = previous[x - channels] if x >= channels else 0
+                    pa, pb, pc = abs(b - c), abs(a - c), abs(a + b - 2 * c)
+                    predicted = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
+                row[x] = (row[x] + predicted) & 255
+        out[y * stride:(y + 1) * stride] = row
+        previous = row
+    return np.frombuffer(bytes(out), dtype=np.uint8).reshape(height, width, channels)
 
 
 # ----------------------------------------------------------------------------- the numpy side

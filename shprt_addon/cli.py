@@ -70,6 +70,9 @@ def build_parser():
                       help="what --method auto minimises: coefficient error (default) or the shaded error "
                            "under the bake's light (needs a light; rotation-proof)")
     bake.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    bake.add_argument("--target-error", type=float, metavar="PERCENT",
+                      help="pick bands, rays and method automatically for this shaded RMS error (%% of the mean "
+                           "irradiance; a pilot bake measures noise, truncation and quantization on this scene)")
     bake.add_argument("--sampler", default="fibonacci", choices=["fibonacci", "stratified", "sobol"],
                       help="ray directions (default fibonacci)")
     bake.add_argument("--make-single-user", action="store_true",
@@ -104,11 +107,14 @@ def _open_blend(path):
 
 
 def _write_json(path, data):
+    """Write JSON to ``path`` whole or not at all (a temporary file renamed into place)."""
     directory = os.path.dirname(os.path.abspath(path))
     os.makedirs(directory, exist_ok=True)
-    with open(path, "w") as f:
-        json.dump(data, f, indent=2)
-        f.write("\n")
+    text = json.dumps(data, indent=2) + "\n"          # fails before anything is written
+    temporary = os.path.join(directory, f".{os.path.basename(path)}.partial")
+    with open(temporary, "w") as f:
+        f.write(text)
+    os.replace(temporary, path)
 
 
 def run_project_env(args):
@@ -221,6 +227,40 @@ def export_gltf(path):
         remove_helpers()          # also when the exporter failed before its post-export hook
 
 
+def _bake_to_target(objects, settings, occluders, args, light):
+    """--target-error: a pilot picks bands, rays and method (core/auto_preset.py), then the bake."""
+    import bpy
+    import numpy as np
+    from .blender.bake_runner import BakeJob
+    from .core.auto_preset import choose_preset
+    from .core.compression import CompressionSettings
+    from .core.transfer import TransferSettings
+    if light is None:
+        raise CommandError("--target-error needs a light to measure against: a world or --hdri")
+    light = np.asarray(light)
+    lights = {b: light[:b * b] for b in range(1, 6)}
+    job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
+                  args.apply_modifiers, workers=args.workers)
+    try:
+        points = np.concatenate([t.samples.positions for t in job.targets])
+        normals = np.concatenate([t.samples.normals for t in job.targets])
+        preset = choose_preset(points, normals, job.occluder, lights, args.target_error, seed=args.seed)
+        job.settings = TransferSettings(bands=preset["bands"], rays=preset["rays"], sampler=args.sampler,
+                                        seed=args.seed)
+        job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading")
+        job.light = lights[preset["bands"]]
+        print(f"shprt: --target-error {args.target_error}%: {preset['bands']} bands, {preset['rays']} rays, "
+              f"method {preset['method']}{preset['budget'] or ''}", file=sys.stderr)
+        job.run()
+        result = job.finish()
+    except BaseException:
+        job.discard()
+        raise
+    result.settings, result.light = job.settings, lights[preset["bands"]]
+    result.method = preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}"
+    return result
+
+
 def run_bake(args):
     import bpy
     from .blender.bake_geometry import BakeInputError
@@ -246,11 +286,20 @@ def run_bake(args):
         occluders = bpy.data.collections.get(args.occluders)
         if occluders is None:
             raise CommandError(f"occluder collection '{args.occluders}' not found")
+    if args.target_error is not None:
+        if args.target_error <= 0:
+            raise CommandError(f"--target-error must be a percentage above 0, got {args.target_error}")
+        args.bands = 5            # the pilot compares 1..5 bands: project the light to all of them
     light, light_origin = _bake_light(scene, args)
     try:
-        result = bake_objects(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders,
-                              args.make_single_user, args.apply_modifiers, workers=args.workers,
-                              compression=compression, light=light)
+        if args.target_error is not None:
+            result = _bake_to_target(objects, settings, occluders, args, light)
+            settings, light = result.settings, result.light.tolist()
+            args.bands, args.rays, args.method = settings.bands, settings.rays, result.method
+        else:
+            result = bake_objects(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders,
+                                  args.make_single_user, args.apply_modifiers, workers=args.workers,
+                                  compression=compression, light=light)
     except BakeInputError as error:
         raise CommandError(str(error)) from None
     for note in result.notes:

@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv demo test test-all test-slow bench bench-slow trade sample-scene validate-manifest package clean
+.PHONY: venv demo test test-all test-slow bench bench-slow trade sample-scene validate-manifest package clean viewer viewer-shots
 
 venv: $(STAMP)
 
@@ -65,6 +65,25 @@ validate-manifest: venv
 # Get Extensions > Install from Disk.
 package: venv
 	$(PY) tools/build_extension.py --output-dir dist
+
+# The three.js viewer (viewer/): three from the npm registry as viewer/package-lock.json pins it,
+# a sample glb in out/viewer/, and the repository root served on http://localhost:8000
+# (the page fetches the add-on's GLSL decoders from ../shprt_addon/shaders/). Ctrl-C stops it.
+viewer/node_modules/.package-lock.json: viewer/package-lock.json
+	cd viewer && npm ci --no-audit --no-fund
+	touch $@
+
+out/viewer/sample_M2.glb: | venv
+	$(PY) -m shprt_addon bake sample_scenes/shprt_sample.blend --method M2 --gltf $@
+
+viewer: viewer/node_modules/.package-lock.json out/viewer/sample_M2.glb
+	@echo "viewer: open http://localhost:8000/viewer/?file=../out/viewer/sample_M2.glb"
+	$(PY) -m http.server 8000 --bind 127.0.0.1
+
+# The README's pictures: the viewer's screenshot of the sample scene and Cycles' render of the
+# same bake from the same camera (tests/blender/test_viewer_screenshot.py writes them).
+viewer-shots: venv
+	SHPRT_VIEWER_SHOTS=docs $(PY) -m pytest -q tests/blender/test_viewer_screenshot.py
 
 clean:
 	rm -rf out build dist .pytest_cache

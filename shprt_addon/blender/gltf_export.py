@@ -152,7 +152,10 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True):
         data = codec.as_metadata()
         extras.update({"method": data["method"], "quantizer": codec_data.get("quantizer"),
                        "bits": data["bits"], "levels": data["levels"], "scale": data["step"],
-                       "bias": data["bias"], "bytes_per_vertex": codec.bytes_per_vertex})
+                       "bias": data["bias"], "bytes_per_vertex": codec.bytes_per_vertex,
+                       # Per field: 'midrise' or 'midtread' (level = bias + scale * p) or
+                       # 'lloyd-max' (levels only; its bias and scale are 0).
+                       "quantizers": data["quantizers"]})
     return extras
 
 

@@ -170,7 +170,13 @@ shared.shprt_mode.value = S.MODES[modeSelect.value];
 modeSelect.addEventListener('change', () => { shared.shprt_mode.value = S.MODES[modeSelect.value]; requestRender(); });
 const variantSelect = $('variant');
 variantSelect.value = state.variant = params.get('variant') === 'int' ? 'int' : 'float';
-variantSelect.addEventListener('change', async () => { state.variant = variantSelect.value; await rebuild(); });
+variantSelect.addEventListener('change', async () => {
+  state.variant = variantSelect.value;
+  root.dataset.state = 'loading';
+  await rebuild();
+  render();
+  root.dataset.state = state.error ? 'error' : 'ready';
+});
 for (const id of ['azimuth', 'tilt']) {
   if (params.get(id) !== null) $(id).value = params.get(id);
   $(id).addEventListener('input', applyLight);

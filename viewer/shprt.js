@@ -414,7 +414,13 @@ export async function decoderFor(extras, variant, fetchText) {
       const layout = parseShippedLayout(text, extras.method);
       const mismatch = layoutMismatch(layout, extras);
       if (!mismatch) return { source: 'shipped', file, text, layout, uniforms: uniformValues(layout, extras), notice };
-      notice = `the shipped ${file} does not fit this mesh (${mismatch}); using a generated decoder`;
+      // Fewer bands keep the method's first fields (compression.py): the shipped files decode all
+      // 9, so such a mesh gets a generated decoder, as expected; anything else is worth a notice.
+      const prefix = extras.bits.length < layout.bits.length && extras.bits.every((b, k) => b === layout.bits[k]);
+      if (!prefix || layoutMismatch({ ...layout, bits: layout.bits.slice(0, extras.bits.length),
+        table: layout.table.slice(0, extras.bits.length) }, extras)) {
+        notice = `the shipped ${file} does not fit this mesh (${mismatch}); using a generated decoder`;
+      }
     } catch (error) {
       notice = `could not load the shipped decoder ${file} from ${SHADER_DIR.href} (${error.message}); ` +
         'using a generated one: serve the repository root (see viewer/README)';

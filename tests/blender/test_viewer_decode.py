@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from gltf_files import Glb
-from viewer_browser import (METHODS, ensure_chromium, ensure_node_modules, expected_radiance, probe_values,
-                            run_browser, sample_exports, start_server)
+from viewer_browser import (FEWER_BANDS, METHODS, ensure_chromium, ensure_node_modules, expected_radiance,
+                            fewer_band_exports, probe_values, run_browser, sample_exports, start_server)
 
 pytestmark = pytest.mark.blender
 
@@ -30,9 +30,11 @@ VARIANTS = ("float", "int")
 
 
 def probe_cases():
-    """(method, variant, mode) read back: every method with both decoder variants, and each
-    quantized file's float transfer once (the viewer's switch to the float path)."""
+    """(method, variant, mode) read back: every method with both decoder variants, each quantized
+    file's float transfer once (the viewer's switch to the float path), and fixed methods with
+    fewer bands (their first fields only: decoders generated from the extras)."""
     cases = [(m, v, "decoded") for m in METHODS for v in VARIANTS if m != "float" or v == "float"]
+    cases += [(m, v, "decoded") for m in FEWER_BANDS for v in VARIANTS]
     return cases + [(m, "float", "float") for m in METHODS if m != "float"]
 
 
@@ -42,7 +44,7 @@ def probes(tmp_path_factory):
     chromium = ensure_chromium()
     ensure_node_modules()
     folder = str(tmp_path_factory.getbasetemp() / "viewer_samples")
-    exports = sample_exports(folder)
+    exports = dict(sample_exports(folder), **fewer_band_exports(folder))
     base, server = start_server(folder)
     try:
         cases = probe_cases()
@@ -90,10 +92,11 @@ def test_webgl_decode_equals_numpy(probes, case, record_property):
     assert worst_scaled <= RELATIVE_TOLERANCE, figures
 
 
-@pytest.mark.parametrize("method", [m for m in METHODS if m != "float"])
+@pytest.mark.parametrize("method", [m for m in METHODS if m != "float"] + list(FEWER_BANDS))
 def test_decoder_sources(probes, method):
     """M1-M4 run the add-on's shipped files, fetched from shprt_addon/shaders/ (the same text, not a
-    copy); auto runs text the viewer generated, whose code lines are glsl_decoders.py's for its layout."""
+    copy); auto and fewer bands run text the viewer generated, whose code lines are glsl_decoders.py's
+    for the layout."""
     from shprt_addon.core.glsl_decoders import decoder_source, generate_decoder
     for variant in VARIANTS:
         result, glb = probes[0][(method, variant, "decoded")]

@@ -37,8 +37,8 @@ WIDTH, HEIGHT = 640, 360
 SHOTS = os.environ.get("SHPRT_VIEWER_SHOTS") or os.path.join(REPO, "out", "viewer-test")
 
 
-def viewer_url(glb, **options):
-    query = "&".join([f"file={glb}", "ui=0", "transparent=1"] + [f"{k}={v}" for k, v in options.items()])
+def viewer_url(glb, ui=0, **options):
+    query = "&".join([f"file={glb}", f"ui={ui}", "transparent=1"] + [f"{k}={v}" for k, v in options.items()])
     return f"/viewer/index.html?{query}"
 
 
@@ -82,9 +82,15 @@ def shots(tmp_path_factory):
              "turned_file": viewer_url(data, mode="float", light="/_data/light_turned.json")}
     pages.update({f"fault_{name}": viewer_url(data, mode="float", light=f"/_data/light_{name}.json")
                   for name in ("frame", "sign", "swap")})
+    # The panel used by hand (then hidden, for the screenshot).
+    actions = {"ui_variant_int": [{"select": "#variant", "value": "int"}, {"hide_panel": True}],
+               "ui_float_azimuth60": [{"select": "#mode", "value": "float"}, {"slide": "#azimuth", "value": 60},
+                                      {"hide_panel": True}]}
+    for name in actions:
+        pages[name] = viewer_url(data, ui=1, mode="decoded")
     out = str(tmp_path_factory.mktemp("shots"))
-    tasks = [{"kind": "page", "url": url, "width": WIDTH, "height": HEIGHT, "screenshot": os.path.join(out, f"{name}.png")}
-             for name, url in pages.items()]
+    tasks = [{"kind": "page", "url": url, "width": WIDTH, "height": HEIGHT, "screenshot": os.path.join(out, f"{name}.png"),
+              "actions": actions.get(name, [])} for name, url in pages.items()]
     base, server = start_server(folder)
     try:
         results, seconds = run_browser(base, tasks, out, chromium)
@@ -173,6 +179,15 @@ def test_light_rotation_equals_numpy(shots):
     slider, turned, still = (read_png(pages[n][0]).astype(int) for n in ("azimuth60", "turned_file", "float"))
     assert np.abs(slider - turned).max() <= 1
     assert np.abs(slider - still)[..., :3].mean() > 2.0
+
+
+@pytest.mark.parametrize("name, same_as", [("ui_variant_int", "decoded_int"), ("ui_float_azimuth60", "azimuth60")])
+def test_panel_controls(shots, name, same_as):
+    """Choosing the integer decoder, the float transfer and a 60 degree light turn on the panel draws what the
+    URL parameters for them draw (within 1/255)."""
+    pages, _, _ = shots
+    page_ok(pages[name][1])
+    assert np.abs(read_png(pages[name][0]).astype(int) - read_png(pages[same_as][0]).astype(int)).max() <= 1
 
 
 def test_screenshots_kept(shots):

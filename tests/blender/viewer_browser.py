@@ -191,6 +191,22 @@ def sample_exports(folder):
     return out
 
 
+#: Bakes with fewer bands: a fixed method's first fields only (the viewer generates their decoders).
+FEWER_BANDS = {"M2_bands2": ["--method", "M2", "--bands", "2"], "M4_bands1": ["--method", "M4", "--bands", "1"]}
+
+
+def fewer_band_exports(folder):
+    """{name: glb path} of the sample scene baked as FEWER_BANDS says (once per session)."""
+    if "fewer" not in _BUILT:
+        os.makedirs(folder, exist_ok=True)
+        out = {}
+        for name, options in FEWER_BANDS.items():
+            out[name] = os.path.join(folder, f"sample_{name}.glb")
+            run_checked(["-m", "shprt_addon", "bake", SAMPLE, "--rays", RAYS, "--gltf", out[name], *options])
+        _BUILT["fewer"] = out
+    return _BUILT["fewer"]
+
+
 def camera_export(folder, exports):
     """(glb with the scene camera, Cycles render of the preview material from that camera)."""
     if "camera" in _BUILT:

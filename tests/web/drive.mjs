@@ -3,8 +3,9 @@
 //
 // JOB: {base: 'http://127.0.0.1:PORT', executable: '/usr/bin/chromium', tasks: [...]}, a task being
 //   {kind: 'probe', glb: URL, variant, mode}: tests/web/probe.html's read-back of E / pi per vertex;
-//   {kind: 'page', url: URL, width, height, screenshot: PATH or null}: the viewer, until
-//     <html data-state> is 'ready' or 'error'; a screenshot with a transparent background.
+//   {kind: 'page', url: URL, width, height, screenshot: PATH or null, actions: [...]}: the viewer, until
+//     <html data-state> is 'ready' or 'error', then the actions on its panel; a screenshot with a
+//     transparent background.
 // OUT: {results: [one per task: the probe's answer, or {state, notice, noticeClass, meshes,
 //   console}], seconds, browser}. A task that fails gives {error}; the run goes on.
 import { readFileSync, writeFileSync } from 'node:fs';
@@ -37,8 +38,22 @@ for (const task of job.tasks) {
       results.push({ ...answer, console: console_, seconds: (Date.now() - t0) / 1000 });
     } else {
       await page.goto(`${job.base}${task.url}`);
-      await page.waitForFunction(() => ['ready', 'error'].includes(document.documentElement.dataset.state),
+      const settled = () => page.waitForFunction(() => ['ready', 'error'].includes(document.documentElement.dataset.state),
         null, { timeout: 60000 });
+      await settled();
+      // The panel used as a user would: {select: CSS, value} picks an option, {slide: CSS, value} moves a
+      // range, {hide_panel: true} then hides the panel (as ui=0 does) for the screenshot.
+      for (const action of task.actions || []) {
+        if (action.select) await page.selectOption(action.select, action.value);
+        if (action.slide) {
+          await page.$eval(action.slide, (input, value) => {
+            input.value = value;
+            input.dispatchEvent(new Event('input', { bubbles: true }));
+          }, String(action.value));
+        }
+        if (action.hide_panel) await page.evaluate(() => document.body.classList.add('noui'));
+        await settled();
+      }
       // One more frame, so that anything requested after 'ready' has been drawn.
       await page.evaluate(() => new Promise(resolve => requestAnimationFrame(() => requestAnimationFrame(resolve))));
       const read = await page.evaluate(() => ({

@@ -318,7 +318,7 @@ def run_bake(args):
             "seconds": result.seconds,
             "bands": args.bands,
             "method": args.method if args.method != "auto" else f"auto{args.budget}",
-            "quantizer": args.quantizer if compression.quantized else None,
+            "quantizer": args.quantizer if compression.quantized and args.method != "auto" else None,
             "light": light,
             "light_source": light_origin,
             "rays_per_vertex": args.rays,

@@ -176,7 +176,8 @@ class BakeJob:
                 codes, decoded, result.errors = compression_figures(per_element, codec, self.light)
                 result.bytes_per_vertex = codec.bytes_per_vertex
                 metadata["codec"] = codec.as_metadata()
-                metadata["codec"]["quantizer"] = self.compression.quantizer
+                if self.compression.method != "auto":     # auto picks each field's kind itself ("quantizers")
+                    metadata["codec"]["quantizer"] = self.compression.quantizer
                 # ID properties hold finite numbers only: exact results (inf dB) and missing
                 # shaded figures (no light) are left out.
                 metadata["errors"] = {k: float(v) for k, v in result.errors.items()

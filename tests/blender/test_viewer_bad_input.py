@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from gltf_files import Glb
-from viewer_browser import (ensure_chromium, ensure_node_modules, plain_export, read_png, run_browser,
-                            sample_exports, start_server, write_glb)
+from viewer_browser import (chromium, plain_export, read_png, run_browser, sample_exports,  # noqa: F401
+                            samples_folder, start_server, viewer_modules, write_glb)  # (fixtures used by name)
 
 pytestmark = pytest.mark.blender
 
@@ -50,11 +50,9 @@ def drop_light(document):
 
 
 @pytest.fixture(scope="module")
-def pages(tmp_path_factory):
+def pages(chromium, viewer_modules, samples_folder, tmp_path_factory):
     """{case: (screenshot path, page result)} for the bad files, one Chromium run."""
-    chromium = ensure_chromium()
-    ensure_node_modules()
-    folder = str(tmp_path_factory.getbasetemp() / "viewer_samples")
+    folder = samples_folder
     exports = sample_exports(folder)
     bad = os.path.join(folder, "bad")
     os.makedirs(bad, exist_ok=True)

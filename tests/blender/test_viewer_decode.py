@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 
 from gltf_files import Glb
-from viewer_browser import (FEWER_BANDS, METHODS, ensure_chromium, ensure_node_modules, expected_radiance,
-                            fewer_band_exports, probe_values, run_browser, sample_exports, start_server)
+from viewer_browser import (FEWER_BANDS, METHODS, chromium, expected_radiance, fewer_band_exports,  # noqa: F401
+                            probe_values, run_browser, sample_exports, samples_folder, start_server,
+                            viewer_modules)  # chromium, samples_folder, viewer_modules: fixtures used by name
 
 pytestmark = pytest.mark.blender
 
@@ -39,11 +40,9 @@ def probe_cases():
 
 
 @pytest.fixture(scope="module")
-def probes(tmp_path_factory):
+def probes(chromium, viewer_modules, samples_folder, tmp_path_factory):
     """{(method, variant, mode): (probe result, Glb)}, one Chromium run for all; and the run's seconds."""
-    chromium = ensure_chromium()
-    ensure_node_modules()
-    folder = str(tmp_path_factory.getbasetemp() / "viewer_samples")
+    folder = samples_folder
     exports = dict(sample_exports(folder), **fewer_band_exports(folder))
     base, server = start_server(folder)
     try:

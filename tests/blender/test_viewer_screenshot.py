@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from gltf_files import Glb, gltf_to_blender_sh_matrix
-from viewer_browser import (REPO, camera_export, ensure_chromium, ensure_node_modules, read_png, run_browser,
-                            sample_exports, start_server)
+from viewer_browser import (REPO, camera_export, chromium, read_png, run_browser, sample_exports,  # noqa: F401
+                            samples_folder, start_server, viewer_modules)  # (fixtures used by name)
 
 pytestmark = pytest.mark.blender
 
@@ -63,11 +63,9 @@ def rotated_light(light, degrees):
 
 
 @pytest.fixture(scope="module")
-def shots(tmp_path_factory):
+def shots(chromium, viewer_modules, samples_folder, tmp_path_factory):
     """{name: (screenshot path, page result)}, the Cycles render's path, and the browser run's seconds."""
-    chromium = ensure_chromium()
-    ensure_node_modules()
-    folder = str(tmp_path_factory.getbasetemp() / "viewer_samples")
+    folder = samples_folder
     exports = sample_exports(folder)
     glb_path, cycles_png = camera_export(folder, exports)
     glb = Glb(glb_path)

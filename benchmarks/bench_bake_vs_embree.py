@@ -37,6 +37,7 @@ class _Recorder:
 
     def __init__(self, occluder):
         self.inner, self.centre, self.diagonal = occluder, occluder.centre, occluder.diagonal
+        self.to_unit = occluder.to_unit
         self.rays = []
 
     def occluded(self, origins, directions):

@@ -247,7 +247,9 @@ class _BlockBaker:
         origins, directions, visible = self.scratch(count)
         # Each point's lifted origin, repeated over its rays as one 16-byte item.
         lifted = np.zeros((count, 4), dtype=np.float32)
-        lifted[:, :3] = (self.points[start:stop] - self.occluder.centre) + normals * self.offset
+        # The back end's frame: centred and scaled by a power of two (raytrace/triangle_scene.py).
+        lifted[:, :3] = ((self.points[start:stop] - self.occluder.centre) + normals * self.offset) \
+            * getattr(self.occluder, "to_unit", 1.0)
         origins.view(np.complex128)[..., 0][:] = lifted.view(np.complex128)
         if s.sampler == "fibonacci":
             # One exact float32 product per point (DIRECTION_GRID_BITS): R l for every fixed l.
@@ -288,10 +290,10 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
     ----------
     points : (n, 3) float, world-space positions.
     normals : (n, 3) float, world-space normals (normalised here; zero is an error).
-    occluder : an occlusion back end (raytrace/): ``centre`` (3,) float64 and
-        ``diagonal`` float of its scene, and ``occluded(origins, directions)`` taking
-        (m, 3) float32 arrays relative to ``centre`` and returning (m,) bool,
-        True where a ray is blocked.
+    occluder : an occlusion back end (raytrace/): ``centre`` (3,) float64,
+        ``diagonal`` float and ``to_unit`` (a power of two) of its scene, and
+        ``occluded(origins, directions)`` taking (m, 3) float32 arrays in the frame
+        (x - centre) * to_unit and returning (m,) bool, True where a ray is blocked.
     settings : TransferSettings.
     first_index : global index of points[0], so that a chunk of a larger bake draws
         the same random numbers as the whole bake.

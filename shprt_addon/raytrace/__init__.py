@@ -1,8 +1,8 @@
 """Occlusion back ends: Embree (embreex) first, Blender's BVHTree as a slow fallback.
 
-Every back end has the interface core/transfer.py uses: ``centre`` (3,) float64 and
-``diagonal`` of its scene's bounding box, and ``occluded(origins, directions)``
-taking (m, 3) float32 arrays relative to ``centre`` and returning (m,) bool,
-True where the ray hits any triangle. The numpy brute-force reference is in
+Every back end has the interface core/transfer.py uses: ``centre`` (3,) float64,
+``diagonal`` and ``to_unit`` (a power of two) of its scene's bounding box, and
+``occluded(origins, directions)`` taking (m, 3) float32 arrays in the frame
+(x - centre) * to_unit and returning (m,) bool, True where the ray hits any triangle. The numpy brute-force reference is in
 shprt_addon/reference/brute_force_occluder.py.
 """

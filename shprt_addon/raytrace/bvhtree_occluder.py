@@ -14,6 +14,7 @@ class BVHTreeOccluder:
         from mathutils.bvhtree import BVHTree
         self.centre = triangle_scene.centre
         self.diagonal = triangle_scene.diagonal
+        self.to_unit = triangle_scene.to_unit
         self._tree = BVHTree.FromPolygons(triangle_scene.vertices.tolist(),
                                           triangle_scene.triangles.tolist(), all_triangles=True)
 

@@ -26,6 +26,7 @@ class EmbreeOccluder:
             raise ImportError("embreex is not installed")
         self.centre = triangle_scene.centre
         self.diagonal = triangle_scene.diagonal
+        self.to_unit = triangle_scene.to_unit
         self._scene = rtcore_scene.EmbreeScene()
         self._mesh = TriangleMesh(self._scene, triangle_scene.vertices, triangle_scene.triangles)
 

@@ -1,5 +1,7 @@
 """The geometry every occlusion back end is built from. No bpy use."""
 
+import math
+
 import numpy as np
 
 
@@ -11,7 +13,11 @@ class TriangleScene:
     centre : (3,) float64, the bounding box's centre (back ends store vertices
         relative to it, so float32 keeps its precision far from the origin).
     diagonal : float, the bounding box's diagonal (the scale for ray offsets).
-    vertices : (v, 3) float32, relative to ``centre``.
+    to_unit : float, a power of two that brings the diagonal into [0.5, 1): back ends
+        work in (x - centre) * to_unit. Embree intersects in float32 with terms cubic in
+        the coordinates, which overflow beyond about 5e12 and flush to zero below
+        1e-13; a power of two scales every float exactly, so bakes stay bit-identical.
+    vertices : (v, 3) float32, (x - centre) * to_unit.
     triangles : (t, 3) int32 vertex indices.
     """
 
@@ -28,7 +34,8 @@ class TriangleScene:
         low, high = used.min(axis=0), used.max(axis=0)
         self.centre = 0.5 * (low + high)
         self.diagonal = float(np.linalg.norm(high - low))
-        self.vertices = (v - self.centre).astype(np.float32)
+        self.to_unit = 2.0 ** -math.frexp(self.diagonal)[1] if self.diagonal > 0 else 1.0
+        self.vertices = ((v - self.centre) * self.to_unit).astype(np.float32)
         self.triangles = t.astype(np.int32)
 
 

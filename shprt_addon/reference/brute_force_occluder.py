@@ -15,6 +15,7 @@ class BruteForceOccluder:
     def __init__(self, triangle_scene):
         self.centre = triangle_scene.centre
         self.diagonal = triangle_scene.diagonal
+        self.to_unit = triangle_scene.to_unit
         v = triangle_scene.vertices.astype(np.float64)
         t = triangle_scene.triangles
         self.v0 = v[t[:, 0]]

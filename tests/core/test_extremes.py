@@ -129,16 +129,13 @@ def test_scales_within_embrees_float32_range_are_bit_identical(exponent):
                           bake_transfer(points * s, normals, embree(v * s, t), settings))
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: Embree intersects in float32 with terms cubic in the coordinates "
-                   "(e.g. dot(cross(e1, e0), v0)); beyond a scene size of about 5e12 they overflow and every ray "
-                   "misses (AO 1, no shadows at 7e13), below about 1e-13 they flush to zero and rays are blocked "
-                   "wrongly; nothing warns. The brute-force reference is bit-identical at these scales. Fix: "
-                   "give Embree the centred scene scaled by a power of two to a unit diagonal (exact, so every "
-                   "bake stays bit-identical) and scale the ray origins and offset alike.")
 @pytest.mark.parametrize("exponent", [-50, 50])
 def test_scales_beyond_embrees_float32_range_bake_as_the_unit_scene(exponent):
     """At 2^-50 (9e-16) and 2^50 (1e15) the scene is still far inside float32's range (1e-38 .. 3e38), and
-    the brute-force back end bakes it bit-identically to the unit scene; Embree should too."""
+    the brute-force back end bakes it bit-identically to the unit scene; so does Embree, since its scene and
+    rays are scaled by a power of two to a unit diagonal (raytrace/triangle_scene.py: to_unit) — before
+    that, Embree's float32 terms, cubic in the coordinates, overflowed beyond ~5e12 (every ray missed)
+    and flushed to zero below ~1e-13."""
     v, t = soup(40, 11)
     rng = np.random.default_rng(12)
     points, normals = rng.uniform(-1, 1, (20, 3)), normalise_directions(rng.normal(size=(20, 3)))

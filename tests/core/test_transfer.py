@@ -116,7 +116,8 @@ def test_embree_agrees_with_brute_force():
     v, t = soup(60, 3)
     scene = TriangleScene(v, t)
     rng = np.random.default_rng(4)
-    origins = rng.uniform(-1.5, 1.5, (4000, 3)).astype(np.float32)
+    # Back ends take origins in their scene's frame: (x - centre) * to_unit.
+    origins = ((rng.uniform(-1.5, 1.5, (4000, 3)) - scene.centre) * scene.to_unit).astype(np.float32)
     dirs = normalise_directions(rng.normal(size=(4000, 3))).astype(np.float32)
     a = EmbreeOccluder(scene).occluded(origins, dirs)
     b = BruteForceOccluder(scene).occluded(origins, dirs)

@@ -5,7 +5,9 @@
 // URL parameters: file=URL (the glb), light=URL (a light JSON as project-env --json writes it,
 // replacing the file's light), mode=decoded|float|difference|ao, variant=float|int,
 // azimuth=DEG, tilt=DEG (light rotation), camera=file|frame, ui=0 (hide the panel),
-// transparent=1 (no page background: a screenshot's alpha is the meshes' coverage).
+// transparent=1 (no page background: a screenshot's alpha is the meshes' coverage),
+// levels=auto|uniform|texture (level tables as a uniform array, or in a texture when they do
+// not fit this GPU's vertex uniforms: 'auto').
 // The page sets <html data-state="loading|ready|error"> and window.shprtViewer for tests.
 
 import * as THREE from 'three';
@@ -106,7 +108,8 @@ function useFileCamera() {
 
 async function rebuild() {
   if (!state.info) return;
-  const notices = await P.buildMaterials(state.info, shared, { variant: state.variant });
+  const notices = await P.buildMaterials(state.info, shared, { variant: state.variant,
+    levels: params.get('levels') || 'auto', maxVertexUniforms: renderer.capabilities.maxVertexUniforms });
   state.notices = [...state.info.notices, ...notices];
   $('meshes').innerHTML = '';
   for (const line of P.describe(state.info)) {

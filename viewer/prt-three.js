@@ -97,7 +97,8 @@ export function inspect(gltf, lightOverride = null) {
  * fetches the shipped decoders (M1-M4) or generates them (auto), aliases the glTF attributes
  * to the shader's names and sets the per-mesh decoder uniforms. probe: the read-back shader.
  */
-export async function buildMaterials(info, shared, { variant = 'float', probe = false, fetchText } = {}) {
+export async function buildMaterials(info, shared, { variant = 'float', probe = false, fetchText, levels = 'auto',
+  maxVertexUniforms = 1024 } = {}) {
   const notices = [];
   for (const m of info.meshes) {
     if (m.problem) continue;
@@ -136,6 +137,28 @@ export async function buildMaterials(info, shared, { variant = 'float', probe = 
       shprt_step: { value: new Float32Array(u.shprt_step.length ? u.shprt_step : new Array(9).fill(0)) },
       shprt_levels: { value: new Float32Array(u.shprt_levels.length ? u.shprt_levels : [0]) },
     };
+    m.levelTexture = false;
+    const count = u.shprt_levels.length;
+    const tooMany = count + S.OTHER_UNIFORM_VECTORS > maxVertexUniforms;
+    if (count && (levels === 'texture' || (levels === 'auto' && tooMany))) {
+      if (m.decoder.source === 'shipped') {
+        // Never edit a shipped file: a generated decoder of the same layout reads the texture.
+        m.decoder = { ...m.decoder, source: 'generated', file: null, text: S.generateDecoder(m.decoder.layout, variant) };
+      }
+      m.decoder = { ...m.decoder, text: S.levelsInTexture(m.decoder.text) };
+      const width = Math.min(count, S.LEVEL_TEXTURE_WIDTH), height = Math.ceil(count / S.LEVEL_TEXTURE_WIDTH);
+      const data = new Float32Array(width * height);
+      data.set(u.shprt_levels);
+      const texture = new THREE.DataTexture(data, width, height, THREE.RedFormat, THREE.FloatType);
+      texture.minFilter = texture.magFilter = THREE.NearestFilter;
+      texture.generateMipmaps = false;
+      texture.needsUpdate = true;
+      uniforms.shprt_levels_texture = { value: texture };
+      delete uniforms.shprt_levels;
+      m.levelTexture = true;
+    } else if (tooMany) {
+      notices.push(`mesh '${m.name}': its ${count} levels exceed this GPU's ${maxVertexUniforms} vertex uniform vectors`);
+    }
     const material = new THREE.RawShaderMaterial({
       glslVersion: THREE.GLSL3,
       vertexShader: S.vertexShader({ decoder: m.decoder, variant, have: { t: m.t, color: m.color }, probe }),
@@ -169,6 +192,7 @@ export function describe(info) {
     if (!m.decoder) return `${m.name}: float transfer (${m.extras.bands} bands)`;
     const d = m.decoder;
     return `${m.name}: ${m.extras.method}, ${S.layoutBytes(d.layout)} B/vertex, ` +
-      (d.source === 'shipped' ? `shipped ${d.file}` : 'decoder generated from the extras');
+      (d.source === 'shipped' ? `shipped ${d.file}` : 'decoder generated from the extras') +
+      (m.levelTexture ? ', levels in a texture' : '');
   });
 }

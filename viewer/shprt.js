@@ -433,6 +433,34 @@ export async function decoderFor(extras, variant, fetchText) {
     uniforms: uniformValues(layout, extras), notice };
 }
 
+// ------------------------------------------------------------------ level tables in a texture
+
+/** Width of the R32F texture that holds a decoder's level table when it is too big for uniforms. */
+export const LEVEL_TEXTURE_WIDTH = 1024;
+/** Uniform vectors the viewer's vertex shader needs besides shprt_levels (matrices, light, bias, step...). */
+export const OTHER_UNIFORM_VECTORS = 4 + 4 + 9 + 1 + 1 + 9 + 9;
+
+/**
+ * A decoder's text with its level table read from a texture instead of the uniform array
+ * shprt_levels (each array element takes one uniform vector on most GPUs: an auto codec's
+ * tables, up to a few thousand levels, exceed WebGL's guaranteed 256 and many GPUs' 1024).
+ * The lookups 'shprt_levels[OFFSET + int(p[k])]' become shprt_level(OFFSET + int(p[k])), a
+ * texelFetch of the same float32 values: the decode is unchanged.
+ */
+export function levelsInTexture(text) {
+  const declaration = 'uniform highp float shprt_levels[SHPRT_LEVEL_COUNT];';
+  if (!text.includes(declaration)) throw new Error('the decoder has no shprt_levels table');
+  return text.replace(declaration, [
+    '// shprt_levels in an R32F texture (viewer/shprt.js levelsInTexture): level i at texel',
+    `// (i % ${LEVEL_TEXTURE_WIDTH}, i / ${LEVEL_TEXTURE_WIDTH}).`,
+    'uniform highp sampler2D shprt_levels_texture;',
+    'highp float shprt_level(in int i)',
+    '{',
+    `    return texelFetch(shprt_levels_texture, ivec2(i % ${LEVEL_TEXTURE_WIDTH}, i / ${LEVEL_TEXTURE_WIDTH}), 0).r;`,
+    '}',
+  ].join('\n')).replace(/shprt_levels\[(\d+) \+ int\(p\[(\d+)\]\)\]/g, 'shprt_level($1 + int(p[$2]))');
+}
+
 // ------------------------------------------------------------------ the viewer's shaders
 
 export const MODES = { decoded: 0, float: 1, difference: 2, ao: 3 };

@@ -36,6 +36,9 @@ def probe_cases():
     fewer bands (their first fields only: decoders generated from the extras)."""
     cases = [(m, v, "decoded") for m in METHODS for v in VARIANTS if m != "float" or v == "float"]
     cases += [(m, v, "decoded") for m in FEWER_BANDS for v in VARIANTS]
+    # 'texture': the level tables read from a texture, as the viewer does when they exceed the GPU's
+    # vertex uniforms (auto codecs: up to ~1400 levels at 64 bits); forced here, SwiftShader has 4096.
+    cases += [(m, v, "texture") for m in ("M3", "auto48") for v in VARIANTS]
     return cases + [(m, "float", "float") for m in METHODS if m != "float"]
 
 
@@ -47,7 +50,8 @@ def probes(chromium, viewer_modules, samples_folder, tmp_path_factory):
     base, server = start_server(folder)
     try:
         cases = probe_cases()
-        tasks = [{"kind": "probe", "glb": f"/_data/{os.path.basename(exports[m])}", "variant": v, "mode": mode}
+        tasks = [{"kind": "probe", "glb": f"/_data/{os.path.basename(exports[m])}", "variant": v,
+                  "mode": "decoded" if mode == "texture" else mode, "levels": "texture" if mode == "texture" else "auto"}
                  for m, v, mode in cases]
         results, seconds = run_browser(base, tasks, str(tmp_path_factory.mktemp("probe")), chromium)
     finally:
@@ -83,7 +87,8 @@ def test_webgl_decode_equals_numpy(probes, case, record_property):
     assert not result["console"], result["console"]
     assert result["notices"] == [], result["notices"]
     method, variant, mode = case
-    worst_abs, worst_scaled, worst_rel, vertices = agreement(result, glb, mode)
+    assert all(m["levelTexture"] == (mode == "texture") for m in result["meshes"]), result["meshes"]
+    worst_abs, worst_scaled, worst_rel, vertices = agreement(result, glb, "decoded" if mode == "texture" else mode)
     figures = {"max_abs": worst_abs, "max_error_over_sum_of_terms": worst_scaled, "max_rel": worst_rel,
                "vertices": vertices}
     record_property("agreement", figures)
@@ -106,7 +111,8 @@ def test_decoder_sources(probes, method):
             else:
                 assert mesh["source"] == "generated", mesh["name"]
                 extras = glb.json["meshes"][mesh["mesh"]]["extras"]["shprt"]
-                kinds = [extras["quantizer"] if s > 0 else "lloyd-max" for s in extras["scale"]]
+                # Fields with a step decode arithmetically; auto's extras name no single quantizer.
+                kinds = [(extras.get("quantizer") or "midrise") if s > 0 else "lloyd-max" for s in extras["scale"]]
                 python = generate_decoder({"method": extras["method"], "bits": extras["bits"], "quantizers": kinds},
                                           variant)
                 assert code_lines(mesh["decoder"]) == code_lines(python), mesh["name"]
@@ -115,6 +121,18 @@ def test_decoder_sources(probes, method):
 def code_lines(text):
     """The decoder from '#ifndef SHPRT_DECODER' on (the header comments differ by design)."""
     return text[text.index("#ifndef SHPRT_DECODER"):]
+
+
+def test_texture_levels_are_the_same_decode(probes):
+    """With the level tables in a texture the read-back is bit-identical to the uniform array's (M3: a generated
+    decoder of the shipped layout; auto48: every field looked up)."""
+    for method in ("M3", "auto48"):
+        for variant in VARIANTS:
+            uniform, _ = probes[0][(method, variant, "decoded")]
+            texture, _ = probes[0][(method, variant, "texture")]
+            for a, b in zip(uniform["meshes"], texture["meshes"]):
+                assert a["rgba"] == b["rgba"], (method, variant, a["name"])
+                assert "shprt_level(" in b["decoder"] and "shprt_levels[" not in b["decoder"].split("#ifndef")[1]
 
 
 def test_probe_is_not_vacuous(probes):

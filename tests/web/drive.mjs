@@ -2,7 +2,7 @@
 // /usr/bin/chromium: never `npx playwright install`) runs the tests' browser tasks in turn.
 //
 // JOB: {base: 'http://127.0.0.1:PORT', executable: '/usr/bin/chromium', tasks: [...]}, a task being
-//   {kind: 'probe', glb: URL, variant, mode}: tests/web/probe.html's read-back of E / pi per vertex;
+//   {kind: 'probe', glb: URL, variant, mode, levels}: tests/web/probe.html's read-back of E / pi per vertex;
 //   {kind: 'page', url: URL, width, height, screenshot: PATH or null, actions: [...]}: the viewer, until
 //     <html data-state> is 'ready' or 'error', then the actions on its panel; a screenshot with a
 //     transparent background.
@@ -34,7 +34,7 @@ for (const task of job.tasks) {
       await page.goto(`${job.base}/tests/web/probe.html`);
       await page.waitForFunction(() => window.shprtProbe !== undefined, null, { timeout: 30000 });
       const answer = await page.evaluate(([glb, options]) => window.shprtProbe(glb, options),
-        [task.glb, { variant: task.variant, mode: task.mode }]);
+        [task.glb, { variant: task.variant, mode: task.mode, levels: task.levels || 'auto' }]);
       results.push({ ...answer, console: console_, seconds: (Date.now() - t0) / 1000 });
     } else {
       await page.goto(`${job.base}${task.url}`);

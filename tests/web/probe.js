@@ -1,4 +1,4 @@
-// window.shprtProbe(url, {variant, mode, width}) -> per PRT mesh: E / pi of every vertex, read
+// window.shprtProbe(url, {variant, mode, width, levels}) -> per PRT mesh: E / pi of every vertex, read
 // back from a float render target (EXT_color_buffer_float), as base64 of a Float32Array (RGBA).
 import * as THREE from 'three';
 import * as S from '/viewer/shprt.js';
@@ -13,7 +13,7 @@ function base64(floats) {
   return btoa(text);
 }
 
-window.shprtProbe = async (url, { variant = 'float', mode = 'decoded', width = 1024 } = {}) => {
+window.shprtProbe = async (url, { variant = 'float', mode = 'decoded', width = 1024, levels = 'auto' } = {}) => {
   const gl = renderer.getContext();
   if (!(gl instanceof WebGL2RenderingContext)) throw new Error('no WebGL2');
   if (!gl.getExtension('EXT_color_buffer_float')) throw new Error('no EXT_color_buffer_float');
@@ -22,7 +22,8 @@ window.shprtProbe = async (url, { variant = 'float', mode = 'decoded', width = 1
   const shared = P.sharedUniforms();
   P.setLight(shared, info.light);
   shared.shprt_mode.value = S.MODES[mode];
-  const notices = [...info.notices, ...await P.buildMaterials(info, shared, { variant, probe: true })];
+  const notices = [...info.notices, ...await P.buildMaterials(info, shared, { variant, probe: true, levels,
+    maxVertexUniforms: renderer.capabilities.maxVertexUniforms })];
   const meshes = [];
   for (const m of info.meshes) {
     if (m.problem) { meshes.push({ name: m.name, problem: m.problem }); continue; }
@@ -50,7 +51,7 @@ window.shprtProbe = async (url, { variant = 'float', mode = 'decoded', width = 1
     const d = m.decoder;
     meshes.push({ name: m.name, mesh: association.meshes, primitive: association.primitives, count,
       method: m.extras.method, source: d ? d.source : 'float', file: d ? d.file : null,
-      decoder: d ? d.text : null, rgba: base64(pixels.subarray(0, count * 4)) });
+      decoder: d ? d.text : null, levelTexture: !!m.levelTexture, rgba: base64(pixels.subarray(0, count * 4)) });
   }
   return { meshes, notices, renderer: gl.getParameter(gl.VERSION) };
 };

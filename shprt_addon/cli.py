@@ -220,7 +220,8 @@ def export_gltf(path):
         raise CommandError(f"glTF export to '{path}' failed: cannot make its folder: {error.strerror}") from None
     try:
         bpy.ops.export_scene.gltf(filepath=path, export_format='GLB' if path.lower().endswith(".glb") else 'GLTF_SEPARATE',
-                                  export_attributes=True, export_apply=True, export_extras=True)
+                                  export_attributes=True, export_apply=True, export_extras=True,
+                                  export_cameras=True)
     except RuntimeError as error:
         raise CommandError(f"glTF export to '{path}' failed: {_last_error_line(error)}") from None
     finally:

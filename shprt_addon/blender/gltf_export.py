@@ -152,6 +152,7 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True):
         data = codec.as_metadata()
         extras.update({"method": data["method"], "quantizer": codec_data.get("quantizer"),
                        "bits": data["bits"], "levels": data["levels"], "scale": data["step"],
+                       "step": data["step"],            # the same numbers, under the codec's own name
                        "bias": data["bias"], "bytes_per_vertex": codec.bytes_per_vertex,
                        # Per field: 'midrise' or 'midtread' (level = bias + scale * p) or
                        # 'lloyd-max' (levels only; its bias and scale are 0).

@@ -1,0 +1,74 @@
+"""The sidebar panel draws: every property it shows exists, every operator it offers is registered,
+for an unbaked and a baked active object (headless Blender cannot draw a real panel, so a
+recording layout stands in for it)."""
+
+import bpy
+
+from bake_scenes import bake, cube, grid
+
+from shprt_addon.blender.panel import SHPRT_PT_main
+from shprt_addon.core.compression import CompressionSettings
+
+
+class RecordingLayout:
+    """Accepts the UILayout calls the panel makes and checks their targets exist."""
+
+    def __init__(self):
+        self.props, self.operators, self.labels = [], [], []
+        self.use_property_split = self.use_property_decorate = False
+
+    def _child(self, *args, **kwargs):
+        return self
+
+    box = row = column = split = _child
+
+    def prop(self, data, name, **kwargs):
+        assert hasattr(data, name), f"the panel shows a missing property {name!r}"
+        self.props.append(name)
+
+    def operator(self, idname, **kwargs):
+        category, name = idname.split(".")
+        assert hasattr(getattr(bpy.ops, category), name), f"the panel offers a missing operator {idname!r}"
+        self.operators.append(idname)
+        return type("Properties", (), {})()
+
+    def operator_menu_enum(self, idname, prop, **kwargs):
+        self.operator(idname)
+
+    def label(self, text="", **kwargs):
+        self.labels.append(text)
+
+    def separator(self, **kwargs):
+        pass
+
+
+class StandInPanel:
+    """The panel's draw functions, run on a recording layout (bpy panels cannot be made headless)."""
+
+    draw = SHPRT_PT_main.draw
+    draw_object = SHPRT_PT_main.draw_object
+
+    def __init__(self, layout):
+        self.layout = layout
+
+
+def draw(context):
+    layout = RecordingLayout()
+    StandInPanel(layout).draw(context)
+    return layout
+
+
+def test_panel_draws_for_unbaked_and_baked_objects(scene):
+    ground = grid(scene, segments=4)
+    block = cube(scene, size=0.5, location=(0, 0, 0.5))
+    bpy.context.view_layer.objects.active = ground
+    layout = draw(bpy.context)
+    assert {"shprt.bake", "shprt.project_world", "shprt.export_gltf", "shprt.apply_preset"} <= set(layout.operators)
+    assert "Active object: not baked" in layout.labels
+    bake([ground, block], rays=16, compression=CompressionSettings("M2"))
+    layout = draw(bpy.context)
+    assert any("bytes per vertex" in text for text in layout.labels)
+    assert not any(text.startswith("Stale") for text in layout.labels)
+    for method in ('M1', 'AUTO', 'FLOAT'):
+        scene.shprt.method = method
+        draw(bpy.context)

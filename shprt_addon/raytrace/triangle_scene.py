@@ -30,7 +30,9 @@ class TriangleScene:
             raise ValueError("triangle vertices contain NaN or Inf")
         if t.min() < 0 or t.max() >= v.shape[0]:
             raise ValueError("triangle indices out of range")
-        used = v[np.unique(t)]
+        referenced = np.zeros(v.shape[0], dtype=bool)     # a mask, not np.unique: no sort
+        referenced[t.ravel()] = True
+        used = v[referenced]
         low, high = used.min(axis=0), used.max(axis=0)
         self.centre = 0.5 * (low + high)
         self.diagonal = float(np.linalg.norm(high - low))

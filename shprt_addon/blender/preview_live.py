@@ -15,9 +15,9 @@ import bpy
 from bpy.app.handlers import persistent
 
 from ..core.sh_convolution import apply_window, irradiance_range
-from ..core.sh_rotation import rotate_sh
 from .light_projection import WINDOW_NAMES
 from .light_store import store_light
+from .world_reader import project_world
 
 _stale_cache = {}
 _texture_cache = {}
@@ -38,30 +38,12 @@ def stale_reason_cached(obj):
     return _stale_cache[key]
 
 
-def _texture_frame_light(plan, bands):
-    """An environment image's coefficients in its own frame, projected once per image state."""
-    from .image_pixels import read_image_pixels
-    from .world_reader import project_image_pixels
-    image = plan.image
-    key = (image.name, image.filepath, tuple(image.size), plan.projection, bands)
-    if key not in _texture_cache:
-        pixels, _ = read_image_pixels(image)
-        _texture_cache[key] = project_image_pixels(pixels, plan.projection, bands, f"image '{image.name}'")[0]
-    return _texture_cache[key]
-
-
 def live_world_light(scene):
-    """(bands**2, 3) light of the scene's world by the direct path, or None when it needs a render."""
-    from .world_reader import _constant_light, _plan_world
+    """(bands**2, 3) windowed light of the scene's world by the direct path, or None when it
+    needs a render (the image's own-frame projection is cached between calls)."""
     settings = scene.shprt
-    plan = _plan_world(scene.world)
-    if plan.kind == 'image':
-        light = rotate_sh(_texture_frame_light(plan, settings.bands), plan.rotation.T) * plan.strength
-    elif plan.kind == 'constant':
-        light = _constant_light(plan.colour, plan.strength, settings.bands)
-    else:
-        return None
-    return apply_window(light, WINDOW_NAMES[settings.window])
+    light = project_world(scene, settings.bands, allow_render=False, cache=_texture_cache)
+    return None if light is None else apply_window(light.coefficients, WINDOW_NAMES[settings.window])
 
 
 def refresh_light(scene):

@@ -205,31 +205,48 @@ def project_image_pixels(pixels, projection, bands, name):
     return coefficients, notes
 
 
-def _image_light(plan, bands):
-    try:
-        pixels, notes = read_image_pixels(plan.image)
-    except ImageReadError as error:
-        raise WorldError(str(error)) from None
-    name = f"image '{plan.image.name}'"
-    try:
-        texture_frame, repairs = project_image_pixels(pixels, plan.projection, bands, name)
-    except ValueError as error:
-        raise WorldError(str(error)) from None
+def _image_light(plan, bands, cache=None):
+    """WorldLight of an environment-image plan.
+
+    cache : optional dict; the image's own-frame projection is kept there by the image's
+        state, so that a Mapping rotation or a strength change is only an SH rotation and a
+        scale (preview_live.py keeps one, cleared when images change).
+    """
+    image, projection = plan.image, plan.projection
+    name = f"image '{image.name}'"
+    key = (image.name, image.filepath, tuple(image.size), projection, bands)
+    if cache is not None and key in cache:
+        texture_frame, notes = cache[key]
+    else:
+        try:
+            pixels, notes = read_image_pixels(image)
+        except ImageReadError as error:
+            raise WorldError(str(error)) from None
+        try:
+            texture_frame, repairs = project_image_pixels(pixels, projection, bands, name)
+        except ValueError as error:
+            raise WorldError(str(error)) from None
+        notes = notes + repairs
+        if cache is not None:
+            cache[key] = (texture_frame, notes)
     # The texture is looked up at R d, so the world is f(R d) = f((R^T)^T d): turn by R^T.
     coefficients = rotate_sh(texture_frame, plan.rotation.T) * plan.strength
-    rotation, strength, projection = plan.rotation, plan.strength, plan.projection
+    rotation, strength = plan.rotation, plan.strength
 
     def radiance(dirs):
+        pixels, _ = read_image_pixels(image)          # only previews ask for it
         return lookup_environment(pixels, dirs, projection, rotation)[:, :3] * strength
 
     rotated = "" if np.allclose(rotation, np.eye(3)) else ", rotated by its Mapping node"
     origin = f"{name} ({projection.lower()}{rotated}, strength {strength:g})"
-    return WorldLight(coefficients, 'image', origin, notes + repairs, radiance)
+    return WorldLight(coefficients, 'image', origin, notes, radiance)
 
 
-def project_world(scene, bands, render_width=256):
+def project_world(scene, bands, render_width=256, allow_render=True, cache=None):
     """Project ``scene.world`` to (bands**2, 3) light coefficients; see the module docstring.
 
+    allow_render : False returns None for a world that only a Cycles render can read.
+    cache : optional dict for :func:`_image_light`.
     Raises WorldError with a one-line message naming the scene, world, node or image.
     """
     world = scene.world
@@ -238,7 +255,7 @@ def project_world(scene, bands, render_width=256):
     plan = _plan_world(world)
     if plan.kind == 'image':
         try:
-            return _image_light(plan, bands)
+            return _image_light(plan, bands, cache)
         except ImageNeedsRender as why:
             plan = _Plan('render', str(why))
     if plan.kind == 'constant':
@@ -247,6 +264,8 @@ def project_world(scene, bands, render_width=256):
         return WorldLight(coefficients, 'constant',
                           f"world '{world.name}' constant colour {tuple(round(float(v), 4) for v in value)}",
                           [], lambda dirs: np.tile(value, (len(dirs), 1)))
+    if not allow_render:
+        return None
     pixels = render_world_equirect(world, render_width)
     result = project_equirect(pixels, bands, name=f"render of world '{world.name}'")
     notes = [f"world '{world.name}' rendered by Cycles at {render_width}x{render_width // 2} because {plan.reason}"]

@@ -205,6 +205,7 @@ class _BlockBaker:
         self.points, self.normals = points, normals
         self.occluder, self.settings, self.first_index = occluder, settings, first_index
         self.offset = settings.offset_fraction * occluder.diagonal
+        self.to_unit = occluder.to_unit        # required: a back end without it would get rays in the wrong frame
         self.bands = settings.bands
         self.gap = unoccluded_local_transfer(self.bands)
         self.to_world = LocalToWorld(self.bands)
@@ -248,8 +249,7 @@ class _BlockBaker:
         # Each point's lifted origin, repeated over its rays as one 16-byte item.
         lifted = np.zeros((count, 4), dtype=np.float32)
         # The back end's frame: centred and scaled by a power of two (raytrace/triangle_scene.py).
-        lifted[:, :3] = ((self.points[start:stop] - self.occluder.centre) + normals * self.offset) \
-            * getattr(self.occluder, "to_unit", 1.0)
+        lifted[:, :3] = ((self.points[start:stop] - self.occluder.centre) + normals * self.offset) * self.to_unit
         origins.view(np.complex128)[..., 0][:] = lifted.view(np.complex128)
         if s.sampler == "fibonacci":
             # One exact float32 product per point (DIRECTION_GRID_BITS): R l for every fixed l.

@@ -39,7 +39,8 @@ import bpy  # noqa: E402
 from shprt_addon.blender.bake_runner import bake_objects  # noqa: E402
 from shprt_addon.blender.world_reader import project_hdri_file, project_world  # noqa: E402
 from shprt_addon.core.compression import design_codec  # noqa: E402
-from shprt_addon.core.compression_metrics import (LUMINANCE, coefficient_errors, energy_by_coefficient,  # noqa: E402
+from shprt_addon.core.sh_convolution import luminance  # noqa: E402
+from shprt_addon.core.compression_metrics import (coefficient_errors, energy_by_coefficient,  # noqa: E402
                                                   shaded_errors)
 from shprt_addon.core.transfer import TransferSettings  # noqa: E402
 from mesh_files import read_off, y_up_to_z_up  # noqa: E402
@@ -138,7 +139,7 @@ def srgb_encode(linear):
 
 def candidate_78_measures(original, decoded, light):
     """Measures of an M1 result that could be the seed's 78 dB (all in dB; see NOTES-compression.md)."""
-    weights = np.asarray(light)[:9] @ LUMINANCE
+    weights = luminance(np.asarray(light)[:9])
     e, e_hat = original @ weights, decoded @ weights
     peak_e = float(np.abs(e).max())
     mse_all = float(np.mean((decoded - original) ** 2))

@@ -32,6 +32,7 @@ import numpy as np
 
 from .bit_packing import byte_count, pack_columns, unpack_columns
 from .lloyd_max import lloyd_max_quantizer
+from .sh_convolution import luminance
 from .scalar_quantizers import QUANTIZER_KINDS, Quantizer, uniform_quantizer, value_range
 
 METHOD_BITS = {
@@ -204,7 +205,7 @@ def shading_weights(transfer, light):
     """
     t = check_transfer(transfer)
     k = t.shape[1]
-    lum = np.asarray(light, dtype=np.float64)[:k] @ np.array([0.2126, 0.7152, 0.0722])
+    lum = luminance(np.asarray(light, dtype=np.float64)[:k])
     band_of = [int(np.sqrt(j)) for j in range(k)]
     power = {l: float(np.mean([lum[j] ** 2 for j in range(k) if band_of[j] == l])) for l in set(band_of)}
     ranges = t.max(axis=0) - t.min(axis=0)

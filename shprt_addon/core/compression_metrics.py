@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
+from .sh_convolution import luminance
 
 
 def _db(ratio):
@@ -50,7 +50,7 @@ def shaded_errors(original, decoded, light):
     """Shaded RMS and max error (% of the brightest vertex) and shaded PSNR under (k, 3) light."""
     t = np.asarray(original, dtype=np.float64)
     k = t.shape[1]
-    weights = np.asarray(light, dtype=np.float64)[:k] @ LUMINANCE        # (k,) luminance of L_k
+    weights = luminance(np.asarray(light, dtype=np.float64)[:k])        # (k,) luminance of L_k
     e = t @ weights
     e_hat = np.asarray(decoded, dtype=np.float64) @ weights
     peak = float(np.max(np.abs(e)))

@@ -25,25 +25,6 @@ def suzanne_on_plane(levels, plane_subdivisions=64):
     return suzanne, ground
 
 
-def read_off(path):
-    """(vertices (v, 3) float64, faces list of index lists) of an OFF file."""
-    import numpy as np
-    with open(path) as f:
-        tokens = [line.split("#")[0].split() for line in f]
-    tokens = [t for t in tokens if t]
-    header = tokens[0]
-    start = 1
-    if header[0].upper() == "OFF" and len(header) == 1:
-        counts = [int(x) for x in tokens[1]]
-        start = 2
-    else:
-        counts = [int(x) for x in header[1:4]]
-    n_vertices, n_faces = counts[0], counts[1]
-    vertices = np.array([[float(x) for x in t[:3]] for t in tokens[start:start + n_vertices]])
-    faces = [[int(x) for x in t[1:1 + int(t[0])]] for t in tokens[start + n_vertices:start + n_vertices + n_faces]]
-    return vertices, faces
-
-
 def mesh_from_arrays(name, vertices, faces, smooth=True):
     """A linked mesh object from arrays (the OFF armadillo)."""
     mesh = bpy.data.meshes.new(name)

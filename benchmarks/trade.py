@@ -36,7 +36,8 @@ sys.path.insert(0, REPO)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bpy  # noqa: E402
-from bench_scenes import import_obj, mesh_from_arrays, read_off  # noqa: E402
+from bench_scenes import import_obj, mesh_from_arrays  # noqa: E402
+from mesh_files import read_off, y_up_to_z_up  # noqa: E402
 from shprt_addon.blender.bake_geometry import gather_targets  # noqa: E402
 from shprt_addon.blender.bake_runner import BakeJob  # noqa: E402
 from shprt_addon.blender.world_reader import project_world  # noqa: E402
@@ -44,6 +45,8 @@ from shprt_addon.core.compression import CompressionSettings  # noqa: E402
 from shprt_addon.core.compression_metrics import coefficient_errors, shaded_errors  # noqa: E402
 from shprt_addon.core.sample_points import scatter_to_elements  # noqa: E402
 from shprt_addon.core.transfer import TransferSettings, bake_transfer  # noqa: E402
+from shprt_addon.core.sh_convolution import luminance  # noqa: E402
+from shprt_addon.blender.bake_attributes import AO_NORMALISER  # noqa: E402
 
 DATA = os.path.join(os.path.dirname(REPO), "shared", "data")
 RAYS = [16, 32, 64, 128, 256, 512, 1024]
@@ -52,7 +55,6 @@ METHODS = [("M1", "midrise", 48), ("M2", "midrise", 48), ("M3", "midrise", 48), 
            ("auto", "midrise", 32), ("auto", "midrise", 48), ("auto", "midrise", 64)]
 REFERENCE_RAYS = 4096
 CYCLES_SAMPLES = 128
-AO_NORMALISER = math.sqrt(math.pi) / 2
 
 
 def hdri_world(name):
@@ -95,7 +97,7 @@ def scenes():
         bpy.ops.wm.read_homefile(use_empty=True)
         hdri_world("courtyard.exr")
         vertices, faces = read_off(armadillo_path)
-        vertices = vertices[:, [0, 2, 1]] * np.array([1, -1, 1])         # its Y up -> Blender's Z up
+        vertices = y_up_to_z_up(vertices)
         armadillo = mesh_from_arrays("Armadillo", vertices, faces)
         yield "armadillo", [armadillo], [armadillo, ground_under(armadillo)]
 
@@ -163,7 +165,7 @@ def main():
                     for t, a, b in zip(chosen, splits[:-1], splits[1:])]
 
         cycles = np.concatenate(cycles_irradiance(measured))
-        cycles_mean = float(np.mean(cycles @ [0.2126, 0.7152, 0.0722]))
+        cycles_mean = float(np.mean(luminance(cycles)))
         reference = np.concatenate(per_vertex(bake_transfer(points, normals, job.occluder,
                                                             TransferSettings(bands=1, rays=REFERENCE_RAYS, seed=77))))
         lights = {b: project_world(bpy.context.scene, b).coefficients for b in BANDS}
@@ -189,7 +191,7 @@ def main():
                                                                     ["coefficient_psnr"] for c, x in codecs])),
                                  "shaded_psnr": shaded_errors(transfer, decoded, lights[3])["shaded_psnr"]}
                     e = decoded @ lights[bands] / math.pi
-                    difference = (e - cycles) @ [0.2126, 0.7152, 0.0722]
+                    difference = luminance(e - cycles)
                     ao = decoded[:, 0] / AO_NORMALISER
                     rows.append({
                         "scene": scene_name, "rays": rays, "bands": bands, "method": method,

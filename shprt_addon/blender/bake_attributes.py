@@ -57,6 +57,18 @@ def attribute_payloads(per_element, prefix="SHPRT_T", with_ao=True):
     return payloads
 
 
+def read_transfer(mesh, bands, prefix="SHPRT_T"):
+    """(e, bands**2) float64 transfer read back from a mesh's attributes (the inverse of
+    :func:`attribute_payloads`; prefix 'SHPRT_D' reads the decoded transfer)."""
+    columns = []
+    for name in transfer_attribute_names(bands):
+        attribute = mesh.attributes[prefix + name[len("SHPRT_T"):]]
+        rgba = np.empty(len(attribute.data) * 4, dtype=np.float32)
+        attribute.data.foreach_get("color", rgba)
+        columns.append(rgba.reshape(-1, 4)[:, :3])
+    return np.concatenate(columns, axis=1)[:, :bands * bands].astype(np.float64)
+
+
 def packed_attribute_names(byte_count):
     """['SHPRT_Q0', ...]: one INT attribute per 4 bytes of packed codes."""
     return [f"{ATTRIBUTE_PREFIX}Q{j}" for j in range(-(-byte_count // 4))]

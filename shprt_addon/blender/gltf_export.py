@@ -38,7 +38,7 @@ import bpy
 
 from ..core.compression import CompressionSettings
 from ..core.sh_rotation import sh_rotation_matrix
-from .bake_attributes import AO_NORMALISER, METADATA_KEY, transfer_attribute_names
+from .bake_attributes import AO_NORMALISER, METADATA_KEY, read_transfer, transfer_attribute_names
 from .bake_geometry import gather_targets
 from .light_store import stored_light
 
@@ -86,17 +86,6 @@ def foreign_helper_names(mesh):
     """Attributes named like the helpers (_SHPRT_*) on a mesh that this module did not add."""
     ours = set(_helpers_on.get(mesh.name, ()))
     return [a.name for a in mesh.attributes if a.name.startswith(HELPER_PREFIX) and a.name not in ours]
-
-
-def read_transfer(mesh, bands):
-    """(e, bands**2) float64 transfer from a mesh's SHPRT_T* attributes."""
-    columns = []
-    for name in transfer_attribute_names(bands):
-        attribute = mesh.attributes[name]
-        rgba = np.empty(len(attribute.data) * 4, dtype=np.float32)
-        attribute.data.foreach_get("color", rgba)
-        columns.append(rgba.reshape(-1, 4)[:, :3])
-    return np.concatenate(columns, axis=1)[:, :bands * bands].astype(np.float64)
 
 
 def stale_reason(obj, metadata, depsgraph):

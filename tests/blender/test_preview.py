@@ -2,22 +2,20 @@
 the decoded/difference toggle, the live light, presets."""
 
 import math
-import os
 
 import numpy as np
-import pytest
 
 import bpy
 
 from bake_scenes import bake, cube, grid, transfer_of, vertex_positions_world
 from world_scenes import environment_world, float_image
 
+from shprt_addon.blender.bake_attributes import read_transfer
 from shprt_addon.blender.light_store import store_light, stored_light
 from shprt_addon.blender.preview_live import refresh_light
 from shprt_addon.blender.preview_material import preview_material, set_preview_mode, update_preview_light
 from shprt_addon.blender.world_reader import project_world
 from shprt_addon.core.compression import CompressionSettings
-from shprt_addon.core.env_lookup import lookup_environment  # noqa: F401  (documents the frame used)
 from shprt_addon.core.sh_rotation import rotate_sh
 
 SEGMENTS = 8              # a 9 x 9 vertex grid, one pixel per vertex
@@ -119,7 +117,7 @@ def test_decoded_and_difference_modes(scene, tmp_path):
     positions = vertex_positions_world(ground)
     inner = interior(positions)
     floated = expected_pixels(transfer_of(ground.data), light)[inner]
-    decoded = expected_pixels(_attribute_transfer(ground.data, "SHPRT_D"), light)[inner]
+    decoded = expected_pixels(read_transfer(ground.data, 3, prefix="SHPRT_D"), light)[inner]
     assert np.abs(decoded - floated).max() > 1e-3           # M4 really loses something here
     set_preview_mode('DECODED')
     got = vertex_pixels(render_top_view(scene, tmp_path), positions)[inner]
@@ -129,16 +127,6 @@ def test_decoded_and_difference_modes(scene, tmp_path):
     difference = np.abs(decoded - floated) * 10
     np.testing.assert_allclose(got, difference, atol=PIXEL_TOLERANCE * floated.max() * 10)
     set_preview_mode('FLOAT')
-
-
-def _attribute_transfer(mesh, prefix):
-    columns = []
-    for j in range(3):
-        attribute = mesh.attributes[f"{prefix}{j}"]
-        rgba = np.empty(len(attribute.data) * 4, dtype=np.float32)
-        attribute.data.foreach_get("color", rgba)
-        columns.append(rgba.reshape(-1, 4)[:, :3])
-    return np.concatenate(columns, axis=1).astype(np.float64)
 
 
 def test_live_light_follows_a_mapping_rotation_by_sh_rotation(scene):

@@ -23,12 +23,12 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bpy  # noqa: E402
 from trade import scenes  # noqa: E402
-from shprt_addon.blender.bake_runner import BakeJob  # noqa: E402
-from shprt_addon.blender.world_reader import project_world  # noqa: E402
-from shprt_addon.core.auto_preset import bake_transfer_adaptive, choose_preset  # noqa: E402
-from shprt_addon.core.compression import CompressionSettings  # noqa: E402
-from shprt_addon.core.sh_convolution import luminance  # noqa: E402
-from shprt_addon.core.transfer import TransferSettings, bake_transfer  # noqa: E402
+from shprt_addon.blender.bake.bake_job import BakeJob  # noqa: E402
+from shprt_addon.blender.scene.world_reader import project_world  # noqa: E402
+from shprt_addon.core.bake.auto_preset import bake_transfer_adaptive, choose_preset  # noqa: E402
+from shprt_addon.core.codec.compression import CompressionSettings  # noqa: E402
+from shprt_addon.core.colour import luminance  # noqa: E402
+from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer  # noqa: E402
 
 TARGETS = [2.0, 5.0, 10.0]
 

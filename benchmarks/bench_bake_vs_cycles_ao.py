@@ -27,9 +27,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bpy  # noqa: E402
 from bench_scenes import suzanne_on_plane  # noqa: E402
-from shprt_addon.blender.bake_attributes import AO_NAME  # noqa: E402
-from shprt_addon.blender.bake_runner import bake_objects  # noqa: E402
-from shprt_addon.core.transfer import TransferSettings  # noqa: E402
+from shprt_addon.blender.scene.attributes import AO_NAME  # noqa: E402
+from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
+from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
 
 CYCLES_SAMPLES = [4, 16, 64, 256]
 SHPRT_RAYS = [16, 32, 64, 128, 256, 512, 1024]

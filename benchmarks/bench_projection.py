@@ -19,7 +19,7 @@ import tracemalloc
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from shprt_addon.core.env_projection import project_equirect  # noqa: E402
+from shprt_addon.core.env.projection import project_equirect  # noqa: E402
 
 SIZES = [(1024, 512), (4096, 2048), (8192, 4096)]
 

@@ -22,8 +22,8 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from shprt_addon.core.env_projection import project_equirect, project_samples  # noqa: E402
-from shprt_addon.core.equirect import (equirect_directions, equirect_texel_solid_angles,  # noqa: E402
+from shprt_addon.core.env.projection import project_equirect, project_samples  # noqa: E402
+from shprt_addon.core.env.equirect import (equirect_directions, equirect_texel_solid_angles,  # noqa: E402
                                        equirect_texel_solid_angles_midpoint)
 
 #: Gauss nodes per texel side for the angular map's exact texel integral.
@@ -55,7 +55,7 @@ def bundled_hdri_effect():
     except ImportError:
         print("(bpy not importable: skipping the bundled-HDRI part)")
         return
-    from shprt_addon.blender.image_pixels import read_image_pixels
+    from shprt_addon.blender.scene.image_pixels import read_image_pixels
     folder = bpy.utils.system_resource('DATAFILES', path='studiolights/world')
     print("\n3. Bundled HDRIs, 3 bands: max |difference| / |L00| against exact texel integrals")
     print(f"   {'hdri':<14} {'seed (centre, sinc weight)':>27} {'centre, exact weight':>21}")

@@ -17,7 +17,7 @@ import tempfile
 import bpy
 import numpy as np
 
-from shprt_addon.core.compression import design_codec
+from shprt_addon.core.codec.compression import design_codec
 
 ATTRIBUTE = "CMP_E"
 #: Image width; the height follows the scene's aspect. Small: the figure is a ratio of sums.

@@ -38,15 +38,15 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bpy  # noqa: E402
 from bench_scenes import import_obj, mesh_from_arrays  # noqa: E402
 from mesh_files import read_off, y_up_to_z_up  # noqa: E402
-from shprt_addon.blender.bake_geometry import gather_targets  # noqa: E402
-from shprt_addon.blender.bake_runner import BakeJob  # noqa: E402
-from shprt_addon.blender.world_reader import project_world  # noqa: E402
-from shprt_addon.core.compression import CompressionSettings  # noqa: E402
-from shprt_addon.core.compression_metrics import coefficient_errors, shaded_errors  # noqa: E402
-from shprt_addon.core.sample_points import scatter_to_elements  # noqa: E402
-from shprt_addon.core.transfer import TransferSettings, bake_transfer  # noqa: E402
-from shprt_addon.core.sh_convolution import luminance  # noqa: E402
-from shprt_addon.blender.bake_attributes import AO_NORMALISER  # noqa: E402
+from shprt_addon.blender.scene.bake_inputs import gather_targets  # noqa: E402
+from shprt_addon.blender.bake.bake_job import BakeJob  # noqa: E402
+from shprt_addon.blender.scene.world_reader import project_world  # noqa: E402
+from shprt_addon.core.codec.compression import CompressionSettings  # noqa: E402
+from shprt_addon.core.codec.metrics import coefficient_errors, shaded_errors  # noqa: E402
+from shprt_addon.core.bake.trace_points import scatter_to_elements  # noqa: E402
+from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer  # noqa: E402
+from shprt_addon.core.colour import luminance  # noqa: E402
+from shprt_addon.core.bake.transfer import AO_NORMALISER  # noqa: E402
 
 DATA = os.path.join(os.path.dirname(REPO), "shared", "data")
 RAYS = [16, 32, 64, 128, 256, 512, 1024]

@@ -43,12 +43,12 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bpy  # noqa: E402
 from bench_scenes import suzanne_on_plane  # noqa: E402
-from shprt_addon.blender.bake_attributes import transfer_attribute_names  # noqa: E402
-from shprt_addon.blender.bake_runner import bake_objects  # noqa: E402
-from shprt_addon.blender.world_reader import project_world  # noqa: E402
-from shprt_addon.core.equirect import equirect_directions  # noqa: E402
-from shprt_addon.core.sh_basis import sh_basis  # noqa: E402
-from shprt_addon.core.transfer import TransferSettings  # noqa: E402
+from shprt_addon.blender.scene.attributes import transfer_attribute_names  # noqa: E402
+from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
+from shprt_addon.blender.scene.world_reader import project_world  # noqa: E402
+from shprt_addon.core.env.equirect import equirect_directions  # noqa: E402
+from shprt_addon.core.sh.basis import sh_basis  # noqa: E402
+from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
 
 ENVMAPS = os.path.join(os.path.dirname(REPO), "shared", "data", "envmaps")
 BUNDLED = ["forest", "city", "sunset"]

@@ -15,16 +15,16 @@ def __getattr__(name):
     """The glTF exporter looks for ``glTF2ExportUserExtension`` on enabled add-ons' modules;
     it is loaded only then, so importing this package still needs no bpy."""
     if name == "glTF2ExportUserExtension":
-        from .blender.gltf_export import glTF2ExportUserExtension
+        from .blender.export.gltf_export import glTF2ExportUserExtension
         return glTF2ExportUserExtension
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def register():
-    from .blender import registration
+    from .blender.ui import registration
     registration.register()
 
 
 def unregister():
-    from .blender import registration
+    from .blender.ui import registration
     registration.unregister()

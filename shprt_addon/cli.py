@@ -119,9 +119,9 @@ def _write_json(path, data):
 
 def run_project_env(args):
     import bpy
-    from .blender.light_projection import project_scene_light
-    from .blender.world_reader import WorldError
-    from .core.light_preview import light_preview_png_pixels
+    from .blender.scene.light_projection import project_scene_light
+    from .blender.scene.world_reader import WorldError
+    from .core.env.light_preview import light_preview_png_pixels
     from .core.png_writer import write_png
 
     if args.render_width < 16:
@@ -174,8 +174,8 @@ def _bake_objects_named(scene, names):
 
 def _bake_light(scene, args):
     """Light coefficients for the report (None without a world); stored on the scene too."""
-    from .blender.light_store import store_light
-    from .blender.world_reader import WorldError, project_hdri_file, project_world
+    from .blender.scene.light_store import store_light
+    from .blender.scene.world_reader import WorldError, project_hdri_file, project_world
     if args.hdri:
         try:
             light = project_hdri_file(args.hdri, args.bands)
@@ -210,7 +210,7 @@ def _last_error_line(error):
 def export_gltf(path):
     """Export the open scene through Blender's glTF exporter, with shprt's hooks (interface.md)."""
     import bpy
-    from .blender.gltf_export import remove_helpers
+    from .blender.export.gltf_export import remove_helpers
     path = os.path.abspath(path)
     if os.path.isdir(path):
         raise CommandError(f"glTF export to '{path}' failed: it is a folder")
@@ -229,13 +229,13 @@ def export_gltf(path):
 
 
 def _bake_to_target(objects, settings, occluders, args, light):
-    """--target-error: a pilot picks bands, rays and method (core/auto_preset.py), then the bake."""
+    """--target-error: a pilot picks bands, rays and method (core/bake/auto_preset.py), then the bake."""
     import bpy
     import numpy as np
-    from .blender.bake_runner import BakeJob
-    from .core.auto_preset import choose_preset
-    from .core.compression import CompressionSettings
-    from .core.transfer import TransferSettings
+    from .blender.bake.bake_job import BakeJob
+    from .core.bake.auto_preset import choose_preset
+    from .core.codec.compression import CompressionSettings
+    from .core.bake.transfer import TransferSettings
     if light is None:
         raise CommandError("--target-error needs a light to measure against: a world or --hdri")
     light = np.asarray(light)
@@ -264,11 +264,11 @@ def _bake_to_target(objects, settings, occluders, args, light):
 
 def run_bake(args):
     import bpy
-    from .blender.bake_geometry import BakeInputError
-    from .blender.bake_runner import bake_objects
-    from .core.transfer import TransferSettings
+    from .blender.scene.bake_inputs import BakeInputError
+    from .blender.bake.bake_job import bake_objects
+    from .core.bake.transfer import TransferSettings
 
-    from .core.compression import CompressionSettings
+    from .core.codec.compression import CompressionSettings
     try:
         compression = CompressionSettings(args.method, args.quantizer, args.budget, args.objective)
         compression.check_bands(args.bands)
@@ -335,9 +335,9 @@ def run_bake(args):
 
 def run_render_preview(args):
     import bpy
-    from .blender.light_store import stored_light
-    from .blender.preview_material import preview_material, update_preview_light
-    from .blender.world_reader import WorldError, project_world
+    from .blender.scene.light_store import stored_light
+    from .blender.preview.material import preview_material, update_preview_light
+    from .blender.scene.world_reader import WorldError, project_world
 
     scene = _open_blend(args.blend)
     if scene.camera is None:

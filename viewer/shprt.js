@@ -5,7 +5,7 @@
 //
 // The byte format is /work/shared/notes/interface.md's (glTF section); the decoders'
 // interface is docs/FORMAT.md's "GLSL decoders" section. The generator below is a port of
-// shprt_addon/core/glsl_decoders.py: for the same layout it writes the same GLSL code
+// shprt_addon/core/codec/glsl_decoders.py: for the same layout it writes the same GLSL code
 // (tests/blender/test_viewer_decode.py compares the two, the header comments aside).
 
 export const FORMAT_VERSION = 1;
@@ -129,7 +129,7 @@ export function transpose(m) { return m[0].map((_, j) => m.map(row => row[j])); 
 /**
  * The 9x9 matrix M (rows) that rotates 3-band SH coefficients by the 3x3 rotation R (rows):
  * if c are the coefficients of f, M c are those of g(w) = f(R^T w), the function turned by R
- * (shprt_addon.core.sh_rotation.sh_rotation_matrix's meaning). M_ij = integral of
+ * (shprt_addon.core.sh.rotation.sh_rotation_matrix's meaning). M_ij = integral of
  * Y_i(w) Y_j(R^T w) dw, summed exactly over the icosahedron's vertices.
  */
 export function shRotationMatrix(R) {
@@ -337,7 +337,7 @@ export function generateDecoder(layout, variant) {
 
   const header = [
     `// shprt PRT transfer decoder for method ${layout.name}, ${variant} variant,`,
-    '// generated in the browser by viewer/shprt.js (a port of shprt_addon/core/glsl_decoders.py:',
+    '// generated in the browser by viewer/shprt.js (a port of shprt_addon/core/codec/glsl_decoders.py:',
     '// the same code for the same layout; docs/FORMAT.md, section "GLSL decoders").',
     `// Fields: ${layout.bits.map((b, k) => `p${k} ${b} bits ${UNIFORM_KINDS.includes(layout.kinds[k]) ? 'uniform' : layout.kinds[k]}`).join(', ')};`,
     `// ${bytes} bytes in ${a === 1 ? "_SHPRT_Q0" : `_SHPRT_Q0.._SHPRT_Q${a - 1}`}.`,

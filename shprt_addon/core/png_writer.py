@@ -28,9 +28,3 @@ def write_png(path, rgb):
     with open(path, "wb") as f:
         f.write(encode_png(rgb))
 
-
-def linear_to_srgb_bytes(linear):
-    """(..., 3) linear values in [0, 1] (clipped) to sRGB-encoded uint8."""
-    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    srgb = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
-    return np.round(srgb * 255.0).astype(np.uint8)

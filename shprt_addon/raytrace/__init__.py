@@ -1,6 +1,6 @@
 """Occlusion back ends: Embree (embreex) first, Blender's BVHTree as a slow fallback.
 
-Every back end has the interface core/transfer.py uses: ``centre`` (3,) float64,
+Every back end has the interface core/bake/transfer.py uses: ``centre`` (3,) float64,
 ``diagonal`` and ``to_unit`` (a power of two) of its scene's bounding box, and
 ``occluded(origins, directions)`` taking (m, 3) float32 arrays in the frame
 (x - centre) * to_unit and returning (m,) bool, True where the ray hits any triangle. The numpy brute-force reference is in

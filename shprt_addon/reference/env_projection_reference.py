@@ -1,9 +1,9 @@
-"""Slow reference for :func:`shprt_addon.core.env_projection.project_equirect`. No bpy use."""
+"""Slow reference for :func:`shprt_addon.core.env.projection.project_equirect`. No bpy use."""
 
 import numpy as np
 
-from ..core.equirect import equirect_column_azimuth_edges, equirect_row_elevation_edges
-from ..core.sh_basis import sh_basis
+from ..core.env.equirect import equirect_column_azimuth_edges, equirect_row_elevation_edges
+from ..core.sh.basis import sh_basis
 
 #: Gauss-Legendre nodes per texel side: the texel integrand is smooth and slowly
 #: varying (a polynomial of degree <= bands + 1 in sin and cos), so 6 x 6 nodes

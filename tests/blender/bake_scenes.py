@@ -19,10 +19,10 @@ import numpy as np
 from mathutils import Matrix
 from world_scenes import constant_world  # noqa: F401  (bake tests build constant worlds too)
 
-from shprt_addon.blender.bake_attributes import AO_NAME, METADATA_KEY, transfer_attribute_names
-from shprt_addon.blender.bake_runner import bake_objects
-from shprt_addon.core.sh_convolution import clamped_cosine_coefficients
-from shprt_addon.core.transfer import TransferSettings
+from shprt_addon.blender.scene.attributes import AO_NAME, METADATA_KEY, transfer_attribute_names
+from shprt_addon.blender.bake.bake_job import bake_objects
+from shprt_addon.core.sh.convolution import clamped_cosine_coefficients
+from shprt_addon.core.bake.transfer import TransferSettings
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 

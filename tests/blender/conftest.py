@@ -24,7 +24,7 @@ def pytest_configure(config):
 @pytest.fixture(scope="session")
 def addon():
     """The add-on's Blender layer, registered once for the session (and unregistered after)."""
-    from shprt_addon.blender import registration
+    from shprt_addon.blender.ui import registration
     registered_here = not registration.is_registered()
     if registered_here:
         registration.register()

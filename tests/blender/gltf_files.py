@@ -3,7 +3,7 @@
 Imported by tests/blender/test_gltf_*.py (pytest puts this folder on sys.path).
 
 Independence: the reader and the decoder here use neither shprt's code
-(core/bit_packing.py, core/compression.py) nor Blender's glTF importer. They
+(core/codec/bit_packing.py, core/codec/compression.py) nor Blender's glTF importer. They
 follow interface.md's words: a 12-byte header, a JSON chunk and a BIN chunk;
 accessors read through their bufferView's byteOffset and byteStride; the code
 bytes b0, b1, ... are Q0's four components, then Q1's, then Q2's; the fields are
@@ -370,7 +370,7 @@ def blender_sides(exports):
     if "sides" in _BUILT:
         return _BUILT["sides"]
     import bpy
-    from shprt_addon.blender.light_store import stored_light
+    from shprt_addon.blender.scene.light_store import stored_light
     sides = {}
     for method, files in exports.items():
         bpy.ops.wm.open_mainfile(filepath=files["blend"], load_ui=False)
@@ -382,14 +382,14 @@ def blender_sides(exports):
 
 
 def codec_from_extras(extras):
-    """shprt's Codec (core/compression.py) rebuilt from a glTF mesh's extras.shprt alone.
+    """shprt's Codec (core/codec/compression.py) rebuilt from a glTF mesh's extras.shprt alone.
 
     The extras name one uniform kind for the mesh; a coefficient with scale 0 and more than
     one distinct level is a Lloyd-Max table (nearest level). Mid-rise and mid-tread encode by
     the same arithmetic, floor((x - bias) / scale + 1/2) clamped, so the kind of a uniform
     coefficient of the automatic method (not in the extras) does not change its codes.
     """
-    from shprt_addon.core.compression import codec_from_metadata
+    from shprt_addon.core.codec.compression import codec_from_metadata
     kind = extras.get("quantizer") or "midrise"
     kinds = ["lloyd-max" if scale == 0 and len(set(levels)) > 1 else kind
              for scale, levels in zip(extras["scale"], extras["levels"])]

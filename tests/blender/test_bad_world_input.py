@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import world_scenes as ws
-from shprt_addon.blender.world_reader import WorldError, project_hdri_file, project_world
-from shprt_addon.core.env_projection import project_equirect
+from shprt_addon.blender.scene.world_reader import WorldError, project_hdri_file, project_world
+from shprt_addon.core.env.projection import project_equirect
 from shprt_addon.core.png_writer import write_png
 
 SQRT_4PI = math.sqrt(4 * math.pi)

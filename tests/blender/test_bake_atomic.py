@@ -8,9 +8,9 @@ a second bake fail or cancel and compares bit for bit.
 import bpy
 import pytest
 
-from shprt_addon.blender import bake_attributes
-from shprt_addon.blender.bake_geometry import BakeInputError
-from shprt_addon.core.transfer import BakeCancelled
+from shprt_addon.blender.scene import attributes as bake_attributes
+from shprt_addon.blender.scene.bake_inputs import BakeInputError
+from shprt_addon.core.bake.transfer import BakeCancelled
 from bake_scenes import bake, cube, grid, mesh_object, snapshot, transfer_of
 
 pytestmark = pytest.mark.blender

@@ -5,9 +5,9 @@ import pytest
 
 import bpy
 
-from shprt_addon.blender import bake_runner
-from shprt_addon.blender.bake_runner import SLOW_BACKEND_WARNING, bake_objects
-from shprt_addon.core.transfer import TransferSettings
+from shprt_addon.blender.bake import bake_job as bake_runner
+from shprt_addon.blender.bake.bake_job import SLOW_BACKEND_WARNING, bake_objects
+from shprt_addon.core.bake.transfer import TransferSettings
 
 #: The back ends intersect differently at grazing edges, so a ray may flip; one ray
 #: changes a coefficient by at most pi/rays * max|Y| = pi/64 * 0.55.

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from mathutils import Matrix
 
-from shprt_addon.blender.bake_geometry import BakeInputError
+from shprt_addon.blender.scene.bake_inputs import BakeInputError
 from bake_scenes import (T0_OPEN, attribute_array, bake, collection, cube, expected_open_transfer, grid, mesh_object,
                          read_json, reset_blender, run_cli, save_blend, snapshot, transfer_of, vertex_positions_world)
 

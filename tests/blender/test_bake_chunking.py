@@ -2,7 +2,7 @@
 
 Every random number of the core hashes (seed, global point index) and its sums
 over rays are exact, so how points are grouped into blocks, threads or calls
-cannot change a result (core/transfer.py). Here that is checked on a real
+cannot change a result (core/bake/transfer.py). Here that is checked on a real
 two-object bake read from Blender, at float64 (what the core returns) and at the
 stored float32 attributes.
 """
@@ -12,8 +12,8 @@ import functools
 import numpy as np
 import pytest
 
-from shprt_addon.blender import bake_runner
-from shprt_addon.core.transfer import bake_transfer
+from shprt_addon.blender.bake import bake_job as bake_runner
+from shprt_addon.core.bake.transfer import bake_transfer
 from bake_scenes import bake, cube, grid, transfer_of, uv_sphere
 
 pytestmark = pytest.mark.blender

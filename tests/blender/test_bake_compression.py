@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from bake_scenes import REPO, bake, cube, grid, read_json, run_cli, save_blend, snapshot, transfer_of
-from shprt_addon.blender.bake_geometry import BakeInputError
-from shprt_addon.core import compression
-from shprt_addon.core.bit_packing import pack_fields, unpack_fields
-from shprt_addon.core.compression import CompressionSettings, codec_from_metadata
-from shprt_addon.core.transfer import BakeCancelled
+from shprt_addon.blender.scene.bake_inputs import BakeInputError
+from shprt_addon.core.codec import compression
+from shprt_addon.core.codec.bit_packing import pack_fields, unpack_fields
+from shprt_addon.core.codec.compression import CompressionSettings, codec_from_metadata
+from shprt_addon.core.bake.transfer import BakeCancelled
 
 pytestmark = pytest.mark.blender
 

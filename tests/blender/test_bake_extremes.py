@@ -16,14 +16,14 @@ import pytest
 import world_scenes as ws
 from bake_scenes import (AO_DIVISOR, attribute_array, bake, collection, cube, expected_open_transfer, grid,
                          mesh_object, transfer_of, uv_sphere)
-from shprt_addon.blender.bake_runner import BakeJob
-from shprt_addon.blender.light_projection import project_scene_light
-from shprt_addon.blender.world_reader import project_world
-from shprt_addon.core.env_projection import project_equirect
-from shprt_addon.core.equirect import equirect_directions
-from shprt_addon.core.sample_points import scatter_to_elements
-from shprt_addon.core.sh_convolution import irradiance
-from shprt_addon.core.transfer import RAY_OFFSET_FRACTION, TransferSettings, bake_transfer
+from shprt_addon.blender.bake.bake_job import BakeJob
+from shprt_addon.blender.scene.light_projection import project_scene_light
+from shprt_addon.blender.scene.world_reader import project_world
+from shprt_addon.core.env.projection import project_equirect
+from shprt_addon.core.env.equirect import equirect_directions
+from shprt_addon.core.bake.trace_points import scatter_to_elements
+from shprt_addon.core.sh.convolution import irradiance
+from shprt_addon.core.bake.transfer import RAY_OFFSET_FRACTION, TransferSettings, bake_transfer
 
 pytestmark = pytest.mark.blender
 

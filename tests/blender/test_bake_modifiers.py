@@ -4,7 +4,7 @@ import bpy
 import numpy as np
 import pytest
 
-from shprt_addon.blender.bake_geometry import BakeInputError
+from shprt_addon.blender.scene.bake_inputs import BakeInputError
 from bake_scenes import (T0_OPEN, bake, collection, expected_open_transfer, grid, read_json, run_cli, save_blend,
                          snapshot, transfer_of)
 
@@ -99,7 +99,7 @@ def test_a_reordering_modifier_with_the_same_counts_is_refused(scene):
     """A Geometry Nodes 'Sort Elements' keeps the counts but renumbers vertices: writing the
     evaluated order onto the original mesh would put transfers on the wrong vertices."""
     import bpy
-    from shprt_addon.blender.bake_geometry import BakeInputError, gather_targets
+    from shprt_addon.blender.scene.bake_inputs import BakeInputError, gather_targets
 
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=3, y_subdivisions=3)
     grid = bpy.context.object

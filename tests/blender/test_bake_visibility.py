@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 import pytest
 
-from shprt_addon.blender.bake_attributes import clear_bake
+from shprt_addon.blender.scene.attributes import clear_bake
 from bake_scenes import (T0_OPEN, attribute_array, bake, collection, cube, expected_open_transfer, grid,
                          transfer_of, vertex_positions_world)
 

@@ -17,9 +17,9 @@ import bpy
 import numpy as np
 import pytest
 
-from shprt_addon.blender.image_pixels import read_image_pixels
-from shprt_addon.blender.world_reader import project_hdri_file
-from shprt_addon.core.env_projection import project_equirect
+from shprt_addon.blender.scene.image_pixels import read_image_pixels
+from shprt_addon.blender.scene.world_reader import project_hdri_file
+from shprt_addon.core.env.projection import project_equirect
 from shprt_addon.reference.env_projection_reference import project_equirect_by_texel_quadrature
 
 NAMES = ["city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset"]

@@ -14,8 +14,8 @@ import pytest
 from bake_scenes import bake, cube, run_cli, save_blend, snapshot, uv_sphere
 from gltf_files import (HDRI, Glb, export_gltf, exports, gltf_hooks, shprt_helpers_left, validate,  # noqa: F401
                         validator)
-from shprt_addon.blender.bake_attributes import AO_NORMALISER
-from shprt_addon.core.compression import CompressionSettings
+from shprt_addon.core.bake.transfer import AO_NORMALISER
+from shprt_addon.core.codec.compression import CompressionSettings
 
 pytestmark = pytest.mark.blender
 

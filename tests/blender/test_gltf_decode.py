@@ -18,7 +18,7 @@ import pytest
 from gltf_files import (METHOD_BYTES, METHODS, SCENE_OBJECTS, Glb, codec_from_extras, decode_arithmetic,
                         decode_by_levels, error_bounds, exports, glb_mesh_data, half_max_level_gap,  # noqa: F401
                         match_elements, sides, unpack_fields_msb_first)
-from shprt_addon.blender.gltf_export import gltf_frame_transfer
+from shprt_addon.blender.export.gltf_export import gltf_frame_transfer
 
 pytestmark = pytest.mark.blender
 
@@ -163,7 +163,7 @@ def test_format_doc_worked_example_decodes():
     import re
 
     from gltf_files import REPO
-    from shprt_addon.core.bit_packing import unpack_fields
+    from shprt_addon.core.codec.bit_packing import unpack_fields
     with open(os.path.join(REPO, "docs", "FORMAT.md")) as f:
         text = f.read()
     example = text[text.index("### Worked example: one vertex, every method"):]

@@ -13,7 +13,7 @@ import pytest
 
 from gltf_files import (BLENDER_TO_GLTF, METHODS, SCENE_OBJECTS, Glb, exports, glb_mesh_data,  # noqa: F401
                         gltf_to_blender_sh_matrix, match_elements, sh_basis_9, sides)
-from shprt_addon.core.sh_rotation import sh_rotation_matrix
+from shprt_addon.core.sh.rotation import sh_rotation_matrix
 
 pytestmark = pytest.mark.blender
 

@@ -12,7 +12,7 @@ import pytest
 
 from gltf_files import (Glb, codec_from_extras, exports, glb_mesh_data, match_elements, sides,  # noqa: F401
                         unpack_fields_msb_first)
-from shprt_addon.blender.gltf_export import gltf_frame_transfer
+from shprt_addon.blender.export.gltf_export import gltf_frame_transfer
 
 pytestmark = pytest.mark.blender
 

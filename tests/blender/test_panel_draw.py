@@ -6,8 +6,8 @@ import bpy
 
 from bake_scenes import bake, cube, grid
 
-from shprt_addon.blender.panel import SHPRT_PT_main
-from shprt_addon.core.compression import CompressionSettings
+from shprt_addon.blender.ui.panel import SHPRT_PT_main
+from shprt_addon.core.codec.compression import CompressionSettings
 
 
 class RecordingLayout:

@@ -10,13 +10,13 @@ import bpy
 from bake_scenes import bake, cube, grid, transfer_of, vertex_positions_world
 from world_scenes import environment_world, float_image
 
-from shprt_addon.blender.bake_attributes import read_transfer
-from shprt_addon.blender.light_store import store_light, stored_light
-from shprt_addon.blender.preview_live import refresh_light
-from shprt_addon.blender.preview_material import preview_material, set_preview_mode, update_preview_light
-from shprt_addon.blender.world_reader import project_world
-from shprt_addon.core.compression import CompressionSettings
-from shprt_addon.core.sh_rotation import rotate_sh
+from shprt_addon.blender.scene.attributes import read_transfer
+from shprt_addon.blender.scene.light_store import store_light, stored_light
+from shprt_addon.blender.preview.live import refresh_light
+from shprt_addon.blender.preview.material import preview_material, set_preview_mode, update_preview_light
+from shprt_addon.blender.scene.world_reader import project_world
+from shprt_addon.core.codec.compression import CompressionSettings
+from shprt_addon.core.sh.rotation import rotate_sh
 
 SEGMENTS = 8              # a 9 x 9 vertex grid, one pixel per vertex
 BASE = 0.8                # the preview material's default base colour

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import world_scenes as ws
-from shprt_addon.blender.world_reader import project_world
-from shprt_addon.core.env_projection import project_equirect
+from shprt_addon.blender.scene.world_reader import project_world
+from shprt_addon.core.env.projection import project_equirect
 
 #: The JSON carries Python floats (repr round-trips float64 exactly); the two
 #: processes compute the same float64 sums, so only rounding could differ.

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 import world_scenes as ws
-from shprt_addon.blender.light_store import stored_light
-from shprt_addon.blender.properties import LIGHT_ROWS
-from shprt_addon.blender.world_reader import project_hdri_file, project_world
-from shprt_addon.core.sh_convolution import apply_window
+from shprt_addon.blender.scene.light_store import stored_light
+from shprt_addon.blender.ui.properties import LIGHT_ROWS
+from shprt_addon.blender.scene.world_reader import project_hdri_file, project_world
+from shprt_addon.core.sh.convolution import apply_window
 
 
 def sky_world(scene, strength=1.5):

@@ -23,8 +23,8 @@ import pytest
 import validation_scenes as vs
 from bake_scenes import bake, collection, expected_open_transfer, grid, transfer_of, uv_sphere
 from world_scenes import environment_world, float_image
-from shprt_addon.blender.world_reader import project_world
-from shprt_addon.core.sh_rotation import rotate_sh
+from shprt_addon.blender.scene.world_reader import project_world
+from shprt_addon.core.sh.rotation import rotate_sh
 
 pytestmark = pytest.mark.blender
 

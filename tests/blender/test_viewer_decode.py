@@ -101,7 +101,7 @@ def test_decoder_sources(probes, method):
     """M1-M4 run the add-on's shipped files, fetched from shprt_addon/shaders/ (the same text, not a
     copy); auto and fewer bands run text the viewer generated, whose code lines are glsl_decoders.py's
     for the layout."""
-    from shprt_addon.core.glsl_decoders import decoder_source, generate_decoder
+    from shprt_addon.core.codec.glsl_decoders import decoder_source, generate_decoder
     for variant in VARIANTS:
         result, glb = probes[0][(method, variant, "decoded")]
         for mesh in result["meshes"]:

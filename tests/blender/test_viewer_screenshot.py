@@ -56,7 +56,7 @@ def fault_lights(glb):
 
 def rotated_light(light, degrees):
     """The glTF-frame light turned about glTF's +Y, by shprt's numpy SH rotation (the viewer's azimuth)."""
-    from shprt_addon.core.sh_rotation import sh_rotation_matrix
+    from shprt_addon.core.sh.rotation import sh_rotation_matrix
     a = math.radians(degrees)
     r = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
     return sh_rotation_matrix(r, 3) @ light

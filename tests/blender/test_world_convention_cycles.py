@@ -24,8 +24,8 @@ import pytest
 from mathutils import Euler
 
 import world_scenes as ws
-from shprt_addon.blender.world_reader import project_world
-from shprt_addon.core.sh_convolution import irradiance
+from shprt_addon.blender.scene.world_reader import project_world
+from shprt_addon.core.sh.convolution import irradiance
 
 EQUIRECT_SIZE = (64, 32)
 MIRROR_BALL_SIZE = 64

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import world_scenes as ws
-from shprt_addon.blender.world_reader import project_world
-from shprt_addon.blender.world_render import render_world_equirect
-from shprt_addon.core.env_projection import project_equirect
-from shprt_addon.core.sh_rotation import rotate_sh
+from shprt_addon.blender.scene.world_reader import project_world
+from shprt_addon.blender.scene.world_render import render_world_equirect
+from shprt_addon.core.env.projection import project_equirect
+from shprt_addon.core.sh.rotation import rotate_sh
 
 SQRT_4PI = math.sqrt(4 * math.pi)
 #: float64 arithmetic on a handful of float32 inputs: products and one square root.

@@ -26,10 +26,10 @@ import numpy as np
 import pytest
 
 import world_scenes as ws
-from shprt_addon.blender.world_reader import WorldError, project_world
-from shprt_addon.blender.world_render import render_world_equirect
-from shprt_addon.core.env_projection import project_equirect
-from shprt_addon.core.equirect import equirect_directions
+from shprt_addon.blender.scene.world_reader import WorldError, project_world
+from shprt_addon.blender.scene.world_render import render_world_equirect
+from shprt_addon.core.env.projection import project_equirect
+from shprt_addon.core.env.equirect import equirect_directions
 
 RENDER_SIZE = (256, 128)
 #: Relative to L00: the Closest render equals the image except where one of a

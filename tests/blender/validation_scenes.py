@@ -28,8 +28,8 @@ import numpy as np
 from mathutils import Euler, Matrix
 
 from bake_scenes import attribute_array
-from shprt_addon.core.equirect import equirect_directions
-from shprt_addon.core.sh_basis import sh_basis
+from shprt_addon.core.env.equirect import equirect_directions
+from shprt_addon.core.sh.basis import sh_basis
 
 #: The world's light: 9 POSITIVE coefficients per channel (rows k = l(l+1) + m,
 #: columns R, G, B), each channel with its own direction, L00 = 1 large enough that

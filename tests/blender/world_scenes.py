@@ -12,8 +12,8 @@ import bpy  # before bmesh, which is bpy's
 import bmesh
 import numpy as np
 
-from shprt_addon.core.equirect import equirect_directions
-from shprt_addon.core.mirror_ball import mirror_ball_directions, mirror_ball_texel_solid_angles
+from shprt_addon.core.env.equirect import equirect_directions
+from shprt_addon.core.env.mirror_ball import mirror_ball_directions, mirror_ball_texel_solid_angles
 
 #: The six outward normals of the probe mesh, in the order the quads are made.
 FACE_NORMALS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
@@ -215,7 +215,7 @@ def equirect_irradiance(pixels, normals, subdivision=SUBDIVISION):
 def mirror_ball_irradiance(pixels, normals, subdivision=SUBDIVISION):
     """(n, 3) E(n) of a piecewise-constant mirror-ball image (midpoint rule per sub-cell).
 
-    dw = 4 dA in the disk coordinates (x, z) = (2u - 1, 2v - 1) (core/mirror_ball.py);
+    dw = 4 dA in the disk coordinates (x, z) = (2u - 1, 2v - 1) (core/env/mirror_ball.py);
     only sub-cells whose centre is inside the disk count.
     """
     pixels = np.asarray(pixels, np.float64)[..., :3]

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 
-from shprt_addon.core.auto_preset import RAY_LADDER, bake_transfer_adaptive, choose_preset
-from shprt_addon.core.transfer import TransferSettings, bake_transfer
+from shprt_addon.core.bake.auto_preset import RAY_LADDER, bake_transfer_adaptive, choose_preset
+from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
 from shprt_addon.raytrace.triangle_scene import TriangleScene
 from test_transfer import grid, soup

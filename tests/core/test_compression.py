@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from quantizer_checks import quantizer_bound, rounding_slack
-from shprt_addon.core import compression
-from shprt_addon.core.compression import (AUTO_BUDGETS, METHOD_BITS, CompressionSettings, allocate_bits,
+from shprt_addon.core.codec import compression
+from shprt_addon.core.codec.compression import (AUTO_BUDGETS, METHOD_BITS, CompressionSettings, allocate_bits,
                                           best_quantizer, codec_from_metadata, design_codec)
-from shprt_addon.core.compression_metrics import coefficient_errors, energy_by_coefficient, shaded_errors
-from shprt_addon.core.transfer import TransferSettings, bake_transfer
+from shprt_addon.core.codec.metrics import coefficient_errors, energy_by_coefficient, shaded_errors
+from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
 from shprt_addon.raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 

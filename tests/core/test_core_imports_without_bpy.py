@@ -29,7 +29,7 @@ for package_name in ("shprt_addon.core", "shprt_addon.reference"):
         except Exception as error:
             failed[info.name] = f"{type(error).__name__}: {error}"
 try:
-    importlib.import_module("shprt_addon.blender.image_pixels")
+    importlib.import_module("shprt_addon.blender.scene.image_pixels")
     block_works = False
 except ImportError:
     block_works = True
@@ -47,10 +47,10 @@ def test_every_core_and_reference_module_imports_without_bpy():
     assert report["block_works"], "importing the Blender layer should have failed without bpy"
     assert report["leaked"] == []
     # Discovery found the modules (not vacuous): the ones that exist today at least.
-    for name in ("shprt_addon.core.sh_basis", "shprt_addon.core.env_projection",
-                 "shprt_addon.core.equirect", "shprt_addon.core.mirror_ball",
-                 "shprt_addon.core.sh_rotation", "shprt_addon.core.sh_convolution",
-                 "shprt_addon.core.env_lookup",
+    for name in ("shprt_addon.core.sh.basis", "shprt_addon.core.env.projection",
+                 "shprt_addon.core.env.equirect", "shprt_addon.core.env.mirror_ball",
+                 "shprt_addon.core.sh.rotation", "shprt_addon.core.sh.convolution",
+                 "shprt_addon.core.env.lookup",
                  "shprt_addon.reference.env_projection_reference"):
         assert name in report["imported"], name
     on_disk = {f[:-3] for f in os.listdir(os.path.join(REPO, "shprt_addon", "core"))

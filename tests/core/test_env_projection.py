@@ -6,13 +6,13 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from shprt_addon.core.env_projection import (ImageDataError, project_equirect, project_samples)
-from shprt_addon.core.equirect import (direction_to_equirect_uv, equirect_directions,
+from shprt_addon.core.env.projection import (ImageDataError, project_equirect, project_samples)
+from shprt_addon.core.env.equirect import (direction_to_equirect_uv, equirect_directions,
                                        equirect_texel_solid_angles,
                                        equirect_texel_solid_angles_midpoint)
-from shprt_addon.core.mirror_ball import mirror_ball_directions, mirror_ball_texel_solid_angles
-from shprt_addon.core.sh_basis import sh_basis
-from shprt_addon.core.sh_rotation import rotate_sh
+from shprt_addon.core.env.mirror_ball import mirror_ball_directions, mirror_ball_texel_solid_angles
+from shprt_addon.core.sh.basis import sh_basis
+from shprt_addon.core.sh.rotation import rotate_sh
 from shprt_addon.reference.env_projection_reference import project_equirect_by_texel_quadrature
 
 SQRT_4PI = math.sqrt(4 * math.pi)

@@ -11,9 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from shprt_addon.core.sh_basis import normalise_directions
-from shprt_addon.core.sh_convolution import clamped_cosine_coefficients
-from shprt_addon.core.transfer import RAY_OFFSET_FRACTION, TransferSettings, bake_transfer
+from shprt_addon.core.sh.basis import normalise_directions
+from shprt_addon.core.sh.convolution import clamped_cosine_coefficients
+from shprt_addon.core.bake.transfer import RAY_OFFSET_FRACTION, TransferSettings, bake_transfer
 from shprt_addon.raytrace.triangle_scene import TriangleScene
 from shprt_addon.reference.brute_force_occluder import BruteForceOccluder
 from test_transfer import ROUNDING, Y00_PI, closed_box, embree, grid, parallel_square_form_factor, soup

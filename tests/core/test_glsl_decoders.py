@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from conftest import REPO
-from shprt_addon.core import glsl_decoders as gd
-from shprt_addon.core.bit_packing import field_offsets, pack_fields, unpack_fields
-from shprt_addon.core.compression import METHOD_BITS, design_codec
+from shprt_addon.core.codec import glsl_decoders as gd
+from shprt_addon.core.codec.bit_packing import field_offsets, pack_fields, unpack_fields
+from shprt_addon.core.codec.compression import METHOD_BITS, design_codec
 
 #: Bit layouts beyond the fixed methods: what 'auto' can give (0-bit fields, 12-bit
 #: fields over three bytes), fewer bands, and the limits (12 bytes; a 24-bit float field).
@@ -219,7 +219,7 @@ def test_metadata_without_quantizer_kinds_is_decoded_by_table():
 @pytest.mark.parametrize("method, variant, path", gd.shipped_shaders(),
                          ids=[f"{m}-{v}" for m, v, _ in gd.shipped_shaders()])
 def test_shipped_shaders_are_the_generators_output(method, variant, path):
-    """So the numpy checks above cover the shipped text; `python -m shprt_addon.core.glsl_decoders` rewrites them."""
+    """So the numpy checks above cover the shipped text; `python -m shprt_addon.core.codec.glsl_decoders` rewrites them."""
     with open(path, encoding="utf-8") as f:
         assert f.read() == gd.generate_decoder(method, variant), f"{path} is stale"
     assert gd.decoder_source(method, variant) == gd.generate_decoder(method, variant)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from shprt_addon.core.sample_points import choose_sample_points, scatter_to_elements
+from shprt_addon.core.bake.trace_points import choose_sample_points, scatter_to_elements
 
 
 def cube_corners(smooth):

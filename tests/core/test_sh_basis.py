@@ -7,9 +7,9 @@ import pytest
 
 from shprt_addon.core.bands import (MAX_BANDS, band_of_each_coeff, bands_from_n_coeffs,
                                     check_bands, n_coeffs, sh_band_of, sh_index)
-from shprt_addon.core.sh_basis import evaluate_sh, normalise_directions, sh_basis
-from shprt_addon.core.sh_legendre import sh_basis_by_recurrence
-from shprt_addon.core.sphere_points import fibonacci_sphere, gauss_sphere_quadrature
+from shprt_addon.core.sh.basis import evaluate_sh, normalise_directions, sh_basis
+from shprt_addon.core.sh.legendre import sh_basis_by_recurrence
+from shprt_addon.core.sh.quadrature import fibonacci_sphere, gauss_sphere_quadrature
 
 #: float64 rounding of a handful of products: the closed forms and the recurrence
 #: compute the same polynomials in different orders.

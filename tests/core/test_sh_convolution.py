@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from shprt_addon.core.env_projection import project_equirect
-from shprt_addon.core.sh_basis import sh_basis
-from shprt_addon.core.sh_convolution import (apply_window, clamped_cosine_band_factor,
+from shprt_addon.core.env.projection import project_equirect
+from shprt_addon.core.sh.basis import sh_basis
+from shprt_addon.core.sh.convolution import (apply_window, clamped_cosine_band_factor,
                                              clamped_cosine_coefficients, irradiance, irradiance_range,
                                              window_factors)
-from shprt_addon.core.sh_rotation import rotate_sh, sh_rotation_matrix, sh_rotation_matrix_by_quadrature
-from shprt_addon.core.sphere_points import fibonacci_sphere, gauss_sphere_quadrature
+from shprt_addon.core.sh.rotation import rotate_sh, sh_rotation_matrix, sh_rotation_matrix_by_quadrature
+from shprt_addon.core.sh.quadrature import fibonacci_sphere, gauss_sphere_quadrature
 
 
 def test_band_factors_closed_forms():

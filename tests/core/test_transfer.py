@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from shprt_addon.core.sh_convolution import clamped_cosine_coefficients
-from shprt_addon.core.transfer import (MAX_RAYS, BakeCancelled, LocalToWorld, TransferSettings,
+from shprt_addon.core.sh.convolution import clamped_cosine_coefficients
+from shprt_addon.core.bake.transfer import (MAX_RAYS, BakeCancelled, LocalToWorld, TransferSettings,
                                        bake_transfer)
-from shprt_addon.core.sh_basis import normalise_directions
-from shprt_addon.core.sh_rotation import sh_rotation_matrix
-from shprt_addon.core.vertex_frames import frames_from_normals, random_azimuth_frames
+from shprt_addon.core.sh.basis import normalise_directions
+from shprt_addon.core.sh.rotation import sh_rotation_matrix
+from shprt_addon.core.sampling.frames import frames_from_normals, random_azimuth_frames
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
 from shprt_addon.raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from shprt_addon.reference.brute_force_occluder import BruteForceOccluder

@@ -14,9 +14,9 @@ import subprocess
 import numpy as np
 import pytest
 
-from shprt_addon.core import glsl_decoders as gd
-from shprt_addon.core.compression import METHOD_BITS, M3_LLOYD_MAX
-from shprt_addon.core.sh_rotation import sh_rotation_matrix
+from shprt_addon.core.codec import glsl_decoders as gd
+from shprt_addon.core.codec.compression import METHOD_BITS, M3_LLOYD_MAX
+from shprt_addon.core.sh.rotation import sh_rotation_matrix
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CHECKS = os.path.join(REPO, "tests", "web", "node_checks.mjs")

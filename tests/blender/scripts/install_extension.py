@@ -69,7 +69,7 @@ baked_file = os.path.join(work, "baked.blend")
 bpy.ops.shprt.clear()
 bpy.ops.wm.save_as_mainfile(filepath=scene_file)
 cli = importlib.import_module(NAME + ".cli")
-registration = importlib.import_module(NAME + ".blender.registration")
+registration = importlib.import_module(NAME + ".blender.ui.registration")
 result["cli_handle_set"] = registration._cli_handle is not None
 result["cli_bake"] = cli.blender_command(["bake", scene_file, "--rays", "16", "--save", baked_file])
 result["cli_usage_error"] = cli.blender_command(["bake"])

@@ -1,0 +1,233 @@
+"""A bake from start to finish: read the objects, build one occluder scene, trace, write.
+
+Used by the shprt.bake operator and by ``python -m shprt_addon bake``. Objects baked
+together go into one acceleration structure, so they shadow each other (the seed:
+"group objects together in acceleration structure"); an occluder collection adds
+objects that cast shadows but are not baked.
+"""
+
+import datetime
+import time
+
+import numpy as np
+
+from ... import __version__
+from ...core.codec.compression import CompressionSettings
+from ...core.codec.metrics import coefficient_errors, energy_by_coefficient, json_number, shaded_errors
+from ...core.bake.trace_points import scatter_to_elements
+from ...core.bake.staleness import geometry_hash
+from ...core.bake.transfer import bake_transfer
+from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
+from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
+from ..scene.attributes import write_bakes
+from ..scene.bake_inputs import (GEOMETRY_TYPES, BakeInputError, check_linked_duplicates, commit_targets,
+                            discard_targets, drop_zero_area, gather_targets, occluder_objects, occluder_triangles)
+
+SLOW_BACKEND_WARNING = ("embreex is not available in this Python: baking with Blender's BVHTree, "
+                        "which is tens of times slower; install the extension build that bundles embreex")
+
+
+class ObjectResult:
+    """What a bake did to one object (the report's ``objects`` entries)."""
+
+    def __init__(self, name, vertices, points, domain, seconds, degenerate):
+        self.name, self.vertices, self.points = name, vertices, points
+        self.domain, self.seconds, self.degenerate = domain, seconds, degenerate
+        self.bytes_per_vertex, self.errors, self.energy = None, None, None
+
+    def as_report(self):
+        report = {"name": self.name, "vertices": self.vertices, "sample_points": self.points,
+                  "domain": self.domain, "seconds": self.seconds, "degenerate_elements": self.degenerate,
+                  "energy_by_coefficient": self.energy}
+        if self.bytes_per_vertex is not None:
+            report["bytes_per_vertex"] = self.bytes_per_vertex
+            report.update({k: ([json_number(x) for x in v] if isinstance(v, list) else json_number(v))
+                           for k, v in self.errors.items()})
+        return report
+
+
+def compression_figures(per_element, codec, light):
+    """Packed codes, the decoded transfer and the error figures of one mesh (core/codec/metrics.py)."""
+    packed = codec.encode(per_element)
+    decoded = codec.decode(packed)
+    errors = coefficient_errors(per_element, decoded)
+    errors.update(shaded_errors(per_element, decoded, light) if light is not None else
+                  {"shaded_rms_percent": None, "shaded_max_percent": None, "shaded_psnr": None})
+    errors["exact"] = bool(errors["max_abs_error"] == 0.0)
+    return packed, decoded, errors
+
+
+class BakeResult:
+    def __init__(self, objects, rays, seconds, backend, notes):
+        self.objects, self.rays, self.seconds = objects, rays, seconds
+        self.backend, self.notes = backend, notes
+
+
+def make_occluder(triangle_scene, backend="auto"):
+    """The fastest available back end (or the one named); returns (occluder, notes)."""
+    if backend in ("auto", "embree") and embree_available():
+        return EmbreeOccluder(triangle_scene), []
+    if backend == "embree":
+        raise BakeInputError("the embree back end was asked for, but embreex cannot be imported")
+    from ...raytrace.bvhtree_occluder import BVHTreeOccluder
+    return BVHTreeOccluder(triangle_scene), [SLOW_BACKEND_WARNING]
+
+
+class BakeJob:
+    """One bake in three phases, so that a modal operator can trace in a worker thread.
+
+    ``prepare`` (main thread: reads Blender data, builds the occluder), ``run``
+    (any thread: numpy and Embree only, no bpy; checks ``should_cancel`` between
+    blocks), ``finish`` (main thread: writes every mesh at once, or none). ``discard``
+    undoes ``prepare``'s repairs when the bake does not finish.
+    """
+
+    def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
+                 apply_modifiers=False, backend="auto", workers=None, compression=None, light=None):
+        self.settings, self.workers = settings, workers
+        self.compression = compression or CompressionSettings()
+        self.light = light
+        try:
+            self.compression.check_bands(settings.bands)
+        except ValueError as error:
+            raise BakeInputError(str(error)) from None
+        self.start = time.perf_counter()
+        self.notes = []
+        # An object named twice (--objects A,A) is baked once: twice would stage two sets
+        # of attributes on one mesh and leave them named SHPRT_T0.001 ...
+        unique = {}
+        for obj in objects:
+            unique.setdefault(obj.name, obj)
+        objects = list(unique.values())
+        repaired = check_linked_duplicates(objects, make_single_user)
+        if repaired:
+            self.notes.append(f"made single-user: {', '.join(repaired)}")
+        # Repairs (single-user copies, applied modifiers) make new meshes that the objects
+        # get only once every attribute is written; any failure before deletes them.
+        self.targets = gather_targets(objects, depsgraph, apply_modifiers, repaired)
+        try:
+            self.occluder = self._build_occluder(depsgraph, occluder_collection, backend)
+        except BaseException:
+            discard_targets(self.targets)
+            raise
+        self.vertex_counts = [len(t.mesh.vertices) for t in self.targets]
+        self.total_points = sum(t.samples.positions.shape[0] for t in self.targets)
+        self.writes, self.packed, self.decoded, self.results = [], [], [], []
+
+    def _build_occluder(self, depsgraph, occluder_collection, backend):
+        parts = [(t.arrays.positions, t.arrays.triangles) for t in self.targets]
+        extra = [o for o in occluder_objects(occluder_collection) if o.name not in {t.name for t in self.targets}]
+        cast = set()
+        parts += occluder_triangles(extra, depsgraph, cast)
+        hidden = sorted(o.name for o in extra
+                        if o.name not in cast and o.type in GEOMETRY_TYPES and not o.visible_get())
+        if hidden:
+            # The depsgraph does not evaluate hidden objects, so they cannot cast shadows:
+            # say so rather than bake a silently unshadowed result.
+            shown = ", ".join(f"'{n}'" for n in hidden[:5]) + (" ..." if len(hidden) > 5 else "")
+            self.notes.append(f"{len(hidden)} occluder object(s) hidden in the view layer cast no shadow: {shown}")
+        vertices, triangles = merge_triangle_sets(parts)
+        scene = TriangleScene(vertices, triangles)
+        kept, dropped = drop_zero_area(vertices, triangles, scene.diagonal)
+        if dropped:
+            self.notes.append(f"{dropped} zero-area triangle(s) ignored as occluders")
+            if kept.shape[0] == 0:
+                raise BakeInputError("every triangle of the bake has zero area")
+            scene = TriangleScene(vertices, kept)
+        occluder, backend_notes = make_occluder(scene, backend)
+        self.notes += backend_notes
+        return occluder
+
+    @property
+    def rays(self):
+        return self.total_points * self.settings.rays
+
+    def run(self, progress=None, should_cancel=None):
+        """Trace and compress every target (no bpy here: safe in a worker thread)."""
+        done_before = [0]
+
+        def target_progress(done, _count):
+            if progress is not None:
+                progress(done_before[0] + done, self.total_points)
+
+        first_index = 0
+        for target, vertices in zip(self.targets, self.vertex_counts):
+            start = time.perf_counter()
+            samples = target.samples
+            per_point = bake_transfer(samples.positions, samples.normals, self.occluder, self.settings,
+                                      first_index=first_index, progress=target_progress,
+                                      should_cancel=should_cancel, workers=self.workers)
+            per_element = scatter_to_elements(per_point, samples.element_to_point)
+            metadata = _metadata(target, self.settings, self.occluder)
+            result = ObjectResult(target.name, vertices, samples.positions.shape[0], samples.domain, 0.0,
+                                  samples.degenerate)
+            result.energy = energy_by_coefficient(per_element)
+            codes = decoded = None
+            if self.compression.quantized:
+                codec = self.compression.design(per_element, self.light)
+                codes, decoded, result.errors = compression_figures(per_element, codec, self.light)
+                result.bytes_per_vertex = codec.bytes_per_vertex
+                metadata["codec"] = codec.as_metadata()
+                if self.compression.method != "auto":     # auto picks each field's kind itself ("quantizers")
+                    metadata["codec"]["quantizer"] = self.compression.quantizer
+                # ID properties hold finite numbers only: exact results (inf dB) and missing
+                # shaded figures (no light) are left out.
+                metadata["errors"] = {k: float(v) for k, v in result.errors.items()
+                                      if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
+            result.seconds = time.perf_counter() - start
+            self.writes.append((target.mesh, samples.domain, per_element, metadata))
+            self.packed.append(codes)
+            self.decoded.append(decoded)
+            self.results.append(result)
+            if samples.degenerate:
+                self.notes.append(f"object '{target.name}': {samples.degenerate} element(s) with no usable normal "
+                                  f"(loose vertices or degenerate faces) got zero transfer")
+            first_index += samples.positions.shape[0]
+            done_before[0] += samples.positions.shape[0]
+
+    def finish(self):
+        """Write every mesh's attributes (all or none) and give repaired objects their meshes."""
+        write_bakes(self.writes, self.packed, self.decoded)
+        commit_targets(self.targets)
+        seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
+        return BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes)
+
+    def discard(self):
+        discard_targets(self.targets)
+
+
+def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
+                 apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None,
+                 compression=None, light=None):
+    """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
+
+    settings : core.transfer.TransferSettings.
+    compression : core.compression.CompressionSettings (default float: no packed codes).
+    light : optional (bands**2, 3) light, for the shaded error figures of a quantized method.
+    progress : callable(points_done, points_total); should_cancel : callable() -> bool.
+    Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
+    """
+    job = BakeJob(objects, depsgraph, settings, occluder_collection, make_single_user, apply_modifiers,
+                  backend, workers, compression, light)
+    try:
+        job.run(progress, should_cancel)
+        return job.finish()
+    except BaseException:
+        job.discard()
+        raise
+
+
+def _metadata(target, settings, occluder):
+    return {
+        "format": 1,
+        "bands": settings.bands,
+        "rays": settings.rays,
+        "sampler": settings.sampler,
+        "seed": settings.seed,
+        "offset_fraction": settings.offset_fraction,
+        "domain": target.samples.domain,
+        "backend": occluder.name,
+        "version": __version__,
+        "baked_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "geometry_hash": geometry_hash(target.samples.positions, target.samples.normals),
+    }

@@ -1,0 +1,1 @@
+"""glTF export through the Blender exporter's add-on hooks."""

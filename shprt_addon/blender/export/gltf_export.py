@@ -1,0 +1,228 @@
+"""glTF export of shprt's data through the Blender exporter's add-on hooks.
+
+The exporter (io_scene_gltf2) calls ``glTF2ExportUserExtension`` found on each
+enabled add-on's module (shprt_addon/__init__.py hands it this class). Nothing here
+post-processes files or reimplements the exporter:
+
+- ``pre_export_hook``: for every baked, up-to-date mesh, the transfer is turned into
+  glTF's frame (Y up: glTF (x, y, z) = Blender (x, z, -y)) by an SH rotation, and
+  put on the mesh as helper attributes the exporter carries per vertex through its
+  own vertex splitting: ``_SHPRT_T0..`` (float VEC3), ``_SHPRT_Q0..`` (the packed
+  bytes as exact small floats, VEC4) and ``_SHPRT_AO`` (for COLOR_0). The packed codes
+  are encoded again in glTF's frame with the mesh's method (the Y-up rotation mixes
+  band-2 coefficients, so Blender-frame codes would not decode to glTF-frame
+  transfer). A stale bake (the mesh or its object changed since) is left out with a
+  warning, and so is a mesh that already has attributes of the helpers' names that
+  shprt did not put there (a shprt glb imported into Blender): those are the user's.
+  Warnings go to the exporter's log as popups, so that the export operator reports
+  them (Blender's Info editor; 'Warning: ...' on stdout in background mode).
+- ``gather_attribute_change``: ``_SHPRT_Q*`` become real UNSIGNED_BYTE VEC4 accessors
+  (plain component type 5121, so that 4.2's exporter works too).
+- ``gather_mesh_hook``: ``meshes[i].extras.shprt`` gets format, bands, method, frame,
+  bits, levels, scale and bias; COLOR_0 becomes the AO (unless turned off, or the
+  exporter already wrote one for a material). A baked mesh left out loses the
+  Blender-side bake metadata that export_extras would otherwise write as its
+  extras.shprt (Blender-frame codec, no matching attributes).
+- ``gather_scene_hook``: ``scenes[0].extras.shprt_light``, the light in glTF's frame.
+- The helpers are removed once the exporter has gathered everything
+  (``gather_gltf_extensions_hook``, after the buffer is built and before the file is
+  written, so a failed write leaves none even in background mode, where timers never
+  run), again in ``post_export_hook``, in a timer (the UI's safety net for a failure
+  while gathering), and at the start of the next export. Only the attributes this
+  module added are removed; the user's scene is as it was.
+"""
+
+import numpy as np
+
+import bpy
+
+from ...core.codec.compression import CompressionSettings
+from ...core.sh.rotation import sh_rotation_matrix
+from ...core.bake.transfer import AO_NORMALISER
+from ..scene.attributes import METADATA_KEY, read_transfer, transfer_attribute_names
+from ..scene.light_store import stored_light
+from ..scene.staleness import stale_reason
+
+HELPER_PREFIX = "_SHPRT_"
+#: Blender (x, y, z) -> glTF (x, z, -y): the exporter's own Y-up conversion of positions.
+BLENDER_TO_GLTF = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+UNSIGNED_BYTE = 5121
+FORMAT_VERSION = 1
+
+#: The helper attributes this module put on meshes and has not removed yet:
+#: {mesh name: [attribute names]}. Only these are ever removed: an attribute named
+#: _SHPRT_* that shprt did not add (an imported shprt glb) belongs to the user.
+_helpers_on = {}
+
+
+def remove_helpers():
+    """Remove every helper attribute this module put on any mesh (safe to call twice)."""
+    for mesh_name, names in _helpers_on.items():
+        mesh = bpy.data.meshes.get(mesh_name)
+        for name in names if mesh is not None else ():
+            attribute = mesh.attributes.get(name)
+            if attribute is not None:
+                mesh.attributes.remove(attribute)
+    _helpers_on.clear()
+
+
+def _cleanup_timer():
+    remove_helpers()
+    return None
+
+
+def warn(log, message):
+    """A warning in the exporter's log that the export operator also reports (popup=True).
+
+    Without popup the message only reaches the console: Blender's glTF exporter
+    reports to the user just the log messages marked as popups.
+    """
+    try:
+        log.warning(message, popup=True)
+    except TypeError:                          # an exporter whose Log has no popups
+        log.warning(message)
+
+
+def foreign_helper_names(mesh):
+    """Attributes named like the helpers (_SHPRT_*) on a mesh that this module did not add."""
+    ours = set(_helpers_on.get(mesh.name, ()))
+    return [a.name for a in mesh.attributes if a.name.startswith(HELPER_PREFIX) and a.name not in ours]
+
+
+def _add_helper(mesh, name, data_type, domain, values):
+    attribute = mesh.attributes.new(HELPER_PREFIX + name, data_type, domain)
+    _helpers_on.setdefault(mesh.name, []).append(attribute.name)
+    attribute.data.foreach_set("vector" if data_type == 'FLOAT_VECTOR' else "value",
+                               np.ascontiguousarray(values, dtype=np.float32).ravel())
+
+
+def gltf_frame_transfer(transfer):
+    """(e, k) transfer rotated into glTF's frame (the exporter's Y-up turn)."""
+    bands = int(round(np.sqrt(transfer.shape[1])))
+    return transfer @ sh_rotation_matrix(BLENDER_TO_GLTF, bands).T
+
+
+def prepare_mesh(mesh, domain, metadata, ao_colour=True):
+    """Put the helper attributes on a mesh; returns its extras dict."""
+    bands = int(metadata["bands"])
+    transfer = gltf_frame_transfer(read_transfer(mesh, bands))
+    padded = np.zeros((transfer.shape[0], 3 * len(transfer_attribute_names(bands))))
+    padded[:, :transfer.shape[1]] = transfer
+    for j in range(padded.shape[1] // 3):
+        _add_helper(mesh, f"T{j}", 'FLOAT_VECTOR', domain, padded[:, 3 * j:3 * j + 3])
+    if ao_colour:
+        ao = np.ones((transfer.shape[0], 4))
+        ao[:, :3] = np.clip(transfer[:, :1] / AO_NORMALISER, 0.0, 1.0)   # T_0 is rotation-invariant
+        _add_helper(mesh, "AO", 'QUATERNION', domain, ao)
+    extras = {"format": FORMAT_VERSION, "bands": bands, "method": "float", "frame": "gltf"}
+    codec_data = metadata.get("codec")
+    if codec_data:
+        method = codec_data["method"]
+        settings = CompressionSettings("auto" if method.startswith("auto") else method,
+                                       codec_data.get("quantizer", "midrise"),
+                                       int(method[4:]) if method.startswith("auto") else 48)
+        codec = settings.design(transfer)
+        packed = codec.encode(transfer)
+        padded_bytes = np.zeros((packed.shape[0], 4 * (-(-packed.shape[1] // 4))), dtype=np.float32)
+        padded_bytes[:, :packed.shape[1]] = packed
+        for j in range(padded_bytes.shape[1] // 4):
+            _add_helper(mesh, f"Q{j}", 'QUATERNION', domain, padded_bytes[:, 4 * j:4 * j + 4])
+        data = codec.as_metadata()
+        extras.update({"method": data["method"], "quantizer": codec_data.get("quantizer"),
+                       "bits": data["bits"], "levels": data["levels"], "scale": data["step"],
+                       "step": data["step"],            # the same numbers, under the codec's own name
+                       "bias": data["bias"], "bytes_per_vertex": codec.bytes_per_vertex,
+                       # Per field: 'midrise' or 'midtread' (level = bias + scale * p) or
+                       # 'lloyd-max' (levels only; its bias and scale are 0).
+                       "quantizers": data["quantizers"]})
+    return extras
+
+
+class glTF2ExportUserExtension:
+    """The exporter's entry point for shprt (see the module docstring)."""
+
+    def __init__(self):
+        self.extras_by_mesh = {}
+        self.light = None
+        self.ao_colour = True
+
+    def pre_export_hook(self, export_settings):
+        remove_helpers()                         # leftovers of an export that failed
+        log = export_settings["log"]
+        scene = bpy.context.scene
+        self.ao_colour = getattr(getattr(scene, "shprt", None), "export_ao_colour", True)
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        baked = {}
+        for obj in scene.objects:
+            if obj.type == 'MESH' and METADATA_KEY in obj.data and "SHPRT_T0" in obj.data.attributes:
+                baked.setdefault(obj.data.name, []).append(obj)
+        if not baked:
+            return
+        if not export_settings.get("gltf_attributes", False):
+            export_settings["gltf_attributes"] = True
+            warn(log, "shprt: turned on 'Attributes' so that the PRT data is exported")
+        if export_settings.get("gltf_all_vertex_colors", False):
+            # Otherwise every SHPRT_* color attribute is written again as a clamped COLOR_n.
+            export_settings["gltf_all_vertex_colors"] = False
+            warn(log, "shprt: 'export all vertex colors' is off for this export, so that shprt's signed "
+                      "data is not written again as clamped COLOR_n; colors used by materials still export")
+        bpy.app.timers.register(_cleanup_timer, first_interval=0.0)
+        for mesh_name, objects in baked.items():
+            mesh = bpy.data.meshes[mesh_name]
+            metadata = mesh[METADATA_KEY].to_dict()
+            reason = stale_reason(objects[0], metadata, depsgraph)
+            if not reason:
+                foreign = foreign_helper_names(mesh)
+                if foreign:
+                    reason = (f"it already has attributes named {', '.join(foreign)} that shprt did not add "
+                              f"(from an imported glTF?); rename or remove them")
+            if reason:
+                warn(log, f"shprt: mesh '{mesh_name}' exported without PRT data: {reason}; bake it again")
+                continue
+            domain = mesh.attributes["SHPRT_T0"].domain
+            self.extras_by_mesh[mesh_name] = prepare_mesh(mesh, domain, metadata, self.ao_colour)
+        light = stored_light(scene)
+        if light is not None:
+            bands = int(round(np.sqrt(light.shape[0])))
+            self.light = (sh_rotation_matrix(BLENDER_TO_GLTF, bands) @ light).tolist()
+
+    def gather_attribute_change(self, attribute, data, is_normalized, export_settings):
+        if attribute.startswith(HELPER_PREFIX + "Q"):
+            data["data"] = np.rint(data["data"]).astype(np.uint8)
+            data["component_type"] = UNSIGNED_BYTE
+            data["normalized"] = False
+
+    def gather_mesh_hook(self, gltf_mesh, blender_mesh, blender_object, vertex_groups, modifiers,
+                         materials, export_settings):
+        extras = self._extras_for(blender_mesh)
+        if extras is None:
+            if METADATA_KEY in blender_mesh and "SHPRT_T0" in blender_mesh.attributes and gltf_mesh.extras:
+                # A baked mesh left out (stale): export_extras copied its Blender-side bake
+                # metadata into extras.shprt, which would describe data the file lacks.
+                gltf_mesh.extras = {k: v for k, v in gltf_mesh.extras.items() if k != METADATA_KEY} or None
+            return
+        gltf_mesh.extras = dict(gltf_mesh.extras or {}, shprt=extras)
+        for primitive in gltf_mesh.primitives:
+            attributes = primitive.attributes
+            ao = attributes.pop(HELPER_PREFIX + "AO", None)
+            if ao is not None and self.ao_colour and "COLOR_0" not in attributes:
+                attributes["COLOR_0"] = ao
+
+    def _extras_for(self, blender_mesh):
+        # The exporter's evaluated copy (modifiers applied) keeps the original mesh's name.
+        # No looser match: 'ball.001' (say, an imported shprt glb) is not 'ball'.
+        for name in (blender_mesh.name, getattr(blender_mesh.original, "name", None)):
+            if name in self.extras_by_mesh:
+                return self.extras_by_mesh[name]
+        return None
+
+    def gather_scene_hook(self, gltf_scene, blender_scene, export_settings):
+        if self.light is not None:
+            gltf_scene.extras = dict(gltf_scene.extras or {}, shprt_light=self.light)
+
+    def gather_gltf_extensions_hook(self, gltf, export_settings):
+        # Everything is gathered and the buffer built: the file has not been written yet.
+        remove_helpers()
+
+    def post_export_hook(self, export_settings):
+        remove_helpers()

@@ -1,0 +1,160 @@
+"""The "SHPRT Preview" node group: PRT shading in the viewport from the baked attributes.
+
+E = sum_k L_k T_k (interface.md), and the preview shows E / pi times the base
+colour, which is what a diffuse surface under the light reflects. The light's
+coefficients are values inside the group ("SHPRT L0" ...), refreshed by
+:func:`update_preview_light` whenever the light is projected again (preview_live.py
+does it when the world changes or rotates); the transfer comes from the mesh's
+SHPRT_T* attributes through Attribute nodes, so one group serves every baked mesh.
+
+The group also reads SHPRT_D* (the decoded transfer of a quantized method) and
+shows, by the scene's ``preview_mode``: the float shading, the decoded shading, or
+|decoded - float| x 10, so a user sees what a method costs.
+"""
+
+import math
+
+import bpy
+
+from ..scene.attributes import transfer_attribute_names
+
+GROUP_NAME = "SHPRT Preview"
+MATERIAL_NAME = "SHPRT Preview"
+PREVIEW_BANDS = 3
+DIFFERENCE_GAIN = 10.0
+MODE_NODES = {"DECODED": "SHPRT Show Decoded", "DIFFERENCE": "SHPRT Show Difference"}
+
+
+def _light_node_name(k):
+    return f"SHPRT L{k}"
+
+
+def _vector_math(nodes, operation, x, y):
+    node = nodes.new('ShaderNodeVectorMath')
+    node.operation = operation
+    node.location = (x, y)
+    return node
+
+
+def _irradiance_sum(group, prefix, lights, x, y):
+    """Nodes summing L_k * T_k over the 9 coefficients of attributes ``prefix``0..2; returns the sum node."""
+    nodes, links = group.nodes, group.links
+    total = None
+    for j, name in enumerate(transfer_attribute_names(PREVIEW_BANDS)):
+        attribute = nodes.new('ShaderNodeAttribute')
+        attribute.attribute_type = 'GEOMETRY'
+        attribute.attribute_name = prefix + name[len("SHPRT_T"):]
+        attribute.location = (x, y - 220 * j)
+        separate = nodes.new('ShaderNodeSeparateColor')
+        separate.location = (x + 200, y - 220 * j)
+        links.new(attribute.outputs["Color"], separate.inputs["Color"])
+        for c in range(3):
+            k = 3 * j + c
+            scaled = _vector_math(nodes, 'SCALE', x + 600, y - 75 * k)
+            links.new(lights[k].outputs["Vector"], scaled.inputs[0])
+            links.new(separate.outputs[c], scaled.inputs["Scale"])
+            if total is None:
+                total = scaled
+            else:
+                add = _vector_math(nodes, 'ADD', x + 800, y - 75 * k)
+                links.new(total.outputs["Vector"], add.inputs[0])
+                links.new(scaled.outputs["Vector"], add.inputs[1])
+                total = add
+    return total
+
+
+def ensure_preview_group():
+    """The node group (created on first use): Base Color in; Color (E/pi * base) and Irradiance out."""
+    group = bpy.data.node_groups.get(GROUP_NAME)
+    if group is not None:
+        return group
+    group = bpy.data.node_groups.new(GROUP_NAME, 'ShaderNodeTree')
+    group.interface.new_socket("Base Color", in_out='INPUT', socket_type='NodeSocketColor')
+    group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
+    group.interface.new_socket("Irradiance", in_out='OUTPUT', socket_type='NodeSocketColor')
+    group.interface.items_tree["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    nodes, links = group.nodes, group.links
+    inputs, outputs = nodes.new('NodeGroupInput'), nodes.new('NodeGroupOutput')
+    lights = []
+    for k in range(PREVIEW_BANDS * PREVIEW_BANDS):
+        light = nodes.new('ShaderNodeCombineXYZ')
+        light.name = light.label = _light_node_name(k)
+        light.location = (-1400, -75 * k)
+        lights.append(light)
+    shown = {}
+    for name in MODE_NODES.values():
+        value = nodes.new('ShaderNodeValue')
+        value.name = value.label = name
+        value.outputs[0].default_value = 0.0
+        shown[name] = value
+    floated = _irradiance_sum(group, "SHPRT_T", lights, -1200, 0)
+    decoded = _irradiance_sum(group, "SHPRT_D", lights, -1200, -800)
+    # mix(E_float, E_decoded, show_decoded), then mix with |E_d - E_f| * gain by show_difference.
+    pick = nodes.new('ShaderNodeMix')
+    pick.data_type = 'VECTOR'
+    links.new(shown[MODE_NODES["DECODED"]].outputs[0], pick.inputs[0])
+    links.new(floated.outputs["Vector"], pick.inputs[4])
+    links.new(decoded.outputs["Vector"], pick.inputs[5])
+    difference = _vector_math(nodes, 'SUBTRACT', -100, -400)
+    links.new(decoded.outputs["Vector"], difference.inputs[0])
+    links.new(floated.outputs["Vector"], difference.inputs[1])
+    magnitude = _vector_math(nodes, 'ABSOLUTE', 50, -400)
+    links.new(difference.outputs["Vector"], magnitude.inputs[0])
+    gained = _vector_math(nodes, 'SCALE', 200, -400)
+    gained.inputs["Scale"].default_value = DIFFERENCE_GAIN
+    links.new(magnitude.outputs["Vector"], gained.inputs[0])
+    choose = nodes.new('ShaderNodeMix')
+    choose.data_type = 'VECTOR'
+    links.new(shown[MODE_NODES["DIFFERENCE"]].outputs[0], choose.inputs[0])
+    links.new(pick.outputs[1], choose.inputs[4])
+    links.new(gained.outputs["Vector"], choose.inputs[5])
+    over_pi = _vector_math(nodes, 'SCALE', 400, 0)
+    over_pi.inputs["Scale"].default_value = 1.0 / math.pi
+    links.new(choose.outputs[1], over_pi.inputs[0])
+    shaded = _vector_math(nodes, 'MULTIPLY', 600, 0)
+    links.new(over_pi.outputs["Vector"], shaded.inputs[0])
+    links.new(inputs.outputs["Base Color"], shaded.inputs[1])
+    links.new(shaded.outputs["Vector"], outputs.inputs["Color"])
+    links.new(choose.outputs[1], outputs.inputs["Irradiance"])
+    inputs.location, outputs.location = (-1700, 300), (800, 0)
+    return group
+
+
+def update_preview_light(coefficients):
+    """Write (>= 9, 3) light coefficients into the group's light nodes (extra bands are ignored)."""
+    group = ensure_preview_group()
+    for k in range(PREVIEW_BANDS * PREVIEW_BANDS):
+        node = group.nodes[_light_node_name(k)]
+        value = coefficients[k] if k < len(coefficients) else (0.0, 0.0, 0.0)
+        for c in range(3):
+            node.inputs[c].default_value = float(value[c])
+
+
+def set_preview_mode(mode):
+    """'FLOAT', 'DECODED' or 'DIFFERENCE' (the scene setting's values)."""
+    group = bpy.data.node_groups.get(GROUP_NAME)
+    if group is None:
+        return
+    for key, name in MODE_NODES.items():
+        group.nodes[name].outputs[0].default_value = 1.0 if mode == key else 0.0
+    if mode == "DIFFERENCE":
+        group.nodes[MODE_NODES["DECODED"]].outputs[0].default_value = 1.0
+
+
+def preview_material(base_color=(0.8, 0.8, 0.8)):
+    """A material that emits the PRT shading (so any render engine shows exactly E/pi * base)."""
+    material = bpy.data.materials.get(MATERIAL_NAME)
+    if material is None:
+        material = bpy.data.materials.new(MATERIAL_NAME)
+        material.use_nodes = True
+        nodes, links = material.node_tree.nodes, material.node_tree.links
+        nodes.clear()
+        group = nodes.new('ShaderNodeGroup')
+        group.node_tree = ensure_preview_group()
+        group.inputs["Base Color"].default_value = (*base_color, 1.0)
+        emission = nodes.new('ShaderNodeEmission')
+        output = nodes.new('ShaderNodeOutputMaterial')
+        links.new(group.outputs["Color"], emission.inputs["Color"])
+        links.new(emission.outputs["Emission"], output.inputs["Surface"])
+        group.location, emission.location, output.location = (-300, 0), (0, 0), (250, 0)
+    return material

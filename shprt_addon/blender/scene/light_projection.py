@@ -1,0 +1,31 @@
+"""One entry point for "project the light this scene's settings name" (UI and CLI)."""
+
+from ...core.sh.convolution import apply_window, irradiance_range
+from .world_reader import project_hdri_file, project_world
+
+WINDOW_NAMES = {'NONE': "none", 'HANNING': "hanning", 'LANCZOS': "lanczos"}
+
+
+def project_scene_light(scene, bands=None, source=None, hdri_path=None, window=None):
+    """Project the light named by ``scene.shprt`` (or the arguments that override it).
+
+    Returns (light, windowed_coefficients, report) where ``light`` is the WorldLight,
+    ``windowed_coefficients`` (bands**2, 3) is what gets stored and shaded with, and
+    ``report`` a dict with the irradiance range before and after the window.
+    """
+    settings = scene.shprt
+    bands = settings.bands if bands is None else bands
+    source = settings.light_source if source is None else source
+    hdri_path = settings.hdri_path if hdri_path is None else hdri_path
+    window = WINDOW_NAMES[settings.window if window is None else window.upper()]
+    if source == 'HDRI':
+        light = project_hdri_file(hdri_path, bands)
+    else:
+        light = project_world(scene, bands, settings.world_render_width)
+    windowed = apply_window(light.coefficients, window)
+    report = {
+        "window": window,
+        "irradiance_range": irradiance_range(light.coefficients),
+        "windowed_irradiance_range": irradiance_range(light.coefficients, window),
+    }
+    return light, windowed, report

@@ -1,0 +1,268 @@
+"""Operators of the add-on: project the world, bake (modal), clear, export glTF, presets."""
+
+import bpy
+
+from ..scene.light_projection import project_scene_light
+from ..scene.light_store import store_light
+from ..scene.world_reader import WorldError
+
+
+class SHPRT_OT_project_world(bpy.types.Operator):
+    """Project the scene's world (or the HDRI file in the settings) into SH light coefficients"""
+
+    bl_idname = "shprt.project_world"
+    bl_label = "Project World"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None
+
+    def execute(self, context):
+        scene = context.scene
+        try:
+            light, windowed, report = project_scene_light(scene)
+        except (WorldError, ValueError) as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        low = report["windowed_irradiance_range"]["min_luminance"]
+        store_light(scene, windowed, light.origin, low)
+        from ..preview.material import update_preview_light
+        update_preview_light(windowed)
+        for note in light.notes:
+            self.report({'WARNING'}, note)
+        if low < 0:
+            self.report({'WARNING'}, f"the {scene.shprt.bands}-band light rings: its irradiance "
+                                     f"goes down to {low:.4g}; try a deringing window")
+        self.report({'INFO'}, f"projected {light.origin} to {scene.shprt.bands} bands")
+        return {'FINISHED'}
+
+
+
+def scene_settings(scene):
+    """(TransferSettings, CompressionSettings) from ``scene.shprt``; ValueError for bad values."""
+    from ...core.codec.compression import CompressionSettings
+    from ...core.bake.transfer import TransferSettings
+    s = scene.shprt
+    transfer = TransferSettings(bands=s.bands, rays=s.rays, sampler=s.sampler.lower(), seed=s.seed)
+    method = {'FLOAT': "float", 'AUTO': "auto"}.get(s.method, s.method)
+    compression = CompressionSettings(method, s.quantizer.lower(), int(s.budget))
+    compression.check_bands(s.bands)
+    return transfer, compression
+
+
+def bake_summary(result):
+    """One report line: objects, rays, time, rays/s and, for a quantized method, the worst error figures."""
+    line = (f"baked {len(result.objects)} object(s): {result.rays:,} rays in {result.seconds:.2f} s "
+            f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")
+    quantized = [o for o in result.objects if o.errors]
+    if quantized:
+        psnr = min(o.errors["coefficient_psnr"] for o in quantized)
+        line += f"; coefficient PSNR >= {psnr:.1f} dB"
+        shaded = [o.errors["shaded_rms_percent"] for o in quantized if o.errors["shaded_rms_percent"] is not None]
+        if shaded:
+            line += f", shaded RMS <= {max(shaded):.2f}%"
+    return line
+
+
+class SHPRT_OT_bake(bpy.types.Operator):
+    """Bake SH transfer of the selected mesh objects, as one group that shadows itself (ESC cancels)"""
+
+    bl_idname = "shprt.bake"
+    bl_label = "Bake Selected"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    make_single_user: bpy.props.BoolProperty(
+        name="Make Single User",
+        description="Give objects that share a mesh their own copy, so that each can hold its own transfer",
+        default=False)
+    apply_modifiers: bpy.props.BoolProperty(
+        name="Apply Modifiers",
+        description="Apply modifiers that change the topology of baked objects before baking",
+        default=False)
+
+    #: Seconds between the modal operator's looks at the worker thread.
+    TIMER_INTERVAL = 0.1
+
+    @classmethod
+    def poll(cls, context):
+        return any(o.type == 'MESH' for o in context.selected_objects)
+
+    def _job(self, context):
+        from ..bake.bake_job import BakeJob
+        from ..scene.light_store import stored_light
+        transfer, compression = scene_settings(context.scene)
+        objects = [o for o in context.selected_objects if o.type == 'MESH']
+        return BakeJob(objects, context.evaluated_depsgraph_get(), transfer, context.scene.shprt.occluders,
+                       self.make_single_user, self.apply_modifiers, compression=compression,
+                       light=stored_light(context.scene))
+
+    def _finish(self, job):
+        result = job.finish()
+        for note in result.notes:
+            self.report({'WARNING'}, note)
+        self.report({'INFO'}, bake_summary(result))
+        return {'FINISHED'}
+
+    def execute(self, context):
+        """Bake at once (scripts and background mode)."""
+        from ...core.bake.transfer import BakeCancelled
+        from ..scene.bake_inputs import BakeInputError
+        try:
+            job = self._job(context)
+        except (BakeInputError, ValueError) as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        wm = context.window_manager
+        wm.progress_begin(0, 1000)
+        try:
+            job.run(progress=lambda done, total: wm.progress_update(int(1000 * done / max(total, 1))))
+            return self._finish(job)
+        except (ValueError, FloatingPointError) as error:
+            job.discard()
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        except BakeCancelled:
+            job.discard()
+            self.report({'WARNING'}, "bake cancelled; nothing was changed")
+            return {'CANCELLED'}
+        finally:
+            wm.progress_end()
+
+    def invoke(self, context, event):
+        """Bake in a worker thread and stay responsive: progress, time left, ESC to cancel."""
+        import threading
+        import time
+        from ..scene.bake_inputs import BakeInputError
+        try:
+            self.job = self._job(context)
+        except (BakeInputError, ValueError) as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        self.done, self.total, self.error = 0, max(self.job.total_points, 1), None
+        self.cancel_requested = False
+        self.started = time.perf_counter()
+
+        def work():
+            try:
+                self.job.run(progress=self._progress, should_cancel=lambda: self.cancel_requested)
+            except BaseException as error:          # handed to the main thread
+                self.error = error
+
+        self.thread = threading.Thread(target=work, name="shprt bake", daemon=True)
+        self.thread.start()
+        wm = context.window_manager
+        wm.progress_begin(0, 1000)
+        self.timer = wm.event_timer_add(self.TIMER_INTERVAL, window=context.window)
+        wm.modal_handler_add(self)
+        return {'RUNNING_MODAL'}
+
+    def _progress(self, done, total):
+        self.done, self.total = done, max(total, 1)
+
+    def _status(self, context):
+        import time
+        fraction = self.done / self.total
+        elapsed = time.perf_counter() - self.started
+        left = f", about {elapsed * (1 - fraction) / fraction:.0f} s left" if fraction > 0.02 else ""
+        text = f"SH PRT bake: {100 * fraction:.0f}%{left} (Esc to cancel)"
+        if context.workspace is not None:
+            context.workspace.status_text_set(text)
+        context.window_manager.progress_update(int(1000 * fraction))
+
+    def _cleanup(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self.timer)
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        from ...core.bake.transfer import BakeCancelled
+        if event.type == 'ESC' and not self.cancel_requested:
+            self.cancel_requested = True          # the worker stops at its next block
+        if event.type != 'TIMER':
+            # Other events are held, not passed on: the scene must not change under the worker.
+            return {'RUNNING_MODAL'}
+        if self.thread.is_alive():
+            self._status(context)
+            return {'RUNNING_MODAL'}
+        self._cleanup(context)
+        if self.error is not None:
+            self.job.discard()
+            if isinstance(self.error, BakeCancelled):
+                self.report({'WARNING'}, "bake cancelled; nothing was changed")
+            else:
+                self.report({'ERROR'}, str(self.error))
+            return {'CANCELLED'}
+        try:
+            return self._finish(self.job)
+        except (ValueError, FloatingPointError) as error:
+            self.job.discard()
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+
+
+class SHPRT_OT_clear(bpy.types.Operator):
+    """Remove this add-on's attributes and bake metadata from the selected meshes"""
+
+    bl_idname = "shprt.clear"
+    bl_label = "Clear"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return any(o.type == 'MESH' for o in context.selected_objects)
+
+    def execute(self, context):
+        from ..scene.attributes import clear_bake
+        meshes = {o.data for o in context.selected_objects if o.type == 'MESH'}
+        removed = sum(clear_bake(mesh) for mesh in meshes)
+        self.report({'INFO'}, f"removed {removed} attribute(s) from {len(meshes)} mesh(es)")
+        return {'FINISHED'}
+
+
+class SHPRT_OT_export_gltf(bpy.types.Operator):
+    """Export the scene as glTF with the PRT data (Blender's exporter, with Attributes on)"""
+
+    bl_idname = "shprt.export_gltf"
+    bl_label = "Export glTF"
+    bl_options = {'REGISTER'}
+
+    def execute(self, context):
+        return bpy.ops.export_scene.gltf('INVOKE_DEFAULT', export_attributes=True, export_apply=True)
+
+
+#: Presets from fast preview to final quality: (bands, rays, method).
+PRESETS = {
+    'PREVIEW': (3, 32, 'FLOAT'),
+    'DRAFT': (3, 128, 'FLOAT'),
+    'PRODUCTION': (3, 256, 'M3'),
+    'FINAL': (3, 1024, 'M1'),
+    'MOBILE': (3, 256, 'M4'),
+}
+
+
+class SHPRT_OT_apply_preset(bpy.types.Operator):
+    """Set bands, rays and method for a quality level"""
+
+    bl_idname = "shprt.apply_preset"
+    bl_label = "Apply Preset"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    preset: bpy.props.EnumProperty(
+        name="Preset", description="Quality level",
+        items=[('PREVIEW', "Preview", "32 rays, float: seconds, noisy"),
+               ('DRAFT', "Draft", "128 rays, float"),
+               ('PRODUCTION', "Production", "256 rays, M3 (6 bytes per vertex)"),
+               ('FINAL', "Final", "1024 rays, M1 (9 bytes per vertex)"),
+               ('MOBILE', "Mobile", "256 rays, M4 (4 bytes per vertex)")],
+        default='PRODUCTION')
+
+    def execute(self, context):
+        s = context.scene.shprt
+        s.bands, s.rays, s.method = PRESETS[self.preset]
+        return {'FINISHED'}
+
+
+classes = (SHPRT_OT_project_world, SHPRT_OT_bake, SHPRT_OT_clear, SHPRT_OT_export_gltf, SHPRT_OT_apply_preset)

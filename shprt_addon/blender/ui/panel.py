@@ -1,0 +1,96 @@
+"""The sidebar panel (View3D > Sidebar > SH PRT): light, bake, storage, preview, export, per-object figures."""
+
+import bpy
+
+from ..scene.attributes import METADATA_KEY
+
+
+def bake_status(obj):
+    """(metadata dict or None, stale reason or '') of an object's bake, for the panel."""
+    if obj is None or obj.type != 'MESH' or METADATA_KEY not in obj.data:
+        return None, ""
+    from ..preview.live import stale_reason_cached
+    return obj.data[METADATA_KEY].to_dict(), stale_reason_cached(obj)
+
+
+class SHPRT_PT_main(bpy.types.Panel):
+    bl_label = "SH PRT"
+    bl_idname = "SHPRT_PT_main"
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "SH PRT"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.shprt
+        layout.operator_menu_enum("shprt.apply_preset", "preset", text="Presets", icon='PRESET')
+
+        box = layout.box()
+        box.label(text="Light", icon='WORLD')
+        box.prop(settings, "light_source")
+        if settings.light_source == 'HDRI':
+            box.prop(settings, "hdri_path")
+        box.prop(settings, "bands")
+        box.prop(settings, "window")
+        box.prop(settings, "live_light")
+        box.operator("shprt.project_world", icon='WORLD_DATA')
+        if settings.light_bands:
+            col = box.column(align=True)
+            col.label(text=f"{settings.light_bands} bands: {settings.light_origin}")
+            if settings.light_min_irradiance < 0:
+                col.label(text=f"Rings: irradiance down to {settings.light_min_irradiance:.3g}", icon='ERROR')
+
+        box = layout.box()
+        box.label(text="Bake", icon='RENDER_STILL')
+        box.prop(settings, "rays")
+        box.prop(settings, "sampler")
+        box.prop(settings, "seed")
+        box.prop(settings, "occluders")
+        box.prop(settings, "method")
+        if settings.method in {'M1', 'M2', 'M3', 'M4'}:
+            box.prop(settings, "quantizer")
+        elif settings.method == 'AUTO':
+            box.prop(settings, "budget")
+        row = box.row(align=True)
+        row.operator("shprt.bake", icon='RENDER_STILL')
+        row.operator("shprt.clear", icon='X')
+
+        box = layout.box()
+        box.label(text="Preview and Export", icon='SHADING_RENDERED')
+        box.prop(settings, "preview_mode")
+        box.prop(settings, "export_ao_colour")
+        box.operator("shprt.export_gltf", icon='EXPORT')
+
+        self.draw_object(layout, context.active_object)
+
+    def draw_object(self, layout, obj):
+        metadata, stale = bake_status(obj)
+        box = layout.box()
+        if metadata is None:
+            box.label(text="Active object: not baked", icon='INFO')
+            return
+        box.label(text=f"{obj.name}: {len(obj.data.vertices):,} vertices", icon='MESH_DATA')
+        col = box.column(align=True)
+        col.label(text=f"{metadata.get('bands')} bands, {metadata.get('rays')} rays, {metadata.get('sampler')}, "
+                       f"{metadata.get('domain', '').lower()}")
+        codec = metadata.get("codec")
+        if codec:
+            bits = sum(codec["bits"])
+            col.label(text=f"{codec['method']}: {-(-bits // 8)} bytes per vertex ({bits} bits)")
+            errors = metadata.get("errors", {})
+            if errors:
+                psnr = errors.get("coefficient_psnr")
+                col.label(text=f"Coefficient PSNR {psnr:.1f} dB" if psnr is not None else "Exact")
+                if errors.get("shaded_rms_percent") is not None:
+                    col.label(text=f"Shaded RMS {errors['shaded_rms_percent']:.2f}%, "
+                                   f"max {errors['shaded_max_percent']:.2f}%")
+        else:
+            col.label(text=f"Float: {4 * metadata.get('bands', 3) ** 2} bytes per vertex")
+        col.label(text=f"Baked {metadata.get('baked_at', '?')}")
+        if stale:
+            col.label(text=f"Stale: {stale}", icon='ERROR')
+
+
+classes = (SHPRT_PT_main,)

@@ -1,0 +1,133 @@
+"""The add-on's settings and stored light, a PropertyGroup at ``scene.shprt``."""
+
+import bpy
+
+from ...core.bands import MAX_BANDS
+from ...core.sampling.hemisphere import SAMPLERS
+from ...core.bake.transfer import MAX_RAYS
+from ..scene.light_store import LIGHT_ROWS
+
+SAMPLER_DESCRIPTIONS = {
+    "fibonacci": ("Fibonacci", "One fixed low-discrepancy set, turned per vertex: the fastest and most accurate"),
+    "stratified": ("Stratified", "A jittered grid per vertex, as in the seed's stratified2D"),
+    "sobol": ("Sobol", "An Owen-scrambled Sobol set per vertex"),
+}
+
+#: The stored light holds up to MAX_BANDS bands: (bands**2, RGB).
+
+
+class SHPRT_PG_settings(bpy.types.PropertyGroup):
+    """Settings of shprt for one scene, and the light last projected from its world."""
+
+    bands: bpy.props.IntProperty(
+        name="Bands",
+        description="SH bands (the seed's 'order'): 3 bands are 9 coefficients per colour",
+        default=3, min=1, max=MAX_BANDS)
+    light_source: bpy.props.EnumProperty(
+        name="Light",
+        description="Where the light coefficients come from",
+        items=[('WORLD', "World", "Project the scene's world"),
+               ('HDRI', "HDRI File", "Project an equirect image file, as a world with default mapping")],
+        default='WORLD')
+    hdri_path: bpy.props.StringProperty(
+        name="HDRI",
+        description="Equirect environment image used when the light source is an HDRI file",
+        subtype='FILE_PATH', default="")
+    window: bpy.props.EnumProperty(
+        name="Deringing",
+        description="Window applied per band to tame the ringing of bright, small lights",
+        items=[('NONE', "None", "Keep the coefficients as projected"),
+               ('HANNING', "Hanning", "(1 + cos(pi l / w)) / 2, w = bands + 1"),
+               ('LANCZOS', "Lanczos", "sinc(pi l / w), w = bands + 1")],
+        default='NONE')
+    world_render_width: bpy.props.IntProperty(
+        name="World Render Width",
+        description="Width of the equirect render used for worlds that are not a plain "
+                    "environment image (sky textures, mixes); the height is half of it",
+        default=256, min=16, max=8192)
+
+    rays: bpy.props.IntProperty(
+        name="Rays",
+        description="Shadow rays per vertex; error falls roughly as 1 / rays^0.75 with the Fibonacci sampler",
+        default=256, min=1, max=MAX_RAYS, soft_max=4096)
+    sampler: bpy.props.EnumProperty(
+        name="Sampler", description="How ray directions are chosen",
+        items=[(name.upper(), *SAMPLER_DESCRIPTIONS[name]) for name in SAMPLERS],
+        default='FIBONACCI')
+    seed: bpy.props.IntProperty(
+        name="Seed", description="Random seed: the same seed gives bit-identical bakes",
+        default=0, min=0)
+    occluders: bpy.props.PointerProperty(
+        name="Occluders", type=bpy.types.Collection,
+        description="Objects that cast shadows on the baked objects but are not baked themselves")
+
+    method: bpy.props.EnumProperty(
+        name="Method",
+        description="How the transfer is stored per vertex",
+        items=[('FLOAT', "Float", "36 bytes: the float coefficients only"),
+               ('M1', "M1 (9 bytes)", "8 bits per coefficient, scale-bias (the seed's Method 1)"),
+               ('M2', "M2 (6 bytes)", "8; 6,6,6; 6,4,4,4,4 bits (the seed's Method 2)"),
+               ('M3', "M3 (6 bytes)", "M2's bits with Lloyd-Max levels on the four 4-bit terms"),
+               ('M4', "M4 (4 bytes)", "5; 4,4,4; 3,3,3,3,3 bits (the seed's Method 4)"),
+               ('AUTO', "Automatic", "Bits per coefficient chosen per mesh for the budget")],
+        default='FLOAT')
+    quantizer: bpy.props.EnumProperty(
+        name="Quantizer",
+        description="Uniform quantizer of M1-M4",
+        items=[('MIDRISE', "Mid-rise", "2^b - 1 steps; the range's ends (and the DC level) are exact"),
+               ('MIDTREAD', "Mid-tread", "2^b bins reconstructed at their centres")],
+        default='MIDRISE')
+    budget: bpy.props.EnumProperty(
+        name="Budget",
+        description="Bits per vertex of the automatic method",
+        items=[('32', "32 bits", "4 bytes per vertex"), ('48', "48 bits", "6 bytes per vertex"),
+               ('64', "64 bits", "8 bytes per vertex")],
+        default='48')
+    preview_mode: bpy.props.EnumProperty(
+        name="Preview",
+        description="What the SHPRT Preview material shows",
+        items=[('FLOAT', "Float", "Shading from the float transfer"),
+               ('DECODED', "Decoded", "Shading from the quantized method's decoded transfer"),
+               ('DIFFERENCE', "Difference x10", "How far the decoded shading is from the float shading, x10")],
+        default='FLOAT', update=lambda self, context: _preview_mode_changed(self, context))
+    live_light: bpy.props.BoolProperty(
+        name="Live Light",
+        description="Project the world again when it changes or rotates (direct worlds only; sky textures "
+                    "and other rendered worlds need Project World)",
+        default=True)
+    export_ao_colour: bpy.props.BoolProperty(
+        name="AO as COLOR_0",
+        description="glTF export: write the ambient occlusion as COLOR_0, so that plain glTF viewers show something",
+        default=True)
+
+    # The stored light (read and written by light_store.py).
+    light_bands: bpy.props.IntProperty(
+        name="Light Bands", description="Bands of the stored light; 0 when none is stored",
+        default=0, min=0, max=MAX_BANDS)
+    light_coefficients: bpy.props.FloatVectorProperty(
+        name="Light Coefficients",
+        description="SH light coefficients (rows k = l(l+1)+m, RGB), Blender frame",
+        size=(LIGHT_ROWS, 3), default=[(0.0, 0.0, 0.0)] * LIGHT_ROWS)
+    light_origin: bpy.props.StringProperty(
+        name="Light Origin", description="What the stored light was projected from, and how",
+        default="")
+    light_min_irradiance: bpy.props.FloatProperty(
+        name="Minimum Irradiance",
+        description="Lowest luminance of the stored light's irradiance over the sphere; "
+                    "negative means ringing", default=0.0)
+
+
+def _preview_mode_changed(settings, context):
+    from ..preview.material import set_preview_mode
+    set_preview_mode(settings.preview_mode)
+
+
+classes = (SHPRT_PG_settings,)
+
+
+def register():
+    bpy.types.Scene.shprt = bpy.props.PointerProperty(type=SHPRT_PG_settings)
+
+
+def unregister():
+    del bpy.types.Scene.shprt

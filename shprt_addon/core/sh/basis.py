@@ -1,0 +1,84 @@
+"""Real SH basis evaluation at directions (the fast path). No bpy use.
+
+Closed forms for bands <= 3 (the constants of interface.md, each with its closed
+form), falling back to the Legendre recurrence of :mod:`sh_legendre` above that.
+The tests hold the two together.
+"""
+
+import math
+
+import numpy as np
+
+from ..bands import bands_from_n_coeffs, check_bands
+from .legendre import sh_basis_by_recurrence
+
+Y00 = 0.5 / math.sqrt(math.pi)              # 0.282095  = 1/(2 sqrt(pi))
+Y1 = math.sqrt(3.0 / (4.0 * math.pi))       # 0.488603  = sqrt(3/(4 pi)) * (y, z, x)
+Y2_XY = math.sqrt(15.0 / (4.0 * math.pi))   # 1.092548  = sqrt(15/(4 pi)) * (xy, yz, xz)
+Y20 = math.sqrt(5.0 / (16.0 * math.pi))     # 0.315392  = sqrt(5/(16 pi)) * (3 z^2 - 1)
+Y22 = math.sqrt(15.0 / (16.0 * math.pi))    # 0.546274  = sqrt(15/(16 pi)) * (x^2 - y^2)
+
+def normalise_directions(directions, dtype=np.float64):
+    """Unit vectors from (n, 3) directions of any non-zero finite length.
+
+    Denormal inputs are rescaled before normalising so that their squares do not
+    underflow to zero. Raises ValueError for zero, NaN or Inf directions.
+    Returns (n, 3) array of ``dtype``.
+    """
+    d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    if not np.all(np.isfinite(d)):
+        raise ValueError("directions contain NaN or Inf")
+    biggest = np.max(np.abs(d), axis=1, keepdims=True)
+    if np.any(biggest == 0):
+        raise ValueError("directions contain a zero vector, which has no direction")
+    scaled = d / np.where(biggest > 0, biggest, 1.0)   # now max |component| == 1
+    return (scaled / np.linalg.norm(scaled, axis=1, keepdims=True)).astype(dtype, copy=False)
+
+
+def sh_basis(directions, bands, dtype=np.float64):
+    """Real orthonormal SH basis at unit directions.
+
+    Parameters
+    ----------
+    directions : (n, 3) float, unit vectors in Blender's frame (Z up). Not normalised
+        here: call :func:`normalise_directions` first when unsure.
+    bands : int, 1..MAX_BANDS.
+    dtype : float32 or float64, the dtype of the arithmetic and the result.
+    Returns
+    -------
+    (n, bands**2) array of ``dtype``, column k = l(l+1) + m.
+    """
+    bands = check_bands(bands)
+    d = np.asarray(directions, dtype=dtype).reshape(-1, 3)
+    if bands > 3:
+        return sh_basis_by_recurrence(d, bands).astype(dtype, copy=False)
+    x, y, z = d[:, 0], d[:, 1], d[:, 2]
+    out = np.empty((d.shape[0], bands * bands), dtype=dtype)
+    out[:, 0] = Y00
+    if bands >= 2:
+        out[:, 1] = Y1 * y
+        out[:, 2] = Y1 * z
+        out[:, 3] = Y1 * x
+    if bands >= 3:
+        out[:, 4] = Y2_XY * x * y
+        out[:, 5] = Y2_XY * y * z
+        out[:, 6] = Y20 * (3.0 * z * z - 1.0)
+        out[:, 7] = Y2_XY * x * z
+        out[:, 8] = Y22 * (x * x - y * y)
+    return out
+
+
+def evaluate_sh(coefficients, directions):
+    """Value of an SH expansion at unit directions.
+
+    Parameters
+    ----------
+    coefficients : (bands**2,) or (bands**2, c) float, e.g. c = 3 for RGB.
+    directions : (n, 3) unit vectors.
+    Returns
+    -------
+    (n,) or (n, c) float64.
+    """
+    coefficients = np.asarray(coefficients, dtype=np.float64)
+    bands = bands_from_n_coeffs(coefficients.shape[0])
+    return sh_basis(directions, bands) @ coefficients

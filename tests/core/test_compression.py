@@ -358,3 +358,16 @@ def test_energy_shares_sum_to_one_and_follow_the_squares():
     assert shares.sum() == pytest.approx(1.0, rel=1e-12)
     np.testing.assert_allclose(shares, (t ** 2).sum(0) / (t ** 2).sum(), rtol=1e-12)
     assert shares[3] == pytest.approx(4 * shares[2], rel=1e-12)
+
+
+def test_negative_irradiance_share_counts_rows_with_any_negative_channel():
+    """Known answer: one of four rows goes negative in blue only, so the share is 1/4; a light
+    with L_00 alone and T_0 >= 0 gives 0."""
+    from shprt_addon.core.codec.metrics import negative_irradiance_share
+    light = np.zeros((4, 3))
+    light[0] = [1.0, 1.0, 1.0]
+    light[1] = [0.0, 0.0, 2.0]                    # only blue sees coefficient 1
+    transfer = np.array([[1.0, 0.0, 0, 0], [1.0, 0.4, 0, 0], [1.0, -0.4, 0, 0], [1.0, -0.6, 0, 0]])
+    assert negative_irradiance_share(transfer, light) == 0.25
+    assert negative_irradiance_share(np.abs(transfer[:, :1]), light) == 0.0
+    assert negative_irradiance_share(np.zeros((0, 4)), light) == 0.0

@@ -74,3 +74,18 @@ def energy_by_coefficient(transfer):
 def json_number(value):
     """inf and nan are not JSON: exact results report null (with the 'exact' flag where used)."""
     return None if value is None or not math.isfinite(value) else value
+
+
+def negative_irradiance_share(transfer, light):
+    """Share in [0, 1] of the rows of transfer (n, k) whose irradiance E = T @ L is negative in any channel.
+
+    light : (k', 3) with k' >= k (the light's first k rows are used). A truncated or
+    ringing light can make a shadowed point's reconstructed irradiance negative where the
+    unoccluded irradiance is not; shaders clamp such channels at 0, and this counts them.
+    An empty transfer has share 0.
+    """
+    t = np.asarray(transfer, dtype=np.float64)
+    if t.shape[0] == 0:
+        return 0.0
+    e = t @ np.asarray(light, dtype=np.float64)[:t.shape[1]]              # (n, 3)
+    return float(np.mean(np.any(e < 0.0, axis=1)))

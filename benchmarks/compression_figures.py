@@ -9,10 +9,10 @@ of core/codec/metrics.py:
 
 1. a table of M1-M4 (mid-rise and mid-tread) and auto32/48/64: bytes per vertex,
    coefficient PSNR, max abs error, shaded RMS % and max %, shaded PSNR, design time;
-2. the energy by coefficient (the seed's "Square Norms by Band");
+2. the energy by coefficient (Ko & Ko's "Square Norms by Band");
 3. the mid-tread gain at 4 bits: pooled PSNR of fields 5-8 of M2, mid-tread minus
-   mid-rise (the seed: about +1 dB), and M3 minus M2 there (the seed: 1.3-1.5 dB);
-4. for M1, the measures that could be the seed's "PSNR > 78 dB" (see NOTES-compression.md);
+   mid-rise (Ko & Ko: about +1 dB), and M3 minus M2 there (Ko & Ko: 1.3-1.5 dB);
+4. for M1, the measures that could be Ko & Ko's "PSNR > 78 dB" (see NOTES-compression.md);
 5. with --render, the sample scene rendered by Cycles (emission = E / pi, with the
    world behind) from float and from M1-decoded transfer, and the PSNR of the two
    images with the peak taken over the rendered image.
@@ -54,10 +54,10 @@ ARMADILLO = os.path.join(SHARED_MESHES, "armadillo_52k_cgal.off")
 CODECS = ([(f"{m} {k}", m, k, 48) for m in ("M1", "M2", "M3", "M4") for k in ("midrise", "midtread")]
           + [(f"auto{b}", "auto", "midrise", b) for b in (32, 48, 64)])
 
-#: The seed's energy shares of coefficients 0-3 ("Square Norms by Band"), percent.
+#: Ko & Ko's energy shares of coefficients 0-3 ("Square Norms by Band"), percent.
 SEED_ENERGY = [34.8, 17.1, 15.3, 17.1]
 
-#: M2's four 4-bit fields (coefficients 5-8), where the seed measured mid-tread's gain.
+#: M2's four 4-bit fields (coefficients 5-8), where Ko & Ko measured mid-tread's gain.
 FOUR_BIT_FIELDS = [5, 6, 7, 8]
 
 
@@ -138,7 +138,7 @@ def srgb_encode(linear):
 
 
 def candidate_78_measures(original, decoded, light):
-    """Measures of an M1 result that could be the seed's 78 dB (all in dB; see NOTES-compression.md)."""
+    """Measures of an M1 result that could be Ko & Ko's 78 dB (all in dB; see NOTES-compression.md)."""
     weights = luminance(np.asarray(light)[:9])
     e, e_hat = original @ weights, decoded @ weights
     peak_e = float(np.abs(e).max())
@@ -158,7 +158,7 @@ def candidate_78_measures(original, decoded, light):
         "display_8bit_linear_psnr": _display_psnr(np.round(255 * shown[0]), np.round(255 * shown[1])),
         "display_8bit_srgb_psnr": _display_psnr(np.round(255 * srgb_encode(shown[0])),
                                                 np.round(255 * srgb_encode(shown[1]))),
-        # the 4 pi the seed removed, left in the peak but not in the error: +20 log10(4 pi) = +21.98 dB
+        # the 4 pi Ko & Ko removed, left in the peak but not in the error: +20 log10(4 pi) = +21.98 dB
         "coefficient_psnr_with_4pi_peak": coefficient_errors(original, decoded)["coefficient_psnr"]
         + 20 * math.log10(4 * math.pi),
     }
@@ -218,7 +218,7 @@ def markdown(results, rays):
     lines += ["## Energy by coefficient (share of sum of T_k^2, %)", "",
               "| mesh | " + " | ".join(str(k) for k in range(9)) + " | first 4 |",
               "|---|" + "---|" * 10,
-              "| seed | " + " | ".join(f"{v:.1f}" for v in SEED_ENERGY) + " | - | - | - | - | - | 84.3 (\"85%\") |"]
+              "| Ko & Ko | " + " | ".join(f"{v:.1f}" for v in SEED_ENERGY) + " | - | - | - | - | - | 84.3 (\"85%\") |"]
     for mesh, entry in results["meshes"].items():
         shares = [100 * s for s in entry["energy_by_coefficient"]]
         lines.append(f"| {mesh} | " + " | ".join(f"{s:.1f}" for s in shares) + f" | {sum(shares[:4]):.1f} |")
@@ -231,7 +231,7 @@ def markdown(results, rays):
                      f"{entry['midtread_gain_4bit_db']:+.2f} | {four['M3 midrise']:.2f} | "
                      f"{entry['m3_gain_4bit_db']:+.2f} |")
     lines += ["", "Evenly spread values would give mid-tread 20 log10(16/15) = +0.56 dB at 4 bits.", "",
-              "## M1 (mid-rise): measures that could be the seed's \"PSNR > 78 dB\"", "",
+              "## M1 (mid-rise): measures that could be Ko & Ko's \"PSNR > 78 dB\"", "",
               "| mesh | " + " | ".join(CANDIDATE_LABELS.values()) + " |",
               "|---|" + "---|" * len(CANDIDATE_LABELS)]
     for mesh, entry in results["meshes"].items():

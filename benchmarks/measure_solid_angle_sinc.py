@@ -1,6 +1,6 @@
-"""Measure how far the seed's sinc(theta) solid-angle weight is from the exact one.
+"""Measure how far Ko & Ko's sinc(theta) solid-angle weight is from the exact one.
 
-The seed (Ko and Ko 2008, after Ramamoorthi's prefilter.c) weights a texel by
+Ko & Ko (2008, after Ramamoorthi's prefilter.c) weights a texel by
 ``2*PI/width * 2*PI/height * sinc(theta)``: the Jacobian of the angular
 ("light probe") map at the texel's centre. This script measures
 
@@ -9,7 +9,7 @@ The seed (Ko and Ko 2008, after Ramamoorthi's prefilter.c) weights a texel by
 2. on Blender's equirect map, where the same idea is (2pi/W)(pi/H) cos(elevation):
    the per-row error (exactly 1 - sinc(pi / 2H)), and
 3. the effect on real light coefficients: Blender's bundled HDRIs projected (a) the
-   seed's way, centre samples with centre-Jacobian weights, (b) centre samples with
+   paper's way, centre samples with centre-Jacobian weights, (b) centre samples with
    exact texel solid angles, and (c) shprt's exact texel integrals.
 
 Usage: .venv/bin/python benchmarks/measure_solid_angle_sinc.py   (needs bpy for 3)
@@ -42,7 +42,7 @@ def angular_map_errors(size):
     inside = r <= 1.0
     exact = np.einsum("ijab,a,b->ij", np.where(inside, jac, 0.0), weights, weights) * half * half
     rc = np.sqrt(centres[:, None] ** 2 + centres[None, :] ** 2)
-    seed = (2 * math.pi / size) ** 2 * np.sinc(rc)              # the seed's formula, np.sinc(rc) = sinc(pi rc)
+    seed = (2 * math.pi / size) ** 2 * np.sinc(rc)              # Ko & Ko's formula, np.sinc(rc) = sinc(pi rc)
     fully_inside = inside.all(axis=(2, 3))
     rel = np.abs(seed[fully_inside] / exact[fully_inside] - 1.0)
     seed_total = seed[rc <= 1.0].sum()
@@ -58,7 +58,7 @@ def bundled_hdri_effect():
     from shprt_addon.blender.scene.image_pixels import read_image_pixels
     folder = bpy.utils.system_resource('DATAFILES', path='studiolights/world')
     print("\n3. Bundled HDRIs, 3 bands: max |difference| / |L00| against exact texel integrals")
-    print(f"   {'hdri':<14} {'seed (centre, sinc weight)':>27} {'centre, exact weight':>21}")
+    print(f"   {'hdri':<14} {'paper (centre, sinc weight)':>27} {'centre, exact weight':>21}")
     for name in sorted(os.listdir(folder)):
         if not name.endswith(".exr"):
             continue
@@ -77,8 +77,8 @@ def bundled_hdri_effect():
 
 
 def main():
-    print("1. Angular map (the seed's parameterisation): seed weight vs exact texel solid angle")
-    print(f"   {'size':>6} {'max rel err':>12} {'median':>10} {'total err (seed)':>17} {'total err (exact)':>18}")
+    print("1. Angular map (Ko & Ko's parameterisation): paper's weight vs exact texel solid angle")
+    print(f"   {'size':>6} {'max rel err':>12} {'median':>10} {'total err (paper)':>17} {'total err (exact)':>18}")
     for size in (64, 256, 1024):
         mx, med, total, total_exact = angular_map_errors(size)
         print(f"   {size:>6} {mx:>12.2e} {med:>10.2e} {total:>17.2e} {total_exact:>18.2e}")

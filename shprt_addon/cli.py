@@ -1,6 +1,6 @@
 """The headless command line: ``python -m shprt_addon CMD ...`` and ``blender -b -c shprt CMD ...``.
 
-Commands and their flags follow ../shared/notes/interface.md; flags beyond it are
+Commands and their flags follow docs/INTERFACE.md; flags beyond it are
 extensions. Bad input exits with status 2 and one line on stderr.
 """
 
@@ -29,7 +29,7 @@ def _bands(text):
 
 
 class OneLineArgumentParser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line on stderr (interface.md), still exit status 2."""
+    """argparse, but a usage error is one line on stderr (docs/INTERFACE.md), still exit status 2."""
 
     def error(self, message):
         self.exit(EXIT_BAD_INPUT, f"shprt: error: {self.prog.split()[-1]}: {message}\n")
@@ -61,7 +61,7 @@ def build_parser():
     bake.add_argument("--bands", type=_bands, default=3, help="SH bands (default 3)")
     bake.add_argument("--rays", type=int, default=256, help="shadow rays per vertex (default 256)")
     bake.add_argument("--method", default="float", choices=["float", "M1", "M2", "M3", "M4", "auto"],
-                      help="storage: float, the seed's M1 (9 bytes), M2/M3 (6), M4 (4), or auto (--budget bits)")
+                      help="storage: float, Ko & Ko's M1 (9 bytes), M2/M3 (6), M4 (4), or auto (--budget bits)")
     bake.add_argument("--quantizer", default="midrise", choices=["midrise", "midtread"],
                       help="uniform quantizer of M1-M4 (default midrise: range ends, so the DC level, exact)")
     bake.add_argument("--budget", type=int, default=48, choices=[32, 48, 64],
@@ -208,7 +208,7 @@ def _last_error_line(error):
 
 
 def export_gltf(path):
-    """Export the open scene through Blender's glTF exporter, with shprt's hooks (interface.md)."""
+    """Export the open scene through Blender's glTF exporter, with shprt's hooks (docs/INTERFACE.md)."""
     import bpy
     from .blender.export.gltf_export import remove_helpers
     path = os.path.abspath(path)

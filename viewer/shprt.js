@@ -3,7 +3,7 @@
 // generated here for codecs whose bits are chosen per mesh), the decoder's uniforms, the
 // viewer's vertex and fragment shaders, and the rotation of 3-band SH light.
 //
-// The byte format is /work/shared/notes/interface.md's (glTF section); the decoders'
+// The byte format is docs/INTERFACE.md's (glTF section); the decoders'
 // interface is docs/FORMAT.md's "GLSL decoders" section. The generator below is a port of
 // shprt_addon/core/codec/glsl_decoders.py: for the same layout it writes the same GLSL code
 // (tests/blender/test_viewer_decode.py compares the two, the header comments aside).
@@ -105,7 +105,7 @@ const C2 = 0.5 * Math.sqrt(15 / Math.PI);
 const C20 = 0.25 * Math.sqrt(5 / Math.PI);
 const C22 = 0.25 * Math.sqrt(15 / Math.PI);
 
-/** The 9 real SH of interface.md (no Condon-Shortley phase) at a unit direction. */
+/** The 9 real SH of docs/INTERFACE.md (no Condon-Shortley phase) at a unit direction. */
 export function shBasis9([x, y, z]) {
   return [C0, C1 * y, C1 * z, C1 * x, C2 * x * y, C2 * y * z, C20 * (3 * z * z - 1), C2 * x * z, C22 * (x * x - y * y)];
 }
@@ -360,7 +360,7 @@ export function generateDecoder(layout, variant) {
   }
   for (let k = n; k < COEFFICIENTS; k++) lines.push([`    p[${k}] = ${variant === 'float' ? '0.0' : '0u'};`, '// not stored']);
   body = body.concat(align(lines), ['}', '',
-    '// The transfer coefficients t_k = levels[k][p_k] (interface.md), layout as SHPRT_T0..T2:',
+    '// The transfer coefficients t_k = levels[k][p_k] (docs/INTERFACE.md), layout as SHPRT_T0..T2:',
     '// (t0, t1, t2), (t3, t4, t5), (t6, t7, t8).',
     `void shprt_decode(${params}, out highp float t[9])`, '{',
     `    highp ${scalar} p[9];`, `    shprt_fields(${args}, p);`]);
@@ -372,7 +372,7 @@ export function generateDecoder(layout, variant) {
     else lines.push([`    t[${k}] = shprt_levels[${lo[k]} + int(p[${k}])];`, `// ${layout.kinds[k]}: table levels[${k}] at ${lo[k]}`]);
   }
   body = body.concat(align(lines), ['}', '',
-    '// Irradiance E = sum_k L_k t_k for light coefficients L (interface.md; E / pi is',
+    '// Irradiance E = sum_k L_k t_k for light coefficients L (docs/INTERFACE.md; E / pi is',
     "// Cycles' diffuse direct bake).",
     'vec3 shprt_irradiance(in vec3 L[9], in highp float t[9])', '{',
     '    return L[0] * t[0] + L[1] * t[1] + L[2] * t[2]',

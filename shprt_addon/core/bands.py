@@ -1,6 +1,6 @@
 """The SH vocabulary, defined once. No bpy use.
 
-"bands" is what the seed (Ko and Ko 2008) calls "order" and what some papers call
+"bands" is what Ko & Ko (2008) call "order" and what some papers call
 "degree + 1": bands = 3 means l = 0, 1, 2, which is 9 coefficients. The number of
 coefficients is ``bands**2`` and coefficient k of band l and index m (-l <= m <= l)
 is ``k = l*(l+1) + m`` (as google/spherical-harmonics' GetIndex). Everything else in

@@ -26,7 +26,7 @@ from shprt_addon.core.bake.transfer import TransferSettings
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-#: pi * Y00 = sqrt(pi) / 2, spelled as interface.md spells it: AO = T0 / 0.886227.
+#: pi * Y00 = sqrt(pi) / 2, spelled as docs/INTERFACE.md spells it: AO = T0 / 0.886227.
 AO_DIVISOR = 0.886227
 
 #: T0 of an unoccluded point: A_0 Y_00 = pi * 0.282095 = sqrt(pi) / 2.

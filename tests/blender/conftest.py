@@ -1,6 +1,6 @@
 """Blender-side test set-up: one bpy per process, the add-on registered once, a clean state per test.
 
-bpy can be imported only once per process (blender-facts.md), so every test here
+bpy can be imported only once per process (docs/NOTES-blender.md), so every test here
 shares this process; tests that need a fresh Blender run ``python -m shprt_addon``
 as a subprocess instead.
 """
@@ -17,7 +17,7 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 def pytest_configure(config):
     # World.use_nodes warns of its removal in 6.0 on every read; the reader must
-    # still read it for 4.2 (blender-facts.md). The warning says nothing about shprt.
+    # still read it for 4.2 (docs/NOTES-blender.md). The warning says nothing about shprt.
     config.addinivalue_line("filterwarnings", "ignore:'World.use_nodes' is expected:DeprecationWarning")
 
 

@@ -4,7 +4,7 @@ Imported by tests/blender/test_gltf_*.py (pytest puts this folder on sys.path).
 
 Independence: the reader and the decoder here use neither shprt's code
 (core/codec/bit_packing.py, core/codec/compression.py) nor Blender's glTF importer. They
-follow interface.md's words: a 12-byte header, a JSON chunk and a BIN chunk;
+follow docs/INTERFACE.md's words: a 12-byte header, a JSON chunk and a BIN chunk;
 accessors read through their bufferView's byteOffset and byteStride; the code
 bytes b0, b1, ... are Q0's four components, then Q1's, then Q2's; the fields are
 cut from that stream most significant bit first (numpy's unpackbits order); the
@@ -30,7 +30,7 @@ import pytest
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 HDRI = os.path.join(REPO, "sample_scenes", "courtyard.exr")
 
-#: Every method the bake CLI accepts (interface.md and cli.py).
+#: Every method the bake CLI accepts (docs/INTERFACE.md and cli.py).
 METHODS = ("float", "M1", "M2", "M3", "M4", "auto")
 #: Bytes of packed codes per vertex, and so how many _SHPRT_Q attributes (4 bytes each).
 METHOD_BYTES = {"M1": 9, "M2": 6, "M3": 6, "M4": 4, "auto": 6}   # auto: at most (--budget 48)
@@ -141,7 +141,7 @@ def unpack_fields_msb_first(code_bytes, bits):
 
     np.unpackbits lists each byte's bits from the most significant; field k is the
     bits[k] bits after the first sum(bits[:k]) of the stream. The bits after the last
-    field must be 0 (interface.md: unused trailing bits and bytes are 0).
+    field must be 0 (docs/INTERFACE.md: unused trailing bits and bytes are 0).
     """
     stream = np.unpackbits(np.asarray(code_bytes, dtype=np.uint8), axis=1)
     assert stream.shape[1] >= sum(bits), (stream.shape, bits)
@@ -193,7 +193,7 @@ def half_max_level_gap(extras):
 
 # ----------------------------------------------------------------------------- frames and SH
 
-#: glTF (x, y, z) = Blender (x, z, -y) (interface.md): glTF vector = C @ Blender vector.
+#: glTF (x, y, z) = Blender (x, z, -y) (docs/INTERFACE.md): glTF vector = C @ Blender vector.
 BLENDER_TO_GLTF = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
 
@@ -203,7 +203,7 @@ def gltf_to_blender(vectors):
 
 
 def sh_basis_9(directions):
-    """(n, 9) real SH of 3 bands, interface.md's basis, from the closed forms its constants round."""
+    """(n, 9) real SH of 3 bands, docs/INTERFACE.md's basis, from the closed forms its constants round."""
     d = np.asarray(directions, dtype=np.float64)
     x, y, z = d[:, 0], d[:, 1], d[:, 2]
     c0 = 0.5 / math.sqrt(math.pi)                  # 0.282095
@@ -490,7 +490,7 @@ def sides(addon, exports):
 @pytest.fixture(scope="session")
 def gltf_hooks(addon):
     """shprt enabled as an add-on in this process, so that Blender's glTF exporter calls its hooks
-    (blender-facts.md: a bare register() is not enough)."""
+    (docs/NOTES-blender.md: a bare register() is not enough)."""
     import addon_utils
     import bpy
     if "shprt_addon" not in bpy.context.preferences.addons:

@@ -1,4 +1,4 @@
-"""The bake CLI's report (interface.md): its keys and their meaning, with and without a world or --hdri."""
+"""The bake CLI's report (docs/INTERFACE.md): its keys and their meaning, with and without a world or --hdri."""
 
 import math
 import os

@@ -199,7 +199,7 @@ def _psnr(baked, name):
 
 def test_auto48_beats_m2_and_m3_in_the_reports(baked):
     """On the same (deterministic) bake, auto48's coefficient PSNR is >= M2's and M3's, object by object, as
-    the exact allocation promises (the seed's layout is one of the allocations it weighs)."""
+    the exact allocation promises (Ko & Ko's layout is one of the allocations it weighs)."""
     auto, m2, m3 = _psnr(baked, "auto48"), _psnr(baked, "M2"), _psnr(baked, "M3")
     for obj in ("ground", "box"):
         assert auto[obj] >= max(m2[obj], m3[obj])

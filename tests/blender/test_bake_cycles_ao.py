@@ -1,7 +1,7 @@
 """SHPRT_AO (T0 / 0.886227) against Cycles' own AO bake: an independent renderer as the oracle.
 
 Cycles' AO is cosine-weighted with rays of length world.light_settings.distance
-(blender-facts.md), so with the distance far beyond the scene both estimate the
+(docs/NOTES-blender.md), so with the distance far beyond the scene both estimate the
 same quantity: the cosine-weighted visible fraction of the hemisphere. A
 POINT-domain Cycles bake averages the vertex's corners, each baked with its own
 normal; both meshes here are smooth (a flat grid's corners share +Z anyway, the

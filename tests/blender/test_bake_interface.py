@@ -1,4 +1,4 @@
-"""The baked attributes as interface.md fixes them: names, types, layout, domain, metadata.
+"""The baked attributes as docs/INTERFACE.md fixes them: names, types, layout, domain, metadata.
 
 Known answers come from convex objects baked alone: nothing occludes a point of a
 convex polyhedron in its normal's hemisphere (the polyhedron lies below every
@@ -24,7 +24,7 @@ pytestmark = pytest.mark.blender
 #: values <= 0.89) of float64 results whose own error is ~1e-15.
 FLOAT32_ATOL = float(np.finfo(np.float32).eps)
 
-#: SHPRT_AO is T0 / (sqrt(pi) / 2) stored as float32; interface.md spells the
+#: SHPRT_AO is T0 / (sqrt(pi) / 2) stored as float32; docs/INTERFACE.md spells the
 #: divisor 0.886227, 8.4e-8 relative from sqrt(pi) / 2. Both roundings together
 #: are below 2.5e-7 relative.
 AO_RTOL = 2.5e-7

@@ -7,7 +7,7 @@ means of the real texels: real content, clamped exactly as the fast path clamps)
 the slow run does the full-size file through project_hdri_file, and 128x64 for all.
 
 The reference does not clamp; the fast path clamps negative texels (lossy DWAB
-leaves tiny negatives near 0, blender-facts.md) and counts them: the reference gets
+leaves tiny negatives near 0, docs/NOTES-blender.md) and counts them: the reference gets
 the clamped pixels, and the count reported must be the count in the file.
 """
 

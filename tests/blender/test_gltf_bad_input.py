@@ -176,7 +176,7 @@ def test_cli_export_failure_is_one_line_and_leaves_no_helpers(scene, gltf_hooks,
 @pytest.mark.parametrize("kind", ["the path is a folder", "its parent is a file"])
 def test_cli_gltf_to_a_bad_path_is_one_line_error(scene, tmp_path, kind):
     """``bake --gltf`` to a path that cannot be written exits with status 2 and one 'shprt: error:' line
-    naming the path (interface.md), not a traceback."""
+    naming the path (docs/INTERFACE.md), not a traceback."""
     cube(scene, "box")
     blend = save_blend(tmp_path / "box.blend")
     if kind == "the path is a folder":

@@ -3,7 +3,7 @@
 The reader and decoder are gltf_files.py's own (its docstring says what they do
 not use). Each glb vertex is matched to the Blender element it came from by
 position (and normal, for CORNER-domain meshes), because Blender's exporter
-splits and reorders vertices (blender-facts.md).
+splits and reorders vertices (docs/NOTES-blender.md).
 
 What "the codes are right" means: the exporter re-encodes in glTF's frame, so the
 expected codes are shprt's own encoding, with a codec rebuilt from the file's
@@ -24,7 +24,7 @@ pytestmark = pytest.mark.blender
 
 QUANTIZED = [m for m in METHODS if m != "float"]
 
-#: interface.md's fields per method (M2 and M3 share their widths).
+#: docs/INTERFACE.md's fields per method (M2 and M3 share their widths).
 INTERFACE_BITS = {
     "M1": [8] * 9,
     "M2": [8, 6, 6, 6, 6, 4, 4, 4, 4],
@@ -62,7 +62,7 @@ def _meshes(exports, sides, method):
 def test_attributes_and_extras_layout(exports, method):
     """Every mesh has _SHPRT_T0..T2 FLOAT VEC3 and, for a quantized method, exactly the _SHPRT_Q
     attributes its bytes need (UNSIGNED_BYTE VEC4, not normalised); extras.shprt has format 1, bands 3,
-    the method, frame 'gltf', interface.md's bits, 2^bits levels each, scale and bias; trailing code
+    the method, frame 'gltf', docs/INTERFACE.md's bits, 2^bits levels each, scale and bias; trailing code
     bytes are 0; the scene's extras carry a 9 x 3 light."""
     glb = Glb(exports[method]["glb"])
     assert sorted(glb.mesh_names()) == sorted(SCENE_OBJECTS)

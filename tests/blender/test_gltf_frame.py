@@ -1,6 +1,6 @@
 """glTF's frame: transfer and light in the file are the .blend's, turned by glTF's Y-up rotation.
 
-interface.md: glTF (x, y, z) = Blender (x, z, -y), and the export converts transfer
+docs/INTERFACE.md: glTF (x, y, z) = Blender (x, z, -y), and the export converts transfer
 and light by an SH rotation so that a consumer's dot product is right. The inverse
 rotation used here is gltf_files.gltf_to_blender_sh_matrix: a least-squares fit
 with the SH basis written out from its closed forms, not shprt's sh_rotation.

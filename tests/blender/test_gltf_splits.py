@@ -1,6 +1,6 @@
 """Vertices the exporter splits carry the codes of the Blender element they came from.
 
-Two ways the exporter splits a Blender vertex (blender-facts.md): split normals
+Two ways the exporter splits a Blender vertex (docs/NOTES-blender.md): split normals
 (the flat cube: its bake is in the CORNER domain, one transfer per face corner)
 and UV seams (the smooth UV sphere with its default UV map: POINT domain, one
 transfer per vertex, several glb copies along the seam). The shprt data travels

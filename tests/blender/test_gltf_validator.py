@@ -1,4 +1,4 @@
-"""The Khronos glTF-Validator accepts shprt's glTF files of every method (interface.md: "no errors").
+"""The Khronos glTF-Validator accepts shprt's glTF files of every method (docs/INTERFACE.md: "no errors").
 
 The validator is npm's gltf-validator at a pinned version, installed once into a
 cache folder outside the repository (gltf_files.NODE_CACHE) and run by node on

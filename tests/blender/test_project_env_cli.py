@@ -1,6 +1,6 @@
 """``python -m shprt_addon project-env``: the JSON it writes, --scene, and bad input.
 
-interface.md: ``project-env (--hdri IMAGE | --scene FILE.blend) [--bands 3] [--json OUT]``
+docs/INTERFACE.md: ``project-env (--hdri IMAGE | --scene FILE.blend) [--bands 3] [--json OUT]``
 writes ``{"frame": "blender", "bands": B, "coefficients": [[r, g, b] x B^2], ...}``
 (extra keys allowed); bad input exits non-zero with one line on stderr, here
 ``shprt: error: ...``. Each run is a fresh process (sys.executable, cwd the repo).

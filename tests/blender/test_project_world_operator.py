@@ -2,7 +2,7 @@
 
 The light is stored as a FloatVectorProperty (float32): the stored values are the
 float64 projection rounded to float32, exactly, and a save + reopen keeps those
-float32 values bit for bit (REPORT.md section 4).
+float32 values bit for bit (docs/NOTES-blender.md).
 """
 
 import bpy

@@ -2,7 +2,7 @@
 
 A world of one bright cap lights a probe of six quads facing +X, -X, +Y, -Y, +Z, -Z,
 and Cycles bakes DIFFUSE with pass_filter {'DIRECT'}, which is irradiance / pi
-(interface.md). The expected irradiance is computed from the image's texels directly,
+(docs/INTERFACE.md). The expected irradiance is computed from the image's texels directly,
 E(n) = sum over texels of L * integral over the texel of max(0, n.w) dw: exact for a
 piecewise-constant image, which the Environment Texture's Closest interpolation makes
 the world. That checks the texel-to-direction convention (equirect, Mapping rotation,

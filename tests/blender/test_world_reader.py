@@ -74,7 +74,7 @@ ROTATION_DEG = (30.0, 20.0, 50.0)
 def test_mapping_rotation_turns_the_light(scene, vector_type, turn):
     """POINT, VECTOR and NORMAL look the texture up at R d: the light turns by R^T; TEXTURE at R^T d: by R.
 
-    (blender-facts.md, checked against Cycles; test_world_convention_cycles.py bakes the
+    (docs/NOTES-blender.md, checked against Cycles; test_world_convention_cycles.py bakes the
     POINT case.) A uniform scale changes nothing, since the texture normalises.
     """
     pixels = ws.equirect_cap(64, 32, (0.8, -0.48, 0.36), 30.0, 4.0) + 0.1
@@ -114,7 +114,7 @@ def project_and_render(scene, image):
 
 
 def test_16_bit_png_is_read_linear_once(scene, tmp_path):
-    """A 16-bit PNG loads as a float image already decoded from sRGB (blender-facts.md):
+    """A 16-bit PNG loads as a float image already decoded from sRGB (docs/NOTES-blender.md):
     188*257 reads 0.50288, as Cycles renders it, and must not be decoded a second time."""
     path = str(tmp_path / "grey16.png")
     ws.write_png16(path, 8, 4, 188 * 257)
@@ -129,7 +129,7 @@ def test_16_bit_png_is_read_linear_once(scene, tmp_path):
 
 
 def test_exr_saved_as_srgb_is_read_linear_once(scene, tmp_path):
-    """Image.save() writes an EXR tagged sRGB (REPORT.md section 0); it loads linear again."""
+    """Image.save() writes an EXR tagged sRGB (docs/NOTES-blender.md); it loads linear again."""
     source = bpy.data.images.new("half", 8, 4, float_buffer=True)
     source.pixels.foreach_set(np.full(8 * 4 * 4, 0.5, np.float32))
     source.filepath_raw = str(tmp_path / "half.exr")

@@ -6,8 +6,8 @@ sys.path). What is shared with Cycles and what is not:
 - The world is an equirect float image with Closest interpolation, so that Cycles
   sees the piecewise-constant function that project_world integrates exactly.
 - Cycles bakes DIFFUSE with pass_filter {'DIRECT'} and no 'COLOR' into a FLOAT_COLOR
-  POINT attribute: E / pi per vertex (interface.md), the plain mean of the vertex's
-  corners (blender-facts.md); on a smooth mesh every corner has the vertex normal.
+  POINT attribute: E / pi per vertex (docs/INTERFACE.md), the plain mean of the vertex's
+  corners (docs/NOTES-blender.md); on a smooth mesh every corner has the vertex normal.
 - Cycles kills BSDF samples below the geometric normal of the triangle being
   shaded (bsdf_diffuse_sample): on a smooth, tessellated mesh the directions above
   the vertex normal's horizon but below a corner triangle's plane (a lune) are lost

@@ -3,7 +3,7 @@
 - Chromium: Debian's ``chromium`` package at /usr/bin/chromium, installed with apt-get when it
   is missing and we are root (SHPRT_NO_APT=1 forbids that); the tests skip, saying why, only
   when it cannot be installed. Driven by playwright-core from viewer/node_modules (never
-  ``npx playwright install``), with web-facts.md's flags (tests/web/drive.mjs).
+  ``npx playwright install``), with docs/NOTES-web.md's flags (tests/web/drive.mjs).
 - viewer/node_modules: ``npm ci`` in viewer/ when the installed three / playwright-core are not
   the lockfile's.
 - A local HTTP server of the repository root (the viewer fetches ../shprt_addon/shaders/),

@@ -25,7 +25,7 @@ def float_image(name, pixels, pack=True):
     """A float32 bpy image holding ``pixels`` (h, w, 3|4), row 0 at the bottom, linear.
 
     Packed by default: the packed bytes are a linear float EXR that Cycles and
-    image.pixels read exactly (/tmp/facts/REPORT.md section 0; Image.save() would
+    image.pixels read exactly (docs/NOTES-blender.md; Image.save() would
     write sRGB-encoded values instead).
     """
     pixels = np.asarray(pixels, dtype=np.float32)
@@ -159,7 +159,7 @@ def bake_direct_diffuse(scene, obj):
     """Cycles DIFFUSE bake, pass_filter {'DIRECT'}, into a FLOAT_COLOR POINT attribute.
 
     Returns (faces, 3) float64: the mean over each face's 4 vertices of the baked
-    RGB, which is irradiance / pi (blender-facts.md).
+    RGB, which is irradiance / pi (docs/NOTES-blender.md).
     """
     mesh = obj.data
     attr = mesh.color_attributes.new("bake", 'FLOAT_COLOR', 'POINT')

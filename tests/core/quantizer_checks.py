@@ -19,7 +19,7 @@ def rounding_slack(low, high):
 
 
 def uniform_step(low, high, bits, kind):
-    """The seed's step, from the range alone: mid-rise (high - low) / (2^b - 1), mid-tread (high - low) / 2^b."""
+    """Ko & Ko's step, from the range alone: mid-rise (high - low) / (2^b - 1), mid-tread (high - low) / 2^b."""
     if bits == 0:
         return high - low                 # one level, at the middle: |error| <= (high - low) / 2
     return (high - low) / ((1 << bits) - 1 if kind == "midrise" else 1 << bits)

@@ -1,4 +1,4 @@
-"""The seed's M1-M4 and the automatic allocation: bounds, layouts, degenerate meshes, DP optimality, metrics.
+"""Ko & Ko's M1-M4 and the automatic allocation: bounds, layouts, degenerate meshes, DP optimality, metrics.
 
 Ko and Ko 2008, "Our PRT Compression". Real transfer comes from a small scene baked
 here with the core (a ball resting on a ground grid, Embree, 64 rays): no bpy.
@@ -243,7 +243,7 @@ def test_auto_never_exceeds_its_budget(real_transfer, budget):
 
 @pytest.mark.parametrize("budget, rivals", [(48, ["M2", "M3"]), (32, ["M4"])])
 def test_auto_is_at_least_as_good_as_the_seeds_layouts(real_transfer, budget, rivals):
-    """The seed's layouts with either uniform kind (and M3's Lloyd-Max) are points the exact DP could choose,
+    """Ko & Ko's layouts with either uniform kind (and M3's Lloyd-Max) are points the exact DP could choose,
     so auto48's coefficient PSNR is >= M2's and M3's, auto32's >= M4's, on baked transfer."""
     _, decoded = _round_trip(real_transfer, "auto", "midrise", budget)
     auto = coefficient_errors(real_transfer, decoded)["coefficient_psnr"]

@@ -71,7 +71,7 @@ def test_one_bright_texel_matches_per_texel_quadrature():
     fast = project_equirect(image, 5).coefficients
     slow = project_equirect_by_texel_quadrature(image, 5)
     np.testing.assert_allclose(fast, slow, rtol=1e-11, atol=1e-9)
-    # The texel-centre rule (the seed's) is close to the exact texel integral:
+    # The texel-centre rule (Ko & Ko's) is close to the exact texel integral:
     centre = equirect_directions(w, h)[20, 10][None]
     omega = equirect_texel_solid_angles(w, h)[20]
     point = sh_basis(centre, 5)[0][:, None] * omega * image[20, 10][None, :]
@@ -132,7 +132,7 @@ def test_grey_and_rgba_images():
 
 
 def test_midpoint_solid_angle_error_is_sinc():
-    """The seed's centre-Jacobian weight differs from the exact one by 1 - sinc(pi / 2H) in every row."""
+    """Ko & Ko's centre-Jacobian weight differs from the exact one by 1 - sinc(pi / 2H) in every row."""
     for h in (1, 4, 512):
         exact = equirect_texel_solid_angles(2 * h, h)
         midpoint = equirect_texel_solid_angles_midpoint(2 * h, h)
@@ -145,7 +145,7 @@ def test_equirect_uv_inverts_directions():
     uv = direction_to_equirect_uv(equirect_directions(w, h).reshape(-1, 3)).reshape(h, w, 2)
     np.testing.assert_allclose(uv[..., 0], ((np.arange(w) + 0.5) / w)[None, :].repeat(h, 0), atol=1e-12)
     np.testing.assert_allclose(uv[..., 1], ((np.arange(h) + 0.5) / h)[:, None].repeat(w, 1), atol=1e-12)
-    # u = .5 is +X, u = .25 is +Y, top row is +Z (blender-facts.md).
+    # u = .5 is +X, u = .25 is +Y, top row is +Z (docs/NOTES-blender.md).
     np.testing.assert_allclose(direction_to_equirect_uv([[1, 0, 0], [0, 1, 0]]), [[.5, .5], [.25, .5]])
 
 

@@ -202,7 +202,7 @@ def test_uniform_values_follow_the_layout():
 
 
 def test_metadata_without_quantizer_kinds_is_decoded_by_table():
-    """glTF's extras.shprt must have bits and levels (interface.md); kinds and bias/step are optional."""
+    """glTF's extras.shprt must have bits and levels (docs/INTERFACE.md); kinds and bias/step are optional."""
     m2 = codec("M2", "midrise", 48)
     extras = {"method": "M2", "bits": m2.bits, "levels": [q.levels.tolist() for q in m2.quantizers]}
     layout = gd.codec_layout(extras)

@@ -1,7 +1,7 @@
 """Scalar quantizers (mid-rise, mid-tread, Lloyd-Max) and the bit packer: bounds, exact cases, refusals.
 
 Ko and Ko 2008, "Scalar Quantizer and Scale-Bias", "Mid-rise vs. Mid-thread" and
-"Lloyd-Max Iteration"; interface.md for the bit layout.
+"Lloyd-Max Iteration"; docs/INTERFACE.md for the bit layout.
 """
 
 import math
@@ -71,7 +71,7 @@ def test_uniform_error_is_within_half_a_step(kind, name, bits):
 
 @pytest.mark.parametrize("bits", [1, 2, 4, 8, 16])
 def test_midrise_reconstructs_the_range_ends_exactly(bits):
-    """Mid-rise's first and last levels are the range ends, so the extremes (the seed's "DC level")
+    """Mid-rise's first and last levels are the range ends, so the extremes (Ko & Ko's "DC level")
     decode exactly, bit for bit; mid-tread's are half a step inside, so they do not."""
     values = np.random.default_rng(bits).normal(0.3, 0.2, 500)
     low, high = values.min(), values.max()
@@ -281,7 +281,7 @@ def test_unpack_ignores_trailing_padding():
 
 
 def test_m2_layout_is_most_significant_bit_first():
-    """The seed's M2 first word: p0 in bits 31..24, p1 in 23..18, then p2, p3, p4 (6 bits), then the four
+    """Ko & Ko's M2 first word: p0 in bits 31..24, p1 in 23..18, then p2, p3, p4 (6 bits), then the four
     4-bit fields; unused bits 0. Codes 0xAB, 0b111111 and all others 0 give bytes AB FC 00 00 00 00, and
     the last field's code 0xF gives a last byte 0x0F."""
     bits = [8, 6, 6, 6, 6, 4, 4, 4, 4]

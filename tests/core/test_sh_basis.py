@@ -32,12 +32,12 @@ def test_bands_out_of_range_is_refused(bad):
 
 
 def test_interface_constants():
-    """The table of interface.md, at a direction with no zero component."""
+    """The table of docs/INTERFACE.md, at a direction with no zero component."""
     x, y, z = normalise_directions([[0.3, -0.5, 0.7]])[0]
     expected = [0.282095, 0.488603 * y, 0.488603 * z, 0.488603 * x, 1.092548 * x * y,
                 1.092548 * y * z, 0.315392 * (3 * z * z - 1), 1.092548 * x * z,
                 0.546274 * (x * x - y * y)]
-    # interface.md gives 6 significant digits.
+    # docs/INTERFACE.md gives 6 significant digits.
     np.testing.assert_allclose(sh_basis([[x, y, z]], 3)[0], expected, rtol=2e-6)
 
 

@@ -16,7 +16,7 @@ const [jobPath, outPath, modules] = process.argv.slice(2);
 const { chromium } = require(`${modules}/playwright-core`);
 const job = JSON.parse(readFileSync(jobPath, 'utf8'));
 const started = Date.now();
-// web-facts.md's flags: WebGL2 through SwiftShader, no traffic to hosts this network refuses.
+// docs/NOTES-web.md's flags: WebGL2 through SwiftShader, no traffic to hosts this network refuses.
 const browser = await chromium.launch({
   executablePath: job.executable || '/usr/bin/chromium',
   args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',

@@ -1,7 +1,7 @@
 """A bake from start to finish: read the objects, build one occluder scene, trace, write.
 
 Used by the shprt.bake operator and by ``python -m shprt_addon bake``. Objects baked
-together go into one acceleration structure, so they shadow each other (the seed:
+together go into one acceleration structure, so they shadow each other (Ko & Ko:
 "group objects together in acceleration structure"); an occluder collection adds
 objects that cast shadows but are not baked.
 """

@@ -1,6 +1,6 @@
 """The "SHPRT Preview" node group: PRT shading in the viewport from the baked attributes.
 
-E = sum_k L_k T_k (interface.md), and the preview shows E / pi times the base
+E = sum_k L_k T_k (docs/INTERFACE.md), and the preview shows E / pi times the base
 colour, which is what a diffuse surface under the light reflects. The light's
 coefficients are values inside the group ("SHPRT L0" ...), refreshed by
 :func:`update_preview_light` whenever the light is projected again (preview_live.py

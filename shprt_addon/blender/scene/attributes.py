@@ -1,6 +1,6 @@
 """Writing transfer vectors into mesh color attributes, all meshes at once or none.
 
-interface.md: SHPRT_T0, SHPRT_T1, SHPRT_T2 are FLOAT_COLOR attributes holding the
+docs/INTERFACE.md: SHPRT_T0, SHPRT_T1, SHPRT_T2 are FLOAT_COLOR attributes holding the
 coefficients (0, 1, 2), (3, 4, 5), (6, 7, 8) in R, G, B with alpha 1 (SHPRT_T3 ...
 for 4 and 5 bands), and SHPRT_AO holds T_0 / 0.886227 in R, G and B. The domain is
 POINT, or CORNER where normals split (core/bake/trace_points.py).
@@ -79,8 +79,8 @@ def packed_payloads(packed):
 
     Bytes b0..b3 of a vertex are one big-endian 32-bit word (b0 most significant),
     reinterpreted as a signed int: INT attributes survive save and reload exactly,
-    where BYTE_COLOR would be sRGB-encoded (blender-facts.md). Q1 holds b4..b7 and Q2
-    b8 (unused bytes 0), matching glTF's _SHPRT_Q0..Q2 (interface.md).
+    where BYTE_COLOR would be sRGB-encoded (docs/NOTES-blender.md). Q1 holds b4..b7 and Q2
+    b8 (unused bytes 0), matching glTF's _SHPRT_Q0..Q2 (docs/INTERFACE.md).
     """
     packed = np.asarray(packed, dtype=np.uint8)
     names = packed_attribute_names(packed.shape[1])

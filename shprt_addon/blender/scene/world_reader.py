@@ -106,7 +106,7 @@ def _active_output(tree):
 def _mapping_rotation(node):
     """Lookup rotation of a Mapping node fed by world directions, or a reason it is not one.
 
-    Checked against Cycles (../shared/notes/blender-facts.md): POINT gives
+    Checked against Cycles (docs/NOTES-blender.md): POINT gives
     R (S d) + L, TEXTURE R^T (d - L) / S, VECTOR R (S d), NORMAL normalize(R d / S),
     with R = Euler(rotation, 'XYZ'); the texture normalises the result, so a
     direction lookup is a pure rotation exactly when L = 0 (for POINT and TEXTURE)

@@ -9,7 +9,7 @@ from ..scene.light_store import LIGHT_ROWS
 
 SAMPLER_DESCRIPTIONS = {
     "fibonacci": ("Fibonacci", "One fixed low-discrepancy set, turned per vertex: the fastest and most accurate"),
-    "stratified": ("Stratified", "A jittered grid per vertex, as in the seed's stratified2D"),
+    "stratified": ("Stratified", "A jittered grid per vertex, as in Ko & Ko's stratified2D"),
     "sobol": ("Sobol", "An Owen-scrambled Sobol set per vertex"),
 }
 
@@ -21,7 +21,7 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
 
     bands: bpy.props.IntProperty(
         name="Bands",
-        description="SH bands (the seed's 'order'): 3 bands are 9 coefficients per colour",
+        description="SH bands (Ko & Ko's 'order'): 3 bands are 9 coefficients per colour",
         default=3, min=1, max=MAX_BANDS)
     light_source: bpy.props.EnumProperty(
         name="Light",
@@ -65,10 +65,10 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         name="Method",
         description="How the transfer is stored per vertex",
         items=[('FLOAT', "Float", "36 bytes: the float coefficients only"),
-               ('M1', "M1 (9 bytes)", "8 bits per coefficient, scale-bias (the seed's Method 1)"),
-               ('M2', "M2 (6 bytes)", "8; 6,6,6; 6,4,4,4,4 bits (the seed's Method 2)"),
+               ('M1', "M1 (9 bytes)", "8 bits per coefficient, scale-bias (Ko & Ko's Method 1)"),
+               ('M2', "M2 (6 bytes)", "8; 6,6,6; 6,4,4,4,4 bits (Ko & Ko's Method 2)"),
                ('M3', "M3 (6 bytes)", "M2's bits with Lloyd-Max levels on the four 4-bit terms"),
-               ('M4', "M4 (4 bytes)", "5; 4,4,4; 3,3,3,3,3 bits (the seed's Method 4)"),
+               ('M4', "M4 (4 bytes)", "5; 4,4,4; 3,3,3,3,3 bits (Ko & Ko's Method 4)"),
                ('AUTO', "Automatic", "Bits per coefficient chosen per mesh for the budget")],
         default='FLOAT')
     quantizer: bpy.props.EnumProperty(

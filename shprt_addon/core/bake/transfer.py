@@ -1,7 +1,7 @@
 """Transfer vectors by shadow rays: T_k = integral of V(w) max(0, n.w) Y_k(w) dw. No bpy use.
 
-The seed's "Projecting Visibility Function" loop (Ko and Ko 2008), reorganised so
-that the per-ray work in Python is small (the seed: "Visibility is the key
+Ko & Ko's "Projecting Visibility Function" loop (Ko and Ko 2008), reorganised so
+that the per-ray work in Python is small (the paper: "Visibility is the key
 bottleneck"; the per-ray overhead is where a Python baker loses):
 
 - Rays are cosine-distributed (hemisphere_sampling.py), so each has weight pi/rays.

@@ -1,6 +1,6 @@
 """Packing per-coefficient codes into bytes, most significant bit first. No bpy use.
 
-interface.md: the fields p0 ... p8 (one per coefficient, widths ``bits``) are written
+docs/INTERFACE.md: the fields p0 ... p8 (one per coefficient, widths ``bits``) are written
 one after another, most significant bit first, into bytes b0, b1, ...; unused
 trailing bits and bytes are 0. The stream is carried in 64-bit big-endian words,
 so a field is split only where it crosses a word boundary.

@@ -1,4 +1,4 @@
-"""Compressing transfer vectors to a few bytes per vertex: the seed's M1-M4 and an automatic one. No bpy use.
+"""Compressing transfer vectors to a few bytes per vertex: Ko & Ko's M1-M4 and an automatic one. No bpy use.
 
 Ko and Ko 2008, "Our PRT Compression": per mesh, per coefficient, a scalar
 quantizer over the coefficient's range, and the codes packed into bit fields.
@@ -15,7 +15,7 @@ auto       4/6/8  chosen per mesh for a 32/48/64-bit        the best of mid-rise
                   budget (:func:`allocate_bits`)           and Lloyd-Max per coefficient
 =========  =====  ======================================  ==============================
 
-"Remove 4PI factor from coefficients" (the seed's M1): their Monte Carlo sums
+"Remove 4PI factor from coefficients" (Ko & Ko's M1): their Monte Carlo sums
 carried the constant 4 pi of uniform sphere sampling, and they divided it out so
 that the coefficients fit a fixed fixed-point range. shprt's transfer has no such
 factor (cosine-weighted rays, weight pi / rays, already applied), and its
@@ -123,7 +123,7 @@ class Codec:
         return pack_columns(codes, self.bits)
 
     def decode(self, packed):
-        """(n, k) float64 transfer from packed codes: levels[k][p_k] (interface.md)."""
+        """(n, k) float64 transfer from packed codes: levels[k][p_k] (docs/INTERFACE.md)."""
         codes = unpack_columns(packed, self.bits)
         columns = np.empty(codes.shape, dtype=np.float64)
         for k, q in enumerate(self.quantizers):

@@ -1,6 +1,6 @@
 """Lloyd-Max quantizers: 1-D k-means over one coefficient's values. No bpy use.
 
-The seed (Ko and Ko 2008, "Lloyd-Max Iteration"): given bins t_k .. t_k+1, each
+Ko & Ko (2008, "Lloyd-Max Iteration"): given bins t_k .. t_k+1, each
 level q_k becomes the centroid of its bin, each threshold t_k the midpoint of
 q_k-1 and q_k; repeat until nothing moves. The values are sorted once and their
 prefix sums kept, so an iteration costs O(levels log n) whatever the mesh size.

@@ -1,11 +1,11 @@
 """Error figures of a compressed transfer, defined once. No bpy use.
 
 - **Coefficient PSNR of coefficient k**: 10 log10(range_k^2 / MSE_k), range_k the
-  coefficient's range over the mesh (the seed's scale-bias range). For a uniform
+  coefficient's range over the mesh (Ko & Ko's scale-bias range). For a uniform
   b-bit quantizer of uniformly spread values it is 10 log10(12 (2^b - 1)^2):
   58.9 dB at 8 bits. Values that sit exactly on levels have no error (mid-rise's
   range ends: every unoccluded vertex of a ground plane), so real meshes reach
-  59-60 dB, but no 8-bit scale-bias quantizer comes near the seed's "PSNR > 78 dB"
+  59-60 dB, but no 8-bit scale-bias quantizer comes near Ko & Ko's "PSNR > 78 dB"
   for M1 by this measure (docs/NOTES-compression.md: what could give 78 dB).
 - **Coefficient PSNR** (one number per mesh): 10 log10(1 / mean_k(MSE_k / range_k^2))
   over the coefficients with a non-zero range: the per-coefficient peak, pooled.
@@ -13,7 +13,7 @@
 - **Shaded error**, what a user sees: E = sum_k L_k T_k per vertex under the light L
   (luminance of RGB); RMS and maximum of E(decoded) - E(float) as a percentage of the
   brightest vertex's E, and the shaded PSNR 20 log10(max E / RMS error).
-- **Energy by coefficient** (the seed's "Square Norms by Band"): sum over vertices of
+- **Energy by coefficient** (Ko & Ko's "Square Norms by Band"): sum over vertices of
   T_k^2 as a share of the sum over all coefficients.
 """
 
@@ -64,7 +64,7 @@ def shaded_errors(original, decoded, light):
 
 
 def energy_by_coefficient(transfer):
-    """(k,) share of sum_v T_k^2 in sum_v sum_k T_k^2 (the seed's 'Square Norms by Band')."""
+    """(k,) share of sum_v T_k^2 in sum_v sum_k T_k^2 (Ko & Ko's 'Square Norms by Band')."""
     t = np.asarray(transfer, dtype=np.float64)
     energy = np.sum(t * t, axis=0)
     total = energy.sum()

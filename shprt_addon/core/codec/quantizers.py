@@ -1,20 +1,20 @@
-"""Scalar quantizers as the seed uses the words, each a table of reconstruction levels. No bpy use.
+"""Scalar quantizers as Ko & Ko use the words, each a table of reconstruction levels. No bpy use.
 
 Ko and Ko 2008, "Scalar Quantizer and Scale-Bias": a coefficient's range over the
 mesh, [low, high], is scanned first ("Scan each sets of coefficients to get
 range"); then, with b bits,
 
-- **mid-rise** (the seed's M1): 2^b - 1 equal steps, levels low + i (high - low) /
+- **mid-rise** (Ko & Ko's M1): 2^b - 1 equal steps, levels low + i (high - low) /
   (2^b - 1) for i = 0 .. 2^b - 1. The ends of the range, and so the DC level, are
   reconstructed exactly ("can construct the DC-level exactly"). Encoding rounds:
-  ``floor((x - low) * scale + 0.5)`` (the seed's ``half = 0.5``).
-- **mid-tread** (the seed's "mid-thread"): 2^b equal bins, reconstructed at their
+  ``floor((x - low) * scale + 0.5)`` (Ko & Ko's ``half = 0.5``).
+- **mid-tread** (Ko & Ko's "mid-thread"): 2^b equal bins, reconstructed at their
   centres low + (i + 1/2)(high - low) / 2^b. "More accurate overall but cannot
   reconstruct the DC-level". Encoding truncates: ``floor((x - low) * scale)``
-  (the seed's ``half = 0``), clamped to the last bin.
+  (Ko & Ko's ``half = 0``), clamped to the last bin.
 
 Every quantizer is returned as a sorted table of levels; the decoded value of code
-p is ``levels[p]`` for every method (interface.md), and uniform tables also carry
+p is ``levels[p]`` for every method (docs/INTERFACE.md), and uniform tables also carry
 their scale and bias for shaders that decode arithmetically.
 """
 
@@ -43,7 +43,7 @@ class Quantizer:
         self._buckets = None                                 # built on the first nearest-level encode
 
     def encode(self, values):
-        """(n,) uint32 codes of (n,) values: the nearest level (uniform kinds as the seed rounds)."""
+        """(n,) uint32 codes of (n,) values: the nearest level (uniform kinds as Ko & Ko round)."""
         x = np.asarray(values, dtype=np.float64)
         top = len(self.levels) - 1
         if top == 0 or (self.kind in QUANTIZER_KINDS and not self.step):
@@ -138,7 +138,7 @@ def value_range(values):
 
 
 def uniform_quantizer(values, bits, kind="midrise"):
-    """The seed's scale-bias quantizer of ``values`` with ``bits`` bits, as a level table."""
+    """Ko & Ko's scale-bias quantizer of ``values`` with ``bits`` bits, as a level table."""
     if kind not in QUANTIZER_KINDS:
         raise ValueError(f"quantizer kind must be one of {', '.join(QUANTIZER_KINDS)}, got {kind!r}")
     if not 0 <= bits <= MAX_FIELD_BITS:

@@ -1,6 +1,6 @@
 """Blender's equirectangular (lat-long) convention and exact texel measures. No bpy use.
 
-Checked against Cycles (../shared/notes/blender-facts.md): for an image of W x H
+Checked against Cycles (docs/NOTES-blender.md): for an image of W x H
 texels stored as Blender stores pixels (row 0 at the BOTTOM),
 
     u = (col + .5) / W,  v = (row + .5) / H
@@ -10,7 +10,7 @@ texels stored as Blender stores pixels (row 0 at the BOTTOM),
 so u = .5 looks along +X, u = .25 along +Y, and the top row is +Z.
 
 A texel spans the elevations [e0, e1] and azimuths [phi0, phi1]; its exact solid
-angle is (phi1 - phi0)(sin e1 - sin e0) = (2 pi / W)(sin e1 - sin e0). The seed's
+angle is (phi1 - phi0)(sin e1 - sin e0) = (2 pi / W)(sin e1 - sin e0). Ko & Ko's
 formula (Ko and Ko 2008, after Ramamoorthi's prefilter.c) weights a texel by the
 Jacobian at its centre instead; :func:`equirect_texel_solid_angles_midpoint` is that
 approximation, kept to measure the difference (docs/NOTES-projection.md).
@@ -46,7 +46,7 @@ def equirect_texel_solid_angles(width, height):
 def equirect_texel_solid_angles_midpoint(width, height):
     """(height,) float64: the centre-Jacobian approximation (2pi/W)(pi/H) cos(elevation).
 
-    This is the seed's ``2*PI/width * 2*PI/height * sinc(theta)`` rewritten for a
+    This is Ko & Ko's ``2*PI/width * 2*PI/height * sinc(theta)`` rewritten for a
     lat-long map, whose Jacobian is cos(elevation). It is a midpoint rule: its
     relative error is 1 - sinc(pi / (2H)) in every row, about (pi/2H)^2 / 6.
     """

@@ -1,10 +1,10 @@
 """Projection of environment images to SH light coefficients. No bpy use.
 
-light L_k = integral of L(w) Y_k(w) dw (interface.md): radiance, not pre-convolved.
+light L_k = integral of L(w) Y_k(w) dw (docs/INTERFACE.md): radiance, not pre-convolved.
 
 Equirect images take the fast, exact path :func:`project_equirect`: the image is
 read as piecewise constant over its texels (each texel a patch of the sphere, as
-Ramamoorthi and Hanrahan 2001 and the seed weight a texel by its solid angle), and
+Ramamoorthi and Hanrahan 2001 and Ko & Ko weight a texel by its solid angle), and
 the basis is integrated exactly over each texel instead of sampled at its centre.
 On an equirect map the real SH basis separates,
 

@@ -2,8 +2,8 @@
 
 Every sampler here draws directions with density cos(theta) / pi, so a ray's
 weight in the transfer integral T_k = integral of V max(0, n.w) Y_k dw is
-simply pi / rays (the seed's ``grayness /= pdf`` with a cosine pdf; no rays are
-wasted below the horizon, unlike the seed's uniform hemisphere and its H > 0 test).
+simply pi / rays (Ko & Ko's ``grayness /= pdf`` with a cosine pdf; no rays are
+wasted below the horizon, unlike Ko & Ko's uniform hemisphere and its H > 0 test).
 
 Samplers (the bake's ``sampler`` setting):
 
@@ -11,7 +11,7 @@ Samplers (the bake's ``sampler`` setting):
   the hemisphere (Malley's method), the same for every vertex; each vertex turns it
   by a random azimuth about its normal. Fixed directions let the bake precompute
   their SH values, so projecting is one matrix product (transfer.py).
-- ``'stratified'``: the seed's "stratified2D", a jittered grid per vertex through
+- ``'stratified'``: Ko & Ko's "stratified2D", a jittered grid per vertex through
   the concentric square-to-disk map (Shirley and Chiu 1997).
 - ``'sobol'``: a 2-D Sobol sequence with hash-based Owen scrambling per vertex
   (Burley 2020, "Practical Hash-based Owen Scrambling"), concentric map.
@@ -73,7 +73,7 @@ def stratified_grid_shape(rays):
 
 
 def stratified_hemisphere(rays, seed, point_indices):
-    """(points, rays, 3) float64: a jittered grid per sample point (the seed's stratified2D)."""
+    """(points, rays, 3) float64: a jittered grid per sample point (Ko & Ko's stratified2D)."""
     columns, rows = stratified_grid_shape(rays)
     points = len(point_indices)
     ray_ids = (np.asarray(point_indices, dtype=np.uint64)[:, None] * np.uint64(rays)

@@ -1,6 +1,6 @@
 """Real SH basis evaluation at directions (the fast path). No bpy use.
 
-Closed forms for bands <= 3 (the constants of interface.md, each with its closed
+Closed forms for bands <= 3 (the constants of docs/INTERFACE.md, each with its closed
 form), falling back to the Legendre recurrence of :mod:`sh_legendre` above that.
 The tests hold the two together.
 """

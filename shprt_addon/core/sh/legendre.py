@@ -3,7 +3,7 @@
 This is the general (and slow, obvious) evaluation that :mod:`sh_basis` uses above
 3 bands and that the tests hold the closed forms against.
 
-Convention (../shared/notes/interface.md): real, orthonormal, no Condon-Shortley
+Convention (docs/INTERFACE.md): real, orthonormal, no Condon-Shortley
 phase (Sloan 2008, "Stupid Spherical Harmonics Tricks"; Ramamoorthi and Hanrahan 2001):
 
     Y_lm = sqrt(2) K_lm P_l^m(cos theta) cos(m phi)      m > 0

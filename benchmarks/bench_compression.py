@@ -1,6 +1,6 @@
 """Encode + decode speed of every codec on 1M vertices of realistic transfer.
 
-The transfer: the armadillo (../shared/data/meshes/armadillo_52k_cgal.off, 26,002
+The transfer: the armadillo (benchmarks/data/meshes/armadillo_52k_cgal.off, 26,002
 vertices) baked by the core with Embree (64 rays; no bpy), tiled to 1,000,000 rows and
 each copy perturbed by Gaussian noise of 1% of each coefficient's standard deviation,
 so every value is distinct (no Lloyd-Max "exact" shortcut) while the distributions stay
@@ -34,7 +34,7 @@ from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer  # no
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder  # noqa: E402
 from shprt_addon.raytrace.triangle_scene import TriangleScene  # noqa: E402
 
-ARMADILLO = os.path.join(os.path.dirname(REPO), "shared", "data", "meshes", "armadillo_52k_cgal.off")
+ARMADILLO = os.path.join(REPO, "benchmarks", "data", "meshes", "armadillo_52k_cgal.off")
 CODECS = ([(f"{m} {k}", m, k, 48) for m in ("M1", "M2", "M3", "M4") for k in ("midrise", "midtread")]
           + [(f"auto{b}", "auto", "midrise", b) for b in (32, 48, 64)])
 #: Noise added to each tiled copy, as a fraction of each coefficient's standard deviation.

@@ -4,7 +4,7 @@ For each scene, every sampler bakes the same sample points at 16 .. 1024 rays; t
 error is the RMS over points and all bands**2 coefficients against a reference of
 32768 stratified rays with another seed (its own error, about 2e-4, is far below
 what is compared). Scenes: Suzanne subdivided twice over a plane, and the Stanford
-bunny from ../shared/data (skipped if absent). Several seeds give the spread.
+bunny from benchmarks/data (skipped if absent). Several seeds give the spread.
 
 Usage: .venv/bin/python benchmarks/compare_samplers.py [--json OUT]
 """
@@ -33,7 +33,7 @@ from shprt_addon.raytrace.triangle_scene import TriangleScene, merge_triangle_se
 RAYS = [16, 64, 256, 1024]
 SEEDS = [1, 2, 3]
 REFERENCE_RAYS = 32768
-BUNNY = os.path.join(os.path.dirname(REPO), "shared", "data", "meshes", "stanford-bunny_ajacobson.obj")
+BUNNY = os.path.join(REPO, "benchmarks", "data", "meshes", "stanford-bunny_ajacobson.obj")
 
 
 def scene_arrays(objects, bake_count):

@@ -46,9 +46,9 @@ from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
 from mesh_files import read_off, y_up_to_z_up  # noqa: E402
 
 SAMPLE_SCENE = os.path.join(REPO, "sample_scenes", "shprt_sample.blend")
-SHARED_MESHES = os.path.join(os.path.dirname(REPO), "shared", "data", "meshes")
-BUNNY = os.path.join(SHARED_MESHES, "stanford-bunny_ajacobson.obj")
-ARMADILLO = os.path.join(SHARED_MESHES, "armadillo_52k_cgal.off")
+BENCH_MESHES = os.path.join(REPO, "benchmarks", "data", "meshes")
+BUNNY = os.path.join(BENCH_MESHES, "stanford-bunny_ajacobson.obj")
+ARMADILLO = os.path.join(BENCH_MESHES, "armadillo_52k_cgal.off")
 
 #: (row label, method, quantizer kind, budget) in table order.
 CODECS = ([(f"{m} {k}", m, k, 48) for m in ("M1", "M2", "M3", "M4") for k in ("midrise", "midtread")]

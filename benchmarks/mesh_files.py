@@ -1,4 +1,4 @@
-"""Reading the shared test meshes without Blender: a tiny OFF reader and vertex normals. No bpy use."""
+"""Reading the meshes of benchmarks/data without Blender: a tiny OFF reader and vertex normals. No bpy use."""
 
 import numpy as np
 

@@ -1,7 +1,7 @@
 """The speed/accuracy trade, measured: `make trade`.
 
 Sweeps three scenes (the bundled sample scene, the Stanford bunny and the
-armadillo from ../shared/data, each under an HDRI world) over rays per vertex
+armadillo from benchmarks/data, each under an HDRI world) over rays per vertex
 (16 .. 1024), bands (1 .. 5, the float path) and methods (float, M1-M4, auto at
 3 bands). Per configuration it records
 
@@ -48,7 +48,7 @@ from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer  # no
 from shprt_addon.core.colour import luminance  # noqa: E402
 from shprt_addon.core.bake.transfer import AO_NORMALISER  # noqa: E402
 
-DATA = os.path.join(os.path.dirname(REPO), "shared", "data")
+DATA = os.path.join(REPO, "benchmarks", "data")
 RAYS = [16, 32, 64, 128, 256, 512, 1024]
 BANDS = [1, 2, 3, 4, 5]
 METHODS = [("M1", "midrise", 48), ("M2", "midrise", 48), ("M3", "midrise", 48), ("M4", "midrise", 48),

@@ -3,7 +3,7 @@
 Scene: Suzanne subdivided twice (7,958 vertices), resting on a 6 x 6 plane
 (bench_scenes.suzanne_on_plane): the plane occludes her lower half and she occludes
 herself. For each world (three of Blender's bundled HDRIs, two probes from
-../shared/data/envmaps, and as a control the SH world of
+benchmarks/data/envmaps, and as a control the SH world of
 tests/blender/validation_scenes.py, which is exactly 9 coefficients) the image is
 the world's Environment Texture with default mapping, strength 1 and Closest
 interpolation (so that Cycles sees the piecewise-constant image project_world
@@ -50,7 +50,7 @@ from shprt_addon.core.env.equirect import equirect_directions  # noqa: E402
 from shprt_addon.core.sh.basis import sh_basis  # noqa: E402
 from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
 
-ENVMAPS = os.path.join(os.path.dirname(REPO), "shared", "data", "envmaps")
+ENVMAPS = os.path.join(REPO, "benchmarks", "data", "envmaps")
 BUNDLED = ["forest", "city", "sunset"]
 PROBES = ["grace", "pisa"]
 BANDS = [1, 2, 3, 4, 5]
@@ -74,7 +74,7 @@ def world_sources():
         if os.path.isfile(path):
             sources.append((f"{name}_256x128.hdr (probe)", lambda p=path: load(p)))
         else:
-            print(f"skipping {path}: not found (../shared/data is beside the clone on the project's machines)")
+            print(f"skipping {path}: not found (benchmarks/data/README.md lists the probes)")
     return sources
 
 
@@ -255,7 +255,7 @@ def main():
     parser.add_argument("--json")
     args = parser.parse_args()
 
-    print("Orientation of the probes (../shared/data/envmaps):")
+    print("Orientation of the probes (benchmarks/data/envmaps):")
     r, det, residual = convention_rotation()
     print(f"  Blender's direction of a texel = R . Probulator's (its source's lat-long convention, turned Z up): "
           f"det R = {det:+.0f} (no mirror), residual {residual:.1e}, R = {np.round(r, 6).tolist() }")

@@ -6,7 +6,7 @@ import sys
 import pytest
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SHARED_DATA = os.path.join(os.path.dirname(REPO), "shared", "data")
+BENCH_DATA = os.path.join(REPO, "benchmarks", "data")
 if REPO not in sys.path:
     sys.path.insert(0, REPO)
 
@@ -17,8 +17,8 @@ def pytest_configure(config):
 
 
 @pytest.fixture
-def shared_data():
-    """Path of ../shared/data; skips the test with a reason when it is not beside the clone."""
-    if not os.path.isdir(SHARED_DATA):
-        pytest.skip(f"test data folder {SHARED_DATA} is absent")
-    return SHARED_DATA
+def bench_data():
+    """Path of benchmarks/data (third-party meshes and probes); skips the test with a reason if it is absent."""
+    if not os.path.isdir(BENCH_DATA):
+        pytest.skip(f"test data folder {BENCH_DATA} is absent (benchmarks/data/README.md lists its files)")
+    return BENCH_DATA

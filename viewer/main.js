@@ -206,7 +206,7 @@ if (initial) {
   open(initial, initial);
 } else {
   state.notices = ['Open a .glb exported by the shprt add-on: ?file=../out/viewer/sample_M2.glb in the address, ' +
-    'or type a URL above (serve the repository root: python -m http.server 8000 in the repository's folder).'];
+    'or type a URL above (serve the repository root: python -m http.server 8000, run in the repository folder).'];
   showNotices();
   render();
   root.dataset.state = 'ready';

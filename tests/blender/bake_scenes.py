@@ -17,7 +17,6 @@ import bpy  # before bmesh, which is bpy's
 import bmesh
 import numpy as np
 from mathutils import Matrix
-from world_scenes import constant_world  # noqa: F401  (bake tests build constant worlds too)
 
 from shprt_addon.blender.scene.attributes import AO_NAME, METADATA_KEY, transfer_attribute_names
 from shprt_addon.blender.bake.bake_job import bake_objects

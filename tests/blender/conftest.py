@@ -53,3 +53,57 @@ def cli():
         return subprocess.run([sys.executable, "-m", "shprt_addon", *map(str, args)], cwd=REPO,
                               capture_output=True, text=True, timeout=timeout)
     return run
+
+
+# ----------------------------------------------------------------------------- glTF exports
+# The builds live in gltf_files.py and viewer_browser.py (helper modules, imported here when a
+# test first asks); the fixtures are here so that no test module imports a fixture by name.
+
+@pytest.fixture(scope="session")
+def exports(tmp_path_factory):
+    """The test scene baked and exported with every method (gltf_files.method_exports)."""
+    import gltf_files
+    return gltf_files.method_exports(str(tmp_path_factory.getbasetemp() / "gltf_methods"))
+
+
+@pytest.fixture(scope="session")
+def sides(addon, exports):
+    """The Blender side of every export (gltf_files.blender_sides); needs the add-on for scene.shprt."""
+    import gltf_files
+    return gltf_files.blender_sides(exports)
+
+
+@pytest.fixture(scope="session")
+def gltf_hooks(addon):
+    """shprt enabled as an add-on, so that Blender's glTF exporter calls its hooks."""
+    import gltf_files
+    return gltf_files.enable_shprt_addon()
+
+
+@pytest.fixture(scope="session")
+def validator():
+    """The Khronos glTF-Validator's module folder (installed once); skips when node is absent."""
+    import gltf_files
+    return gltf_files.validator_folder()
+
+
+# ----------------------------------------------------------------------------- the viewer in a browser
+
+@pytest.fixture(scope="session")
+def chromium():
+    """/usr/bin/chromium (apt-get installs Debian's chromium when it is missing; else a skip saying why)."""
+    import viewer_browser
+    return viewer_browser.ensure_chromium()
+
+
+@pytest.fixture(scope="session")
+def viewer_modules():
+    """viewer/node_modules as the lockfile pins it (npm ci when needed)."""
+    import viewer_browser
+    return viewer_browser.ensure_node_modules()
+
+
+@pytest.fixture(scope="session")
+def samples_folder(tmp_path_factory):
+    """The session's folder of sample exports, served under /_data/."""
+    return str(tmp_path_factory.getbasetemp() / "viewer_samples")

@@ -472,25 +472,9 @@ def validate(module, paths, script_folder):
     return json.loads(done.stdout)
 
 
-# ----------------------------------------------------------------------------- fixtures
-# Imported by the test modules; the builds behind them are cached, so each runs once a session.
-
-@pytest.fixture(scope="session")
-def exports(tmp_path_factory):
-    """The test scene baked and exported with every method (see :func:`method_exports`)."""
-    return method_exports(str(tmp_path_factory.getbasetemp() / "gltf_methods"))
-
-
-@pytest.fixture(scope="session")
-def sides(addon, exports):
-    """The Blender side of every export (see :func:`blender_sides`); needs the add-on for scene.shprt."""
-    return blender_sides(exports)
-
-
-@pytest.fixture(scope="session")
-def gltf_hooks(addon):
+def enable_shprt_addon():
     """shprt enabled as an add-on in this process, so that Blender's glTF exporter calls its hooks
-    (docs/NOTES-blender.md: a bare register() is not enough)."""
+    (docs/NOTES-blender.md: a bare register() is not enough); returns its preferences entry."""
     import addon_utils
     import bpy
     if "shprt_addon" not in bpy.context.preferences.addons:
@@ -514,8 +498,7 @@ def shprt_helpers_left():
     return [(m.name, a.name) for m in bpy.data.meshes for a in m.attributes if a.name.startswith("_SHPRT_")]
 
 
-@pytest.fixture(scope="session")
-def validator():
+def validator_folder():
     """The Khronos glTF-Validator's module folder (installed once); skips when node is absent."""
     if shutil.which("node") is None:
         pytest.skip("node is not installed: the Khronos glTF-Validator (npm gltf-validator) runs on node")

@@ -8,7 +8,8 @@ import bpy
 import numpy as np
 import pytest
 
-from bake_scenes import REPO, constant_world, cube, grid, read_json, run_cli, save_blend, transfer_of
+from bake_scenes import REPO, cube, grid, read_json, run_cli, save_blend, transfer_of
+from world_scenes import constant_world
 
 pytestmark = pytest.mark.blender
 

@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 
 from bake_scenes import bake, cube, run_cli, save_blend, snapshot, uv_sphere
-from gltf_files import (HDRI, Glb, export_gltf, exports, gltf_hooks, shprt_helpers_left, validate,  # noqa: F401
-                        validator)
+from gltf_files import HDRI, Glb, export_gltf, shprt_helpers_left, validate
 from shprt_addon.core.bake.transfer import AO_NORMALISER
 from shprt_addon.core.codec.compression import CompressionSettings
 

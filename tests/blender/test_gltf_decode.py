@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from gltf_files import (METHOD_BYTES, METHODS, SCENE_OBJECTS, Glb, codec_from_extras, decode_arithmetic,
-                        decode_by_levels, error_bounds, exports, glb_mesh_data, half_max_level_gap,  # noqa: F401
-                        match_elements, sides, unpack_fields_msb_first)
+                        decode_by_levels, error_bounds, glb_mesh_data, half_max_level_gap, match_elements,
+                        unpack_fields_msb_first)
 from shprt_addon.blender.export.gltf_export import gltf_frame_transfer
 
 pytestmark = pytest.mark.blender

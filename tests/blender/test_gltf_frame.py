@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from gltf_files import (BLENDER_TO_GLTF, METHODS, SCENE_OBJECTS, Glb, exports, glb_mesh_data,  # noqa: F401
-                        gltf_to_blender_sh_matrix, match_elements, sh_basis_9, sides)
+from gltf_files import (BLENDER_TO_GLTF, METHODS, SCENE_OBJECTS, Glb, glb_mesh_data, gltf_to_blender_sh_matrix,
+                        match_elements, sh_basis_9)
 from shprt_addon.core.sh.rotation import sh_rotation_matrix
 
 pytestmark = pytest.mark.blender

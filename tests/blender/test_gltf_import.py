@@ -22,7 +22,7 @@ import bpy
 import numpy as np
 import pytest
 
-from gltf_files import SCENE_OBJECTS, Glb, exports, gltf_to_blender  # noqa: F401
+from gltf_files import SCENE_OBJECTS, Glb, gltf_to_blender
 
 pytestmark = pytest.mark.blender
 

@@ -10,8 +10,7 @@ as the exporter's own per-vertex attributes, so every copy must be right.
 import numpy as np
 import pytest
 
-from gltf_files import (Glb, codec_from_extras, exports, glb_mesh_data, match_elements, sides,  # noqa: F401
-                        unpack_fields_msb_first)
+from gltf_files import Glb, codec_from_extras, glb_mesh_data, match_elements, unpack_fields_msb_first
 from shprt_addon.blender.export.gltf_export import gltf_frame_transfer
 
 pytestmark = pytest.mark.blender

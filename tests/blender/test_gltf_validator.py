@@ -10,7 +10,7 @@ import struct
 
 import pytest
 
-from gltf_files import METHODS, Glb, exports, validate, validator  # noqa: F401  (fixtures)
+from gltf_files import METHODS, Glb, validate
 
 pytestmark = pytest.mark.blender
 

@@ -16,8 +16,7 @@ import numpy as np
 import pytest
 
 from gltf_files import Glb
-from viewer_browser import (chromium, plain_export, read_png, run_browser, sample_exports,  # noqa: F401
-                            samples_folder, start_server, viewer_modules, write_glb)  # (fixtures used by name)
+from viewer_browser import plain_export, read_png, run_browser, sample_exports, start_server, write_glb
 
 pytestmark = pytest.mark.blender
 

@@ -20,9 +20,8 @@ import numpy as np
 import pytest
 
 from gltf_files import Glb
-from viewer_browser import (FEWER_BANDS, METHODS, chromium, expected_radiance, fewer_band_exports,  # noqa: F401
-                            probe_values, run_browser, sample_exports, samples_folder, start_server,
-                            viewer_modules)  # chromium, samples_folder, viewer_modules: fixtures used by name
+from viewer_browser import (FEWER_BANDS, METHODS, expected_radiance, fewer_band_exports, probe_values, run_browser,
+                            sample_exports, start_server)
 
 pytestmark = pytest.mark.blender
 

@@ -22,8 +22,7 @@ import numpy as np
 import pytest
 
 from gltf_files import Glb, gltf_to_blender_sh_matrix
-from viewer_browser import (REPO, camera_export, chromium, read_png, run_browser, sample_exports,  # noqa: F401
-                            samples_folder, start_server, viewer_modules)  # (fixtures used by name)
+from viewer_browser import REPO, camera_export, read_png, run_browser, sample_exports, start_server
 
 pytestmark = pytest.mark.blender
 

@@ -331,27 +331,6 @@ def expected_radiance(glb, mesh, primitive, mode="decoded"):
     return terms.sum(axis=1) / math.pi, (magnitude[:, :, None] * np.abs(light[None, :k, :])).sum(axis=1) / math.pi
 
 
-# ----------------------------------------------------------------------------- fixtures
-# Imported by the test modules; the builds behind them are cached, so each runs once a session.
-
-@pytest.fixture(scope="session")
-def chromium():
-    """/usr/bin/chromium (apt-get installs Debian's chromium when it is missing; else a skip saying why)."""
-    return ensure_chromium()
-
-
-@pytest.fixture(scope="session")
-def viewer_modules():
-    """viewer/node_modules as the lockfile pins it (npm ci when needed)."""
-    return ensure_node_modules()
-
-
-@pytest.fixture(scope="session")
-def samples_folder(tmp_path_factory):
-    """The session's folder of sample exports, served under /_data/."""
-    return str(tmp_path_factory.getbasetemp() / "viewer_samples")
-
-
 if __name__ == "__main__":
     if len(sys.argv) == 4 and sys.argv[1] == "export-with-camera":
         export_with_camera(sys.argv[2], sys.argv[3])

@@ -8,7 +8,7 @@ from shprt_addon.core.bake.auto_preset import RAY_LADDER, bake_transfer_adaptive
 from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
 from shprt_addon.raytrace.triangle_scene import TriangleScene
-from test_transfer import grid, soup
+from bake_meshes import grid, soup
 
 
 def constant_lights(value=1.0):

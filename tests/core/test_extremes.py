@@ -14,11 +14,11 @@ import pytest
 from shprt_addon.core.sh.basis import normalise_directions
 from shprt_addon.core.sh.convolution import clamped_cosine_coefficients
 from shprt_addon.core.bake.transfer import RAY_OFFSET_FRACTION, TransferSettings, bake_transfer
+from shprt_addon.core.sampling.hemisphere import SAMPLERS
 from shprt_addon.raytrace.triangle_scene import TriangleScene
 from shprt_addon.reference.brute_force_occluder import BruteForceOccluder
-from test_transfer import ROUNDING, Y00_PI, closed_box, embree, grid, parallel_square_form_factor, soup
+from bake_meshes import ROUNDING, Y00_PI, closed_box, embree, grid, parallel_square_form_factor, soup
 
-SAMPLERS = ["fibonacci", "stratified", "sobol"]
 #: 1, 2 and 3 (a prime: the stratified grid is then 1 x 3) rays per vertex, and the
 #: high counts where the fixed-point grid is coarsest (2^-36 at 16384 rays).
 RAY_COUNTS = [1, 2, 3, 4096, 16384]

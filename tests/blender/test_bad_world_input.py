@@ -17,6 +17,8 @@ from shprt_addon.blender.scene.world_reader import WorldError, project_hdri_file
 from shprt_addon.core.env.projection import project_equirect
 from shprt_addon.core.png_writer import write_png
 
+pytestmark = pytest.mark.blender
+
 SQRT_4PI = math.sqrt(4 * math.pi)
 #: The exact texel integrals of a constant or half-and-half image: float64 rounding.
 ROUNDING = 1e-13

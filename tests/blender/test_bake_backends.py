@@ -9,6 +9,8 @@ from shprt_addon.blender.bake import bake_job as bake_runner
 from shprt_addon.blender.bake.bake_job import SLOW_BACKEND_WARNING, bake_objects
 from shprt_addon.core.bake.transfer import TransferSettings
 
+pytestmark = pytest.mark.blender
+
 #: The back ends intersect differently at grazing edges, so a ray may flip; one ray
 #: changes a coefficient by at most pi/rays * max|Y| = pi/64 * 0.55.
 ONE_RAY = np.pi / 64 * 0.55

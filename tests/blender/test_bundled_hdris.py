@@ -22,6 +22,8 @@ from shprt_addon.blender.scene.world_reader import project_hdri_file
 from shprt_addon.core.env.projection import project_equirect
 from shprt_addon.reference.env_projection_reference import project_equirect_by_texel_quadrature
 
+pytestmark = pytest.mark.blender
+
 NAMES = ["city", "courtyard", "forest", "interior", "night", "studio", "sunrise", "sunset"]
 #: Relative to the largest coefficient: both are float64 sums of the same texel
 #: integrals, in a different order (measured 5e-15 at 64x32, 5 bands).

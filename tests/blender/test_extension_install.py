@@ -15,6 +15,8 @@ import sys
 import pytest
 from script_runner import HERE, REPO, SCRIPTS, run_result
 
+pytestmark = pytest.mark.blender
+
 PLATFORM = "linux-x64"
 
 

@@ -3,11 +3,14 @@ for an unbaked and a baked active object (headless Blender cannot draw a real pa
 recording layout stands in for it)."""
 
 import bpy
+import pytest
 
 from bake_scenes import bake, cube, grid
 
 from shprt_addon.blender.ui.panel import SHPRT_PT_main
 from shprt_addon.core.codec.compression import CompressionSettings
+
+pytestmark = pytest.mark.blender
 
 
 class RecordingLayout:

@@ -6,6 +6,7 @@ import math
 import numpy as np
 
 import bpy
+import pytest
 
 from bake_scenes import bake, cube, grid, transfer_of, vertex_positions_world
 from world_scenes import environment_world, float_image
@@ -17,6 +18,8 @@ from shprt_addon.blender.preview.material import preview_material, set_preview_m
 from shprt_addon.blender.scene.world_reader import project_world
 from shprt_addon.core.codec.compression import CompressionSettings
 from shprt_addon.core.sh.rotation import rotate_sh
+
+pytestmark = pytest.mark.blender
 
 SEGMENTS = 8              # a 9 x 9 vertex grid, one pixel per vertex
 BASE = 0.8                # the preview material's default base colour

@@ -17,6 +17,8 @@ import world_scenes as ws
 from shprt_addon.blender.scene.world_reader import project_world
 from shprt_addon.core.env.projection import project_equirect
 
+pytestmark = pytest.mark.blender
+
 #: The JSON carries Python floats (repr round-trips float64 exactly); the two
 #: processes compute the same float64 sums, so only rounding could differ.
 ROUNDING = 1e-12

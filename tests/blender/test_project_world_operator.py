@@ -15,6 +15,8 @@ from shprt_addon.blender.ui.properties import LIGHT_ROWS
 from shprt_addon.blender.scene.world_reader import project_hdri_file, project_world
 from shprt_addon.core.sh.convolution import apply_window
 
+pytestmark = pytest.mark.blender
+
 
 def sky_world(scene, strength=1.5):
     pixels = ws.equirect_cap(32, 16, (0.8, -0.48, 0.36), 30.0, 4.0) + 0.1

@@ -10,7 +10,11 @@ CLI command. So handlers and timers added later are covered without a change her
 import os
 import sys
 
+import pytest
+
 from script_runner import REPO, SCRIPTS, run_result
+
+pytestmark = pytest.mark.blender
 
 #: What must be there while registered: proof that the checks can see anything at all.
 EXPECTED_WHILE_REGISTERED = ["class bpy.types.SHPRT_OT_bake", "class bpy.types.SHPRT_PT_main",

@@ -27,6 +27,8 @@ import world_scenes as ws
 from shprt_addon.blender.scene.world_reader import project_world
 from shprt_addon.core.sh.convolution import irradiance
 
+pytestmark = pytest.mark.blender
+
 EQUIRECT_SIZE = (64, 32)
 MIRROR_BALL_SIZE = 64
 CAP_DEG = 30.0

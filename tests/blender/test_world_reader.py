@@ -18,6 +18,8 @@ from shprt_addon.blender.scene.world_render import render_world_equirect
 from shprt_addon.core.env.projection import project_equirect
 from shprt_addon.core.sh.rotation import rotate_sh
 
+pytestmark = pytest.mark.blender
+
 SQRT_4PI = math.sqrt(4 * math.pi)
 #: float64 arithmetic on a handful of float32 inputs: products and one square root.
 ROUNDING = 1e-14

@@ -31,6 +31,8 @@ from shprt_addon.blender.scene.world_render import render_world_equirect
 from shprt_addon.core.env.projection import project_equirect
 from shprt_addon.core.env.equirect import equirect_directions
 
+pytestmark = pytest.mark.blender
+
 RENDER_SIZE = (256, 128)
 #: Relative to L00: the Closest render equals the image except where one of a
 #: pixel's 64 jittered samples crosses into the neighbouring texel (0.7 % of the

@@ -28,6 +28,7 @@ def test_package_version_equals_manifest_version():
     assert shprt_addon.__version__ == manifest_version()
 
 
+@pytest.mark.blender
 def test_blender_validator_accepts_the_staged_extension(tmp_path):
     """tools/stage_extension.py puts __init__.py beside the manifest; blender_ext.py validate says so, tags included."""
     folder = bpy_folder()
@@ -55,6 +56,7 @@ FAKE_WHEEL_TAGS = {"linux-x64": "manylinux_2_27_x86_64.manylinux_2_28_x86_64", "
                    "macos-arm64": "macosx_13_0_arm64", "macos-x64": "macosx_13_0_x86_64"}
 
 
+@pytest.mark.blender
 def test_build_splits_platforms_from_a_cache_without_the_network(tmp_path):
     """tools/build_extension.py with a pre-filled wheel cache (stand-in wheels, so no download):
     one zip per platform, each with its own wheel alone, and the repository's manifest untouched."""

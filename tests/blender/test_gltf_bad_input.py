@@ -5,6 +5,7 @@ add-on enabled (gltf_files.gltf_hooks), as a user's script or the File menu woul
 the --no-ao-colour and bad-path cases go through ``python -m shprt_addon bake --gltf``.
 """
 
+import math
 import os
 
 import bpy
@@ -13,7 +14,6 @@ import pytest
 
 from bake_scenes import bake, cube, run_cli, save_blend, snapshot, uv_sphere
 from gltf_files import HDRI, Glb, export_gltf, shprt_helpers_left, validate
-from shprt_addon.core.bake.transfer import AO_NORMALISER
 from shprt_addon.core.codec.compression import CompressionSettings
 
 pytestmark = pytest.mark.blender
@@ -21,6 +21,9 @@ pytestmark = pytest.mark.blender
 #: COLOR_0 is the AO written as float32 (the helper is a float attribute): T0 / (sqrt(pi) / 2)
 #: from the float32 glb transfer, both float32 roundings of values <= 1.01.
 AO_ATOL = 2.5e-7
+#: An unoccluded point's T0 = pi Y00 = sqrt(pi) / 2, which the AO colour divides by (a closed form,
+#: not the exporter's constant, so a wrong normaliser in the exporter fails here).
+PI_Y00 = math.sqrt(math.pi) / 2
 STALE_WARNING = "shprt: mesh 'ball' exported without PRT data"
 
 
@@ -109,7 +112,7 @@ def test_ao_colour_by_default_and_not_with_no_ao_colour(exports, tmp_path):
         colour = glb.attribute(name, "COLOR_0")
         t0 = glb.attribute(name, "_SHPRT_T0")[:, 0].astype(np.float64)
         assert colour.shape[1] == 4 and np.all(colour[:, 3] == 1.0)
-        expected = np.clip(t0 / AO_NORMALISER, 0.0, 1.0)
+        expected = np.clip(t0 / PI_Y00, 0.0, 1.0)
         assert np.allclose(colour[:, :3], expected[:, None], rtol=0, atol=AO_ATOL), name
     out = tmp_path / "no_ao.glb"
     result = run_cli("bake", exports["M2"]["blend"], "--method", "M2", "--rays", 32, "--hdri", HDRI,

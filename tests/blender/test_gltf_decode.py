@@ -12,6 +12,8 @@ extras alone, of the .blend's SHPRT_T* turned into glTF's frame
 byte by byte.
 """
 
+import os
+
 import numpy as np
 import pytest
 
@@ -24,13 +26,6 @@ pytestmark = pytest.mark.blender
 
 QUANTIZED = [m for m in METHODS if m != "float"]
 
-#: docs/INTERFACE.md's fields per method (M2 and M3 share their widths).
-INTERFACE_BITS = {
-    "M1": [8] * 9,
-    "M2": [8, 6, 6, 6, 6, 4, 4, 4, 4],
-    "M3": [8, 6, 6, 6, 6, 4, 4, 4, 4],
-    "M4": [5, 4, 4, 4, 3, 3, 3, 3, 3],
-}
 #: The automatic method's budget when the CLI's --budget is left at its default.
 AUTO_BITS = 48
 
@@ -45,6 +40,26 @@ BOUND_SLACK_FLOAT32 = 2.5e-7
 #: the same formula, except mid-rise's last level, set to the range's end exactly
 #: (a difference of a few float64 ulps).
 ARITHMETIC_ATOL = 1e-12
+
+
+def format_doc_worked_example():
+    """{method: {'bytes', 'fields', 'p': [str]}} of docs/FORMAT.md's worked example, in the document's order."""
+    import re
+
+    from gltf_files import REPO
+    with open(os.path.join(REPO, "docs", "FORMAT.md")) as f:
+        text = f.read()
+    example = text[text.index("### Worked example: one vertex, every method"):]
+    out = {}
+    for method, body in re.findall(r"\n\*\*(M1|M2|M3|M4|auto)\*\* (.*?)(?=\n\*\*|\n### )", example, re.S):
+        out[method] = {line.split()[0]: line.split()[1:] for line in body.splitlines()
+                       if line.startswith("    ") and line.split()[0] in ("bytes", "fields", "p")}
+    return out
+
+
+def format_doc_field_widths(method):
+    """The field widths of ``method`` as docs/FORMAT.md's worked example writes them (its bit strings)."""
+    return [len(field) for field in format_doc_worked_example()[method]["fields"]]
 
 
 def _meshes(exports, sides, method):
@@ -62,7 +77,7 @@ def _meshes(exports, sides, method):
 def test_attributes_and_extras_layout(exports, method):
     """Every mesh has _SHPRT_T0..T2 FLOAT VEC3 and, for a quantized method, exactly the _SHPRT_Q
     attributes its bytes need (UNSIGNED_BYTE VEC4, not normalised); extras.shprt has format 1, bands 3,
-    the method, frame 'gltf', docs/INTERFACE.md's bits, 2^bits levels each, scale and bias; trailing code
+    the method, frame 'gltf', the field widths of docs/FORMAT.md's worked example, 2^bits levels each, scale and bias; trailing code
     bytes are 0; the scene's extras carry a 9 x 3 light."""
     glb = Glb(exports[method]["glb"])
     assert sorted(glb.mesh_names()) == sorted(SCENE_OBJECTS)
@@ -78,8 +93,8 @@ def test_attributes_and_extras_layout(exports, method):
             assert extras["method"] == "float" and q_names == [], (name, extras, q_names)
             continue
         assert extras["method"] == (method if method != "auto" else f"auto{AUTO_BITS}")
-        if method in INTERFACE_BITS:
-            assert extras["bits"] == INTERFACE_BITS[method]
+        if method != "auto":
+            assert extras["bits"] == format_doc_field_widths(method)
         else:
             # The allocation may spend less than its budget (an exact table needs no more bits).
             assert len(extras["bits"]) == 9 and sum(extras["bits"]) <= AUTO_BITS, extras["bits"]
@@ -157,27 +172,19 @@ def test_float_method_has_no_codes(exports, sides):
 
 
 def test_format_doc_worked_example_decodes():
-    """docs/FORMAT.md's worked example is self-consistent: for each method, its 'bytes' line cut into the
-    method's fields MSB-first gives its 'fields' bit strings and its 'p' codes (this decoder and shprt's)."""
-    import os
-    import re
-
-    from gltf_files import REPO
+    """docs/FORMAT.md's worked example is self-consistent: for each method, its 'bytes' line cut MSB-first
+    into the widths of its 'fields' line gives those bit strings and its 'p' codes (this decoder and
+    shprt's); the widths fill the paper's bytes (M1 9, M2 and M3 6, M4 4); and it covers every method."""
     from shprt_addon.core.codec.bit_packing import unpack_fields
-    with open(os.path.join(REPO, "docs", "FORMAT.md")) as f:
-        text = f.read()
-    example = text[text.index("### Worked example: one vertex, every method"):]
-    bits_of = dict(INTERFACE_BITS, auto=[4] * 9)
-    found = []
-    for method, body in re.findall(r"\n\*\*(M1|M2|M3|M4|auto)\*\* (.*?)(?=\n\*\*|\n### )", example, re.S):
-        lines = {line.split()[0]: line.split()[1:] for line in body.splitlines()
-                 if line.startswith("    ") and line.split()[0] in ("bytes", "fields", "p")}
+    from shprt_addon.core.codec.compression import QUANTIZED_METHODS
+    example = format_doc_worked_example()
+    for method, lines in example.items():
         code_bytes = np.array([[int(b, 16) for b in lines["bytes"] if b != "|"]], dtype=np.uint8)
-        bits = bits_of[method]
+        bits = [len(field) for field in lines["fields"]]
         p = unpack_fields_msb_first(code_bytes, bits)[0]
         assert p.tolist() == [int(x) for x in lines["p"]], method
-        assert [len(field) for field in lines["fields"]] == bits, method
         assert [int(field, 2) for field in lines["fields"]] == p.tolist(), method
         assert unpack_fields(code_bytes, bits)[0].tolist() == p.tolist(), method
-        found.append(method)
-    assert found == ["M1", "M2", "M3", "M4", "auto"]
+        if method != "auto":
+            assert sum(bits) == 8 * METHOD_BYTES[method], method
+    assert list(example) == list(QUANTIZED_METHODS)

@@ -13,7 +13,7 @@ import pytest
 
 from quantizer_checks import quantizer_bound, rounding_slack
 from shprt_addon.core.codec import compression
-from shprt_addon.core.codec.compression import (AUTO_BUDGETS, METHOD_BITS, CompressionSettings, allocate_bits,
+from shprt_addon.core.codec.compression import (AUTO_BUDGETS, CompressionSettings, allocate_bits,
                                           best_quantizer, codec_from_metadata, design_codec)
 from shprt_addon.core.codec.metrics import coefficient_errors, energy_by_coefficient, shaded_errors
 from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer
@@ -27,6 +27,10 @@ CODEC_IDS = [f"{m}-{k}" if m != "auto" else f"auto{b}" for m, k, b in CODECS]
 
 #: bytes_per_vertex of each method: 72, 48, 48 and 32 bits; auto its budget.
 EXPECTED_BYTES = {"M1": 9, "M2": 6, "M3": 6, "M4": 4}
+#: Ko and Ko 2008's field widths per coefficient (DC; band 1; band 2), as the paper gives them:
+#: M1 8 bits each; M2 and M3 8; 6, 6, 6; 6, 4, 4, 4, 4; M4 5; 4, 4, 4; 3, 3, 3, 3, 3.
+PAPER_LAYOUTS = {"M1": [8] * 9, "M2": [8, 6, 6, 6, 6, 4, 4, 4, 4], "M3": [8, 6, 6, 6, 6, 4, 4, 4, 4],
+                 "M4": [5, 4, 4, 4, 3, 3, 3, 3, 3]}
 
 #: PSNR comparisons between codecs: the pooled PSNR is 10 log10 of a mean of MSEs;
 #: the same MSEs summed in another order differ in the last bits (1e-12 dB).
@@ -127,24 +131,25 @@ def test_lloyd_max_designed_on_a_sample_still_spans_the_range(monkeypatch):
     _check_bounds(transfer, codec, decoded)
 
 
-def test_layouts_and_quantizers_follow_the_seed():
-    """M1 8 bits everywhere; M2 and M3 (8; 6, 6, 6; 6, 4, 4, 4, 4); M4 (5; 4, 4, 4; 3 x 5). M3 uses Lloyd-Max
-    on the four 4-bit coefficients 5-8 only, the others the chosen uniform kind."""
+@pytest.mark.parametrize("method", sorted(PAPER_LAYOUTS))
+def test_layouts_and_quantizers_follow_the_paper(method):
+    """The codec a method designs has the paper's field widths, which fill its bytes: 72, 48, 48 and 32 bits
+    in 9, 6, 6 and 4 bytes, so the packed codes are exactly that wide. M3 uses Lloyd-Max on the four 4-bit
+    coefficients 5-8 only, the others the chosen uniform kind."""
     transfer = _random_transfer(300)
-    for method, bits in METHOD_BITS.items():
-        assert design_codec(transfer, method).bits == bits
-    m3 = design_codec(transfer, "M3", "midtread")
-    assert [q.kind for q in m3.quantizers] == ["midtread"] * 5 + ["lloyd-max"] * 4
-    assert METHOD_BITS["M1"] == [8] * 9
-    assert METHOD_BITS["M2"] == METHOD_BITS["M3"] == [8, 6, 6, 6, 6, 4, 4, 4, 4]
-    assert METHOD_BITS["M4"] == [5, 4, 4, 4, 3, 3, 3, 3, 3]
+    codec = design_codec(transfer, method, "midtread")
+    assert codec.bits == PAPER_LAYOUTS[method]
+    assert sum(codec.bits) == 8 * EXPECTED_BYTES[method]
+    assert codec.encode(transfer).shape == (300, EXPECTED_BYTES[method])
+    kinds = [q.kind for q in codec.quantizers]
+    assert kinds == (["midtread"] * 5 + ["lloyd-max"] * 4 if method == "M3" else ["midtread"] * 9)
 
 
 @pytest.mark.parametrize("coefficients", [1, 4])
 def test_fewer_bands_keep_the_first_fields(coefficients):
     """With 1 or 2 bands a method keeps its first bands^2 fields (M2: [8] and [8, 6, 6, 6])."""
     codec = design_codec(_random_transfer(200)[:, :coefficients], "M2")
-    assert codec.bits == METHOD_BITS["M2"][:coefficients]
+    assert codec.bits == PAPER_LAYOUTS["M2"][:coefficients]
 
 
 @pytest.mark.parametrize("method, kind, budget", CODECS, ids=CODEC_IDS)

@@ -36,6 +36,7 @@ import numpy as np
 
 import bpy
 
+from ...core.bands import bands_from_n_coeffs
 from ...core.codec.compression import CompressionSettings
 from ...core.sh.rotation import sh_rotation_matrix
 from ...core.bake.transfer import AO_NORMALISER
@@ -98,7 +99,7 @@ def _add_helper(mesh, name, data_type, domain, values):
 
 def gltf_frame_transfer(transfer):
     """(e, k) transfer rotated into glTF's frame (the exporter's Y-up turn)."""
-    bands = int(round(np.sqrt(transfer.shape[1])))
+    bands = bands_from_n_coeffs(transfer.shape[1])
     return transfer @ sh_rotation_matrix(BLENDER_TO_GLTF, bands).T
 
 
@@ -183,7 +184,7 @@ class glTF2ExportUserExtension:
             self.extras_by_mesh[mesh_name] = prepare_mesh(mesh, domain, metadata, self.ao_colour)
         light = stored_light(scene)
         if light is not None:
-            bands = int(round(np.sqrt(light.shape[0])))
+            bands = bands_from_n_coeffs(light.shape[0])
             self.light = (sh_rotation_matrix(BLENDER_TO_GLTF, bands) @ light).tolist()
 
     def gather_attribute_change(self, attribute, data, is_normalized, export_settings):

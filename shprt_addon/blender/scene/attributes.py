@@ -11,11 +11,10 @@ renamed. A failure before that point removes the new ones and leaves every mesh
 as it was.
 """
 
-import math
-
 import numpy as np
 
 from ...core.bake.transfer import AO_NORMALISER
+from ...core.bands import bands_from_n_coeffs
 
 ATTRIBUTE_PREFIX = "SHPRT_"
 STAGING_PREFIX = "SHPRT_staging_"
@@ -41,7 +40,7 @@ def attribute_payloads(per_element, prefix="SHPRT_T", with_ao=True):
     which the preview material shows beside the float one.
     """
     e, count = per_element.shape
-    bands = int(round(math.sqrt(count)))
+    bands = bands_from_n_coeffs(count)
     padded = np.zeros((e, 3 * len(transfer_attribute_names(bands))), dtype=np.float64)
     padded[:, :count] = per_element
     payloads = {}

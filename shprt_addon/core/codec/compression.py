@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..bands import sh_band_of
 from .bit_packing import byte_count, pack_columns, unpack_columns
 from .lloyd_max import lloyd_max_quantizer
 from ..colour import luminance
@@ -206,7 +207,7 @@ def shading_weights(transfer, light):
     t = check_transfer(transfer)
     k = t.shape[1]
     lum = luminance(np.asarray(light, dtype=np.float64)[:k])
-    band_of = [int(np.sqrt(j)) for j in range(k)]
+    band_of = [sh_band_of(j)[0] for j in range(k)]
     power = {l: float(np.mean([lum[j] ** 2 for j in range(k) if band_of[j] == l])) for l in set(band_of)}
     ranges = t.max(axis=0) - t.min(axis=0)
     return np.array([ranges[j] ** 2 * power[band_of[j]] for j in range(k)])

@@ -43,6 +43,7 @@ import numpy as np
 
 from .bit_packing import byte_count, field_offsets
 from .compression import M3_LLOYD_MAX, METHOD_BITS
+from .quantizers import QUANTIZER_KINDS
 
 SHADER_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "shaders")
 VARIANTS = ("float", "int")
@@ -257,15 +258,11 @@ def method_layout(method, decode="arithmetic"):
     return _layout(method, bits, kinds, decode)
 
 
-#: Quantizer kinds (scalar_quantizers.py) whose levels are bias + step * i.
-UNIFORM_KINDS = ("midrise", "midtread")
-
-
 def codec_layout(codec, decode="arithmetic"):
     """The layout of a Codec, or of a metadata dict: Codec.as_metadata's, or glTF's
     extras.shprt, which may lack the quantizer kinds (its fields are then looked up)."""
     data = codec if isinstance(codec, dict) else codec.as_metadata()
-    kinds = tuple("uniform" if kind in UNIFORM_KINDS else str(kind)
+    kinds = tuple("uniform" if kind in QUANTIZER_KINDS else str(kind)
                   for kind in data.get("quantizers", ["unknown"] * len(data["bits"])))
     return _layout(str(data.get("method", "codec")), tuple(int(b) for b in data["bits"]), kinds, decode)
 

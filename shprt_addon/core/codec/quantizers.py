@@ -20,6 +20,8 @@ their scale and bias for shaders that decode arithmetically.
 
 import numpy as np
 
+#: The uniform quantizer kinds, whose levels are bias + step * i (a shader may decode
+#: them arithmetically); the other kind is "lloyd-max" (a table).
 QUANTIZER_KINDS = ("midrise", "midtread")
 
 #: Largest field width any method uses (the automatic allocation's cap).

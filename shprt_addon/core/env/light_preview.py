@@ -8,6 +8,7 @@ surface facing each direction would show (which is what PRT shades with).
 
 import numpy as np
 
+from ..bands import bands_from_n_coeffs
 from .equirect import equirect_directions
 from ..sh.basis import sh_basis
 from ..colour import linear_to_srgb_bytes, luminance
@@ -27,7 +28,7 @@ def light_preview_panels(environment_radiance, light, width=512):
     height = width // 2
     dirs = equirect_directions(width, height).reshape(-1, 3)
     light = np.asarray(light, dtype=np.float64)
-    bands = int(round(light.shape[0] ** 0.5))
+    bands = bands_from_n_coeffs(light.shape[0])
     radiance = sh_basis(dirs, bands) @ light
     env = environment_radiance(dirs)[:, :3] if environment_radiance is not None else radiance
     shading = irradiance(light, dirs) / np.pi

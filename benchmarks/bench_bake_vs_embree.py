@@ -29,15 +29,18 @@ from bench_scenes import suzanne_on_plane  # noqa: E402
 from shprt_addon.blender.scene.bake_inputs import gather_targets  # noqa: E402
 from shprt_addon.core.bake.transfer import DEFAULT_RAYS_PER_BLOCK, TransferSettings, _BlockBaker, bake_transfer  # noqa: E402
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder  # noqa: E402
+from shprt_addon.raytrace.occluder import SceneOccluder  # noqa: E402
 from shprt_addon.raytrace.triangle_scene import TriangleScene, merge_triangle_sets  # noqa: E402
 
 
-class _Recorder:
-    """Wraps an occluder and keeps the rays of each block (to replay them untimed)."""
+class _Recorder(SceneOccluder):
+    """Wraps an occluder (its frame too) and keeps the rays of each block (to replay them untimed)."""
+
+    name = "recorder"
 
     def __init__(self, occluder):
-        self.inner, self.centre, self.diagonal = occluder, occluder.centre, occluder.diagonal
-        self.to_unit = occluder.to_unit
+        super().__init__(occluder)
+        self.inner = occluder
         self.rays = []
 
     def occluded(self, origins, directions):

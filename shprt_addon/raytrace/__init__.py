@@ -1,8 +1,10 @@
 """Occlusion back ends: Embree (embreex) first, Blender's BVHTree as a slow fallback.
 
-Every back end has the interface core/bake/transfer.py uses: ``centre`` (3,) float64,
-``diagonal`` and ``to_unit`` (a power of two) of its scene's bounding box, and
+Every back end has the interface core/bake/transfer.py uses, written down once as the
+``Protocol`` occluder.Occluder: ``name``, ``centre`` (3,) float64, ``diagonal`` and
+``to_unit`` (a power of two) of its scene's bounding box, and
 ``occluded(origins, directions)`` taking (m, 3) float32 arrays in the frame
-(x - centre) * to_unit and returning (m,) bool, True where the ray hits any triangle. The numpy brute-force reference is in
+(x - centre) * to_unit and returning (m,) bool, True where the ray hits any triangle.
+occluder.SceneOccluder is their shared set-up. The numpy brute-force reference is in
 shprt_addon/reference/brute_force_occluder.py.
 """

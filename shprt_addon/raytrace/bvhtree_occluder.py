@@ -6,19 +6,21 @@ native code): a bake works, but tens of times slower. The bake says so loudly.
 
 import numpy as np
 
+from .occluder import SceneOccluder
 
-class BVHTreeOccluder:
+
+class BVHTreeOccluder(SceneOccluder):
+    """One BVHTree of a TriangleScene; :class:`occluder.Occluder`'s interface."""
+
     name = "bvhtree"
 
     def __init__(self, triangle_scene):
         from mathutils.bvhtree import BVHTree
-        self.centre = triangle_scene.centre
-        self.diagonal = triangle_scene.diagonal
-        self.to_unit = triangle_scene.to_unit
-        self._tree = BVHTree.FromPolygons(triangle_scene.vertices.tolist(),
-                                          triangle_scene.triangles.tolist(), all_triangles=True)
+        super().__init__(triangle_scene)
+        self._tree = BVHTree.FromPolygons(self.vertices.tolist(), self.triangles.tolist(), all_triangles=True)
 
     def occluded(self, origins, directions):
+        """(m,) bool for (m, 3) float32 origins and directions in the frame (see occluder.Occluder)."""
         cast = self._tree.ray_cast
         out = np.empty(len(origins), dtype=bool)
         for i, (o, d) in enumerate(zip(origins.tolist(), directions.tolist())):

@@ -2,6 +2,8 @@
 
 import numpy as np
 
+from .occluder import SceneOccluder
+
 try:
     from embreex import rtcore_scene
     from embreex.mesh_construction import TriangleMesh
@@ -13,7 +15,7 @@ def embree_available():
     return rtcore_scene is not None
 
 
-class EmbreeOccluder:
+class EmbreeOccluder(SceneOccluder):
     """One Embree scene of a TriangleScene (all objects together: they shadow each other).
 
     ``occluded`` is thread-safe and releases the GIL inside Embree.
@@ -24,14 +26,15 @@ class EmbreeOccluder:
     def __init__(self, triangle_scene):
         if rtcore_scene is None:
             raise ImportError("embreex is not installed")
-        self.centre = triangle_scene.centre
-        self.diagonal = triangle_scene.diagonal
-        self.to_unit = triangle_scene.to_unit
+        super().__init__(triangle_scene)
         self._scene = rtcore_scene.EmbreeScene()
-        self._mesh = TriangleMesh(self._scene, triangle_scene.vertices, triangle_scene.triangles)
+        self._mesh = TriangleMesh(self._scene, self.vertices, self.triangles)
 
     def occluded(self, origins, directions):
-        """(m,) bool: True where the ray from ``origins`` along ``directions`` hits a triangle."""
+        """(m,) bool: True where the ray from ``origins`` along ``directions`` hits a triangle.
+
+        origins, directions : (m, 3) float32 in the frame (x - centre) * to_unit (occluder.Occluder).
+        """
         # embreex reads float32 (m, 3) arrays through their strides, so a strided
         # view (the bake's padded origins) goes in without a copy.
         hits = self._scene.run(np.asarray(origins, dtype=np.float32),

@@ -2,27 +2,29 @@
 
 import numpy as np
 
+from ..raytrace.occluder import SceneOccluder
+
 #: Möller-Trumbore's parallel test: |det| below this (relative to the edge
 #: lengths' product) is a ray in the triangle's plane, which never occludes.
 PARALLEL_EPSILON = 1e-12
 
 
-class BruteForceOccluder:
+class BruteForceOccluder(SceneOccluder):
     """Tests every ray against every triangle (Möller and Trumbore 1997). Small meshes only."""
 
     name = "brute-force"
 
     def __init__(self, triangle_scene):
-        self.centre = triangle_scene.centre
-        self.diagonal = triangle_scene.diagonal
-        self.to_unit = triangle_scene.to_unit
-        v = triangle_scene.vertices.astype(np.float64)
-        t = triangle_scene.triangles
+        super().__init__(triangle_scene)
+        v = self.vertices.astype(np.float64)
+        t = self.triangles
         self.v0 = v[t[:, 0]]
         self.e1 = v[t[:, 1]] - self.v0
         self.e2 = v[t[:, 2]] - self.v0
 
     def occluded(self, origins, directions, rays_at_once=256):
+        """(m,) bool for (m, 3) origins and directions in the frame (see raytrace.occluder.Occluder),
+        ``rays_at_once`` rays against all triangles per numpy step."""
         o = np.asarray(origins, dtype=np.float64)
         d = np.asarray(directions, dtype=np.float64)
         out = np.zeros(o.shape[0], dtype=bool)

@@ -1,4 +1,5 @@
-"""Imports run one way: core <- raytrace, reference <- blender.scene <- blender.bake, blender.preview
+"""Imports run one way: core <- raytrace <- reference (test oracles, built on the back ends'
+interface); core <- raytrace <- blender.scene <- blender.bake, blender.preview
 <- blender.export <- cli <- blender.ui (which registers the command line in Blender).
 
 Every module of the package is parsed (not imported, so this needs no bpy) and each of its
@@ -20,7 +21,7 @@ PACKAGE = "shprt_addon"
 RANKS = {
     "core": 0,
     "raytrace": 1,
-    "reference": 1,
+    "reference": 1.5,          # may use raytrace/occluder.py, the back ends' interface
     "blender.scene": 2,
     "blender.bake": 3,
     "blender.preview": 3,

@@ -27,7 +27,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bpy  # noqa: E402
 from bench_scenes import suzanne_on_plane  # noqa: E402
 from shprt_addon.blender.scene.bake_inputs import gather_targets  # noqa: E402
-from shprt_addon.core.bake.transfer import DEFAULT_RAYS_PER_BLOCK, TransferSettings, _BlockBaker, bake_transfer  # noqa: E402
+from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer  # noqa: E402
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder  # noqa: E402
 from shprt_addon.raytrace.occluder import SceneOccluder  # noqa: E402
 from shprt_addon.raytrace.triangle_scene import TriangleScene, merge_triangle_sets  # noqa: E402

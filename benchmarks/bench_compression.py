@@ -28,7 +28,6 @@ sys.path.insert(0, REPO)
 sys.path.insert(0, HERE)
 
 from mesh_files import read_off, triangulate, vertex_normals, y_up_to_z_up  # noqa: E402
-from shprt_addon.core.bake.blas_threads import single_threaded_blas  # noqa: E402,F401  (bake_transfer uses it)
 from shprt_addon.core.codec.compression import design_codec  # noqa: E402
 from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer  # noqa: E402
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder  # noqa: E402

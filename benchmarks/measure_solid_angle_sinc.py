@@ -23,8 +23,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from shprt_addon.core.env.projection import project_equirect, project_samples  # noqa: E402
-from shprt_addon.core.env.equirect import (equirect_directions, equirect_texel_solid_angles,  # noqa: E402
-                                       equirect_texel_solid_angles_midpoint)
+from shprt_addon.core.env.equirect import equirect_directions, equirect_texel_solid_angles  # noqa: E402
+from shprt_addon.reference.equirect_reference import equirect_texel_solid_angles_midpoint  # noqa: E402
 
 #: Gauss nodes per texel side for the angular map's exact texel integral.
 NODES = 12

@@ -38,7 +38,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bpy  # noqa: E402
 from bench_scenes import import_obj, mesh_from_arrays  # noqa: E402
 from mesh_files import read_off, y_up_to_z_up  # noqa: E402
-from shprt_addon.blender.scene.bake_inputs import gather_targets  # noqa: E402
 from shprt_addon.blender.bake.bake_job import BakeJob  # noqa: E402
 from shprt_addon.blender.scene.world_reader import project_world  # noqa: E402
 from shprt_addon.core.codec.compression import CompressionSettings  # noqa: E402

@@ -8,12 +8,12 @@ import pytest
 
 from shprt_addon.core.env.projection import (ImageDataError, project_equirect, project_samples)
 from shprt_addon.core.env.equirect import (direction_to_equirect_uv, equirect_directions,
-                                       equirect_texel_solid_angles,
-                                       equirect_texel_solid_angles_midpoint)
+                                       equirect_texel_solid_angles)
 from shprt_addon.core.env.mirror_ball import mirror_ball_directions, mirror_ball_texel_solid_angles
 from shprt_addon.core.sh.basis import sh_basis
 from shprt_addon.core.sh.rotation import rotate_sh
 from shprt_addon.reference.env_projection_reference import project_equirect_by_texel_quadrature
+from shprt_addon.reference.equirect_reference import equirect_texel_solid_angles_midpoint
 
 SQRT_4PI = math.sqrt(4 * math.pi)
 #: Sums of a few thousand float64 terms of size O(1).

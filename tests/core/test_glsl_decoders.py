@@ -1,8 +1,9 @@
 """GLSL decoders: they compile (glslangValidator) and their arithmetic reproduces unpack_fields.
 
 No GPU here, so the decode logic is checked through the generator's own expression
-trees: glsl_decoders prints each field's tree as GLSL and evaluates the same tree
-in numpy float32 (float variant) or uint32 (int variant), operation for operation.
+trees: glsl_decoders prints each field's tree as GLSL and reference/glsl_decoders_reference.py
+evaluates the same tree in numpy float32 (float variant) or uint32 (int variant), operation
+for operation.
 The shipped shaders are checked to be the generator's current output, so the
 numpy check covers the text that ships.
 """
@@ -19,6 +20,7 @@ from conftest import REPO
 from shprt_addon.core.codec import glsl_decoders as gd
 from shprt_addon.core.codec.bit_packing import field_offsets, pack_fields, unpack_fields
 from shprt_addon.core.codec.compression import METHOD_BITS, design_codec
+from shprt_addon.reference.glsl_decoders_reference import decode_numpy, evaluate
 
 #: Bit layouts beyond the fixed methods: what 'auto' can give (0-bit fields, 12-bit
 #: fields over three bytes), fewer bands, and the limits (12 bytes; a 24-bit float field).
@@ -94,7 +96,7 @@ def test_field_arithmetic_reproduces_unpack_fields(name, variant):
     assert np.array_equal(expected, codes)
     q = attribute_bytes(packed, layout)
     for k, segments in enumerate(gd.field_segments(bits)):
-        value = gd.evaluate(gd.field_expression(segments, variant), q, variant)
+        value = evaluate(gd.field_expression(segments, variant), q, variant)
         assert value.dtype == (np.float32 if variant == "float" else np.uint32)
         assert np.array_equal(value.astype(np.int64), expected[:, k].astype(np.int64)), (name, k)
 
@@ -110,7 +112,7 @@ def test_float_intermediates_stay_exact(name):
         for node in subtrees(gd.field_expression(segments, "float")):
             if node[0] == "mul":
                 assert np.log2(node[2]) == round(np.log2(node[2]))
-            value = gd.evaluate(node, q, "float").astype(np.float64)
+            value = evaluate(node, q, "float").astype(np.float64)
             assert np.all(np.abs(value) < 2 ** 24)
             assert np.all(value * 256 == np.round(value * 256))
 
@@ -167,7 +169,7 @@ def test_decoding_reproduces_the_codec(method, kind, budget, variant, decode):
     packed = c.encode(synthetic_transfer(method))
     layout = gd.codec_layout(c, decode)
     uniforms = gd.uniform_values(c, decode)
-    got = gd.decode_numpy(c, attribute_bytes(packed, layout), uniforms, variant, decode)
+    got = decode_numpy(c, attribute_bytes(packed, layout), uniforms, variant, decode)
     expected = c.decode(packed)
     codes = unpack_fields(packed, c.bits)
     for k, q in enumerate(c.quantizers):
@@ -184,7 +186,7 @@ def test_fewer_bands_decode_their_coefficients_and_zero_the_rest():
     packed = c.encode(synthetic_transfer("M2")[:, :4])
     layout = gd.codec_layout(c)
     assert (layout.bytes, layout.attributes) == (4, 1)
-    got = gd.decode_numpy(c, attribute_bytes(packed, layout), gd.uniform_values(c), "int")
+    got = decode_numpy(c, attribute_bytes(packed, layout), gd.uniform_values(c), "int")
     assert np.allclose(got[:, :4], c.decode(packed), rtol=0, atol=1e-6)
     assert np.all(got[:, 4:] == 0)
 
@@ -209,7 +211,7 @@ def test_metadata_without_quantizer_kinds_is_decoded_by_table():
     assert all(layout.table) and not layout.arithmetic
     assert set(gd.uniform_values(extras)) == {"shprt_levels"}
     packed = m2.encode(synthetic_transfer("M2"))
-    got = gd.decode_numpy(extras, attribute_bytes(packed, layout), gd.uniform_values(extras), "int")
+    got = decode_numpy(extras, attribute_bytes(packed, layout), gd.uniform_values(extras), "int")
     assert np.array_equal(got, m2.decode(packed).astype(np.float32))
     assert "shprt_bias" not in gd.decoder_source(extras, "float")
 

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 from quantizer_checks import mse, nearest_level_bound, rounding_slack, uniform_step
-from shprt_addon.core.codec.bit_packing import byte_count, pack_fields, pack_fields_reference, unpack_fields
+from shprt_addon.core.codec.bit_packing import byte_count, pack_fields, unpack_fields
 from shprt_addon.core.codec.lloyd_max import lloyd_max_quantizer
 from shprt_addon.core.codec.quantizers import (MAX_FIELD_BITS, QUANTIZER_KINDS, ThresholdBuckets,
                                                 uniform_quantizer, value_range)
+from shprt_addon.reference.bit_packing_reference import pack_fields_reference
 
 KINDS = list(QUANTIZER_KINDS)
 

@@ -89,18 +89,6 @@ def packed_payloads(packed):
     return {name: np.ascontiguousarray(words[:, j]) for j, name in enumerate(names)}
 
 
-def packed_from_attributes(mesh, byte_count):
-    """(e, byte_count) uint8 packed codes read back from a mesh's SHPRT_Q attributes."""
-    names = packed_attribute_names(byte_count)
-    first = mesh.attributes[names[0]]
-    words = np.empty((len(first.data), len(names)), dtype=np.int32)
-    for j, name in enumerate(names):
-        column = np.empty(len(first.data), dtype=np.int32)
-        mesh.attributes[name].data.foreach_get("value", column)
-        words[:, j] = column
-    return np.ascontiguousarray(words.astype(">i4")).view(np.uint8).reshape(len(first.data), -1)[:, :byte_count]
-
-
 def _stage(mesh, domain, payloads):
     staged = []
     try:

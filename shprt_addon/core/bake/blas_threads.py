@@ -67,9 +67,3 @@ def single_threaded_blas(enabled=True):
     finally:
         with _lock:
             set_(before)
-
-
-def blas_threads():
-    """The current OpenBLAS thread count, or None where numpy uses another BLAS."""
-    functions = _openblas_functions()
-    return None if functions is None else functions[0]()

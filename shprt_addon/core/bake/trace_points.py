@@ -73,8 +73,7 @@ def choose_sample_points(vertex_positions, corner_vertices, corner_normals):
     # CORNER domain: one point per distinct (vertex, normal) pair among usable corners.
     keys = np.column_stack([corners, np.round(unit / NORMAL_SPLIT_TOLERANCE).astype(np.int64)])
     good_corners = np.flatnonzero(usable)
-    unique_keys, first_index, inverse = np.unique(keys[good_corners], axis=0, return_index=True,
-                                                  return_inverse=True)
+    _, first_index, inverse = np.unique(keys[good_corners], axis=0, return_index=True, return_inverse=True)
     chosen = good_corners[first_index]
     corner_to_point = np.full(corners.shape[0], -1, dtype=np.int64)
     corner_to_point[good_corners] = inverse.ravel()

@@ -20,15 +20,6 @@ def byte_count(bits):
     return -(-int(sum(int(b) for b in bits)) // 8)
 
 
-def check_codes(codes, bits):
-    """(n, k) codes as uint64, or ValueError when a code is negative or does not fit its field."""
-    codes = np.asarray(codes)
-    if codes.ndim != 2 or codes.shape[1] != len(bits):
-        raise ValueError(f"codes must be (n, {len(bits)}), got {codes.shape}")
-    _check_columns(codes.T, bits)
-    return codes.astype(np.uint64)
-
-
 def _check_columns(columns, bits):
     """Refuse bad codes in (k, n) columns (one reduction per field, on contiguous rows where possible)."""
     for k, b in enumerate(bits):
@@ -117,13 +108,3 @@ def unpack_columns(packed, bits):
         value &= np.uint64((1 << width) - 1)
         columns[k] = value
     return columns
-
-
-def pack_fields_reference(codes, bits):
-    """The slow, obvious packer: a string of '0'/'1' per vertex, cut into bytes."""
-    out = []
-    for row in np.asarray(codes, dtype=np.int64):
-        stream = "".join(format(int(c), f"0{int(b)}b") if b else "" for c, b in zip(row, bits))
-        stream += "0" * (-len(stream) % 8)
-        out.append([int(stream[i:i + 8], 2) for i in range(0, len(stream), 8)])
-    return np.array(out, dtype=np.uint8).reshape(len(out), -1)

@@ -20,7 +20,8 @@ tree per field for each variant:
   ``((b >> r) & mask) << place``, the segments or-ed together.
 
 The same trees are printed as GLSL (:func:`to_glsl`) and evaluated in numpy
-float32 or uint32 with the same operations in the same order (:func:`evaluate`),
+float32 or uint32 with the same operations in the same order (``evaluate`` in
+reference/glsl_decoders_reference.py, with ``decode_numpy``, the whole decoder in numpy),
 so the tests' check of the arithmetic is a check of the shader text's arithmetic.
 
 Decoding (``decode``): 'arithmetic' (the default) gives a uniform field
@@ -38,8 +39,6 @@ import os
 import sys
 import textwrap
 from dataclasses import dataclass
-
-import numpy as np
 
 from .bit_packing import byte_count, field_offsets
 from .compression import M3_LLOYD_MAX, METHOD_BITS
@@ -165,36 +164,6 @@ def to_glsl(tree, variant):
     raise ValueError(f"unknown expression node {op!r}")
 
 
-def evaluate(tree, packed, variant):
-    """numpy value of an expression tree for (n, >= bytes) uint8 codes, the GLSL's
-    arithmetic: float32 for the float variant (bytes as floats 0..255), uint32 for int."""
-    packed = np.asarray(packed, dtype=np.uint8)
-    dtype = np.float32 if variant == "float" else np.uint32
-    op = tree[0]
-    if op == "byte":
-        return packed[:, tree[1]].astype(dtype)
-    if op == "zero":
-        return np.zeros(packed.shape[0], dtype=dtype)
-    x = evaluate(tree[1], packed, variant)
-    if op == "mul":
-        return x * np.float32(tree[2])
-    if op == "floor":
-        return np.floor(x)
-    if op == "fract":                                  # GLSL: fract(x) = x - floor(x)
-        return x - np.floor(x)
-    if op == "add":
-        return x + evaluate(tree[2], packed, variant)
-    if op == "shr":
-        return x >> np.uint32(tree[2])
-    if op == "shl":
-        return x << np.uint32(tree[2])
-    if op == "and":
-        return x & np.uint32(tree[2])
-    if op == "or":
-        return x | evaluate(tree[2], packed, variant)
-    raise ValueError(f"unknown expression node {op!r}")
-
-
 @dataclass(frozen=True)
 class DecoderLayout:
     """What a decoder is generated from: field widths and which fields are looked up.
@@ -274,7 +243,8 @@ def _layout(name, bits, kinds, decode):
     return DecoderLayout(name, bits, table, kinds)
 
 
-def _layout_of(source, decode):
+def decoder_layout(source, decode="arithmetic"):
+    """The layout of a fixed method's name ('M1'..'M4') or of a Codec (or its metadata)."""
     return method_layout(source, decode) if isinstance(source, str) else codec_layout(source, decode)
 
 
@@ -296,24 +266,6 @@ def uniform_values(codec, decode="arithmetic"):
         values["shprt_levels"] = [float(v) for k, looked_up in enumerate(layout.table) if looked_up
                                   for v in data["levels"][k]]
     return values
-
-
-def decode_numpy(source, packed, uniforms, variant="float", decode="arithmetic"):
-    """(n, 9) float32 coefficients as the generated shader computes them, from
-    (n, bytes) uint8 codes and :func:`uniform_values`: the same trees, the same sums."""
-    layout = _layout_of(source, decode)
-    packed = np.asarray(packed, dtype=np.uint8)
-    bias = np.asarray(uniforms.get("shprt_bias", [0.0] * COEFFICIENTS), dtype=np.float32)
-    step = np.asarray(uniforms.get("shprt_step", [0.0] * COEFFICIENTS), dtype=np.float32)
-    levels = np.asarray(uniforms.get("shprt_levels", []), dtype=np.float32)
-    out = np.zeros((packed.shape[0], COEFFICIENTS), dtype=np.float32)
-    for k, (segments, offset) in enumerate(zip(field_segments(layout.bits), layout.level_offsets)):
-        p = evaluate(field_expression(segments, variant), packed, variant)
-        if offset is None:
-            out[:, k] = bias[k] + step[k] * p.astype(np.float32)
-        else:
-            out[:, k] = levels[offset + p.astype(np.int64)]
-    return out
 
 
 def _bit_span(first, last):
@@ -346,7 +298,7 @@ def _align(lines):
 
 def generate_decoder(source, variant="float", decode="arithmetic"):
     """GLSL text of the decoder of a fixed method ('M1'..'M4') or a Codec (or its metadata)."""
-    layout = _layout_of(source, decode)
+    layout = decoder_layout(source, decode)
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
     limit = MAX_FLOAT_FIELD_BITS if variant == "float" else MAX_INT_FIELD_BITS

@@ -12,8 +12,8 @@ so u = .5 looks along +X, u = .25 along +Y, and the top row is +Z.
 A texel spans the elevations [e0, e1] and azimuths [phi0, phi1]; its exact solid
 angle is (phi1 - phi0)(sin e1 - sin e0) = (2 pi / W)(sin e1 - sin e0). Ko & Ko's
 formula (Ko and Ko 2008, after Ramamoorthi's prefilter.c) weights a texel by the
-Jacobian at its centre instead; :func:`equirect_texel_solid_angles_midpoint` is that
-approximation, kept to measure the difference (docs/NOTES-projection.md).
+Jacobian at its centre instead; reference/equirect_reference.py keeps that
+approximation, to measure the difference (docs/NOTES-projection.md).
 """
 
 import math
@@ -41,17 +41,6 @@ def equirect_texel_solid_angles(width, height):
     # sin e1 - sin e0 = 2 cos((e0 + e1) / 2) sin((e1 - e0) / 2): no cancellation at the poles.
     centres = 0.5 * (edges[:-1] + edges[1:])
     return (2.0 * math.pi / width) * 2.0 * np.cos(centres) * np.sin(0.5 * math.pi / height)
-
-
-def equirect_texel_solid_angles_midpoint(width, height):
-    """(height,) float64: the centre-Jacobian approximation (2pi/W)(pi/H) cos(elevation).
-
-    This is Ko & Ko's ``2*PI/width * 2*PI/height * sinc(theta)`` rewritten for a
-    lat-long map, whose Jacobian is cos(elevation). It is a midpoint rule: its
-    relative error is 1 - sinc(pi / (2H)) in every row, about (pi/2H)^2 / 6.
-    """
-    centres = math.pi * ((np.arange(height, dtype=np.float64) + 0.5) / height - 0.5)
-    return (2.0 * math.pi / width) * (math.pi / height) * np.cos(centres)
 
 
 def equirect_directions(width, height):

@@ -4,8 +4,8 @@ Each band l is a (2l+1)-dimensional space that rotations map to itself, so the
 rotation of band l is the (2l+1)^2 matrix M_l with Y_l(R^T d) = M_l^T Y_l(d) for
 every direction d. :func:`sh_rotation_matrix` solves that from a fixed, well-spread
 set of directions by least squares (exact up to rounding: both sides are in the
-band's space); :func:`sh_rotation_matrix_by_quadrature` computes the same matrix as
-the integrals M_ij = integral of Y_i(w) Y_j(R^T w) dw, the slow, obvious reference.
+band's space); reference/sh_rotation_reference.py computes the same matrix as the
+integrals M_ij = integral of Y_i(w) Y_j(R^T w) dw, the slow, obvious reference.
 
 Meaning: if c are the coefficients of f, then M c are the coefficients of
 g(w) = f(R^T w), the function turned by R (a feature of f at d moves to R d).
@@ -15,7 +15,7 @@ import numpy as np
 
 from ..bands import bands_from_n_coeffs, check_bands
 from .basis import sh_basis
-from .quadrature import fibonacci_sphere, gauss_sphere_quadrature
+from .quadrature import fibonacci_sphere
 
 #: Directions used to fit each band's rotation: 4 x the 25 coefficients of 5
 #: bands keeps the least-squares system well conditioned (condition number < 3).
@@ -46,16 +46,6 @@ def sh_rotation_matrix(rotation, bands):
         x, *_ = np.linalg.lstsq(original[:, s], turned[:, s], rcond=None)
         out[s, s] = x
     return out
-
-
-def sh_rotation_matrix_by_quadrature(rotation, bands):
-    """The same matrix as :func:`sh_rotation_matrix`, by exact spherical quadrature (slow)."""
-    bands = check_bands(bands)
-    r = check_rotation(rotation)
-    dirs, weights = gauss_sphere_quadrature(2 * (bands - 1))
-    original = sh_basis(dirs, bands)
-    turned = sh_basis(dirs @ r, bands)
-    return (original * weights[:, None]).T @ turned
 
 
 def rotate_sh(coefficients, rotation):

@@ -39,6 +39,7 @@ import bpy  # noqa: E402
 from bench_scenes import import_obj, mesh_from_arrays  # noqa: E402
 from mesh_files import read_off, y_up_to_z_up  # noqa: E402
 from shprt_addon.blender.bake.bake_job import BakeJob  # noqa: E402
+from shprt_addon.core.bands import bands_from_n_coeffs  # noqa: E402
 from shprt_addon.blender.scene.world_reader import project_world  # noqa: E402
 from shprt_addon.core.codec.compression import CompressionSettings  # noqa: E402
 from shprt_addon.core.codec.metrics import coefficient_errors, shaded_errors  # noqa: E402
@@ -137,6 +138,98 @@ def pareto(points):
     return front
 
 
+class SceneInputs:
+    """What every configuration of one scene is measured from: the measured objects' sample
+    points (the bake's own), Cycles' irradiance there, the converged AO and the lights."""
+
+    def __init__(self, measured, objects):
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        start = time.perf_counter()
+        job = BakeJob(objects, depsgraph, TransferSettings(rays=16))
+        self.fixed_seconds = time.perf_counter() - start
+        self.occluder = job.occluder
+        targets = {t.name: t for t in job.targets}
+        self.chosen = [targets[o.name] for o in measured]
+        self.points = np.concatenate([t.samples.positions for t in self.chosen])
+        self.normals = np.concatenate([t.samples.normals for t in self.chosen])
+        self.splits = np.cumsum([0] + [t.samples.positions.shape[0] for t in self.chosen])
+        self.cycles = np.concatenate(cycles_irradiance(measured))
+        self.cycles_mean = float(np.mean(luminance(self.cycles)))
+        reference = self.bake(TransferSettings(bands=1, rays=REFERENCE_RAYS, seed=77))
+        self.reference_ao = np.concatenate(self.per_vertex(reference))[:, 0] / AO_NORMALISER
+        self.lights = {b: project_world(bpy.context.scene, b).coefficients for b in BANDS}
+
+    def bake(self, settings):
+        """(points, bands**2) transfer of the sample points."""
+        return bake_transfer(self.points, self.normals, self.occluder, settings)
+
+    def per_vertex(self, per_point):
+        """Per measured object, its (v, k) values per vertex from (points, k) values per point."""
+        return [scatter_to_elements(per_point[a:b], t.samples.element_to_point)
+                for t, a, b in zip(self.chosen, self.splits[:-1], self.splits[1:])]
+
+
+def configurations(bands):
+    """[(method, CompressionSettings or None)]: the float path, and the methods at 3 bands."""
+    return [("float", None)] + ([(m, CompressionSettings(m, q, b)) for m, q, b in METHODS] if bands == 3 else [])
+
+
+def stored(inputs, per_point, transfer, compression):
+    """(method, decoded (v, k) transfer, bytes per vertex, PSNR figures) of one way to store it."""
+    if compression is None:
+        return "float", transfer, 4 * transfer.shape[1], {}
+    bands = bands_from_n_coeffs(transfer.shape[1])
+    # One codec per mesh, as a bake makes them.
+    codecs = [(compression.design(x), x) for x in inputs.per_vertex(per_point)]
+    decoded = np.concatenate([c.decode(c.encode(x)) for c, x in codecs])
+    figures = {"coefficient_psnr": float(np.mean([coefficient_errors(x, c.decode(c.encode(x)))["coefficient_psnr"]
+                                                  for c, x in codecs])),
+               "shaded_psnr": shaded_errors(transfer, decoded, inputs.lights[bands])["shaded_psnr"]}
+    return codecs[0][0].method, decoded, codecs[0][0].bytes_per_vertex, figures
+
+
+def error_figures(inputs, decoded, bands):
+    """AO RMSE against the converged bake, irradiance RMS and bias (% of the mean) against Cycles."""
+    difference = luminance(decoded @ inputs.lights[bands] / math.pi - inputs.cycles)
+    ao = decoded[:, 0] / AO_NORMALISER
+    return {"ao_rmse": float(np.sqrt(np.mean((ao - inputs.reference_ao) ** 2))),
+            "irradiance_rms_percent": 100 * float(np.sqrt(np.mean(difference ** 2))) / inputs.cycles_mean,
+            "irradiance_bias_percent": 100 * float(np.mean(difference)) / inputs.cycles_mean}
+
+
+def measure_scene(scene_name, measured, objects, rays_list):
+    """The CSV rows of one scene: every bands, rays and method."""
+    inputs = SceneInputs(measured, objects)
+    print(f"{scene_name}: {inputs.points.shape[0]:,} points; fixed cost {inputs.fixed_seconds:.2f} s")
+    rows = []
+    for bands in BANDS:
+        for rays in rays_list:
+            start = time.perf_counter()
+            per_point = inputs.bake(TransferSettings(bands=bands, rays=rays))
+            seconds = time.perf_counter() - start
+            transfer = np.concatenate(inputs.per_vertex(per_point))
+            for _, compression in configurations(bands):
+                method, decoded, size, psnr = stored(inputs, per_point, transfer, compression)
+                r = {"scene": scene_name, "rays": rays, "bands": bands, "method": method,
+                     "seconds": seconds, "fixed_seconds": inputs.fixed_seconds,
+                     "rays_per_second": inputs.points.shape[0] * rays / seconds, "bytes_per_vertex": size,
+                     **error_figures(inputs, decoded, bands),
+                     "coefficient_psnr": psnr.get("coefficient_psnr", ""), "shaded_psnr": psnr.get("shaded_psnr", "")}
+                rows.append(r)
+                print(f"  {bands} bands {rays:>5} rays {method:>7}: {seconds:6.2f} s, {size:>3} B, "
+                      f"AO RMSE {r['ao_rmse']:.4f}, irradiance {r['irradiance_rms_percent']:5.2f}% "
+                      f"(bias {r['irradiance_bias_percent']:+.2f}%)")
+    return rows
+
+
+def write_csv(rows, path):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer ray counts (a smoke run)")
@@ -149,69 +242,8 @@ def main():
     rays_list = [16, 64, 256] if args.quick else RAYS
     rows = []
     for scene_name, measured, objects in scenes():
-        depsgraph = bpy.context.evaluated_depsgraph_get()
-        start = time.perf_counter()
-        job = BakeJob(objects, depsgraph, TransferSettings(rays=16))
-        fixed = time.perf_counter() - start
-        targets = {t.name: t for t in job.targets}
-        chosen = [targets[o.name] for o in measured]
-        points = np.concatenate([t.samples.positions for t in chosen])
-        normals = np.concatenate([t.samples.normals for t in chosen])
-        splits = np.cumsum([0] + [t.samples.positions.shape[0] for t in chosen])
-
-        def per_vertex(per_point):
-            return [scatter_to_elements(per_point[a:b], t.samples.element_to_point)
-                    for t, a, b in zip(chosen, splits[:-1], splits[1:])]
-
-        cycles = np.concatenate(cycles_irradiance(measured))
-        cycles_mean = float(np.mean(luminance(cycles)))
-        reference = np.concatenate(per_vertex(bake_transfer(points, normals, job.occluder,
-                                                            TransferSettings(bands=1, rays=REFERENCE_RAYS, seed=77))))
-        lights = {b: project_world(bpy.context.scene, b).coefficients for b in BANDS}
-        print(f"{scene_name}: {points.shape[0]:,} points; fixed cost {fixed:.2f} s")
-        for bands in BANDS:
-            for rays in rays_list:
-                settings = TransferSettings(bands=bands, rays=rays)
-                start = time.perf_counter()
-                per_point = bake_transfer(points, normals, job.occluder, settings)
-                seconds = time.perf_counter() - start
-                transfer = np.concatenate(per_vertex(per_point))
-                configs = [("float", None)] + ([(m, CompressionSettings(m, q, b)) for m, q, b in METHODS]
-                                               if bands == 3 else [])
-                for method, compression in configs:
-                    decoded, extra, size = transfer, {}, 4 * bands * bands
-                    if compression is not None:
-                        # One codec per mesh, as a bake makes them.
-                        codecs = [(compression.design(x), x) for x in per_vertex(per_point)]
-                        decoded = np.concatenate([c.decode(c.encode(x)) for c, x in codecs])
-                        size = codecs[0][0].bytes_per_vertex
-                        method = codecs[0][0].method
-                        extra = {"coefficient_psnr": float(np.mean([coefficient_errors(x, c.decode(c.encode(x)))
-                                                                    ["coefficient_psnr"] for c, x in codecs])),
-                                 "shaded_psnr": shaded_errors(transfer, decoded, lights[3])["shaded_psnr"]}
-                    e = decoded @ lights[bands] / math.pi
-                    difference = luminance(e - cycles)
-                    ao = decoded[:, 0] / AO_NORMALISER
-                    rows.append({
-                        "scene": scene_name, "rays": rays, "bands": bands, "method": method,
-                        "seconds": seconds, "fixed_seconds": fixed,
-                        "rays_per_second": points.shape[0] * rays / seconds,
-                        "bytes_per_vertex": size,
-                        "ao_rmse": float(np.sqrt(np.mean((ao - reference[:, 0] / AO_NORMALISER) ** 2))),
-                        "irradiance_rms_percent": 100 * float(np.sqrt(np.mean(difference ** 2))) / cycles_mean,
-                        "irradiance_bias_percent": 100 * float(np.mean(difference)) / cycles_mean,
-                        "coefficient_psnr": extra.get("coefficient_psnr", ""),
-                        "shaded_psnr": extra.get("shaded_psnr", ""),
-                    })
-                    r = rows[-1]
-                    print(f"  {bands} bands {rays:>5} rays {method:>7}: {seconds:6.2f} s, {size:>3} B, "
-                          f"AO RMSE {r['ao_rmse']:.4f}, irradiance {r['irradiance_rms_percent']:5.2f}% "
-                          f"(bias {r['irradiance_bias_percent']:+.2f}%)")
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "trade.csv"), "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
-        writer.writeheader()
-        writer.writerows(rows)
+        rows += measure_scene(scene_name, measured, objects, rays_list)
+    write_csv(rows, os.path.join(args.out, "trade.csv"))
     plot(rows, args.out)
 
 

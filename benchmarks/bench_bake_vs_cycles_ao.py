@@ -28,6 +28,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bpy  # noqa: E402
 from bench_scenes import suzanne_on_plane  # noqa: E402
 from shprt_addon.blender.scene.attributes import AO_NAME  # noqa: E402
+from shprt_addon.blender.scene.cycles_settings import bake_vertex_colors, configure_cycles  # noqa: E402
 from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
 from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
 
@@ -37,27 +38,11 @@ SHPRT_RAYS = [16, 32, 64, 128, 256, 512, 1024]
 
 def cycles_ao(obj, samples, seed=0):
     """(v,) AO baked by Cycles into a FLOAT_COLOR POINT attribute, and the bake's wall time."""
-    scene = bpy.context.scene
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.seed = seed
-    scene.cycles.samples = samples
-    scene.cycles.use_adaptive_sampling = False
-    scene.cycles.use_denoising = False
-    scene.render.bake.target = 'VERTEX_COLORS'
-    mesh = obj.data
-    name = f"cycles_ao_{samples}_{seed}"
-    attribute = mesh.color_attributes.new(name, 'FLOAT_COLOR', 'POINT')
-    mesh.color_attributes.active_color = attribute
-    bpy.ops.object.select_all(action='DESELECT')
-    obj.select_set(True)
-    bpy.context.view_layer.objects.active = obj
+    scene = configure_cycles(bpy.context.scene, samples, seed=seed)
     start = time.perf_counter()
-    bpy.ops.object.bake(type='AO', target='VERTEX_COLORS')
+    (values,) = bake_vertex_colors(scene, [obj], 'AO', f"cycles_ao_{samples}_{seed}")
     seconds = time.perf_counter() - start
-    values = np.empty(len(mesh.vertices) * 4, dtype=np.float32)
-    mesh.color_attributes[name].data.foreach_get("color", values)
-    return values.reshape(-1, 4)[:, 0].astype(np.float64), seconds
+    return values[:, 0].astype(np.float64), seconds
 
 
 def shprt_ao(obj, occluders, rays):

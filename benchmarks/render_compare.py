@@ -17,6 +17,7 @@ import tempfile
 import bpy
 import numpy as np
 
+from shprt_addon.blender.preview.render import prepare_preview_render
 from shprt_addon.core.codec.compression import design_codec
 
 ATTRIBUTE = "CMP_E"
@@ -77,19 +78,8 @@ def _srgb8(linear):
 def render_m1_against_float(objects, transfers, light):
     """PSNR of the M1 (mid-rise) render against the float render, three ways; and the coverage."""
     scene = bpy.context.scene
-    material = _emission_material()
-    for obj in objects:
-        obj.data.materials.clear()
-        obj.data.materials.append(material)
+    prepare_preview_render(scene, objects, _emission_material(), WIDTH, SAMPLES, seed=0, max_bounces=0)
     render = scene.render
-    aspect = render.resolution_y / render.resolution_x
-    render.resolution_x, render.resolution_y, render.resolution_percentage = WIDTH, round(WIDTH * aspect), 100
-    render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = SAMPLES
-    scene.cycles.use_denoising = False
-    scene.cycles.max_bounces = 0
-    scene.cycles.seed = 0
     render.image_settings.file_format = 'OPEN_EXR'
     render.image_settings.color_depth = '32'
     folder = tempfile.mkdtemp(prefix="shprt_render_")

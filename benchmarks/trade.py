@@ -39,6 +39,7 @@ import bpy  # noqa: E402
 from bench_scenes import import_obj, mesh_from_arrays  # noqa: E402
 from mesh_files import read_off, y_up_to_z_up  # noqa: E402
 from shprt_addon.blender.bake.bake_job import BakeJob  # noqa: E402
+from shprt_addon.blender.scene.cycles_settings import bake_vertex_colors, configure_cycles  # noqa: E402
 from shprt_addon.core.bands import bands_from_n_coeffs  # noqa: E402
 from shprt_addon.blender.scene.world_reader import project_world  # noqa: E402
 from shprt_addon.core.codec.compression import CompressionSettings  # noqa: E402
@@ -104,27 +105,9 @@ def scenes():
 
 def cycles_irradiance(objects):
     """Per measured object, (v,) luminance of Cycles' DIFFUSE DIRECT bake (= E / pi)."""
-    scene = bpy.context.scene
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = CYCLES_SAMPLES
-    scene.cycles.use_adaptive_sampling = False
-    scene.cycles.use_denoising = False
-    scene.render.bake.target = 'VERTEX_COLORS'
-    out = []
-    for obj in objects:
-        mesh = obj.data
-        attribute = mesh.color_attributes.new("cycles_diffuse", 'FLOAT_COLOR', 'POINT')
-        mesh.color_attributes.active_color = attribute
-        bpy.ops.object.select_all(action='DESELECT')
-        obj.select_set(True)
-        bpy.context.view_layer.objects.active = obj
-        bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT'}, target='VERTEX_COLORS')
-        rgba = np.empty(len(mesh.vertices) * 4, dtype=np.float32)
-        mesh.color_attributes["cycles_diffuse"].data.foreach_get("color", rgba)
-        out.append(rgba.reshape(-1, 4)[:, :3].astype(np.float64))
-        mesh.color_attributes.remove(mesh.color_attributes["cycles_diffuse"])
-    return out
+    scene = configure_cycles(bpy.context.scene, CYCLES_SAMPLES)
+    return [bake_vertex_colors(scene, [obj], 'DIFFUSE', "cycles_diffuse", {'DIRECT'}, keep=False)[0][:, :3]
+            .astype(np.float64) for obj in objects]
 
 
 def pareto(points):

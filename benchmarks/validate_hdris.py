@@ -44,6 +44,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bpy  # noqa: E402
 from bench_scenes import suzanne_on_plane  # noqa: E402
 from shprt_addon.blender.scene.attributes import transfer_attribute_names  # noqa: E402
+from shprt_addon.blender.scene.cycles_settings import bake_vertex_colors, configure_cycles  # noqa: E402
 from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
 from shprt_addon.blender.scene.world_reader import project_world  # noqa: E402
 from shprt_addon.core.env.equirect import equirect_directions  # noqa: E402
@@ -204,29 +205,11 @@ def shprt_transfer(obj, occluders, rays, seed):
 
 
 def cycles_direct(scene, obj, samples, seed):
-    c = scene.cycles
-    scene.render.engine = 'CYCLES'
-    c.device, c.samples, c.seed = 'CPU', samples, seed
-    c.use_adaptive_sampling = False
-    c.use_denoising = False
-    c.max_bounces = 0                     # the DIRECT pass needs no bounces
-    mesh = obj.data
-    name = f"cycles_{seed}"
-    attribute = mesh.color_attributes.new(name, 'FLOAT_COLOR', 'POINT')
-    mesh.color_attributes.active_color = attribute
-    for other in scene.objects:
-        other.select_set(False)
-    obj.select_set(True)
-    bpy.context.view_layer.objects.active = obj
-    scene.render.bake.target = 'VERTEX_COLORS'
+    configure_cycles(scene, samples, seed=seed, max_bounces=0)     # the DIRECT pass needs no bounces
     start = time.perf_counter()
-    bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT'}, target='VERTEX_COLORS')
+    (values,) = bake_vertex_colors(scene, [obj], 'DIFFUSE', f"cycles_{seed}", {'DIRECT'}, keep=False)
     seconds = time.perf_counter() - start
-    buf = np.empty(len(mesh.vertices) * 4, np.float32)
-    attribute.data.foreach_get("color", buf)
-    values = buf.reshape(-1, 4)[:, :3].astype(np.float64)
-    mesh.color_attributes.remove(mesh.color_attributes[name])
-    return values, seconds
+    return values[:, :3].astype(np.float64), seconds
 
 
 def figures(ours, reference):

@@ -337,6 +337,7 @@ def run_render_preview(args):
     import bpy
     from .blender.scene.light_store import stored_light
     from .blender.preview.material import preview_material, update_preview_light
+    from .blender.preview.render import prepare_preview_render
     from .blender.scene.world_reader import WorldError, project_world
 
     scene = _open_blend(args.blend)
@@ -352,18 +353,8 @@ def run_render_preview(args):
     if not baked:
         raise CommandError(f"blend file '{args.blend}' has no baked meshes (no SHPRT_T0 attributes)")
     update_preview_light(light)
-    material = preview_material()
-    for obj in baked:
-        obj.data.materials.clear()
-        obj.data.materials.append(material)
+    prepare_preview_render(scene, baked, preview_material(), args.width, args.samples)
     render = scene.render
-    aspect = render.resolution_y / render.resolution_x
-    render.resolution_x, render.resolution_y = args.width, max(1, round(args.width * aspect))
-    render.resolution_percentage = 100
-    render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = args.samples
-    scene.cycles.use_denoising = False
     if args.standard_view:
         scene.view_settings.view_transform = 'Standard'
     render.image_settings.file_format = 'PNG'

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from bake_scenes import attribute_array, bake, grid, uv_sphere
+from shprt_addon.blender.scene.cycles_settings import bake_vertex_colors, configure_cycles
 
 pytestmark = pytest.mark.blender
 
@@ -45,23 +46,8 @@ def _cycles_ao(scene, objects):
     world = bpy.data.worlds.new("AOWorld")
     scene.world = world
     world.light_settings.distance = AO_DISTANCE
-    scene.render.engine = 'CYCLES'
-    cycles = scene.cycles
-    cycles.device = 'CPU'
-    cycles.samples = CYCLES_SAMPLES
-    cycles.use_adaptive_sampling = False
-    cycles.use_denoising = False
-    cycles.seed = 0
-    for obj in scene.objects:
-        obj.select_set(False)
-    for obj in objects:
-        attribute = obj.data.color_attributes.new("cycles_ao", 'FLOAT_COLOR', 'POINT')
-        obj.data.color_attributes.active_color = attribute
-        obj.select_set(True)
-    bpy.context.view_layer.objects.active = objects[0]
-    scene.render.bake.target = 'VERTEX_COLORS'
-    bpy.ops.object.bake(type='AO', target='VERTEX_COLORS')
-    return [attribute_array(o.data, "cycles_ao")[:, 0].astype(np.float64) for o in objects]
+    configure_cycles(scene, CYCLES_SAMPLES, seed=0)
+    return [values[:, 0].astype(np.float64) for values in bake_vertex_colors(scene, objects, 'AO', "cycles_ao")]
 
 
 @pytest.mark.parametrize("sampler", ["fibonacci", "stratified", "sobol"])

@@ -20,14 +20,13 @@ sys.path). What is shared with Cycles and what is not:
   0.146% low on the 24x12 sphere.
 """
 
-import math
 
 import bpy  # before bmesh, which is bpy's
 import bmesh
 import numpy as np
 from mathutils import Euler, Matrix
 
-from bake_scenes import attribute_array
+from shprt_addon.blender.scene.cycles_settings import bake_vertex_colors, configure_cycles
 from shprt_addon.core.env.equirect import equirect_directions
 from shprt_addon.core.sh.basis import sh_basis
 
@@ -69,14 +68,7 @@ def direct_diffuse_settings(scene, samples, seed=0):
     max_bounces = 0 leaves the DIRECT pass as it is (checked: bit-identical values on a
     sphere) and skips the indirect paths it would discard anyway.
     """
-    scene.render.engine = 'CYCLES'
-    c = scene.cycles
-    c.device = 'CPU'
-    c.samples = samples
-    c.use_adaptive_sampling = False
-    c.use_denoising = False
-    c.seed = seed
-    c.max_bounces = 0
+    configure_cycles(scene, samples, seed=seed, max_bounces=0)
     if scene.world is not None:
         scene.world.cycles.sampling_method = 'MANUAL'
         scene.world.cycles.sample_map_resolution = WORLD_MAP_RESOLUTION
@@ -88,16 +80,8 @@ def cycles_direct_diffuse(scene, obj, name="cycles_direct"):
 
     Only ``obj`` is selected; every other visible object of the scene still casts shadows.
     """
-    mesh = obj.data
-    attribute = mesh.color_attributes.new(name, 'FLOAT_COLOR', 'POINT')
-    mesh.color_attributes.active_color = attribute
-    for other in scene.objects:
-        other.select_set(False)
-    obj.select_set(True)
-    bpy.context.view_layer.objects.active = obj
-    scene.render.bake.target = 'VERTEX_COLORS'
-    bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT'}, target='VERTEX_COLORS')
-    return attribute_array(mesh, name)[:, :3].astype(np.float64)
+    (values,) = bake_vertex_colors(scene, [obj], 'DIFFUSE', name, {'DIRECT'})
+    return values[:, :3].astype(np.float64)
 
 
 def suzanne(scene, levels, name="Suzanne", location=(0.0, 0.0, 1.0), rotation=(-0.35, 0.0, 0.3)):

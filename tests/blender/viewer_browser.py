@@ -52,36 +52,11 @@ _BUILT = {}
 
 # ----------------------------------------------------------------------------- Chromium, node modules
 
-def _apt_install(package):
-    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
-    install = ["apt-get", "install", "-y", "-q", package]
-    log = []
-    for commands in ([install], [["apt-get", "update", "-q"], install]):    # lists may be absent or stale
-        try:
-            for command in commands:
-                result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=APT_TIMEOUT)
-                log.append(f"{' '.join(command)}: exit {result.returncode}: {result.stderr.strip()[-300:]}")
-                if result.returncode:
-                    break
-        except (OSError, subprocess.TimeoutExpired) as error:
-            log.append(f"{' '.join(command)}: {error}")
-        if os.path.exists(CHROMIUM):
-            return ""
-    return " | ".join(log)
-
-
 def ensure_chromium():
     """/usr/bin/chromium, installed by apt-get if needed; pytest.skip with the reason if it cannot be."""
-    if os.path.exists(CHROMIUM):
-        return CHROMIUM
-    if os.environ.get("SHPRT_NO_APT"):
-        pytest.skip(f"{CHROMIUM} is missing and SHPRT_NO_APT forbids apt-get install chromium")
-    if not hasattr(os, "geteuid") or os.geteuid() != 0 or not shutil.which("apt-get"):
-        pytest.skip(f"{CHROMIUM} is missing, and installing Debian's chromium needs apt-get as root")
-    log = _apt_install("chromium")
-    if not os.path.exists(CHROMIUM):
-        pytest.skip("chromium cannot be installed: apt-get install chromium failed: " + log)
-    return CHROMIUM
+    from system_packages import ensure_system_tool     # tests/, on sys.path under pytest (not as a script)
+    return ensure_system_tool(CHROMIUM, lambda: CHROMIUM if os.path.exists(CHROMIUM) else None, "chromium",
+                              APT_TIMEOUT)
 
 
 def _locked_versions():

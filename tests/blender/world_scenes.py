@@ -12,6 +12,7 @@ import bpy  # before bmesh, which is bpy's
 import bmesh
 import numpy as np
 
+from shprt_addon.blender.scene.cycles_settings import configure_cycles
 from shprt_addon.core.env.equirect import equirect_directions
 from shprt_addon.core.env.mirror_ball import mirror_ball_directions, mirror_ball_texel_solid_angles
 
@@ -121,14 +122,8 @@ def euler_xyz_matrix(rotation_deg):
 # --------------------------------------------------------------------------- Cycles
 
 def cycles_scene(scene, samples=64, seed=0):
-    scene.render.engine = 'CYCLES'
-    c = scene.cycles
-    c.device = 'CPU'
-    c.samples = samples
-    c.use_adaptive_sampling = False
-    c.use_denoising = False
-    c.seed = seed
-    return scene
+    """Cycles on the CPU at fixed ``samples`` and ``seed`` (the add-on's configure_cycles)."""
+    return configure_cycles(scene, samples, seed=seed)
 
 
 def six_quads(scene, name="probe"):

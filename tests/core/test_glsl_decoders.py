@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO
+from system_packages import ensure_system_tool
 from shprt_addon.core.codec import glsl_decoders as gd
 from shprt_addon.core.codec.bit_packing import field_offsets, pack_fields, unpack_fields
 from shprt_addon.core.codec.compression import METHOD_BITS, design_codec
@@ -265,29 +266,8 @@ def test_the_staged_extension_ships_the_shaders(tmp_path):
 def glslang():
     """glslangValidator's path; apt-get installs Debian's glslang-tools when it is missing
     and we are root (SHPRT_NO_APT=1 forbids that); otherwise the tests skip, saying why."""
-    tool = shutil.which("glslangValidator")
-    if tool:
-        return tool
-    if os.environ.get("SHPRT_NO_APT"):
-        pytest.skip("glslangValidator is not installed and SHPRT_NO_APT forbids apt-get install glslang-tools")
-    if not hasattr(os, "geteuid") or os.geteuid() != 0 or not shutil.which("apt-get"):
-        pytest.skip("glslangValidator is not installed, and installing glslang-tools needs apt-get as root")
-    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
-    install = ["apt-get", "install", "-y", "-q", "glslang-tools"]
-    log = []
-    for commands in ([install], [["apt-get", "update", "-q"], install]):    # lists may be absent or stale
-        try:
-            for command in commands:
-                result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=APT_TIMEOUT)
-                log.append(f"{' '.join(command)}: exit {result.returncode}: {result.stderr.strip()[-300:]}")
-                if result.returncode:
-                    break
-        except (OSError, subprocess.TimeoutExpired) as error:
-            log.append(f"{' '.join(command)}: {error}")
-        tool = shutil.which("glslangValidator")
-        if tool:
-            return tool
-    pytest.skip("glslangValidator is missing and apt-get install glslang-tools failed: " + " | ".join(log))
+    return ensure_system_tool("glslangValidator", lambda: shutil.which("glslangValidator"), "glslang-tools",
+                              APT_TIMEOUT)
 
 
 def vertex_shader(decoder, layout, variant, version):

@@ -15,6 +15,8 @@ import tempfile
 import bpy
 import numpy as np
 
+from .cycles_settings import configure_cycles
+
 #: Camera rotation (XYZ Euler) that makes Cycles' EQUIRECTANGULAR panorama lay its
 #: pixels out exactly like an Environment Texture's equirect image (checked: a
 #: rendered world of an image, Closest interpolation, 1 sample, is bit-identical).
@@ -45,11 +47,7 @@ def render_world_equirect(world, width):
         if hidden_from_camera:
             visibility.camera = True
         scene.world = world
-        scene.render.engine = 'CYCLES'
-        scene.cycles.device = 'CPU'
-        scene.cycles.samples = RENDER_SAMPLES
-        scene.cycles.use_adaptive_sampling = False
-        scene.cycles.use_denoising = False
+        configure_cycles(scene, RENDER_SAMPLES)
         scene.cycles.pixel_filter_type = 'BOX'
         scene.cycles.filter_width = 1.0
         scene.cycles.film_exposure = 1.0

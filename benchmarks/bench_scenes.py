@@ -44,3 +44,20 @@ def import_obj(path, smooth=True):
     if smooth:
         obj.data.shade_smooth()
     return obj
+
+
+def image_world(scene, image, name=None):
+    """A new world of ``scene``: ``image`` as an equirect Environment Texture with Closest
+    interpolation (the piecewise-constant function shprt's projection integrates exactly)
+    into a Background. Returns the world."""
+    world = bpy.data.worlds.new(name or image.name)
+    scene.world = world
+    world.use_nodes = True
+    nodes, links = world.node_tree.nodes, world.node_tree.links
+    nodes.clear()
+    env = nodes.new('ShaderNodeTexEnvironment')
+    env.image, env.interpolation = image, 'Closest'
+    background, output = nodes.new('ShaderNodeBackground'), nodes.new('ShaderNodeOutputWorld')
+    links.new(env.outputs['Color'], background.inputs['Color'])
+    links.new(background.outputs['Background'], output.inputs['Surface'])
+    return world

@@ -36,7 +36,7 @@ sys.path.insert(0, REPO)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bpy  # noqa: E402
-from bench_scenes import import_obj, mesh_from_arrays  # noqa: E402
+from bench_scenes import image_world, import_obj, mesh_from_arrays  # noqa: E402
 from mesh_files import read_off, y_up_to_z_up  # noqa: E402
 from shprt_addon.blender.bake.bake_job import BakeJob  # noqa: E402
 from shprt_addon.blender.scene.cycles_settings import bake_vertex_colors, configure_cycles  # noqa: E402
@@ -59,18 +59,9 @@ CYCLES_SAMPLES = 128
 
 
 def hdri_world(name):
+    """The scene's world: Blender's bundled studio-light HDRI ``name`` (Closest interpolation)."""
     folder = bpy.utils.system_resource('DATAFILES', path='studiolights/world')
-    world = bpy.data.worlds.new(name)
-    bpy.context.scene.world = world
-    world.use_nodes = True
-    nodes, links = world.node_tree.nodes, world.node_tree.links
-    nodes.clear()
-    env = nodes.new('ShaderNodeTexEnvironment')
-    env.image = bpy.data.images.load(os.path.join(folder, name))
-    env.interpolation = 'Closest'
-    background, output = nodes.new('ShaderNodeBackground'), nodes.new('ShaderNodeOutputWorld')
-    links.new(env.outputs['Color'], background.inputs['Color'])
-    links.new(background.outputs['Background'], output.inputs['Surface'])
+    return image_world(bpy.context.scene, bpy.data.images.load(os.path.join(folder, name)), name)
 
 
 def ground_under(obj):

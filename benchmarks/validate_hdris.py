@@ -42,7 +42,7 @@ sys.path.insert(0, REPO)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bpy  # noqa: E402
-from bench_scenes import suzanne_on_plane  # noqa: E402
+from bench_scenes import image_world, suzanne_on_plane  # noqa: E402
 from shprt_addon.blender.scene.attributes import transfer_attribute_names  # noqa: E402
 from shprt_addon.blender.scene.cycles_settings import bake_vertex_colors, configure_cycles  # noqa: E402
 from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
@@ -95,17 +95,7 @@ def sh_world_image():
 
 
 def set_world(scene, image):
-    world = bpy.data.worlds.new(image.name)
-    scene.world = world
-    world.use_nodes = True
-    nodes, links = world.node_tree.nodes, world.node_tree.links
-    nodes.clear()
-    env = nodes.new('ShaderNodeTexEnvironment')
-    env.image, env.interpolation = image, 'Closest'
-    background = nodes.new('ShaderNodeBackground')
-    output = nodes.new('ShaderNodeOutputWorld')
-    links.new(env.outputs['Color'], background.inputs['Color'])
-    links.new(background.outputs['Background'], output.inputs['Surface'])
+    world = image_world(scene, image)
     # Importance map as fine as the image (the default AUTOMATIC map is rebuilt per bake too).
     world.cycles.sampling_method = 'MANUAL'
     world.cycles.sample_map_resolution = max(256, image.size[0])

@@ -14,7 +14,7 @@ distinct values than levels, the levels are the distinct values themselves
 
 import numpy as np
 
-from .quantizers import MAX_FIELD_BITS, Quantizer, value_range
+from .quantizers import Quantizer, check_field_bits, value_range
 
 #: Iterations stop when the MSE improves by less than this fraction (or after MAX_ITERATIONS).
 RELATIVE_TOLERANCE = 1e-10
@@ -82,8 +82,7 @@ def lloyd_max_quantizer(values, bits, return_report=False):
     Returns a Quantizer (kind 'lloyd-max'); with ``return_report``, also a dict of
     each start's final MSE and the winner.
     """
-    if not 0 <= bits <= MAX_FIELD_BITS:
-        raise ValueError(f"a field has 0 to {MAX_FIELD_BITS} bits, got {bits}")
+    check_field_bits(bits)
     low, high = value_range(values)
     count = 1 << bits
     data = _SortedValues(values)

@@ -139,12 +139,17 @@ def value_range(values):
     return float(x.min()), float(x.max())
 
 
+def check_field_bits(bits):
+    """ValueError unless a field of ``bits`` bits is one a quantizer can have: 0 to MAX_FIELD_BITS."""
+    if not 0 <= bits <= MAX_FIELD_BITS:
+        raise ValueError(f"a field has 0 to {MAX_FIELD_BITS} bits, got {bits}")
+
+
 def uniform_quantizer(values, bits, kind="midrise"):
     """Ko & Ko's scale-bias quantizer of ``values`` with ``bits`` bits, as a level table."""
     if kind not in QUANTIZER_KINDS:
         raise ValueError(f"quantizer kind must be one of {', '.join(QUANTIZER_KINDS)}, got {kind!r}")
-    if not 0 <= bits <= MAX_FIELD_BITS:
-        raise ValueError(f"a field has 0 to {MAX_FIELD_BITS} bits, got {bits}")
+    check_field_bits(bits)
     low, high = value_range(values)
     count = 1 << bits
     if bits == 0 or high == low:

@@ -36,10 +36,11 @@ sys.path.insert(0, REPO)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bpy  # noqa: E402
-from bench_scenes import import_obj, mesh_from_arrays  # noqa: E402
+from bench_scenes import image_world, import_obj, mesh_from_arrays  # noqa: E402
 from mesh_files import read_off, y_up_to_z_up  # noqa: E402
-from shprt_addon.blender.scene.bake_inputs import gather_targets  # noqa: E402
 from shprt_addon.blender.bake.bake_job import BakeJob  # noqa: E402
+from shprt_addon.blender.scene.cycles_settings import bake_vertex_colors, configure_cycles  # noqa: E402
+from shprt_addon.core.bands import bands_from_n_coeffs  # noqa: E402
 from shprt_addon.blender.scene.world_reader import project_world  # noqa: E402
 from shprt_addon.core.codec.compression import CompressionSettings  # noqa: E402
 from shprt_addon.core.codec.metrics import coefficient_errors, shaded_errors  # noqa: E402
@@ -58,18 +59,9 @@ CYCLES_SAMPLES = 128
 
 
 def hdri_world(name):
+    """The scene's world: Blender's bundled studio-light HDRI ``name`` (Closest interpolation)."""
     folder = bpy.utils.system_resource('DATAFILES', path='studiolights/world')
-    world = bpy.data.worlds.new(name)
-    bpy.context.scene.world = world
-    world.use_nodes = True
-    nodes, links = world.node_tree.nodes, world.node_tree.links
-    nodes.clear()
-    env = nodes.new('ShaderNodeTexEnvironment')
-    env.image = bpy.data.images.load(os.path.join(folder, name))
-    env.interpolation = 'Closest'
-    background, output = nodes.new('ShaderNodeBackground'), nodes.new('ShaderNodeOutputWorld')
-    links.new(env.outputs['Color'], background.inputs['Color'])
-    links.new(background.outputs['Background'], output.inputs['Surface'])
+    return image_world(bpy.context.scene, bpy.data.images.load(os.path.join(folder, name)), name)
 
 
 def ground_under(obj):
@@ -104,27 +96,9 @@ def scenes():
 
 def cycles_irradiance(objects):
     """Per measured object, (v,) luminance of Cycles' DIFFUSE DIRECT bake (= E / pi)."""
-    scene = bpy.context.scene
-    scene.render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = CYCLES_SAMPLES
-    scene.cycles.use_adaptive_sampling = False
-    scene.cycles.use_denoising = False
-    scene.render.bake.target = 'VERTEX_COLORS'
-    out = []
-    for obj in objects:
-        mesh = obj.data
-        attribute = mesh.color_attributes.new("cycles_diffuse", 'FLOAT_COLOR', 'POINT')
-        mesh.color_attributes.active_color = attribute
-        bpy.ops.object.select_all(action='DESELECT')
-        obj.select_set(True)
-        bpy.context.view_layer.objects.active = obj
-        bpy.ops.object.bake(type='DIFFUSE', pass_filter={'DIRECT'}, target='VERTEX_COLORS')
-        rgba = np.empty(len(mesh.vertices) * 4, dtype=np.float32)
-        mesh.color_attributes["cycles_diffuse"].data.foreach_get("color", rgba)
-        out.append(rgba.reshape(-1, 4)[:, :3].astype(np.float64))
-        mesh.color_attributes.remove(mesh.color_attributes["cycles_diffuse"])
-    return out
+    scene = configure_cycles(bpy.context.scene, CYCLES_SAMPLES)
+    return [bake_vertex_colors(scene, [obj], 'DIFFUSE', "cycles_diffuse", {'DIRECT'}, keep=False)[0][:, :3]
+            .astype(np.float64) for obj in objects]
 
 
 def pareto(points):
@@ -136,6 +110,98 @@ def pareto(points):
             front.append(i)
             best = points[i][1]
     return front
+
+
+class SceneInputs:
+    """What every configuration of one scene is measured from: the measured objects' sample
+    points (the bake's own), Cycles' irradiance there, the converged AO and the lights."""
+
+    def __init__(self, measured, objects):
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        start = time.perf_counter()
+        job = BakeJob(objects, depsgraph, TransferSettings(rays=16))
+        self.fixed_seconds = time.perf_counter() - start
+        self.occluder = job.occluder
+        targets = {t.name: t for t in job.targets}
+        self.chosen = [targets[o.name] for o in measured]
+        self.points = np.concatenate([t.samples.positions for t in self.chosen])
+        self.normals = np.concatenate([t.samples.normals for t in self.chosen])
+        self.splits = np.cumsum([0] + [t.samples.positions.shape[0] for t in self.chosen])
+        self.cycles = np.concatenate(cycles_irradiance(measured))
+        self.cycles_mean = float(np.mean(luminance(self.cycles)))
+        reference = self.bake(TransferSettings(bands=1, rays=REFERENCE_RAYS, seed=77))
+        self.reference_ao = np.concatenate(self.per_vertex(reference))[:, 0] / AO_NORMALISER
+        self.lights = {b: project_world(bpy.context.scene, b).coefficients for b in BANDS}
+
+    def bake(self, settings):
+        """(points, bands**2) transfer of the sample points."""
+        return bake_transfer(self.points, self.normals, self.occluder, settings)
+
+    def per_vertex(self, per_point):
+        """Per measured object, its (v, k) values per vertex from (points, k) values per point."""
+        return [scatter_to_elements(per_point[a:b], t.samples.element_to_point)
+                for t, a, b in zip(self.chosen, self.splits[:-1], self.splits[1:])]
+
+
+def configurations(bands):
+    """[(method, CompressionSettings or None)]: the float path, and the methods at 3 bands."""
+    return [("float", None)] + ([(m, CompressionSettings(m, q, b)) for m, q, b in METHODS] if bands == 3 else [])
+
+
+def stored(inputs, per_point, transfer, compression):
+    """(method, decoded (v, k) transfer, bytes per vertex, PSNR figures) of one way to store it."""
+    if compression is None:
+        return "float", transfer, 4 * transfer.shape[1], {}
+    bands = bands_from_n_coeffs(transfer.shape[1])
+    # One codec per mesh, as a bake makes them.
+    codecs = [(compression.design(x), x) for x in inputs.per_vertex(per_point)]
+    decoded = np.concatenate([c.decode(c.encode(x)) for c, x in codecs])
+    figures = {"coefficient_psnr": float(np.mean([coefficient_errors(x, c.decode(c.encode(x)))["coefficient_psnr"]
+                                                  for c, x in codecs])),
+               "shaded_psnr": shaded_errors(transfer, decoded, inputs.lights[bands])["shaded_psnr"]}
+    return codecs[0][0].method, decoded, codecs[0][0].bytes_per_vertex, figures
+
+
+def error_figures(inputs, decoded, bands):
+    """AO RMSE against the converged bake, irradiance RMS and bias (% of the mean) against Cycles."""
+    difference = luminance(decoded @ inputs.lights[bands] / math.pi - inputs.cycles)
+    ao = decoded[:, 0] / AO_NORMALISER
+    return {"ao_rmse": float(np.sqrt(np.mean((ao - inputs.reference_ao) ** 2))),
+            "irradiance_rms_percent": 100 * float(np.sqrt(np.mean(difference ** 2))) / inputs.cycles_mean,
+            "irradiance_bias_percent": 100 * float(np.mean(difference)) / inputs.cycles_mean}
+
+
+def measure_scene(scene_name, measured, objects, rays_list):
+    """The CSV rows of one scene: every bands, rays and method."""
+    inputs = SceneInputs(measured, objects)
+    print(f"{scene_name}: {inputs.points.shape[0]:,} points; fixed cost {inputs.fixed_seconds:.2f} s")
+    rows = []
+    for bands in BANDS:
+        for rays in rays_list:
+            start = time.perf_counter()
+            per_point = inputs.bake(TransferSettings(bands=bands, rays=rays))
+            seconds = time.perf_counter() - start
+            transfer = np.concatenate(inputs.per_vertex(per_point))
+            for _, compression in configurations(bands):
+                method, decoded, size, psnr = stored(inputs, per_point, transfer, compression)
+                r = {"scene": scene_name, "rays": rays, "bands": bands, "method": method,
+                     "seconds": seconds, "fixed_seconds": inputs.fixed_seconds,
+                     "rays_per_second": inputs.points.shape[0] * rays / seconds, "bytes_per_vertex": size,
+                     **error_figures(inputs, decoded, bands),
+                     "coefficient_psnr": psnr.get("coefficient_psnr", ""), "shaded_psnr": psnr.get("shaded_psnr", "")}
+                rows.append(r)
+                print(f"  {bands} bands {rays:>5} rays {method:>7}: {seconds:6.2f} s, {size:>3} B, "
+                      f"AO RMSE {r['ao_rmse']:.4f}, irradiance {r['irradiance_rms_percent']:5.2f}% "
+                      f"(bias {r['irradiance_bias_percent']:+.2f}%)")
+    return rows
+
+
+def write_csv(rows, path):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 def main():
@@ -150,69 +216,8 @@ def main():
     rays_list = [16, 64, 256] if args.quick else RAYS
     rows = []
     for scene_name, measured, objects in scenes():
-        depsgraph = bpy.context.evaluated_depsgraph_get()
-        start = time.perf_counter()
-        job = BakeJob(objects, depsgraph, TransferSettings(rays=16))
-        fixed = time.perf_counter() - start
-        targets = {t.name: t for t in job.targets}
-        chosen = [targets[o.name] for o in measured]
-        points = np.concatenate([t.samples.positions for t in chosen])
-        normals = np.concatenate([t.samples.normals for t in chosen])
-        splits = np.cumsum([0] + [t.samples.positions.shape[0] for t in chosen])
-
-        def per_vertex(per_point):
-            return [scatter_to_elements(per_point[a:b], t.samples.element_to_point)
-                    for t, a, b in zip(chosen, splits[:-1], splits[1:])]
-
-        cycles = np.concatenate(cycles_irradiance(measured))
-        cycles_mean = float(np.mean(luminance(cycles)))
-        reference = np.concatenate(per_vertex(bake_transfer(points, normals, job.occluder,
-                                                            TransferSettings(bands=1, rays=REFERENCE_RAYS, seed=77))))
-        lights = {b: project_world(bpy.context.scene, b).coefficients for b in BANDS}
-        print(f"{scene_name}: {points.shape[0]:,} points; fixed cost {fixed:.2f} s")
-        for bands in BANDS:
-            for rays in rays_list:
-                settings = TransferSettings(bands=bands, rays=rays)
-                start = time.perf_counter()
-                per_point = bake_transfer(points, normals, job.occluder, settings)
-                seconds = time.perf_counter() - start
-                transfer = np.concatenate(per_vertex(per_point))
-                configs = [("float", None)] + ([(m, CompressionSettings(m, q, b)) for m, q, b in METHODS]
-                                               if bands == 3 else [])
-                for method, compression in configs:
-                    decoded, extra, size = transfer, {}, 4 * bands * bands
-                    if compression is not None:
-                        # One codec per mesh, as a bake makes them.
-                        codecs = [(compression.design(x), x) for x in per_vertex(per_point)]
-                        decoded = np.concatenate([c.decode(c.encode(x)) for c, x in codecs])
-                        size = codecs[0][0].bytes_per_vertex
-                        method = codecs[0][0].method
-                        extra = {"coefficient_psnr": float(np.mean([coefficient_errors(x, c.decode(c.encode(x)))
-                                                                    ["coefficient_psnr"] for c, x in codecs])),
-                                 "shaded_psnr": shaded_errors(transfer, decoded, lights[3])["shaded_psnr"]}
-                    e = decoded @ lights[bands] / math.pi
-                    difference = luminance(e - cycles)
-                    ao = decoded[:, 0] / AO_NORMALISER
-                    rows.append({
-                        "scene": scene_name, "rays": rays, "bands": bands, "method": method,
-                        "seconds": seconds, "fixed_seconds": fixed,
-                        "rays_per_second": points.shape[0] * rays / seconds,
-                        "bytes_per_vertex": size,
-                        "ao_rmse": float(np.sqrt(np.mean((ao - reference[:, 0] / AO_NORMALISER) ** 2))),
-                        "irradiance_rms_percent": 100 * float(np.sqrt(np.mean(difference ** 2))) / cycles_mean,
-                        "irradiance_bias_percent": 100 * float(np.mean(difference)) / cycles_mean,
-                        "coefficient_psnr": extra.get("coefficient_psnr", ""),
-                        "shaded_psnr": extra.get("shaded_psnr", ""),
-                    })
-                    r = rows[-1]
-                    print(f"  {bands} bands {rays:>5} rays {method:>7}: {seconds:6.2f} s, {size:>3} B, "
-                          f"AO RMSE {r['ao_rmse']:.4f}, irradiance {r['irradiance_rms_percent']:5.2f}% "
-                          f"(bias {r['irradiance_bias_percent']:+.2f}%)")
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "trade.csv"), "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
-        writer.writeheader()
-        writer.writerows(rows)
+        rows += measure_scene(scene_name, measured, objects, rays_list)
+    write_csv(rows, os.path.join(args.out, "trade.csv"))
     plot(rows, args.out)
 
 

@@ -11,11 +11,10 @@ renamed. A failure before that point removes the new ones and leaves every mesh
 as it was.
 """
 
-import math
-
 import numpy as np
 
 from ...core.bake.transfer import AO_NORMALISER
+from ...core.bands import bands_from_n_coeffs
 
 ATTRIBUTE_PREFIX = "SHPRT_"
 STAGING_PREFIX = "SHPRT_staging_"
@@ -41,7 +40,7 @@ def attribute_payloads(per_element, prefix="SHPRT_T", with_ao=True):
     which the preview material shows beside the float one.
     """
     e, count = per_element.shape
-    bands = int(round(math.sqrt(count)))
+    bands = bands_from_n_coeffs(count)
     padded = np.zeros((e, 3 * len(transfer_attribute_names(bands))), dtype=np.float64)
     padded[:, :count] = per_element
     payloads = {}
@@ -88,18 +87,6 @@ def packed_payloads(packed):
     padded[:, :packed.shape[1]] = packed
     words = padded.view(">i4").astype(np.int32)
     return {name: np.ascontiguousarray(words[:, j]) for j, name in enumerate(names)}
-
-
-def packed_from_attributes(mesh, byte_count):
-    """(e, byte_count) uint8 packed codes read back from a mesh's SHPRT_Q attributes."""
-    names = packed_attribute_names(byte_count)
-    first = mesh.attributes[names[0]]
-    words = np.empty((len(first.data), len(names)), dtype=np.int32)
-    for j, name in enumerate(names):
-        column = np.empty(len(first.data), dtype=np.int32)
-        mesh.attributes[name].data.foreach_get("value", column)
-        words[:, j] = column
-    return np.ascontiguousarray(words.astype(">i4")).view(np.uint8).reshape(len(first.data), -1)[:, :byte_count]
 
 
 def _stage(mesh, domain, payloads):

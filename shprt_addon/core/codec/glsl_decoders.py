@@ -1,4 +1,4 @@
-"""GLSL vertex-shader decoders of the packed transfer codes, and their numpy twins. No bpy use.
+"""GLSL vertex-shader decoders of the packed transfer codes, generated from their bit layout. No bpy use.
 
 docs/INTERFACE.md (glTF): a vertex's fields p0 ... p8 are written most significant bit
 first into bytes b0, b1, ...; the attributes _SHPRT_Q0, _SHPRT_Q1, _SHPRT_Q2 carry
@@ -20,7 +20,8 @@ tree per field for each variant:
   ``((b >> r) & mask) << place``, the segments or-ed together.
 
 The same trees are printed as GLSL (:func:`to_glsl`) and evaluated in numpy
-float32 or uint32 with the same operations in the same order (:func:`evaluate`),
+float32 or uint32 with the same operations in the same order (``evaluate`` in
+reference/glsl_decoders_reference.py, with ``decode_numpy``, the whole decoder in numpy),
 so the tests' check of the arithmetic is a check of the shader text's arithmetic.
 
 Decoding (``decode``): 'arithmetic' (the default) gives a uniform field
@@ -39,10 +40,9 @@ import sys
 import textwrap
 from dataclasses import dataclass
 
-import numpy as np
-
 from .bit_packing import byte_count, field_offsets
 from .compression import M3_LLOYD_MAX, METHOD_BITS
+from .quantizers import QUANTIZER_KINDS
 
 SHADER_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "shaders")
 VARIANTS = ("float", "int")
@@ -164,36 +164,6 @@ def to_glsl(tree, variant):
     raise ValueError(f"unknown expression node {op!r}")
 
 
-def evaluate(tree, packed, variant):
-    """numpy value of an expression tree for (n, >= bytes) uint8 codes, the GLSL's
-    arithmetic: float32 for the float variant (bytes as floats 0..255), uint32 for int."""
-    packed = np.asarray(packed, dtype=np.uint8)
-    dtype = np.float32 if variant == "float" else np.uint32
-    op = tree[0]
-    if op == "byte":
-        return packed[:, tree[1]].astype(dtype)
-    if op == "zero":
-        return np.zeros(packed.shape[0], dtype=dtype)
-    x = evaluate(tree[1], packed, variant)
-    if op == "mul":
-        return x * np.float32(tree[2])
-    if op == "floor":
-        return np.floor(x)
-    if op == "fract":                                  # GLSL: fract(x) = x - floor(x)
-        return x - np.floor(x)
-    if op == "add":
-        return x + evaluate(tree[2], packed, variant)
-    if op == "shr":
-        return x >> np.uint32(tree[2])
-    if op == "shl":
-        return x << np.uint32(tree[2])
-    if op == "and":
-        return x & np.uint32(tree[2])
-    if op == "or":
-        return x | evaluate(tree[2], packed, variant)
-    raise ValueError(f"unknown expression node {op!r}")
-
-
 @dataclass(frozen=True)
 class DecoderLayout:
     """What a decoder is generated from: field widths and which fields are looked up.
@@ -257,15 +227,11 @@ def method_layout(method, decode="arithmetic"):
     return _layout(method, bits, kinds, decode)
 
 
-#: Quantizer kinds (scalar_quantizers.py) whose levels are bias + step * i.
-UNIFORM_KINDS = ("midrise", "midtread")
-
-
 def codec_layout(codec, decode="arithmetic"):
     """The layout of a Codec, or of a metadata dict: Codec.as_metadata's, or glTF's
     extras.shprt, which may lack the quantizer kinds (its fields are then looked up)."""
     data = codec if isinstance(codec, dict) else codec.as_metadata()
-    kinds = tuple("uniform" if kind in UNIFORM_KINDS else str(kind)
+    kinds = tuple("uniform" if kind in QUANTIZER_KINDS else str(kind)
                   for kind in data.get("quantizers", ["unknown"] * len(data["bits"])))
     return _layout(str(data.get("method", "codec")), tuple(int(b) for b in data["bits"]), kinds, decode)
 
@@ -277,7 +243,8 @@ def _layout(name, bits, kinds, decode):
     return DecoderLayout(name, bits, table, kinds)
 
 
-def _layout_of(source, decode):
+def decoder_layout(source, decode="arithmetic"):
+    """The layout of a fixed method's name ('M1'..'M4') or of a Codec (or its metadata)."""
     return method_layout(source, decode) if isinstance(source, str) else codec_layout(source, decode)
 
 
@@ -299,24 +266,6 @@ def uniform_values(codec, decode="arithmetic"):
         values["shprt_levels"] = [float(v) for k, looked_up in enumerate(layout.table) if looked_up
                                   for v in data["levels"][k]]
     return values
-
-
-def decode_numpy(source, packed, uniforms, variant="float", decode="arithmetic"):
-    """(n, 9) float32 coefficients as the generated shader computes them, from
-    (n, bytes) uint8 codes and :func:`uniform_values`: the same trees, the same sums."""
-    layout = _layout_of(source, decode)
-    packed = np.asarray(packed, dtype=np.uint8)
-    bias = np.asarray(uniforms.get("shprt_bias", [0.0] * COEFFICIENTS), dtype=np.float32)
-    step = np.asarray(uniforms.get("shprt_step", [0.0] * COEFFICIENTS), dtype=np.float32)
-    levels = np.asarray(uniforms.get("shprt_levels", []), dtype=np.float32)
-    out = np.zeros((packed.shape[0], COEFFICIENTS), dtype=np.float32)
-    for k, (segments, offset) in enumerate(zip(field_segments(layout.bits), layout.level_offsets)):
-        p = evaluate(field_expression(segments, variant), packed, variant)
-        if offset is None:
-            out[:, k] = bias[k] + step[k] * p.astype(np.float32)
-        else:
-            out[:, k] = levels[offset + p.astype(np.int64)]
-    return out
 
 
 def _bit_span(first, last):
@@ -347,42 +296,57 @@ def _align(lines):
     return [f"{code.ljust(width)}  {comment}" if comment else code for code, comment in lines]
 
 
+#: Per variant: the scalar and vector types of the codes, how the header names it, what
+#: its inputs are, and how it extracts a field.
+_VARIANT_TEXT = {
+    "float": dict(
+        scalar="float", vector="vec4",
+        title="float-only variant (GLSL ES 1.00 / WebGL1, GLSL ES 3.00, GLSL 3.30 and later)",
+        inputs=("vec4 of the byte values 0..255 (UNSIGNED_BYTE, not normalized: "
+                "vertexAttribPointer with normalized = false)"),
+        how=["Field extraction multiplies by powers of two and takes floor and fract: every",
+             "intermediate is an integer below 2^24 or has at most 8 significant bits, so",
+             "float32 (highp) is exact. Bits r..r+n-1 of a byte b: floor(fract(b * 2^-(r+n)) * 2^n)."]),
+    "int": dict(
+        scalar="uint", vector="uvec4",
+        title="integer variant (GLSL 3.30 core, GLSL ES 3.00 / WebGL2 and later)",
+        inputs=("uvec4 of the bytes (UNSIGNED_BYTE through glVertexAttribIPointer; "
+                "pass an ivec4 attribute as uvec4(q))"),
+        how=["Field extraction by shifts and masks: bits r..r+n-1 of a byte b are (b >> r) & (2^n - 1)."]),
+}
+
+
 def generate_decoder(source, variant="float", decode="arithmetic"):
     """GLSL text of the decoder of a fixed method ('M1'..'M4') or a Codec (or its metadata)."""
-    layout = _layout_of(source, decode)
+    layout = decoder_layout(source, decode)
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
     limit = MAX_FLOAT_FIELD_BITS if variant == "float" else MAX_INT_FIELD_BITS
     if max(layout.bits) > limit:
         raise ValueError(f"the {variant} variant extracts fields of at most {limit} bits, got {max(layout.bits)}")
-    segments = field_segments(layout.bits)
-    offsets = [int(o) for o in field_offsets(layout.bits)]
+    lines = (_decoder_header(layout, variant) + _decoder_declarations(layout, variant)
+             + _fields_function(layout, variant) + _decode_function(layout, variant) + _irradiance_function())
+    return "\n".join(lines)
+
+
+def _parameters(layout, variant):
+    """('in highp vec4 q0, ...', 'q0, ...'): the attributes as parameters and as arguments."""
+    vector = _VARIANT_TEXT[variant]["vector"]
+    return (", ".join(f"in highp {vector} q{j}" for j in range(layout.attributes)),
+            ", ".join(f"q{j}" for j in range(layout.attributes)))
+
+
+def _decoder_header(layout, variant):
+    """The comment block: what the decoder is, its inputs, uniforms and fields."""
+    text = _VARIANT_TEXT[variant]
     a, n = layout.attributes, len(layout.bits)
-    scalar, vector = ("float", "vec4") if variant == "float" else ("uint", "uvec4")
-    params = ", ".join(f"in highp {vector} q{j}" for j in range(a))
-    args = ", ".join(f"q{j}" for j in range(a))
-    level_offsets = layout.level_offsets
     byte_lists = []
     for j in range(a):
         names = [f"b{4 * j + c}" if 4 * j + c < layout.bytes else "0" for c in range(4)]
         byte_lists.append(f"_SHPRT_Q{j} = ({', '.join(names)})")
-
-    if variant == "float":
-        title = "float-only variant (GLSL ES 1.00 / WebGL1, GLSL ES 3.00, GLSL 3.30 and later)"
-        inputs = ("vec4 of the byte values 0..255 (UNSIGNED_BYTE, not normalized: "
-                  "vertexAttribPointer with normalized = false)")
-        how = ["Field extraction multiplies by powers of two and takes floor and fract: every",
-               "intermediate is an integer below 2^24 or has at most 8 significant bits, so",
-               "float32 (highp) is exact. Bits r..r+n-1 of a byte b: floor(fract(b * 2^-(r+n)) * 2^n)."]
-    else:
-        title = "integer variant (GLSL 3.30 core, GLSL ES 3.00 / WebGL2 and later)"
-        inputs = ("uvec4 of the bytes (UNSIGNED_BYTE through glVertexAttribIPointer; "
-                  "pass an ivec4 attribute as uvec4(q))")
-        how = ["Field extraction by shifts and masks: bits r..r+n-1 of a byte b are (b >> r) & (2^n - 1)."]
-
     header = [
         f"// shprt PRT transfer decoder for method {layout.name}:",
-        f"// {title}.",
+        f"// {text['title']}.",
         "// Generated by shprt_addon/core/codec/glsl_decoders.py (python -m shprt_addon.core.codec.glsl_decoders",
         "// rewrites shprt_addon/shaders/); docs/FORMAT.md, section \"GLSL decoders\", describes its use.",
         "//",
@@ -392,40 +356,55 @@ def generate_decoder(source, variant="float", decode="arithmetic"):
         "// bK[h..l] below names bits h down to l of byte K, 7 being its most significant bit;",
         "// stream bits count from b0's most significant bit.",
     ]
-    header += _comment(f"Inputs: {', '.join(f'q{j}' for j in range(a))}, the _SHPRT_Q attributes as {inputs}.")
+    header += _comment(f"Inputs: {', '.join(f'q{j}' for j in range(a))}, the _SHPRT_Q attributes as {text['inputs']}.")
     header += ["// Uniforms (per mesh; shprt_addon.core.codec.glsl_decoders.uniform_values gives them):"]
     if layout.arithmetic:
         header += ["//   shprt_bias[9], shprt_step[9]: the codec's bias and step; a uniform field's",
                    "//   coefficient is bias[k] + step[k] * p_k (its level p_k)."]
     if layout.level_count:
-        tables = ", ".join(f"p{k} at {o}" for k, o in enumerate(level_offsets) if o is not None)
+        tables = ", ".join(f"p{k} at {o}" for k, o in enumerate(layout.level_offsets) if o is not None)
         header += [f"//   shprt_levels[{layout.level_count}]: the level tables of the fields looked up, in k order:"]
         header += _comment(f"  {tables}; the coefficient is shprt_levels[offset + p_k] = levels[k][p_k].")
-    header += ["// " + line for line in how]
+    header += ["// " + line for line in text["how"]]
     header += _comment("Fields: " + ", ".join(f"p{k} {b} bits {kind}" for k, (b, kind) in
                                               enumerate(zip(layout.bits, layout.kinds))) + ".")
     if n < COEFFICIENTS:
         header += [f"// Coefficients {n}..{COEFFICIENTS - 1} are not stored (fewer bands): they decode to 0."]
+    return header
 
-    body = ["", "#ifndef SHPRT_DECODER", "#define SHPRT_DECODER 1",
-            f"#define SHPRT_VARIANT_{variant.upper()} 1",
-            f"#define SHPRT_ATTRIBUTES {a}", f"#define SHPRT_BYTES {layout.bytes}", ""]
+
+def _decoder_declarations(layout, variant):
+    """The include guard, the layout's defines and the uniforms."""
+    lines = ["", "#ifndef SHPRT_DECODER", "#define SHPRT_DECODER 1",
+             f"#define SHPRT_VARIANT_{variant.upper()} 1",
+             f"#define SHPRT_ATTRIBUTES {layout.attributes}", f"#define SHPRT_BYTES {layout.bytes}", ""]
     if layout.arithmetic:
-        body += ["uniform highp float shprt_bias[9];", "uniform highp float shprt_step[9];"]
+        lines += ["uniform highp float shprt_bias[9];", "uniform highp float shprt_step[9];"]
     if layout.level_count:
-        body += [f"#define SHPRT_LEVEL_COUNT {layout.level_count}",
-                 "uniform highp float shprt_levels[SHPRT_LEVEL_COUNT];"]
-    body += ["", f"// The codes p_k of one vertex ({'integer-valued floats' if variant == 'float' else 'uints'} "
-             f"0 .. 2^bits - 1).",
-             f"void shprt_fields({params}, out highp {scalar} p[9])", "{"]
+        lines += [f"#define SHPRT_LEVEL_COUNT {layout.level_count}",
+                  "uniform highp float shprt_levels[SHPRT_LEVEL_COUNT];"]
+    return lines
+
+
+def _fields_function(layout, variant):
+    """shprt_fields: the codes p_k of one vertex, one commented line per field."""
+    params, _ = _parameters(layout, variant)
+    n = len(layout.bits)
+    segments = field_segments(layout.bits)
+    offsets = [int(o) for o in field_offsets(layout.bits)]
     lines = [_field_line(k, layout.bits[k], offsets[k], segments[k], variant) for k in range(n)]
     lines += [(f"    p[{k}] = {'0.0' if variant == 'float' else '0u'};", "// not stored")
               for k in range(n, COEFFICIENTS)]
-    body += _align(lines) + ["}", "",
-                             "// The transfer coefficients t_k = levels[k][p_k] (docs/INTERFACE.md), layout as SHPRT_T0..T2:",
-                             "// (t0, t1, t2), (t3, t4, t5), (t6, t7, t8).",
-                             f"void shprt_decode({params}, out highp float t[9])", "{",
-                             f"    highp {scalar} p[9];", f"    shprt_fields({args}, p);"]
+    return (["", f"// The codes p_k of one vertex ({'integer-valued floats' if variant == 'float' else 'uints'} "
+             f"0 .. 2^bits - 1).",
+             f"void shprt_fields({params}, out highp {_VARIANT_TEXT[variant]['scalar']} p[9])", "{"]
+            + _align(lines) + ["}"])
+
+
+def _decode_function(layout, variant):
+    """shprt_decode: the transfer coefficients t_k from the codes, arithmetic or looked up."""
+    params, args = _parameters(layout, variant)
+    n, level_offsets = len(layout.bits), layout.level_offsets
     as_float = "p[{k}]" if variant == "float" else "float(p[{k}])"
     lines = []
     for k in range(COEFFICIENTS):
@@ -437,15 +416,23 @@ def generate_decoder(source, variant="float", decode="arithmetic"):
         else:
             lines.append((f"    t[{k}] = shprt_levels[{level_offsets[k]} + int(p[{k}])];",
                           f"// {layout.kinds[k]}: table levels[{k}] at {level_offsets[k]}"))
-    body += _align(lines) + ["}", "",
-                             "// Irradiance E = sum_k L_k t_k for light coefficients L (docs/INTERFACE.md; E / pi is",
-                             "// Cycles' diffuse direct bake).",
-                             "vec3 shprt_irradiance(in vec3 L[9], in highp float t[9])", "{",
-                             "    return L[0] * t[0] + L[1] * t[1] + L[2] * t[2]",
-                             "         + L[3] * t[3] + L[4] * t[4] + L[5] * t[5]",
-                             "         + L[6] * t[6] + L[7] * t[7] + L[8] * t[8];", "}", "",
-                             "#endif // SHPRT_DECODER", ""]
-    return "\n".join(header + body)
+    return (["", "// The transfer coefficients t_k = levels[k][p_k] (docs/INTERFACE.md), layout as SHPRT_T0..T2:",
+             "// (t0, t1, t2), (t3, t4, t5), (t6, t7, t8).",
+             f"void shprt_decode({params}, out highp float t[9])", "{",
+             f"    highp {_VARIANT_TEXT[variant]['scalar']} p[9];", f"    shprt_fields({args}, p);"]
+            + _align(lines) + ["}"])
+
+
+def _irradiance_function():
+    """shprt_irradiance (the same for every layout) and the end of the include guard."""
+    return ["",
+            "// Irradiance E = sum_k L_k t_k for light coefficients L (docs/INTERFACE.md; E / pi is",
+            "// Cycles' diffuse direct bake).",
+            "vec3 shprt_irradiance(in vec3 L[9], in highp float t[9])", "{",
+            "    return L[0] * t[0] + L[1] * t[1] + L[2] * t[2]",
+            "         + L[3] * t[3] + L[4] * t[4] + L[5] * t[5]",
+            "         + L[6] * t[6] + L[7] * t[7] + L[8] * t[8];", "}", "",
+            "#endif // SHPRT_DECODER", ""]
 
 
 def shader_filename(method, variant):

@@ -1,9 +1,10 @@
 """One entry point for "project the light this scene's settings name" (UI and CLI)."""
 
-from ...core.sh.convolution import apply_window, irradiance_range
+from ...core.sh.convolution import WINDOWS, apply_window, irradiance_range
 from .world_reader import project_hdri_file, project_world
 
-WINDOW_NAMES = {'NONE': "none", 'HANNING': "hanning", 'LANCZOS': "lanczos"}
+#: The panel's enum identifiers (upper case) to the core's window names.
+WINDOW_NAMES = {name.upper(): name for name in WINDOWS}
 
 
 def project_scene_light(scene, bands=None, source=None, hdri_path=None, window=None):

@@ -3,8 +3,11 @@
 import bpy
 
 from ...core.bands import MAX_BANDS
-from ...core.sampling.hemisphere import SAMPLERS
 from ...core.bake.transfer import MAX_RAYS
+from ...core.codec.compression import AUTO_BUDGETS, METHODS
+from ...core.codec.quantizers import QUANTIZER_KINDS
+from ...core.sampling.hemisphere import SAMPLERS
+from ...core.sh.convolution import WINDOWS
 from ..scene.light_store import LIGHT_ROWS
 
 SAMPLER_DESCRIPTIONS = {
@@ -13,7 +16,31 @@ SAMPLER_DESCRIPTIONS = {
     "sobol": ("Sobol", "An Owen-scrambled Sobol set per vertex"),
 }
 
-#: The stored light holds up to MAX_BANDS bands: (bands**2, RGB).
+WINDOW_DESCRIPTIONS = {
+    "none": ("None", "Keep the coefficients as projected"),
+    "hanning": ("Hanning", "(1 + cos(pi l / w)) / 2, w = bands + 1"),
+    "lanczos": ("Lanczos", "sinc(pi l / w), w = bands + 1"),
+}
+
+METHOD_DESCRIPTIONS = {
+    "float": ("Float", "36 bytes: the float coefficients only"),
+    "M1": ("M1 (9 bytes)", "8 bits per coefficient, scale-bias (Ko & Ko's Method 1)"),
+    "M2": ("M2 (6 bytes)", "8; 6,6,6; 6,4,4,4,4 bits (Ko & Ko's Method 2)"),
+    "M3": ("M3 (6 bytes)", "M2's bits with Lloyd-Max levels on the four 4-bit terms"),
+    "M4": ("M4 (4 bytes)", "5; 4,4,4; 3,3,3,3,3 bits (Ko & Ko's Method 4)"),
+    "auto": ("Automatic", "Bits per coefficient chosen per mesh for the budget"),
+}
+
+QUANTIZER_DESCRIPTIONS = {
+    "midrise": ("Mid-rise", "2^b - 1 steps; the range's ends (and the DC level) are exact"),
+    "midtread": ("Mid-tread", "2^b bins reconstructed at their centres"),
+}
+
+
+def enum_items(names, descriptions):
+    """Blender enum items for a vocabulary the core defines once: identifiers are the core's names
+    upper-cased; a name without a description fails at import, so a new core entry is not missed."""
+    return [(name.upper(), *descriptions[name]) for name in names]
 
 
 class SHPRT_PG_settings(bpy.types.PropertyGroup):
@@ -36,9 +63,7 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
     window: bpy.props.EnumProperty(
         name="Deringing",
         description="Window applied per band to tame the ringing of bright, small lights",
-        items=[('NONE', "None", "Keep the coefficients as projected"),
-               ('HANNING', "Hanning", "(1 + cos(pi l / w)) / 2, w = bands + 1"),
-               ('LANCZOS', "Lanczos", "sinc(pi l / w), w = bands + 1")],
+        items=enum_items(WINDOWS, WINDOW_DESCRIPTIONS),
         default='NONE')
     world_render_width: bpy.props.IntProperty(
         name="World Render Width",
@@ -52,7 +77,7 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         default=256, min=1, max=MAX_RAYS, soft_max=4096)
     sampler: bpy.props.EnumProperty(
         name="Sampler", description="How ray directions are chosen",
-        items=[(name.upper(), *SAMPLER_DESCRIPTIONS[name]) for name in SAMPLERS],
+        items=enum_items(SAMPLERS, SAMPLER_DESCRIPTIONS),
         default='FIBONACCI')
     seed: bpy.props.IntProperty(
         name="Seed", description="Random seed: the same seed gives bit-identical bakes",
@@ -64,24 +89,17 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
     method: bpy.props.EnumProperty(
         name="Method",
         description="How the transfer is stored per vertex",
-        items=[('FLOAT', "Float", "36 bytes: the float coefficients only"),
-               ('M1', "M1 (9 bytes)", "8 bits per coefficient, scale-bias (Ko & Ko's Method 1)"),
-               ('M2', "M2 (6 bytes)", "8; 6,6,6; 6,4,4,4,4 bits (Ko & Ko's Method 2)"),
-               ('M3', "M3 (6 bytes)", "M2's bits with Lloyd-Max levels on the four 4-bit terms"),
-               ('M4', "M4 (4 bytes)", "5; 4,4,4; 3,3,3,3,3 bits (Ko & Ko's Method 4)"),
-               ('AUTO', "Automatic", "Bits per coefficient chosen per mesh for the budget")],
+        items=enum_items(METHODS, METHOD_DESCRIPTIONS),
         default='FLOAT')
     quantizer: bpy.props.EnumProperty(
         name="Quantizer",
         description="Uniform quantizer of M1-M4",
-        items=[('MIDRISE', "Mid-rise", "2^b - 1 steps; the range's ends (and the DC level) are exact"),
-               ('MIDTREAD', "Mid-tread", "2^b bins reconstructed at their centres")],
+        items=enum_items(QUANTIZER_KINDS, QUANTIZER_DESCRIPTIONS),
         default='MIDRISE')
     budget: bpy.props.EnumProperty(
         name="Budget",
         description="Bits per vertex of the automatic method",
-        items=[('32', "32 bits", "4 bytes per vertex"), ('48', "48 bits", "6 bytes per vertex"),
-               ('64', "64 bits", "8 bytes per vertex")],
+        items=[(str(bits), f"{bits} bits", f"{bits // 8} bytes per vertex") for bits in AUTO_BUDGETS],
         default='48')
     preview_mode: bpy.props.EnumProperty(
         name="Preview",

@@ -56,7 +56,10 @@ def build_parser():
     bake.add_argument("blend", metavar="FILE.blend")
     bake.add_argument("--objects", metavar="NAME,NAME",
                       help="objects to bake as one group (default: every visible mesh object)")
-    bake.add_argument("--occluders", metavar="COLLECTION", help="collection of objects that only cast shadows")
+    bake.add_argument("--occluders", metavar="group|COLLECTION",
+                      help="what casts shadows besides the baked objects: by default every visible object that "
+                           "renders; 'group' only the baked objects; a collection's name adds its objects "
+                           "('group,NAME' both)")
     bake.add_argument("--hdri", metavar="IMAGE", help="light the bake and the report with this image instead of the world")
     bake.add_argument("--bands", type=_bands, default=3, help="SH bands (default 3)")
     bake.add_argument("--rays", type=int, default=256, help="shadow rays per vertex (default 256)")
@@ -241,7 +244,7 @@ def _bake_to_target(objects, settings, occluders, args, light):
     light = np.asarray(light)
     lights = {b: light[:b * b] for b in range(1, 6)}
     job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
-                  args.apply_modifiers, workers=args.workers)
+                  args.apply_modifiers, workers=args.workers, occluder_scope=args.occluder_scope)
     try:
         points = np.concatenate([t.samples.positions for t in job.targets])
         normals = np.concatenate([t.samples.normals for t in job.targets])
@@ -264,7 +267,7 @@ def _bake_to_target(objects, settings, occluders, args, light):
 
 def run_bake(args):
     import bpy
-    from .blender.scene.bake_inputs import BakeInputError
+    from .blender.scene.bake_inputs import OCCLUDER_SCOPE_NAMES, BakeInputError
     from .blender.bake.bake_job import bake_objects
     from .core.bake.transfer import TransferSettings
 
@@ -282,11 +285,16 @@ def run_bake(args):
         raise CommandError(f"--workers must be at least 1, got {args.workers}")
     scene = _open_blend(args.blend)
     objects = _bake_objects_named(scene, args.objects)
-    occluders = None
-    if args.occluders:
-        occluders = bpy.data.collections.get(args.occluders)
-        if occluders is None:
-            raise CommandError(f"occluder collection '{args.occluders}' not found")
+    args.occluder_scope, occluders = "scene", None
+    for name in [n.strip() for n in (args.occluders or "").split(",") if n.strip()]:
+        if name in OCCLUDER_SCOPE_NAMES:
+            args.occluder_scope = name
+        elif occluders is not None:
+            raise CommandError(f"--occluders names two collections ('{occluders.name}', '{name}'); give one")
+        else:
+            occluders = bpy.data.collections.get(name)
+            if occluders is None:
+                raise CommandError(f"occluder collection '{name}' not found")
     if args.target_error is not None:
         if args.target_error <= 0:
             raise CommandError(f"--target-error must be a percentage above 0, got {args.target_error}")
@@ -300,7 +308,7 @@ def run_bake(args):
         else:
             result = bake_objects(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders,
                                   args.make_single_user, args.apply_modifiers, workers=args.workers,
-                                  compression=compression, light=light)
+                                  compression=compression, light=light, occluder_scope=args.occluder_scope)
     except BakeInputError as error:
         raise CommandError(str(error)) from None
     for note in result.notes:
@@ -328,6 +336,7 @@ def run_bake(args):
             "backend": result.backend,
             "rays_per_second": result.rays / max(result.seconds, 1e-9),
             "notes": result.notes,
+            "occluders": result.occluders,
             "objects": [o.as_report() for o in result.objects],
         })
     return 0

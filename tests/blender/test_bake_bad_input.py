@@ -264,16 +264,17 @@ def test_negative_scale_gives_the_mirrored_transfer(scene):
 
 def test_text_in_the_occluder_collection_casts_shadows(scene):
     """A text object cannot be baked but can occlude: in the occluder collection it darkens the grid under its
-    letters (T0 well below the open value there), while with no occluders the grid is unoccluded."""
+    letters (T0 well below the open value there), while with the group's occluders only the grid is
+    unoccluded."""
     ground = grid(scene, "ground", segments=16, size=2.0)
     text_curve = bpy.data.curves.new("label", 'FONT')
     text_curve.body = "HH"
     text = bpy.data.objects.new("label", text_curve)
     text.location = (-0.7, -0.35, 0.15)
     occluders = collection(scene, "Occluders", [text])
-    bake([ground], rays=256)
+    bake([ground], rays=256, occluder_scope="group")
     assert np.abs(transfer_of(ground.data)[:, 0] - T0_OPEN).max() <= FLOAT32_ATOL
-    bake([ground], rays=256, occluders=occluders)
+    bake([ground], rays=256, occluders=occluders, occluder_scope="group")
     t0 = transfer_of(ground.data)[:, 0]
     # Letters 0.15 above the grid: the deepest point loses well over a third of its sky,
     # and a band of vertices under the strokes is visibly darker.

@@ -137,11 +137,11 @@ def test_cube_casts_its_known_shadow_when_baked_together(scene):
 
 
 def test_baked_apart_there_is_no_shadow(scene):
-    """Each object baked alone ignores the other: the grid is then unoccluded everywhere (T = A_l Y_lm(+Z)
-    exactly) and so is the convex cube."""
+    """Each object baked alone with the group's occluders only ignores the other: the grid is then unoccluded
+    everywhere (T = A_l Y_lm(+Z) exactly) and so is the convex cube."""
     ground, box = _shadow_scene(scene)
-    bake([ground], rays=256)
-    bake([box], rays=256)
+    bake([ground], rays=256, occluder_scope="group")
+    bake([box], rays=256, occluder_scope="group")
     stored = transfer_of(ground.data)
     np.testing.assert_allclose(stored, np.broadcast_to(expected_open_transfer([[0, 0, 1]])[0], stored.shape),
                                rtol=0, atol=FLOAT32_ATOL)

@@ -73,8 +73,12 @@ def test_unbaked_objects_export_without_shprt_data(scene, gltf_hooks, validator,
 def test_stale_bake_exports_without_prt_data_and_warns(scene, gltf_hooks, tmp_path, capfd, change):
     """A mesh edited (or moved) after its bake exports with no _SHPRT_* data and no extras.shprt; the exporter's
     log prints a warning naming it, and the export operator reports it (a Blender report: the Info editor in
-    the UI, 'Warning: ...' on stdout in background mode); the other, untouched mesh keeps its data."""
+    the UI, 'Warning: ...' on stdout in background mode). The box baked with it goes stale too (the ball's
+    shadow on it changed), while a cube baked on its own, far away and with its group's occluders only,
+    keeps its data."""
     ball, _ = _baked_pair(scene)
+    lone = cube(scene, "lone", location=(40, 0, 0))
+    bake([lone], rays=16, compression=CompressionSettings("M2"), occluder_scope="group")
     if change == "edit a vertex":
         ball.data.vertices[0].co.z += 0.05
     else:
@@ -83,12 +87,14 @@ def test_stale_bake_exports_without_prt_data_and_warns(scene, gltf_hooks, tmp_pa
     export_gltf(tmp_path / "stale.glb")
     out = capfd.readouterr()
     glb = Glb(tmp_path / "stale.glb")
-    assert not [a for a in glb.primitive("ball")["attributes"] if a.startswith("_SHPRT")]
-    assert glb.shprt_extras("ball") is None
-    assert glb.shprt_extras("box")["method"] == "M2" and "_SHPRT_Q0" in glb.primitive("box")["attributes"]
+    for name in ("ball", "box"):
+        assert not [a for a in glb.primitive(name)["attributes"] if a.startswith("_SHPRT")], name
+        assert glb.shprt_extras(name) is None
+    assert glb.shprt_extras("lone")["method"] == "M2" and "_SHPRT_Q0" in glb.primitive("lone")["attributes"]
     text = out.out + out.err
     assert f"WARNING: {STALE_WARNING}" in text, text[-3000:]               # the exporter's log
     assert f"Warning: {STALE_WARNING}" in text, text[-3000:]               # the operator's report
+    assert "shprt: mesh 'box' exported without PRT data: something that casts shadows on it changed" in text
 
 
 def test_stale_mesh_in_a_partial_cli_bake_warns(scene, tmp_path):
@@ -202,6 +208,8 @@ def test_reexport_keeps_a_users_own_shprt_named_attributes(scene, gltf_hooks, ex
     bpy.ops.wm.open_mainfile(filepath=exports["M2"]["blend"], load_ui=False)
     bpy.ops.import_scene.gltf(filepath=exports["float"]["glb"])
     imported = bpy.data.meshes["ball.001"]
+    for obj in bpy.context.selected_objects:        # the import, over the baked objects: keep them out of
+        obj.hide_render = True                      # the renders, so that they cast no shadow on the bake
     own = sorted(a.name for a in imported.attributes if a.name.startswith("_SHPRT_"))
     assert own == ["_SHPRT_T0", "_SHPRT_T1", "_SHPRT_T2"]
     before = _shprt_named(imported)

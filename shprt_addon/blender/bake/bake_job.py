@@ -2,8 +2,10 @@
 
 Used by the shprt.bake operator and by ``python -m shprt_addon bake``. Objects baked
 together go into one acceleration structure, so they shadow each other (Ko & Ko:
-"group objects together in acceleration structure"); an occluder collection adds
-objects that cast shadows but are not baked.
+"group objects together in acceleration structure"); by default every other visible
+object that renders casts shadows too, or only the group, and an occluder collection
+adds objects (scene/bake_inputs.py). The scene goes down once (read_bake_inputs:
+arrays), through the core (trace, compress) and up once (write_bakes: attributes).
 """
 
 import datetime
@@ -15,13 +17,14 @@ from ... import __version__
 from ...core.codec.compression import CompressionSettings
 from ...core.codec.metrics import coefficient_errors, energy_by_coefficient, json_number, shaded_errors
 from ...core.bake.trace_points import scatter_to_elements
-from ...core.bake.staleness import geometry_hash
+from ...core.bake.staleness import geometry_hash, group_hash
 from ...core.bake.transfer import bake_transfer
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
-from ..scene.bake_inputs import (GEOMETRY_TYPES, BakeInputError, check_linked_duplicates, commit_targets,
-                            discard_targets, drop_zero_area, gather_targets, occluder_objects, occluder_triangles)
+from ..scene.bake_inputs import BakeInputError, commit_targets, discard_targets, drop_zero_area, read_bake_inputs
+from ..scene.light_store import stored_light
+from ..scene.staleness import bake_fingerprints
 
 SLOW_BACKEND_WARNING = ("embreex is not available in this Python: baking with Blender's BVHTree, "
                         "which is tens of times slower; install the extension build that bundles embreex")
@@ -58,9 +61,12 @@ def compression_figures(per_element, codec, light):
 
 
 class BakeResult:
-    def __init__(self, objects, rays, seconds, backend, notes):
+    """What a bake did: ``objects`` (ObjectResult list), ``rays``, ``seconds``, ``backend``, ``notes``,
+    ``occluders`` (what cast shadows: the report's ``occluders`` dict)."""
+
+    def __init__(self, objects, rays, seconds, backend, notes, occluders=None):
         self.objects, self.rays, self.seconds = objects, rays, seconds
-        self.backend, self.notes = backend, notes
+        self.backend, self.notes, self.occluders = backend, notes, occluders
 
 
 def make_occluder(triangle_scene, backend="auto"):
@@ -83,7 +89,8 @@ class BakeJob:
     """
 
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
-                 apply_modifiers=False, backend="auto", workers=None, compression=None, light=None):
+                 apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,
+                 occluder_scope="scene"):
         self.settings, self.workers = settings, workers
         self.compression = compression or CompressionSettings()
         self.light = light
@@ -92,41 +99,28 @@ class BakeJob:
         except ValueError as error:
             raise BakeInputError(str(error)) from None
         self.start = time.perf_counter()
-        self.notes = []
-        # An object named twice (--objects A,A) is baked once: twice would stage two sets
-        # of attributes on one mesh and leave them named SHPRT_T0.001 ...
-        unique = {}
-        for obj in objects:
-            unique.setdefault(obj.name, obj)
-        objects = list(unique.values())
-        repaired = check_linked_duplicates(objects, make_single_user)
-        if repaired:
-            self.notes.append(f"made single-user: {', '.join(repaired)}")
         # Repairs (single-user copies, applied modifiers) make new meshes that the objects
         # get only once every attribute is written; any failure before deletes them.
-        self.targets = gather_targets(objects, depsgraph, apply_modifiers, repaired)
+        inputs = read_bake_inputs(objects, depsgraph, occluder_scope, occluder_collection, make_single_user,
+                                  apply_modifiers)
+        self.targets, self.notes = inputs.targets, inputs.notes
         try:
-            self.occluder = self._build_occluder(depsgraph, occluder_collection, backend)
+            self.occluder = self._build_occluder(inputs, backend)
+            self.fingerprints = bake_fingerprints([t.object for t in self.targets], depsgraph, occluder_scope,
+                                                  occluder_collection)
+            self.group_hash = group_hash(inputs.occluder_parts,
+                                         [(t.samples.positions, t.samples.normals) for t in self.targets],
+                                         stored_light(depsgraph.scene))
         except BaseException:
             discard_targets(self.targets)
             raise
+        self.occluders = inputs.census.as_report()
         self.vertex_counts = [len(t.mesh.vertices) for t in self.targets]
         self.total_points = sum(t.samples.positions.shape[0] for t in self.targets)
         self.writes, self.packed, self.decoded, self.results = [], [], [], []
 
-    def _build_occluder(self, depsgraph, occluder_collection, backend):
-        parts = [(t.arrays.positions, t.arrays.triangles) for t in self.targets]
-        extra = [o for o in occluder_objects(occluder_collection) if o.name not in {t.name for t in self.targets}]
-        cast = set()
-        parts += occluder_triangles(extra, depsgraph, cast)
-        hidden = sorted(o.name for o in extra
-                        if o.name not in cast and o.type in GEOMETRY_TYPES and not o.visible_get())
-        if hidden:
-            # The depsgraph does not evaluate hidden objects, so they cannot cast shadows:
-            # say so rather than bake a silently unshadowed result.
-            shown = ", ".join(f"'{n}'" for n in hidden[:5]) + (" ..." if len(hidden) > 5 else "")
-            self.notes.append(f"{len(hidden)} occluder object(s) hidden in the view layer cast no shadow: {shown}")
-        vertices, triangles = merge_triangle_sets(parts)
+    def _build_occluder(self, inputs, backend):
+        vertices, triangles = merge_triangle_sets(inputs.occluder_parts)
         scene = TriangleScene(vertices, triangles)
         kept, dropped = drop_zero_area(vertices, triangles, scene.diagonal)
         if dropped:
@@ -134,6 +128,7 @@ class BakeJob:
             if kept.shape[0] == 0:
                 raise BakeInputError("every triangle of the bake has zero area")
             scene = TriangleScene(vertices, kept)
+        inputs.census.triangles = int(kept.shape[0])
         occluder, backend_notes = make_occluder(scene, backend)
         self.notes += backend_notes
         return occluder
@@ -159,6 +154,7 @@ class BakeJob:
                                       should_cancel=should_cancel, workers=self.workers)
             per_element = scatter_to_elements(per_point, samples.element_to_point)
             metadata = _metadata(target, self.settings, self.occluder)
+            metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)
             result = ObjectResult(target.name, vertices, samples.positions.shape[0], samples.domain, 0.0,
                                   samples.degenerate)
             result.energy = energy_by_coefficient(per_element)
@@ -190,7 +186,7 @@ class BakeJob:
         write_bakes(self.writes, self.packed, self.decoded)
         commit_targets(self.targets)
         seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
-        return BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes)
+        return BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders)
 
     def discard(self):
         discard_targets(self.targets)
@@ -198,9 +194,11 @@ class BakeJob:
 
 def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None,
-                 compression=None, light=None):
+                 compression=None, light=None, occluder_scope="scene"):
     """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
 
+    occluder_scope : 'scene' (every visible object that renders casts shadows) or 'group'
+    (only ``objects``); occluder_collection adds a collection's objects to either.
     settings : core.transfer.TransferSettings.
     compression : core.compression.CompressionSettings (default float: no packed codes).
     light : optional (bands**2, 3) light, for the shaded error figures of a quantized method.
@@ -208,7 +206,7 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
     """
     job = BakeJob(objects, depsgraph, settings, occluder_collection, make_single_user, apply_modifiers,
-                  backend, workers, compression, light)
+                  backend, workers, compression, light, occluder_scope)
     try:
         job.run(progress, should_cancel)
         return job.finish()

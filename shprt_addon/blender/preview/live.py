@@ -7,8 +7,10 @@ A depsgraph handler watches for changes:
   scene. An environment image is projected once and cached in its own frame; a
   rotation of its Mapping node is then only an SH rotation (no new projection, no
   new bake). Worlds that need a Cycles render are left to Project World.
-- When a baked object's geometry or transform changes, its cached "stale" verdict
-  is dropped, and the panel recomputes it for the active object on its next draw.
+- When any object's geometry or transform, a collection or the scene (its stored
+  light) changes, every cached "stale" verdict is dropped: a bake depends on all that
+  cast shadows on it and on its light (scene/staleness.py). The panel recomputes the
+  verdict for the active object on its next draw, cheaply.
 """
 
 import bpy
@@ -67,9 +69,10 @@ def on_depsgraph_update(scene, depsgraph):
         world_changed = False
         for update in depsgraph.updates:
             target = update.id
-            if isinstance(target, bpy.types.Object) and (update.is_updated_geometry or update.is_updated_transform):
-                _stale_cache.pop(target.original.name, None)
-            elif isinstance(target, (bpy.types.World, bpy.types.ShaderNodeTree)):
+            if (isinstance(target, (bpy.types.Scene, bpy.types.Collection)) or isinstance(target, bpy.types.Object)
+                    and (update.is_updated_geometry or update.is_updated_transform)):
+                _stale_cache.clear()
+            if isinstance(target, (bpy.types.World, bpy.types.ShaderNodeTree)):
                 world_changed = True
             elif isinstance(target, bpy.types.Image):
                 _texture_cache.clear()

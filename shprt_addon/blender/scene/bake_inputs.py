@@ -1,4 +1,28 @@
-"""Reading the objects of a bake, and its occluders, from the evaluated depsgraph into arrays."""
+"""Reading a bake from the scene into arrays: the objects baked, and everything that casts shadows on them.
+
+The scene goes down once: :func:`read_bake_inputs` checks the objects to bake, reads
+each one's evaluated mesh into world-space arrays and its sample points
+(:class:`BakeTarget`), and reads every other shadow caster from one pass over the
+evaluated depsgraph's instances (:func:`gather_occluders`).
+
+What casts shadows (``occluders``, interface "Wave 2"):
+
+- ``'scene'`` (the default): what Cycles renders. Every object instance of the evaluated
+  (viewport) depsgraph whose geometry converts to triangles - meshes, geometry nodes,
+  curves, text, surfaces, metaballs, and the instances collections, particles and
+  geometry nodes make - that renders: the depsgraph already leaves out objects hidden in
+  the viewport or the view layer and excluded collections; of the rest, an object casts
+  shadows unless it is disabled in renders (its own ``hide_render``, or every collection
+  path to it disabled in renders) or its Cycles ray visibility has Shadow off
+  (``visible_shadow``, on the instancer and on the instanced object). Holdout and
+  indirect-only objects are kept as shadow casters.
+- ``'group'``: only the baked objects themselves shadow each other.
+- An occluder collection adds its objects (and what they instance) in either case,
+  whatever their render settings, as long as the depsgraph evaluates them.
+
+Only what the viewport depsgraph evaluates can be read (Python cannot make a render
+depsgraph), so modifiers and geometry nodes are taken with their viewport settings.
+"""
 
 import numpy as np
 
@@ -101,6 +125,16 @@ def _evaluated_arrays(obj, depsgraph):
         evaluated.to_mesh_clear()
 
 
+#: What casts shadows on a bake: (name, label, description), defined once for the panel,
+#: the command line and the docs.
+OCCLUDER_SCOPES = (
+    ("scene", "Scene", "Every visible object that renders casts shadows, as in Cycles; the selection "
+                       "chooses only what is baked"),
+    ("group", "Group Only", "Only the baked objects shadow each other"),
+)
+OCCLUDER_SCOPE_NAMES = tuple(name for name, _, _ in OCCLUDER_SCOPES)
+
+
 class BakeTarget:
     """One object to bake: the mesh datablock its results go into, world-space arrays, the points to trace.
 
@@ -121,6 +155,76 @@ class BakeTarget:
         self.samples = choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals)
 
 
+class OccluderCensus:
+    """What cast shadows in one bake, for the report's ``occluders`` entry.
+
+    objects : distinct objects whose own geometry went in (the baked ones included);
+    instances : instances (of collections, particles, geometry nodes) that went in;
+    by_type : both counted by the type of the object whose geometry it is;
+    triangles : triangles put into the occluder scene.
+    """
+
+    def __init__(self, scope, collection):
+        self.scope, self.collection = scope, collection
+        self.objects, self.instances, self.triangles = set(), 0, 0
+        self.by_type = {}
+
+    def add(self, name, kind, is_instance, triangles):
+        if is_instance:
+            self.instances += 1
+        else:
+            self.objects.add(name)
+        self.by_type[kind] = self.by_type.get(kind, 0) + 1
+        self.triangles += triangles
+
+    def as_report(self):
+        return {"scope": self.scope, "collection": self.collection, "objects": len(self.objects),
+                "instances": self.instances, "by_type": dict(sorted(self.by_type.items())),
+                "triangles": self.triangles}
+
+
+class BakeInputs:
+    """Everything a bake reads from the scene, as arrays.
+
+    targets : list of BakeTarget, in the order given (each object once).
+    occluder_parts : list of (positions (v, 3) float64, triangles (t, 3) int64) in world
+        space: the targets' own meshes first, then every other shadow caster.
+    census : OccluderCensus. notes : list of str for the report. repaired : names made single-user.
+    """
+
+    def __init__(self, targets, occluder_parts, census, notes, repaired):
+        self.targets, self.occluder_parts, self.census = targets, occluder_parts, census
+        self.notes, self.repaired = notes, repaired
+
+
+def read_bake_inputs(objects, depsgraph, scope="scene", collection=None, make_single_user=False,
+                     apply_modifiers=False):
+    """Check the objects to bake and read them and their occluders into arrays (BakeInputs).
+
+    scope : one of OCCLUDER_SCOPE_NAMES; collection : an occluder collection or None.
+    Raises BakeInputError, having deleted any mesh it made, for what cannot be baked.
+    """
+    if scope not in OCCLUDER_SCOPE_NAMES:
+        raise BakeInputError(f"occluders must be one of {', '.join(OCCLUDER_SCOPE_NAMES)}, got {scope!r}")
+    # An object named twice (--objects A,A) is baked once: twice would stage two sets
+    # of attributes on one mesh and leave them named SHPRT_T0.001 ...
+    objects = list({obj.name: obj for obj in reversed(list(objects))}.values())[::-1]
+    repaired = check_linked_duplicates(objects, make_single_user)
+    notes = [f"made single-user: {', '.join(repaired)}"] if repaired else []
+    targets = gather_targets(objects, depsgraph, apply_modifiers, repaired)
+    try:
+        parts, census, hidden = gather_occluders(depsgraph, targets, scope, collection)
+    except BaseException:
+        discard_targets(targets)
+        raise
+    if hidden:
+        # The depsgraph does not evaluate hidden objects, so they cannot cast shadows:
+        # say so rather than bake a silently unshadowed result.
+        shown = ", ".join(f"'{n}'" for n in hidden[:5]) + (" ..." if len(hidden) > 5 else "")
+        notes.append(f"{len(hidden)} occluder object(s) hidden in the view layer cast no shadow: {shown}")
+    return BakeInputs(targets, parts, census, notes, repaired)
+
+
 def check_linked_duplicates(objects, make_single_user):
     """Objects that share a mesh: one mesh cannot hold two objects' transfers.
 
@@ -131,9 +235,14 @@ def check_linked_duplicates(objects, make_single_user):
     """
     import bpy
     baked = {obj.name for obj in objects}
+    meshes = {obj.data.name_full for obj in objects if obj.type == 'MESH'}
+    users = {}                                  # mesh -> every object using it, in one pass
+    for other in bpy.data.objects:
+        if other.type == 'MESH' and other.data is not None and other.data.name_full in meshes:
+            users.setdefault(other.data.name_full, []).append(other)
     problems = []
     for obj in objects:
-        sharing = [o for o in bpy.data.objects if o.data == obj.data and o.name != obj.name]
+        sharing = [o for o in users.get(obj.data.name_full, []) if o.name != obj.name] if obj.type == 'MESH' else []
         if sharing:
             problems.append((obj, sharing))
     if not problems:
@@ -175,10 +284,34 @@ def gather_targets(objects, depsgraph, apply_modifiers=False, single_user=()):
     return targets
 
 
-def _gather_target(obj, depsgraph, apply_modifiers, single_user):
+def check_bakeable(obj, apply_modifiers=False, applies=False):
+    """BakeInputError when an object's mesh cannot keep what a bake writes into it.
+
+    applies : whether the bake would replace its mesh by the evaluated one (--apply-modifiers).
+    """
     if obj.type != 'MESH':
         raise BakeInputError(f"object '{obj.name}' is a {obj.type.lower()}, not a mesh, so it cannot hold "
                              f"baked attributes; convert it to a mesh, or add it to the occluders to cast shadows")
+    if obj.mode == 'EDIT':
+        # Edit Mode keeps the mesh in an edit copy: the mesh itself has no corners to
+        # write to, and leaving Edit Mode would overwrite what was written.
+        raise BakeInputError(f"object '{obj.name}' is in Edit Mode: leave it (Tab) before baking")
+    for what, block in ((f"object '{obj.name}'", obj), (f"object '{obj.name}': its mesh '{obj.data.name}'", obj.data)):
+        if block.library is not None:
+            # A linked datablock is read from its library on every load: attributes
+            # written here would be gone after saving and reopening.
+            raise BakeInputError(f"{what} is linked from library '{block.library.name}' "
+                                 f"({block.library.filepath}), so baked attributes would vanish on save; make it "
+                                 f"local (Object > Relation > Make Local > Selected Objects and Data) and bake again")
+    keys = obj.data.shape_keys
+    if applies and apply_modifiers and keys is not None and len(keys.key_blocks):
+        raise BakeInputError(f"object '{obj.name}': Modifier cannot be applied to a mesh with shape keys "
+                             f"(mesh '{obj.data.name}' has {len(keys.key_blocks)}); apply or remove its shape keys "
+                             f"first, or bake it without applying its modifiers")
+
+
+def _gather_target(obj, depsgraph, apply_modifiers, single_user):
+    check_bakeable(obj)
     arrays, eval_vertices, eval_corners = _evaluated_arrays(obj, depsgraph)
     applies = (eval_vertices, eval_corners) != (len(obj.data.vertices), len(obj.data.loops))
     if not applies:
@@ -191,6 +324,7 @@ def _gather_target(obj, depsgraph, apply_modifiers, single_user):
             f"object '{obj.name}': its modifiers ({names}) change the mesh's topology ({len(obj.data.vertices)} -> "
             f"{eval_vertices} vertices), so per-vertex transfer cannot be stored on its mesh; apply the "
             f"modifiers first (or use --apply-modifiers)")
+    check_bakeable(obj, apply_modifiers, applies)
     if arrays.triangles.shape[0] == 0:
         raise BakeInputError(f"object '{obj.name}' has no faces to bake")
     if not _finite_coordinates(arrays.positions):
@@ -235,30 +369,76 @@ def discard_targets(targets):
             target.mesh = None
 
 
-def occluder_objects(collection):
-    """Objects of a collection and its children that can cast shadows."""
-    if collection is None:
-        return []
-    return [o for o in collection.all_objects if o.type in GEOMETRY_TYPES or o.instance_type != 'NONE']
+def render_reachable_objects(scene):
+    """Names of the scene's objects reached through collections that are not disabled in renders."""
+    reachable, seen = set(), set()
+    stack = [scene.collection]
+    while stack:
+        collection = stack.pop()
+        if collection.name_full in seen:
+            continue
+        seen.add(collection.name_full)
+        reachable.update(o.name for o in collection.objects)
+        stack.extend(c for c in collection.children if not c.hide_render)
+    return reachable
 
 
-def occluder_triangles(objects, depsgraph, cast=None):
-    """World-space (vertices, triangles) of occluder objects and the instances they make.
+def _renders(owner, obj, reachable):
+    """Whether an instance casts shadows in Cycles (the rule in this module's docstring)."""
+    original = owner.original
+    return (original.name in reachable and not original.hide_render and original.visible_shadow
+            and obj.original.visible_shadow)
 
-    cast : optional set, filled with the names of the objects whose geometry went in
-    (the occluders themselves and the objects they instance).
+
+def casting_instances(depsgraph, group_names, scope="scene", collection=None):
+    """The depsgraph's instances that cast shadows besides the group's own meshes.
+
+    Yields (owner name, kind, is_instance, instance). The owner is the object itself, or
+    for an instance the object that makes it; ``kind`` is the type of the object the
+    geometry belongs to (a curve's evaluated mesh counts as 'CURVE'); ``is_instance``
+    is False for an object's own geometry. As Cycles does, only entries whose evaluated
+    data is a mesh carry geometry: a curve, text or surface object comes once as itself
+    (curve data, skipped) and once as its evaluated mesh (an instance it makes of its
+    own geometry). Each instance is valid only until the next one is asked for (the
+    depsgraph's iterator), so read it at once.
+    group_names : names of the baked objects (their own meshes come from their targets).
     """
-    wanted = {o.original.name if hasattr(o, "original") else o.name for o in objects}
-    parts = []
+    import bpy
+    extra = {o.name for o in collection.all_objects} if collection is not None else set()
+    reachable = render_reachable_objects(depsgraph.scene) if scope == "scene" else set()
     for instance in depsgraph.object_instances:
-        owner = instance.parent if instance.is_instance else instance.object
-        if owner is None or owner.original.name not in wanted:
-            continue
         obj = instance.object
-        if obj.type not in GEOMETRY_TYPES:
+        if obj is None or not isinstance(obj.data, bpy.types.Mesh):
             continue
-        if cast is not None:
-            cast.update((owner.original.name, obj.original.name))
+        owner = instance.parent if instance.is_instance else obj
+        if owner is None:
+            continue
+        name = owner.original.name
+        own = not instance.is_instance or obj.original == owner.original
+        if own and name in group_names:
+            continue
+        if name in extra or (scope == "scene" and _renders(owner, obj, reachable)):
+            kind = owner.original.type if own else obj.original.type
+            yield name, kind, not own, instance
+
+
+def gather_occluders(depsgraph, targets, scope="scene", collection=None):
+    """World-space triangles of everything that casts shadows on ``targets``, read in one depsgraph pass.
+
+    Returns (parts, census, hidden): parts a list of (positions (v, 3), triangles (t, 3))
+    with the targets' own meshes first; census an OccluderCensus; hidden the sorted names
+    of occluder-collection objects that cast nothing because they are hidden.
+    """
+    census = OccluderCensus(scope, collection.name if collection is not None else None)
+    parts = []
+    for target in targets:
+        parts.append((target.arrays.positions, target.arrays.triangles))
+        census.add(target.name, 'MESH', False, target.arrays.triangles.shape[0])
+    cast = set()
+    for name, kind, is_instance, instance in casting_instances(depsgraph, {t.name for t in targets}, scope,
+                                                                collection):
+        obj = instance.object
+        cast.update((name, obj.original.name))
         try:
             mesh = obj.to_mesh()
         except RuntimeError:
@@ -267,12 +447,19 @@ def occluder_triangles(objects, depsgraph, cast=None):
             if mesh is not None and len(mesh.polygons):
                 arrays = mesh_arrays(mesh, instance.matrix_world)
                 if not _finite_coordinates(arrays.positions):
-                    raise BakeInputError(f"occluder object '{owner.original.name}' has NaN or infinite vertex "
-                                         f"coordinates; fix it or take it out of the occluder collection")
+                    raise BakeInputError(f"occluder object '{name}' has NaN or infinite vertex coordinates; "
+                                         f"fix it, hide it from renders, or bake with the occluders of the group only")
                 parts.append((arrays.positions, arrays.triangles))
+                census.add(name, kind, is_instance, arrays.triangles.shape[0])
         finally:
             obj.to_mesh_clear()
-    return parts
+    hidden = []
+    if collection is not None:
+        baked = {t.name for t in targets}
+        hidden = sorted(o.name for o in collection.all_objects
+                        if o.name not in cast and o.name not in baked and o.type in GEOMETRY_TYPES
+                        and not o.visible_get())
+    return parts, census, hidden
 
 
 def drop_zero_area(vertices, triangles, diagonal):

@@ -1,11 +1,125 @@
-"""Whether a baked object still matches what its bake saw."""
+"""Whether a baked object still matches what its bake saw: itself, what shadowed it, and its light.
 
-from ...core.bake.staleness import geometry_hash
-from .bake_inputs import gather_targets
+A bake stores (core/bake/staleness.py) a digest of its *inputs*: for every instance
+that cast shadows (the baked group and the occluders, chosen by the same rule as the
+bake: bake_inputs.casting_instances), its world matrix and its evaluated mesh's raw
+arrays (vertex coordinates, corner vertices, face starts; corner normals for baked
+objects, whose normals are traced). Those determine every triangle and sample point the
+bake traced, so the check recomputes them instead: a few bulk reads per mesh, no
+triangulation, no transform, no sample-point choice, and a mesh instanced many times is
+read once. It runs after every edit (the panel), so this is what keeps it cheap.
+
+A mismatch is reported as stale without recomputing the traced arrays themselves
+(``group_hash``, kept for the record): it would cost as much as reading a bake, and
+would clear only edits that cancel exactly.
+"""
+
+import numpy as np
+
+from ...core.bake.staleness import array_digest, combined_digest, geometry_hash, light_hash
+from .bake_inputs import GEOMETRY_TYPES, casting_instances, gather_targets
+from .light_store import stored_light
+
+
+def _read(mesh, attribute, field, count, width, dtype, fallback):
+    """A mesh array in bulk: through its attribute where there is one (far faster), else the old way."""
+    out = np.empty(count * width, dtype)
+    if count:
+        layer = mesh.attributes.get(attribute)
+        if layer is not None:
+            layer.data.foreach_get(field, out)
+        else:
+            fallback(out)
+    return out
+
+
+def _mesh_digest(mesh, with_normals):
+    """Digest of a mesh's raw arrays: float32 coordinates, corner vertices, face starts (and corner normals)."""
+    co = _read(mesh, "position", "vector", len(mesh.vertices), 3, np.float32,
+               lambda out: mesh.vertices.foreach_get("co", out))
+    corners = _read(mesh, ".corner_vert", "value", len(mesh.loops), 1, np.int32,
+                    lambda out: mesh.loops.foreach_get("vertex_index", out))
+    starts = np.empty(len(mesh.polygons), np.int32)
+    if len(starts):
+        mesh.polygons.foreach_get("loop_start", starts)
+    arrays = [co, corners, starts]
+    if with_normals:
+        normals = np.empty(len(mesh.corner_normals) * 3, np.float32)
+        if len(normals):
+            mesh.corner_normals.foreach_get("vector", normals)
+        arrays.append(normals)
+    return array_digest(*arrays)
+
+
+def _instance_digest(obj, matrix_world, with_normals, cache):
+    """Digest of one shadow-casting instance: its world matrix and evaluated mesh (obj.data)."""
+    key = (obj.data.as_pointer(), with_normals)              # many instances of one mesh: read once
+    if key not in cache:
+        cache[key] = _mesh_digest(obj.data, with_normals)
+    return combined_digest([f"m{array_digest(np.array(matrix_world, dtype=np.float32))}", f"g{cache[key]}"])
+
+
+def object_inputs_hash(obj, depsgraph, cache=None):
+    """Digest of a baked object's own inputs (its evaluated mesh with normals, and where it is)."""
+    evaluated = obj.evaluated_get(depsgraph)
+    return _instance_digest(evaluated, evaluated.matrix_world, True, {} if cache is None else cache)
+
+
+def group_inputs_hash(group, depsgraph, scope, collection, cache=None):
+    """(inputs hash of the whole group and its occluders, {name: object_inputs_hash} of each group object).
+
+    group : the baked objects; scope, collection : what cast shadows (bake_inputs.read_bake_inputs).
+    cache : dict of mesh digests already read in this check.
+    """
+    cache = {} if cache is None else cache
+    own = {obj.name: object_inputs_hash(obj, depsgraph, cache) for obj in group}
+    digests = [f"b{d}" for d in own.values()]
+    for _name, _kind, _is_instance, instance in casting_instances(depsgraph, set(own), scope, collection):
+        digests.append(f"c{_instance_digest(instance.object, instance.matrix_world, False, cache)}")
+    return combined_digest(digests), own
+
+
+def bake_fingerprints(group, depsgraph, scope, collection):
+    """Metadata of a bake's group for each object: {name: {key: value}} (read by stale_reason)."""
+    inputs, own = group_inputs_hash(group, depsgraph, scope, collection)
+    light = stored_light(depsgraph.scene)
+    shared = {"inputs_hash": inputs, "light_hash": light_hash(light),
+              "occluders": {"scope": scope, "collection": collection.name if collection is not None else "",
+                            "group": [obj.name for obj in group]}}
+    return {name: dict(shared, object_inputs_hash=digest) for name, digest in own.items()}
 
 
 def stale_reason(obj, metadata, depsgraph):
-    """Why the object's bake no longer matches it, or '' when it is up to date."""
+    """Why the object's bake no longer matches the scene, or '' when it is up to date."""
+    when = metadata.get("baked_at", "?")
+    if "inputs_hash" not in metadata:
+        return _own_geometry_reason(obj, metadata, depsgraph)       # a bake from before group hashes
+    import bpy
+    cache = {}
+    if object_inputs_hash(obj, depsgraph, cache) != metadata.get("object_inputs_hash"):
+        return f"it was edited or moved after the bake of {when}"
+    recorded = metadata.get("light_hash", "")
+    if recorded and light_hash(stored_light(depsgraph.scene)) != recorded:
+        return f"the light changed after the bake of {when}"
+    occluders = metadata.get("occluders", {})
+    group = []
+    for name in occluders.get("group", [obj.name]):
+        member = bpy.data.objects.get(name)
+        if member is None or member.type not in GEOMETRY_TYPES:
+            return f"object '{name}', baked with it, was renamed or deleted after the bake of {when}"
+        group.append(member)
+    collection = None
+    if occluders.get("collection"):
+        collection = bpy.data.collections.get(occluders["collection"])
+        if collection is None:
+            return f"its occluder collection '{occluders['collection']}' is gone"
+    inputs, _ = group_inputs_hash(group, depsgraph, occluders.get("scope", "scene"), collection, cache)
+    if inputs != metadata["inputs_hash"]:
+        return f"something that casts shadows on it changed, appeared or went away after the bake of {when}"
+    return ""
+
+
+def _own_geometry_reason(obj, metadata, depsgraph):
     try:
         target = gather_targets([obj], depsgraph)[0]
     except ValueError as error:

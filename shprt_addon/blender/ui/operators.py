@@ -93,9 +93,22 @@ class SHPRT_OT_bake(bpy.types.Operator):
         from ..scene.light_store import stored_light
         transfer, compression = scene_settings(context.scene)
         objects = [o for o in context.selected_objects if o.type == 'MESH']
-        return BakeJob(objects, context.evaluated_depsgraph_get(), transfer, context.scene.shprt.occluders,
+        settings = context.scene.shprt
+        return BakeJob(objects, context.evaluated_depsgraph_get(), transfer, settings.occluders,
                        self.make_single_user, self.apply_modifiers, compression=compression,
-                       light=stored_light(context.scene))
+                       light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower())
+
+    def _leave_edit_mode(self, context):
+        """Leave Edit Mode, as Blender's own bake does: the edits reach the meshes, and attributes
+        written afterwards are not overwritten by the edit copy. Returns whether it left."""
+        self.was_editing = context.mode.startswith('EDIT') and context.active_object is not None
+        if self.was_editing:
+            bpy.ops.object.mode_set(mode='OBJECT')
+
+    def _return_to_edit_mode(self, context):
+        if getattr(self, "was_editing", False) and context.active_object is not None:
+            bpy.ops.object.mode_set(mode='EDIT')
+            self.was_editing = False
 
     def _finish(self, job):
         result = job.finish()
@@ -106,6 +119,13 @@ class SHPRT_OT_bake(bpy.types.Operator):
 
     def execute(self, context):
         """Bake at once (scripts and background mode)."""
+        self._leave_edit_mode(context)
+        try:
+            return self._execute(context)
+        finally:
+            self._return_to_edit_mode(context)
+
+    def _execute(self, context):
         from ...core.bake.transfer import BakeCancelled
         from ..scene.bake_inputs import BakeInputError
         try:
@@ -134,9 +154,11 @@ class SHPRT_OT_bake(bpy.types.Operator):
         import threading
         import time
         from ..scene.bake_inputs import BakeInputError
+        self._leave_edit_mode(context)
         try:
             self.job = self._job(context)
         except (BakeInputError, ValueError) as error:
+            self._return_to_edit_mode(context)
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
         self.done, self.total, self.error = 0, max(self.job.total_points, 1), None
@@ -178,7 +200,6 @@ class SHPRT_OT_bake(bpy.types.Operator):
             context.workspace.status_text_set(None)
 
     def modal(self, context, event):
-        from ...core.bake.transfer import BakeCancelled
         if event.type == 'ESC' and not self.cancel_requested:
             self.cancel_requested = True          # the worker stops at its next block
         if event.type != 'TIMER':
@@ -188,17 +209,24 @@ class SHPRT_OT_bake(bpy.types.Operator):
             self._status(context)
             return {'RUNNING_MODAL'}
         self._cleanup(context)
+        try:
+            return self._end(self.job)
+        finally:
+            self._return_to_edit_mode(context)       # after writing: Edit Mode then starts from the baked mesh
+
+    def _end(self, job):
+        from ...core.bake.transfer import BakeCancelled
         if self.error is not None:
-            self.job.discard()
+            job.discard()
             if isinstance(self.error, BakeCancelled):
                 self.report({'WARNING'}, "bake cancelled; nothing was changed")
             else:
                 self.report({'ERROR'}, str(self.error))
             return {'CANCELLED'}
         try:
-            return self._finish(self.job)
+            return self._finish(job)
         except (ValueError, FloatingPointError) as error:
-            self.job.discard()
+            job.discard()
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
 

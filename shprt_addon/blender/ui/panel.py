@@ -47,6 +47,7 @@ class SHPRT_PT_main(bpy.types.Panel):
         box.prop(settings, "rays")
         box.prop(settings, "sampler")
         box.prop(settings, "seed")
+        box.prop(settings, "occluder_scope")
         box.prop(settings, "occluders")
         box.prop(settings, "method")
         if settings.method in {'M1', 'M2', 'M3', 'M4'}:

@@ -8,6 +8,7 @@ from ...core.codec.compression import AUTO_BUDGETS, METHODS
 from ...core.codec.quantizers import QUANTIZER_KINDS
 from ...core.sampling.hemisphere import SAMPLERS
 from ...core.sh.convolution import WINDOWS
+from ..scene.bake_inputs import OCCLUDER_SCOPES
 from ..scene.light_store import LIGHT_ROWS
 
 SAMPLER_DESCRIPTIONS = {
@@ -82,9 +83,15 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
     seed: bpy.props.IntProperty(
         name="Seed", description="Random seed: the same seed gives bit-identical bakes",
         default=0, min=0)
+    occluder_scope: bpy.props.EnumProperty(
+        name="Shadows From",
+        description="What casts shadows on the baked objects (the selection chooses only what is baked)",
+        items=[(name.upper(), label, description) for name, label, description in OCCLUDER_SCOPES],
+        default='SCENE')
     occluders: bpy.props.PointerProperty(
         name="Occluders", type=bpy.types.Collection,
-        description="Objects that cast shadows on the baked objects but are not baked themselves")
+        description="A collection whose objects also cast shadows on the baked objects, whatever their render "
+                    "settings, but are not baked themselves")
 
     method: bpy.props.EnumProperty(
         name="Method",

@@ -23,8 +23,7 @@ from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
 from ..scene.bake_inputs import BakeInputError, commit_targets, discard_targets, drop_zero_area, read_bake_inputs
-from ..scene.light_store import stored_light
-from ..scene.staleness import bake_fingerprints
+from ..scene.staleness import bake_fingerprints, scene_light
 
 SLOW_BACKEND_WARNING = ("embreex is not available in this Python: baking with Blender's BVHTree, "
                         "which is tens of times slower; install the extension build that bundles embreex")
@@ -110,7 +109,7 @@ class BakeJob:
                                                   occluder_collection)
             self.group_hash = group_hash(inputs.occluder_parts,
                                          [(t.samples.positions, t.samples.normals) for t in self.targets],
-                                         stored_light(depsgraph.scene))
+                                         scene_light(depsgraph.scene))
         except BaseException:
             discard_targets(self.targets)
             raise

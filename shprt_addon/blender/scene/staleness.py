@@ -3,8 +3,8 @@
 A bake stores (core/bake/staleness.py) a digest of its *inputs*: for every instance
 that cast shadows (the baked group and the occluders, chosen by the same rule as the
 bake: bake_inputs.casting_instances), its world matrix and its evaluated mesh's raw
-arrays (vertex coordinates, corner vertices, face starts; corner normals for baked
-objects, whose normals are traced). Those determine every triangle and sample point the
+arrays (vertex coordinates, corner vertices, face starts; for baked objects, whose
+normals are traced, whatever of their normals does not follow from those). Those determine every triangle and sample point the
 bake traced, so the check recomputes them instead: a few bulk reads per mesh, no
 triangulation, no transform, no sample-point choice, and a mesh instanced many times is
 read once. It runs after every edit (the panel), so this is what keeps it cheap.
@@ -34,7 +34,13 @@ def _read(mesh, attribute, field, count, width, dtype, fallback):
 
 
 def _mesh_digest(mesh, with_normals):
-    """Digest of a mesh's raw arrays: float32 coordinates, corner vertices, face starts (and corner normals)."""
+    """Digest of a mesh's raw arrays: float32 coordinates, corner vertices, face starts (and its normals).
+
+    Normals count only through what is not already a function of the rest: a mesh whose
+    normals are all per vertex (smooth) or all per face (flat) computes them from its
+    coordinates and faces, so only its normals domain is hashed; mixed, sharp-edged or
+    custom normals (domain 'CORNER') are hashed as they are.
+    """
     co = _read(mesh, "position", "vector", len(mesh.vertices), 3, np.float32,
                lambda out: mesh.vertices.foreach_get("co", out))
     corners = _read(mesh, ".corner_vert", "value", len(mesh.loops), 1, np.int32,
@@ -44,10 +50,13 @@ def _mesh_digest(mesh, with_normals):
         mesh.polygons.foreach_get("loop_start", starts)
     arrays = [co, corners, starts]
     if with_normals:
-        normals = np.empty(len(mesh.corner_normals) * 3, np.float32)
-        if len(normals):
-            mesh.corner_normals.foreach_get("vector", normals)
-        arrays.append(normals)
+        domain = mesh.normals_domain
+        arrays.append(np.frombuffer(domain.encode(), np.uint8))
+        if domain == 'CORNER':
+            normals = np.empty(len(mesh.corner_normals) * 3, np.float32)
+            if len(normals):
+                mesh.corner_normals.foreach_get("vector", normals)
+            arrays.append(normals)
     return array_digest(*arrays)
 
 
@@ -79,10 +88,16 @@ def group_inputs_hash(group, depsgraph, scope, collection, cache=None):
     return combined_digest(digests), own
 
 
+def scene_light(scene):
+    """The light a bake in ``scene`` is designed for: its stored light, or None (none stored, or the
+    add-on's settings not registered, as in a script that bakes through bake_objects only)."""
+    return stored_light(scene) if hasattr(scene, "shprt") else None
+
+
 def bake_fingerprints(group, depsgraph, scope, collection):
     """Metadata of a bake's group for each object: {name: {key: value}} (read by stale_reason)."""
     inputs, own = group_inputs_hash(group, depsgraph, scope, collection)
-    light = stored_light(depsgraph.scene)
+    light = scene_light(depsgraph.scene)
     shared = {"inputs_hash": inputs, "light_hash": light_hash(light),
               "occluders": {"scope": scope, "collection": collection.name if collection is not None else "",
                             "group": [obj.name for obj in group]}}
@@ -99,7 +114,7 @@ def stale_reason(obj, metadata, depsgraph):
     if object_inputs_hash(obj, depsgraph, cache) != metadata.get("object_inputs_hash"):
         return f"it was edited or moved after the bake of {when}"
     recorded = metadata.get("light_hash", "")
-    if recorded and light_hash(stored_light(depsgraph.scene)) != recorded:
+    if recorded and light_hash(scene_light(depsgraph.scene)) != recorded:
         return f"the light changed after the bake of {when}"
     occluders = metadata.get("occluders", {})
     group = []

@@ -284,6 +284,8 @@ def run_bake(args):
     if args.workers is not None and args.workers < 1:
         raise CommandError(f"--workers must be at least 1, got {args.workers}")
     scene = _open_blend(args.blend)
+    if bpy.context.mode.startswith('EDIT'):          # a file saved in Edit Mode opens in it: leave it first
+        bpy.ops.object.mode_set(mode='OBJECT')
     objects = _bake_objects_named(scene, args.objects)
     args.occluder_scope, occluders = "scene", None
     for name in [n.strip() for n in (args.occluders or "").split(",") if n.strip()]:

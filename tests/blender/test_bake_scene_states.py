@@ -135,3 +135,18 @@ def test_bake_objects_refuses_an_object_in_edit_mode(scene):
         bake([box])
     bpy.ops.object.mode_set(mode='OBJECT')
     assert "SHPRT_T0" not in box.data.attributes
+
+
+def test_cli_bakes_a_file_saved_in_edit_mode(scene, tmp_path):
+    """A .blend saved in Edit Mode opens in it; ``bake`` leaves it first and bakes (the saved file holds the
+    attributes), instead of writing into the edit copy."""
+    box = cube(scene, "box", size=1.0)
+    _enter_edit_mode(box)
+    blend = save_blend(tmp_path / "editing.blend")
+    bpy.ops.object.mode_set(mode='OBJECT')
+    out = tmp_path / "out.blend"
+    done = run_cli("bake", blend, "--rays", 8, "--save", out)
+    assert done.returncode == 0, done
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    mesh = bpy.data.objects["box"].data
+    assert "SHPRT_T0" in mesh.attributes and len(mesh.attributes["SHPRT_T0"].data) == 24

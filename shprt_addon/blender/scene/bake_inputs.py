@@ -208,7 +208,10 @@ def read_bake_inputs(objects, depsgraph, scope="scene", collection=None, make_si
         raise BakeInputError(f"occluders must be one of {', '.join(OCCLUDER_SCOPE_NAMES)}, got {scope!r}")
     # An object named twice (--objects A,A) is baked once: twice would stage two sets
     # of attributes on one mesh and leave them named SHPRT_T0.001 ...
-    objects = list({obj.name: obj for obj in reversed(list(objects))}.values())[::-1]
+    unique = {}
+    for obj in objects:
+        unique.setdefault(obj.name, obj)
+    objects = list(unique.values())
     repaired = check_linked_duplicates(objects, make_single_user)
     notes = [f"made single-user: {', '.join(repaired)}"] if repaired else []
     targets = gather_targets(objects, depsgraph, apply_modifiers, repaired)
@@ -292,9 +295,9 @@ def check_bakeable(obj, apply_modifiers=False, applies=False):
     if obj.type != 'MESH':
         raise BakeInputError(f"object '{obj.name}' is a {obj.type.lower()}, not a mesh, so it cannot hold "
                              f"baked attributes; convert it to a mesh, or add it to the occluders to cast shadows")
-    if obj.mode == 'EDIT':
-        # Edit Mode keeps the mesh in an edit copy: the mesh itself has no corners to
-        # write to, and leaving Edit Mode would overwrite what was written.
+    if obj.data.is_editmode:
+        # Edit Mode keeps the mesh in an edit copy: attributes are written into the copy
+        # (with no corners yet to hold them), and leaving Edit Mode overwrites the mesh.
         raise BakeInputError(f"object '{obj.name}' is in Edit Mode: leave it (Tab) before baking")
     for what, block in ((f"object '{obj.name}'", obj), (f"object '{obj.name}': its mesh '{obj.data.name}'", obj.data)):
         if block.library is not None:

@@ -207,6 +207,23 @@ def test_bake_operator_uses_the_scene_or_the_group(scene):
     assert "shprt" not in tube.data
 
 
+def test_bake_operator_says_what_became_of_a_selected_curve(scene, capfd):
+    """A curve selected with the ground is not baked (only meshes hold attributes): the operator's warning says
+    so, and that with 'Group Only' it casts no shadow."""
+    ground = grid(scene, "ground", segments=4, size=2.0)
+    tube = _tube_curve(scene)
+    scene.shprt.rays, scene.shprt.occluder_scope = 8, 'GROUP'
+    for obj in (ground, tube):
+        obj.select_set(True)
+    bpy.context.view_layer.objects.active = ground
+    capfd.readouterr()
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    text = "".join(capfd.readouterr())
+    assert "1 selected object(s) that are not meshes are not baked ('tube')" in text, text[-2000:]
+    assert "cast no shadow" in text
+    _assert_unoccluded(ground.data, 25)
+
+
 def test_baked_objects_shadow_each_other_bit_identically_in_either_scope(scene):
     """When every visible object is baked, 'scene' and 'group' see the same triangles in the same order, so the
     bakes are bit-identical (the default changed nothing for a scene baked whole)."""

@@ -94,9 +94,19 @@ class SHPRT_OT_bake(bpy.types.Operator):
         transfer, compression = scene_settings(context.scene)
         objects = [o for o in context.selected_objects if o.type == 'MESH']
         settings = context.scene.shprt
-        return BakeJob(objects, context.evaluated_depsgraph_get(), transfer, settings.occluders,
-                       self.make_single_user, self.apply_modifiers, compression=compression,
-                       light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower())
+        job = BakeJob(objects, context.evaluated_depsgraph_get(), transfer, settings.occluders,
+                      self.make_single_user, self.apply_modifiers, compression=compression,
+                      light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower())
+        others = [o.name for o in context.selected_objects
+                  if o.type != 'MESH' and (o.type != 'EMPTY' or o.instance_type != 'NONE')]
+        if others:
+            # Only meshes can hold attributes; say what became of the rest of the selection.
+            shown = ", ".join(f"'{n}'" for n in others[:3]) + (" ..." if len(others) > 3 else "")
+            job.notes.append(f"{len(others)} selected object(s) that are not meshes are not baked ({shown}); "
+                             + ("they cast shadows as the scene's objects do, when they render" if settings.occluder_scope == 'SCENE' else
+                                "with Shadows From 'Group Only' they cast no shadow: add them to the "
+                                "occluder collection"))
+        return job
 
     def _leave_edit_mode(self, context):
         """Leave Edit Mode, as Blender's own bake does: the edits reach the meshes, and attributes

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from bake_scenes import bake, cube, grid, save_blend
-from gltf_files import Glb, export_gltf, gltf_hooks  # noqa: F401  (the fixture)
+from gltf_files import Glb, export_gltf
 from shprt_addon.blender.preview import live
 from shprt_addon.blender.scene.light_store import store_light
 from shprt_addon.blender.scene.staleness import stale_reason

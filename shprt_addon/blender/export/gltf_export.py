@@ -67,6 +67,51 @@ def remove_helpers():
     _helpers_on.clear()
 
 
+#: One line per mesh of the last export that carried shprt data (what was written, its error).
+_last_summary = []
+
+
+def last_export_summary():
+    """Lines describing the PRT data of the last shprt export (for the operator's report)."""
+    return list(_last_summary)
+
+
+def exported_objects(scene, export_settings):
+    """The scene's objects the exporter will write, by its own filters (selection, visibility,
+    renderability, collection): shprt takes part only in exports that carry a baked mesh."""
+    get = export_settings.get
+    if get("gltf_collection"):
+        collection = bpy.data.collections.get(get("gltf_collection"))
+        candidates = list(collection.all_objects) if collection is not None else []
+    elif get("gltf_active_collection"):
+        collection = bpy.context.collection
+        candidates = list(collection.all_objects if get("gltf_active_collection_with_nested") else
+                          collection.objects)
+    else:
+        candidates = list(scene.objects)
+    kept = []
+    for obj in candidates:
+        if get("gltf_selected") and not obj.select_get():
+            continue
+        if get("gltf_visible") and (not obj.visible_get() or obj.hide_viewport):
+            continue
+        if get("gltf_renderable") and obj.hide_render:
+            continue
+        kept.append(obj)
+    return kept
+
+
+def export_summary(mesh_name, extras):
+    """One line: what a mesh's PRT data in the file is, and (quantized) the error of its codes."""
+    line = f"shprt: mesh '{mesh_name}': {extras['bands']} bands, {extras['method']}"
+    errors = extras.get("errors") or {}
+    if errors.get("coefficient_psnr") is not None:
+        line += f", coefficient PSNR {errors['coefficient_psnr']:.1f} dB as written"
+    if errors.get("shaded_rms_percent") is not None:
+        line += f", shaded RMS {errors['shaded_rms_percent']:.2f}%"
+    return line
+
+
 def _cleanup_timer():
     remove_helpers()
     return None
@@ -103,7 +148,7 @@ def gltf_frame_transfer(transfer):
     return transfer @ sh_rotation_matrix(BLENDER_TO_GLTF, bands).T
 
 
-def prepare_mesh(mesh, domain, metadata, ao_colour=True):
+def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
     """Put the helper attributes on a mesh; returns its extras dict."""
     bands = int(metadata["bands"])
     transfer = gltf_frame_transfer(read_transfer(mesh, bands))
@@ -146,27 +191,22 @@ class glTF2ExportUserExtension:
         self.extras_by_mesh = {}
         self.light = None
         self.ao_colour = True
+        #: Exporter settings this export changed: {key: the user's value}, put back after the export.
+        self.changed_settings = {}
 
     def pre_export_hook(self, export_settings):
         remove_helpers()                         # leftovers of an export that failed
+        _last_summary.clear()
         log = export_settings["log"]
         scene = bpy.context.scene
         self.ao_colour = getattr(getattr(scene, "shprt", None), "export_ao_colour", True)
-        depsgraph = bpy.context.evaluated_depsgraph_get()
         baked = {}
-        for obj in scene.objects:
+        for obj in exported_objects(scene, export_settings):
             if obj.type == 'MESH' and METADATA_KEY in obj.data and "SHPRT_T0" in obj.data.attributes:
                 baked.setdefault(obj.data.name, []).append(obj)
         if not baked:
-            return
-        if not export_settings.get("gltf_attributes", False):
-            export_settings["gltf_attributes"] = True
-            warn(log, "shprt: turned on 'Attributes' so that the PRT data is exported")
-        if export_settings.get("gltf_all_vertex_colors", False):
-            # Otherwise every SHPRT_* color attribute is written again as a clamped COLOR_n.
-            export_settings["gltf_all_vertex_colors"] = False
-            warn(log, "shprt: 'export all vertex colors' is off for this export, so that shprt's signed "
-                      "data is not written again as clamped COLOR_n; colors used by materials still export")
+            return                               # not shprt's export: the user's settings stay as they are
+        depsgraph = bpy.context.evaluated_depsgraph_get()
         bpy.app.timers.register(_cleanup_timer, first_interval=0.0)
         for mesh_name, objects in baked.items():
             mesh = bpy.data.meshes[mesh_name]
@@ -176,16 +216,38 @@ class glTF2ExportUserExtension:
                 foreign = foreign_helper_names(mesh)
                 if foreign:
                     reason = (f"it already has attributes named {', '.join(foreign)} that shprt did not add "
-                              f"(from an imported glTF?); rename or remove them")
+                              f"(from an imported glTF without shprt's import hook?); rename or remove them")
             if reason:
                 warn(log, f"shprt: mesh '{mesh_name}' exported without PRT data: {reason}; bake it again")
                 continue
             domain = mesh.attributes["SHPRT_T0"].domain
-            self.extras_by_mesh[mesh_name] = prepare_mesh(mesh, domain, metadata, self.ao_colour)
+            self.extras_by_mesh[mesh_name] = prepare_mesh(mesh, domain, metadata, self.ao_colour,
+                                                          stored_light(scene))
+        if not self.extras_by_mesh:
+            return                               # every baked mesh was left out: nothing of shprt's to carry
+        self._change_setting(export_settings, "gltf_attributes", True,
+                             "shprt: turned on 'Attributes' for this export, so that the PRT data is exported")
+        # Otherwise every SHPRT_* color attribute is written again as a clamped COLOR_n.
+        self._change_setting(export_settings, "gltf_all_vertex_colors", False,
+                             "shprt: 'export all vertex colors' is off for this export, so that shprt's signed "
+                             "data is not written again as clamped COLOR_n; colors used by materials still export")
         light = stored_light(scene)
         if light is not None:
             bands = bands_from_n_coeffs(light.shape[0])
             self.light = (sh_rotation_matrix(BLENDER_TO_GLTF, bands) @ light).tolist()
+        for mesh_name, extras in self.extras_by_mesh.items():
+            _last_summary.append(export_summary(mesh_name, extras))
+
+    def _change_setting(self, export_settings, key, value, message):
+        """Set one exporter setting for this export (remembering the user's, put back after)."""
+        if export_settings.get(key, False) != value:
+            self.changed_settings[key] = export_settings.get(key, False)
+            export_settings[key] = value
+            warn(export_settings["log"], message)
+
+    def _restore_settings(self, export_settings):
+        export_settings.update(self.changed_settings)
+        self.changed_settings = {}
 
     def gather_attribute_change(self, attribute, data, is_normalized, export_settings):
         if attribute.startswith(HELPER_PREFIX + "Q"):
@@ -227,3 +289,4 @@ class glTF2ExportUserExtension:
 
     def post_export_hook(self, export_settings):
         remove_helpers()
+        self._restore_settings(export_settings)

@@ -260,6 +260,18 @@ class SHPRT_OT_clear(bpy.types.Operator):
         return {'FINISHED'}
 
 
+#: The add-on's own package (``shprt_addon``, or ``bl_ext.<repo>.shprt`` once installed): the
+#: glTF exporter calls the hooks of packages in ``preferences.addons`` only.
+ADDON_PACKAGE = __package__.rsplit(".blender.", 1)[0]
+
+
+def export_error_line(error):
+    """The last line of a failed operator's message (Blender puts the whole traceback in it)."""
+    lines = [line.strip() for line in str(error).splitlines() if line.strip() and
+             not line.strip().startswith("Location:")]
+    return lines[-1] if lines else "unknown error"
+
+
 class SHPRT_OT_export_gltf(bpy.types.Operator):
     """Export the scene as glTF with the PRT data (Blender's exporter, with Attributes on)"""
 
@@ -267,8 +279,66 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
     bl_label = "Export glTF"
     bl_options = {'REGISTER'}
 
+    filepath: bpy.props.StringProperty(
+        name="File Path", description="The .glb or .gltf file to write", subtype='FILE_PATH', default="")
+    filter_glob: bpy.props.StringProperty(default="*.glb;*.gltf", options={'HIDDEN'})
+    export_format: bpy.props.EnumProperty(
+        name="Format", description="Binary .glb, or .gltf with a separate .bin",
+        items=[('GLB', "glTF Binary (.glb)", "One file: JSON and binary data together"),
+               ('GLTF_SEPARATE', "glTF Separate (.gltf + .bin)", "JSON, with the binary data in a .bin beside it")],
+        default='GLB')
+    use_selection: bpy.props.BoolProperty(
+        name="Selected Only", description="Export only the selected objects", default=False)
+    apply_modifiers: bpy.props.BoolProperty(
+        name="Apply Modifiers", description="Export the meshes with their modifiers applied", default=True)
+    export_extras: bpy.props.BoolProperty(
+        name="Custom Properties", description="Write custom properties as glTF extras", default=True)
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None
+
+    def invoke(self, context, event):
+        """From the UI: the file browser, starting at the .blend's name."""
+        if not self.filepath:
+            stem = bpy.path.display_name_from_filepath(bpy.data.filepath) or "untitled"
+            self.filepath = stem + (".glb" if self.export_format == 'GLB' else ".gltf")
+        context.window_manager.fileselect_add(self)
+        return {'RUNNING_MODAL'}
+
     def execute(self, context):
-        return bpy.ops.export_scene.gltf('INVOKE_DEFAULT', export_attributes=True, export_apply=True)
+        import os
+        if not self.filepath:
+            self.report({'ERROR'}, "shprt.export_gltf: no file path given (filepath=...)")
+            return {'CANCELLED'}
+        path = os.path.abspath(bpy.path.abspath(self.filepath))
+        if os.path.isdir(path):
+            self.report({'ERROR'}, f"glTF export to '{path}': it is a folder")
+            return {'CANCELLED'}
+        extension = ".glb" if self.export_format == 'GLB' else ".gltf"
+        if not path.lower().endswith(extension):       # the exporter would add it itself
+            path = os.path.splitext(path)[0] + extension if path.lower().endswith((".glb", ".gltf")) else path + extension
+        folder = os.path.dirname(path)
+        if not os.path.isdir(folder):
+            self.report({'ERROR'}, f"glTF export to '{path}': the folder '{folder}' does not exist")
+            return {'CANCELLED'}
+        if ADDON_PACKAGE not in context.preferences.addons:
+            self.report({'WARNING'}, f"shprt is registered but not enabled as the add-on '{ADDON_PACKAGE}': "
+                                     f"the glTF exporter calls only enabled add-ons' hooks, so no PRT data is written")
+        from ..export.gltf_export import last_export_summary, remove_helpers
+        try:
+            bpy.ops.export_scene.gltf(filepath=path, export_format=self.export_format,
+                                      use_selection=self.use_selection, export_apply=self.apply_modifiers,
+                                      export_extras=self.export_extras, export_attributes=True)
+        except RuntimeError as error:
+            self.report({'ERROR'}, f"glTF export to '{path}' failed: {export_error_line(error)}")
+            return {'CANCELLED'}
+        finally:
+            remove_helpers()            # also when the exporter failed before its post-export hook
+        for line in last_export_summary():
+            self.report({'INFO'}, line)
+        self.report({'INFO'}, f"exported {path}")
+        return {'FINISHED'}
 
 
 #: Presets from fast preview to final quality: (bands, rays, method).

@@ -4,6 +4,7 @@ the decoded/difference toggle, the live light, presets."""
 import math
 
 import numpy as np
+import pytest
 
 import bpy
 import pytest
@@ -156,3 +157,53 @@ def test_presets_set_bands_rays_and_method(scene):
     assert (scene.shprt.rays, scene.shprt.method) == (256, 'M4')
     bpy.ops.shprt.apply_preset(preset='PREVIEW')
     assert (scene.shprt.rays, scene.shprt.method) == (32, 'FLOAT')
+
+
+def test_assign_preview_material_operator_keeps_the_base_colour(scene):
+    """shprt.assign_preview gives a selected baked object with a material a preview material of that material's
+    base colour, linked to the object (the mesh keeps its own material), and one with none the grey preview;
+    the panel then names both; an unbaked selection cannot run it (poll)."""
+    from shprt_addon.blender.preview.material import GROUP_NAME
+    from shprt_addon.blender.ui.panel import objects_showing_bake
+    ground = grid(scene, segments=4)
+    block = cube(scene, size=0.6, location=(0.3, -0.2, 0.5))
+    red = bpy.data.materials.new("red")
+    red.use_nodes = True
+    red.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.9, 0.1, 0.1, 1.0)
+    block.data.materials.append(red)
+    for obj in (ground, block):
+        obj.select_set(True)
+    assert not bpy.ops.shprt.assign_preview.poll()          # nothing baked yet
+    scene.shprt.assign_preview = False
+    bpy.ops.shprt.bake()
+    assert objects_showing_bake(scene) == []
+    assert bpy.ops.shprt.assign_preview() == {'FINISHED'}
+    assert sorted(objects_showing_bake(scene)) == ["cube", "grid"]
+    assert list(block.data.materials) == [red]                # the mesh's own material is untouched
+    slot = block.material_slots[0]
+    assert slot.link == 'OBJECT'
+    group = next(n for n in slot.material.node_tree.nodes if n.type == 'GROUP' and n.node_tree.name == GROUP_NAME)
+    assert tuple(group.inputs["Base Color"].default_value) == pytest.approx((0.9, 0.1, 0.1, 1.0))
+    slot.link = 'DATA'                                        # the way back to the user's material
+    assert block.material_slots[0].material is red
+
+
+def test_a_panel_bake_shows_itself_on_objects_without_material(scene):
+    """With 'Preview After Bake' on (the default), shprt.bake gives a baked object with no material the preview
+    material and leaves one with a material alone; with it off, nothing is assigned."""
+    from shprt_addon.blender.ui.panel import objects_showing_bake
+    assert scene.shprt.assign_preview
+    ground = grid(scene, segments=4)
+    block = cube(scene, size=0.6, location=(0.3, -0.2, 0.5))
+    block.data.materials.append(bpy.data.materials.new("own"))
+    for obj in (ground, block):
+        obj.select_set(True)
+    bpy.ops.shprt.bake()
+    assert objects_showing_bake(scene) == ["grid"]
+    assert block.material_slots[0].material.name == "own"
+    other = grid(scene, name="other", segments=2, location=(3, 0, 0))
+    for obj in scene.objects:
+        obj.select_set(obj is other)
+    scene.shprt.assign_preview = False
+    bpy.ops.shprt.bake()
+    assert objects_showing_bake(scene) == ["grid"] and not other.material_slots

@@ -141,20 +141,74 @@ def set_preview_mode(mode):
         group.nodes[MODE_NODES["DECODED"]].outputs[0].default_value = 1.0
 
 
-def preview_material(base_color=(0.8, 0.8, 0.8)):
+DEFAULT_BASE = (0.8, 0.8, 0.8)
+
+
+def preview_material(base_color=DEFAULT_BASE, name=MATERIAL_NAME):
     """A material that emits the PRT shading (so any render engine shows exactly E/pi * base)."""
-    material = bpy.data.materials.get(MATERIAL_NAME)
+    material = bpy.data.materials.get(name)
     if material is None:
-        material = bpy.data.materials.new(MATERIAL_NAME)
+        material = bpy.data.materials.new(name)
         material.use_nodes = True
         nodes, links = material.node_tree.nodes, material.node_tree.links
         nodes.clear()
         group = nodes.new('ShaderNodeGroup')
         group.node_tree = ensure_preview_group()
-        group.inputs["Base Color"].default_value = (*base_color, 1.0)
+        group.inputs["Base Color"].default_value = (*base_color[:3], 1.0)
         emission = nodes.new('ShaderNodeEmission')
         output = nodes.new('ShaderNodeOutputMaterial')
         links.new(group.outputs["Color"], emission.inputs["Color"])
         links.new(emission.outputs["Emission"], output.inputs["Surface"])
         group.location, emission.location, output.location = (-300, 0), (0, 0), (250, 0)
     return material
+
+
+def uses_preview_group(material):
+    """Whether a material's node tree has the SHPRT Preview group in it."""
+    tree = getattr(material, "node_tree", None) if material is not None else None
+    return tree is not None and any(n.type == 'GROUP' and n.node_tree is not None and n.node_tree.name == GROUP_NAME
+                                    for n in tree.nodes)
+
+
+def material_base_color(material):
+    """(r, g, b) base colour of a material: its Principled BSDF's Base Color value (a texture
+    linked there is not followed), else its viewport colour."""
+    tree = getattr(material, "node_tree", None)
+    for node in tree.nodes if tree is not None else ():
+        if node.type == 'BSDF_PRINCIPLED':
+            return tuple(node.inputs["Base Color"].default_value[:3])
+    return tuple(material.diffuse_color[:3])
+
+
+def shows_preview(obj):
+    """Whether an object's material (the first slot, as the object shows it) is a preview material."""
+    return obj.type == 'MESH' and bool(obj.material_slots) and uses_preview_group(obj.material_slots[0].material)
+
+
+def assign_preview(obj):
+    """Show the bake on ``obj``: a mesh with no material gets the grey preview material; an object
+    with materials gets, in each slot, a preview material with that material's base colour,
+    linked to the object (slot.link = 'OBJECT'), so the mesh's own materials stay as they were
+    and setting the slots back to 'DATA' shows them again. Returns the materials assigned."""
+    if not obj.material_slots or all(slot.material is None for slot in obj.material_slots):
+        material = preview_material()
+        if obj.material_slots:
+            for slot in obj.material_slots:
+                slot.link, slot.material = 'DATA', material
+        else:
+            obj.data.materials.append(material)
+        return [material]
+    assigned = []
+    for slot in obj.material_slots:
+        source = slot.material if slot.link == 'DATA' else (obj.data.materials[slot.slot_index]
+                                                            if slot.slot_index < len(obj.data.materials) else None)
+        if source is None or uses_preview_group(source):
+            material = source or preview_material()
+        else:
+            material = preview_material(material_base_color(source), f"{MATERIAL_NAME} ({source.name})")
+            group = next(n for n in material.node_tree.nodes if n.type == 'GROUP')
+            group.inputs["Base Color"].default_value = (*material_base_color(source)[:3], 1.0)   # followed
+        slot.link = 'OBJECT'
+        slot.material = material
+        assigned.append(material)
+    return assigned

@@ -125,7 +125,23 @@ class SHPRT_OT_bake(bpy.types.Operator):
         for note in result.notes:
             self.report({'WARNING'}, note)
         self.report({'INFO'}, bake_summary(result))
+        if bpy.context.scene.shprt.assign_preview:
+            self._show_preview([t.name for t in job.targets])
         return {'FINISHED'}
+
+    def _show_preview(self, names):
+        """Give baked objects with no material the preview material (the setting 'Preview After Bake')."""
+        from ..preview.material import assign_preview, shows_preview
+        objects = [bpy.data.objects[n] for n in names if n in bpy.data.objects]
+        bare = [o for o in objects if all(slot.material is None for slot in o.material_slots)]
+        for obj in bare:
+            assign_preview(obj)
+        refresh_preview_light(bpy.context.scene)
+        kept = [o.name for o in objects if o not in bare and not shows_preview(o)]
+        if kept:
+            self.report({'INFO'}, f"{len(kept)} baked object(s) keep their own material "
+                                  f"(Assign Preview Material shows the bake): {', '.join(kept[:5])}"
+                                  f"{' ...' if len(kept) > 5 else ''}")
 
     def execute(self, context):
         """Bake at once (scripts and background mode)."""
@@ -239,6 +255,44 @@ class SHPRT_OT_bake(bpy.types.Operator):
             job.discard()
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
+
+
+def refresh_preview_light(scene):
+    """Write the scene's stored light into the SHPRT Preview group; False when none is stored."""
+    from ..scene.light_store import stored_light
+    from ..preview.material import update_preview_light
+    light = stored_light(scene)
+    if light is None:
+        return False
+    update_preview_light(light)
+    return True
+
+
+class SHPRT_OT_assign_preview(bpy.types.Operator):
+    """Show the bake in the viewport: give the selected baked objects the SHPRT Preview material (an object's own materials stay on its mesh; their base colour is kept)"""
+
+    bl_idname = "shprt.assign_preview"
+    bl_label = "Assign Preview Material"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        from ..scene.attributes import METADATA_KEY
+        return any(o.type == 'MESH' and METADATA_KEY in o.data for o in context.selected_objects)
+
+    def execute(self, context):
+        from ..preview.material import assign_preview
+        from ..scene.attributes import METADATA_KEY
+        selected = [o for o in context.selected_objects if o.type == 'MESH']
+        baked = [o for o in selected if METADATA_KEY in o.data]
+        for obj in baked:
+            assign_preview(obj)
+        if not refresh_preview_light(context.scene):
+            self.report({'WARNING'}, "no light is stored yet: the preview is black until Project World")
+        skipped = len(selected) - len(baked)
+        self.report({'INFO'}, f"the preview material shows the bake on {len(baked)} object(s)"
+                              + (f"; {skipped} selected mesh(es) are not baked" if skipped else ""))
+        return {'FINISHED'}
 
 
 class SHPRT_OT_clear(bpy.types.Operator):
@@ -373,4 +427,4 @@ class SHPRT_OT_apply_preset(bpy.types.Operator):
         return {'FINISHED'}
 
 
-classes = (SHPRT_OT_project_world, SHPRT_OT_bake, SHPRT_OT_clear, SHPRT_OT_export_gltf, SHPRT_OT_apply_preset)
+classes = (SHPRT_OT_project_world, SHPRT_OT_bake, SHPRT_OT_assign_preview, SHPRT_OT_clear, SHPRT_OT_export_gltf, SHPRT_OT_apply_preset)

@@ -13,6 +13,22 @@ def bake_status(obj):
     return obj.data[METADATA_KEY].to_dict(), stale_reason_cached(obj)
 
 
+def objects_showing_bake(scene):
+    """Names of the scene's baked objects whose material shows the bake (the SHPRT Preview group)."""
+    from ..preview.material import shows_preview
+    return [o.name for o in scene.objects if o.type == 'MESH' and METADATA_KEY in o.data and shows_preview(o)]
+
+
+def draw_shown(layout, scene):
+    """Which objects show the bake in the viewport."""
+    shown = objects_showing_bake(scene)
+    if shown:
+        names = ", ".join(shown[:4]) + (f" and {len(shown) - 4} more" if len(shown) > 4 else "")
+        layout.label(text=f"Showing the bake: {names}", icon='HIDE_OFF')
+    else:
+        layout.label(text="No object shows the bake", icon='HIDE_ON')
+
+
 class SHPRT_PT_main(bpy.types.Panel):
     bl_label = "SH PRT"
     bl_idname = "SHPRT_PT_main"
@@ -61,6 +77,9 @@ class SHPRT_PT_main(bpy.types.Panel):
         box = layout.box()
         box.label(text="Preview and Export", icon='SHADING_RENDERED')
         box.prop(settings, "preview_mode")
+        box.prop(settings, "assign_preview")
+        box.operator("shprt.assign_preview", icon='MATERIAL')
+        draw_shown(box, context.scene)
         box.prop(settings, "export_ao_colour")
         box.operator("shprt.export_gltf", icon='EXPORT')
 

@@ -120,6 +120,11 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         description="Project the world again when it changes or rotates (direct worlds only; sky textures "
                     "and other rendered worlds need Project World)",
         default=True)
+    assign_preview: bpy.props.BoolProperty(
+        name="Preview After Bake",
+        description="After a bake, give each baked object that has no material the SHPRT Preview material, "
+                    "so the viewport shows the bake (objects with materials keep them: Assign Preview Material)",
+        default=True)
     export_ao_colour: bpy.props.BoolProperty(
         name="AO as COLOR_0",
         description="glTF export: write the ambient occlusion as COLOR_0, so that plain glTF viewers show something",

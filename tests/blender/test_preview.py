@@ -207,3 +207,65 @@ def test_a_panel_bake_shows_itself_on_objects_without_material(scene):
     scene.shprt.assign_preview = False
     bpy.ops.shprt.bake()
     assert objects_showing_bake(scene) == ["grid"] and not other.material_slots
+
+
+def _world_strength_edit(world, strength):
+    """Change the world's Background strength the way the UI does, and let the depsgraph handlers run."""
+    background = next(n for n in world.node_tree.nodes if n.type == 'BACKGROUND')
+    background.inputs['Strength'].default_value = strength
+    bpy.context.view_layer.update()
+
+
+def test_live_light_follows_the_world_only_when_the_world_is_the_source(scene, tmp_path):
+    """Light = HDRI File with Live Light on: editing the world's strength keeps the file's light and its name;
+    with Light = World the same edit re-projects (the handler is alive: the test can fail both ways)."""
+    from world_scenes import save_exr
+    world = environment_world(scene, sky_image(), interpolation='Closest')
+    path = str(tmp_path / "probe.exr")
+    save_exr(bpy.data.images["sky"], path, scene)
+    settings = scene.shprt
+    settings.live_light, settings.light_source, settings.hdri_path = True, 'HDRI', path
+    assert bpy.ops.shprt.project_world() == {'FINISHED'}
+    from_file, origin = stored_light(scene), settings.light_origin
+    assert "probe.exr" in origin
+    _world_strength_edit(world, 0.25)
+    np.testing.assert_array_equal(stored_light(scene), from_file)
+    assert settings.light_origin == origin
+    settings.light_source = 'WORLD'
+    _world_strength_edit(world, 0.5)
+    np.testing.assert_allclose(stored_light(scene), project_world(scene, 3).coefficients,
+                               rtol=1e-5, atol=1e-6)
+    assert stored_light(scene)[0, 0] < 0.75 * from_file[0, 0]
+
+
+def test_editing_a_material_does_not_reproject_the_world(scene):
+    """With Light = World and Live Light on, a material's node edit leaves the stored light as it is (a marker
+    light that no projection gives); an edit of a node group inside the world re-projects."""
+    world = environment_world(scene, sky_image(), interpolation='Closest')
+    scene.shprt.live_light, scene.shprt.light_source = True, 'WORLD'
+    bpy.context.view_layer.update()                 # the new world's own update, before the marker
+    marker = np.full((9, 3), 0.125)
+    store_light(scene, marker, "marker")
+    material = bpy.data.materials.new("paint")
+    material.use_nodes = True
+    material.node_tree.nodes["Principled BSDF"].inputs["Roughness"].default_value = 0.1
+    bpy.context.view_layer.update()
+    np.testing.assert_array_equal(stored_light(scene), marker)
+    _world_strength_edit(world, 0.5)                # a world edit does (the handler is alive)
+    assert not np.array_equal(stored_light(scene), marker)
+
+
+def test_world_node_trees_include_nested_groups_and_no_material(scene):
+    """The trees whose edits count as world edits: the world's own and the groups inside it (nested), never
+    a material's tree or a group used only by a material."""
+    from shprt_addon.blender.preview.live import world_node_trees
+    world = environment_world(scene, sky_image(), interpolation='Closest')
+    inner = bpy.data.node_groups.new("inner", 'ShaderNodeTree')
+    outer = bpy.data.node_groups.new("outer", 'ShaderNodeTree')
+    outer.nodes.new('ShaderNodeGroup').node_tree = inner
+    world.node_tree.nodes.new('ShaderNodeGroup').node_tree = outer
+    material_only = bpy.data.node_groups.new("material only", 'ShaderNodeTree')
+    material = bpy.data.materials.new("paint")
+    material.use_nodes = True
+    material.node_tree.nodes.new('ShaderNodeGroup').node_tree = material_only
+    assert world_node_trees(world) == {world.node_tree.name, "outer", "inner"}

@@ -2,11 +2,15 @@
 
 A depsgraph handler watches for changes:
 
-- When the world (or its node tree) changes and the scene's ``live_light`` is on,
-  the light is projected again and written into the SHPRT Preview group and the
-  scene. An environment image is projected once and cached in its own frame; a
-  rotation of its Mapping node is then only an SH rotation (no new projection, no
-  new bake). Worlds that need a Cycles render are left to Project World.
+- When the scene's world (or its node tree, or a node group inside it) changes, the
+  scene's ``live_light`` is on and its light source is the world, the light is
+  projected again and written into the SHPRT Preview group and the scene. Live
+  updates follow only the source the user chose: with Light = HDRI File, edits of
+  the world leave the stored (file's) light alone, and edits of materials (whose
+  node trees are ShaderNodeTrees too) never count as world changes. An environment
+  image is projected once and cached in its own frame; a rotation of its Mapping node
+  is then only an SH rotation (no new projection, no new bake). Worlds that need a
+  Cycles render are left to Project World.
 - When any object's geometry or transform, a collection or the scene (its stored
   light) changes, every cached "stale" verdict is dropped: a bake depends on all that
   cast shadows on it and on its light (scene/staleness.py). The panel recomputes the
@@ -49,8 +53,11 @@ def live_world_light(scene):
 
 
 def refresh_light(scene):
-    """Project the world again (direct path) and update the stored light and the preview group."""
+    """Project the world again (direct path) and update the stored light and the preview group;
+    False (nothing changed) when the light source is not the world or the world needs a render."""
     from .material import update_preview_light
+    if scene.shprt.light_source != 'WORLD':
+        return False              # the stored light is a file's: the world does not replace it
     light = live_world_light(scene)
     if light is None:
         return False
@@ -60,6 +67,37 @@ def refresh_light(scene):
     return True
 
 
+def world_node_trees(world):
+    """Names of the node trees a world's shading depends on: its own and every group inside, nested."""
+    found = set()
+    pending = [world.node_tree] if world is not None and world.node_tree is not None else []
+    while pending:
+        tree = pending.pop()
+        if tree.name in found:
+            continue
+        found.add(tree.name)
+        pending += [n.node_tree for n in tree.nodes if n.type == 'GROUP' and n.node_tree is not None]
+    return found
+
+
+def changes_the_world(update, world, trees):
+    """Whether a depsgraph update is of ``world`` or of a node tree its shading uses."""
+    target = getattr(update.id, "original", update.id)
+    if isinstance(target, bpy.types.World):
+        return world is not None and target == world
+    if isinstance(target, bpy.types.ShaderNodeTree):
+        # A world's embedded tree is named "Shader Nodetree" like a material's: compare the objects.
+        if world is not None and target == world.node_tree:
+            return True
+        return not target.is_embedded_data and target.name in trees
+    return False
+
+
+def follows_world(settings):
+    """Whether live updates re-project the world: Live Light on, a light stored, Light = World."""
+    return settings.live_light and settings.light_bands and settings.light_source == 'WORLD'
+
+
 @persistent
 def on_depsgraph_update(scene, depsgraph):
     if _busy[0] or not hasattr(scene, "shprt"):
@@ -67,16 +105,18 @@ def on_depsgraph_update(scene, depsgraph):
     _busy[0] = True
     try:
         world_changed = False
+        world = scene.world
+        trees = world_node_trees(world) if follows_world(scene.shprt) else set()
         for update in depsgraph.updates:
             target = update.id
             if (isinstance(target, (bpy.types.Scene, bpy.types.Collection)) or isinstance(target, bpy.types.Object)
                     and (update.is_updated_geometry or update.is_updated_transform)):
                 _stale_cache.clear()
-            if isinstance(target, (bpy.types.World, bpy.types.ShaderNodeTree)):
-                world_changed = True
             elif isinstance(target, bpy.types.Image):
                 _texture_cache.clear()
-        if world_changed and scene.world is not None and scene.shprt.live_light and scene.shprt.light_bands:
+            elif trees and changes_the_world(update, world, trees):
+                world_changed = True
+        if world_changed:
             try:
                 refresh_light(scene)
             except Exception:          # a half-edited world: keep the last good light

@@ -373,11 +373,12 @@ export function generateDecoder(layout, variant) {
   }
   body = body.concat(align(lines), ['}', '',
     '// Irradiance E = sum_k L_k t_k for light coefficients L (docs/INTERFACE.md; E / pi is',
-    "// Cycles' diffuse direct bake).",
+    "// Cycles' diffuse direct bake), clamped at 0 per channel: a ringing light can make",
+    "// a shadowed point's sum negative, and a negative channel is no colour.",
     'vec3 shprt_irradiance(in vec3 L[9], in highp float t[9])', '{',
-    '    return L[0] * t[0] + L[1] * t[1] + L[2] * t[2]',
-    '         + L[3] * t[3] + L[4] * t[4] + L[5] * t[5]',
-    '         + L[6] * t[6] + L[7] * t[7] + L[8] * t[8];', '}', '',
+    '    return max(L[0] * t[0] + L[1] * t[1] + L[2] * t[2]',
+    '             + L[3] * t[3] + L[4] * t[4] + L[5] * t[5]',
+    '             + L[6] * t[6] + L[7] * t[7] + L[8] * t[8], vec3(0.0));', '}', '',
     '#endif // SHPRT_DECODER', '']);
   return header.concat(body).join('\n');
 }
@@ -494,7 +495,7 @@ export function vertexShader({ decoder, variant, have, probe = false }) {
     const j = Math.floor(k / 3);
     out.push(`    tf[${k}] = ${j < have.t ? `shprt_t${j}.${COMPONENTS[k % 3]}` : '0.0'};`);
   }
-  out.push('    vec3 e_float = shprt_sum(shprt_light, tf);');
+  out.push('    vec3 e_float = max(shprt_sum(shprt_light, tf), vec3(0.0));   // as shprt_irradiance: no negative colour');
   if (decoder) {
     out.push('    highp float td[9];',
       `    shprt_decode(${Array.from({ length: q }, (_, j) => `shprt_q${j}`).join(', ')}, td);`,

@@ -62,12 +62,13 @@ void shprt_decode(in highp uvec4 q0, in highp uvec4 q1, out highp float t[9])
 }
 
 // Irradiance E = sum_k L_k t_k for light coefficients L (docs/INTERFACE.md; E / pi is
-// Cycles' diffuse direct bake).
+// Cycles' diffuse direct bake), clamped at 0 per channel: a ringing light can make
+// a shadowed point's sum negative, and a negative channel is no colour.
 vec3 shprt_irradiance(in vec3 L[9], in highp float t[9])
 {
-    return L[0] * t[0] + L[1] * t[1] + L[2] * t[2]
-         + L[3] * t[3] + L[4] * t[4] + L[5] * t[5]
-         + L[6] * t[6] + L[7] * t[7] + L[8] * t[8];
+    return max(L[0] * t[0] + L[1] * t[1] + L[2] * t[2]
+             + L[3] * t[3] + L[4] * t[4] + L[5] * t[5]
+             + L[6] * t[6] + L[7] * t[7] + L[8] * t[8], vec3(0.0));
 }
 
 #endif // SHPRT_DECODER

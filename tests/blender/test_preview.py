@@ -269,3 +269,55 @@ def test_world_node_trees_include_nested_groups_and_no_material(scene):
     material.use_nodes = True
     material.node_tree.nodes.new('ShaderNodeGroup').node_tree = material_only
     assert world_node_trees(world) == {world.node_tree.name, "outer", "inner"}
+
+
+def ringing_light(bands=5):
+    """(bands**2, 3) light: a bright +Z lobe in red and green, and in blue a DC term too weak for its -Z
+    lobe, so an open upward surface gets negative blue irradiance; small fixed terms in every band."""
+    rng = np.random.default_rng(7)
+    light = 0.15 * rng.standard_normal((bands * bands, 3))
+    light[0] = (2.0, 2.0, 1.0)
+    light[2] = (1.0, 1.0, -1.1)
+    return light
+
+
+def test_preview_shows_every_band_and_clamps_negative_irradiance(scene, tmp_path):
+    """A 5-band bake under a light with terms in bands 3 and 4: each vertex's pixel is max(sum over all 25
+    coefficients of L_k T_k, 0) / pi * base per channel, not the 3-band sum; where the blue irradiance is
+    negative the pixel is 0, and the bake's negative_irradiance_share (report and mesh metadata) counts them."""
+    from bake_scenes import transfer_of
+    ground = grid(scene, segments=SEGMENTS)
+    block = cube(scene, size=0.6, location=(0.3, -0.2, 0.5))
+    light = ringing_light(5)
+    store_light(scene, light)
+    result = bake([ground, block], bands=5, rays=64, light=light)
+    update_preview_light(light)
+    ground.data.materials.append(preview_material())
+    block.hide_render = True
+    positions = vertex_positions_world(ground)
+    inner = interior(positions)
+    rendered = vertex_pixels(render_top_view(scene, tmp_path), positions)[inner]
+    transfer = transfer_of(ground.data, bands=5)
+    irradiance = transfer @ light
+    expected = np.maximum(irradiance, 0.0)[inner] / math.pi * BASE
+    three_bands = np.maximum(transfer[:, :9] @ light[:9], 0.0)[inner] / math.pi * BASE
+    scale = expected.max()
+    assert np.abs(three_bands - expected).max() > 20 * PIXEL_TOLERANCE * scale   # the upper bands matter here
+    assert np.any(irradiance[inner] < 0) and np.any(irradiance[inner] > 0)
+    np.testing.assert_allclose(rendered, expected, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * scale)
+    share = float(np.mean(np.any(irradiance < 0, axis=1)))
+    assert 0 < share < 1
+    report = {o["name"]: o for o in (r.as_report() for r in result.objects)}
+    assert report["grid"]["negative_irradiance_share"] == pytest.approx(share)
+    assert ground.data["shprt"]["negative_irradiance_share"] == pytest.approx(share)
+
+
+def test_panel_shows_the_negative_irradiance_share(scene):
+    """The panel's object box names the share of elements with negative irradiance under the bake's light."""
+    from test_panel_draw import draw
+    ground = grid(scene, segments=4)
+    bake([ground], bands=3, rays=16, light=ringing_light(3))
+    bpy.context.view_layer.objects.active = ground
+    share = ground.data["shprt"]["negative_irradiance_share"]
+    assert share > 0
+    assert any(text.startswith(f"Negative irradiance at {100 * share:.1f}%") for text in draw(bpy.context).labels)

@@ -15,7 +15,8 @@ import numpy as np
 
 from ... import __version__
 from ...core.codec.compression import CompressionSettings
-from ...core.codec.metrics import coefficient_errors, energy_by_coefficient, json_number, shaded_errors
+from ...core.codec.metrics import (coefficient_errors, energy_by_coefficient, json_number,
+                                   negative_irradiance_share, shaded_errors)
 from ...core.bake.trace_points import scatter_to_elements
 from ...core.bake.staleness import geometry_hash, group_hash
 from ...core.bake.transfer import bake_transfer
@@ -36,11 +37,13 @@ class ObjectResult:
         self.name, self.vertices, self.points = name, vertices, points
         self.domain, self.seconds, self.degenerate = domain, seconds, degenerate
         self.bytes_per_vertex, self.errors, self.energy = None, None, None
+        self.negative_irradiance_share = None         # needs a light
 
     def as_report(self):
         report = {"name": self.name, "vertices": self.vertices, "sample_points": self.points,
                   "domain": self.domain, "seconds": self.seconds, "degenerate_elements": self.degenerate,
-                  "energy_by_coefficient": self.energy}
+                  "energy_by_coefficient": self.energy,
+                  "negative_irradiance_share": self.negative_irradiance_share}
         if self.bytes_per_vertex is not None:
             report["bytes_per_vertex"] = self.bytes_per_vertex
             report.update({k: ([json_number(x) for x in v] if isinstance(v, list) else json_number(v))
@@ -57,6 +60,16 @@ def compression_figures(per_element, codec, light):
                   {"shaded_rms_percent": None, "shaded_max_percent": None, "shaded_psnr": None})
     errors["exact"] = bool(errors["max_abs_error"] == 0.0)
     return packed, decoded, errors
+
+
+def shaded_negative_share(per_element, light):
+    """Share of a mesh's elements whose irradiance under ``light`` is negative in any channel
+    (bands the light lacks count as 0)."""
+    light = np.asarray(light, dtype=np.float64)
+    padded = np.zeros((per_element.shape[1], 3))
+    rows = min(light.shape[0], padded.shape[0])
+    padded[:rows] = light[:rows]
+    return negative_irradiance_share(per_element, padded)
 
 
 class BakeResult:
@@ -157,6 +170,9 @@ class BakeJob:
             result = ObjectResult(target.name, vertices, samples.positions.shape[0], samples.domain, 0.0,
                                   samples.degenerate)
             result.energy = energy_by_coefficient(per_element)
+            if self.light is not None:
+                result.negative_irradiance_share = shaded_negative_share(per_element, self.light)
+                metadata["negative_irradiance_share"] = result.negative_irradiance_share
             codes = decoded = None
             if self.compression.quantized:
                 codec = self.compression.design(per_element, self.light)

@@ -10,17 +10,29 @@ SHPRT_T* attributes through Attribute nodes, so one group serves every baked mes
 The group also reads SHPRT_D* (the decoded transfer of a quantized method) and
 shows, by the scene's ``preview_mode``: the float shading, the decoded shading, or
 |decoded - float| x 10, so a user sees what a method costs.
+
+It sums every band the add-on bakes (up to MAX_BANDS: 25 coefficients, SHPRT_T0..T8),
+so a 5-band bake is shown with all 5; a mesh with fewer bands has no attributes for
+the rest, which Attribute nodes read as 0. Each sum is clamped at 0 per channel
+before it is shown, as the shaders do: a ringing light can make a shadowed point's
+irradiance negative, and a negative channel is never a colour (the bake report's
+``negative_irradiance_share`` counts such points). A group saved by an older version
+(3 bands, no clamp) is rebuilt in place, so materials that use it keep working.
 """
 
 import math
 
 import bpy
 
+from ...core.bands import MAX_BANDS
 from ..scene.attributes import transfer_attribute_names
 
 GROUP_NAME = "SHPRT Preview"
 MATERIAL_NAME = "SHPRT Preview"
-PREVIEW_BANDS = 3
+#: Bands the group sums: every band a bake can have.
+PREVIEW_BANDS = MAX_BANDS
+#: Marks a group built by this version (all bands, clamped); older groups are rebuilt.
+GROUP_VERSION_NODE = "SHPRT Version 2"
 DIFFERENCE_GAIN = 10.0
 MODE_NODES = {"DECODED": "SHPRT Show Decoded", "DIFFERENCE": "SHPRT Show Difference"}
 
@@ -37,7 +49,8 @@ def _vector_math(nodes, operation, x, y):
 
 
 def _irradiance_sum(group, prefix, lights, x, y):
-    """Nodes summing L_k * T_k over the 9 coefficients of attributes ``prefix``0..2; returns the sum node."""
+    """Nodes summing L_k * T_k over the coefficients of attributes ``prefix``0..; returns the node of
+    max(sum, 0) per channel."""
     nodes, links = group.nodes, group.links
     total = None
     for j, name in enumerate(transfer_attribute_names(PREVIEW_BANDS)):
@@ -50,6 +63,8 @@ def _irradiance_sum(group, prefix, lights, x, y):
         links.new(attribute.outputs["Color"], separate.inputs["Color"])
         for c in range(3):
             k = 3 * j + c
+            if k >= len(lights):
+                break                          # the last attribute's unused channels
             scaled = _vector_math(nodes, 'SCALE', x + 600, y - 75 * k)
             links.new(lights[k].outputs["Vector"], scaled.inputs[0])
             links.new(separate.outputs[c], scaled.inputs["Scale"])
@@ -60,20 +75,36 @@ def _irradiance_sum(group, prefix, lights, x, y):
                 links.new(total.outputs["Vector"], add.inputs[0])
                 links.new(scaled.outputs["Vector"], add.inputs[1])
                 total = add
-    return total
+    clamped = _vector_math(nodes, 'MAXIMUM', x + 1000, y)
+    clamped.inputs[1].default_value = (0.0, 0.0, 0.0)
+    links.new(total.outputs["Vector"], clamped.inputs[0])
+    return clamped
 
 
 def ensure_preview_group():
     """The node group (created on first use): Base Color in; Color (E/pi * base) and Irradiance out."""
     group = bpy.data.node_groups.get(GROUP_NAME)
-    if group is not None:
+    if group is not None and GROUP_VERSION_NODE in group.nodes:
         return group
-    group = bpy.data.node_groups.new(GROUP_NAME, 'ShaderNodeTree')
-    group.interface.new_socket("Base Color", in_out='INPUT', socket_type='NodeSocketColor')
-    group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
-    group.interface.new_socket("Irradiance", in_out='OUTPUT', socket_type='NodeSocketColor')
-    group.interface.items_tree["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    if group is None:
+        group = bpy.data.node_groups.new(GROUP_NAME, 'ShaderNodeTree')
+        group.interface.new_socket("Base Color", in_out='INPUT', socket_type='NodeSocketColor')
+        group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
+        group.interface.new_socket("Irradiance", in_out='OUTPUT', socket_type='NodeSocketColor')
+        group.interface.items_tree["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    _build_group(group)
+    settings = getattr(bpy.context.scene, "shprt", None)
+    if settings is not None:
+        set_preview_mode(settings.preview_mode)
+    return group
+
+
+def _build_group(group):
+    """(Re)build the group's nodes; its sockets, and the materials that use it, stay."""
+    group.nodes.clear()
     nodes, links = group.nodes, group.links
+    marker = nodes.new('NodeFrame')
+    marker.name = marker.label = GROUP_VERSION_NODE
     inputs, outputs = nodes.new('NodeGroupInput'), nodes.new('NodeGroupOutput')
     lights = []
     for k in range(PREVIEW_BANDS * PREVIEW_BANDS):
@@ -88,7 +119,7 @@ def ensure_preview_group():
         value.outputs[0].default_value = 0.0
         shown[name] = value
     floated = _irradiance_sum(group, "SHPRT_T", lights, -1200, 0)
-    decoded = _irradiance_sum(group, "SHPRT_D", lights, -1200, -800)
+    decoded = _irradiance_sum(group, "SHPRT_D", lights, -1200, -75 * PREVIEW_BANDS ** 2 - 400)
     # mix(E_float, E_decoded, show_decoded), then mix with |E_d - E_f| * gain by show_difference.
     pick = nodes.new('ShaderNodeMix')
     pick.data_type = 'VECTOR'
@@ -117,11 +148,10 @@ def ensure_preview_group():
     links.new(shaded.outputs["Vector"], outputs.inputs["Color"])
     links.new(choose.outputs[1], outputs.inputs["Irradiance"])
     inputs.location, outputs.location = (-1700, 300), (800, 0)
-    return group
 
 
 def update_preview_light(coefficients):
-    """Write (>= 9, 3) light coefficients into the group's light nodes (extra bands are ignored)."""
+    """Write (bands**2, 3) light coefficients into the group's light nodes (missing bands are 0)."""
     group = ensure_preview_group()
     for k in range(PREVIEW_BANDS * PREVIEW_BANDS):
         node = group.nodes[_light_node_name(k)]

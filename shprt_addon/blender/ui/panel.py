@@ -108,6 +108,15 @@ class SHPRT_PT_main(bpy.types.Panel):
                                    f"max {errors['shaded_max_percent']:.2f}%")
         else:
             col.label(text=f"Float: {4 * metadata.get('bands', 3) ** 2} bytes per vertex")
+        share = metadata.get("negative_irradiance_share")
+        if share:
+            col.label(text=f"Negative irradiance at {100 * share:.1f}% of the elements (shown as 0): "
+                           f"try a deringing window", icon='ERROR')
+        elif share is not None:
+            col.label(text="Irradiance non-negative everywhere under the bake's light")
+        from ..preview.material import shows_preview
+        if shows_preview(obj):
+            col.label(text=f"The preview shows all {metadata.get('bands')} bands")
         col.label(text=f"Baked {metadata.get('baked_at', '?')}")
         if stale:
             col.label(text=f"Stale: {stale}", icon='ERROR')

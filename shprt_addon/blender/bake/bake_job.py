@@ -181,6 +181,9 @@ class BakeJob:
                 metadata["codec"] = codec.as_metadata()
                 if self.compression.method != "auto":     # auto picks each field's kind itself ("quantizers")
                     metadata["codec"]["quantizer"] = self.compression.quantizer
+                # What the design was asked for, so that the glTF export designs its frame's codec the same way.
+                metadata["codec"]["objective"] = self.compression.objective
+                metadata["codec"]["budget"] = self.compression.budget
                 # ID properties hold finite numbers only: exact results (inf dB) and missing
                 # shaded figures (no light) are left out.
                 metadata["errors"] = {k: float(v) for k, v in result.errors.items()

@@ -38,6 +38,7 @@ import bpy
 
 from ...core.bands import bands_from_n_coeffs
 from ...core.codec.compression import CompressionSettings
+from ...core.codec.metrics import coefficient_errors, json_number, shaded_errors
 from ...core.sh.rotation import sh_rotation_matrix
 from ...core.bake.transfer import AO_NORMALISER
 from ..scene.attributes import METADATA_KEY, read_transfer, transfer_attribute_names
@@ -148,8 +149,54 @@ def gltf_frame_transfer(transfer):
     return transfer @ sh_rotation_matrix(BLENDER_TO_GLTF, bands).T
 
 
+def gltf_frame_light(light):
+    """(bands**2, 3) light turned into glTF's frame, or None."""
+    if light is None:
+        return None
+    light = np.asarray(light, dtype=np.float64)
+    return sh_rotation_matrix(BLENDER_TO_GLTF, bands_from_n_coeffs(light.shape[0])) @ light
+
+
+def _light_rows(light, count):
+    """(count, 3): the light's first ``count`` rows, bands it lacks as 0."""
+    padded = np.zeros((count, 3))
+    rows = min(count, light.shape[0])
+    padded[:rows] = light[:rows]
+    return padded
+
+
+def export_codec(transfer, codec_data, light):
+    """The codec of glTF-frame (n, k) ``transfer``, designed as the bake's was: the method, its
+    quantizer, the automatic budget and objective from the mesh's codec metadata, and for the
+    'shading' objective the light (Blender frame, or None) turned into glTF's frame. Returns
+    (Codec, CompressionSettings)."""
+    method = codec_data["method"]
+    auto = method.startswith("auto")
+    settings = CompressionSettings("auto" if auto else method, codec_data.get("quantizer") or "midrise",
+                                   int(method[4:]) if auto else int(codec_data.get("budget", 48)),
+                                   codec_data.get("objective", "coefficients"))
+    frame_light = gltf_frame_light(light)
+    design_light = None if frame_light is None else _light_rows(frame_light, transfer.shape[1])
+    return settings.design(transfer, design_light), settings
+
+
+def written_errors(transfer, decoded, light):
+    """The error figures (core/codec/metrics.py) of the codes in the file against the glTF-frame
+    float transfer; the shaded ones under the glTF-frame light when there is one. JSON-ready
+    (inf, for exact codes, becomes null)."""
+    errors = coefficient_errors(transfer, decoded)
+    if light is not None:
+        errors.update(shaded_errors(transfer, decoded, _light_rows(light, transfer.shape[1])))
+    keep = ("coefficient_psnr", "max_abs_error", "shaded_rms_percent", "shaded_max_percent", "shaded_psnr")
+    return {k: json_number(errors[k]) for k in keep if k in errors}
+
+
 def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
-    """Put the helper attributes on a mesh; returns its extras dict."""
+    """Put the helper attributes on a mesh; returns its extras dict.
+
+    light : the scene's stored (bands**2, 3) light in Blender's frame, or None: the
+    automatic method's 'shading' objective designs with it, and the written codes'
+    shaded error is measured under it."""
     bands = int(metadata["bands"])
     transfer = gltf_frame_transfer(read_transfer(mesh, bands))
     padded = np.zeros((transfer.shape[0], 3 * len(transfer_attribute_names(bands))))
@@ -163,11 +210,7 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
     extras = {"format": FORMAT_VERSION, "bands": bands, "method": "float", "frame": "gltf"}
     codec_data = metadata.get("codec")
     if codec_data:
-        method = codec_data["method"]
-        settings = CompressionSettings("auto" if method.startswith("auto") else method,
-                                       codec_data.get("quantizer", "midrise"),
-                                       int(method[4:]) if method.startswith("auto") else 48)
-        codec = settings.design(transfer)
+        codec, settings = export_codec(transfer, codec_data, light)
         packed = codec.encode(transfer)
         padded_bytes = np.zeros((packed.shape[0], 4 * (-(-packed.shape[1] // 4))), dtype=np.float32)
         padded_bytes[:, :packed.shape[1]] = packed
@@ -180,7 +223,9 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
                        "bias": data["bias"], "bytes_per_vertex": codec.bytes_per_vertex,
                        # Per field: 'midrise' or 'midtread' (level = bias + scale * p) or
                        # 'lloyd-max' (levels only; its bias and scale are 0).
-                       "quantizers": data["quantizers"]})
+                       "quantizers": data["quantizers"],
+                       "objective": settings.objective,
+                       "errors": written_errors(transfer, codec.decode(packed), gltf_frame_light(light))})
     return extras
 
 

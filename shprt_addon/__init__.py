@@ -12,11 +12,15 @@ __version__ = "0.1.0"   # kept equal to blender_manifest.toml's version by a tes
 
 
 def __getattr__(name):
-    """The glTF exporter looks for ``glTF2ExportUserExtension`` on enabled add-ons' modules;
-    it is loaded only then, so importing this package still needs no bpy."""
+    """The glTF exporter and importer look for ``glTF2ExportUserExtension`` and
+    ``glTF2ImportUserExtension`` on enabled add-ons' modules; they are loaded only then,
+    so importing this package still needs no bpy."""
     if name == "glTF2ExportUserExtension":
         from .blender.export.gltf_export import glTF2ExportUserExtension
         return glTF2ExportUserExtension
+    if name == "glTF2ImportUserExtension":
+        from .blender.export.gltf_import import glTF2ImportUserExtension
+        return glTF2ImportUserExtension
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

@@ -165,16 +165,22 @@ def _light_rows(light, count):
     return padded
 
 
-def export_codec(transfer, codec_data, light):
-    """The codec of glTF-frame (n, k) ``transfer``, designed as the bake's was: the method, its
-    quantizer, the automatic budget and objective from the mesh's codec metadata, and for the
-    'shading' objective the light (Blender frame, or None) turned into glTF's frame. Returns
-    (Codec, CompressionSettings)."""
+def settings_from_codec_data(codec_data):
+    """The CompressionSettings a mesh's codec metadata (or a file's extras.shprt) was designed with:
+    method, quantizer, the automatic budget and objective (files and bakes from before these were
+    kept: mid-rise, 48 bits, 'coefficients')."""
     method = codec_data["method"]
     auto = method.startswith("auto")
-    settings = CompressionSettings("auto" if auto else method, codec_data.get("quantizer") or "midrise",
-                                   int(method[4:]) if auto else int(codec_data.get("budget", 48)),
-                                   codec_data.get("objective", "coefficients"))
+    return CompressionSettings("auto" if auto else method, codec_data.get("quantizer") or "midrise",
+                               int(method[4:]) if auto else int(codec_data.get("budget", 48)),
+                               codec_data.get("objective", "coefficients"))
+
+
+def export_codec(transfer, codec_data, light):
+    """The codec of glTF-frame (n, k) ``transfer``, designed as the bake's was
+    (:func:`settings_from_codec_data`), for the 'shading' objective under the light (Blender
+    frame, or None) turned into glTF's frame. Returns (Codec, CompressionSettings)."""
+    settings = settings_from_codec_data(codec_data)
     frame_light = gltf_frame_light(light)
     design_light = None if frame_light is None else _light_rows(frame_light, transfer.shape[1])
     return settings.design(transfer, design_light), settings
@@ -197,12 +203,13 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
     light : the scene's stored (bands**2, 3) light in Blender's frame, or None: the
     automatic method's 'shading' objective designs with it, and the written codes'
     shaded error is measured under it."""
+    from .gltf_import import read_record
+    record = read_record(mesh, metadata)
+    if record is not None:
+        return _prepare_imported(mesh, domain, record, ao_colour)
     bands = int(metadata["bands"])
     transfer = gltf_frame_transfer(read_transfer(mesh, bands))
-    padded = np.zeros((transfer.shape[0], 3 * len(transfer_attribute_names(bands))))
-    padded[:, :transfer.shape[1]] = transfer
-    for j in range(padded.shape[1] // 3):
-        _add_helper(mesh, f"T{j}", 'FLOAT_VECTOR', domain, padded[:, 3 * j:3 * j + 3])
+    _add_transfer_helpers(mesh, domain, transfer)
     if ao_colour:
         ao = np.ones((transfer.shape[0], 4))
         ao[:, :3] = np.clip(transfer[:, :1] / AO_NORMALISER, 0.0, 1.0)   # T_0 is rotation-invariant
@@ -212,10 +219,7 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
     if codec_data:
         codec, settings = export_codec(transfer, codec_data, light)
         packed = codec.encode(transfer)
-        padded_bytes = np.zeros((packed.shape[0], 4 * (-(-packed.shape[1] // 4))), dtype=np.float32)
-        padded_bytes[:, :packed.shape[1]] = packed
-        for j in range(padded_bytes.shape[1] // 4):
-            _add_helper(mesh, f"Q{j}", 'QUATERNION', domain, padded_bytes[:, 4 * j:4 * j + 4])
+        _add_code_helpers(mesh, domain, packed)
         data = codec.as_metadata()
         extras.update({"method": data["method"], "quantizer": codec_data.get("quantizer"),
                        "bits": data["bits"], "levels": data["levels"], "scale": data["step"],
@@ -226,6 +230,35 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
                        "quantizers": data["quantizers"],
                        "objective": settings.objective,
                        "errors": written_errors(transfer, codec.decode(packed), gltf_frame_light(light))})
+    return extras
+
+
+def _add_transfer_helpers(mesh, domain, transfer):
+    padded = np.zeros((transfer.shape[0], 3 * len(transfer_attribute_names(bands_from_n_coeffs(transfer.shape[1])))))
+    padded[:, :transfer.shape[1]] = transfer
+    for j in range(padded.shape[1] // 3):
+        _add_helper(mesh, f"T{j}", 'FLOAT_VECTOR', domain, padded[:, 3 * j:3 * j + 3])
+
+
+def _add_code_helpers(mesh, domain, packed):
+    padded_bytes = np.zeros((packed.shape[0], 4 * (-(-packed.shape[1] // 4))), dtype=np.float32)
+    padded_bytes[:, :packed.shape[1]] = packed
+    for j in range(padded_bytes.shape[1] // 4):
+        _add_helper(mesh, f"Q{j}", 'QUATERNION', domain, padded_bytes[:, 4 * j:4 * j + 4])
+
+
+def _prepare_imported(mesh, domain, record, ao_colour):
+    """Helpers of a mesh imported from a shprt file and unchanged since (gltf_import.py): the file's
+    own glTF-frame numbers, so that the export writes what was imported, bit for bit."""
+    transfer, codes, ao, extras = record
+    _add_transfer_helpers(mesh, domain, transfer)
+    if ao_colour:
+        if ao is None:
+            ao = np.ones((transfer.shape[0], 4))
+            ao[:, :3] = np.clip(transfer[:, :1] / AO_NORMALISER, 0.0, 1.0)
+        _add_helper(mesh, "AO", 'QUATERNION', domain, ao)
+    if codes is not None:
+        _add_code_helpers(mesh, domain, codes)
     return extras
 
 
@@ -278,8 +311,9 @@ class glTF2ExportUserExtension:
                              "data is not written again as clamped COLOR_n; colors used by materials still export")
         light = stored_light(scene)
         if light is not None:
-            bands = bands_from_n_coeffs(light.shape[0])
-            self.light = (sh_rotation_matrix(BLENDER_TO_GLTF, bands) @ light).tolist()
+            from .gltf_import import recorded_light
+            # A light imported from a shprt file and not changed since is written as the file had it.
+            self.light = recorded_light(scene, light) or gltf_frame_light(light).tolist()
         for mesh_name, extras in self.extras_by_mesh.items():
             _last_summary.append(export_summary(mesh_name, extras))
 

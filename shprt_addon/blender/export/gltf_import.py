@@ -1,0 +1,333 @@
+"""glTF import of shprt's data through the Blender importer's add-on hooks.
+
+The importer (io_scene_gltf2) calls ``glTF2ImportUserExtension`` found on each enabled
+add-on's module (shprt_addon/__init__.py hands it this class), hook by hook, each with
+the parsed glTF last. Without this hook Blender 5.0's importer fails on every quantized
+shprt file: it keeps custom attribute names in a set but starts their arrays in the
+primitive's order, so a VEC4 ``_SHPRT_Q`` lands on a VEC3 ``_SHPRT_T`` slot ("all the
+input array dimensions ... must match"), and it would turn UNSIGNED_BYTE VEC4 codes into
+BYTE_COLOR values in [0, 1]. So:
+
+- ``gather_import_mesh_before_hook``: a mesh whose extras carry ``shprt`` has its
+  ``_SHPRT_*`` accessors taken off its primitives before the importer reads them (and
+  ``COLOR_0`` too where it is shprt's ambient occlusion, so no vertex-colour material
+  is made for it); 'Merge Vertices' is turned off for that mesh, so each glTF vertex
+  stays one Blender vertex and keeps its own data.
+- ``gather_import_mesh_after_hook``: the importer's vertex order is rebuilt (per
+  primitive, the sorted distinct indices, one primitive after another: what its
+  mesh.py does), the accessors are read in that order and put back on the primitives,
+  and the mesh gets what a bake would give it, in Blender's frame: ``SHPRT_T*`` and
+  ``SHPRT_AO`` (the transfer turned back by the inverse SH rotation), and for a quantized
+  file ``SHPRT_Q*`` / ``SHPRT_D*`` re-encoded in Blender's frame with the file's method,
+  quantizer, budget and objective, and the bake metadata. Beside them it keeps the
+  file's own glTF-frame values (``SHPRT_GLTF_T*`` and ``SHPRT_GLTF_AO`` as float vectors, ``SHPRT_GLTF_Q*``
+  and the extras as JSON in the metadata), so that exporting the mesh again, unchanged,
+  writes exactly the file's numbers: a turn there and back in float32 would not.
+- ``gather_import_scene_before_hook``: ``scenes[0].extras.shprt_light`` becomes the
+  scene's stored light (Blender frame) when the scene has none.
+- ``gather_import_scene_after_nodes_hook``: once the objects exist, each imported baked
+  mesh gets its geometry hash (what staleness is checked against).
+
+Warnings go to the importer's log.
+"""
+
+import json
+import os
+
+import numpy as np
+
+import bpy
+
+from ...core.bands import bands_from_n_coeffs
+from ...core.bake.staleness import geometry_hash
+from ...core.bake.transfer import AO_NORMALISER
+from ...core.codec.metrics import coefficient_errors, shaded_errors
+from ...core.sh.convolution import irradiance_range
+from ...core.sh.rotation import sh_rotation_matrix
+from ..scene.attributes import (METADATA_KEY, packed_attribute_names, packed_payloads, transfer_attribute_names,
+                                write_bakes)
+from ..scene.light_store import store_light, stored_light
+
+HELPER_PREFIX = "_SHPRT_"
+#: Blender-side copies of the file's glTF-frame data (SHPRT_GLTF_T0.., SHPRT_GLTF_Q0.., SHPRT_GLTF_AO).
+RECORD_PREFIX = "SHPRT_GLTF_"
+#: In the mesh metadata: the file's extras.shprt as JSON text (ID properties hold no None).
+RECORD_KEY = "gltf_extras"
+#: On the scene: the file's light, {"gltf": JSON text, "blender": the float32 light it was stored as}.
+LIGHT_RECORD_KEY = "shprt_gltf_light"
+#: Blender (x, y, z) -> glTF (x, z, -y), as the export uses.
+BLENDER_TO_GLTF = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+#: COLOR_0 is shprt's AO when it equals T0 / AO_NORMALISER (clamped) to float32 rounding.
+AO_MATCH = 1e-6
+
+
+def blender_frame(coefficients_gltf):
+    """(n, k) glTF-frame SH coefficients (or (k, 3) light rows, transposed use) turned back to Blender's frame."""
+    c = np.asarray(coefficients_gltf, dtype=np.float64)
+    bands = bands_from_n_coeffs(c.shape[1])
+    return c @ sh_rotation_matrix(BLENDER_TO_GLTF.T, bands).T
+
+
+def _importer_module(name):
+    """A module of the running glTF importer (io_scene_gltf2.<name>), or None."""
+    import importlib
+    try:
+        return importlib.import_module(f"io_scene_gltf2.{name}")
+    except ImportError:
+        return None
+
+
+def _decode(gltf, accessor_index):
+    binary = _importer_module("io.imp.gltf2_io_binary")
+    return np.array(binary.BinaryData.decode_accessor(gltf, accessor_index))
+
+
+def _vertex_rows(gltf, pymesh):
+    """[(primitive index, (m,) int64 glTF vertex indices)]: the Blender vertices the importer makes, in
+    its order (each primitive with POSITION: the sorted distinct indices of its points, lines or triangles)."""
+    mesh_module = _importer_module("blender.imp.mesh")
+    rows = []
+    for i, prim in enumerate(pymesh.primitives):
+        if "POSITION" not in prim.attributes:
+            continue
+        if prim.indices is not None:
+            indices = _decode(gltf, prim.indices).reshape(-1)
+        else:
+            indices = np.arange(gltf.data.accessors[prim.attributes["POSITION"]].count)
+        mode = 4 if prim.mode is None else prim.mode
+        if mode != 4 and mesh_module is not None:
+            points, edges, tris = mesh_module.points_edges_tris(mode, indices)
+            indices = next(a for a in (points, edges, tris) if a is not None)
+        rows.append((i, np.unique(indices).astype(np.int64)))
+    return rows
+
+
+def _is_shprt_ao(colour, transfer0):
+    """Whether (n, 3|4) COLOR_0 values are shprt's AO of (n,) T0."""
+    ao = np.clip(np.asarray(transfer0, dtype=np.float64) / AO_NORMALISER, 0.0, 1.0)
+    return colour.dtype.kind == 'f' and np.allclose(colour[:, :3], ao[:, None], atol=AO_MATCH, rtol=0)
+
+
+def _words(codes):
+    """{SHPRT_GLTF_Q<j>: (n,) int32} of (n, bytes) uint8 codes (the layout of the bake's SHPRT_Q)."""
+    return {RECORD_PREFIX + name[len("SHPRT_"):]: words for name, words in packed_payloads(codes).items()}
+
+
+def read_record(mesh, metadata):
+    """The file's own glTF-frame data kept on an imported mesh, or None when it has none (or it is
+    incomplete): (transfer (n, k) float64, codes (n, bytes) uint8 or None, ao (n, 4) or None, extras dict)."""
+    text = metadata.get(RECORD_KEY)
+    if not text:
+        return None
+    extras = json.loads(text)
+    bands = int(extras["bands"])
+    names = _record_names(bands)
+    if not all(n in mesh.attributes and mesh.attributes[n].data_type == 'FLOAT_VECTOR' for n in names):
+        return None
+    transfer = np.concatenate([_read_vectors(mesh, n) for n in names], axis=1)[:, :bands * bands]
+    transfer = transfer.astype(np.float64)
+    codes = None
+    if extras.get("bytes_per_vertex"):
+        count = int(extras["bytes_per_vertex"])
+        word_names = [RECORD_PREFIX + n[len("SHPRT_"):] for n in packed_attribute_names(count)]
+        if not all(n in mesh.attributes for n in word_names):
+            return None
+        words = np.empty((len(mesh.attributes[word_names[0]].data), len(word_names)), dtype=np.int32)
+        for j, name in enumerate(word_names):
+            mesh.attributes[name].data.foreach_get("value", words[:, j])
+        codes = np.ascontiguousarray(words.astype(">i4")).view(np.uint8).reshape(words.shape[0], -1)[:, :count]
+    ao = None
+    if RECORD_PREFIX + "AO" in mesh.attributes:
+        ao = np.ones((transfer.shape[0], 4), dtype=np.float32)
+        ao[:, :3] = _read_vectors(mesh, RECORD_PREFIX + "AO")
+    return transfer, codes, ao, extras
+
+
+def _record_names(bands):
+    """SHPRT_GLTF_T0.. : FLOAT_VECTOR attributes, coefficients (0, 1, 2), (3, 4, 5), ... as SHPRT_T*."""
+    return [RECORD_PREFIX + n[len("SHPRT_"):] for n in transfer_attribute_names(bands)]
+
+
+def _write_record(mesh, transfer_gltf, codes, ao):
+    """The file's own numbers, as plain (not colour) attributes: colour attributes would become the
+    mesh's active and render colour, which exporters write as COLOR_0."""
+    n, k = transfer_gltf.shape
+    names = _record_names(bands_from_n_coeffs(k))
+    padded = np.zeros((n, 3 * len(names)), dtype=np.float32)
+    padded[:, :k] = transfer_gltf
+    columns = {name: padded[:, 3 * j:3 * j + 3] for j, name in enumerate(names)}
+    if ao is not None:
+        columns[RECORD_PREFIX + "AO"] = ao[:, :3]
+    for name, values in columns.items():
+        attribute = mesh.attributes.new(name, 'FLOAT_VECTOR', 'POINT')
+        attribute.data.foreach_set("vector", np.ascontiguousarray(values, dtype=np.float32).ravel())
+    for name, words in (_words(codes).items() if codes is not None else ()):
+        attribute = mesh.attributes.new(name, 'INT', 'POINT')
+        attribute.data.foreach_set("value", words)
+
+
+def _read_vectors(mesh, name):
+    attribute = mesh.attributes[name]
+    values = np.empty(len(attribute.data) * 3, dtype=np.float32)
+    attribute.data.foreach_get("vector", values)
+    return values.reshape(-1, 3)
+
+
+def _blender_codec(transfer, extras, light):
+    """The file's codec settings (method, quantizer, budget, objective) designed on Blender-frame transfer,
+    as a bake with those settings would: (Codec, codec metadata, codes, decoded, errors)."""
+    from .gltf_export import settings_from_codec_data
+    settings = settings_from_codec_data(extras)
+    codec = settings.design(transfer, light)
+    codes = codec.encode(transfer)
+    decoded = codec.decode(codes)
+    data = codec.as_metadata()
+    if settings.method != "auto":
+        data["quantizer"] = settings.quantizer
+    data["objective"], data["budget"] = settings.objective, settings.budget
+    errors = coefficient_errors(transfer, decoded)
+    if light is not None:
+        errors.update(shaded_errors(transfer, decoded, light))
+    finite = {k: float(v) for k, v in errors.items()
+              if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
+    return data, codes, decoded, finite
+
+
+class glTF2ImportUserExtension:
+    """The importer's entry point for shprt (see the module docstring)."""
+
+    def __init__(self):
+        #: id(pymesh) -> {"attributes": [(primitive index, {name: accessor})], "merge": the user's setting}
+        self.taken = {}
+        #: Blender mesh names imported with shprt data, waiting for their objects' geometry hash.
+        self.imported_meshes = []
+
+    # -- meshes
+
+    def gather_import_mesh_before_hook(self, pymesh, gltf):
+        extras = (pymesh.extras or {}).get(METADATA_KEY) if isinstance(pymesh.extras, dict) else None
+        if not isinstance(extras, dict):
+            return
+        taken = []
+        for i, prim in enumerate(pymesh.primitives):
+            names = [a for a in prim.attributes if a.startswith(HELPER_PREFIX)]
+            if "COLOR_0" in prim.attributes and "_SHPRT_T0" in prim.attributes:
+                colour = _decode(gltf, prim.attributes["COLOR_0"])
+                if _is_shprt_ao(colour, _decode(gltf, prim.attributes["_SHPRT_T0"])[:, 0]):
+                    names.append("COLOR_0")
+            taken.append((i, {name: prim.attributes.pop(name) for name in names}))
+        if not any(attributes for _, attributes in taken):
+            return
+        self.taken[id(pymesh)] = {"attributes": taken, "merge": gltf.import_settings.get("merge_vertices")}
+        if gltf.import_settings.get("merge_vertices"):
+            gltf.import_settings["merge_vertices"] = False
+            gltf.log.warning(f"shprt: 'Merge Vertices' is off for mesh '{pymesh.name}', so that each vertex "
+                             f"keeps its own PRT data")
+
+    def gather_import_mesh_after_hook(self, pymesh, mesh, gltf):
+        entry = self.taken.pop(id(pymesh), None)
+        if entry is None:
+            return
+        for i, attributes in entry["attributes"]:          # the parsed glTF as it was
+            pymesh.primitives[i].attributes.update(attributes)
+        if entry["merge"] is not None:
+            gltf.import_settings["merge_vertices"] = entry["merge"]
+        try:
+            self._import_mesh(pymesh, mesh, gltf, dict(entry["attributes"]))
+        except (KeyError, ValueError, TypeError) as error:
+            gltf.log.warning(f"shprt: mesh '{pymesh.name}' imported without its PRT data: {error}")
+
+    def _import_mesh(self, pymesh, mesh, gltf, taken):
+        extras = pymesh.extras[METADATA_KEY]
+        if extras.get("frame") != "gltf":
+            raise ValueError(f"its extras.shprt frame is {extras.get('frame')!r}, not 'gltf'")
+        bands = int(extras["bands"])
+        k = bands * bands
+        rows = _vertex_rows(gltf, pymesh)
+        if sum(r.size for _, r in rows) != len(mesh.vertices):
+            raise ValueError(f"{len(mesh.vertices)} vertices in Blender but {sum(r.size for _, r in rows)} in the file")
+
+        def gathered(name, width, dtype):
+            parts = []
+            for i, indices in rows:
+                accessor = taken.get(i, {}).get(name)
+                if accessor is None:
+                    raise KeyError(f"primitive {i} has no {name}")
+                parts.append(_decode(gltf, accessor)[indices].astype(dtype))
+            return np.concatenate(parts)[:, :width] if parts else np.zeros((0, width), dtype)
+
+        columns = [gathered(f"_SHPRT_T{j}", 3, np.float32) for j in range(len(transfer_attribute_names(bands)))]
+        transfer_gltf = np.concatenate(columns, axis=1)[:, :k].astype(np.float64)
+        if not np.all(np.isfinite(transfer_gltf)):
+            raise ValueError("its _SHPRT_T values are not all finite")
+        has_ao = all("COLOR_0" in taken.get(i, {}) for i, _ in rows)
+        ao = gathered("COLOR_0", 4, np.float32) if has_ao else None
+        codes = None
+        if extras.get("bytes_per_vertex"):
+            count = int(extras["bytes_per_vertex"])
+            q = [gathered(f"_SHPRT_Q{j}", 4, np.uint8) for j in range(-(-count // 4))]
+            codes = np.concatenate(q, axis=1)[:, :count]
+        transfer = blender_frame(transfer_gltf)
+        light = stored_light(bpy.context.scene) if hasattr(bpy.context.scene, "shprt") else None
+        if light is not None:
+            padded = np.zeros((k, 3))
+            padded[:min(k, light.shape[0])] = light[:k]
+            light = padded
+        metadata = {"format": 1, "bands": bands, "domain": 'POINT', "rays": extras.get("rays", 0),
+                    "baked_at": f"imported from {os.path.basename(gltf.filename) if getattr(gltf, 'filename', None) else 'glTF'}",
+                    RECORD_KEY: json.dumps(extras)}
+        packed = decoded = None
+        if codes is not None:
+            metadata["codec"], packed, decoded, metadata["errors"] = _blender_codec(transfer, extras, light)
+        write_bakes([(mesh, 'POINT', transfer, metadata)], [packed], [decoded])
+        _write_record(mesh, transfer_gltf, codes, ao)
+        self.imported_meshes.append(mesh.name)
+
+    # -- the scene
+
+    def gather_import_scene_before_hook(self, gltf_scene, blender_scene, gltf):
+        light = (gltf_scene.extras or {}).get("shprt_light") if isinstance(gltf_scene.extras, dict) else None
+        if light is None or not hasattr(blender_scene, "shprt"):
+            return
+        if blender_scene.shprt.light_bands:
+            gltf.log.warning(f"shprt: scene '{blender_scene.name}' keeps its own stored light, not the file's")
+            return
+        try:
+            rows = np.asarray(light, dtype=np.float64)
+            blender_light = blender_frame(rows.T).T
+            store_light(blender_scene, blender_light, "the glTF file's shprt_light",
+                        irradiance_range(blender_light)["min_luminance"])
+        except (ValueError, TypeError) as error:
+            gltf.log.warning(f"shprt: the file's shprt_light was not imported: {error}")
+            return
+        # The file's numbers, for an export of the light unchanged (see the module docstring).
+        blender_scene[LIGHT_RECORD_KEY] = {"gltf": json.dumps(light),
+                                           "blender": stored_light(blender_scene).ravel().tolist()}
+
+    def gather_import_scene_after_nodes_hook(self, gltf_scene, blender_scene, gltf):
+        if "shprt_light" in blender_scene.keys() and LIGHT_RECORD_KEY in blender_scene.keys():
+            del blender_scene["shprt_light"]      # the file's extras as a custom property: the stored light has it
+        if not self.imported_meshes:
+            return
+        from ..scene.bake_inputs import gather_targets
+        bpy.context.view_layer.update()
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        for obj in blender_scene.objects:
+            if obj.type != 'MESH' or obj.data.name not in self.imported_meshes:
+                continue
+            target = gather_targets([obj], depsgraph)[0]
+            obj.data[METADATA_KEY]["geometry_hash"] = geometry_hash(target.samples.positions,
+                                                                    target.samples.normals)
+        self.imported_meshes = []
+
+
+def recorded_light(scene, light):
+    """The file's glTF-frame light rows when ``light`` (the scene's stored light) is still the one
+    imported from it, else None."""
+    record = scene.get(LIGHT_RECORD_KEY) if hasattr(scene, "get") else None
+    if record is None or light is None:
+        return None
+    stored = np.asarray(light, dtype=np.float64).ravel()
+    if stored.size != len(record["blender"]) or not np.array_equal(stored, np.asarray(record["blender"])):
+        return None
+    return json.loads(record["gltf"])

@@ -201,12 +201,21 @@ def test_cli_gltf_to_a_bad_path_is_one_line_error(scene, tmp_path, kind):
     assert error_lines == result.errors
 
 
-def test_reexport_keeps_a_users_own_shprt_named_attributes(scene, gltf_hooks, exports, tmp_path):
-    """Attributes named _SHPRT_* that shprt did not put there (a shprt glb imported into Blender) are the
-    user's: an export neither deletes them from the scene nor hands their mesh another mesh's extras
-    (the imported 'ball.001' beside the baked 'ball')."""
+def test_reexport_keeps_a_users_own_shprt_named_attributes(scene, gltf_hooks, exports, tmp_path, monkeypatch):
+    """Attributes named _SHPRT_* that shprt did not put there (a shprt glb imported into Blender by its own
+    importer, without shprt's import hook) are the user's: an export neither deletes them from the scene nor
+    hands their mesh another mesh's extras (the imported 'ball.001' beside the baked 'ball')."""
+    import shprt_addon
+    module_getattr = shprt_addon.__getattr__
+
+    def without_import_hook(name):
+        if name == "glTF2ImportUserExtension":
+            raise AttributeError(name)
+        return module_getattr(name)
     bpy.ops.wm.open_mainfile(filepath=exports["M2"]["blend"], load_ui=False)
+    monkeypatch.setattr(shprt_addon, "__getattr__", without_import_hook)
     bpy.ops.import_scene.gltf(filepath=exports["float"]["glb"])
+    monkeypatch.undo()
     imported = bpy.data.meshes["ball.001"]
     for obj in bpy.context.selected_objects:        # the import, over the baked objects: keep them out of
         obj.hide_render = True                      # the renders, so that they cast no shadow on the bake

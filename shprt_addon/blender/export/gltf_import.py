@@ -2,11 +2,12 @@
 
 The importer (io_scene_gltf2) calls ``glTF2ImportUserExtension`` found on each enabled
 add-on's module (shprt_addon/__init__.py hands it this class), hook by hook, each with
-the parsed glTF last. Without this hook Blender 5.0's importer fails on every quantized
+the parsed glTF last. Without this hook Blender 5.0's importer fails on a quantized
 shprt file: it keeps custom attribute names in a set but starts their arrays in the
 primitive's order, so a VEC4 ``_SHPRT_Q`` lands on a VEC3 ``_SHPRT_T`` slot ("all the
-input array dimensions ... must match"), and it would turn UNSIGNED_BYTE VEC4 codes into
-BYTE_COLOR values in [0, 1]. So:
+input array dimensions ... must match") unless the set's order (string hashing) happens
+to keep the widths apart, and then it turns the UNSIGNED_BYTE VEC4 codes into BYTE_COLOR
+values in [0, 1]. So:
 
 - ``gather_import_mesh_before_hook``: a mesh whose extras carry ``shprt`` has its
   ``_SHPRT_*`` accessors taken off its primitives before the importer reads them (and
@@ -273,7 +274,7 @@ class glTF2ImportUserExtension:
             padded = np.zeros((k, 3))
             padded[:min(k, light.shape[0])] = light[:k]
             light = padded
-        metadata = {"format": 1, "bands": bands, "domain": 'POINT', "rays": extras.get("rays", 0),
+        metadata = {"format": 1, "bands": bands, "domain": 'POINT', "rays": 0, "sampler": "glTF import",
                     "baked_at": f"imported from {os.path.basename(gltf.filename) if getattr(gltf, 'filename', None) else 'glTF'}",
                     RECORD_KEY: json.dumps(extras)}
         packed = decoded = None

@@ -281,7 +281,7 @@ def primitive_attribute(glb, mesh, primitive, name):
 
 
 def expected_radiance(glb, mesh, primitive, mode="decoded"):
-    """(count, 3) float64 E / pi per vertex and (count, 3) the scale of its float32 rounding,
+    """(count, 3) float64 max(E, 0) / pi per vertex and (count, 3) the scale of its float32 rounding,
     sum_k |L_k| m_k / pi, from the glb alone: t from the levels (decoded) or _SHPRT_T* (float);
     m_k = |t_k|, or |bias_k| + step_k p_k for a uniform field (what a GPU adds up)."""
     from gltf_files import decode_by_levels, unpack_fields_msb_first
@@ -303,7 +303,9 @@ def expected_radiance(glb, mesh, primitive, mode="decoded"):
         transfer = np.concatenate(columns, axis=1)[:, :k].astype(np.float64)
         magnitude = np.abs(transfer)
     terms = transfer[:, :, None] * light[None, :k, :]
-    return terms.sum(axis=1) / math.pi, (magnitude[:, :, None] * np.abs(light[None, :k, :])).sum(axis=1) / math.pi
+    # The shaders clamp E at 0 per channel (a ringing light can make a shadowed point's sum negative).
+    return (np.maximum(terms.sum(axis=1), 0.0) / math.pi,
+            (magnitude[:, :, None] * np.abs(light[None, :k, :])).sum(axis=1) / math.pi)
 
 
 if __name__ == "__main__":

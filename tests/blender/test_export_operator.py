@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from bake_scenes import bake, cube, uv_sphere
-from gltf_files import Glb, export_gltf, gltf_hooks, shprt_helpers_left  # noqa: F401
+from gltf_files import Glb, export_gltf, shprt_helpers_left
 from shprt_addon.core.codec.compression import CompressionSettings
 
 pytestmark = pytest.mark.blender

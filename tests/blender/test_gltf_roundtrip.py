@@ -10,8 +10,7 @@ import bpy
 import numpy as np
 import pytest
 
-from gltf_files import (METHODS, SCENE_OBJECTS, Glb, blender_elements, export_gltf, exports,  # noqa: F401
-                        gltf_hooks, match_elements, sides)
+from gltf_files import METHODS, SCENE_OBJECTS, Glb, blender_elements, export_gltf, match_elements
 from shprt_addon.blender.export.gltf_import import BLENDER_TO_GLTF
 
 pytestmark = pytest.mark.blender

@@ -229,6 +229,9 @@ def export_gltf(path):
         raise CommandError(f"glTF export to '{path}' failed: {_last_error_line(error)}") from None
     finally:
         remove_helpers()          # also when the exporter failed before its post-export hook
+    from .blender.export.gltf_export import last_export_summary
+    for line in last_export_summary():      # what the file holds, with the error of its codes
+        print(line)
 
 
 def _bake_to_target(objects, settings, occluders, args, light):

@@ -30,7 +30,11 @@ def test_export_gltf_operator_is_scriptable(scene, gltf_hooks, tmp_path, capfd):
     assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "out.glb")) == {'FINISHED'}
     glb = Glb(tmp_path / "out.glb")
     assert glb.shprt_extras("ball")["method"] == "M2" and "_SHPRT_Q0" in glb.primitive("ball")["attributes"]
-    assert "Traceback" not in "".join(capfd.readouterr())
+    out = capfd.readouterr()
+    assert "Traceback" not in out.out + out.err
+    # The operator reports the error of the codes written (extras.shprt.errors), not the bake's.
+    psnr = glb.shprt_extras("ball")["errors"]["coefficient_psnr"]
+    assert f"shprt: mesh 'ball': 3 bands, M2, coefficient PSNR {psnr:.1f} dB as written" in out.out
     assert shprt_helpers_left() == []
     for obj in scene.objects:
         obj.select_set(obj is plain)

@@ -32,6 +32,7 @@ def shading_export(tmp_path, cli):
     done = cli("bake", scene, "--method", "auto", "--budget", "32", "--objective", "shading", "--rays", RAYS,
                "--hdri", HDRI, "--save", out["blend"], "--gltf", out["glb"], "--report", out["json"])
     assert done.returncode == 0, done.stderr[-3000:]
+    out["stdout"] = done.stdout
     return out
 
 
@@ -68,5 +69,8 @@ def test_export_designs_with_the_bakes_objective_and_reports_the_written_error(s
         assert errors["coefficient_psnr"] == pytest.approx(expected["coefficient_psnr"], abs=PSNR_DB_TOLERANCE)
         assert errors["shaded_rms_percent"] == pytest.approx(expected["shaded_rms_percent"],
                                                              abs=SHADED_PERCENT_TOLERANCE)
+        # The command line says it too, one line per mesh.
+        assert (f"shprt: mesh '{name}': 3 bands, auto32, coefficient PSNR {errors['coefficient_psnr']:.1f} dB "
+                f"as written, shaded RMS {errors['shaded_rms_percent']:.2f}%") in shading_export["stdout"]
     bpy.ops.wm.read_homefile(use_empty=True)
     assert differs, "the two objectives design alike on every mesh here: the test would not see the old export"

@@ -25,6 +25,7 @@ from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
 from ..scene.bake_inputs import BakeInputError, commit_targets, discard_targets, drop_zero_area, read_bake_inputs
 from ..scene.staleness import bake_fingerprints, scene_light
+from ..scene.light_store import light_rows
 
 SLOW_BACKEND_WARNING = ("embreex is not available in this Python: baking with Blender's BVHTree, "
                         "which is tens of times slower; install the extension build that bundles embreex")
@@ -60,16 +61,6 @@ def compression_figures(per_element, codec, light):
                   {"shaded_rms_percent": None, "shaded_max_percent": None, "shaded_psnr": None})
     errors["exact"] = bool(errors["max_abs_error"] == 0.0)
     return packed, decoded, errors
-
-
-def shaded_negative_share(per_element, light):
-    """Share of a mesh's elements whose irradiance under ``light`` is negative in any channel
-    (bands the light lacks count as 0)."""
-    light = np.asarray(light, dtype=np.float64)
-    padded = np.zeros((per_element.shape[1], 3))
-    rows = min(light.shape[0], padded.shape[0])
-    padded[:rows] = light[:rows]
-    return negative_irradiance_share(per_element, padded)
 
 
 class BakeResult:
@@ -171,7 +162,8 @@ class BakeJob:
                                   samples.degenerate)
             result.energy = energy_by_coefficient(per_element)
             if self.light is not None:
-                result.negative_irradiance_share = shaded_negative_share(per_element, self.light)
+                result.negative_irradiance_share = negative_irradiance_share(
+                    per_element, light_rows(self.light, per_element.shape[1]))
                 metadata["negative_irradiance_share"] = result.negative_irradiance_share
             codes = decoded = None
             if self.compression.quantized:

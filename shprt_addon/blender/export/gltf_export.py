@@ -42,7 +42,7 @@ from ...core.codec.metrics import coefficient_errors, json_number, shaded_errors
 from ...core.sh.rotation import sh_rotation_matrix
 from ...core.bake.transfer import AO_NORMALISER
 from ..scene.attributes import METADATA_KEY, read_transfer, transfer_attribute_names
-from ..scene.light_store import stored_light
+from ..scene.light_store import light_rows, stored_light
 from ..scene.staleness import stale_reason
 
 HELPER_PREFIX = "_SHPRT_"
@@ -157,14 +157,6 @@ def gltf_frame_light(light):
     return sh_rotation_matrix(BLENDER_TO_GLTF, bands_from_n_coeffs(light.shape[0])) @ light
 
 
-def _light_rows(light, count):
-    """(count, 3): the light's first ``count`` rows, bands it lacks as 0."""
-    padded = np.zeros((count, 3))
-    rows = min(count, light.shape[0])
-    padded[:rows] = light[:rows]
-    return padded
-
-
 def settings_from_codec_data(codec_data):
     """The CompressionSettings a mesh's codec metadata (or a file's extras.shprt) was designed with:
     method, quantizer, the automatic budget and objective (files and bakes from before these were
@@ -182,7 +174,7 @@ def export_codec(transfer, codec_data, light):
     frame, or None) turned into glTF's frame. Returns (Codec, CompressionSettings)."""
     settings = settings_from_codec_data(codec_data)
     frame_light = gltf_frame_light(light)
-    design_light = None if frame_light is None else _light_rows(frame_light, transfer.shape[1])
+    design_light = None if frame_light is None else light_rows(frame_light, transfer.shape[1])
     return settings.design(transfer, design_light), settings
 
 
@@ -192,7 +184,7 @@ def written_errors(transfer, decoded, light):
     (inf, for exact codes, becomes null)."""
     errors = coefficient_errors(transfer, decoded)
     if light is not None:
-        errors.update(shaded_errors(transfer, decoded, _light_rows(light, transfer.shape[1])))
+        errors.update(shaded_errors(transfer, decoded, light_rows(light, transfer.shape[1])))
     keep = ("coefficient_psnr", "max_abs_error", "shaded_rms_percent", "shaded_max_percent", "shaded_psnr")
     return {k: json_number(errors[k]) for k in keep if k in errors}
 

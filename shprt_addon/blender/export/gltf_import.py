@@ -47,7 +47,7 @@ from ...core.sh.convolution import irradiance_range
 from ...core.sh.rotation import sh_rotation_matrix
 from ..scene.attributes import (METADATA_KEY, packed_attribute_names, packed_payloads, transfer_attribute_names,
                                 write_bakes)
-from ..scene.light_store import store_light, stored_light
+from ..scene.light_store import light_rows, store_light, stored_light
 
 HELPER_PREFIX = "_SHPRT_"
 #: Blender-side copies of the file's glTF-frame data (SHPRT_GLTF_T0.., SHPRT_GLTF_Q0.., SHPRT_GLTF_AO).
@@ -271,9 +271,7 @@ class glTF2ImportUserExtension:
         transfer = blender_frame(transfer_gltf)
         light = stored_light(bpy.context.scene) if hasattr(bpy.context.scene, "shprt") else None
         if light is not None:
-            padded = np.zeros((k, 3))
-            padded[:min(k, light.shape[0])] = light[:k]
-            light = padded
+            light = light_rows(light, k)
         metadata = {"format": 1, "bands": bands, "domain": 'POINT', "rays": 0, "sampler": "glTF import",
                     "baked_at": f"imported from {os.path.basename(gltf.filename) if getattr(gltf, 'filename', None) else 'glTF'}",
                     RECORD_KEY: json.dumps(extras)}

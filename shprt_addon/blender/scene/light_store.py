@@ -30,3 +30,13 @@ def stored_light(scene):
         return None
     rows = np.array([tuple(row) for row in settings.light_coefficients], dtype=np.float64)
     return rows[:settings.light_bands ** 2]
+
+
+def light_rows(light, count):
+    """(count, 3) float64: the first ``count`` rows of a (k, 3) light, rows it lacks (bands it was
+    not projected to) as 0, so that it meets a transfer of ``count`` coefficients."""
+    light = np.asarray(light, dtype=np.float64)
+    rows = np.zeros((count, 3))
+    used = min(count, light.shape[0])
+    rows[:used] = light[:used]
+    return rows

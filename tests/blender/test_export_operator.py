@@ -25,8 +25,8 @@ def _baked_ball(scene, method="M2"):
 def test_export_gltf_operator_is_scriptable(scene, gltf_hooks, tmp_path, capfd):
     """bpy.ops.shprt.export_gltf(filepath=...) in background mode writes the file with the PRT data and
     no traceback; the options are properties (here: separate .gltf, selected only)."""
+    plain = cube(scene, "plain", location=(3, 0, 0))       # before the bake: it casts shadows on the ball
     _baked_ball(scene)
-    plain = cube(scene, "plain", location=(3, 0, 0))
     assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "out.glb")) == {'FINISHED'}
     glb = Glb(tmp_path / "out.glb")
     assert glb.shprt_extras("ball")["method"] == "M2" and "_SHPRT_Q0" in glb.primitive("ball")["attributes"]
@@ -76,9 +76,9 @@ def test_plain_export_keeps_the_users_settings_and_says_nothing(scene, gltf_hook
 def test_a_baked_mesh_left_out_of_the_export_changes_nothing(scene, gltf_hooks, tmp_path, capfd):
     """A scene with a baked mesh, exported with 'selected only' and just an unbaked one selected: no shprt data,
     the user's settings stay (no '_custom' attribute with Attributes off), nothing of shprt's printed."""
-    ball = _baked_ball(scene)
     plain = cube(scene, "plain", location=(3, 0, 0))
     plain.data.attributes.new("_custom", 'FLOAT', 'POINT')
+    ball = _baked_ball(scene)
     ball.select_set(False)
     plain.select_set(True)
     capfd.readouterr()

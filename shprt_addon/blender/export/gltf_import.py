@@ -27,7 +27,8 @@ values in [0, 1]. So:
 - ``gather_import_scene_before_hook``: ``scenes[0].extras.shprt_light`` becomes the
   scene's stored light (Blender frame) when the scene has none.
 - ``gather_import_scene_after_nodes_hook``: once the objects exist, each imported baked
-  mesh gets its geometry hash (what staleness is checked against).
+  mesh gets its fingerprints (scene/staleness.py), as a bake of the object alone: it
+  goes stale when the object or the stored light changes.
 
 Warnings go to the importer's log.
 """
@@ -309,14 +310,19 @@ class glTF2ImportUserExtension:
         if not self.imported_meshes:
             return
         from ..scene.bake_inputs import gather_targets
+        from ..scene.staleness import bake_fingerprints
         bpy.context.view_layer.update()
         depsgraph = bpy.context.evaluated_depsgraph_get()
         for obj in blender_scene.objects:
             if obj.type != 'MESH' or obj.data.name not in self.imported_meshes:
                 continue
             target = gather_targets([obj], depsgraph)[0]
-            obj.data[METADATA_KEY]["geometry_hash"] = geometry_hash(target.samples.positions,
-                                                                    target.samples.normals)
+            metadata = obj.data[METADATA_KEY]
+            metadata["geometry_hash"] = geometry_hash(target.samples.positions, target.samples.normals)
+            # What shadowed the bake is not in the file: the imported bake goes stale when the object
+            # itself or the stored light changes (a group of one, scope 'group').
+            for key, value in bake_fingerprints([obj], depsgraph, "group", None)[obj.name].items():
+                metadata[key] = value
         self.imported_meshes = []
 
 

@@ -61,6 +61,7 @@ def test_import_gives_the_bake_back_in_blenders_frame(scene, gltf_hooks, exports
     from shprt_addon.blender.scene.attributes import read_transfer
     from shprt_addon.blender.scene.light_store import stored_light
     from shprt_addon.blender.scene.staleness import stale_reason
+    from test_panel_draw import draw as panel_draw
     _import(exports[method]["glb"])
     np.testing.assert_allclose(stored_light(bpy.context.scene), sides[method]["light"], rtol=1e-6, atol=1e-6)
     for name in SCENE_OBJECTS:
@@ -75,6 +76,10 @@ def test_import_gives_the_bake_back_in_blenders_frame(scene, gltf_hooks, exports
         match = match_elements(gltf_positions, gltf_normals, sides[method]["objects"][name])
         expected = sides[method]["objects"][name]["transfer"][match]
         np.testing.assert_allclose(read_transfer(mesh, 3), expected, atol=TRANSFER_ROUND_TRIP)
+        assert metadata["imported_from"] == f"{method}.glb"
+        bpy.context.view_layer.objects.active = obj
+        labels = panel_draw(bpy.context).labels
+        assert any(text.startswith(f"Imported from {method}.glb") for text in labels), labels
         if method == "float":
             assert "codec" not in metadata and "SHPRT_Q0" not in mesh.attributes
         else:

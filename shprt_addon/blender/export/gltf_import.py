@@ -33,6 +33,7 @@ values in [0, 1]. So:
 Warnings go to the importer's log.
 """
 
+import datetime
 import json
 import os
 
@@ -274,7 +275,9 @@ class glTF2ImportUserExtension:
         if light is not None:
             light = light_rows(light, k)
         metadata = {"format": 1, "bands": bands, "domain": 'POINT', "rays": 0, "sampler": "glTF import",
-                    "baked_at": f"imported from {os.path.basename(gltf.filename) if getattr(gltf, 'filename', None) else 'glTF'}",
+                    # baked_at stays a UTC time (the import's), as the panel and the stale messages read it.
+                    "baked_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                    "imported_from": os.path.basename(getattr(gltf, "filename", "") or ""),
                     RECORD_KEY: json.dumps(extras)}
         packed = decoded = None
         if codes is not None:

@@ -117,7 +117,10 @@ class SHPRT_PT_main(bpy.types.Panel):
         from ..preview.material import shows_preview
         if shows_preview(obj):
             col.label(text=f"The preview shows all {metadata.get('bands')} bands")
-        col.label(text=f"Baked {metadata.get('baked_at', '?')}")
+        if metadata.get("imported_from"):
+            col.label(text=f"Imported from {metadata['imported_from']} {metadata.get('baked_at', '?')}")
+        else:
+            col.label(text=f"Baked {metadata.get('baked_at', '?')}")
         if stale:
             col.label(text=f"Stale: {stale}", icon='ERROR')
 

@@ -1,0 +1,133 @@
+"""SH projections of spherical caps: uniform (sun, point) and weighted (spot). No bpy use.
+
+A uniform cap of half-angle alpha about +z has only zonal coefficients
+z_l = 2 pi K_l0 integral_{cos alpha}^{1} P_l(t) dt, and the closed form of that integral is
+(P_{l-1}(cos alpha) - P_{l+1}(cos alpha)) / (2l + 1) for l >= 1 (1 - cos alpha for l = 0).
+That difference cancels badly for small caps, so :func:`cap_zonal` integrates the polynomial
+P_l with Gauss-Legendre nodes in s = 1 - t over [0, 2 sin^2(alpha/2)] instead: exact for
+polynomials (bands nodes are more than enough), and with no cancellation down to alpha = 0.
+The closed form is :func:`cap_zonal_closed_form`; the tests hold the two together.
+
+A zonal function g(w.d) about the direction d has coefficients
+sqrt(4 pi / (2l+1)) g_l Y_lm(d) (Sloan 2008, "Stupid SH Tricks", zonal harmonics rotation):
+:func:`zonal_towards`.
+"""
+
+import math
+
+import numpy as np
+
+from ..bands import band_of_each_coeff, check_bands
+from ..sh.basis import normalise_directions, sh_basis
+from ..sh.legendre import sh_normalisation
+
+#: Gauss-Legendre nodes in the cap's polar angle per piece, for weighted caps: the integrand
+#: is smooth on each piece (the spot's corners are split at), a polynomial of low degree in
+#: sin and cos times the spot's smoothstep, so 24 nodes integrate it to ~1e-12.
+THETA_NODES = 24
+#: Uniform azimuth nodes around a weighted cap's axis (periodic: the trapezoid rule converges
+#: fast for smooth integrands; a spot edge that cuts the cap leaves an algebraic error,
+#: measured below 1e-6 of the cap's integral in tests/core/test_scene_lights.py).
+PHI_NODES = 256
+
+
+def legendre_polynomials(t, bands):
+    """(bands, n) float64: P_0 .. P_{bands-1} at (n,) points t (Bonnet's recurrence)."""
+    t = np.asarray(t, dtype=np.float64)
+    out = np.empty((max(bands, 2), t.size))
+    out[0] = 1.0
+    out[1] = t
+    for l in range(2, bands):
+        out[l] = ((2 * l - 1) * t * out[l - 1] - (l - 1) * out[l - 2]) / l
+    return out[:bands]
+
+
+def cap_zonal(half_angle, bands):
+    """(bands,) float64: zonal coefficients z_l of the indicator of a cap about +z.
+
+    half_angle in [0, pi]; 0 gives zeros (a cap of no solid angle)."""
+    bands = check_bands(bands)
+    if not 0.0 <= half_angle <= math.pi:
+        raise ValueError(f"a cap's half-angle must be within 0..pi, got {half_angle}")
+    depth = 2.0 * math.sin(0.5 * half_angle) ** 2          # 1 - cos(alpha), without cancellation
+    nodes, weights = np.polynomial.legendre.leggauss(bands + 1)
+    s = 0.5 * depth * (nodes + 1.0)
+    integrals = legendre_polynomials(1.0 - s, bands) @ (0.5 * depth * weights)
+    return np.array([2.0 * math.pi * sh_normalisation(l, 0) * integrals[l] for l in range(bands)])
+
+
+def cap_zonal_closed_form(half_angle, bands):
+    """The same as :func:`cap_zonal` from (P_{l-1} - P_{l+1}) / (2l+1); loses digits for small caps."""
+    c = math.cos(half_angle)
+    p = legendre_polynomials([c], bands + 1)[:, 0]
+    integrals = [1.0 - c] + [(p[l - 1] - p[l + 1]) / (2 * l + 1) for l in range(1, bands)]
+    return np.array([2.0 * math.pi * sh_normalisation(l, 0) * integrals[l] for l in range(bands)])
+
+
+def zonal_towards(zonal, direction):
+    """(bands**2,) float64: coefficients of the zonal function ``zonal`` turned to ``direction``.
+
+    zonal : (bands,) z_l about +z. direction : (3,) any non-zero length."""
+    zonal = np.asarray(zonal, dtype=np.float64)
+    bands = zonal.shape[0]
+    d = normalise_directions(direction)
+    per_band = np.array([math.sqrt(4.0 * math.pi / (2 * l + 1)) * zonal[l] for l in range(bands)])
+    return sh_basis(d, bands)[0] * per_band[band_of_each_coeff(bands)]
+
+
+def frame_about(axis):
+    """(3, 3) float64 rows e1, e2, a: an orthonormal frame whose third row is the unit ``axis``.
+
+    The helper vector is the world axis least aligned with ``axis``, so the frame is well
+    conditioned at the poles (straight up and down) too."""
+    a = normalise_directions(axis)[0]
+    helper = np.zeros(3)
+    helper[np.argmin(np.abs(a))] = 1.0
+    e1 = np.cross(helper, a)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(a, e1), a])
+
+
+def _theta_crossings(a_cos, b_sin, cosines, limit):
+    """Polar angles in (0, limit) where A cos(theta) + B sin(theta) equals each of ``cosines``."""
+    r = math.hypot(a_cos, b_sin)
+    delta = math.atan2(b_sin, a_cos)
+    out = []
+    for c in cosines:
+        if r > 0.0 and abs(c) < r:
+            for theta in (delta - math.acos(c / r), delta + math.acos(c / r)):
+                theta = (theta + math.pi) % (2.0 * math.pi) - math.pi
+                if 0.0 < theta < limit:
+                    out.append(theta)
+    return out
+
+
+def weighted_cap_projection(axis, half_angle, weight, bands, split_direction=None, split_cosines=()):
+    """(bands**2,) float64: integral over the cap of weight(w) Y_k(w) dw.
+
+    axis : (3,) the cap's centre direction; half_angle in (0, pi].
+    weight : callable taking (n, 3) unit directions, returning (n,) float.
+    split_direction, split_cosines : the weight may have corners where w . split_direction
+        equals one of split_cosines (a spot's cone edges); the polar angle is split there so
+        each Gauss piece integrates a smooth function.
+    """
+    frame = frame_about(axis)
+    nodes, node_weights = np.polynomial.legendre.leggauss(THETA_NODES)
+    phis = 2.0 * math.pi * (np.arange(PHI_NODES) + 0.5) / PHI_NODES
+    dirs, wts = [], []
+    for phi in phis:
+        around = math.cos(phi) * frame[0] + math.sin(phi) * frame[1]
+        cuts = [0.0, half_angle]
+        if split_direction is not None:
+            cuts += _theta_crossings(float(frame[2] @ split_direction), float(around @ split_direction),
+                                     split_cosines, half_angle)
+        cuts = sorted(cuts)
+        for lo, hi in zip(cuts[:-1], cuts[1:]):
+            if hi <= lo:
+                continue
+            theta = 0.5 * (lo + hi) + 0.5 * (hi - lo) * nodes
+            dirs.append(np.cos(theta)[:, None] * frame[2] + np.sin(theta)[:, None] * around)
+            wts.append(0.5 * (hi - lo) * node_weights * np.sin(theta) * (2.0 * math.pi / PHI_NODES))
+    dirs, wts = np.concatenate(dirs), np.concatenate(wts)
+    values = np.asarray(weight(dirs), dtype=np.float64) * wts
+    return sh_basis(dirs, bands).T @ values

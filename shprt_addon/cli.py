@@ -12,6 +12,8 @@ import sys
 from .core.bands import MAX_BANDS
 
 EXIT_BAD_INPUT = 2
+LIGHTS_HELP = ("which light: all (default: the world plus every light that renders), world, none, or "
+               "NAME,NAME (those lights; add 'world' to the names for the world too)")
 
 
 class CommandError(Exception):
@@ -52,6 +54,7 @@ def build_parser():
                      help="deringing window applied to the coefficients (default none)")
     env.add_argument("--render-width", type=int, default=256, metavar="PIXELS",
                      help="equirect width used when the world must be rendered by Cycles (default 256)")
+    env.add_argument("--lights", default="all", metavar="all|world|none|NAME,NAME", help=LIGHTS_HELP)
     bake = commands.add_parser("bake", help="bake SH transfer into mesh color attributes")
     bake.add_argument("blend", metavar="FILE.blend")
     bake.add_argument("--objects", metavar="NAME,NAME",
@@ -87,6 +90,7 @@ def build_parser():
     bake.add_argument("--gltf", metavar="OUT.glb", help="export the baked scene as glTF binary (.glb) or .gltf")
     bake.add_argument("--no-ao-colour", action="store_true", help="glTF: do not write the AO as COLOR_0")
     bake.add_argument("--report", metavar="OUT.json", help="write the bake report as JSON")
+    bake.add_argument("--lights", default="all", metavar="all|world|none|NAME,NAME", help=LIGHTS_HELP)
     preview = commands.add_parser("render-preview",
                                   help="render a baked scene's PRT shading (E/pi x grey) with Cycles to a PNG")
     preview.add_argument("blend", metavar="FILE.blend")
@@ -122,7 +126,6 @@ def _write_json(path, data):
 
 def run_project_env(args):
     import bpy
-    from .blender.scene.light_projection import project_scene_light
     from .blender.scene.world_reader import WorldError
     from .core.env.light_preview import light_preview_png_pixels
     from .core.png_writer import write_png
@@ -137,9 +140,10 @@ def run_project_env(args):
         scene = bpy.context.scene
         source = 'HDRI'
     scene.shprt.world_render_width = args.render_width
+    from .blender.scene.command_lights import project_env_light
     try:
-        light, coefficients, report = project_scene_light(scene, args.bands, source, args.hdri, args.window)
-    except WorldError as error:
+        light, coefficients, report, sources = project_env_light(scene, args, source)   # world + --lights
+    except ValueError as error:            # WorldError, a bad --lights
         raise CommandError(str(error)) from None
     for note in light.notes:
         print(f"shprt: note: {note}", file=sys.stderr)
@@ -154,6 +158,7 @@ def run_project_env(args):
             "source": light.origin,
             "method": light.method,
             "notes": light.notes,
+            "sources": sources,
             **report,
         })
     if args.preview:
@@ -304,7 +309,11 @@ def run_bake(args):
         if args.target_error <= 0:
             raise CommandError(f"--target-error must be a percentage above 0, got {args.target_error}")
         args.bands = 5            # the pilot compares 1..5 bands: project the light to all of them
-    light, light_origin = _bake_light(scene, args)
+    from .blender.scene.command_lights import bake_light
+    try:
+        light, light_origin, light_sources = bake_light(scene, args, objects, _bake_light)   # world + --lights
+    except ValueError as error:            # a bad --lights, a light that cannot be projected
+        raise CommandError(str(error)) from None
     try:
         if args.target_error is not None:
             result = _bake_to_target(objects, settings, occluders, args, light)
@@ -335,6 +344,7 @@ def run_bake(args):
             "quantizer": args.quantizer if compression.quantized and args.method != "auto" else None,
             "light": light,
             "light_source": light_origin,
+            "light_sources": light_sources,
             "rays_per_vertex": args.rays,
             "sampler": args.sampler,
             "seed": args.seed,

@@ -10,6 +10,8 @@ from ...core.sampling.hemisphere import SAMPLERS
 from ...core.sh.convolution import WINDOWS
 from ..scene.bake_inputs import OCCLUDER_SCOPES
 from ..scene.light_store import LIGHT_ROWS
+from .light_source_properties import SHPRT_PG_light_source
+from .light_source_properties import classes as light_source_classes
 
 SAMPLER_DESCRIPTIONS = {
     "fibonacci": ("Fibonacci", "One fixed low-discrepancy set, turned per vertex: the fastest and most accurate"),
@@ -145,6 +147,15 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         name="Minimum Irradiance",
         description="Lowest luminance of the stored light's irradiance over the sphere; "
                     "negative means ringing", default=0.0)
+    # The stored light's parts (light_store.py): the world's and each scene light's.
+    light_world_bands: bpy.props.IntProperty(
+        name="World Light Bands", description="Bands of the world's part of the stored light; 0 when none",
+        default=0, min=0, max=MAX_BANDS)
+    light_world_coefficients: bpy.props.FloatVectorProperty(
+        name="World Light Coefficients", description="The world's part of the stored light, Blender frame",
+        size=(LIGHT_ROWS, 3), default=[(0.0, 0.0, 0.0)] * LIGHT_ROWS)
+    light_sources: bpy.props.CollectionProperty(type=SHPRT_PG_light_source)
+    light_sources_index: bpy.props.IntProperty(name="Active Light Source", default=0, min=0)
 
 
 def _preview_mode_changed(settings, context):
@@ -152,7 +163,7 @@ def _preview_mode_changed(settings, context):
     set_preview_mode(settings.preview_mode)
 
 
-classes = (SHPRT_PG_settings,)
+classes = light_source_classes + (SHPRT_PG_settings,)
 
 
 def register():

@@ -1,0 +1,93 @@
+"""The command line's scene lights: ``--lights all|world|none|NAME,NAME`` on project-env and bake.
+
+Kept apart from cli.py so that the commands call it in a line or two; bad input is a
+ValueError with a one-line message (the command line turns it into exit status 2). The
+light of a command is the total: the world's (when selected) plus every selected scene light,
+projected from the centre of the baked group's bounds (project-env: the scene's visible
+meshes); each light's own coefficients go under ``sources`` (project-env --json) and
+``light_sources`` (the bake report) as ``{name, type, coefficients, angle_from_distant,
+warning}``, and onto ``scene.shprt.light_sources``.
+"""
+
+import sys
+
+import numpy as np
+
+
+def selection_of(args):
+    from .light_sources import LightSelection
+    return LightSelection.parse(getattr(args, "lights", "all"))
+
+
+def _project_sources(scene, selection, bands, objects, window=None):
+    """(projected list, sources report list) for the selected lights, seen from the objects' centre."""
+    from ...core.sh.convolution import apply_window
+    from .light_sources import group_bounds_centre, group_points, project_lights, scene_lights
+    lights = scene_lights(scene, selection)
+    projected = project_lights(lights, group_bounds_centre(objects), bands, group_points(objects))
+    for p in projected:
+        if window is not None:
+            p["coefficients"] = apply_window(p["coefficients"], window)
+        for note in p["notes"]:
+            print(f"shprt: note: {note}", file=sys.stderr)
+        if p["warning"]:
+            print(f"shprt: warning: {p['warning']}", file=sys.stderr)
+    report = [{"name": p["name"], "type": p["type"], "coefficients": np.asarray(p["coefficients"]).tolist(),
+               "angle_from_distant": p["angle_from_distant"], "warning": p["warning"]} for p in projected]
+    return projected, report
+
+
+def _no_world(bands, why):
+    from .world_reader import WorldLight
+    return WorldLight(np.zeros((bands * bands, 3)), "none", why, [], lambda dirs: np.zeros((len(dirs), 3)))
+
+
+def project_env_light(scene, args, source):
+    """project-env's (light, total coefficients, report, sources): the world's light as
+    project_scene_light gives it (or none), plus the selected scene lights."""
+    from ...core.sh.convolution import irradiance_range
+    from .light_projection import WINDOW_NAMES, project_scene_light
+    from .light_store import store_light, store_light_sources
+    selection = selection_of(args)
+    objects = [o for o in scene.objects if o.type == 'MESH' and o.visible_get()]
+    window = WINDOW_NAMES[args.window.upper()]
+    projected, sources = _project_sources(scene, selection, args.bands, objects, window)
+    if selection.world and not (source == 'WORLD' and scene.world is None and projected):
+        light, coefficients, report = project_scene_light(scene, args.bands, source, args.hdri, args.window)
+    else:
+        why = "no world (--lights)" if not selection.world else "no world"
+        light = _no_world(args.bands, why)
+        coefficients, report = light.coefficients, {"window": window}
+    store_light(scene, coefficients, light.origin)
+    store_light_sources(scene, projected)
+    total = coefficients + sum((p["coefficients"] for p in projected), np.zeros_like(coefficients))
+    if projected or not selection.world:
+        report["irradiance_range"] = irradiance_range(total)
+        report["windowed_irradiance_range"] = irradiance_range(total)
+        light.origin = " + ".join([light.origin] * selection.world + [f"light '{p['name']}'" for p in projected]) \
+            or "nothing (--lights none)"
+    return light, total, report, sources
+
+
+def bake_light(scene, args, objects, world_light):
+    """bake's (total light as a list or None, origin, light_sources): ``world_light`` is cli's
+    _bake_light (the world or --hdri, stored on the scene), called only when the world is selected."""
+    from .light_store import store_light, store_light_sources
+    selection = selection_of(args)
+    light, origin = world_light(scene, args) if selection.world else (None, None)
+    projected, sources = _project_sources(scene, selection, args.bands, objects)
+    if not projected:
+        if not selection.world:
+            store_light(scene, np.zeros((args.bands ** 2, 3)), "nothing (--lights none)")
+            store_light_sources(scene, [])
+            return np.zeros((args.bands ** 2, 3)).tolist(), "nothing (--lights none)", []
+        if light is not None:
+            store_light_sources(scene, [])
+        return light, origin, []
+    world = np.asarray(light) if light is not None else np.zeros((args.bands ** 2, 3))
+    if light is None:
+        store_light(scene, world, "no world")
+    store_light_sources(scene, projected)
+    total = world + sum(p["coefficients"] for p in projected)
+    names = [origin] if light is not None else []
+    return total.tolist(), " + ".join(names + [f"light '{p['name']}'" for p in projected]), sources

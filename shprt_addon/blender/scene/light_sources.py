@@ -1,0 +1,153 @@
+"""Reading the scene's light objects into arrays and projecting them (core/lights) from a centre.
+
+A light counts when it renders: a LIGHT object of the view layer that is not disabled for
+rendering (its own or a collection's camera icon) and whose object is visible to diffuse
+rays (Object > Visibility > Diffuse, which Cycles honours for lights). Portals emit nothing
+and are left out. Light node trees are not read: a light is taken as Cycles' default
+emission (colour x strength), with a note when it has nodes.
+
+Point, spot and area lights are projected as seen from one centre, by default the centre
+of the baked group's bounds; how far that is from distant over the baked points is in
+each source's ``angle_from_distant`` (core/lights/sources.py, DISTANT_WARNING_DEGREES).
+Projecting each baked object from its own centre (a light per object, stored per mesh) is
+not built yet.
+"""
+
+import math
+
+import numpy as np
+
+from ...core.lights.sources import DISTANT_WARNING_DEGREES, LightSource, angle_from_distant, project_light_source
+
+#: The tokens of ``--lights`` besides light names (docs/INTERFACE.md).
+LIGHTS_ALL, LIGHTS_WORLD, LIGHTS_NONE = "all", "world", "none"
+
+
+class LightSelection:
+    """What ``--lights`` asks for: the world or not, and every rendering light or the named ones."""
+
+    def __init__(self, world=True, names=None):
+        self.world = world
+        self.names = names          # None: every light that renders; else a list of object names
+
+    @classmethod
+    def parse(cls, text):
+        """``all`` (default), ``world``, ``none`` or ``NAME,NAME`` (``world`` among the names adds the world)."""
+        text = (text or LIGHTS_ALL).strip()
+        if text == LIGHTS_ALL:
+            return cls(True, None)
+        if text == LIGHTS_WORLD:
+            return cls(True, [])
+        if text == LIGHTS_NONE:
+            return cls(False, [])
+        names = [n.strip() for n in text.split(",") if n.strip()]
+        if not names:
+            raise ValueError(f"--lights needs all, world, none or light names, got {text!r}")
+        return cls(LIGHTS_WORLD in names, [n for n in names if n != LIGHTS_WORLD])
+
+
+def light_renders(obj, view_layer):
+    """True when Cycles would render ``obj`` as a light that reaches diffuse surfaces."""
+    if obj.type != 'LIGHT' or obj.hide_render or obj.name not in view_layer.objects:
+        return False
+    if not getattr(obj, "visible_diffuse", True):
+        return False
+    if obj.data.type == 'AREA' and getattr(obj.data.cycles, "is_portal", False):
+        return False
+    return not all(c.hide_render for c in obj.users_collection) if obj.users_collection else True
+
+
+def light_source(obj):
+    """LightSource of a LIGHT object (its evaluated transform), with Cycles' strength."""
+    data = obj.data
+    colour = np.array(data.color, dtype=np.float64)
+    if getattr(data, "use_temperature", False):
+        colour = colour * np.array(data.temperature_color, dtype=np.float64)
+    strength = colour * data.energy * 2.0 ** getattr(data, "exposure", 0.0)
+    settings = dict(name=obj.name, type=data.type, strength=strength,
+                    matrix=np.array(obj.matrix_world, dtype=np.float64),
+                    normalize=getattr(data, "normalize", True))
+    if data.type == 'SUN':
+        settings.update(angle=data.angle)
+    elif data.type in ('POINT', 'SPOT'):
+        settings.update(radius=data.shadow_soft_size, soft_falloff=getattr(data, "use_soft_falloff", False))
+        if data.type == 'SPOT':
+            settings.update(spot_size=data.spot_size, spot_blend=data.spot_blend)
+    elif data.type == 'AREA':
+        settings.update(shape=data.shape, size=data.size, size_y=data.size_y,
+                        spread=getattr(data, "spread", math.pi))
+    source = LightSource(**settings)
+    if getattr(data, "use_nodes", False) and data.node_tree is not None:
+        source.notes.append(f"light '{obj.name}' has a node tree, which shprt does not read: "
+                            f"it is taken as colour x power")
+    return source
+
+
+def scene_lights(scene, selection=None, view_layer=None):
+    """The LightSources that ``selection`` names (default: every light that renders).
+
+    A name that is not a light of the scene is a ValueError naming it."""
+    import bpy
+    view_layer = view_layer or bpy.context.view_layer
+    selection = selection or LightSelection()
+    if selection.names is None:
+        objects = [o for o in scene.objects if light_renders(o, view_layer)]
+    else:
+        objects = []
+        for name in selection.names:
+            obj = scene.objects.get(name)
+            if obj is None or obj.type != 'LIGHT':
+                raise ValueError(f"--lights: '{name}' is not a light object of scene '{scene.name}'")
+            objects.append(obj)
+    return [light_source(o) for o in sorted(objects, key=lambda o: o.name)]
+
+
+def group_bounds_centre(objects):
+    """(3,) float64 centre of the world bounds of ``objects``' bounding boxes; the origin when none."""
+    corners = [np.array(o.matrix_world, dtype=np.float64) @ np.append(np.array(c), 1.0)
+               for o in objects for c in o.bound_box]
+    if not corners:
+        return np.zeros(3)
+    corners = np.array(corners)[:, :3]
+    return 0.5 * (corners.min(axis=0) + corners.max(axis=0))
+
+
+def group_points(objects):
+    """(n, 3) float64 world positions of the objects' mesh vertices (for angle_from_distant)."""
+    out = []
+    for o in objects:
+        if o.type != 'MESH':
+            continue
+        co = np.empty(len(o.data.vertices) * 3, dtype=np.float32)
+        o.data.vertices.foreach_get("co", co)
+        m = np.array(o.matrix_world, dtype=np.float64)
+        out.append(co.reshape(-1, 3).astype(np.float64) @ m[:3, :3].T + m[:3, 3])
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def project_lights(lights, centre, bands, points=None):
+    """Project each LightSource from ``centre``; a list of dicts, one per light:
+
+    name, type, coefficients (bands**2, 3) float64, angle_from_distant (degrees), warning
+    (a sentence, or '' when the light is near enough to distant), notes."""
+    points = np.zeros((0, 3)) if points is None else points
+    out = []
+    for light in lights:
+        coefficients = project_light_source(light, centre, bands)
+        if not np.all(np.isfinite(coefficients)):
+            raise ValueError(f"light '{light.name}': its projection is not finite")
+        angle = angle_from_distant(light, centre, points)
+        warning = ""
+        if angle > DISTANT_WARNING_DEGREES:
+            warning = (f"light '{light.name}' is near the baked objects: its direction varies by up to "
+                       f"{angle:.1f} degrees over them (more than {DISTANT_WARNING_DEGREES:g}); "
+                       f"PRT takes it as distant, seen from the group's centre")
+        out.append({"name": light.name, "type": light.type, "coefficients": coefficients,
+                    "angle_from_distant": angle, "warning": warning, "notes": list(light.notes)})
+    return out
+
+
+def sources_report(projected):
+    """The report's / JSON's list: [{name, type, coefficients (list), angle_from_distant}]."""
+    return [{"name": p["name"], "type": p["type"], "coefficients": np.asarray(p["coefficients"]).tolist(),
+             "angle_from_distant": p["angle_from_distant"]} for p in projected]

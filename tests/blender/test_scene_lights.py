@@ -1,0 +1,210 @@
+"""Scene lights on the Blender side: reading light objects, which ones render, the stored
+parts and their re-summing, and ``--lights`` through the command line."""
+
+import json
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from bake_scenes import save_blend, uv_sphere
+from light_scenes import add_light, matrix_of
+from world_scenes import constant_world
+from shprt_addon.blender.scene.light_sources import (LightSelection, group_bounds_centre, light_renders,
+                                                      light_source, scene_lights)
+from shprt_addon.blender.scene.light_store import (resum_light, store_light, store_light_sources, stored_light,
+                                                   stored_light_sources, stored_world_light)
+from shprt_addon.core.lights.sources import project_light_source
+
+pytestmark = pytest.mark.blender
+
+#: Sums of the same float64 numbers in another order (and through JSON, which round-trips
+#: float64 exactly) differ by rounding only.
+ROUNDING = 1e-12
+#: scene.shprt stores coefficients as Blender float properties: float32.
+STORED_ROUNDING = 1e-6
+
+
+def test_light_source_reads_every_setting_and_cycles_strength(scene):
+    sun = add_light(scene, 'SUN', location=(1, 2, 3), rotation=(0.3, 0.2, 0.1), energy=2.0, angle=0.25,
+                    color=(1.0, 0.5, 0.25), exposure=1.0)
+    source = light_source(sun)
+    assert source.type == "SUN" and source.angle == pytest.approx(0.25)
+    np.testing.assert_allclose(source.strength, [4.0, 2.0, 1.0], rtol=1e-6)      # x 2^exposure
+    np.testing.assert_allclose(source.matrix, matrix_of(sun), atol=1e-7)
+    warm = add_light(scene, 'POINT', energy=10.0, use_temperature=True, temperature=3000.0, shadow_soft_size=0.3)
+    expected = 10.0 * np.array(warm.data.temperature_color)
+    np.testing.assert_allclose(light_source(warm).strength, expected, rtol=1e-6)
+    spot = light_source(add_light(scene, 'SPOT', spot_size=0.7, spot_blend=0.4, shadow_soft_size=0.2,
+                                  use_soft_falloff=False))
+    assert (spot.spot_size, spot.spot_blend, spot.radius, spot.soft_falloff) == pytest.approx((0.7, 0.4, 0.2, False))
+    area = light_source(add_light(scene, 'AREA', shape='ELLIPSE', size=2.0, size_y=0.5, spread=1.0))
+    assert (area.shape, area.size, area.size_y, area.spread) == ("ELLIPSE", 2.0, 0.5, pytest.approx(1.0))
+
+
+def test_only_lights_that_render_to_diffuse_count(scene):
+    kept = add_light(scene, 'POINT', "kept")
+    add_light(scene, 'POINT', "hidden for render").hide_render = True
+    add_light(scene, 'POINT', "not diffuse").visible_diffuse = False
+    portal = add_light(scene, 'AREA', "portal")
+    portal.data.cycles.is_portal = True
+    off = bpy.data.collections.new("off")
+    scene.collection.children.link(off)
+    off.hide_render = True
+    in_off = add_light(scene, 'SUN', "in an unrendered collection")
+    scene.collection.objects.unlink(in_off)
+    off.objects.link(in_off)
+    layer = bpy.context.view_layer
+    assert [o.name for o in scene.objects if light_renders(o, layer)] == [kept.name]
+    assert [s.name for s in scene_lights(scene)] == ["kept"]
+    # named lights are taken as named, rendering or not
+    assert [s.name for s in scene_lights(scene, LightSelection.parse("portal,kept"))] == ["kept", "portal"]
+    with pytest.raises(ValueError, match="'nothing' is not a light object"):
+        scene_lights(scene, LightSelection.parse("nothing"))
+
+
+def test_lights_option_parses():
+    assert (LightSelection.parse("all").world, LightSelection.parse("all").names) == (True, None)
+    assert (LightSelection.parse("world").world, LightSelection.parse("world").names) == (True, [])
+    assert (LightSelection.parse("none").world, LightSelection.parse("none").names) == (False, [])
+    both = LightSelection.parse("Key, world,Fill")
+    assert (both.world, both.names) == (True, ["Key", "Fill"])
+    with pytest.raises(ValueError, match="--lights"):
+        LightSelection.parse(",")
+
+
+def test_toggling_and_factors_resum_the_stored_light_without_projecting(scene):
+    world = np.arange(27, dtype=float).reshape(9, 3) / 10.0
+    a, b = np.full((9, 3), 0.5), np.linspace(-1, 1, 27).reshape(9, 3)
+    store_light(scene, world, "world")
+    store_light_sources(scene, [{"name": "A", "type": "SUN", "coefficients": a},
+                                {"name": "B", "type": "AREA", "coefficients": b}])
+    np.testing.assert_allclose(stored_light(scene), world + a + b, atol=STORED_ROUNDING)
+    sources = scene.shprt.light_sources
+    sources["A"].enabled = False                       # the property's update re-sums
+    np.testing.assert_allclose(stored_light(scene), world + b, atol=STORED_ROUNDING)
+    sources["B"].factor = -1.0                         # subtracting a light
+    np.testing.assert_allclose(stored_light(scene), world - b, atol=STORED_ROUNDING)
+    sources["A"].enabled = True
+    sources["B"].factor = 1.0
+    np.testing.assert_allclose(stored_light(scene), world + a + b, atol=STORED_ROUNDING)
+    np.testing.assert_allclose(stored_world_light(scene), world, atol=STORED_ROUNDING)
+    # a new world keeps the sources; re-storing the sources keeps toggles and factors by name
+    sources["B"].factor = 2.0
+    store_light(scene, 2 * world, "world again")
+    np.testing.assert_allclose(stored_light(scene), 2 * world + a + 2 * b, atol=STORED_ROUNDING)
+    store_light_sources(scene, [{"name": "B", "type": "AREA", "coefficients": b}])
+    assert [(s["name"], s["factor"]) for s in stored_light_sources(scene)] == [("B", 2.0)]
+    np.testing.assert_allclose(stored_light(scene), 2 * world + 2 * b, atol=STORED_ROUNDING)
+
+
+def test_sources_of_more_bands_widen_the_total(scene):
+    store_light(scene, np.ones((4, 3)), "2-band world")
+    store_light_sources(scene, [{"name": "S", "type": "SUN", "coefficients": np.ones((9, 3))}])
+    total = stored_light(scene)
+    assert total.shape == (9, 3)
+    np.testing.assert_allclose(total[:4], 2.0)
+    np.testing.assert_allclose(total[4:], 1.0)
+
+
+def test_refuses_non_finite_source(scene):
+    store_light(scene, np.ones((9, 3)), "world")
+    bad = np.ones((9, 3))
+    bad[3, 1] = math.nan
+    with pytest.raises(ValueError, match="light 'S'"):
+        store_light_sources(scene, [{"name": "S", "type": "SUN", "coefficients": bad}])
+
+
+def test_group_bounds_centre(scene):
+    a = uv_sphere(scene, "a", radius=0.5, location=(0, 0, 0))
+    b = uv_sphere(scene, "b", radius=0.5, location=(4, 2, 0))
+    bpy.context.view_layer.update()
+    np.testing.assert_allclose(group_bounds_centre([a, b]), [2.0, 1.0, 0.0], atol=1e-6)
+
+
+# --------------------------------------------------------------------------- the command line
+
+@pytest.fixture(scope="module")
+def lamp_blend(tmp_path_factory):
+    """A sphere and a plane under a grey world, a sun, a point light and an area light."""
+    from bake_scenes import grid, reset_blender
+    scene = reset_blender()
+    uv_sphere(scene, "ball", radius=0.5, location=(0, 0, 0.5))
+    grid(scene, "floor", size=6.0)
+    constant_world(scene, (0.2, 0.3, 0.4))
+    add_light(scene, 'SUN', "Sun", rotation=(0.5, 0.2, 0), energy=2.0, angle=0.1)
+    add_light(scene, 'POINT', "Lamp", location=(1, 1, 4), energy=500.0, shadow_soft_size=0.2)
+    add_light(scene, 'AREA', "Panel", location=(0, -1, 5), energy=300.0, size=2.0)
+    return save_blend(tmp_path_factory.mktemp("lights") / "lamps.blend")
+
+
+def test_project_env_json_has_the_sources_and_their_total(cli, lamp_blend, tmp_path):
+    out = tmp_path / "all.json"
+    run = cli("project-env", "--scene", lamp_blend, "--json", out)
+    assert run.returncode == 0, run.stderr
+    data = json.loads(out.read_text())
+    assert [(s["name"], s["type"]) for s in data["sources"]] == [("Lamp", "POINT"), ("Panel", "AREA"), ("Sun", "SUN")]
+    world = json.loads(_project(cli, lamp_blend, tmp_path, "world"))
+    assert world["sources"] == []
+    total = np.array(world["coefficients"]) + sum(np.array(s["coefficients"]) for s in data["sources"])
+    np.testing.assert_allclose(data["coefficients"], total, atol=ROUNDING)
+    assert all("angle_from_distant" in s for s in data["sources"])
+
+
+def _project(cli, blend, tmp_path, lights):
+    out = tmp_path / f"{lights}.json"
+    run = cli("project-env", "--scene", blend, "--json", out, "--lights", lights)
+    assert run.returncode == 0, run.stderr
+    return out.read_text()
+
+
+def test_world_plus_each_light_alone_adds_up_to_all(cli, lamp_blend, tmp_path):
+    """Separate runs (each light alone, the world alone) add up to the run with all of them."""
+    parts = [np.array(json.loads(_project(cli, lamp_blend, tmp_path, name))["coefficients"])
+             for name in ("world", "Sun", "Lamp", "Panel")]
+    everything = np.array(json.loads(_project(cli, lamp_blend, tmp_path, "all"))["coefficients"])
+    np.testing.assert_allclose(sum(parts), everything, atol=ROUNDING)
+    none = np.array(json.loads(_project(cli, lamp_blend, tmp_path, "none"))["coefficients"])
+    assert not np.any(none)
+
+
+def test_bad_lights_name_is_one_line_exit_2(cli, lamp_blend, tmp_path):
+    out = tmp_path / "never.json"
+    run = cli("project-env", "--scene", lamp_blend, "--json", out, "--lights", "Sun,Nope")
+    assert run.returncode == 2
+    errors = [line for line in run.stderr.splitlines() if line.startswith("shprt: error:")]
+    assert len(errors) == 1 and "'Nope'" in errors[0]
+    assert not out.exists()
+    run = cli("bake", lamp_blend, "--objects", "ball", "--rays", "16", "--lights", "floor",
+              "--report", tmp_path / "r.json")
+    assert run.returncode == 2 and "'floor' is not a light object" in run.stderr
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_bake_report_light_is_the_world_plus_its_light_sources(cli, lamp_blend, tmp_path):
+    report, saved = tmp_path / "report.json", tmp_path / "baked.blend"
+    run = cli("bake", lamp_blend, "--objects", "ball", "--rays", "16", "--report", report, "--save", saved)
+    assert run.returncode == 0, run.stderr
+    data = json.loads(report.read_text())
+    sources = data["light_sources"]
+    assert [s["name"] for s in sources] == ["Lamp", "Panel", "Sun"]
+    world = json.loads(_project(cli, lamp_blend, tmp_path, "world"))["coefficients"]
+    total = np.array(world) + sum(np.array(s["coefficients"]) for s in sources)
+    np.testing.assert_allclose(data["light"], total, atol=ROUNDING)
+    # the ball's centre is 0.5 above the origin; the lamp 3.5 above it and off by (1, 1)
+    lamp = next(s for s in sources if s["name"] == "Lamp")
+    assert 5.0 < lamp["angle_from_distant"] < 30.0
+    assert "warning" in lamp
+    # and the saved scene holds the same parts
+    check = ("import bpy, json; from shprt_addon.blender.ui import registration; registration.register(); "
+             f"bpy.ops.wm.open_mainfile(filepath={str(saved)!r}); s = bpy.context.scene.shprt; "
+             "print('SOURCES', json.dumps([[x.name, x.light_type, x.enabled, x.bands] for x in s.light_sources]))")
+    import subprocess
+    import sys
+    from conftest import REPO
+    printed = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, timeout=120,
+                             cwd=REPO).stdout
+    line = next(line for line in printed.splitlines() if line.startswith("SOURCES "))
+    assert json.loads(line[len("SOURCES "):]) == [["Lamp", "POINT", True, 3], ["Panel", "AREA", True, 3],
+                                                           ["Sun", "SUN", True, 3]]

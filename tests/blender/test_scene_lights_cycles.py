@@ -1,0 +1,86 @@
+"""Scene lights against Cycles: the units and shapes of every light type, held by Cycles' own bake.
+
+A small, smooth, unoccluded UV sphere at the origin (world black, no other object) is lit by
+one light alone; Cycles bakes DIFFUSE with only the DIRECT pass, E / pi per vertex
+(docs/INTERFACE.md). As a function of the vertex normal, E's projection on the first three
+bands is exactly A_l L_lm (Funk-Hecke): what shprt's 9 coefficients give, with no truncation
+to allow for. So Cycles' E / pi is fitted by least squares with 5 bands (so that bands 3 and 4
+do not leak into the first three) and its first 9 coefficients are compared with
+A_l L_lm / pi of shprt's projection of the same light, seen from the sphere's centre.
+
+The sphere's radius (5 mm) is 1/300 of the nearest light's distance: the light's direction
+and distance vary over it by less than 0.3%, far below the tolerance.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from bake_scenes import uv_sphere
+from light_scenes import LIGHT_CASES, add_light
+from validation_scenes import cycles_direct_diffuse, direct_diffuse_settings, vertex_normals
+from shprt_addon.blender.scene.light_sources import light_source
+from shprt_addon.core.lights.sources import project_light_source
+from shprt_addon.core.sh.basis import sh_basis
+from shprt_addon.core.sh.convolution import clamped_cosine_factors
+
+pytestmark = pytest.mark.blender
+
+#: Cycles samples per vertex: small lights are sampled nearly without noise; the 180-degree
+#: sun, the noisiest case, measured 0.1% at 64.
+SAMPLES = 64
+#: Largest difference of a fitted coefficient from shprt's, as a fraction of the DC term.
+#: Measured at most 0.5% over LIGHT_CASES (the fit's leak of bands >= 5 of E, which a
+#: 48 x 24 sphere's vertices do not integrate away, Cycles' lune loss on a tessellated
+#: sphere, and noise); every units factor in question (pi, 4, 4 pi, the soft falloff's
+#: d^2 + r^2, the spread's normalisation) is a 10% error or far more.
+FIT_TOLERANCE = 0.015
+#: A deliberately wrong light must miss FIT_TOLERANCE by this factor.
+DISCRIMINATION = 3.0
+#: The default run's cases; every case runs with -m slow.
+QUICK = ("sun delta", "point large near", "area disk spread 50")
+
+
+def fitted_and_ours(scene, case, change=None):
+    """(Cycles' fitted 9 coefficients of E / pi, shprt's A_l L_lm / pi), each (9, 3)."""
+    kind, location, rotation, settings = LIGHT_CASES[case]
+    ball = uv_sphere(scene, "ball", segments=48, rings=24, radius=0.005)
+    light = add_light(scene, kind, location=location, rotation=rotation, **settings)
+    direct_diffuse_settings(scene, SAMPLES)
+    e_over_pi = cycles_direct_diffuse(scene, ball)
+    normals = vertex_normals(ball.data)
+    weights = np.sqrt(np.clip(1.0 - normals[:, 2] ** 2, 1e-3, None))     # a UV sphere's rings: area ~ sin
+    fit, *_ = np.linalg.lstsq(sh_basis(normals, 5) * weights[:, None], e_over_pi * weights[:, None], rcond=None)
+    source = light_source(light)
+    if change:
+        change(source)
+    ours = clamped_cosine_factors(3)[:, None] * project_light_source(source, [0, 0, 0], 3) / math.pi
+    return fit[:9], ours
+
+
+def worst(fit, ours):
+    return float(np.max(np.abs(fit - ours)) / abs(ours[0, 0]))
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=() if c in QUICK else pytest.mark.slow)
+                                  for c in LIGHT_CASES])
+def test_light_matches_cycles(scene, case):
+    fit, ours = fitted_and_ours(scene, case)
+    assert worst(fit, ours) < FIT_TOLERANCE, (case, fit[:, 0], ours[:, 0])
+
+
+def test_the_comparison_can_fail(scene):
+    """The sphere falloff instead of the soft one (Blender's default) for a large, near point
+    light, or a spread left out, misses the tolerance by far."""
+    def sphere(source):
+        source.soft_falloff = False
+    fit, ours = fitted_and_ours(scene, "point large near", sphere)
+    assert worst(fit, ours) > DISCRIMINATION * FIT_TOLERANCE
+
+
+def test_leaving_out_the_spread_fails(scene):
+    def no_spread(source):
+        source.spread = math.pi
+    fit, ours = fitted_and_ours(scene, "area disk spread 50", no_spread)
+    assert worst(fit, ours) > DISCRIMINATION * FIT_TOLERANCE

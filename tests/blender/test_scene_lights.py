@@ -208,3 +208,26 @@ def test_bake_report_light_is_the_world_plus_its_light_sources(cli, lamp_blend, 
     line = next(line for line in printed.splitlines() if line.startswith("SOURCES "))
     assert json.loads(line[len("SOURCES "):]) == [["Lamp", "POINT", True, 3], ["Panel", "AREA", True, 3],
                                                            ["Sun", "SUN", True, 3]]
+
+
+def test_gltf_carries_the_total_and_each_source_in_its_frame(cli, lamp_blend, tmp_path):
+    """scenes[0].extras: shprt_light the total, shprt_light_sources the parts (all enabled, factor 1),
+    both turned into glTF's frame (Y up) by the same SH rotation as the total."""
+    from gltf_files import Glb
+    from shprt_addon.core.sh.rotation import sh_rotation_matrix
+    glb_path = tmp_path / "lamps.glb"
+    run = cli("bake", lamp_blend, "--objects", "ball", "--rays", "16", "--gltf", glb_path,
+              "--report", tmp_path / "r.json")
+    assert run.returncode == 0, run.stderr
+    glb = Glb(glb_path)
+    extras = glb.json["scenes"][0]["extras"]
+    sources = extras["shprt_light_sources"]
+    assert [(s["name"], s["type"], s["enabled"], s["factor"]) for s in sources] == \
+        [("Lamp", "POINT", True, 1.0), ("Panel", "AREA", True, 1.0), ("Sun", "SUN", True, 1.0)]
+    report = json.loads((tmp_path / "r.json").read_text())
+    to_gltf = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    total = sh_rotation_matrix(to_gltf, 3) @ np.array(report["light"])       # the world + the three
+    np.testing.assert_allclose(glb.scene_light(), total, rtol=1e-5, atol=1e-6 * abs(total[0, 0]))
+    for source, blender in zip(sources, report["light_sources"]):
+        turned = sh_rotation_matrix(to_gltf, 3) @ np.array(blender["coefficients"])
+        np.testing.assert_allclose(source["coefficients"], turned, rtol=1e-5, atol=1e-6 * abs(turned[0, 0]))

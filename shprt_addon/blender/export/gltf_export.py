@@ -43,6 +43,7 @@ from ...core.sh.rotation import sh_rotation_matrix
 from ...core.bake.transfer import AO_NORMALISER
 from ..scene.attributes import METADATA_KEY, read_transfer, transfer_attribute_names
 from ..scene.light_store import light_rows, stored_light
+from .gltf_light_sources import gltf_light_sources
 from ..scene.staleness import stale_reason
 
 HELPER_PREFIX = "_SHPRT_"
@@ -260,6 +261,7 @@ class glTF2ExportUserExtension:
     def __init__(self):
         self.extras_by_mesh = {}
         self.light = None
+        self.light_sources = []
         self.ao_colour = True
         #: Exporter settings this export changed: {key: the user's value}, put back after the export.
         self.changed_settings = {}
@@ -306,6 +308,7 @@ class glTF2ExportUserExtension:
             from .gltf_import import recorded_light
             # A light imported from a shprt file and not changed since is written as the file had it.
             self.light = recorded_light(scene, light) or gltf_frame_light(light).tolist()
+            self.light_sources = gltf_light_sources(scene, BLENDER_TO_GLTF)   # the parts, glTF's frame
         for mesh_name, extras in self.extras_by_mesh.items():
             _last_summary.append(export_summary(mesh_name, extras))
 
@@ -353,6 +356,8 @@ class glTF2ExportUserExtension:
     def gather_scene_hook(self, gltf_scene, blender_scene, export_settings):
         if self.light is not None:
             gltf_scene.extras = dict(gltf_scene.extras or {}, shprt_light=self.light)
+            if self.light_sources:
+                gltf_scene.extras["shprt_light_sources"] = self.light_sources
 
     def gather_gltf_extensions_hook(self, gltf, export_settings):
         # Everything is gathered and the buffer built: the file has not been written yet.

@@ -77,6 +77,26 @@ def test_each_type_matches_the_midpoint_reference(name):
     np.testing.assert_allclose(fast, slow, rtol=0, atol=MIDPOINT_TOLERANCE * abs(fast[0]))
 
 
+#: How far from converged the fast quadratures may be, as a fraction of the DC: a spot's hard
+#: edge across the light is the worst case (measured 1.2e-5 at 256 azimuths against 4096);
+#: the area quadrature measured 5e-11 against four times its nodes.
+CONVERGED = 5e-5
+
+
+@pytest.mark.parametrize("name", [n for n in CASES if n.startswith(("spot", "area"))])
+def test_fast_quadratures_have_converged(name, monkeypatch):
+    from shprt_addon.core.lights import area_quadrature, caps
+    source = CASES[name][0]
+    fast = project_light_source(source, CENTRE, 5)[:, 0]
+    monkeypatch.setattr(caps, "PHI_NODES", 4096)
+    monkeypatch.setattr(caps, "THETA_NODES", 48)
+    monkeypatch.setattr(area_quadrature, "PSI_NODES", 64)
+    monkeypatch.setattr(area_quadrature, "PHI_NODES_PER_PANEL", 16)
+    monkeypatch.setattr(area_quadrature, "MAX_PANEL", area_quadrature.MAX_PANEL / 4)
+    fine = project_light_source(source, CENTRE, 5)[:, 0]
+    np.testing.assert_allclose(fast, fine, rtol=0, atol=CONVERGED * abs(fine[0]))
+
+
 def test_cap_zonal_matches_its_closed_form_and_the_rotation_module():
     for half in (0.05, 0.4, 1.0, math.pi / 2, 2.5, math.pi):
         np.testing.assert_allclose(cap_zonal(half, 5), cap_zonal_closed_form(half, 5), atol=ROUNDING)

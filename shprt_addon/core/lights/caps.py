@@ -27,7 +27,8 @@ from ..sh.legendre import sh_normalisation
 THETA_NODES = 24
 #: Uniform azimuth nodes around a weighted cap's axis (periodic: the trapezoid rule converges
 #: fast for smooth integrands; a spot edge that cuts the cap leaves an algebraic error,
-#: measured below 1e-6 of the cap's integral in tests/core/test_scene_lights.py).
+#: measured against 4096 azimuths at 1e-7 of the DC for a blended edge and 1.2e-5 for a hard
+#: one: tests/core/test_scene_lights.py::test_fast_quadratures_have_converged).
 PHI_NODES = 256
 
 

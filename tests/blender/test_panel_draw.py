@@ -41,6 +41,11 @@ class RecordingLayout:
     def label(self, text="", **kwargs):
         self.labels.append(text)
 
+    def template_list(self, list_type, list_id, data, prop, active_data, active_prop, **kwargs):
+        assert hasattr(bpy.types, list_type), f"the panel shows a missing UIList {list_type!r}"
+        assert hasattr(data, prop) and hasattr(active_data, active_prop)
+        self.props.append(prop)
+
     def separator(self, **kwargs):
         pass
 

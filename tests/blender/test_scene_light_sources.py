@@ -231,3 +231,39 @@ def test_gltf_carries_the_total_and_each_source_in_its_frame(cli, lamp_blend, tm
     for source, blender in zip(sources, report["light_sources"]):
         turned = sh_rotation_matrix(to_gltf, 3) @ np.array(blender["coefficients"])
         np.testing.assert_allclose(source["coefficients"], turned, rtol=1e-5, atol=1e-6 * abs(turned[0, 0]))
+
+
+def test_project_lights_operator_stores_the_sources_and_the_panel_lists_them(scene):
+    from test_panel_draw import RecordingLayout, StandInPanel
+    from shprt_addon.blender.ui.light_source_list import SHPRT_UL_light_sources
+    ball = uv_sphere(scene, "ball", radius=0.5, location=(0, 0, 0))
+    add_light(scene, 'SUN', "Sun", energy=2.0)
+    add_light(scene, 'POINT', "Near", location=(0, 0, 1.5), energy=100.0, shadow_soft_size=0.1)
+    store_light(scene, np.full((9, 3), 0.1), "a world")
+    assert bpy.ops.shprt.project_lights() == {'FINISHED'}
+    parts = stored_light_sources(scene)
+    assert [(p["name"], p["type"]) for p in parts] == [("Near", "POINT"), ("Sun", "SUN")]
+    expected = [project_light_source(light_source(scene.objects[name]), [0, 0, 0], 3) for name in ("Near", "Sun")]
+    for part, coefficients in zip(parts, expected):
+        np.testing.assert_allclose(part["coefficients"], coefficients, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(stored_light(scene), 0.1 + sum(expected), rtol=1e-6, atol=1e-6)
+    near = scene.shprt.light_sources["Near"]
+    assert near.angle_from_distant > 10.0            # 1.5 above a ball of radius 0.5
+    layout = RecordingLayout()
+    StandInPanel(layout).draw(bpy.context)
+    assert "light_sources" in layout.props and "shprt.project_lights" in layout.operators
+    assert any("Near" in label for label in layout.labels)      # the warning names it
+    row = RecordingLayout()
+    SHPRT_UL_light_sources.draw_item(None, bpy.context, row, scene.shprt, near, 0, scene.shprt,
+                                     "light_sources_index")
+    assert row.props == ["enabled", "factor"] and row.labels == ["Near"]
+    del ball
+
+
+def test_project_lights_operator_refuses_a_light_at_the_centre(scene):
+    uv_sphere(scene, "ball", radius=0.5, location=(0, 0, 0))
+    add_light(scene, 'POINT', "Inside", location=(0, 0, 0), shadow_soft_size=0.0)
+    bpy.context.view_layer.update()
+    with pytest.raises(RuntimeError, match="light 'Inside': a point light of radius 0 at the centre"):
+        bpy.ops.shprt.project_lights()
+    assert len(scene.shprt.light_sources) == 0

@@ -164,6 +164,13 @@ def test_point_of_radius_zero_is_a_delta_of_intensity_p_over_4pi():
 def test_point_of_radius_zero_at_the_centre_is_refused():
     with pytest.raises(ValueError, match="radius 0 at the centre"):
         project_light_source(light("POINT", position=CENTRE), CENTRE, 3)
+    # within rounding of the centre of a 2 m group: refused too, not a 1e18 delta
+    with pytest.raises(ValueError, match="radius 0 at the centre"):
+        project_light_source(light("POINT", position=CENTRE + [1e-9, 0, 0]), CENTRE, 3, group_size=2.0)
+    with pytest.raises(ValueError, match="size 0 at the centre"):
+        project_light_source(light("AREA", position=CENTRE + [0, 0, 1e-9], size=0.0), CENTRE, 3, group_size=2.0)
+    assert np.all(np.isfinite(project_light_source(light("POINT", position=CENTRE + [1e-3, 0, 0]), CENTRE, 3,
+                                                   group_size=2.0)))
 
 
 def test_centre_inside_a_sphere_light_is_uniform():

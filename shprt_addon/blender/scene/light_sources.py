@@ -129,11 +129,13 @@ def project_lights(lights, centre, bands, points=None):
     """Project each LightSource from ``centre``; a list of dicts, one per light:
 
     name, type, coefficients (bands**2, 3) float64, angle_from_distant (degrees), warning
-    (a sentence, or '' when the light is near enough to distant), notes."""
+    (a sentence, or '' when the light is near enough to distant), notes. ``points`` (n, 3),
+    the baked vertices, also give the group's size (core: AT_CENTRE_FRACTION)."""
     points = np.zeros((0, 3)) if points is None else points
+    size = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) if len(points) else 0.0
     out = []
     for light in lights:
-        coefficients = project_light_source(light, centre, bands)
+        coefficients = project_light_source(light, centre, bands, size)
         if not np.all(np.isfinite(coefficients)):
             raise ValueError(f"light '{light.name}': its projection is not finite")
         angle = angle_from_distant(light, centre, points)

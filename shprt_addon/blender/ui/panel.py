@@ -3,6 +3,7 @@
 import bpy
 
 from ..scene.attributes import METADATA_KEY
+from .light_source_list import draw_light_sources
 
 
 def bake_status(obj):
@@ -57,6 +58,7 @@ class SHPRT_PT_main(bpy.types.Panel):
             col.label(text=f"{settings.light_bands} bands: {settings.light_origin}")
             if settings.light_min_irradiance < 0:
                 col.label(text=f"Rings: irradiance down to {settings.light_min_irradiance:.3g}", icon='ERROR')
+        draw_light_sources(box, settings)           # scene lights: list, toggles, factors
 
         box = layout.box()
         box.label(text="Bake", icon='RENDER_STILL')

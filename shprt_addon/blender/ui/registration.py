@@ -4,9 +4,9 @@
 import bpy
 
 from ..preview import live as preview_live
-from . import operators, panel, properties
+from . import light_source_list, operators, panel, properties
 
-classes = properties.classes + operators.classes + panel.classes
+classes = properties.classes + operators.classes + light_source_list.classes + panel.classes
 
 CLI_COMMAND = "shprt"
 

@@ -26,6 +26,10 @@ from .cycles_units import (AREA_SHAPES, LIGHT_TYPES, area_of_emitter, area_radia
 #: largest error that 9 coefficients already make for a small light (its clamped cosine's
 #: truncation), so above it the centre's approximation is the larger error.
 DISTANT_WARNING_DEGREES = 10.0
+#: A light of no size closer to the centre than this fraction of the group's size is "at the
+#: centre": its direction is then rounding noise (a float32 bounding box is off by ~1e-7 of
+#: its size) and its 1/d^2 would be enormous, so it is refused rather than guessed.
+AT_CENTRE_FRACTION = 1e-6
 
 
 @dataclass
@@ -80,20 +84,24 @@ class LightSource:
         return v / n
 
 
-def project_light_source(light, centre, bands):
-    """(bands**2, 3) float64 SH light of ``light`` seen from ``centre`` (3,)."""
+def project_light_source(light, centre, bands, group_size=0.0):
+    """(bands**2, 3) float64 SH light of ``light`` seen from ``centre`` (3,).
+
+    group_size : the size (m) of what the light shines on (the baked group's bounds
+    diagonal); a light of no size within AT_CENTRE_FRACTION of it from the centre is refused."""
     bands = check_bands(bands)
-    return np.outer(_unit_projection(light, np.asarray(centre, dtype=np.float64).reshape(3), bands),
+    near = AT_CENTRE_FRACTION * float(group_size)
+    return np.outer(_unit_projection(light, np.asarray(centre, dtype=np.float64).reshape(3), bands, near),
                     light.strength)
 
 
-def _unit_projection(light, centre, bands):
+def _unit_projection(light, centre, bands, near):
     """(bands**2,) float64: the projection per unit strength (one colour channel)."""
     if light.type == "SUN":
         return _sun(light, bands)
     if light.type in ("POINT", "SPOT"):
-        return _point_or_spot(light, centre, bands)
-    return _area(light, centre, bands)
+        return _point_or_spot(light, centre, bands, near)
+    return _area(light, centre, bands, near)
 
 
 def _sun(light, bands):
@@ -104,7 +112,7 @@ def _sun(light, bands):
     return sun_cap_radiance(half, light.normalize) * zonal_towards(cap_zonal(half, bands), towards)
 
 
-def _point_or_spot(light, centre, bands):
+def _point_or_spot(light, centre, bands, near=0.0):
     offset = light.position - centre
     d = float(np.linalg.norm(offset))
     r = light.radius
@@ -116,7 +124,7 @@ def _point_or_spot(light, centre, bands):
         return spot_attenuation(dirs @ axis, light.spot_size, light.spot_blend)
 
     if r == 0.0:
-        if d == 0.0:
+        if d <= near:
             raise ValueError(f"light '{light.name}': a point light of radius 0 at the centre itself has no "
                              f"direction; move it off the centre or give it a radius")
         w = offset / d
@@ -143,7 +151,7 @@ def area_sides(light):
             light.shape in ("DISK", "ELLIPSE"))
 
 
-def _area(light, centre, bands):
+def _area(light, centre, bands, near=0.0):
     len_u, len_v, ellipse = area_sides(light)
     normal = -light.axis(2)            # an area light emits from its -Z face
     axis_u, axis_v = light.axis(0), light.axis(1)
@@ -153,7 +161,7 @@ def _area(light, centre, bands):
         # Cycles takes a light of no area as a point whose intensity is P cos(a) / pi.
         offset = origin - centre
         d = float(np.linalg.norm(offset))
-        if d == 0.0:
+        if d <= near:
             raise ValueError(f"light '{light.name}': an area light of size 0 at the centre itself has no direction")
         cos_a = float(-(offset / d) @ normal)
         if cos_a <= 0.0:

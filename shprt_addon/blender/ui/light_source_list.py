@@ -1,0 +1,69 @@
+"""The panel's scene lights: a list of the stored sources (toggle, factor, how far from distant),
+and the operator that projects the scene's lights into them."""
+
+import bpy
+
+from ...core.lights.sources import DISTANT_WARNING_DEGREES
+
+TYPE_ICONS = {"SUN": 'LIGHT_SUN', "POINT": 'LIGHT_POINT', "SPOT": 'LIGHT_SPOT', "AREA": 'LIGHT_AREA'}
+
+
+class SHPRT_UL_light_sources(bpy.types.UIList):
+    """One row per stored scene light: on/off, name, strength factor"""
+
+    bl_idname = "SHPRT_UL_light_sources"
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0, flt_flag=0):
+        row = layout.row(align=True)
+        row.prop(item, "enabled", text="")
+        far = item.angle_from_distant > DISTANT_WARNING_DEGREES
+        row.label(text=item.name, icon='ERROR' if far else TYPE_ICONS.get(item.light_type, 'LIGHT'))
+        row.prop(item, "factor", text="")
+
+
+class SHPRT_OT_project_lights(bpy.types.Operator):
+    """Project the scene's lights that render into SH light sources, seen from the centre of the selected
+    meshes' bounds (every visible mesh when none is selected), and add them to the stored light"""
+
+    bl_idname = "shprt.project_lights"
+    bl_label = "Project Lights"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    def execute(self, context):
+        from ..scene.light_sources import group_bounds_centre, group_points, project_lights, scene_lights
+        from ..scene.light_store import store_light_sources, stored_light
+        scene = context.scene
+        objects = [o for o in context.selected_objects if o.type == 'MESH'] or \
+            [o for o in scene.objects if o.type == 'MESH' and o.visible_get()]
+        try:
+            projected = project_lights(scene_lights(scene), group_bounds_centre(objects), scene.shprt.bands,
+                                       group_points(objects))
+            store_light_sources(scene, projected)
+        except ValueError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        light = stored_light(scene)
+        if light is not None:
+            from ..preview.material import update_preview_light
+            update_preview_light(light)
+        for p in projected:
+            for note in p["notes"] + ([p["warning"]] if p["warning"] else []):
+                self.report({'WARNING'}, note)
+        self.report({'INFO'}, f"projected {len(projected)} light(s) to {scene.shprt.bands} bands")
+        return {'FINISHED'}
+
+
+def draw_light_sources(layout, settings):
+    """The sources list under the panel's Light box (nothing but the button when none is stored)."""
+    layout.operator("shprt.project_lights", icon='LIGHT')
+    if len(settings.light_sources) == 0:
+        return
+    layout.template_list("SHPRT_UL_light_sources", "", settings, "light_sources", settings,
+                         "light_sources_index", rows=3)
+    far = [s.name for s in settings.light_sources if s.angle_from_distant > DISTANT_WARNING_DEGREES]
+    if far:
+        layout.label(text=f"Near the baked objects (> {DISTANT_WARNING_DEGREES:g} degrees): {', '.join(far)}",
+                     icon='ERROR')
+
+
+classes = (SHPRT_UL_light_sources, SHPRT_OT_project_lights)

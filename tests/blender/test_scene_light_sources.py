@@ -267,3 +267,40 @@ def test_project_lights_operator_refuses_a_light_at_the_centre(scene):
     with pytest.raises(RuntimeError, match="light 'Inside': a point light of radius 0 at the centre"):
         bpy.ops.shprt.project_lights()
     assert len(scene.shprt.light_sources) == 0
+
+
+def test_a_moved_light_is_projected_again_alone(scene):
+    """Moving, turning or changing a stored light re-projects that light from the stored centre;
+    the other sources and the world stay as they were, the total is their sum."""
+    from shprt_addon.blender.preview.live_lights import refresh_light_sources
+    uv_sphere(scene, "ball", radius=0.5, location=(0, 0, 0))
+    sun = add_light(scene, 'SUN', "Sun", energy=2.0)
+    lamp = add_light(scene, 'POINT', "Lamp", location=(0, 0, 5), energy=100.0, shadow_soft_size=0.1)
+    store_light(scene, np.full((9, 3), 0.1), "a world")
+    assert bpy.ops.shprt.project_lights() == {'FINISHED'}
+    sun_before = stored_light_sources(scene)[1]["coefficients"]
+    lamp.location = (3, 0, 4)
+    lamp.data.energy = 50.0
+    bpy.context.view_layer.update()          # the depsgraph handler (live light) sees the move
+    assert refresh_light_sources(scene, {"Lamp"}) == ["Lamp"]      # (and calling it again is the same)
+    fresh = project_light_source(light_source(lamp), [0, 0, 0], 3)
+    parts = {p["name"]: p["coefficients"] for p in stored_light_sources(scene)}
+    np.testing.assert_allclose(parts["Lamp"], fresh, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(parts["Sun"], sun_before, atol=0)
+    np.testing.assert_allclose(stored_light(scene), 0.1 + parts["Lamp"] + parts["Sun"], rtol=1e-6, atol=1e-6)
+    assert refresh_light_sources(scene, {"not stored", sun.name}) == ["Sun"]
+
+
+def test_the_depsgraph_handler_reprojects_a_moved_light(scene):
+    from shprt_addon.blender.preview.live import on_depsgraph_update
+    uv_sphere(scene, "ball", radius=0.5, location=(0, 0, 0))
+    lamp = add_light(scene, 'POINT', "Lamp", location=(0, 0, 5), energy=100.0)
+    assert bpy.ops.shprt.project_lights() == {'FINISHED'}
+    before = stored_light(scene).copy()
+    lamp.location = (0, 3, 4)
+    bpy.context.view_layer.update()
+    if on_depsgraph_update not in bpy.app.handlers.depsgraph_update_post:
+        pytest.skip("the live handler is not registered in this session")
+    fresh = project_light_source(light_source(lamp), [0, 0, 0], 3)
+    np.testing.assert_allclose(stored_light(scene), fresh, rtol=1e-6, atol=1e-8)
+    assert not np.allclose(before, fresh)

@@ -22,7 +22,8 @@ from bpy.app.handlers import persistent
 
 from ...core.sh.convolution import apply_window, irradiance_range
 from ..scene.light_projection import WINDOW_NAMES
-from ..scene.light_store import store_light
+from ..scene.light_store import store_light, stored_light
+from .live_lights import changed_light_names, refresh_light_sources
 from ..scene.world_reader import project_world
 
 _stale_cache = {}
@@ -63,7 +64,7 @@ def refresh_light(scene):
         return False
     store_light(scene, light, scene.shprt.light_origin or f"world '{scene.world.name}'",
                 irradiance_range(light)["min_luminance"])
-    update_preview_light(light)
+    update_preview_light(stored_light(scene))          # the total: the world and the scene lights
     return True
 
 
@@ -116,6 +117,8 @@ def on_depsgraph_update(scene, depsgraph):
                 _texture_cache.clear()
             elif trees and changes_the_world(update, world, trees):
                 world_changed = True
+        if scene.shprt.live_light and len(scene.shprt.light_sources):
+            refresh_light_sources(scene, changed_light_names(depsgraph, scene))   # moved lights alone
         if world_changed:
             try:
                 refresh_light(scene)

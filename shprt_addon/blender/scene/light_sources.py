@@ -132,7 +132,8 @@ def project_lights(lights, centre, bands, points=None):
     (a sentence, or '' when the light is near enough to distant), notes. ``points`` (n, 3),
     the baked vertices, also give the group's size (core: AT_CENTRE_FRACTION)."""
     points = np.zeros((0, 3)) if points is None else points
-    size = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) if len(points) else 0.0
+    low, high = (points.min(axis=0), points.max(axis=0)) if len(points) else (np.zeros(3), np.zeros(3))
+    size = float(np.linalg.norm(high - low))
     out = []
     for light in lights:
         coefficients = project_light_source(light, centre, bands, size)
@@ -145,8 +146,16 @@ def project_lights(lights, centre, bands, points=None):
                        f"{angle:.1f} degrees over them (more than {DISTANT_WARNING_DEGREES:g}); "
                        f"PRT takes it as distant, seen from the group's centre")
         out.append({"name": light.name, "type": light.type, "coefficients": coefficients,
-                    "angle_from_distant": angle, "warning": warning, "notes": list(light.notes)})
+                    "angle_from_distant": angle, "warning": warning, "notes": list(light.notes),
+                    "centre": np.asarray(centre, dtype=np.float64), "bounds": (low, high)})
     return out
+
+
+def bounds_corners(low, high):
+    """(8, 3) float64 corners of the box low..high."""
+    low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+    return np.array([[(low, high)[i][0], (low, high)[j][1], (low, high)[k][2]]
+                     for i in (0, 1) for j in (0, 1) for k in (0, 1)])
 
 
 def sources_report(projected):

@@ -55,7 +55,18 @@ def store_light_sources(scene, projected):
         item.bands = bands
         item.coefficients = rows
         item.angle_from_distant = float(p.get("angle_from_distant", 0.0))
+        if "centre" in p:                  # for re-projecting this light alone when it moves
+            item.centre = tuple(float(v) for v in p["centre"])
+            item.bounds_min, item.bounds_max = (tuple(float(v) for v in b) for b in p["bounds"])
         item["enabled"], item["factor"] = kept.get(p["name"], (True, 1.0))   # no update: one re-sum below
+    resum_light(scene)
+
+
+def replace_source_coefficients(scene, name, coefficients, angle_from_distant):
+    """Write one stored source's new (bands**2, 3) coefficients (a light that moved) and re-sum."""
+    item = scene.shprt.light_sources[name]
+    item.bands, item.coefficients = _padded(coefficients, scene.name, f"light '{name}'")
+    item.angle_from_distant = float(angle_from_distant)
     resum_light(scene)
 
 

@@ -29,6 +29,11 @@ class SHPRT_PG_light_source(bpy.types.PropertyGroup):
     coefficients: bpy.props.FloatVectorProperty(
         name="Coefficients", description="SH light coefficients (rows k = l(l+1)+m, RGB), Blender frame",
         size=(LIGHT_ROWS, 3), default=[(0.0, 0.0, 0.0)] * LIGHT_ROWS)
+    centre: bpy.props.FloatVectorProperty(
+        name="Centre", description="Where the light was projected from (the baked group's bounds centre)",
+        size=3, default=(0.0, 0.0, 0.0))
+    bounds_min: bpy.props.FloatVectorProperty(name="Group Bounds Min", size=3, default=(0.0, 0.0, 0.0))
+    bounds_max: bpy.props.FloatVectorProperty(name="Group Bounds Max", size=3, default=(0.0, 0.0, 0.0))
     angle_from_distant: bpy.props.FloatProperty(
         name="Angle From Distant", description="Largest angle (degrees) between the light's direction seen "
         "from the group's centre and from a baked vertex", default=0.0)

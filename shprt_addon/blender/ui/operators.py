@@ -28,7 +28,8 @@ class SHPRT_OT_project_world(bpy.types.Operator):
         low = report["windowed_irradiance_range"]["min_luminance"]
         store_light(scene, windowed, light.origin, low)
         from ..preview.material import update_preview_light
-        update_preview_light(windowed)
+        from ..scene.light_store import stored_light
+        update_preview_light(stored_light(scene))      # the total: the world and the scene lights
         for note in light.notes:
             self.report({'WARNING'}, note)
         if low < 0:

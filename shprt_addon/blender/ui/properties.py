@@ -120,7 +120,8 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
     live_light: bpy.props.BoolProperty(
         name="Live Light",
         description="Project the world again when it changes or rotates (direct worlds only; sky textures "
-                    "and other rendered worlds need Project World)",
+                    "and other rendered worlds need Project World), and a stored scene light when it moves, "
+                    "turns or changes (that light alone)",
         default=True)
     assign_preview: bpy.props.BoolProperty(
         name="Preview After Bake",

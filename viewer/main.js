@@ -1,6 +1,7 @@
 // The viewer page: load ?file= (a glb exported by the shprt add-on), shade its baked meshes
 // with PRT (E = sum_k L_k t_k, colour = E / pi * 0.8), rotate the light by SH rotation,
-// switch between the decoded packed codes and the float transfer, orbit the camera.
+// switch between the decoded packed codes and the float transfer, turn the file's scene lights
+// (scenes[0].extras.shprt_light_sources) on and off, orbit the camera.
 //
 // URL parameters: file=URL (the glb), light=URL (a light JSON as project-env --json writes it,
 // replacing the file's light), mode=decoded|float|difference|ao, variant=float|int,
@@ -30,7 +31,8 @@ const scene = new THREE.Scene();
 const camera = new THREE.PerspectiveCamera(40, 1, 0.05, 1000);
 const controls = new OrbitControls(camera, canvas);
 const shared = P.sharedUniforms();
-const state = { info: null, gltf: null, variant: 'float', baseLight: null, notices: [], fileCamera: null, error: '' };
+const state = { info: null, gltf: null, variant: 'float', baseLight: null, sources: [], sourceOn: [], notices: [],
+  fileCamera: null, error: '' };
 window.shprtViewer = { state, renderer, scene, camera, S, P };
 
 function render() {
@@ -71,8 +73,26 @@ function applyLight() {
   const tilt = THREE.MathUtils.degToRad(Number($('tilt').value));
   $('azimuth-value').textContent = $('azimuth').value;
   $('tilt-value').textContent = $('tilt').value;
-  P.setLight(shared, S.rotateLight(state.baseLight, S.lightRotation(azimuth, tilt)));
+  const light = state.sources.length ? S.lightWithSources(state.baseLight, state.sources, state.sourceOn) : state.baseLight;
+  P.setLight(shared, S.rotateLight(light, S.lightRotation(azimuth, tilt)));
   requestRender();
+}
+
+// One checkbox per scene light of the file (scenes[0].extras.shprt_light_sources): turning one
+// off takes it out of the light (the file's total minus it), as the add-on's panel toggle does.
+function buildSourceToggles() {
+  const box = $('sources');
+  box.innerHTML = '';
+  box.hidden = state.sources.length === 0;
+  state.sources.forEach((source, i) => {
+    const label = document.createElement('label');
+    const input = document.createElement('input');
+    input.type = 'checkbox';
+    input.checked = state.sourceOn[i];
+    input.addEventListener('change', () => { state.sourceOn[i] = input.checked; applyLight(); });
+    label.append(input, ` ${source.name} (${source.type.toLowerCase()}${source.factor !== 1 ? `, x${source.factor}` : ''})`);
+    box.appendChild(label);
+  });
 }
 
 function frameAll() {
@@ -148,6 +168,11 @@ async function open(source, label) {
   const info = P.inspect(gltf, override);
   state.info = info;
   state.baseLight = info.light;
+  const lights = override || !info.json ? { sources: [], notices: [] } : S.sceneLightSources(info.json);
+  state.sources = lights.sources;
+  state.sourceOn = lights.sources.map(s => s.enabled);
+  info.notices.push(...lights.notices);
+  buildSourceToggles();
   scene.add(gltf.scene);
   if (info.meshes.some(m => m.problem)) scene.add(P.plainLights());
   state.fileCamera = null;

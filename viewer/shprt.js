@@ -83,6 +83,36 @@ export function lightRows(rows, where) {
 }
 
 /**
+ * The file's scene lights, scenes[0].extras.shprt_light_sources (glTF frame): {sources: a list of
+ * {name, type, enabled, factor, light (9 rows)}, notices}. An entry that is not bands^2 rows of
+ * [r, g, b] is left out, with a notice naming it.
+ */
+export function sceneLightSources(json) {
+  const scene = (json.scenes || [])[json.scene || 0] || (json.scenes || [])[0];
+  const list = scene && scene.extras && scene.extras.shprt_light_sources;
+  const sources = [], notices = [];
+  if (list === undefined) return { sources, notices };
+  if (!Array.isArray(list)) return { sources, notices: ['scenes[0].extras.shprt_light_sources is not a list'] };
+  list.forEach((entry, i) => {
+    const name = entry && typeof entry.name === 'string' ? entry.name : `source ${i}`;
+    const read = lightRows(entry && entry.coefficients, `light source '${name}'`);
+    if (!read.light) { notices.push(read.notice); return; }
+    const factor = Number.isFinite(entry.factor) ? entry.factor : 1;
+    sources.push({ name, type: String(entry.type || ''), enabled: entry.enabled !== false, factor, light: read.light });
+  });
+  return { sources, notices };
+}
+
+/**
+ * The light with the scene lights on or off as asked: the file's total (which holds each source
+ * as the file had it: enabled x factor) minus those, plus on[i] x factor of each. 9 rows.
+ */
+export function lightWithSources(total, sources, on) {
+  return total.map((row, k) => row.map((value, c) => sources.reduce(
+    (sum, s, i) => sum + ((on[i] ? 1 : 0) - (s.enabled ? 1 : 0)) * s.factor * s.light[k][c], value)));
+}
+
+/**
  * A light file as `project-env --json` writes it ({frame, bands, coefficients}) in glTF's frame:
  * {light, bands, notice}. frame 'blender' (project-env's) is turned by the SH rotation of
  * glTF's Y-up axes, as the exporter does; 'gltf' is used as it is.

@@ -157,3 +157,24 @@ def test_extras_checks(node, tmp_path):
     auto = answer["extras_layouts"][0]
     assert auto["table"] == [k % 2 == 1 for k in range(9)] and auto["mismatch"] == ""
     assert len(auto["uniforms"]["shprt_levels"]) == sum(2 ** b for k, b in enumerate(METHOD_BITS["M2"]) if k % 2)
+
+
+def test_scene_light_toggles(node, tmp_path):
+    """The viewer's per-source toggles: the file's total (world + enabled sources x factor) minus
+    what a switched-off source gave, plus a switched-on one; a broken entry is left out, named."""
+    rng = np.random.default_rng(5)
+    world, a, b = (rng.normal(size=(9, 3)) for _ in range(3))
+    total = world + 2.0 * a                     # a enabled with factor 2, b disabled in the file
+    json_doc = {"scenes": [{"extras": {"shprt_light": total.tolist(), "shprt_light_sources": [
+        {"name": "A", "type": "AREA", "enabled": True, "factor": 2.0, "coefficients": a.tolist()},
+        {"name": "B", "type": "SUN", "enabled": False, "factor": 1.0, "coefficients": b.tolist()},
+        {"name": "bad", "type": "SUN", "coefficients": [[1, 2]]}]}}]}
+    answer = run(node, tmp_path, {"light_sources": [{"json": json_doc, "on": [True, False]},
+                                                    {"json": json_doc, "on": [False, True]},
+                                                    {"json": {"scenes": [{}]}, "on": []}]})
+    as_file, swapped, none = answer["light_sources"]
+    assert [s["name"] for s in as_file["sources"]] == ["A", "B"]
+    assert len(as_file["notices"]) == 1 and "'bad'" in as_file["notices"][0]
+    np.testing.assert_allclose(np.array(as_file["light"]), total, atol=1e-12)
+    np.testing.assert_allclose(np.array(swapped["light"]), world + b, atol=1e-12)
+    assert none["sources"] == [] and none["notices"] == []

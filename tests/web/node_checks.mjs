@@ -1,7 +1,8 @@
 // node node_checks.mjs REQUEST.json: viewer/shprt.js's pure functions (no browser, no three.js)
 // on the tests' inputs, one JSON answer on stdout (tests/core/test_viewer_js.py).
 // REQUEST: {rotations: [3x3...], lights: [{light, rotation}], layouts: [{name, bits, kinds, variant}],
-//           shipped: {NAME: text}, extras: [extras...], light_files: [{...}]}
+//           shipped: {NAME: text}, extras: [extras...], light_files: [{...}],
+//           light_sources: [{json: a glTF json, on: [bool per source]}]}
 import { readFileSync } from 'node:fs';
 import * as S from '../../viewer/shprt.js';
 
@@ -23,4 +24,9 @@ out.extras_layouts = (request.extras_layouts || []).map(e => {
   return { bits: layout.bits, table: layout.table, mismatch: S.layoutMismatch(layout, e), uniforms: S.uniformValues(layout, e) };
 });
 out.light_files = (request.light_files || []).map(d => S.lightFromJson(d));
+out.light_sources = (request.light_sources || []).map(({ json, on }) => {
+  const read = S.sceneLightSources(json);
+  const total = S.sceneLight(json).light;
+  return { ...read, light: total && on ? S.lightWithSources(total, read.sources, on) : null };
+});
 process.stdout.write(JSON.stringify(out));

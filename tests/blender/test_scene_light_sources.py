@@ -125,9 +125,8 @@ def test_group_bounds_centre(scene):
 
 # --------------------------------------------------------------------------- the command line
 
-@pytest.fixture(scope="module")
-def lamp_blend(tmp_path_factory):
-    """A sphere and a plane under a grey world, a sun, a point light and an area light."""
+def build_lamp_blend(path):
+    """A sphere and a plane under a grey world, a sun, a point light and an area light, saved to ``path``."""
     from bake_scenes import grid, reset_blender
     scene = reset_blender()
     uv_sphere(scene, "ball", radius=0.5, location=(0, 0, 0.5))
@@ -136,7 +135,12 @@ def lamp_blend(tmp_path_factory):
     add_light(scene, 'SUN', "Sun", rotation=(0.5, 0.2, 0), energy=2.0, angle=0.1)
     add_light(scene, 'POINT', "Lamp", location=(1, 1, 4), energy=500.0, shadow_soft_size=0.2)
     add_light(scene, 'AREA', "Panel", location=(0, -1, 5), energy=300.0, size=2.0)
-    return save_blend(tmp_path_factory.mktemp("lights") / "lamps.blend")
+    return save_blend(path)
+
+
+@pytest.fixture(scope="module")
+def lamp_blend(tmp_path_factory):
+    return build_lamp_blend(tmp_path_factory.mktemp("lights") / "lamps.blend")
 
 
 def test_project_env_json_has_the_sources_and_their_total(cli, lamp_blend, tmp_path):

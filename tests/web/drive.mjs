@@ -42,7 +42,8 @@ for (const task of job.tasks) {
         null, { timeout: 60000 });
       await settled();
       // The panel used as a user would: {select: CSS, value} picks an option, {slide: CSS, value} moves a
-      // range, {hide_panel: true} then hides the panel (as ui=0 does) for the screenshot.
+      // range, {click: CSS} clicks (a checkbox), {hide_panel: true} then hides the panel (as ui=0 does) for
+      // the screenshot.
       for (const action of task.actions || []) {
         if (action.select) await page.selectOption(action.select, action.value);
         if (action.slide) {
@@ -51,6 +52,7 @@ for (const task of job.tasks) {
             input.dispatchEvent(new Event('input', { bubbles: true }));
           }, String(action.value));
         }
+        if (action.click) await page.click(action.click);
         if (action.hide_panel) await page.evaluate(() => document.body.classList.add('noui'));
         await settled();
       }

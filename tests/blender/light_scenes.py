@@ -38,6 +38,16 @@ LIGHT_CASES = {
     "area ellipse spread 120": ("AREA", (0.3, 0.2, 1.5), (0.3, 0.2, 0),
                                 dict(energy=100.0, shape='ELLIPSE', size=2.0, size_y=0.5,
                                      spread=math.radians(120))),
+    # Light.normalize off: the strength is the radiance's scale, not the power (Cycles drops the areas)
+    "sun 10 not normalised": ("SUN", (0, 0, 0), (0.4, 0.3, 0), dict(energy=3.0, angle=math.radians(10),
+                                                                     normalize=False)),
+    "point not normalised": ("POINT", (0.5, 1, 3), (0, 0, 0), dict(energy=100.0, shadow_soft_size=0.5,
+                                                                    normalize=False)),
+    "area not normalised": ("AREA", (0.3, 0.2, 1.5), (0.3, 0.2, 0), dict(energy=10.0, shape='SQUARE', size=0.5,
+                                                                         normalize=False)),
+    "spot, exposure and temperature": ("SPOT", (0, 1, 3), (math.radians(-12), 0, 0),
+                                       dict(energy=50.0, exposure=1.5, use_temperature=True, temperature=4000.0,
+                                            shadow_soft_size=0.3, spot_size=math.radians(40), spot_blend=0.0)),
 }
 
 

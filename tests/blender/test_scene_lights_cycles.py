@@ -84,3 +84,38 @@ def test_leaving_out_the_spread_fails(scene):
         source.spread = math.pi
     fit, ours = fitted_and_ours(scene, "area disk spread 50", no_spread)
     assert worst(fit, ours) > DISCRIMINATION * FIT_TOLERANCE
+
+
+#: Suzanne on a plane under a disk light of 60 degrees' angular radius, 20 m above (so nearly
+#: distant): benchmarks/light_size_error.py measured 4.8% RMS of E / pi (of the mean) with 512
+#: rays on Suzanne subdivided once against two Cycles seeds with their noise taken out; this
+#: test (256 rays, one 64-sample Cycles bake, its ~2% noise left in) measured 6.0%, and the
+#: light turned 90 degrees about X 113%.
+OCCLUDED_TOLERANCE_PERCENT = 8.0
+OCCLUDED_HALF_ANGLE = 60.0
+
+
+@pytest.mark.slow
+def test_large_area_light_with_occlusion_matches_cycles(scene):
+    from bake_scenes import bake, collection, grid, transfer_of
+    from validation_scenes import suzanne
+    from shprt_addon.blender.scene.light_sources import group_bounds_centre
+    from shprt_addon.core.sh.rotation import rotate_sh
+    monkey = suzanne(scene, 1)
+    ground = grid(scene, "ground", segments=32, size=6.0)
+    bake([monkey], rays=256, occluders=collection(scene, "ground", [ground]))
+    centre = group_bounds_centre([monkey])
+    radius = 20.0 * math.tan(math.radians(OCCLUDED_HALF_ANGLE))
+    light = add_light(scene, 'AREA', "Panel", location=tuple(centre + [0, 0, 20.0]), shape='DISK',
+                      size=2 * radius, energy=math.pi ** 2 * radius ** 2)       # radiance 1
+    direct_diffuse_settings(scene, SAMPLES)
+    reference = cycles_direct_diffuse(scene, monkey)
+    coefficients = project_light_source(light_source(light), centre, 3)
+    transfer = transfer_of(monkey.data).astype(np.float64)
+
+    def error(c):
+        return 100 * math.sqrt(np.mean((transfer @ c / math.pi - reference) ** 2)) / np.mean(reference)
+
+    assert error(coefficients) < OCCLUDED_TOLERANCE_PERCENT
+    turned = rotate_sh(coefficients, np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]))
+    assert error(turned) > DISCRIMINATION * OCCLUDED_TOLERANCE_PERCENT

@@ -156,9 +156,25 @@ def test_point_of_radius_zero_is_a_delta_of_intensity_p_over_4pi():
     expected = sh_basis(np.array([[0, 0, 1.0]]), 3)[0] / 4.0          # I / d^2, I = P/(4 pi), d = 2
     np.testing.assert_allclose(c[:, 0], expected, atol=ROUNDING)
     np.testing.assert_allclose(c[:, 1], 0, atol=ROUNDING)
-    small = project_light_source(light("POINT", position=(0.2, -0.1, 2.3), radius=1e-6,
+    small = project_light_source(light("POINT", position=(0.2, -0.1, 2.3), radius=1e-5,
                                        soft_falloff=False, strength=(4 * math.pi, 0, 1)), CENTRE, 3)
     np.testing.assert_allclose(small, c, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind, settings", [("POINT", dict(radius=1e-200)),
+                                            ("POINT", dict(radius=1e-200, soft_falloff=False)),
+                                            ("SPOT", dict(radius=1e-200, spot_size=1.0)),
+                                            ("AREA", dict(size=1e-160)), ("AREA", dict(size=1e-300)),
+                                            ("SUN", dict(angle=1e-300))])
+def test_the_tiniest_lights_are_their_delta_not_an_overflow(kind, settings):
+    """Radius 1e-200 (r^2 underflows), an area of 1e-320 (1 / A overflows), a sun of 1e-300 rad:
+    finite, and the same as the light of no size."""
+    place = dict(position=CENTRE + [0.0, 0.0, 2.0])
+    tiny = project_light_source(light(kind, **place, **settings), CENTRE, 3)
+    zero = project_light_source(light(kind, **place, **{k: (0.0 if k in ("radius", "size", "angle") else v)
+                                                        for k, v in settings.items()}), CENTRE, 3)
+    assert np.all(np.isfinite(tiny)) and abs(tiny[0, 0]) > 0
+    np.testing.assert_allclose(tiny, zero, rtol=1e-12, atol=0)
 
 
 def test_point_of_radius_zero_at_the_centre_is_refused():

@@ -30,6 +30,10 @@ DISTANT_WARNING_DEGREES = 10.0
 #: centre": its direction is then rounding noise (a float32 bounding box is off by ~1e-7 of
 #: its size) and its 1/d^2 would be enormous, so it is refused rather than guessed.
 AT_CENTRE_FRACTION = 1e-6
+#: A light seen under less than this angle (radians) is taken as its limit, a delta: the
+#: relative error is of the order of the angle squared (1e-12), while the cap's radiance
+#: 1 / r^2 or 1 / sin^2 would overflow for the tiniest lights (radius 1e-200).
+DELTA_ANGLE = 1e-6
 
 
 @dataclass
@@ -107,7 +111,7 @@ def _unit_projection(light, centre, bands, near):
 def _sun(light, bands):
     towards = light.axis(2)            # the sun shines along its -Z: it is seen along +Z
     half = 0.5 * min(light.angle, math.pi)
-    if half == 0.0:
+    if half < DELTA_ANGLE:
         return sh_basis(towards[None, :], bands)[0]          # a delta: S Y_k(d) exactly
     return sun_cap_radiance(half, light.normalize) * zonal_towards(cap_zonal(half, bands), towards)
 
@@ -123,12 +127,16 @@ def _point_or_spot(light, centre, bands, near=0.0):
             return np.ones(dirs.shape[0])
         return spot_attenuation(dirs @ axis, light.spot_size, light.spot_blend)
 
-    if r == 0.0:
-        if d <= near:
-            raise ValueError(f"light '{light.name}': a point light of radius 0 at the centre itself has no "
-                             f"direction; move it off the centre or give it a radius")
+    if r == 0.0 and d <= near:
+        raise ValueError(f"light '{light.name}': a point light of radius 0 at the centre itself has no "
+                         f"direction; move it off the centre or give it a radius")
+    if r == 0.0 or r < DELTA_ANGLE * d:
+        # Radius 0, or so small from here that the cap is its limit: I / d^2 from the light's
+        # direction, I = P / (4 pi) (the cap's radiance times its projected solid angle pi r^2/d^2).
         w = offset / d
-        return point_delta_intensity(light.normalize) / (d * d) * spot(w[None, :])[0] * sh_basis(w[None, :], bands)[0]
+        intensity = point_delta_intensity(light.normalize) if (r == 0.0 or light.normalize) \
+            else r * r              # normalize off: radiance P / pi over pi r^2
+        return intensity / (d * d) * spot(w[None, :])[0] * sh_basis(w[None, :], bands)[0]
     radiance = point_radiance(r, light.normalize)
     inside = d == 0.0 or (d <= r and not light.soft_falloff)
     if inside:
@@ -157,18 +165,20 @@ def _area(light, centre, bands, near=0.0):
     axis_u, axis_v = light.axis(0), light.axis(1)
     origin = light.position
     area = area_of_emitter(len_u, len_v, ellipse)
-    if area == 0.0:
-        # Cycles takes a light of no area as a point whose intensity is P cos(a) / pi.
-        offset = origin - centre
-        d = float(np.linalg.norm(offset))
+    offset = origin - centre
+    d = float(np.linalg.norm(offset))
+    if area == 0.0 or max(len_u, len_v) < DELTA_ANGLE * d:
+        # Cycles takes a light of no area as a point whose intensity is P cos(a) / pi; one too
+        # small to resolve from here is that limit too (its radiance P / (pi A) times A).
         if d <= near:
             raise ValueError(f"light '{light.name}': an area light of size 0 at the centre itself has no direction")
+        scale = 1.0 if (area == 0.0 or light.normalize) else area
         cos_a = float(-(offset / d) @ normal)
         if cos_a <= 0.0:
             return np.zeros(bands * bands)
         att = (math.pi * (math.tan(math.acos(min(cos_a, 1.0))) <= 1e-5) if light.spread == 0.0
                else float(spread_attenuation([cos_a], light.spread)[0]))
-        return cos_a * att / (math.pi * d * d) * sh_basis((offset / d)[None, :], bands)[0]
+        return scale * cos_a * att / (math.pi * d * d) * sh_basis((offset / d)[None, :], bands)[0]
     if light.spread == 0.0:
         # A collimated beam: P / A on a face-on plane (normalised) from straight behind the
         # normal, where the centre's foot is on the light; nothing elsewhere.

@@ -1,12 +1,13 @@
 """The transfer bake's core: known answers, determinism, chunking, samplers, bad settings."""
 
 import math
+import threading
 
 import numpy as np
 import pytest
 
 from shprt_addon.core.sh.convolution import clamped_cosine_coefficients
-from shprt_addon.core.bake.transfer import (MAX_RAYS, BakeCancelled, LocalToWorld, TransferSettings,
+from shprt_addon.core.bake.transfer import (MAX_RAYS, QUEUED_BLOCKS_PER_WORKER, BakeCancelled, LocalToWorld, TransferSettings,
                                        bake_transfer)
 from shprt_addon.core.sh.basis import normalise_directions
 from shprt_addon.core.sh.rotation import sh_rotation_matrix
@@ -213,3 +214,48 @@ def test_bad_points_and_normals_are_refused():
 def test_merge_offsets_indices():
     v, t = merge_triangle_sets([(np.zeros((3, 3)), [[0, 1, 2]]), (np.ones((3, 3)), [[0, 1, 2]])])
     assert t.tolist() == [[0, 1, 2], [3, 4, 5]] and v.shape == (6, 3)
+
+
+class CountingOccluder:
+    """An Embree occluder that counts the blocks traced (one ``occluded`` call per block)."""
+
+    def __init__(self, occluder):
+        self.inner, self.calls = occluder, 0
+        self.centre, self.diagonal, self.to_unit = occluder.centre, occluder.diagonal, occluder.to_unit
+        self._lock = threading.Lock()
+
+    fail_from = None        # raise from this call on (1-based), as a failing back end would
+
+    def occluded(self, origins, directions):
+        with self._lock:
+            self.calls += 1
+            calls = self.calls
+        if self.fail_from is not None and calls >= self.fail_from:
+            raise RuntimeError("occluder failed")
+        return self.inner.occluded(origins, directions)
+
+
+#: Blocks a threaded bake may trace when its first block fails: that one and the
+#: blocks queued behind it (QUEUED_BLOCKS_PER_WORKER per worker), never the rest.
+def most_blocks_traced_after_an_error(workers):
+    return 1 + QUEUED_BLOCKS_PER_WORKER * workers
+
+
+@pytest.mark.parametrize("fail_in", ["progress", "occluder"])
+def test_a_threaded_bake_stops_at_the_first_error(fail_in):
+    """Two workers, 40 one-point blocks; the first progress call (or the occluder on its 3rd block) raises.
+    The error surfaces and the remaining blocks are never traced (before: all 40 of 40 were)."""
+    v, t = grid()
+    points, normals = np.zeros((40, 3)), np.tile([0, 0, 1.0], (40, 1))
+    occluder = CountingOccluder(embree(v, t))
+    workers = 2
+
+    def progress(done, total):
+        raise RuntimeError("progress failed")
+
+    if fail_in == "occluder":
+        occluder.fail_from = 3
+    with pytest.raises(RuntimeError, match="failed"):
+        bake_transfer(points, normals, occluder, TransferSettings(rays=64), rays_per_block=64, workers=workers,
+                      progress=progress if fail_in == "progress" else None)
+    assert occluder.calls <= most_blocks_traced_after_an_error(workers), f"{occluder.calls} of 40 blocks traced"

@@ -28,6 +28,8 @@ So baking points [a, b) with ``first_index=a`` gives bit-identical rows to a bak
 of all points at once, in any number of blocks or threads.
 """
 
+import collections
+import itertools
 import math
 import os
 import threading
@@ -63,6 +65,10 @@ AO_NORMALISER = math.sqrt(math.pi) / 2.0
 #: Rays per block: large enough that Embree and numpy calls amortise their
 #: overhead, small enough that a block's arrays stay a few megabytes.
 DEFAULT_RAYS_PER_BLOCK = 1 << 17
+
+#: A threaded bake keeps this many blocks per worker submitted ahead: enough that no
+#: worker waits for the main thread, few enough that a failure wastes little.
+QUEUED_BLOCKS_PER_WORKER = 2
 
 #: The fixed sampler's local directions and the vertex frames are rounded to
 #: multiples of 2^-DIRECTION_GRID_BITS. Then every product of a frame entry and a
@@ -220,9 +226,8 @@ class _BlockBaker:
             self.bits = _fixed_point_bits(settings.rays)
 
     def local_directions(self, indices):
+        """(n, rays, 3) per-point local directions of the random samplers (the fixed one uses self.table)."""
         s = self.settings
-        if s.sampler == "fibonacci":
-            return self.table.directions
         if s.sampler == "stratified":
             return stratified_hemisphere(s.rays, s.seed, indices)
         return sobol_owen_hemisphere(s.rays, s.seed, indices)
@@ -286,6 +291,77 @@ class _BlockBaker:
         return self.to_world(sums + fraction * gaps, frames)
 
 
+def block_ranges(count, points_per_block):
+    """[(start, stop), ...]: points [0, count) in blocks of ``points_per_block`` (the last may be short)."""
+    return [(a, min(count, a + points_per_block)) for a in range(0, count, points_per_block)]
+
+
+class _BlockRunner:
+    """Runs a bake's blocks into ``out``, serially or in threads, stopping at a cancel or the first error.
+
+    A block already inside Embree cannot be interrupted; every block not yet started is
+    dropped as soon as any block fails, the progress callback raises, or ``should_cancel``
+    says so (``stopped`` is set and each block checks it before it starts).
+    """
+
+    def __init__(self, baker, out, progress, should_cancel):
+        self.baker, self.out = baker, out
+        self.progress, self.should_cancel = progress, should_cancel
+        self.done = 0
+        self.cancelled = False
+        self.stopped = threading.Event()
+        self._lock = threading.Lock()
+
+    def run_block(self, block):
+        if self.stopped.is_set():
+            return
+        if self.should_cancel is not None and self.should_cancel():
+            self.cancelled = True
+            self.stopped.set()
+            return
+        start, stop = block
+        try:
+            self.out[start:stop] = self.baker.bake(start, stop)
+        except BaseException:
+            self.stopped.set()          # the other workers start nothing more
+            raise
+        with self._lock:
+            self.done += stop - start
+
+    def report(self):
+        if self.progress is not None:
+            self.progress(self.done, self.out.shape[0])
+
+    def serially(self, blocks):
+        for block in blocks:
+            self.run_block(block)
+            self.report()
+            if self.stopped.is_set():
+                break
+
+    def threaded(self, blocks, workers):
+        # At most QUEUED_BLOCKS_PER_WORKER blocks per worker are submitted ahead of the
+        # one whose result is awaited: the workers never idle, and at an error (a
+        # block's, or the progress callback's, which runs here) only those few are
+        # cancelled or, if already running, finished, never the rest of the bake.
+        queue, ahead = collections.deque(), iter(blocks)
+        # Our threads already fill the cores: BLAS threads would only spin against them.
+        with single_threaded_blas(), ThreadPoolExecutor(max_workers=workers) as pool:
+            try:
+                for block in itertools.islice(ahead, QUEUED_BLOCKS_PER_WORKER * workers):
+                    queue.append(pool.submit(self.run_block, block))
+                while queue:
+                    queue.popleft().result()
+                    self.report()
+                    for block in itertools.islice(ahead, 1):
+                        queue.append(pool.submit(self.run_block, block))
+            except BaseException:
+                self.stopped.set()
+                for future in queue:
+                    future.cancel()
+                raise
+
+
 def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_block=DEFAULT_RAYS_PER_BLOCK,
                   workers=None, progress=None, should_cancel=None):
     """Transfer vectors of surface points.
@@ -316,40 +392,14 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
     if count == 0:
         return out
     baker = _BlockBaker(points, normals, occluder, settings, first_index)
-    per_block = max(1, rays_per_block // settings.rays)
-    blocks = [(a, min(count, a + per_block)) for a in range(0, count, per_block)]
+    blocks = block_ranges(count, max(1, rays_per_block // settings.rays))
     workers = max(1, min(workers or os.cpu_count() or 1, len(blocks)))
-    done = [0]
-    lock = threading.Lock()
-    cancelled = threading.Event()
-
-    def run(block):
-        if cancelled.is_set():
-            return
-        if should_cancel is not None and should_cancel():
-            cancelled.set()
-            return
-        start, stop = block
-        out[start:stop] = baker.bake(start, stop)
-        with lock:
-            done[0] += stop - start
-
+    runner = _BlockRunner(baker, out, progress, should_cancel)
     if workers == 1:
-        for block in blocks:
-            run(block)
-            if progress is not None:
-                progress(done[0], count)
-            if cancelled.is_set():
-                break
+        runner.serially(blocks)
     else:
-        # Our threads already fill the cores: BLAS threads would only spin against them.
-        with single_threaded_blas(), ThreadPoolExecutor(max_workers=workers) as pool:
-            pending = [pool.submit(run, block) for block in blocks]
-            for future in pending:
-                future.result()
-                if progress is not None:
-                    progress(done[0], count)
-    if cancelled.is_set():
+        runner.threaded(blocks, workers)
+    if runner.cancelled:
         raise BakeCancelled("bake cancelled")
     if not np.all(np.isfinite(out)):
         raise FloatingPointError("the bake produced NaN or Inf transfer values")

@@ -65,9 +65,13 @@ def test_a_one_triangle_mesh_bakes_unoccluded(scene, rays):
 # --------------------------------------------------------------------------- duplicated planes
 
 #: Heights of the second plane over the first, as fractions of the scene's diagonal:
-#: coincident, far below the ray offset (1e-5 of the diagonal), just around it, above it.
+#: coincident, far below the ray lift, just around it, above it. The lift is
+#: RAY_OFFSET_FRACTION of each vertex's spacing (its mean one-ring edge: 0.25 to 0.30 on
+#: these grids of 0.25 squares and their diagonals), 2.5e-5 to 3.0e-5 here: 0.9e-5 to
+#: 1.07e-5 of the diagonal (the old rule, 1e-5 of the diagonal, lifted every vertex by
+#: the 1e-5 at which AROUND_OFFSET sits).
 BELOW_OFFSET = [0.0, 1e-9, 1e-7, 1e-6, 5e-6]
-AROUND_OFFSET = [RAY_OFFSET_FRACTION]
+AROUND_OFFSET = [RAY_OFFSET_FRACTION * 0.28 / math.sqrt(8.0)]
 ABOVE_OFFSET = [2e-5, 1e-4, 1e-3]
 
 
@@ -76,11 +80,13 @@ def test_duplicate_planes_do_not_darken_the_top_surface(scene, fraction):
     """Two identical 2 x 2 grids A and B baked together, B lifted by ``fraction`` of the diagonal.
 
     B, the top surface, is never darkened by its duplicate: exactly open at every height. Below the ray
-    offset (coincident up to 5e-6) A's rays start above B, so A is not darkened either (a coincident
+    lift (coincident up to 5e-6) A's rays start above B, so A is not darkened either (a coincident
     duplicate shows through, as Blender shows it). From 2e-5 up A is correctly covered: its interior
-    vertices get exactly 0, its border vertices still see out sideways. In between, at the offset itself,
-    A's rays start on B (within float32 rounding) and all of A went black, its open border too (measured,
-    and printed): that is where self-shadow acne starts, so nothing is asserted there about A.
+    vertices get exactly 0, its border vertices still see out sideways. In between, at the lift itself
+    (about 1e-5 of the diagonal: each vertex's own lift follows its spacing, so some of A's rays start on B
+    within float32 rounding, some just above, some just below), nothing is asserted about A (measured and
+    printed: A's AO mean 0.994, min 0.742; with the old uniform lift all of A went black there, its open
+    border too).
     """
     diagonal = math.sqrt(8.0)
     lower = grid(scene, "A", segments=8, size=2.0)
@@ -199,7 +205,8 @@ def test_stored_float32_transfer_is_the_float64_bake_rounded(scene):
         expected, first = [], 0
         for target in job.targets:
             samples = target.samples
-            per_point = bake_transfer(samples.positions, samples.normals, job.occluder, settings, first_index=first)
+            per_point = bake_transfer(samples.positions, samples.normals, job.occluder, settings, first_index=first,
+                                      spacing=samples.spacing)
             expected.append(scatter_to_elements(per_point, samples.element_to_point))
             first += samples.positions.shape[0]
     finally:
@@ -216,3 +223,30 @@ def test_stored_float32_transfer_is_the_float64_bake_rounded(scene):
         np.testing.assert_allclose(ao, float64[:, 0] / AO_DIVISOR, rtol=1e-6)
         assert np.array_equal(ao, (float64[:, 0] / (math.sqrt(math.pi) / 2)).astype(np.float32))
     assert 0.0 < expected[0][:, 0].min() < 0.5 * expected[0][:, 0].max(), "the sphere must shadow the grid"
+
+
+# --------------------------------------------------------------------------- local scale
+
+#: A vertex's AO may move by this much when a 10 km plane joins the bake: the float32 frame
+#: then spans 10 km (the small scene is rounded to 0.5 mm steps, its lift has a floor of
+#: FLOAT32_OFFSET_ULPS of that), which moves a few grazing rays, no more.
+HUGE_NEIGHBOUR_AO_CHANGE = 0.05
+
+
+def test_a_small_scene_beside_a_huge_plane_keeps_its_shadows(scene):
+    """A 1 cm grid with a 2 mm cube standing on it, baked alone and then together with a 10 km plane 1 cm below:
+    no triangle counts as zero-area (each is judged by its own edges; the old cut, 1e-14 of the squared
+    diagonal, dropped every triangle of the small scene as soon as the plane joined), the cube still shadows
+    the grid, and no grid vertex's AO moves by HUGE_NEIGHBOUR_AO_CHANGE."""
+    ground = grid(scene, "ground", segments=16, size=0.01)
+    box = cube(scene, "box", size=0.002, location=(0.0, 0.0, 0.001))
+    bake([ground, box], rays=128)
+    alone = attribute_array(ground.data, "SHPRT_AO")[:, 0].copy()
+    huge = grid(scene, "huge", segments=4, size=1e4, location=(0.0, 0.0, -0.01))
+    result = bake([ground, box, huge], rays=128)
+    beside = attribute_array(ground.data, "SHPRT_AO")[:, 0]
+    assert not any("zero-area" in note for note in result.notes), result.notes
+    assert alone.min() < 0.5, "the cube must shadow the grid"
+    print(f"grid AO alone: mean {alone.mean():.4f} min {alone.min():.4f}; beside a 10 km plane: mean "
+          f"{beside.mean():.4f} min {beside.min():.4f}; largest change {np.abs(beside - alone).max():.4f}")
+    assert np.abs(beside - alone).max() < HUGE_NEIGHBOUR_AO_CHANGE

@@ -13,9 +13,9 @@ import pytest
 
 from shprt_addon.core.sh.basis import normalise_directions
 from shprt_addon.core.sh.convolution import clamped_cosine_coefficients
-from shprt_addon.core.bake.transfer import RAY_OFFSET_FRACTION, TransferSettings, bake_transfer
+from shprt_addon.core.bake.transfer import FLOAT32_OFFSET_ULPS, RAY_OFFSET_FRACTION, TransferSettings, bake_transfer
 from shprt_addon.core.sampling.hemisphere import SAMPLERS
-from shprt_addon.raytrace.triangle_scene import TriangleScene
+from shprt_addon.raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from shprt_addon.reference.brute_force_occluder import BruteForceOccluder
 from bake_meshes import ROUNDING, Y00_PI, closed_box, embree, grid, parallel_square_form_factor, soup
 
@@ -94,27 +94,37 @@ def tilted_plane(seed=0, segments=16):
     return v, t, points, np.tile(q @ [0.0, 0.0, 1.0], (400, 1))
 
 
-#: Ray offsets (fractions of the scene's diagonal) that must show no acne: 1e-7 is
-#: about one float32 ulp of a coordinate of the scene's size (after centring), 100
-#: times below the default RAY_OFFSET_FRACTION (1e-5).
-CLEAN_OFFSETS = [1e-7, 1e-6, RAY_OFFSET_FRACTION]
+#: Ray offsets (fractions of the points' spacing, here the scene's diagonal, with the
+#: float32 floor switched off) that must show no acne: 1e-7 is about one float32 ulp
+#: of a coordinate of the scene's size (after centring).
+CLEAN_OFFSETS = [1e-7, 1e-6, 1e-5, RAY_OFFSET_FRACTION]
+#: The float32 floor alone (offset fraction 0): clean from one ulp of the point's
+#: largest coordinate (measured: 52% of points darkened at 0 ulps, 18% at 1/8, 6% at
+#: 1/4, 0.5% at 1/2, none at 1 and up); the default FLOAT32_OFFSET_ULPS is 2.
+CLEAN_ULPS = [1.0, FLOAT32_OFFSET_ULPS, 32.0]
 
 
 def test_self_shadow_acne_starts_only_below_float32_precision():
     """A flat, tilted plane can only shadow itself through rounding: with the ray origin lifted by 1e-7 of
-    the diagonal or more, none of 400 random points on it is darkened; with no lift (0) or 1e-9, rays
-    start below the float32 surface and many points are (measured: 52% and 30% of them; 0.3% at 1e-8,
-    none at 3e-8). The default offset has a 300-fold margin."""
+    the diagonal or more, or by one float32 ulp of the point's coordinates or more, none of 400 random points
+    on it is darkened; with no lift at all, or 1e-9 of the diagonal, or a quarter ulp, rays start below the
+    float32 surface and many points are (measured: 52%, 30% and 6% of them). The default lift (the larger of
+    RAY_OFFSET_FRACTION of the spacing and FLOAT32_OFFSET_ULPS ulps) is clean with a wide margin, and so is
+    the floor alone."""
     v, t, points, normals = tilted_plane()
     occluder = embree(v, t)
 
-    def darkened(offset):
-        got = bake_transfer(points, normals, occluder, TransferSettings(rays=64, offset_fraction=offset))
+    def darkened(offset, ulps=0.0):
+        got = bake_transfer(points, normals, occluder,
+                            TransferSettings(rays=64, offset_fraction=offset, offset_ulps=ulps))
         return float(np.mean(got[:, 0] < Y00_PI * (1 - 1e-9)))
 
     for offset in CLEAN_OFFSETS:
         assert darkened(offset) == 0.0, offset
-    assert darkened(0.0) > 0.2 and darkened(1e-9) > 0.1
+    for ulps in CLEAN_ULPS:
+        assert darkened(0.0, ulps) == 0.0, ulps
+    assert darkened(0.0) > 0.2 and darkened(1e-9) > 0.1 and darkened(0.0, 0.25) > 0.02
+    assert darkened(RAY_OFFSET_FRACTION, FLOAT32_OFFSET_ULPS) == 0.0
 
 
 @pytest.mark.parametrize("exponent", [-40, 40])
@@ -144,3 +154,28 @@ def test_scales_beyond_embrees_float32_range_bake_as_the_unit_scene(exponent):
     reference = bake_transfer(points * s, normals, BruteForceOccluder(TriangleScene(v * s, t)), settings)
     assert np.array_equal(reference, bake_transfer(points, normals, BruteForceOccluder(TriangleScene(v, t)), settings))
     assert np.array_equal(bake_transfer(points * s, normals, embree(v * s, t), settings), unit)
+
+
+#: A vertex's AO may move by this much when far geometry joins the bake: the float32
+#: frame then spans 10 km, so the small scene's triangles are rounded to 0.5 mm and its
+#: lift has a 1 mm floor (FLOAT32_OFFSET_ULPS); that moves a few grazing rays, no more.
+FAR_GEOMETRY_AO_CHANGE = 0.05
+
+
+def test_far_geometry_does_not_change_a_small_scene():
+    """A 2 x 2 grid under a 0.4 box, its vertices baked with their spacing, alone and with a 1 cm triangle 10 km
+    away: no vertex's AO moves by FAR_GEOMETRY_AO_CHANGE (with the old lift, 1e-5 of the bake's diagonal =
+    14 cm, the points under the box started inside it and went black)."""
+    from shprt_addon.core.bake.geometry import TriangleShapes, vertex_spacing
+    gv, gt = grid(1.0, 16)
+    bv, bt = closed_box(0.2)
+    v, t = merge_triangle_sets([(gv, gt), (bv + [0.0, 0.0, 0.25], bt)])
+    spacing = vertex_spacing(gt, TriangleShapes(gv, gt), len(gv))
+    normals = np.tile([0.0, 0.0, 1.0], (len(gv), 1))
+    settings = TransferSettings(rays=128)
+    alone = bake_transfer(gv, normals, embree(v, t), settings, spacing=spacing)[:, 0] / Y00_PI
+    far_v, far_t = merge_triangle_sets([(v, t), (np.array([[1e4, 0, 0], [1e4 + 0.01, 0, 0], [1e4, 0.01, 0]]),
+                                                 [[0, 1, 2]])])
+    beside = bake_transfer(gv, normals, embree(far_v, far_t), settings, spacing=spacing)[:, 0] / Y00_PI
+    assert alone.min() < 0.5, "the box must shadow the grid"
+    assert np.abs(beside - alone).max() < FAR_GEOMETRY_AO_CHANGE

@@ -124,13 +124,13 @@ class BakeJob:
 
     def _build_occluder(self, inputs, backend):
         vertices, triangles = merge_triangle_sets(inputs.occluder_parts)
-        scene = TriangleScene(vertices, triangles)
-        kept, dropped = drop_zero_area(vertices, triangles, scene.diagonal)
+        # The targets' parts come first; their degenerate masks are already measured.
+        kept, dropped = drop_zero_area(vertices, triangles, [t.arrays.shapes.degenerate for t in self.targets])
         if dropped:
             self.notes.append(f"{dropped} zero-area triangle(s) ignored as occluders")
             if kept.shape[0] == 0:
                 raise BakeInputError("every triangle of the bake has zero area")
-            scene = TriangleScene(vertices, kept)
+        scene = TriangleScene(vertices, kept)
         inputs.census.triangles = int(kept.shape[0])
         occluder, backend_notes = make_occluder(scene, backend)
         self.notes += backend_notes
@@ -154,7 +154,7 @@ class BakeJob:
             samples = target.samples
             per_point = bake_transfer(samples.positions, samples.normals, self.occluder, self.settings,
                                       first_index=first_index, progress=target_progress,
-                                      should_cancel=should_cancel, workers=self.workers)
+                                      should_cancel=should_cancel, workers=self.workers, spacing=samples.spacing)
             per_element = scatter_to_elements(per_point, samples.element_to_point)
             metadata = _metadata(target, self.settings, self.occluder)
             metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)

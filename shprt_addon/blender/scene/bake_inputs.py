@@ -26,15 +26,12 @@ depsgraph), so modifiers and geometry nodes are taken with their viewport settin
 
 import numpy as np
 
+from ...core.bake.geometry import TriangleShapes, drop_degenerate, vertex_spacing, vertices_only_on_degenerate
 from ...core.bake.trace_points import choose_sample_points
 
 #: Object types whose evaluated geometry can cast shadows (curves, text, surfaces
 #: and metaballs convert to meshes through the depsgraph).
 GEOMETRY_TYPES = {'MESH', 'CURVE', 'FONT', 'SURFACE', 'META'}
-
-#: A triangle whose area is below this fraction of the squared scene diagonal is
-#: dropped from the occluders (it cannot block a ray) and counted.
-ZERO_AREA_FRACTION = 1e-14
 
 #: Coordinates at or beyond float32's range cannot be traced (the occluder scene is
 #: float32). Blender itself stores an infinite coordinate set from Python as this
@@ -46,30 +43,19 @@ def _finite_coordinates(positions):
     return bool(np.all(np.isfinite(positions)) and np.all(np.abs(positions) < FLOAT32_MAX))
 
 
-def triangle_areas(positions, triangles):
-    """(t,) float64 areas of triangles (t, 3) of vertex indices into positions (v, 3)."""
-    a, b, c = positions[triangles[:, 0]], positions[triangles[:, 1]], positions[triangles[:, 2]]
-    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-
-
 def drop_normals_of_zero_area_vertices(arrays):
     """Zero the corner normals of vertices that lie only on zero-area triangles.
 
     Blender gives a zero-area face the normal +Z, which would make such vertices
     trace as if they faced up; with a zero normal they get zero transfer and are
-    counted as degenerate (core/bake/trace_points.py). The threshold is the object's own
-    ZERO_AREA_FRACTION of its squared diagonal. Returns how many vertices.
+    counted as degenerate (core/bake/trace_points.py). A triangle is degenerate by its
+    own shape (core/bake/geometry.py: DEGENERATE_AREA_FRACTION of its longest edge
+    squared), measured once in ``arrays.shapes``. Returns how many vertices.
     """
     if arrays.triangles.shape[0] == 0:
         return 0
-    used = np.unique(arrays.triangles)
-    span = arrays.positions[used].max(axis=0) - arrays.positions[used].min(axis=0)
-    diagonal = float(np.linalg.norm(span))
-    good = triangle_areas(arrays.positions, arrays.triangles) > ZERO_AREA_FRACTION * max(diagonal, 1e-300) ** 2
-    on_good = np.zeros(arrays.positions.shape[0], dtype=bool)
-    on_good[arrays.triangles[good].ravel()] = True
-    only_degenerate = np.zeros(arrays.positions.shape[0], dtype=bool)
-    only_degenerate[used] = ~on_good[used]
+    only_degenerate = vertices_only_on_degenerate(arrays.triangles, arrays.shapes.degenerate,
+                                                  arrays.positions.shape[0])
     if np.any(only_degenerate):
         arrays.corner_normals[only_degenerate[arrays.corner_vertices]] = 0.0
     return int(only_degenerate.sum())
@@ -84,12 +70,26 @@ class MeshArrays:
 
     positions (v, 3) float64; corner_vertices (c,) int64; corner_normals (c, 3)
     float64; triangles (t, 3) int64 vertex indices; triangle_corners (t, 3) int64.
+    shapes : core.bake.geometry.TriangleShapes of the triangles (areas, edges, the
+    degenerate mask), measured once when first asked for; spacing (v,) float64, each
+    vertex's one-ring scale (the ray lift's local scale).
     """
 
     def __init__(self, positions, corner_vertices, corner_normals, triangles, triangle_corners):
         self.positions, self.corner_vertices = positions, corner_vertices
         self.corner_normals, self.triangles = corner_normals, triangles
         self.triangle_corners = triangle_corners
+        self._shapes = None
+
+    @property
+    def shapes(self):
+        if self._shapes is None:
+            self._shapes = TriangleShapes(self.positions, self.triangles)
+        return self._shapes
+
+    @property
+    def spacing(self):
+        return vertex_spacing(self.triangles, self.shapes, self.positions.shape[0])
 
 
 def _foreach(collection, name, count, width, dtype):
@@ -152,7 +152,8 @@ class BakeTarget:
         self.replaces_mesh = mesh is not None
         self.clears_modifiers = clears_modifiers
         self.arrays = arrays
-        self.samples = choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals)
+        self.samples = choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals,
+                                            arrays.spacing)
 
 
 class OccluderCensus:
@@ -465,9 +466,10 @@ def gather_occluders(depsgraph, targets, scope="scene", collection=None):
     return parts, census, hidden
 
 
-def drop_zero_area(vertices, triangles, diagonal):
-    """Triangles with area above ZERO_AREA_FRACTION * diagonal^2, and how many were dropped."""
-    if triangles.shape[0] == 0:
-        return triangles, 0
-    keep = triangle_areas(vertices, triangles) > ZERO_AREA_FRACTION * max(diagonal, 1e-300) ** 2
-    return triangles[keep], int(triangles.shape[0] - keep.sum())
+def drop_zero_area(vertices, triangles, known=()):
+    """The non-degenerate triangles of the merged occluder set, and how many were dropped.
+
+    known : the degenerate masks of its first parts (the baked meshes', ``arrays.shapes.degenerate``),
+    so their areas are not measured twice (core/bake/geometry.py: drop_degenerate).
+    """
+    return drop_degenerate(vertices, triangles, known)

@@ -97,7 +97,7 @@ def bake_transfer_adaptive(points, normals, occluder, settings, first_rays=ADAPT
     """Like bake_transfer, but vertices that see all or none of their hemisphere after
     ``first_rays`` rays stop there (their transfer is then exact). Returns (transfer, rays traced)."""
     first = TransferSettings(bands=settings.bands, rays=first_rays, sampler=settings.sampler, seed=settings.seed,
-                             offset_fraction=settings.offset_fraction)
+                             offset_fraction=settings.offset_fraction, offset_ulps=settings.offset_ulps)
     quick = bake_transfer(points, normals, occluder, first, **kwargs)
     from ..sh.convolution import clamped_cosine_coefficients
     n = np.asarray(normals, dtype=np.float64)
@@ -107,6 +107,8 @@ def bake_transfer_adaptive(points, normals, occluder, settings, first_rays=ADAPT
     rest = ~(open_sky | closed)
     out = quick.copy()
     if np.any(rest):
+        if kwargs.get("spacing") is not None:         # per point: the rest's own
+            kwargs = dict(kwargs, spacing=np.asarray(kwargs["spacing"])[rest])
         out[rest] = bake_transfer(np.asarray(points)[rest], n[rest], occluder, settings, **kwargs)
     traced = len(points) * first_rays + int(rest.sum()) * settings.rays
     return out, traced

@@ -27,16 +27,20 @@ class SamplePoints:
         index of its traced point, or -1 where there is none (a loose vertex or a
         degenerate normal: its transfer is written as 0).
     degenerate : int, elements with no usable normal.
+    vertices : (p,) int64, the vertex each point lies on.
+    spacing : (p,) float64 or None, its vertex's spacing (core/bake/geometry.py:
+        vertex_spacing), the local scale of the ray lift; None when not given.
     """
 
-    def __init__(self, domain, positions, normals, element_to_point, degenerate):
+    def __init__(self, domain, positions, normals, element_to_point, degenerate, vertices=None, spacing=None):
         self.domain = domain
         self.positions, self.normals = positions, normals
         self.element_to_point = element_to_point
         self.degenerate = degenerate
+        self.vertices, self.spacing = vertices, spacing
 
 
-def choose_sample_points(vertex_positions, corner_vertices, corner_normals):
+def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vertex_spacing=None):
     """Sample points of a mesh from its vertices, corners and corner normals.
 
     Parameters
@@ -44,6 +48,7 @@ def choose_sample_points(vertex_positions, corner_vertices, corner_normals):
     vertex_positions : (v, 3) float64, world space.
     corner_vertices : (c,) int, the vertex of each corner.
     corner_normals : (c, 3) float64, world space (need not be normalised).
+    vertex_spacing : optional (v,) float64, each vertex's spacing, carried to its points.
     Returns
     -------
     SamplePoints.
@@ -68,8 +73,9 @@ def choose_sample_points(vertex_positions, corner_vertices, corner_normals):
         point_of_vertex = np.full(positions.shape[0], -1, dtype=np.int64)
         point_of_vertex[good] = np.arange(int(good.sum()))
         first = first_of_vertex[good]
+        vertices = np.flatnonzero(good)
         return SamplePoints('POINT', positions[good], unit[first], point_of_vertex,
-                            int(positions.shape[0] - good.sum()))
+                            int(positions.shape[0] - good.sum()), vertices, _take(vertex_spacing, vertices))
     # CORNER domain: one point per distinct (vertex, normal) pair among usable corners.
     keys = np.column_stack([corners, np.round(unit / NORMAL_SPLIT_TOLERANCE).astype(np.int64)])
     good_corners = np.flatnonzero(usable)
@@ -77,8 +83,13 @@ def choose_sample_points(vertex_positions, corner_vertices, corner_normals):
     chosen = good_corners[first_index]
     corner_to_point = np.full(corners.shape[0], -1, dtype=np.int64)
     corner_to_point[good_corners] = inverse.ravel()
-    return SamplePoints('CORNER', positions[corners[chosen]], unit[chosen], corner_to_point,
-                        int(corners.shape[0] - good_corners.size))
+    vertices = corners[chosen]
+    return SamplePoints('CORNER', positions[vertices], unit[chosen], corner_to_point,
+                        int(corners.shape[0] - good_corners.size), vertices, _take(vertex_spacing, vertices))
+
+
+def _take(per_vertex, vertices):
+    return None if per_vertex is None else np.asarray(per_vertex, dtype=np.float64)[vertices]
 
 
 def scatter_to_elements(per_point, element_to_point):

@@ -48,12 +48,29 @@ from ..sh.quadrature import fibonacci_sphere
 from ..sampling.frames import random_azimuth_frames
 
 #: Ray origins are lifted off the surface along the normal by this fraction of the
-#: scene's bounding-box diagonal: relative, so the same scene at any scale
-#: (1e-4 .. 1e5) behaves the same. 1e-5 is ~150 float32 ulps of a scene-sized
-#: coordinate (the occluder scene is centred, so coordinates are at most about
-#: one diagonal), far above Embree's intersection error and far below any
-#: modelled gap.
-RAY_OFFSET_FRACTION = 1e-5
+#: point's spacing (the mean edge length of its vertex's one-ring,
+#: core/bake/geometry.py: vertex_spacing), so the lift follows the local scale: a
+#: small object is lifted the same whether it is baked alone or beside a 10 km
+#: terrain, and scaling a scene by a power of two scales every lift exactly.
+#: 1e-4 of an edge is far below any modelled gap (an edge is the finest feature a
+#: mesh can model) and, on its own, about what the old rule (1e-5 of the bake's
+#: diagonal) gave a mesh of 100 edges across.
+RAY_OFFSET_FRACTION = 1e-4
+
+#: The lift is never less than this many float32 ulps of the point's largest
+#: coordinate in the occluder's frame. Embree intersects in float32, in a frame
+#: centred on the scene and scaled to a unit diagonal (raytrace/triangle_scene.py),
+#: so a point's position there is only known to half an ulp of its coordinates, and
+#: so are the triangles around it; a vertex far from the centre with a fine one-ring
+#: would otherwise start its rays inside its own surface (self-shadow acne). Measured:
+#: a flat tilted plane is clean from one ulp (0.5 % of points darkened at half an
+#: ulp, tests/core/test_extremes.py), and Suzanne 5 km from the centre of a bake
+#: (a 1 cm cube 10 km away) matches its bake alone best at 1-2 ulps (0.2 % of its
+#: vertices off by more than 0.05 in AO at 0 ulps, 0.0 % at 1 and 2, 0.3 % at 8:
+#: a larger floor lifts a far object measurably, since one ulp there is 0.5 mm).
+#: Cycles' old ray_offset moved each world coordinate by 32 ulps, but its geometry
+#: was not re-centred on a scene 10 km wide.
+FLOAT32_OFFSET_ULPS = 2
 
 #: Largest ray count per vertex: fixed-point sums of 2^20 rays stay exact in float64.
 MAX_RAYS = 1 << 20
@@ -93,6 +110,7 @@ class TransferSettings:
     sampler: str = "fibonacci"
     seed: int = 0
     offset_fraction: float = RAY_OFFSET_FRACTION
+    offset_ulps: float = FLOAT32_OFFSET_ULPS
 
     def __post_init__(self):
         check_bands(self.bands)
@@ -103,6 +121,8 @@ class TransferSettings:
             raise ValueError(f"seed must be from 0 to 2^63 - 1, got {self.seed!r}")
         if not (math.isfinite(self.offset_fraction) and self.offset_fraction >= 0):
             raise ValueError(f"ray offset fraction must be finite and >= 0, got {self.offset_fraction!r}")
+        if not (math.isfinite(self.offset_ulps) and self.offset_ulps >= 0):
+            raise ValueError(f"ray offset ulps must be finite and >= 0, got {self.offset_ulps!r}")
 
 
 def round_to_direction_grid(values):
@@ -211,10 +231,11 @@ def check_points_and_normals(points, normals):
 class _BlockBaker:
     """Everything one block needs; shared read-only by the worker threads."""
 
-    def __init__(self, points, normals, occluder, settings, first_index):
+    def __init__(self, points, normals, occluder, settings, first_index, spacing=None):
         self.points, self.normals = points, normals
         self.occluder, self.settings, self.first_index = occluder, settings, first_index
-        self.offset = settings.offset_fraction * occluder.diagonal
+        # Points given without a mesh around them take the scene's diagonal as their spacing.
+        self.spacing = np.full(points.shape[0], float(occluder.diagonal)) if spacing is None else spacing
         self.to_unit = occluder.to_unit        # required: a back end without it would get rays in the wrong frame
         self.bands = settings.bands
         self.gap = unoccluded_local_transfer(self.bands)
@@ -247,6 +268,19 @@ class _BlockBaker:
             self._local.buffers = buffers
         return [b[:points] for b in buffers]
 
+    def lifts(self, centred, start, stop):
+        """(n,) float64 world lengths each point [start, stop) is lifted along its normal.
+
+        The larger of RAY_OFFSET_FRACTION of its spacing and FLOAT32_OFFSET_ULPS float32
+        ulps of its largest coordinate in the back end's frame (``centred`` (n, 3) is
+        the point minus the scene's centre). Elementwise, so chunking changes no bit;
+        the ulp floor is measured in the unit frame, so a power-of-two scale neither.
+        """
+        s = self.settings
+        unit_magnitude = (np.abs(centred).max(axis=1) * self.to_unit).astype(np.float32)
+        floor = s.offset_ulps * np.spacing(unit_magnitude).astype(np.float64) / self.to_unit
+        return np.maximum(s.offset_fraction * self.spacing[start:stop], floor)
+
     def trace(self, start, stop):
         """Visibility (n, rays) float64 0/1, frames and local directions of points [start, stop)."""
         s = self.settings
@@ -255,10 +289,11 @@ class _BlockBaker:
         normals = self.normals[start:stop]
         frames = random_azimuth_frames(normals, s.seed, indices)
         origins, directions, visible = self.scratch(count)
-        # Each point's lifted origin, repeated over its rays as one 16-byte item.
+        # Each point's lifted origin, repeated over its rays as one 16-byte item, in the
+        # back end's frame: centred and scaled by a power of two (raytrace/triangle_scene.py).
+        centred = self.points[start:stop] - self.occluder.centre
         lifted = np.zeros((count, 4), dtype=np.float32)
-        # The back end's frame: centred and scaled by a power of two (raytrace/triangle_scene.py).
-        lifted[:, :3] = ((self.points[start:stop] - self.occluder.centre) + normals * self.offset) * self.to_unit
+        lifted[:, :3] = (centred + normals * self.lifts(centred, start, stop)[:, None]) * self.to_unit
         origins.view(np.complex128)[..., 0][:] = lifted.view(np.complex128)
         if s.sampler == "fibonacci":
             # One exact float32 product per point (DIRECTION_GRID_BITS): R l for every fixed l.
@@ -363,7 +398,7 @@ class _BlockRunner:
 
 
 def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_block=DEFAULT_RAYS_PER_BLOCK,
-                  workers=None, progress=None, should_cancel=None):
+                  workers=None, progress=None, should_cancel=None, spacing=None):
     """Transfer vectors of surface points.
 
     Parameters
@@ -382,6 +417,10 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
     progress : optional callable(points_done, points_total), called between blocks.
     should_cancel : optional callable() -> bool, checked between blocks; True raises
         BakeCancelled.
+    spacing : optional (n,) float, each point's local scale (the mean edge length
+        around its vertex, core/bake/geometry.py: vertex_spacing); the ray lift is
+        RAY_OFFSET_FRACTION of it (with a float32 floor). Default: the scene's
+        diagonal, for points that lie on no mesh.
     Returns
     -------
     (n, bands**2) float64, Blender world frame.
@@ -391,7 +430,11 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
     out = np.empty((count, settings.bands ** 2), dtype=np.float64)
     if count == 0:
         return out
-    baker = _BlockBaker(points, normals, occluder, settings, first_index)
+    if spacing is not None:
+        spacing = np.asarray(spacing, dtype=np.float64).reshape(-1)
+        if spacing.shape[0] != count or not np.all(np.isfinite(spacing) & (spacing >= 0)):
+            raise ValueError(f"spacing must be ({count},) finite and >= 0")
+    baker = _BlockBaker(points, normals, occluder, settings, first_index, spacing)
     blocks = block_ranges(count, max(1, rays_per_block // settings.rays))
     workers = max(1, min(workers or os.cpu_count() or 1, len(blocks)))
     runner = _BlockRunner(baker, out, progress, should_cancel)

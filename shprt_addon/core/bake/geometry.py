@@ -1,0 +1,96 @@
+"""Local geometry of a bake's meshes: triangle areas, degenerate triangles, each vertex's spacing. No bpy use.
+
+Everything here follows the local scale of the mesh (a triangle's own edges, a
+vertex's one-ring), never the scene's size, so a small object baked beside a
+large one (a prop on a 10 km terrain) is treated exactly as when baked alone, and
+scaling a scene by a power of two scales every length here exactly.
+"""
+
+import numpy as np
+
+#: A triangle is degenerate (zero area: it can block no ray, and Blender gives it
+#: the arbitrary normal +Z) when its area is at most this fraction of its longest
+#: edge squared, i.e. its height is below 2e-12 of its length: far below what
+#: float32 vertex coordinates resolve, so only triangles whose corners are collinear
+#: (up to float64 rounding of the world transform) are cut, at any size.
+DEGENERATE_AREA_FRACTION = 1e-12
+
+
+def triangle_areas(positions, triangles):
+    """(t,) float64 areas of triangles (t, 3) of vertex indices into positions (v, 3)."""
+    positions = np.asarray(positions, dtype=np.float64)
+    a, b, c = positions[triangles[:, 0]], positions[triangles[:, 1]], positions[triangles[:, 2]]
+    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+
+
+def triangle_edge_lengths(positions, triangles):
+    """(t, 3) float64 lengths of each triangle's edges (v0 v1, v1 v2, v2 v0)."""
+    positions = np.asarray(positions, dtype=np.float64)
+    corners = positions[triangles]                              # (t, 3, 3)
+    return np.linalg.norm(np.roll(corners, -1, axis=1) - corners, axis=2)
+
+
+class TriangleShapes:
+    """Areas, edge lengths and the degenerate mask of a triangle set, computed once.
+
+    Attributes
+    ----------
+    areas : (t,) float64.
+    edges : (t, 3) float64 edge lengths (v0 v1, v1 v2, v2 v0).
+    degenerate : (t,) bool, area <= DEGENERATE_AREA_FRACTION * longest edge^2
+        (a triangle with all three corners on one point is degenerate too).
+    """
+
+    def __init__(self, positions, triangles):
+        triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        self.areas = triangle_areas(positions, triangles)
+        self.edges = triangle_edge_lengths(positions, triangles)
+        longest = self.edges.max(axis=1) if triangles.shape[0] else np.zeros(0)
+        self.degenerate = self.areas <= DEGENERATE_AREA_FRACTION * longest * longest
+
+
+def degenerate_triangles(positions, triangles):
+    """(t,) bool: the degenerate triangles (DEGENERATE_AREA_FRACTION) of a triangle set."""
+    return TriangleShapes(positions, triangles).degenerate
+
+
+def vertices_only_on_degenerate(triangles, degenerate, vertex_count):
+    """(v,) bool: vertices used by some triangle, but only by degenerate ones."""
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    used = np.zeros(vertex_count, dtype=bool)
+    used[triangles.ravel()] = True
+    on_good = np.zeros(vertex_count, dtype=bool)
+    on_good[triangles[~degenerate].ravel()] = True
+    return used & ~on_good
+
+
+def vertex_spacing(triangles, shapes, vertex_count):
+    """(v,) float64: the mean length of the edges around each vertex (its one-ring's scale).
+
+    Each non-degenerate triangle adds its two edges that meet at a vertex to that
+    vertex (an edge shared by two triangles counts twice, so the mean weights the
+    ring evenly). 0 for a vertex on no non-degenerate triangle.
+    """
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    good = ~shapes.degenerate
+    tris, edges = triangles[good], shapes.edges[good]
+    # Corner k of a triangle touches edges k (v_k v_k+1) and k - 1 (v_k-1 v_k).
+    touching = edges + np.roll(edges, 1, axis=1)                # (t, 3) per corner
+    total = np.bincount(tris.ravel(), weights=touching.ravel(), minlength=vertex_count)
+    count = np.bincount(tris.ravel(), minlength=vertex_count) * 2.0
+    return np.divide(total, count, out=np.zeros(vertex_count), where=count > 0)
+
+
+def drop_degenerate(vertices, triangles, known=()):
+    """The non-degenerate triangles of a merged set, and how many were dropped.
+
+    known : degenerate masks already computed for the first triangles of the set, in
+        order (the baked meshes' own, from their TriangleShapes); only the rest are
+        measured here, so no triangle's area is computed twice in a bake.
+    """
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    known = [np.asarray(mask, dtype=bool) for mask in known]
+    head = sum(mask.shape[0] for mask in known)
+    rest = degenerate_triangles(vertices, triangles[head:])
+    degenerate = np.concatenate(known + [rest]) if known else rest
+    return triangles[~degenerate], int(degenerate.sum())

@@ -1,0 +1,78 @@
+"""core/bake/geometry.py: degenerate triangles and vertex spacing follow the local scale, not the scene's."""
+
+import numpy as np
+import pytest
+
+from shprt_addon.core.bake.geometry import (DEGENERATE_AREA_FRACTION, TriangleShapes, degenerate_triangles,
+                                            drop_degenerate, triangle_areas, vertex_spacing,
+                                            vertices_only_on_degenerate)
+
+
+def reference_spacing(positions, triangles, keep):
+    """The slow obvious spacing: for each vertex, the mean length of the two edges of each kept triangle at it."""
+    out = np.zeros(len(positions))
+    for v in range(len(positions)):
+        lengths = []
+        for tri, k in zip(triangles, keep):
+            if k and v in tri:
+                i = list(tri).index(v)
+                for j in (tri[(i + 1) % 3], tri[(i + 2) % 3]):
+                    lengths.append(np.linalg.norm(positions[v] - positions[j]))
+        out[v] = np.mean(lengths) if lengths else 0.0
+    return out
+
+
+def test_spacing_matches_the_reference_on_a_random_mesh():
+    rng = np.random.default_rng(3)
+    positions = rng.normal(size=(30, 3))
+    triangles = np.array([rng.choice(30, 3, replace=False) for _ in range(50)])
+    positions[triangles[7, 2]] = positions[triangles[7, 0]]      # one degenerate triangle
+    shapes = TriangleShapes(positions, triangles)
+    assert shapes.degenerate[7]          # (and any other triangle that had both those corners)
+    np.testing.assert_allclose(vertex_spacing(triangles, shapes, 30),
+                               reference_spacing(positions, triangles, ~shapes.degenerate), rtol=1e-12)
+
+
+def test_spacing_of_a_grid_is_its_edges():
+    """A unit right triangle fan: vertex 0's edges are 1, 1 (and 1, 1): spacing 1; the others see 1 and sqrt 2."""
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [-1, 0, 0]], float)
+    triangles = np.array([[0, 1, 2], [0, 2, 3]])
+    spacing = vertex_spacing(triangles, TriangleShapes(positions, triangles), 4)
+    np.testing.assert_allclose(spacing, [1.0, (1 + 2 ** 0.5) / 2, (2 + 2 * 2 ** 0.5) / 4, (1 + 2 ** 0.5) / 2])
+
+
+@pytest.mark.parametrize("exponent", [-30, 0, 30])
+def test_degenerate_test_and_spacing_are_scale_free(exponent):
+    """A 2 cm sliver-free triangle beside a 10 km one is not degenerate (the old rule, 1e-14 of the squared
+    diagonal, cut it); collinear corners are degenerate at any size; a power-of-two scale scales the spacing
+    exactly (bit for bit) and changes no mask."""
+    s = 2.0 ** exponent
+    positions = np.array([[0, 0, 0], [0.02, 0, 0], [0, 0.02, 0],               # small
+                          [-5e3, -5e3, -1], [5e3, -5e3, -1], [0, 5e3, -1],     # huge
+                          [1, 1, 1], [1.5, 1.5, 1.5], [2, 2, 2]], float)       # collinear
+    triangles = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8]])
+    assert degenerate_triangles(positions * s, triangles).tolist() == [False, False, True]
+    unit = TriangleShapes(positions, triangles)
+    scaled = TriangleShapes(positions * s, triangles)
+    assert np.array_equal(vertex_spacing(triangles, scaled, 9), vertex_spacing(triangles, unit, 9) * s)
+
+
+def test_a_thin_but_real_triangle_is_kept():
+    """Height 1e-9 of its length is thin, but 1000 times above DEGENERATE_AREA_FRACTION's 2e-12: kept."""
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0.5, 1e-9, 0]])
+    area = triangle_areas(positions, np.array([[0, 1, 2]]))[0]
+    assert area > DEGENERATE_AREA_FRACTION and not degenerate_triangles(positions, np.array([[0, 1, 2]]))[0]
+
+
+def test_drop_degenerate_uses_known_masks_for_the_first_parts():
+    """The first part's mask is taken as given (here deliberately 'wrong', so its use shows); the rest measured."""
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0]], float)
+    triangles = np.array([[0, 1, 2], [0, 1, 3], [0, 2, 1]])
+    kept, dropped = drop_degenerate(positions, triangles, known=[np.array([True])])
+    assert kept.tolist() == [[0, 2, 1]] and dropped == 2
+
+
+def test_vertices_only_on_degenerate():
+    triangles = np.array([[0, 1, 2], [2, 3, 4]])
+    only = vertices_only_on_degenerate(triangles, np.array([False, True]), 6)
+    assert only.tolist() == [False, False, False, True, True, False]

@@ -73,6 +73,11 @@ def test_a_one_triangle_mesh_bakes_unoccluded(scene, rays):
 BELOW_OFFSET = [0.0, 1e-9, 1e-7, 1e-6, 5e-6]
 AROUND_OFFSET = [RAY_OFFSET_FRACTION * 0.28 / math.sqrt(8.0)]
 ABOVE_OFFSET = [2e-5, 1e-4, 1e-3]
+#: From this height A's border vertices see out sideways through the gap under B. Each ray origin
+#: moves towards the centre of its own faces by its lift (the seam fix, test_bake_seams.py), so a
+#: border vertex looks out through a gap only two lifts tall (2e-5) from one lift inside it: measured
+#: AO 0.14 .. 0.44 there (0.3 and up with the old, unmoved origins); 1e-4 is ten lifts.
+SIDE_GAP_RESOLVED = 1e-4
 
 
 @pytest.mark.parametrize("fraction", BELOW_OFFSET + AROUND_OFFSET + ABOVE_OFFSET)
@@ -82,7 +87,7 @@ def test_duplicate_planes_do_not_darken_the_top_surface(scene, fraction):
     B, the top surface, is never darkened by its duplicate: exactly open at every height. Below the ray
     lift (coincident up to 5e-6) A's rays start above B, so A is not darkened either (a coincident
     duplicate shows through, as Blender shows it). From 2e-5 up A is correctly covered: its interior
-    vertices get exactly 0, its border vertices still see out sideways. In between, at the lift itself
+    vertices get exactly 0, its border vertices still see out sideways (from SIDE_GAP_RESOLVED). In between, at the lift itself
     (about 1e-5 of the diagonal: each vertex's own lift follows its spacing, so some of A's rays start on B
     within float32 rounding, some just above, some just below), nothing is asserted about A (measured and
     printed: A's AO mean 0.994, min 0.742; with the old uniform lift all of A went black there, its open
@@ -103,7 +108,8 @@ def test_duplicate_planes_do_not_darken_the_top_surface(scene, fraction):
         lower.data.vertices.foreach_get("co", co)
         border = np.any(np.abs(co.reshape(-1, 3)[:, :2]) > 0.999, axis=1)
         assert np.all(ao[~border] == 0.0)
-        assert np.all(ao[border] > 0.3), "a border vertex sees half its hemisphere through the open side"
+        if fraction >= SIDE_GAP_RESOLVED:
+            assert np.all(ao[border] > 0.3), "a border vertex sees half its hemisphere through the open side"
 
 
 # --------------------------------------------------------------------------- no normal
@@ -206,7 +212,7 @@ def test_stored_float32_transfer_is_the_float64_bake_rounded(scene):
         for target in job.targets:
             samples = target.samples
             per_point = bake_transfer(samples.positions, samples.normals, job.occluder, settings, first_index=first,
-                                      spacing=samples.spacing)
+                                      spacing=samples.spacing, inward=samples.inward)
             expected.append(scatter_to_elements(per_point, samples.element_to_point))
             first += samples.positions.shape[0]
     finally:

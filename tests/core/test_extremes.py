@@ -179,3 +179,41 @@ def test_far_geometry_does_not_change_a_small_scene():
     beside = bake_transfer(gv, normals, embree(far_v, far_t), settings, spacing=spacing)[:, 0] / Y00_PI
     assert alone.min() < 0.5, "the box must shadow the grid"
     assert np.abs(beside - alone).max() < FAR_GEOMETRY_AO_CHANGE
+
+
+#: A floor vertex of a closed box of separate planes sees nothing; 256 rays resolve 0.004.
+CLOSED_BOX_AO = 0.01
+
+
+def test_a_wall_one_ulp_inside_a_floor_border_does_not_leak():
+    """A closed box of six separate planes, its x = 0 wall standing one float32 ulp inside the floor's border
+    (as a wall turned into place by a rotation lands in Embree's frame): the floor's border points, moved
+    towards their own faces (``inward``), see nothing (AO < CLOSED_BOX_AO); without the move their origins
+    sit behind that wall and half their hemisphere leaks out through the seam (measured: AO 0.50; asserted:
+    the six-wall room of issue 12 in miniature)."""
+    from shprt_addon.core.bake.geometry import TriangleShapes, towards_own_faces, vertex_spacing
+    square, t = grid(1.0, 8)                                       # z = 0, x and y in [-1, 1]
+    floor = square + [1.0, 0.0, 0.0]                               # x in [0, 2]
+    def turned(axes, shift):
+        return square[:, axes] + shift
+    others = [turned([2, 1, 0], [0.0, 0.0, 1.0]),                  # the x = 0 wall
+              turned([2, 1, 0], [2.0, 0.0, 1.0]),                  # x = 2
+              square + [1.0, 0.0, 2.0],                            # the roof, z = 2
+              turned([0, 2, 1], [1.0, -1.0, 1.0]), turned([0, 2, 1], [1.0, 1.0, 1.0])]   # y = -1, 1
+    scene = TriangleScene(*merge_triangle_sets([(floor, t)] + [(v, t) for v in others]))
+    ulp = float(np.spacing(np.float32(abs((0.0 - scene.centre[0]) * scene.to_unit)))) / scene.to_unit
+    others[0][:, 0] = ulp
+    occluder = embree(*merge_triangle_sets([(floor, t)] + [(v, t) for v in others]))
+    border = np.flatnonzero((floor[:, 0] == 0.0) & (np.abs(floor[:, 1]) < 0.8))
+    normals = np.tile([0.0, 0.0, 1.0], (len(floor), 1))
+    spacing = vertex_spacing(t, TriangleShapes(floor, t), len(floor))
+    inward = towards_own_faces(floor, normals, t, t, floor, np.ones(len(t), bool))
+    settings = TransferSettings(rays=256)
+    moved = bake_transfer(floor[border], normals[border], occluder, settings, spacing=spacing[border],
+                          inward=inward[border])[:, 0] / Y00_PI
+    unmoved = bake_transfer(floor[border], normals[border], occluder, settings,
+                            spacing=spacing[border])[:, 0] / Y00_PI
+    print(f"floor border AO with the move {moved.min():.3f} .. {moved.max():.3f}, without {unmoved.min():.3f} .. "
+          f"{unmoved.max():.3f}")
+    assert moved.max() < CLOSED_BOX_AO
+    assert unmoved.min() > 0.3, "the leak this guards against must show without the move"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from shprt_addon.core.bake.geometry import (DEGENERATE_AREA_FRACTION, TriangleShapes, degenerate_triangles,
-                                            drop_degenerate, triangle_areas, vertex_spacing,
+                                            drop_degenerate, towards_own_faces, triangle_areas, vertex_spacing,
                                             vertices_only_on_degenerate)
 
 
@@ -76,3 +76,24 @@ def test_vertices_only_on_degenerate():
     triangles = np.array([[0, 1, 2], [2, 3, 4]])
     only = vertices_only_on_degenerate(triangles, np.array([False, True]), 6)
     assert only.tolist() == [False, False, False, True, True, False]
+
+
+def test_towards_own_faces_points_into_the_mesh_at_its_border_and_nowhere_inside():
+    """On a flat 4 x 4 grid (z = 0, normals +Z): a border vertex's vector points into the grid, in its plane;
+    an interior vertex of the symmetric grid gets (nearly) none."""
+    n = 4
+    xs = np.linspace(0.0, 1.0, n + 1)
+    x, y = np.meshgrid(xs, xs)
+    positions = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    i = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
+    triangles = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1),
+                                np.stack([a, b, c], 1), np.stack([b, d, c], 1)])     # both diagonals: symmetric
+    normals = np.tile([0.0, 0.0, 1.0], (len(positions), 1))
+    inward = towards_own_faces(positions, normals, triangles, triangles, positions, np.ones(len(triangles), bool))
+    assert np.all(inward[:, 2] == 0.0)
+    left_border = np.flatnonzero((positions[:, 0] == 0.0) & (positions[:, 1] > 0) & (positions[:, 1] < 1))
+    assert np.all(inward[left_border, 0] > 0.05) and np.allclose(inward[left_border, 1], 0.0)
+    interior = np.flatnonzero((positions[:, 0] > 0) & (positions[:, 0] < 1) & (positions[:, 1] > 0)
+                              & (positions[:, 1] < 1))
+    assert np.abs(inward[interior]).max() < 1e-12

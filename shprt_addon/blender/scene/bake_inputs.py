@@ -153,7 +153,8 @@ class BakeTarget:
         self.clears_modifiers = clears_modifiers
         self.arrays = arrays
         self.samples = choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals,
-                                            arrays.spacing)
+                                            arrays.spacing, arrays.triangles, arrays.triangle_corners,
+                                            ~arrays.shapes.degenerate)
 
 
 class OccluderCensus:

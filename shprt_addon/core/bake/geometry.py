@@ -94,3 +94,37 @@ def drop_degenerate(vertices, triangles, known=()):
     rest = degenerate_triangles(vertices, triangles[head:])
     degenerate = np.concatenate(known + [rest]) if known else rest
     return triangles[~degenerate], int(degenerate.sum())
+
+
+def towards_own_faces(point_positions, point_normals, triangle_points, triangles, vertex_positions, keep):
+    """(p, 3) float64: from each traced point towards the centre of its own faces, in its tangent plane.
+
+    Cycles bakes a vertex not at the vertex but nudged towards the centre of the
+    triangle it is baked on (kernel/integrator/init_from_bake.h,
+    bake_offset_towards_center): a ray origin exactly on a mesh's border lies in the
+    plane of whatever separate mesh meets it there (a wall meeting a floor), and
+    float32 rounding puts it on the outside half the time, so half its hemisphere
+    escapes through the seam. The bake moves each origin a short way along this
+    vector (core/bake/transfer.py), which puts it inside its own faces and so on the
+    inner side of any neighbour meeting them at more than 45 degrees.
+
+    point_positions, point_normals : (p, 3) float64, unit normals.
+    triangle_points : (t, 3) int64, the traced point of each triangle corner (-1: none).
+    triangles : (t, 3) int64 vertex indices into vertex_positions (v, 3).
+    keep : (t,) bool, the triangles to use (the non-degenerate ones).
+    The vector is the mean of the point's triangles' centroids minus the point, with
+    its normal component removed (a move along the normal is the lift's job); its
+    length is the distance available, 0 where the faces surround the point evenly.
+    """
+    vertex_positions = np.asarray(vertex_positions, dtype=np.float64)
+    tris, owners = triangles[keep], triangle_points[keep]
+    centroids = vertex_positions[tris].mean(axis=1)                     # (t', 3)
+    slots = owners.ravel()
+    valid = slots >= 0
+    count = point_positions.shape[0]
+    weights = np.bincount(slots[valid], minlength=count).astype(np.float64)
+    repeated = np.repeat(centroids, 3, axis=0)[valid]
+    mean = np.stack([np.bincount(slots[valid], weights=repeated[:, k], minlength=count) for k in range(3)], axis=1)
+    mean = np.divide(mean, weights[:, None], out=point_positions.copy(), where=weights[:, None] > 0)
+    to_centre = mean - point_positions
+    return to_centre - np.sum(to_centre * point_normals, axis=1, keepdims=True) * point_normals

@@ -10,6 +10,8 @@ what the mesh requires is traced.
 
 import numpy as np
 
+from .geometry import towards_own_faces
+
 #: Two corner normals of a vertex count as one when their components differ by
 #: less than this: Blender computes a smooth vertex's corner normals identically,
 #: so real splits differ by far more (a 1-degree crease is 1.7e-2).
@@ -28,6 +30,9 @@ class SamplePoints:
         degenerate normal: its transfer is written as 0).
     degenerate : int, elements with no usable normal.
     vertices : (p,) int64, the vertex each point lies on.
+    inward : (p, 3) float64 or None, from each point towards the centre of its own faces
+        in its tangent plane (core/bake/geometry.py: towards_own_faces); None when the
+        triangles were not given.
     spacing : (p,) float64 or None, its vertex's spacing (core/bake/geometry.py:
         vertex_spacing), the local scale of the ray lift; None when not given.
     """
@@ -38,9 +43,11 @@ class SamplePoints:
         self.element_to_point = element_to_point
         self.degenerate = degenerate
         self.vertices, self.spacing = vertices, spacing
+        self.inward = None
 
 
-def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vertex_spacing=None):
+def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vertex_spacing=None, triangles=None,
+                         triangle_corners=None, keep=None):
     """Sample points of a mesh from its vertices, corners and corner normals.
 
     Parameters
@@ -49,10 +56,26 @@ def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vert
     corner_vertices : (c,) int, the vertex of each corner.
     corner_normals : (c, 3) float64, world space (need not be normalised).
     vertex_spacing : optional (v,) float64, each vertex's spacing, carried to its points.
+    triangles, triangle_corners : optional (t, 3) int64 vertex and corner indices of the
+        mesh's triangles, and keep (t,) bool the ones to use: with them each point gets
+        its ``inward`` vector.
     Returns
     -------
     SamplePoints.
     """
+    samples = _choose_points(vertex_positions, corner_vertices, corner_normals, vertex_spacing)
+    if triangles is not None:
+        tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        corners = np.asarray(triangle_corners, dtype=np.int64).reshape(-1, 3)
+        keep = np.ones(tris.shape[0], dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
+        # The traced point of each triangle corner: by corner (CORNER domain) or by vertex.
+        owners = samples.element_to_point[corners if samples.domain == 'CORNER' else tris]
+        samples.inward = towards_own_faces(samples.positions, samples.normals, owners, tris,
+                                           np.asarray(vertex_positions, dtype=np.float64).reshape(-1, 3), keep)
+    return samples
+
+
+def _choose_points(vertex_positions, corner_vertices, corner_normals, vertex_spacing):
     positions = np.asarray(vertex_positions, dtype=np.float64).reshape(-1, 3)
     corners = np.asarray(corner_vertices, dtype=np.int64).ravel()
     normals = np.asarray(corner_normals, dtype=np.float64).reshape(-1, 3)

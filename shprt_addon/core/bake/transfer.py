@@ -231,8 +231,8 @@ def check_points_and_normals(points, normals):
 class _BlockBaker:
     """Everything one block needs; shared read-only by the worker threads."""
 
-    def __init__(self, points, normals, occluder, settings, first_index, spacing=None):
-        self.points, self.normals = points, normals
+    def __init__(self, points, normals, occluder, settings, first_index, spacing=None, inward=None):
+        self.points, self.normals, self.inward = points, normals, inward
         self.occluder, self.settings, self.first_index = occluder, settings, first_index
         # Points given without a mesh around them take the scene's diagonal as their spacing.
         self.spacing = np.full(points.shape[0], float(occluder.diagonal)) if spacing is None else spacing
@@ -281,6 +281,20 @@ class _BlockBaker:
         floor = s.offset_ulps * np.spacing(unit_magnitude).astype(np.float64) / self.to_unit
         return np.maximum(s.offset_fraction * self.spacing[start:stop], floor)
 
+    def nudges(self, lift, start, stop):
+        """(n, 3) float64: each origin's move towards the centre of its own faces (Cycles' bake nudge).
+
+        As far as the lift, or the whole way to the centre when that is nearer: then an
+        origin on a mesh's border lies inside its own faces by as much as it lies above
+        them, so a separate mesh meeting them at the border (a wall on a floor, at more
+        than 45 degrees) is in front of it, not level with it (core/bake/geometry.py:
+        towards_own_faces). Elementwise, and exact under power-of-two scales.
+        """
+        inward = self.inward[start:stop]
+        length = np.linalg.norm(inward, axis=1)
+        step = np.divide(np.minimum(length, lift), length, out=np.zeros_like(length), where=length > 0)
+        return inward * step[:, None]
+
     def trace(self, start, stop):
         """Visibility (n, rays) float64 0/1, frames and local directions of points [start, stop)."""
         s = self.settings
@@ -292,8 +306,12 @@ class _BlockBaker:
         # Each point's lifted origin, repeated over its rays as one 16-byte item, in the
         # back end's frame: centred and scaled by a power of two (raytrace/triangle_scene.py).
         centred = self.points[start:stop] - self.occluder.centre
+        lift = self.lifts(centred, start, stop)
+        moved = centred + normals * lift[:, None]
+        if self.inward is not None:
+            moved += self.nudges(lift, start, stop)
         lifted = np.zeros((count, 4), dtype=np.float32)
-        lifted[:, :3] = (centred + normals * self.lifts(centred, start, stop)[:, None]) * self.to_unit
+        lifted[:, :3] = moved * self.to_unit
         origins.view(np.complex128)[..., 0][:] = lifted.view(np.complex128)
         if s.sampler == "fibonacci":
             # One exact float32 product per point (DIRECTION_GRID_BITS): R l for every fixed l.
@@ -398,7 +416,7 @@ class _BlockRunner:
 
 
 def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_block=DEFAULT_RAYS_PER_BLOCK,
-                  workers=None, progress=None, should_cancel=None, spacing=None):
+                  workers=None, progress=None, should_cancel=None, spacing=None, inward=None):
     """Transfer vectors of surface points.
 
     Parameters
@@ -421,6 +439,9 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
         around its vertex, core/bake/geometry.py: vertex_spacing); the ray lift is
         RAY_OFFSET_FRACTION of it (with a float32 floor). Default: the scene's
         diagonal, for points that lie on no mesh.
+    inward : optional (n, 3) float, from each point towards the centre of its own faces in
+        its tangent plane (core/bake/geometry.py: towards_own_faces); each ray origin moves
+        along it by up to its lift, so no origin sits on a seam with a separate mesh.
     Returns
     -------
     (n, bands**2) float64, Blender world frame.
@@ -434,7 +455,11 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
         spacing = np.asarray(spacing, dtype=np.float64).reshape(-1)
         if spacing.shape[0] != count or not np.all(np.isfinite(spacing) & (spacing >= 0)):
             raise ValueError(f"spacing must be ({count},) finite and >= 0")
-    baker = _BlockBaker(points, normals, occluder, settings, first_index, spacing)
+    if inward is not None:
+        inward = np.asarray(inward, dtype=np.float64).reshape(-1, 3)
+        if inward.shape[0] != count or not np.all(np.isfinite(inward)):
+            raise ValueError(f"inward must be ({count}, 3) and finite")
+    baker = _BlockBaker(points, normals, occluder, settings, first_index, spacing, inward)
     blocks = block_ranges(count, max(1, rays_per_block // settings.rays))
     workers = max(1, min(workers or os.cpu_count() or 1, len(blocks)))
     runner = _BlockRunner(baker, out, progress, should_cancel)

@@ -79,14 +79,15 @@ def test_block_size_changes_nothing(scene, monkeypatch, sampler, rays_per_block)
     _assert_identical(default, blocked)
 
 
-def _split_in_two(points, normals, occluder, settings, first_index=0, spacing=None, inward=None, **kwargs):
-    """bake_transfer done as two calls, [0, k) and [k, n) with first_index moved on (and each point's spacing
-    going with it): how a farm would chunk."""
+def _split_in_two(points, normals, occluder, settings, first_index=0, spacing=None, inward=None, face_normals=None,
+                  **kwargs):
+    """bake_transfer done as two calls, [0, k) and [k, n) with first_index moved on (and each point's spacing,
+    inward vector and face normal going with it): how a farm would chunk."""
     k = max(1, points.shape[0] // 3)
     head = bake_transfer(points[:k], normals[:k], occluder, settings, first_index=first_index,
-                         spacing=spacing[:k], inward=inward[:k], **kwargs)
+                         spacing=spacing[:k], inward=inward[:k], face_normals=face_normals[:k], **kwargs)
     tail = bake_transfer(points[k:], normals[k:], occluder, settings, first_index=first_index + k,
-                         spacing=spacing[k:], inward=inward[k:], **kwargs)
+                         spacing=spacing[k:], inward=inward[k:], face_normals=face_normals[k:], **kwargs)
     return np.concatenate([head, tail])
 
 

@@ -212,7 +212,8 @@ def test_stored_float32_transfer_is_the_float64_bake_rounded(scene):
         for target in job.targets:
             samples = target.samples
             per_point = bake_transfer(samples.positions, samples.normals, job.occluder, settings, first_index=first,
-                                      spacing=samples.spacing, inward=samples.inward)
+                                      spacing=samples.spacing, inward=samples.inward,
+                                      face_normals=samples.face_normals)
             expected.append(scatter_to_elements(per_point, samples.element_to_point))
             first += samples.positions.shape[0]
     finally:

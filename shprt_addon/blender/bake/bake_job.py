@@ -155,7 +155,7 @@ class BakeJob:
             per_point = bake_transfer(samples.positions, samples.normals, self.occluder, self.settings,
                                       first_index=first_index, progress=target_progress,
                                       should_cancel=should_cancel, workers=self.workers, spacing=samples.spacing,
-                                      inward=samples.inward)
+                                      inward=samples.inward, face_normals=samples.face_normals)
             per_element = scatter_to_elements(per_point, samples.element_to_point)
             metadata = _metadata(target, self.settings, self.occluder)
             metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)

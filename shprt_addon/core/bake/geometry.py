@@ -117,14 +117,34 @@ def towards_own_faces(point_positions, point_normals, triangle_points, triangles
     length is the distance available, 0 where the faces surround the point evenly.
     """
     vertex_positions = np.asarray(vertex_positions, dtype=np.float64)
-    tris, owners = triangles[keep], triangle_points[keep]
+    tris = triangles[keep]
     centroids = vertex_positions[tris].mean(axis=1)                     # (t', 3)
-    slots = owners.ravel()
-    valid = slots >= 0
-    count = point_positions.shape[0]
-    weights = np.bincount(slots[valid], minlength=count).astype(np.float64)
-    repeated = np.repeat(centroids, 3, axis=0)[valid]
-    mean = np.stack([np.bincount(slots[valid], weights=repeated[:, k], minlength=count) for k in range(3)], axis=1)
-    mean = np.divide(mean, weights[:, None], out=point_positions.copy(), where=weights[:, None] > 0)
+    sums, weights = _sum_per_point(centroids, triangle_points[keep], point_positions.shape[0])
+    mean = np.divide(sums, weights[:, None], out=point_positions.copy(), where=weights[:, None] > 0)
     to_centre = mean - point_positions
     return to_centre - np.sum(to_centre * point_normals, axis=1, keepdims=True) * point_normals
+
+
+def own_face_normals(point_normals, triangle_points, triangles, vertex_positions, keep):
+    """(p, 3) float64 unit: the area-weighted mean geometric normal of each traced point's own faces.
+
+    The geometric side of the surface at the point, as Cycles uses a triangle's Ng
+    beside its shading normal N: the ray lift goes along it and a ray leaving below
+    its plane counts as blocked (core/bake/transfer.py). A point with no usable face
+    keeps its shading normal. Same arguments as towards_own_faces.
+    """
+    vertex_positions = np.asarray(vertex_positions, dtype=np.float64)
+    tris = triangles[keep]
+    a, b, c = vertex_positions[tris[:, 0]], vertex_positions[tris[:, 1]], vertex_positions[tris[:, 2]]
+    sums, _ = _sum_per_point(np.cross(b - a, c - a), triangle_points[keep], point_normals.shape[0])
+    length = np.linalg.norm(sums, axis=1, keepdims=True)
+    return np.divide(sums, length, out=np.array(point_normals, dtype=np.float64), where=length > 0)
+
+
+def _sum_per_point(per_triangle, triangle_points, count):
+    """((p, 3) sums of a (t, 3) per-triangle value over each point's triangle corners, (p,) counts)."""
+    slots = triangle_points.ravel()
+    valid = slots >= 0
+    repeated = np.repeat(per_triangle, 3, axis=0)[valid]
+    sums = np.stack([np.bincount(slots[valid], weights=repeated[:, k], minlength=count) for k in range(3)], axis=1)
+    return sums, np.bincount(slots[valid], minlength=count).astype(np.float64)

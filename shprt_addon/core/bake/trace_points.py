@@ -10,7 +10,7 @@ what the mesh requires is traced.
 
 import numpy as np
 
-from .geometry import towards_own_faces
+from .geometry import own_face_normals, towards_own_faces
 
 #: Two corner normals of a vertex count as one when their components differ by
 #: less than this: Blender computes a smooth vertex's corner normals identically,
@@ -33,6 +33,8 @@ class SamplePoints:
     inward : (p, 3) float64 or None, from each point towards the centre of its own faces
         in its tangent plane (core/bake/geometry.py: towards_own_faces); None when the
         triangles were not given.
+    face_normals : (p, 3) float64 or None, the unit mean geometric normal of each point's
+        own faces (core/bake/geometry.py: own_face_normals); None likewise.
     spacing : (p,) float64 or None, its vertex's spacing (core/bake/geometry.py:
         vertex_spacing), the local scale of the ray lift; None when not given.
     """
@@ -43,7 +45,7 @@ class SamplePoints:
         self.element_to_point = element_to_point
         self.degenerate = degenerate
         self.vertices, self.spacing = vertices, spacing
-        self.inward = None
+        self.inward = self.face_normals = None
 
 
 def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vertex_spacing=None, triangles=None,
@@ -70,8 +72,9 @@ def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vert
         keep = np.ones(tris.shape[0], dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
         # The traced point of each triangle corner: by corner (CORNER domain) or by vertex.
         owners = samples.element_to_point[corners if samples.domain == 'CORNER' else tris]
-        samples.inward = towards_own_faces(samples.positions, samples.normals, owners, tris,
-                                           np.asarray(vertex_positions, dtype=np.float64).reshape(-1, 3), keep)
+        vertices = np.asarray(vertex_positions, dtype=np.float64).reshape(-1, 3)
+        samples.inward = towards_own_faces(samples.positions, samples.normals, owners, tris, vertices, keep)
+        samples.face_normals = own_face_normals(samples.normals, owners, tris, vertices, keep)
     return samples
 
 

@@ -231,8 +231,10 @@ def check_points_and_normals(points, normals):
 class _BlockBaker:
     """Everything one block needs; shared read-only by the worker threads."""
 
-    def __init__(self, points, normals, occluder, settings, first_index, spacing=None, inward=None):
+    def __init__(self, points, normals, occluder, settings, first_index, spacing=None, inward=None,
+                 face_normals=None):
         self.points, self.normals, self.inward = points, normals, inward
+        self.face_normals = face_normals
         self.occluder, self.settings, self.first_index = occluder, settings, first_index
         # Points given without a mesh around them take the scene's diagonal as their spacing.
         self.spacing = np.full(points.shape[0], float(occluder.diagonal)) if spacing is None else spacing
@@ -307,7 +309,10 @@ class _BlockBaker:
         # back end's frame: centred and scaled by a power of two (raytrace/triangle_scene.py).
         centred = self.points[start:stop] - self.occluder.centre
         lift = self.lifts(centred, start, stop)
-        moved = centred + normals * lift[:, None]
+        # Along the geometric normal of the point's own faces where known (as Cycles
+        # offsets along Ng): a shading normal may point below the surface.
+        up = normals if self.face_normals is None else self.face_normals[start:stop]
+        moved = centred + up * lift[:, None]
         if self.inward is not None:
             moved += self.nudges(lift, start, stop)
         lifted = np.zeros((count, 4), dtype=np.float32)
@@ -322,8 +327,23 @@ class _BlockBaker:
             local = self.local_directions(indices)
             directions[:] = world_directions(frames, local).reshape(count, s.rays, 3)
         blocked = self.occluder.occluded(origins.reshape(-1, 4)[:, :3], directions.reshape(-1, 3))
-        np.logical_not(blocked.reshape(count, s.rays), out=visible, casting="unsafe")
+        blocked = blocked.reshape(count, s.rays)
+        if self.face_normals is not None:
+            blocked |= self.below_own_faces(directions, start, stop)
+        np.logical_not(blocked, out=visible, casting="unsafe")
         return visible, frames, local
+
+    def below_own_faces(self, directions, start, stop):
+        """(n, rays) bool: rays that leave below the plane of the point's own faces.
+
+        Cycles' AO samples the hemisphere of the shading normal N and darkens a ray
+        that leaves below the geometric surface Ng (its own triangle blocks it); where
+        a vertex normal departs from its faces (scans, custom normals) such a ray would
+        otherwise see the space under the surface. Per point (a float32 dot product
+        with its own face normal), so chunking changes no bit.
+        """
+        g = self.face_normals[start:stop].astype(np.float32)
+        return np.einsum("prk,pk->pr", directions, g) <= 0.0
 
     def bake(self, start, stop):
         """(stop - start, bands**2) float64 world transfer of points [start, stop)."""
@@ -416,7 +436,7 @@ class _BlockRunner:
 
 
 def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_block=DEFAULT_RAYS_PER_BLOCK,
-                  workers=None, progress=None, should_cancel=None, spacing=None, inward=None):
+                  workers=None, progress=None, should_cancel=None, spacing=None, inward=None, face_normals=None):
     """Transfer vectors of surface points.
 
     Parameters
@@ -442,6 +462,9 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
     inward : optional (n, 3) float, from each point towards the centre of its own faces in
         its tangent plane (core/bake/geometry.py: towards_own_faces); each ray origin moves
         along it by up to its lift, so no origin sits on a seam with a separate mesh.
+    face_normals : optional (n, 3) float, unit mean geometric normal of each point's own
+        faces (core/bake/geometry.py: own_face_normals): the lift goes along it, and rays
+        that leave below its plane count as blocked, as in Cycles' AO bake.
     Returns
     -------
     (n, bands**2) float64, Blender world frame.
@@ -459,7 +482,11 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
         inward = np.asarray(inward, dtype=np.float64).reshape(-1, 3)
         if inward.shape[0] != count or not np.all(np.isfinite(inward)):
             raise ValueError(f"inward must be ({count}, 3) and finite")
-    baker = _BlockBaker(points, normals, occluder, settings, first_index, spacing, inward)
+    if face_normals is not None:
+        face_normals = np.asarray(face_normals, dtype=np.float64).reshape(-1, 3)
+        if face_normals.shape[0] != count or not np.all(np.isfinite(face_normals)):
+            raise ValueError(f"face_normals must be ({count}, 3) and finite")
+    baker = _BlockBaker(points, normals, occluder, settings, first_index, spacing, inward, face_normals)
     blocks = block_ranges(count, max(1, rays_per_block // settings.rays))
     workers = max(1, min(workers or os.cpu_count() or 1, len(blocks)))
     runner = _BlockRunner(baker, out, progress, should_cancel)

@@ -234,6 +234,7 @@ def _metadata(target, settings, occluder):
         "sampler": settings.sampler,
         "seed": settings.seed,
         "offset_fraction": settings.offset_fraction,
+        "offset_ulps": settings.offset_ulps,
         "domain": target.samples.domain,
         "backend": occluder.name,
         "version": __version__,

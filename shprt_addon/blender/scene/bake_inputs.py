@@ -72,7 +72,8 @@ class MeshArrays:
     float64; triangles (t, 3) int64 vertex indices; triangle_corners (t, 3) int64.
     shapes : core.bake.geometry.TriangleShapes of the triangles (areas, edges, the
     degenerate mask), measured once when first asked for; spacing (v,) float64, each
-    vertex's one-ring scale (the ray lift's local scale).
+    vertex's one-ring scale (the ray lift's local scale); winding 1.0, or -1.0 where the
+    world matrix mirrors (the triangles' right-hand normals then point inwards).
     """
 
     def __init__(self, positions, corner_vertices, corner_normals, triangles, triangle_corners):
@@ -80,6 +81,7 @@ class MeshArrays:
         self.corner_normals, self.triangles = corner_normals, triangles
         self.triangle_corners = triangle_corners
         self._shapes = None
+        self.winding = 1.0          # -1 where the world matrix mirrors (mesh_arrays)
 
     @property
     def shapes(self):
@@ -113,7 +115,11 @@ def mesh_arrays(mesh, matrix_world):
         normal_matrix = np.linalg.inv(m[:3, :3]).T
     except np.linalg.LinAlgError:
         normal_matrix = np.zeros((3, 3))       # a zero scale: every normal degenerate
-    return MeshArrays(positions, corners, normals @ normal_matrix.T, tris, tri_corners)
+    arrays = MeshArrays(positions, corners, normals @ normal_matrix.T, tris, tri_corners)
+    # A mirroring matrix reverses the triangles' winding in world space (Blender's normals
+    # stay outward, through the inverse transpose): the geometric normals must follow suit.
+    arrays.winding = -1.0 if np.linalg.det(m[:3, :3]) < 0 else 1.0
+    return arrays
 
 
 def _evaluated_arrays(obj, depsgraph):
@@ -154,7 +160,7 @@ class BakeTarget:
         self.arrays = arrays
         self.samples = choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals,
                                             arrays.spacing, arrays.triangles, arrays.triangle_corners,
-                                            ~arrays.shapes.degenerate)
+                                            ~arrays.shapes.degenerate, arrays.winding)
 
 
 class OccluderCensus:

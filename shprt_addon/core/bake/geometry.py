@@ -125,18 +125,19 @@ def towards_own_faces(point_positions, point_normals, triangle_points, triangles
     return to_centre - np.sum(to_centre * point_normals, axis=1, keepdims=True) * point_normals
 
 
-def own_face_normals(point_normals, triangle_points, triangles, vertex_positions, keep):
+def own_face_normals(point_normals, triangle_points, triangles, vertex_positions, keep, winding=1.0):
     """(p, 3) float64 unit: the area-weighted mean geometric normal of each traced point's own faces.
 
     The geometric side of the surface at the point, as Cycles uses a triangle's Ng
     beside its shading normal N: the ray lift goes along it and a ray leaving below
     its plane counts as blocked (core/bake/transfer.py). A point with no usable face
-    keeps its shading normal. Same arguments as towards_own_faces.
+    keeps its shading normal. Same arguments as towards_own_faces; winding -1.0 turns
+    the right-hand normals round (a mirroring world matrix reverses the winding).
     """
     vertex_positions = np.asarray(vertex_positions, dtype=np.float64)
     tris = triangles[keep]
     a, b, c = vertex_positions[tris[:, 0]], vertex_positions[tris[:, 1]], vertex_positions[tris[:, 2]]
-    sums, _ = _sum_per_point(np.cross(b - a, c - a), triangle_points[keep], point_normals.shape[0])
+    sums, _ = _sum_per_point(winding * np.cross(b - a, c - a), triangle_points[keep], point_normals.shape[0])
     length = np.linalg.norm(sums, axis=1, keepdims=True)
     return np.divide(sums, length, out=np.array(point_normals, dtype=np.float64), where=length > 0)
 

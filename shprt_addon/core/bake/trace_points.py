@@ -49,7 +49,7 @@ class SamplePoints:
 
 
 def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vertex_spacing=None, triangles=None,
-                         triangle_corners=None, keep=None):
+                         triangle_corners=None, keep=None, winding=1.0):
     """Sample points of a mesh from its vertices, corners and corner normals.
 
     Parameters
@@ -60,7 +60,8 @@ def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vert
     vertex_spacing : optional (v,) float64, each vertex's spacing, carried to its points.
     triangles, triangle_corners : optional (t, 3) int64 vertex and corner indices of the
         mesh's triangles, and keep (t,) bool the ones to use: with them each point gets
-        its ``inward`` vector.
+        its ``inward`` vector and ``face_normals``; winding -1.0 where the triangles'
+        right-hand normals point inwards (a mirroring world matrix).
     Returns
     -------
     SamplePoints.
@@ -74,7 +75,7 @@ def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vert
         owners = samples.element_to_point[corners if samples.domain == 'CORNER' else tris]
         vertices = np.asarray(vertex_positions, dtype=np.float64).reshape(-1, 3)
         samples.inward = towards_own_faces(samples.positions, samples.normals, owners, tris, vertices, keep)
-        samples.face_normals = own_face_normals(samples.normals, owners, tris, vertices, keep)
+        samples.face_normals = own_face_normals(samples.normals, owners, tris, vertices, keep, winding)
     return samples
 
 

@@ -125,7 +125,7 @@ class BakeJob:
     def _build_occluder(self, inputs, backend):
         vertices, triangles = merge_triangle_sets(inputs.occluder_parts)
         # The targets' parts come first; their degenerate masks are already measured.
-        kept, dropped = drop_zero_area(vertices, triangles, [t.arrays.shapes.degenerate for t in self.targets])
+        kept, dropped = drop_zero_area(vertices, triangles, [t.arrays.degenerate for t in self.targets])
         if dropped:
             self.notes.append(f"{dropped} zero-area triangle(s) ignored as occluders")
             if kept.shape[0] == 0:

@@ -50,11 +50,11 @@ def drop_normals_of_zero_area_vertices(arrays):
     trace as if they faced up; with a zero normal they get zero transfer and are
     counted as degenerate (core/bake/trace_points.py). A triangle is degenerate by its
     own shape (core/bake/geometry.py: DEGENERATE_AREA_FRACTION of its longest edge
-    squared), measured once in ``arrays.shapes``. Returns how many vertices.
+    squared), measured once in ``arrays.degenerate``. Returns how many vertices.
     """
     if arrays.triangles.shape[0] == 0:
         return 0
-    only_degenerate = vertices_only_on_degenerate(arrays.triangles, arrays.shapes.degenerate,
+    only_degenerate = vertices_only_on_degenerate(arrays.triangles, arrays.degenerate,
                                                   arrays.positions.shape[0])
     if np.any(only_degenerate):
         arrays.corner_normals[only_degenerate[arrays.corner_vertices]] = 0.0
@@ -70,28 +70,37 @@ class MeshArrays:
 
     positions (v, 3) float64; corner_vertices (c,) int64; corner_normals (c, 3)
     float64; triangles (t, 3) int64 vertex indices; triangle_corners (t, 3) int64.
-    shapes : core.bake.geometry.TriangleShapes of the triangles (areas, edges, the
-    degenerate mask), measured once when first asked for; spacing (v,) float64, each
-    vertex's one-ring scale (the ray lift's local scale); winding 1.0, or -1.0 where the
-    world matrix mirrors (the triangles' right-hand normals then point inwards).
+    degenerate (t,) bool, the zero-area triangles (core/bake/geometry.py:
+    DEGENERATE_AREA_FRACTION), and spacing (v,) float64, each vertex's one-ring scale (the
+    ray lift's local scale): measured together, once, when first asked for; winding 1.0,
+    or -1.0 where the world matrix mirrors (the triangles' right-hand normals then point
+    inwards).
     """
 
     def __init__(self, positions, corner_vertices, corner_normals, triangles, triangle_corners):
         self.positions, self.corner_vertices = positions, corner_vertices
         self.corner_normals, self.triangles = corner_normals, triangles
         self.triangle_corners = triangle_corners
-        self._shapes = None
+        self._degenerate = self._spacing = None
         self.winding = 1.0          # -1 where the world matrix mirrors (mesh_arrays)
 
+    def _measure(self):
+        # One TriangleShapes (areas and edge lengths) for both; only the results are kept.
+        shapes = TriangleShapes(self.positions, self.triangles)
+        self._degenerate = shapes.degenerate
+        self._spacing = vertex_spacing(self.triangles, shapes, self.positions.shape[0])
+
     @property
-    def shapes(self):
-        if self._shapes is None:
-            self._shapes = TriangleShapes(self.positions, self.triangles)
-        return self._shapes
+    def degenerate(self):
+        if self._degenerate is None:
+            self._measure()
+        return self._degenerate
 
     @property
     def spacing(self):
-        return vertex_spacing(self.triangles, self.shapes, self.positions.shape[0])
+        if self._spacing is None:
+            self._measure()
+        return self._spacing
 
 
 def _foreach(collection, name, count, width, dtype):
@@ -160,7 +169,7 @@ class BakeTarget:
         self.arrays = arrays
         self.samples = choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals,
                                             arrays.spacing, arrays.triangles, arrays.triangle_corners,
-                                            ~arrays.shapes.degenerate, arrays.winding)
+                                            ~arrays.degenerate, arrays.winding)
 
 
 class OccluderCensus:
@@ -476,7 +485,7 @@ def gather_occluders(depsgraph, targets, scope="scene", collection=None):
 def drop_zero_area(vertices, triangles, known=()):
     """The non-degenerate triangles of the merged occluder set, and how many were dropped.
 
-    known : the degenerate masks of its first parts (the baked meshes', ``arrays.shapes.degenerate``),
+    known : the degenerate masks of its first parts (the baked meshes', ``arrays.degenerate``),
     so their areas are not measured twice (core/bake/geometry.py: drop_degenerate).
     """
     return drop_degenerate(vertices, triangles, known)

@@ -26,8 +26,10 @@ def triangle_areas(positions, triangles):
 def triangle_edge_lengths(positions, triangles):
     """(t, 3) float64 lengths of each triangle's edges (v0 v1, v1 v2, v2 v0)."""
     positions = np.asarray(positions, dtype=np.float64)
-    corners = positions[triangles]                              # (t, 3, 3)
-    return np.linalg.norm(np.roll(corners, -1, axis=1) - corners, axis=2)
+    out = np.empty((triangles.shape[0], 3))
+    for k in range(3):              # one (t, 3) difference at a time: no (t, 3, 3) copies
+        out[:, k] = np.linalg.norm(positions[triangles[:, (k + 1) % 3]] - positions[triangles[:, k]], axis=1)
+    return out
 
 
 class TriangleShapes:
@@ -85,7 +87,7 @@ def drop_degenerate(vertices, triangles, known=()):
     """The non-degenerate triangles of a merged set, and how many were dropped.
 
     known : degenerate masks already computed for the first triangles of the set, in
-        order (the baked meshes' own, from their TriangleShapes); only the rest are
+        order (the baked meshes' own, measured with their spacing); only the rest are
         measured here, so no triangle's area is computed twice in a bake.
     """
     triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
@@ -144,8 +146,12 @@ def own_face_normals(point_normals, triangle_points, triangles, vertex_positions
 
 def _sum_per_point(per_triangle, triangle_points, count):
     """((p, 3) sums of a (t, 3) per-triangle value over each point's triangle corners, (p,) counts)."""
-    slots = triangle_points.ravel()
-    valid = slots >= 0
-    repeated = np.repeat(per_triangle, 3, axis=0)[valid]
-    sums = np.stack([np.bincount(slots[valid], weights=repeated[:, k], minlength=count) for k in range(3)], axis=1)
-    return sums, np.bincount(slots[valid], minlength=count).astype(np.float64)
+    sums, counts = np.zeros((count, 3)), np.zeros(count)
+    for corner in range(3):         # corner by corner: no (3t, 3) repeated copy
+        slots = triangle_points[:, corner]
+        valid = slots >= 0
+        owners = slots[valid]
+        counts += np.bincount(owners, minlength=count)
+        for k in range(3):
+            sums[:, k] += np.bincount(owners, weights=per_triangle[valid, k], minlength=count)
+    return sums, counts

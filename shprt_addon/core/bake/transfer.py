@@ -342,8 +342,8 @@ class _BlockBaker:
         otherwise see the space under the surface. Per point (a float32 dot product
         with its own face normal), so chunking changes no bit.
         """
-        g = self.face_normals[start:stop].astype(np.float32)
-        return np.einsum("prk,pk->pr", directions, g) <= 0.0
+        g = self.face_normals[start:stop].astype(np.float32)[:, :, None]
+        return np.matmul(directions, g)[:, :, 0] <= 0.0
 
     def bake(self, start, stop):
         """(stop - start, bands**2) float64 world transfer of points [start, stop)."""

@@ -64,12 +64,15 @@ def main():
     occluder = EmbreeOccluder(TriangleScene(vertices, triangles))
     points = np.concatenate([t.samples.positions for t in targets])
     normals = np.concatenate([t.samples.normals for t in targets])
+    # Each point's local scale, move into its faces and face normal, as bake_job passes them.
+    surface = {name: np.concatenate([getattr(t.samples, name) for t in targets])
+               for name in ("spacing", "inward", "face_normals")}
     settings = TransferSettings(rays=args.rays, sampler=args.sampler)
     total_rays = points.shape[0] * args.rays
 
     # The rays of the bake, block by block, exactly as bake_transfer makes them.
     recorder = _Recorder(occluder)
-    bake_transfer(points, normals, recorder, settings, workers=1)
+    bake_transfer(points, normals, recorder, settings, workers=1, **surface)
     blocks = recorder.rays
 
     def raw_run():
@@ -77,7 +80,7 @@ def main():
             list(pool.map(lambda block: occluder.occluded(*block), blocks))
 
     def bake_run():
-        bake_transfer(points, normals, occluder, settings, workers=args.workers)
+        bake_transfer(points, normals, occluder, settings, workers=args.workers, **surface)
 
     raw, bake = [], []
     raw_run(), bake_run()                      # warm-up

@@ -111,10 +111,13 @@ def _thresholds(quantizer):
 
 
 def _bytes_of(entry, method_name, nominal):
-    """The bytes per vertex a mesh's report entry must show: the method's, except that auto stores fewer when
-    fewer bits are already exact (its budget is a ceiling, and of equal distortions the DP takes the fewest
-    bits): the box's 24 corners hold few distinct values, exact in 5 bytes."""
-    if method_name.startswith("auto") and entry["exact"]:
+    """The bytes per vertex a mesh's report entry must show: the method's, except that auto may store fewer
+    (its budget is a ceiling, and of equal distortions the DP takes the fewest bits: more bits that lower no
+    coefficient's distortion are not spent). The box's 24 corners hold few distinct values: exact in 5 bytes
+    while its side corners on the ground came out black; since they see the quarter space in front of them
+    (issue 12's seam fix) it takes 6 bytes, not exact. The ground always uses the whole budget (asserted by
+    the callers)."""
+    if method_name.startswith("auto") and entry["name"] != "ground":
         assert entry["bytes_per_vertex"] <= nominal
         return entry["bytes_per_vertex"]
     return nominal

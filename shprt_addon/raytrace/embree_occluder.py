@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .occluder import SceneOccluder
+from .occluder import RayHits, SceneOccluder
 
 try:
     from embreex import rtcore_scene
@@ -40,3 +40,19 @@ class EmbreeOccluder(SceneOccluder):
         hits = self._scene.run(np.asarray(origins, dtype=np.float32),
                                np.asarray(directions, dtype=np.float32), query='OCCLUDED')
         return hits != -1
+
+    def intersect(self, origins, directions):
+        """RayHits (occluder.RayHits) of the first hit of each ray; the arguments as for ``occluded``.
+
+        Embree's geometric normal Ng is the winding normal (b - a) x (c - a) (up to
+        length), so a back-face hit is direction . Ng > 0.
+        """
+        d = np.asarray(directions, dtype=np.float32)
+        out = self._scene.run(np.asarray(origins, dtype=np.float32), d, query='INTERSECT', output=True)
+        triangle = out['primID']
+        hit = triangle >= 0
+        # Embree leaves u, v and Ng of a miss undefined in principle: zero them.
+        u = np.where(hit, out['u'], np.float32(0))
+        v = np.where(hit, out['v'], np.float32(0))
+        back = hit & (np.einsum("ij,ij->i", d, out['Ng']) > 0)
+        return RayHits(triangle.astype(np.int32, copy=False), u, v, back)

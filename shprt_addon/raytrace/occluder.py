@@ -6,6 +6,10 @@ so it names the members in its docstring instead). The back ends are
 raytrace/embree_occluder.py (fast), raytrace/bvhtree_occluder.py (Blender's BVHTree,
 slow) and reference/brute_force_occluder.py (numpy, the obvious reference); each
 derives from :class:`SceneOccluder`, which takes the frame from a TriangleScene.
+
+Back ends that can also say *what* a ray hits (for the gather of diffuse bounces,
+core/bake/bounces.py) add :meth:`Intersector.intersect`; Embree and the brute-force
+reference do, the BVHTree back end does too (one Python call per ray).
 """
 
 from typing import Protocol, runtime_checkable
@@ -63,6 +67,39 @@ class Occluder(Protocol):
         (m,) bool
             True where the ray from ``origins`` along ``directions`` hits a triangle at a
             distance > 0.
+        """
+
+
+class RayHits:
+    """What each of m rays hit first.
+
+    Attributes
+    ----------
+    triangle : (m,) int32, index into the scene's triangles, -1 where the ray hit nothing.
+    u, v : (m,) float32, barycentric weights of the triangle's second and third vertex
+        (the hit is (1 - u - v) a + u b + v c for triangle (a, b, c)); 0 where nothing was hit.
+    back : (m,) bool, True where the ray hit the triangle's back: the side away from its
+        winding normal (b - a) x (c - a), i.e. direction . normal > 0. False where nothing was hit.
+    """
+
+    def __init__(self, triangle, u, v, back):
+        self.triangle, self.u, self.v, self.back = triangle, u, v, back
+
+
+@runtime_checkable
+class Intersector(Occluder, Protocol):
+    """An :class:`Occluder` that also answers "which triangle, where, and from which side?"."""
+
+    def intersect(self, origins, directions):
+        """The first hit of each ray at a distance > 0.
+
+        Parameters
+        ----------
+        origins, directions : (m, 3) float32, as for :meth:`Occluder.occluded`.
+
+        Returns
+        -------
+        RayHits of m rays.
         """
 
 

@@ -248,6 +248,10 @@ class _BlockBaker:
         else:
             self.bits = _fixed_point_bits(settings.rays)
 
+    def point_indices(self, start, stop):
+        """(n,) int64 global indices of points [start, stop): what their random numbers hash."""
+        return np.arange(self.first_index + start, self.first_index + stop, dtype=np.int64)
+
     def local_directions(self, indices):
         """(n, rays, 3) per-point local directions of the random samplers (the fixed one uses self.table)."""
         s = self.settings
@@ -301,7 +305,7 @@ class _BlockBaker:
         """Visibility (n, rays) float64 0/1, frames and local directions of points [start, stop)."""
         s = self.settings
         count = stop - start
-        indices = np.arange(self.first_index + start, self.first_index + stop, dtype=np.int64)
+        indices = self.point_indices(start, stop)
         normals = self.normals[start:stop]
         frames = random_azimuth_frames(normals, s.seed, indices)
         origins, directions, visible = self.scratch(count)

@@ -1,0 +1,409 @@
+"""Diffuse interreflections: RGB transfer with bounces gathered through the shadow rays. No bpy use.
+
+Ko & Ko, "Generalize to Interreflections": "Instead of sampling visibility gather
+indirect illumination ... iteratively gather using visibility PRTs". Bounce b + 1 at a
+point x, per colour channel c,
+
+    T^(b+1)_k,c(x) = integral over the rays that hit of  rho_c(h) / pi  T^b_k,c(h)  max(0, n.w) dw
+                   ~ sum over hitting rays of  rho_c(h) / rays  T^b_k,c(h)
+
+with h the first hit along w, rho its albedo, and the same cosine-weighted rays as the
+shadow pass (core/bake/transfer.py; weight pi / rays each, so pi / rays * rho / pi).
+T^b(h) is barycentric over the hit triangle's vertex transfers. T^0 is the shadowed
+direct transfer (the same for every channel); the total is T^0 + T^1 + ... + T^N,
+the transfer of irradiance arriving at x (the albedo of x itself is not in it, as in
+Cycles' DIFFUSE bake without COLOR). Emission is out of scope.
+
+What a hit reads. Every triangle of the ray scene needs vertex transfer, so the
+gather works on a point set G that covers the scene: the baked objects' own sample
+points first (so their direct transfer is bit-identical to the shadow bake), then
+the occluders' (baked internally, never written). A ray that hits a triangle's back
+sees the light that side receives (Cycles shades both sides): for every triangle
+hit from behind, its corners get a back twin, the same point with the normal
+reversed (global index g + its point's), whose transfer a back-face hit reads. Back twins are found by closure:
+the direct pass over G records the triangles its rays hit from behind, their
+corners' twins are traced, and so on until no new triangle is hit from behind.
+
+Determinism and chunking: every per-point result is a sum over that point's own
+rays in a fixed order (numpy reduces a (points, rays, k, 3) array along rays one row
+at a time), and the ray set is the shadow pass's (hashed per global point index), so
+the same seed gives the same bits with any block size or thread count.
+"""
+
+import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from .blas_threads import single_threaded_blas
+from .transfer import BakeCancelled, DEFAULT_RAYS_PER_BLOCK, _BlockBaker, check_points_and_normals
+
+#: Largest number of bounces a bake takes: beyond ~8 a diffuse bounce adds far less than
+#: the Monte Carlo noise (Cycles' own default is 4 diffuse bounces).
+MAX_BOUNCES = 16
+
+#: The coefficient whose energy the convergence report and --bounce-tolerance measure:
+#: T_0 (the DC term) is the irradiance under a uniform white light, always >= 0.
+ENERGY_COEFFICIENT = 0
+
+
+@dataclass(frozen=True)
+class BounceSettings:
+    """How many diffuse bounces to gather and when to stop early.
+
+    bounces : 0 (shadowed direct transfer only) .. MAX_BOUNCES.
+    tolerance : stop after a bounce whose energy (ENERGY_COEFFICIENT, summed over the
+        baked points and channels) is below this fraction of the total before it; 0 never stops early.
+    """
+
+    bounces: int = 0
+    tolerance: float = 0.0
+
+    def __post_init__(self):
+        if isinstance(self.bounces, bool) or int(self.bounces) != self.bounces or not 0 <= self.bounces <= MAX_BOUNCES:
+            raise ValueError(f"bounces must be a whole number from 0 to {MAX_BOUNCES}, got {self.bounces!r}")
+        if not (math.isfinite(self.tolerance) and 0 <= self.tolerance < 1):
+            raise ValueError(f"bounce tolerance must be from 0 to below 1, got {self.tolerance!r}")
+
+
+class SurfaceAlbedo:
+    """The diffuse albedo of every triangle of the ray scene, per channel, where a ray hits it.
+
+    Parameters
+    ----------
+    corner_albedo : (t, 3, 3) float, RGB albedo at each triangle corner (a constant
+        material repeats one colour; a color attribute gives each corner its own),
+        interpolated barycentrically at the hit.
+    texture_index : optional (t,) int, the texture in ``textures`` whose colour multiplies
+        the corner albedo at the hit, -1 for none.
+    corner_uvs : optional (t, 3, 2) float, each corner's UV (needed with textures).
+    textures : sequence of (h, w, 3) float arrays, linear RGB, row 0 at v = 0 (Blender's
+        image pixel order); sampled bilinearly with wrap-around (Blender's Repeat).
+    Values are clamped to [0, 1] here; the caller warns about what it clamps.
+    """
+
+    def __init__(self, corner_albedo, texture_index=None, corner_uvs=None, textures=()):
+        self.corner_albedo = np.clip(np.asarray(corner_albedo, dtype=np.float64).reshape(-1, 3, 3), 0.0, 1.0)
+        count = self.corner_albedo.shape[0]
+        self.texture_index = (np.full(count, -1, dtype=np.int64) if texture_index is None
+                              else np.asarray(texture_index, dtype=np.int64).reshape(count))
+        self.corner_uvs = None if corner_uvs is None else np.asarray(corner_uvs, dtype=np.float64).reshape(count, 3, 2)
+        self.textures = [np.clip(np.asarray(t, dtype=np.float64)[..., :3], 0.0, 1.0) for t in textures]
+        if np.any(self.texture_index >= 0) and self.corner_uvs is None:
+            raise ValueError("textured triangles need corner UVs")
+        if np.any(self.texture_index >= len(self.textures)):
+            raise ValueError("texture index out of range")
+
+    @classmethod
+    def uniform(cls, triangles, rgb):
+        """Every one of ``triangles`` triangles the same (3,) albedo."""
+        return cls(np.broadcast_to(np.asarray(rgb, dtype=np.float64), (int(triangles), 3, 3)))
+
+    def at(self, triangle, u, v):
+        """(m, 3) float64 albedo of hits on ``triangle`` (m,) at barycentrics ``u``, ``v`` (m,)."""
+        w = _weights(u, v)
+        albedo = np.einsum("mj,mjc->mc", w, self.corner_albedo[triangle])
+        textured = self.texture_index[triangle]
+        for index in np.unique(textured[textured >= 0]):
+            rows = np.flatnonzero(textured == index)
+            uv = np.einsum("mj,mjc->mc", w[rows], self.corner_uvs[triangle[rows]])
+            albedo[rows] *= sample_bilinear(self.textures[index], uv)
+        return albedo
+
+
+def sample_bilinear(image, uv):
+    """(m, 3) of an (h, w, 3) image at (m, 2) UVs, bilinear, repeating (pixel centres at (i + 0.5) / w)."""
+    h, w = image.shape[:2]
+    x = uv[:, 0] * w - 0.5
+    y = uv[:, 1] * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    x0, y0 = x0.astype(np.int64) % w, y0.astype(np.int64) % h
+    x1, y1 = (x0 + 1) % w, (y0 + 1) % h
+    return ((1 - fy) * ((1 - fx) * image[y0, x0] + fx * image[y0, x1])
+            + fy * ((1 - fx) * image[y1, x0] + fx * image[y1, x1]))
+
+
+def _weights(u, v):
+    """(m, 3) float64 barycentric weights (1 - u - v, u, v) of the hit triangle's corners."""
+    u = np.asarray(u, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    return np.stack([1.0 - u - v, u, v], axis=1)
+
+
+class _RecordingTracer:
+    """An occluder for _BlockBaker that asks an intersector and keeps this thread's last hits.
+
+    The shadow pass's tracing code (the lift, the ray set, the rays below a point's own
+    faces) stays the one in core/bake/transfer.py; only the query becomes an intersect.
+    """
+
+    def __init__(self, intersector):
+        self.intersector = intersector
+        self.name, self.centre = intersector.name, intersector.centre
+        self.diagonal, self.to_unit = intersector.diagonal, intersector.to_unit
+        self.local = threading.local()
+
+    def occluded(self, origins, directions):
+        hits = self.intersector.intersect(origins, directions)
+        self.local.hits, self.local.directions = hits, directions
+        return hits.triangle >= 0
+
+
+class _GatherBaker(_BlockBaker):
+    """The shadow pass's block baker, with the intersect query and the gather.
+
+    ``indices`` (n,) int64, optional: the global index of each point (what its random
+    numbers hash), where the points are not numbered first_index, first_index + 1, ...
+    """
+
+    def __init__(self, points, normals, occluder, settings, first_index, indices=None, **geometry):
+        super().__init__(points, normals, occluder, settings, first_index, **geometry)
+        self.indices = indices
+
+    def point_indices(self, start, stop):
+        if self.indices is None:
+            return super().point_indices(start, stop)
+        return self.indices[start:stop]
+
+    def hits(self, start, stop):
+        """Trace points [start, stop): (direct transfer or None, RayHits, (n*rays,) bool contributing)."""
+        count, rays = stop - start, self.settings.rays
+        self.trace(start, stop)
+        local = self.occluder.local
+        hits = local.hits
+        contributing = hits.triangle >= 0
+        if getattr(self, "face_normals", None) is not None:
+            # Rays below the point's own faces are blocked in the shadow pass; they gather nothing.
+            below = self.below_own_faces(np.asarray(local.directions).reshape(count, rays, 3), start, stop)
+            contributing &= ~below.ravel()
+        return hits, contributing
+
+    def direct(self, start, stop):
+        """((n, k) direct transfer, sorted triangle ids hit from behind) of points [start, stop)."""
+        transfer = self.bake(start, stop)
+        hits = self.occluder.local.hits
+        return transfer, np.unique(hits.triangle[hits.back])
+
+    def gather(self, start, stop, source, front, back, albedo):
+        """(n, k, 3) float64: one bounce at points [start, stop) from ``source`` (g + 1, k, 3).
+
+        front, back : (t, 3) int64 rows of ``source`` a hit on a triangle's front or back
+        reads at each corner (the last row of ``source`` is zero: corners with no point).
+        """
+        count, rays = stop - start, self.settings.rays
+        hits, contributing = self.hits(start, stop)
+        rows = np.flatnonzero(contributing)
+        triangle = hits.triangle[rows].astype(np.int64)
+        w = _weights(hits.u[rows], hits.v[rows])
+        corners = np.where(hits.back[rows, None], back[triangle], front[triangle])        # (h, 3)
+        seen = np.einsum("hj,hjkc->hkc", w, source[corners])                               # T^b at the hit
+        seen *= albedo.at(triangle, hits.u[rows], hits.v[rows])[:, None, :]
+        per_ray = np.zeros((count * rays,) + source.shape[1:], dtype=np.float64)
+        per_ray[rows] = seen
+        # Weight pi / rays of a cosine-weighted ray times rho / pi: rho / rays.
+        return per_ray.reshape((count, rays) + source.shape[1:]).sum(axis=1) / rays
+
+
+def _run_blocks(count, rays, rays_per_block, workers, work, should_cancel):
+    """[work(start, stop) for each block of points [0, count)], in threads, in block order."""
+    per_block = max(1, rays_per_block // rays)
+    blocks = [(a, min(count, a + per_block)) for a in range(0, count, per_block)]
+    workers = max(1, min(workers or os.cpu_count() or 1, len(blocks)))
+    stopped = threading.Event()
+
+    def run(block):
+        if stopped.is_set():
+            return None
+        if should_cancel is not None and should_cancel():
+            stopped.set()
+            return None
+        try:
+            return work(*block)
+        except BaseException:
+            stopped.set()
+            raise
+
+    if workers == 1:
+        results = [run(b) for b in blocks]
+    else:
+        with single_threaded_blas(), ThreadPoolExecutor(max_workers=workers) as pool:
+            results = list(pool.map(run, blocks))
+    if stopped.is_set() and any(r is None for r in results):
+        raise BakeCancelled("bake cancelled")
+    return results
+
+
+class GatherPoints:
+    """The point set G of the whole ray scene and how its triangles' corners map onto it.
+
+    Parameters
+    ----------
+    positions, normals : (g, 3) float64, every point of the scene (the baked objects'
+        sample points first).
+    corner_points : (t, 3) int64, the point of each corner of each ray-scene triangle
+        (the traced triangles, in the back end's order), -1 for a corner with no point.
+    geometry : optional dict of per-point arrays bake_transfer takes besides points and
+        normals (spacing (g,), inward (g, 3), face_normals (g, 3)), passed through.
+    """
+
+    def __init__(self, positions, normals, corner_points, geometry=None):
+        self.positions, self.normals = check_points_and_normals(positions, normals)
+        self.corner_points = np.asarray(corner_points, dtype=np.int64).reshape(-1, 3)
+        if self.corner_points.size and self.corner_points.max() >= self.positions.shape[0]:
+            raise ValueError("corner points out of range")
+        self.geometry = {k: v for k, v in (geometry or {}).items() if v is not None}
+
+    def subset(self, rows, back=False):
+        """(positions, normals, geometry) of ``rows``; ``back`` reverses the sides."""
+        geometry = {k: np.asarray(v)[rows] for k, v in self.geometry.items()}
+        normals = self.normals[rows]
+        if back:
+            normals = -normals
+            if "face_normals" in geometry:
+                geometry["face_normals"] = -geometry["face_normals"]
+        return self.positions[rows], normals, geometry
+
+
+class BounceResult:
+    """What a bake with bounces gives for the baked points (the first ``targets`` points of G).
+
+    direct : (p, k) float64, the shadowed direct transfer (bit-identical to bake_transfer's).
+    total : (p, k, 3) float64, direct + every bounce done, per channel.
+    bounce_energy : (bounces_done + 1, p, 3) float64, T_ENERGY_COEFFICIENT of the direct
+        transfer (index 0) and of each bounce, per point and channel.
+    bounces_done : int; stopped_early : bool (the tolerance ended it before ``bounces``).
+    rays : int, rays traced in all (direct passes of G and its back twins, and the gathers).
+    back_points : int, back twins traced.
+    """
+
+    def __init__(self, direct, total, bounce_energy, bounces_done, stopped_early, rays, back_points):
+        self.direct, self.total, self.bounce_energy = direct, total, bounce_energy
+        self.bounces_done, self.stopped_early = bounces_done, stopped_early
+        self.rays, self.back_points = rays, back_points
+
+
+def bake_with_bounces(gather_points, targets, intersector, settings, bounce_settings, albedo,
+                      rays_per_block=DEFAULT_RAYS_PER_BLOCK, workers=None, should_cancel=None, progress=None):
+    """Direct transfer and diffuse bounces of the first ``targets`` points of ``gather_points``.
+
+    Parameters
+    ----------
+    gather_points : GatherPoints of the whole ray scene.
+    targets : int, how many of its first points are baked (the rest only feed the gather).
+    intersector : a back end with ``intersect`` (raytrace/occluder.py Intersector) over the
+        triangles ``gather_points.corner_points`` describes.
+    settings : core.bake.transfer.TransferSettings; bounce_settings : BounceSettings.
+    albedo : SurfaceAlbedo of the same triangles.
+    progress : optional callable(stage str, done int, total int) between passes.
+    Returns
+    -------
+    BounceResult.
+    """
+    g = gather_points.positions.shape[0]
+    if not 0 <= targets <= g:
+        raise ValueError("targets must be within the gather points")
+    rays = settings.rays
+    tracer = _RecordingTracer(intersector)
+
+    def baker(positions, normals, geometry, indices):
+        return _GatherBaker(positions, normals, tracer, settings, 0, indices, **geometry)
+
+    def report(stage, done, total):
+        if progress is not None:
+            progress(stage, done, total)
+
+    # Direct passes: G's front points, then back twins until no new triangle is hit from behind.
+    traced = 0
+    sides = [(baker(gather_points.positions, gather_points.normals, gather_points.geometry, None),
+              np.arange(g))]
+    direct_blocks = _run_blocks(g, rays, rays_per_block, workers, sides[0][0].direct, should_cancel)
+    direct = [np.concatenate([b[0] for b in direct_blocks])] if g else [np.zeros((0, settings.bands ** 2))]
+    traced += g * rays
+    back_hit = np.unique(np.concatenate([b[1] for b in direct_blocks] + [np.zeros(0, np.int64)]))
+    twin_of = np.full(g, -1, dtype=np.int64)           # row in the stacked source of each point's back twin
+    twins = 0
+    report("direct", g, g)
+    while back_hit.size:
+        needed = np.unique(gather_points.corner_points[back_hit].ravel())
+        needed = needed[(needed >= 0)]
+        new = needed[twin_of[needed] < 0]
+        if new.size == 0:
+            break
+        twin_of[new] = g + twins + np.arange(new.size)
+        positions, normals, geometry = gather_points.subset(new, back=True)
+        # A twin's random numbers hash g + its point's index: independent of the order
+        # in which twins are found, so a slow reference can bake every twin and match.
+        side = baker(positions, normals, geometry, g + new)
+        blocks = _run_blocks(new.size, rays, rays_per_block, workers, side.direct, should_cancel)
+        direct.append(np.concatenate([b[0] for b in blocks]))
+        sides.append((side, new))
+        traced += new.size * rays
+        twins += new.size
+        back_hit = np.unique(np.concatenate([b[1] for b in blocks]))
+        report("back faces", twins, twins)
+    stacked_direct = np.concatenate(direct)                                # (g + twins, k)
+
+    corner = gather_points.corner_points
+    zero_row = g + twins
+    front = np.where(corner >= 0, corner, zero_row)
+    back = np.where(corner >= 0, twin_of[np.where(corner >= 0, corner, 0)], zero_row)
+    back = np.where(back >= 0, back, zero_row)
+
+    k = settings.bands ** 2
+    previous = np.repeat(stacked_direct[:, :, None], 3, axis=2)
+    total = previous[:targets].copy()
+    energy = [previous[:targets, ENERGY_COEFFICIENT, :].copy()]
+    done, stopped_early = 0, False
+    for bounce in range(1, bounce_settings.bounces + 1):
+        source = np.concatenate([previous, np.zeros((1, k, 3))])
+        last = bounce == bounce_settings.bounces
+        current = []
+        for side, rows in sides:
+            # At the last bounce only the baked points (the first rows of the front side) gather.
+            count = targets if last and rows is sides[0][1] else (0 if last else rows.size)
+            if count == 0:
+                current.append(np.zeros((0 if last else rows.size, k, 3)))
+                continue
+            blocks = _run_blocks(count, rays, rays_per_block, workers,
+                                 lambda a, b, s=side: s.gather(a, b, source, front, back, albedo), should_cancel)
+            current.append(np.concatenate(blocks))
+            traced += count * rays
+        current = np.concatenate(current)
+        total += current[:targets]
+        energy.append(current[:targets, ENERGY_COEFFICIENT, :].copy())
+        done = bounce
+        report(f"bounce {bounce}", bounce, bounce_settings.bounces)
+        if last:
+            break
+        added = float(energy[-1].sum())
+        before = float(sum(e.sum() for e in energy[:-1]))
+        if bounce_settings.tolerance > 0 and added < bounce_settings.tolerance * before:
+            stopped_early = True
+            break
+        previous = current
+    if not np.all(np.isfinite(total)):
+        raise FloatingPointError("the bounce gather produced NaN or Inf transfer values")
+    return BounceResult(stacked_direct[:targets], total, np.stack(energy), done, stopped_early, traced, twins)
+
+
+def gather_once(gather_points, intersector, settings, albedo, source, rays_per_block=DEFAULT_RAYS_PER_BLOCK,
+                workers=None, first_index=0, rows=None):
+    """(n, k, 3) one bounce at ``gather_points`` (or its ``rows``) from a given ``source`` (g, k, 3).
+
+    Front and back hits both read ``source`` at the triangle's corners (no back twins):
+    for tests and known answers (a constant source inside a closed sphere gives rho * source).
+    """
+    tracer = _RecordingTracer(intersector)
+    rows = np.arange(gather_points.positions.shape[0]) if rows is None else np.asarray(rows)
+    positions, normals, geometry = gather_points.subset(rows)
+    side = _GatherBaker(positions, normals, tracer, settings, first_index, **geometry)
+    source = np.concatenate([np.asarray(source, dtype=np.float64), np.zeros((1,) + np.shape(source)[1:])])
+    zero_row = source.shape[0] - 1
+    table = np.where(gather_points.corner_points >= 0, gather_points.corner_points, zero_row)
+    blocks = _run_blocks(rows.size, settings.rays, rays_per_block, workers,
+                         lambda a, b: side.gather(a, b, source, table, table, albedo), None)
+    return np.concatenate(blocks) if blocks else np.zeros((0,) + source.shape[1:])

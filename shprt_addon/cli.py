@@ -85,6 +85,15 @@ def build_parser():
                       help="give objects that share a mesh their own copy instead of refusing")
     bake.add_argument("--apply-modifiers", action="store_true",
                       help="apply topology-changing modifiers of baked objects instead of refusing")
+    bake.add_argument("--bounces", type=int, default=0, metavar="N",
+                      help="diffuse bounces gathered on top of the shadowed direct light (default 0); "
+                           "N > 0 also writes the RGB transfer SHPRT_TR*, SHPRT_TG*, SHPRT_TB*")
+    bake.add_argument("--albedo", metavar="R,G,B",
+                      help="with --bounces: this diffuse albedo for every surface instead of the materials' "
+                           "(each from 0 to 1)")
+    bake.add_argument("--bounce-tolerance", type=float, default=0.0, metavar="F",
+                      help="with --bounces: stop early after a bounce that adds less than F of the energy so far "
+                           "(default 0: all N bounces)")
     bake.add_argument("--workers", type=int, default=None, help="tracing threads (default: CPU count)")
     bake.add_argument("--save", metavar="OUT.blend", help="save the baked scene here")
     bake.add_argument("--gltf", metavar="OUT.glb", help="export the baked scene as glTF binary (.glb) or .gltf")
@@ -273,6 +282,29 @@ def _bake_to_target(objects, settings, occluders, args, light):
     return result
 
 
+def _bounce_options(args):
+    """(BounceSettings, albedo override or None) from --bounces, --bounce-tolerance and --albedo."""
+    from .core.bake.bounces import BounceSettings
+    if args.bounces < 0:
+        raise CommandError(f"--bounces must be 0 or more, got {args.bounces}")
+    try:
+        bounces = BounceSettings(args.bounces, args.bounce_tolerance)
+    except ValueError as error:
+        raise CommandError(f"--bounces/--bounce-tolerance: {error}") from None
+    if args.albedo is None:
+        return bounces, None
+    try:
+        albedo = [float(x) for x in args.albedo.split(",")]
+    except ValueError:
+        albedo = []
+    if len(albedo) != 3 or not all(0.0 <= a <= 1.0 for a in albedo):
+        # Refused, not clamped: a typed number outside [0, 1] is a mistake, not a material.
+        raise CommandError(f"--albedo must be three numbers from 0 to 1 as R,G,B, got {args.albedo!r}")
+    if args.bounces == 0:
+        raise CommandError("--albedo needs --bounces 1 or more (the direct transfer does not use albedo)")
+    return bounces, albedo
+
+
 def run_bake(args):
     import bpy
     from .blender.scene.bake_inputs import OCCLUDER_SCOPE_NAMES, BakeInputError
@@ -291,6 +323,9 @@ def run_bake(args):
         raise CommandError(str(error)) from None
     if args.workers is not None and args.workers < 1:
         raise CommandError(f"--workers must be at least 1, got {args.workers}")
+    bounces, albedo = _bounce_options(args)
+    if bounces.bounces and args.target_error is not None:
+        raise CommandError("--target-error does not choose bounces yet; give --bounces without it")
     scene = _open_blend(args.blend)
     if bpy.context.mode.startswith('EDIT'):          # a file saved in Edit Mode opens in it: leave it first
         bpy.ops.object.mode_set(mode='OBJECT')
@@ -322,7 +357,8 @@ def run_bake(args):
         else:
             result = bake_objects(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders,
                                   args.make_single_user, args.apply_modifiers, workers=args.workers,
-                                  compression=compression, light=light, occluder_scope=args.occluder_scope)
+                                  compression=compression, light=light, occluder_scope=args.occluder_scope,
+                                  bounces=bounces, albedo=albedo)
     except BakeInputError as error:
         raise CommandError(str(error)) from None
     for note in result.notes:
@@ -352,6 +388,11 @@ def run_bake(args):
             "rays_per_second": result.rays / max(result.seconds, 1e-9),
             "notes": result.notes,
             "occluders": result.occluders,
+            "bounces": args.bounces,
+            "bounces_done": result.bounces_done,
+            "bounce_tolerance": args.bounce_tolerance,
+            "bounces_stopped_early": result.bounces_stopped_early,
+            "albedo": albedo,
             "objects": [o.as_report() for o in result.objects],
         })
     return 0

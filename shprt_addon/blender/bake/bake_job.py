@@ -19,10 +19,12 @@ from ...core.codec.metrics import (coefficient_errors, energy_by_coefficient, js
                                    negative_irradiance_share, shaded_errors)
 from ...core.bake.trace_points import scatter_to_elements
 from ...core.bake.staleness import geometry_hash, group_hash
+from ...core.bake.bounces import BounceSettings, bake_with_bounces
 from ...core.bake.transfer import bake_transfer
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
+from ..scene.bounce_inputs import gather_inputs, kept_rows, part_reader
 from ..scene.bake_inputs import BakeInputError, commit_targets, discard_targets, drop_zero_area, read_bake_inputs
 from ..scene.staleness import bake_fingerprints, scene_light
 from ..scene.light_store import light_rows
@@ -38,6 +40,7 @@ class ObjectResult:
         self.name, self.vertices, self.points = name, vertices, points
         self.domain, self.seconds, self.degenerate = domain, seconds, degenerate
         self.bytes_per_vertex, self.errors, self.energy = None, None, None
+        self.energy_per_bounce = None
         self.negative_irradiance_share = None         # needs a light
 
     def as_report(self):
@@ -45,6 +48,11 @@ class ObjectResult:
                   "domain": self.domain, "seconds": self.seconds, "degenerate_elements": self.degenerate,
                   "energy_by_coefficient": self.energy,
                   "negative_irradiance_share": self.negative_irradiance_share}
+        if self.energy_per_bounce is not None:
+            report["energy_per_bounce"] = self.energy_per_bounce
+            total = np.sum(self.energy_per_bounce, axis=0)
+            report["bounce_share"] = [[json_number(x) for x in (np.asarray(e) / np.where(total > 0, total, 1.0))]
+                                      for e in self.energy_per_bounce]
         if self.bytes_per_vertex is not None:
             report["bytes_per_vertex"] = self.bytes_per_vertex
             report.update({k: ([json_number(x) for x in v] if isinstance(v, list) else json_number(v))
@@ -70,6 +78,8 @@ class BakeResult:
     def __init__(self, objects, rays, seconds, backend, notes, occluders=None):
         self.objects, self.rays, self.seconds = objects, rays, seconds
         self.backend, self.notes, self.occluders = backend, notes, occluders
+        self.bounces = self.bounces_done = 0
+        self.bounces_stopped_early = False
 
 
 def make_occluder(triangle_scene, backend="auto"):
@@ -93,8 +103,12 @@ class BakeJob:
 
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,
-                 occluder_scope="scene"):
+                 occluder_scope="scene", bounces=None, albedo=None):
+        """bounces : core BounceSettings (default none: the shadowed direct transfer only);
+        albedo : optional (3,) RGB for every surface instead of the materials' (--albedo)."""
         self.settings, self.workers = settings, workers
+        self.bounce_settings = bounces or BounceSettings()
+        self.albedo_override = albedo
         self.compression = compression or CompressionSettings()
         self.light = light
         try:
@@ -104,9 +118,13 @@ class BakeJob:
         self.start = time.perf_counter()
         # Repairs (single-user copies, applied modifiers) make new meshes that the objects
         # get only once every attribute is written; any failure before deletes them.
+        self.part_notes = []
+        # With bounces every part's points and albedo are read as its mesh goes by.
+        on_part = part_reader(self.part_notes, albedo) if self.bounce_settings.bounces > 0 else None
         inputs = read_bake_inputs(objects, depsgraph, occluder_scope, occluder_collection, make_single_user,
-                                  apply_modifiers)
+                                  apply_modifiers, on_part=on_part)
         self.targets, self.notes = inputs.targets, inputs.notes
+        self.notes += self.part_notes
         try:
             self.occluder = self._build_occluder(inputs, backend)
             self.fingerprints = bake_fingerprints([t.object for t in self.targets], depsgraph, occluder_scope,
@@ -121,6 +139,9 @@ class BakeJob:
         self.vertex_counts = [len(t.mesh.vertices) for t in self.targets]
         self.total_points = sum(t.samples.positions.shape[0] for t in self.targets)
         self.writes, self.packed, self.decoded, self.results = [], [], [], []
+        self.rgb, self.bounce_result, self.gather = [], None, None
+        if self.bounce_settings.bounces > 0:
+            self.gather = gather_inputs(inputs.part_extras, self.keep)
 
     def _build_occluder(self, inputs, backend):
         vertices, triangles = merge_triangle_sets(inputs.occluder_parts)
@@ -132,13 +153,24 @@ class BakeJob:
                 raise BakeInputError("every triangle of the bake has zero area")
         scene = TriangleScene(vertices, kept)
         inputs.census.triangles = int(kept.shape[0])
+        self.keep = kept_rows(triangles, kept)
         occluder, backend_notes = make_occluder(scene, backend)
         self.notes += backend_notes
         return occluder
 
     @property
     def rays(self):
+        if self.bounce_result is not None:
+            return self.bounce_result.rays
         return self.total_points * self.settings.rays
+
+    def _bake_bounces(self, should_cancel):
+        """Direct transfer and bounces of every target in one gather over the whole ray scene."""
+        points, albedo = self.gather
+        self.bounce_result = bake_with_bounces(points, self.total_points, self.occluder, self.settings,
+                                               self.bounce_settings, albedo, workers=self.workers,
+                                               should_cancel=should_cancel)
+        return self.bounce_result
 
     def run(self, progress=None, should_cancel=None):
         """Trace and compress every target (no bpy here: safe in a worker thread)."""
@@ -149,19 +181,35 @@ class BakeJob:
                 progress(done_before[0] + done, self.total_points)
 
         first_index = 0
+        bounced = self._bake_bounces(should_cancel) if self.bounce_settings.bounces > 0 else None
         for target, vertices in zip(self.targets, self.vertex_counts):
             start = time.perf_counter()
             samples = target.samples
-            per_point = bake_transfer(samples.positions, samples.normals, self.occluder, self.settings,
-                                      first_index=first_index, progress=target_progress,
-                                      should_cancel=should_cancel, workers=self.workers, spacing=samples.spacing,
-                                      inward=samples.inward, face_normals=samples.face_normals)
+            rows = slice(first_index, first_index + samples.positions.shape[0])
+            if bounced is None:
+                per_point = bake_transfer(samples.positions, samples.normals, self.occluder, self.settings,
+                                          first_index=first_index, progress=target_progress,
+                                          should_cancel=should_cancel, workers=self.workers,
+                                          spacing=samples.spacing, inward=samples.inward,
+                                          face_normals=samples.face_normals)
+            else:
+                per_point = bounced.direct[rows]
             per_element = scatter_to_elements(per_point, samples.element_to_point)
             metadata = _metadata(target, self.settings, self.occluder)
             metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)
             result = ObjectResult(target.name, vertices, samples.positions.shape[0], samples.domain, 0.0,
                                   samples.degenerate)
             result.energy = energy_by_coefficient(per_element)
+            rgb = None
+            if bounced is not None:
+                total = bounced.total[rows]
+                rgb = scatter_to_elements(total.reshape(total.shape[0], -1),
+                                          samples.element_to_point).reshape((-1,) + total.shape[1:])
+                # Mean T_0 per channel over the object's points, direct (index 0) then each bounce.
+                result.energy_per_bounce = [[json_number(x) for x in e.mean(axis=0)] if e.shape[0] else [0.0] * 3
+                                            for e in bounced.bounce_energy[:, rows, :]]
+                metadata.update(bounces=int(self.bounce_settings.bounces), bounces_done=int(bounced.bounces_done))
+            self.rgb.append(rgb)
             if self.light is not None:
                 result.negative_irradiance_share = negative_irradiance_share(
                     per_element, light_rows(self.light, per_element.shape[1]))
@@ -194,10 +242,15 @@ class BakeJob:
 
     def finish(self):
         """Write every mesh's attributes (all or none) and give repaired objects their meshes."""
-        write_bakes(self.writes, self.packed, self.decoded)
+        write_bakes(self.writes, self.packed, self.decoded, self.rgb)
         commit_targets(self.targets)
         seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
-        return BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders)
+        result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders)
+        result.bounces = self.bounce_settings.bounces
+        if self.bounce_result is not None:
+            result.bounces_done = self.bounce_result.bounces_done
+            result.bounces_stopped_early = self.bounce_result.stopped_early
+        return result
 
     def discard(self):
         discard_targets(self.targets)
@@ -205,7 +258,7 @@ class BakeJob:
 
 def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None,
-                 compression=None, light=None, occluder_scope="scene"):
+                 compression=None, light=None, occluder_scope="scene", bounces=None, albedo=None):
     """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
 
     occluder_scope : 'scene' (every visible object that renders casts shadows) or 'group'
@@ -213,11 +266,12 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     settings : core.transfer.TransferSettings.
     compression : core.compression.CompressionSettings (default float: no packed codes).
     light : optional (bands**2, 3) light, for the shaded error figures of a quantized method.
+    bounces : core BounceSettings; albedo : optional (3,) override (BakeJob).
     progress : callable(points_done, points_total); should_cancel : callable() -> bool.
     Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
     """
     job = BakeJob(objects, depsgraph, settings, occluder_collection, make_single_user, apply_modifiers,
-                  backend, workers, compression, light, occluder_scope)
+                  backend, workers, compression, light, occluder_scope, bounces, albedo)
     try:
         job.run(progress, should_cancel)
         return job.finish()

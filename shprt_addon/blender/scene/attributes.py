@@ -68,6 +68,24 @@ def read_transfer(mesh, bands, prefix="SHPRT_T"):
     return np.concatenate(columns, axis=1)[:, :bands * bands].astype(np.float64)
 
 
+#: The RGB transfer's attribute prefixes, one per channel (docs/INTERFACE.md): SHPRT_TR0..,
+#: SHPRT_TG0.., SHPRT_TB0.. laid out as SHPRT_T0.. are.
+RGB_PREFIXES = ("SHPRT_TR", "SHPRT_TG", "SHPRT_TB")
+
+
+def rgb_payloads(per_element_rgb):
+    """{name: (e, 4) float32 RGBA} for (e, bands**2, 3) RGB transfer (direct + bounces) per channel."""
+    payloads = {}
+    for c, prefix in enumerate(RGB_PREFIXES):
+        payloads.update(attribute_payloads(np.ascontiguousarray(per_element_rgb[:, :, c]), prefix, with_ao=False))
+    return payloads
+
+
+def read_rgb_transfer(mesh, bands):
+    """(e, bands**2, 3) float64 RGB transfer read back from SHPRT_TR.., SHPRT_TG.., SHPRT_TB..."""
+    return np.stack([read_transfer(mesh, bands, prefix) for prefix in RGB_PREFIXES], axis=2)
+
+
 def packed_attribute_names(byte_count):
     """['SHPRT_Q0', ...]: one INT attribute per 4 bytes of packed codes."""
     return [f"{ATTRIBUTE_PREFIX}Q{j}" for j in range(-(-byte_count // 4))]
@@ -116,17 +134,19 @@ def _remove(mesh, names):
             mesh.attributes.remove(attribute)
 
 
-def write_bakes(writes, packed=None, decoded=None):
+def write_bakes(writes, packed=None, decoded=None, rgb=None):
     """Write every mesh's attributes and metadata, or none.
 
     writes : list of (mesh, domain, per_element (e, bands**2) float64, metadata dict).
     packed : optional list (one per write) of (e, bytes) uint8 packed codes, or None.
     decoded : optional list (one per write) of (e, bands**2) decoded transfer, or None.
+    rgb : optional list (one per write) of (e, bands**2, 3) RGB transfer with bounces, or None.
     """
     packed = packed or [None] * len(writes)
     decoded = decoded or [None] * len(writes)
-    for mesh, _, values, _ in writes:
-        if not np.all(np.isfinite(values)):
+    rgb = rgb or [None] * len(writes)
+    for (mesh, _, values, _), colour in zip(writes, rgb):
+        if not np.all(np.isfinite(values)) or (colour is not None and not np.all(np.isfinite(colour))):
             raise FloatingPointError(f"mesh '{mesh.name}': the bake produced NaN or Inf; nothing was written")
     # Blender changes the active and render color when color attributes are added or
     # removed, so both are taken before anything is staged and put back either way.
@@ -134,8 +154,10 @@ def write_bakes(writes, packed=None, decoded=None):
               for mesh, _, _, _ in writes]
     staged = []
     try:
-        for (mesh, domain, values, _), codes, decoded_values in zip(writes, packed, decoded):
+        for (mesh, domain, values, _), codes, decoded_values, colour in zip(writes, packed, decoded, rgb):
             payloads = attribute_payloads(values)
+            if colour is not None:
+                payloads.update(rgb_payloads(colour))
             if codes is not None:
                 payloads.update(packed_payloads(codes))
             if decoded_values is not None:

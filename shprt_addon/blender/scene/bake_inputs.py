@@ -167,9 +167,15 @@ class BakeTarget:
         self.replaces_mesh = mesh is not None
         self.clears_modifiers = clears_modifiers
         self.arrays = arrays
-        self.samples = choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals,
-                                            arrays.spacing, arrays.triangles, arrays.triangle_corners,
-                                            ~arrays.degenerate, arrays.winding)
+        self.samples = sample_points_of(arrays)
+
+
+def sample_points_of(arrays):
+    """The points a bake traces for one MeshArrays (core/bake/trace_points.py); the bounce
+    gather traces an occluder's points the same way."""
+    return choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals,
+                                arrays.spacing, arrays.triangles, arrays.triangle_corners,
+                                ~arrays.degenerate, arrays.winding)
 
 
 class OccluderCensus:
@@ -215,10 +221,14 @@ class BakeInputs:
 
 
 def read_bake_inputs(objects, depsgraph, scope="scene", collection=None, make_single_user=False,
-                     apply_modifiers=False):
+                     apply_modifiers=False, on_part=None):
     """Check the objects to bake and read them and their occluders into arrays (BakeInputs).
 
     scope : one of OCCLUDER_SCOPE_NAMES; collection : an occluder collection or None.
+    on_part : optional callable(owner name, evaluated object, mesh, MeshArrays, samples=None)
+        called for every part of ``occluder_parts``, in order, while its mesh exists (a
+        baked object's with its SamplePoints); what it returns
+        is kept in ``BakeInputs.part_extras`` (the bounce gather reads materials this way).
     Raises BakeInputError, having deleted any mesh it made, for what cannot be baked.
     """
     if scope not in OCCLUDER_SCOPE_NAMES:
@@ -233,7 +243,7 @@ def read_bake_inputs(objects, depsgraph, scope="scene", collection=None, make_si
     notes = [f"made single-user: {', '.join(repaired)}"] if repaired else []
     targets = gather_targets(objects, depsgraph, apply_modifiers, repaired)
     try:
-        parts, census, hidden = gather_occluders(depsgraph, targets, scope, collection)
+        parts, census, hidden = gather_occluders(depsgraph, targets, scope, collection, on_part)
     except BaseException:
         discard_targets(targets)
         raise
@@ -242,7 +252,9 @@ def read_bake_inputs(objects, depsgraph, scope="scene", collection=None, make_si
         # say so rather than bake a silently unshadowed result.
         shown = ", ".join(f"'{n}'" for n in hidden[:5]) + (" ..." if len(hidden) > 5 else "")
         notes.append(f"{len(hidden)} occluder object(s) hidden in the view layer cast no shadow: {shown}")
-    return BakeInputs(targets, parts, census, notes, repaired)
+    inputs = BakeInputs(targets, parts, census, notes, repaired)
+    inputs.part_extras = getattr(parts, "extras", None)
+    return inputs
 
 
 def check_linked_duplicates(objects, make_single_user):
@@ -442,7 +454,13 @@ def casting_instances(depsgraph, group_names, scope="scene", collection=None):
             yield name, kind, not own, instance
 
 
-def gather_occluders(depsgraph, targets, scope="scene", collection=None):
+class _Parts(list):
+    """A list of parts with ``extras``: what on_part said of each (read_bake_inputs)."""
+
+    extras = None
+
+
+def gather_occluders(depsgraph, targets, scope="scene", collection=None, on_part=None):
     """World-space triangles of everything that casts shadows on ``targets``, read in one depsgraph pass.
 
     Returns (parts, census, hidden): parts a list of (positions (v, 3), triangles (t, 3))
@@ -450,9 +468,18 @@ def gather_occluders(depsgraph, targets, scope="scene", collection=None):
     of occluder-collection objects that cast nothing because they are hidden.
     """
     census = OccluderCensus(scope, collection.name if collection is not None else None)
-    parts = []
+    parts = _Parts()
+    if on_part is not None:
+        parts.extras = []
     for target in targets:
         parts.append((target.arrays.positions, target.arrays.triangles))
+        if on_part is not None:
+            evaluated = target.object.evaluated_get(depsgraph)
+            mesh = evaluated.to_mesh()
+            try:
+                parts.extras.append(on_part(target.name, evaluated, mesh, target.arrays, target.samples))
+            finally:
+                evaluated.to_mesh_clear()
         census.add(target.name, 'MESH', False, target.arrays.triangles.shape[0])
     cast = set()
     for name, kind, is_instance, instance in casting_instances(depsgraph, {t.name for t in targets}, scope,
@@ -470,6 +497,8 @@ def gather_occluders(depsgraph, targets, scope="scene", collection=None):
                     raise BakeInputError(f"occluder object '{name}' has NaN or infinite vertex coordinates; "
                                          f"fix it, hide it from renders, or bake with the occluders of the group only")
                 parts.append((arrays.positions, arrays.triangles))
+                if on_part is not None:
+                    parts.extras.append(on_part(name, obj, mesh, arrays))
                 census.add(name, kind, is_instance, arrays.triangles.shape[0])
         finally:
             obj.to_mesh_clear()

@@ -198,14 +198,30 @@ class _GatherBaker(_BlockBaker):
         hits, contributing = self.hits(start, stop)
         rows = np.flatnonzero(contributing)
         triangle = hits.triangle[rows].astype(np.int64)
-        w = _weights(hits.u[rows], hits.v[rows])
+        u, v = hits.u[rows], hits.v[rows]
         corners = np.where(hits.back[rows, None], back[triangle], front[triangle])        # (h, 3)
-        seen = np.einsum("hj,hjkc->hkc", w, source[corners])                               # T^b at the hit
-        seen *= albedo.at(triangle, hits.u[rows], hits.v[rows])[:, None, :]
-        per_ray = np.zeros((count * rays,) + source.shape[1:], dtype=np.float64)
-        per_ray[rows] = seen
-        # Weight pi / rays of a cosine-weighted ray times rho / pi: rho / rays.
-        return per_ray.reshape((count, rays) + source.shape[1:]).sum(axis=1) / rays
+        # Per ray, corner and channel one weight: barycentric times the hit's albedo.
+        weights = _weights(u, v)[:, :, None] * albedo.at(triangle, u, v)[:, None, :]      # (h, 3, 3)
+        # Flat (rows, k * 3) source and weights tiled to match: every product below is one
+        # long contiguous numpy loop (broadcasting over a length-3 axis is several times slower).
+        width = int(np.prod(source.shape[1:]))
+        flat = source.reshape(source.shape[0], width)
+        repeats = width // weights.shape[2]
+        seen = np.tile(weights[:, 0, :], (1, repeats))
+        seen *= flat[corners[:, 0]]
+        scratch = np.empty_like(seen)
+        for j in (1, 2):
+            np.multiply(np.tile(weights[:, j, :], (1, repeats)), flat[corners[:, j]], out=scratch)
+            seen += scratch
+        # Sum each point's hits in ray order (reduceat adds one row after another: the
+        # same bits in any block), then the weight pi / rays of a cosine-weighted ray
+        # times rho / pi: rho / rays.
+        out = np.zeros((count,) + source.shape[1:], dtype=np.float64)
+        first = np.searchsorted(rows // rays, np.arange(count))
+        has_hits = np.diff(np.r_[first, rows.size]) > 0
+        if rows.size:
+            out[has_hits] = np.add.reduceat(seen, first[has_hits], axis=0).reshape((-1,) + source.shape[1:])
+        return out / rays
 
 
 def _run_blocks(count, rays, rays_per_block, workers, work, should_cancel):

@@ -1,0 +1,111 @@
+"""Issue 14's intersect benchmark: the bake's gather rays/s against raw embreex intersect rays/s.
+
+Same scene (a UV sphere of about 20k triangles over a plane, built in numpy: no bpy), same
+rays, same threads: the raw run replays exactly the rays one gather bounce traces
+(recorded beforehand, untimed) through EmbreeScene.run(..., query='INTERSECT',
+output=True), so the ratio measures everything the gather adds per ray: ray set-up,
+the barycentric read of the hit triangle's vertex transfer, the albedo, the sums.
+Goal: >= 0.85. Each figure is the median of several alternating runs (a shared machine).
+
+Usage: .venv/bin/python benchmarks/bench_gather_vs_embree.py [--rays 256] [--runs 5] [--bands 3]
+"""
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from shprt_addon.core.bake.bounces import GatherPoints, SurfaceAlbedo, gather_once  # noqa: E402
+from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
+from shprt_addon.raytrace.embree_occluder import EmbreeOccluder  # noqa: E402
+from shprt_addon.raytrace.triangle_scene import TriangleScene  # noqa: E402
+
+
+def sphere_on_plane(rings=70):
+    """(vertices, triangles, normals) of a UV sphere (2 * rings^2 triangles) resting over a plane."""
+    theta = np.linspace(0, np.pi, rings + 1)[1:-1]
+    phi = np.linspace(0, 2 * np.pi, 2 * rings, endpoint=False)
+    t_, p_ = np.meshgrid(theta, phi, indexing="ij")
+    ring = np.stack([np.sin(t_) * np.cos(p_), np.sin(t_) * np.sin(p_), np.cos(t_)], -1).reshape(-1, 3)
+    v = np.concatenate([[[0, 0, 1]], ring, [[0, 0, -1]]])
+    m, tris = 2 * rings, []
+    for j in range(m):
+        tris.append((0, 1 + j, 1 + (j + 1) % m))
+        last = 1 + (rings - 2) * m
+        tris.append((len(v) - 1, last + (j + 1) % m, last + j))
+    for i in range(rings - 2):
+        for j in range(m):
+            a, b = 1 + i * m + j, 1 + i * m + (j + 1) % m
+            tris += [(a, a + m, b), (b, a + m, b + m)]
+    normals = v.copy()
+    v = v + [0, 0, 1.05]
+    plane = np.array([[-4, -4, 0], [4, -4, 0], [4, 4, 0], [-4, 4, 0]], float)
+    tris = np.concatenate([np.array(tris), np.array([[0, 1, 2], [0, 2, 3]]) + len(v)])
+    return np.concatenate([v, plane]), tris, np.concatenate([normals, np.tile([0, 0, 1.0], (4, 1))])
+
+
+class _Recorder:
+    """An intersector that keeps the rays of each block (to replay them untimed)."""
+
+    def __init__(self, inner):
+        self.inner, self.rays = inner, []
+        self.name, self.centre, self.diagonal, self.to_unit = inner.name, inner.centre, inner.diagonal, inner.to_unit
+
+    def intersect(self, origins, directions):
+        self.rays.append((np.ascontiguousarray(origins), np.ascontiguousarray(directions)))
+        return self.inner.intersect(origins, directions)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rays", type=int, default=256)
+    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--bands", type=int, default=3)
+    parser.add_argument("--workers", type=int, default=os.cpu_count())
+    parser.add_argument("--json")
+    args = parser.parse_args()
+    v, t, n = sphere_on_plane()
+    scene = TriangleScene(v, t)
+    tracer = EmbreeOccluder(scene)
+    points = GatherPoints(v, n, t)
+    settings = TransferSettings(bands=args.bands, rays=args.rays)
+    albedo = SurfaceAlbedo.uniform(t.shape[0], (0.8, 0.6, 0.4))
+    source = np.random.default_rng(0).uniform(0, 1, (v.shape[0], args.bands ** 2, 3))
+    recorder = _Recorder(tracer)
+    gather_once(points, recorder, settings, albedo, source, workers=1)
+    total_rays = v.shape[0] * args.rays
+    embree_scene = tracer._scene
+
+    def raw():
+        with ThreadPoolExecutor(max_workers=args.workers) as pool:
+            list(pool.map(lambda r: embree_scene.run(r[0], r[1], query='INTERSECT', output=True), recorder.rays))
+
+    def gathered():
+        gather_once(points, tracer, settings, albedo, source, workers=args.workers)
+
+    times = {"raw": [], "gather": []}
+    for _ in range(args.runs):
+        for name, run in (("raw", raw), ("gather", gathered)):
+            start = time.perf_counter()
+            run()
+            times[name].append(time.perf_counter() - start)
+    raw_rate = total_rays / statistics.median(times["raw"])
+    gather_rate = total_rays / statistics.median(times["gather"])
+    figures = {"triangles": int(t.shape[0]), "points": int(v.shape[0]), "rays_per_point": args.rays,
+               "bands": args.bands, "workers": args.workers, "raw_intersect_rays_per_s": raw_rate,
+               "gather_rays_per_s": gather_rate, "ratio": gather_rate / raw_rate}
+    print(json.dumps(figures, indent=1))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(figures, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

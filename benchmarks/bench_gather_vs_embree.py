@@ -5,7 +5,10 @@ rays, same threads: the raw run replays exactly the rays one gather bounce trace
 (recorded beforehand, untimed) through EmbreeScene.run(..., query='INTERSECT',
 output=True), so the ratio measures everything the gather adds per ray: ray set-up,
 the barycentric read of the hit triangle's vertex transfer, the albedo, the sums.
-Goal: >= 0.85. Each figure is the median of several alternating runs (a shared machine).
+Two figures: ``query_ratio``, the bake's intersect query alone (its ray set-up, the
+recording wrapper, the back-face test: what replaces the shadow pass's occlusion query),
+and ``gather_ratio``, the whole bounce (the query plus the barycentric RGB gather of
+bands**2 x 3 values at three corners per ray). Goal: >= 0.85. Each figure is the median of several alternating runs (a shared machine).
 
 Usage: .venv/bin/python benchmarks/bench_gather_vs_embree.py [--rays 256] [--runs 5] [--bands 3]
 """
@@ -22,7 +25,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from shprt_addon.core.bake.bounces import GatherPoints, SurfaceAlbedo, gather_once  # noqa: E402
+from shprt_addon.core.bake.bounces import (GatherPoints, SurfaceAlbedo, _GatherBaker, _RecordingTracer,  # noqa: E402
+                                           _run_blocks, gather_once)
 from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder  # noqa: E402
 from shprt_addon.raytrace.triangle_scene import TriangleScene  # noqa: E402
@@ -90,17 +94,24 @@ def main():
     def gathered():
         gather_once(points, tracer, settings, albedo, source, workers=args.workers)
 
-    times = {"raw": [], "gather": []}
+    side = _GatherBaker(points.positions, points.normals, _RecordingTracer(tracer), settings, 0)
+
+    def queried():
+        _run_blocks(v.shape[0], args.rays, 1 << 17, args.workers, side.hits, None)
+
+    times = {"raw": [], "gather": [], "query": []}
     for _ in range(args.runs):
-        for name, run in (("raw", raw), ("gather", gathered)):
+        for name, run in (("raw", raw), ("query", queried), ("gather", gathered)):
             start = time.perf_counter()
             run()
             times[name].append(time.perf_counter() - start)
     raw_rate = total_rays / statistics.median(times["raw"])
     gather_rate = total_rays / statistics.median(times["gather"])
+    query_rate = total_rays / statistics.median(times["query"])
     figures = {"triangles": int(t.shape[0]), "points": int(v.shape[0]), "rays_per_point": args.rays,
                "bands": args.bands, "workers": args.workers, "raw_intersect_rays_per_s": raw_rate,
-               "gather_rays_per_s": gather_rate, "ratio": gather_rate / raw_rate}
+               "query_rays_per_s": query_rate, "query_ratio": query_rate / raw_rate,
+               "gather_rays_per_s": gather_rate, "gather_ratio": gather_rate / raw_rate}
     print(json.dumps(figures, indent=1))
     if args.json:
         with open(args.json, "w") as f:

@@ -96,6 +96,9 @@ class SurfaceAlbedo:
             raise ValueError("textured triangles need corner UVs")
         if np.any(self.texture_index >= len(self.textures)):
             raise ValueError("texture index out of range")
+        # Constant materials give each triangle one colour: then a hit needs no interpolation.
+        same = np.all(self.corner_albedo == self.corner_albedo[:, :1], axis=(1, 2))
+        self.triangle_albedo = self.corner_albedo[:, 0] if np.all(same) else None
 
     @classmethod
     def uniform(cls, triangles, rgb):
@@ -104,8 +107,11 @@ class SurfaceAlbedo:
 
     def at(self, triangle, u, v):
         """(m, 3) float64 albedo of hits on ``triangle`` (m,) at barycentrics ``u``, ``v`` (m,)."""
+        if self.triangle_albedo is not None and not self.textures:
+            return self.triangle_albedo[triangle]
         w = _weights(u, v)
-        albedo = np.einsum("mj,mjc->mc", w, self.corner_albedo[triangle])
+        albedo = (self.triangle_albedo[triangle] if self.triangle_albedo is not None
+                  else np.einsum("mj,mjc->mc", w, self.corner_albedo[triangle]))
         textured = self.texture_index[triangle]
         for index in np.unique(textured[textured >= 0]):
             rows = np.flatnonzero(textured == index)
@@ -201,25 +207,27 @@ class _GatherBaker(_BlockBaker):
         u, v = hits.u[rows], hits.v[rows]
         corners = np.where(hits.back[rows, None], back[triangle], front[triangle])        # (h, 3)
         # Per ray, corner and channel one weight: barycentric times the hit's albedo.
-        weights = _weights(u, v)[:, :, None] * albedo.at(triangle, u, v)[:, None, :]      # (h, 3, 3)
-        # Flat (rows, k * 3) source and weights tiled to match: every product below is one
-        # long contiguous numpy loop (broadcasting over a length-3 axis is several times slower).
+        weights = (_weights(u, v)[:, :, None] * albedo.at(triangle, u, v)[:, None, :]).reshape(-1, 3)  # (3h, 3)
+        # A point's rays hit far fewer distinct vertices than 3 x rays: sum each point's weights
+        # per source row first (scalars), then read the bands**2 x 3 values once per (point, row).
+        # np.unique sorts the keys (point-major), bincount adds in input order: per point the
+        # same bits in any block.
+        size = source.shape[0]
+        keys = ((rows // rays)[:, None] * size + corners).ravel()
+        pairs, inverse = np.unique(keys, return_inverse=True)
+        inverse = inverse.ravel()
+        summed = np.empty((pairs.size, 3))                                                  # (u, 3)
+        for c in range(3):
+            summed[:, c] = np.bincount(inverse, weights=weights[:, c], minlength=pairs.size)
         width = int(np.prod(source.shape[1:]))
-        flat = source.reshape(source.shape[0], width)
-        repeats = width // weights.shape[2]
-        seen = np.tile(weights[:, 0, :], (1, repeats))
-        seen *= flat[corners[:, 0]]
-        scratch = np.empty_like(seen)
-        for j in (1, 2):
-            np.multiply(np.tile(weights[:, j, :], (1, repeats)), flat[corners[:, j]], out=scratch)
-            seen += scratch
-        # Sum each point's hits in ray order (reduceat adds one row after another: the
-        # same bits in any block), then the weight pi / rays of a cosine-weighted ray
-        # times rho / pi: rho / rays.
+        seen = np.tile(summed, (1, width // 3))
+        seen *= source.reshape(size, width)[pairs % size]
+        # Sum each point's pairs in order (reduceat adds one row after another), then the weight
+        # pi / rays of a cosine-weighted ray times rho / pi: rho / rays.
         out = np.zeros((count,) + source.shape[1:], dtype=np.float64)
-        first = np.searchsorted(rows // rays, np.arange(count))
-        has_hits = np.diff(np.r_[first, rows.size]) > 0
-        if rows.size:
+        first = np.searchsorted(pairs // size, np.arange(count))
+        has_hits = np.diff(np.r_[first, pairs.size]) > 0
+        if pairs.size:
             out[has_hits] = np.add.reduceat(seen, first[has_hits], axis=0).reshape((-1,) + source.shape[1:])
         return out / rays
 

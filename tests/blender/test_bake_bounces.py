@@ -258,3 +258,26 @@ def test_cli_bakes_bounces_and_reports_them(saved_scene, tmp_path, cli):
     assert data["bounces_stopped_early"] == (data["bounces_done"] < 3)
     energy = data["objects"][0]["energy_per_bounce"]
     assert len(energy) == data["bounces_done"] + 1 and energy[1][0] < energy[0][0]
+
+
+def test_gltf_export_writes_the_rgb_transfer(scene, gltf_hooks, tmp_path):
+    """_SHPRT_TR0.., _SHPRT_TG0.., _SHPRT_TB0.. as FLOAT VEC3 beside _SHPRT_T*; the rotation into
+    glTF's frame leaves T_0 alone, so each channel's DC term is the attribute's."""
+    from gltf_files import Glb, export_gltf
+    ball, plane = small_scene(scene)
+    plane.data.materials.append(diffuse_material("red", (0.9, 0.1, 0.1)))
+    bake([ball], rays=32, bounces=BounceSettings(1))
+    rgb = read_rgb_transfer(ball.data, 3)
+    path = tmp_path / "rgb.glb"
+    assert export_gltf(path) == {'FINISHED'}
+    glb = Glb(path)
+    extras = glb.shprt_extras(ball.data.name)
+    assert extras["rgb_transfer"] is True and extras["bounces"] == 1
+    attributes = glb.primitive(ball.data.name)["attributes"]
+    for prefix, c in (("TR", 0), ("TG", 1), ("TB", 2)):
+        for j in range(3):
+            info = glb.accessor_info(attributes[f"_SHPRT_{prefix}{j}"])
+            assert (info["componentType"], info["type"]) == (5126, "VEC3")
+        dc = glb.attribute(ball.data.name, f"_SHPRT_{prefix}0")[:, 0]
+        assert np.isclose(np.sort(dc), np.sort(rgb[:, 0, c]), rtol=1e-6, atol=1e-6).all()
+    assert "_SHPRT_T0" in attributes

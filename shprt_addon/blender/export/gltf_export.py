@@ -41,7 +41,7 @@ from ...core.codec.compression import CompressionSettings
 from ...core.codec.metrics import coefficient_errors, json_number, shaded_errors
 from ...core.sh.rotation import sh_rotation_matrix
 from ...core.bake.transfer import AO_NORMALISER
-from ..scene.attributes import METADATA_KEY, read_transfer, transfer_attribute_names
+from ..scene.attributes import METADATA_KEY, RGB_PREFIXES, read_rgb_transfer, read_transfer, transfer_attribute_names
 from ..scene.light_store import light_rows, stored_light
 from .gltf_light_sources import gltf_light_sources
 from ..scene.staleness import stale_reason
@@ -208,6 +208,14 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
         ao[:, :3] = np.clip(transfer[:, :1] / AO_NORMALISER, 0.0, 1.0)   # T_0 is rotation-invariant
         _add_helper(mesh, "AO", 'QUATERNION', domain, ao)
     extras = {"format": FORMAT_VERSION, "bands": bands, "method": "float", "frame": "gltf"}
+    if RGB_PREFIXES[0] + "0" in mesh.attributes:
+        # Interreflections (issue 14): the total per channel, _SHPRT_TR0.., _SHPRT_TG0.., _SHPRT_TB0..
+        # (FLOAT VEC3, laid out as _SHPRT_T*), turned into glTF's frame channel by channel.
+        rgb = read_rgb_transfer(mesh, bands)
+        for c, prefix in enumerate(RGB_PREFIXES):
+            _add_transfer_helpers(mesh, domain, gltf_frame_transfer(rgb[:, :, c]), prefix[len("SHPRT_"):])
+        extras["rgb_transfer"] = True
+        extras["bounces"] = int(metadata.get("bounces_done", metadata.get("bounces", 0)))
     codec_data = metadata.get("codec")
     if codec_data:
         codec, settings = export_codec(transfer, codec_data, light)
@@ -226,11 +234,11 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
     return extras
 
 
-def _add_transfer_helpers(mesh, domain, transfer):
+def _add_transfer_helpers(mesh, domain, transfer, name="T"):
     padded = np.zeros((transfer.shape[0], 3 * len(transfer_attribute_names(bands_from_n_coeffs(transfer.shape[1])))))
     padded[:, :transfer.shape[1]] = transfer
     for j in range(padded.shape[1] // 3):
-        _add_helper(mesh, f"T{j}", 'FLOAT_VECTOR', domain, padded[:, 3 * j:3 * j + 3])
+        _add_helper(mesh, f"{name}{j}", 'FLOAT_VECTOR', domain, padded[:, 3 * j:3 * j + 3])
 
 
 def _add_code_helpers(mesh, domain, packed):

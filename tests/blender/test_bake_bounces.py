@@ -281,3 +281,29 @@ def test_gltf_export_writes_the_rgb_transfer(scene, gltf_hooks, tmp_path):
         dc = glb.attribute(ball.data.name, f"_SHPRT_{prefix}0")[:, 0]
         assert np.isclose(np.sort(dc), np.sort(rgb[:, 0, c]), rtol=1e-6, atol=1e-6).all()
     assert "_SHPRT_T0" in attributes
+
+
+def test_preview_shows_the_rgb_transfer(scene, tmp_path):
+    """A ground baked with bounces beside a red block: the preview's pixels are E_c / pi * base from
+    SHPRT_TR/TG/TB (the red bleeds in), not the direct transfer's."""
+    from test_preview import BASE, PIXEL_TOLERANCE, interior, render_top_view, sky_image, vertex_pixels
+    from bake_scenes import cube, vertex_positions_world
+    from shprt_addon.blender.preview.material import preview_material, update_preview_light
+    from shprt_addon.blender.scene.light_store import store_light
+    ground = grid(scene, segments=8)
+    block = cube(scene, size=0.6, location=(0.3, -0.2, 0.5))
+    block.data.materials.append(diffuse_material("red", (0.9, 0.05, 0.05)))
+    environment_world(scene, sky_image(), interpolation='Closest')
+    light = project_world(scene, 3).coefficients
+    store_light(scene, light)
+    bake([ground], rays=64, bounces=BounceSettings(1))
+    update_preview_light(light)
+    ground.data.materials.append(preview_material())
+    block.hide_render = True
+    positions = vertex_positions_world(ground)
+    inner = interior(positions)
+    rendered = vertex_pixels(render_top_view(scene, tmp_path), positions)[inner]
+    expected = np.maximum(rgb_irradiance(ground, light), 0)[inner] * BASE
+    direct = np.maximum(direct_irradiance(ground, light), 0)[inner] * BASE
+    assert np.abs(expected - direct).max() > 20 * PIXEL_TOLERANCE * expected.max()   # the bounce shows
+    np.testing.assert_allclose(rendered, expected, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * expected.max())

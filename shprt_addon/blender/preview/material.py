@@ -17,7 +17,15 @@ the rest, which Attribute nodes read as 0. Each sum is clamped at 0 per channel
 before it is shown, as the shaders do: a ringing light can make a shadowed point's
 irradiance negative, and a negative channel is never a colour (the bake report's
 ``negative_irradiance_share`` counts such points). A group saved by an older version
-(3 bands, no clamp) is rebuilt in place, so materials that use it keep working.
+(3 bands, no clamp; or without RGB) is rebuilt in place, so materials that use it keep working.
+
+A mesh baked with bounces (issue 14) has the RGB transfer SHPRT_TR*, SHPRT_TG*, SHPRT_TB*:
+its float shading is then E_c = sum_k L_k,c T_k,c with each channel's own transfer (the
+direct light and every bounce). The group tells the two apart by T_0 of the three channels
+(the R of SHPRT_TR0, SHPRT_TG0, SHPRT_TB0): a missing attribute reads 0, and a baked T_0 is
+never negative and is 0 only where no light arrives in that channel at all, where both
+sums are 0 (Cycles reads a missing attribute's alpha as 1, so alpha cannot tell). The Decoded and
+Difference modes stay the direct transfer's (the codecs encode SHPRT_T*).
 """
 
 import math
@@ -31,8 +39,8 @@ GROUP_NAME = "SHPRT Preview"
 MATERIAL_NAME = "SHPRT Preview"
 #: Bands the group sums: every band a bake can have.
 PREVIEW_BANDS = MAX_BANDS
-#: Marks a group built by this version (all bands, clamped); older groups are rebuilt.
-GROUP_VERSION_NODE = "SHPRT Version 2"
+#: Marks a group built by this version (all bands, clamped, RGB transfer); older groups are rebuilt.
+GROUP_VERSION_NODE = "SHPRT Version 3"
 DIFFERENCE_GAIN = 10.0
 MODE_NODES = {"DECODED": "SHPRT Show Decoded", "DIFFERENCE": "SHPRT Show Difference"}
 
@@ -81,6 +89,60 @@ def _irradiance_sum(group, prefix, lights, x, y):
     return clamped
 
 
+def _rgb_irradiance_sum(group, lights, x, y):
+    """Nodes summing L_k,c * T_k,c per channel over SHPRT_TR*, SHPRT_TG*, SHPRT_TB*; returns
+    (node of max(sum, 0), a Math node whose Value is 1 where the mesh has them, else 0)."""
+    nodes, links = group.nodes, group.links
+    total, dc = None, []
+    for j, name in enumerate(transfer_attribute_names(PREVIEW_BANDS)):
+        separated = []
+        for p, prefix in enumerate(("SHPRT_TR", "SHPRT_TG", "SHPRT_TB")):
+            attribute = nodes.new('ShaderNodeAttribute')
+            attribute.attribute_type = 'GEOMETRY'
+            attribute.attribute_name = prefix + name[len("SHPRT_T"):]
+            attribute.location = (x, y - 660 * j - 220 * p)
+            separate = nodes.new('ShaderNodeSeparateColor')
+            separate.location = (x + 200, y - 660 * j - 220 * p)
+            links.new(attribute.outputs["Color"], separate.inputs["Color"])
+            separated.append(separate)
+            if j == 0:
+                dc.append(separate.outputs[0])
+        for c in range(3):
+            k = 3 * j + c
+            if k >= len(lights):
+                break
+            # (T_k,R, T_k,G, T_k,B) * L_k, channel by channel.
+            combine = nodes.new('ShaderNodeCombineXYZ')
+            combine.location = (x + 400, y - 75 * k)
+            for p in range(3):
+                links.new(separated[p].outputs[c], combine.inputs[p])
+            product = _vector_math(nodes, 'MULTIPLY', x + 600, y - 75 * k)
+            links.new(lights[k].outputs["Vector"], product.inputs[0])
+            links.new(combine.outputs["Vector"], product.inputs[1])
+            if total is None:
+                total = product
+            else:
+                add = _vector_math(nodes, 'ADD', x + 800, y - 75 * k)
+                links.new(total.outputs["Vector"], add.inputs[0])
+                links.new(product.outputs["Vector"], add.inputs[1])
+                total = add
+    clamped = _vector_math(nodes, 'MAXIMUM', x + 1000, y)
+    clamped.inputs[1].default_value = (0.0, 0.0, 0.0)
+    links.new(total.outputs["Vector"], clamped.inputs[0])
+    largest = dc[0]
+    for other in dc[1:]:
+        biggest = nodes.new('ShaderNodeMath')
+        biggest.operation = 'MAXIMUM'
+        links.new(largest, biggest.inputs[0])
+        links.new(other, biggest.inputs[1])
+        largest = biggest.outputs[0]
+    present = nodes.new('ShaderNodeMath')
+    present.operation = 'GREATER_THAN'
+    present.inputs[1].default_value = 0.0
+    links.new(largest, present.inputs[0])
+    return clamped, present
+
+
 def ensure_preview_group():
     """The node group (created on first use): Base Color in; Color (E/pi * base) and Irradiance out."""
     group = bpy.data.node_groups.get(GROUP_NAME)
@@ -120,11 +182,18 @@ def _build_group(group):
         shown[name] = value
     floated = _irradiance_sum(group, "SHPRT_T", lights, -1200, 0)
     decoded = _irradiance_sum(group, "SHPRT_D", lights, -1200, -75 * PREVIEW_BANDS ** 2 - 400)
+    # The float shading: the RGB transfer's where the mesh has it, else SHPRT_T*'s.
+    rgb, has_rgb = _rgb_irradiance_sum(group, lights, -1200, -150 * PREVIEW_BANDS ** 2 - 800)
+    float_shading = nodes.new('ShaderNodeMix')
+    float_shading.data_type = 'VECTOR'
+    links.new(has_rgb.outputs[0], float_shading.inputs[0])
+    links.new(floated.outputs["Vector"], float_shading.inputs[4])
+    links.new(rgb.outputs["Vector"], float_shading.inputs[5])
     # mix(E_float, E_decoded, show_decoded), then mix with |E_d - E_f| * gain by show_difference.
     pick = nodes.new('ShaderNodeMix')
     pick.data_type = 'VECTOR'
     links.new(shown[MODE_NODES["DECODED"]].outputs[0], pick.inputs[0])
-    links.new(floated.outputs["Vector"], pick.inputs[4])
+    links.new(float_shading.outputs[1], pick.inputs[4])
     links.new(decoded.outputs["Vector"], pick.inputs[5])
     difference = _vector_math(nodes, 'SUBTRACT', -100, -400)
     links.new(decoded.outputs["Vector"], difference.inputs[0])

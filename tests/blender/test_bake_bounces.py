@@ -307,3 +307,20 @@ def test_preview_shows_the_rgb_transfer(scene, tmp_path):
     direct = np.maximum(direct_irradiance(ground, light), 0)[inner] * BASE
     assert np.abs(expected - direct).max() > 20 * PIXEL_TOLERANCE * expected.max()   # the bounce shows
     np.testing.assert_allclose(rendered, expected, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * expected.max())
+
+
+def test_bake_operator_gathers_the_panel_bounces_and_presets_set_them(scene):
+    ball, plane = small_scene(scene)
+    bpy.ops.shprt.apply_preset(preset='FINAL')
+    assert scene.shprt.bounces == 3
+    bpy.ops.shprt.apply_preset(preset='PREVIEW')
+    assert scene.shprt.bounces == 0
+    scene.shprt.rays, scene.shprt.bounces = 32, 1
+    for obj in scene.objects:
+        obj.select_set(obj == ball)
+    bpy.context.view_layer.objects.active = ball
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert "SHPRT_TR0" in ball.data.attributes and ball.data["shprt"]["bounces_done"] == 1
+    scene.shprt.bounces = 0
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert "SHPRT_TR0" not in ball.data.attributes                  # a bake replaces every SHPRT_ attribute

@@ -95,9 +95,11 @@ class SHPRT_OT_bake(bpy.types.Operator):
         transfer, compression = scene_settings(context.scene)
         objects = [o for o in context.selected_objects if o.type == 'MESH']
         settings = context.scene.shprt
+        from ...core.bake.bounces import BounceSettings
         job = BakeJob(objects, context.evaluated_depsgraph_get(), transfer, settings.occluders,
                       self.make_single_user, self.apply_modifiers, compression=compression,
-                      light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower())
+                      light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower(),
+                      bounces=BounceSettings(settings.bounces, settings.bounce_tolerance))
         others = [o.name for o in context.selected_objects
                   if o.type != 'MESH' and (o.type != 'EMPTY' or o.instance_type != 'NONE')]
         if others:
@@ -396,18 +398,20 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
         return {'FINISHED'}
 
 
-#: Presets from fast preview to final quality: (bands, rays, method).
+#: Presets from fast preview to final quality: (bands, rays, method, diffuse bounces). Production
+#: and Final gather bounces: shadowed direct light alone is 10-40% darker than Cycles on grey
+#: scenes (issue 14); the third bounce adds 1-5% (docs/NOTES-bounces.md).
 PRESETS = {
-    'PREVIEW': (3, 32, 'FLOAT'),
-    'DRAFT': (3, 128, 'FLOAT'),
-    'PRODUCTION': (3, 256, 'M3'),
-    'FINAL': (3, 1024, 'M1'),
-    'MOBILE': (3, 256, 'M4'),
+    'PREVIEW': (3, 32, 'FLOAT', 0),
+    'DRAFT': (3, 128, 'FLOAT', 0),
+    'PRODUCTION': (3, 256, 'M3', 2),
+    'FINAL': (3, 1024, 'M1', 3),
+    'MOBILE': (3, 256, 'M4', 0),
 }
 
 
 class SHPRT_OT_apply_preset(bpy.types.Operator):
-    """Set bands, rays and method for a quality level"""
+    """Set bands, rays, method and diffuse bounces for a quality level"""
 
     bl_idname = "shprt.apply_preset"
     bl_label = "Apply Preset"
@@ -417,14 +421,14 @@ class SHPRT_OT_apply_preset(bpy.types.Operator):
         name="Preset", description="Quality level",
         items=[('PREVIEW', "Preview", "32 rays, float: seconds, noisy"),
                ('DRAFT', "Draft", "128 rays, float"),
-               ('PRODUCTION', "Production", "256 rays, M3 (6 bytes per vertex)"),
-               ('FINAL', "Final", "1024 rays, M1 (9 bytes per vertex)"),
+               ('PRODUCTION', "Production", "256 rays, M3 (6 bytes per vertex), 2 diffuse bounces"),
+               ('FINAL', "Final", "1024 rays, M1 (9 bytes per vertex), 3 diffuse bounces"),
                ('MOBILE', "Mobile", "256 rays, M4 (4 bytes per vertex)")],
         default='PRODUCTION')
 
     def execute(self, context):
         s = context.scene.shprt
-        s.bands, s.rays, s.method = PRESETS[self.preset]
+        s.bands, s.rays, s.method, s.bounces = PRESETS[self.preset]
         return {'FINISHED'}
 
 

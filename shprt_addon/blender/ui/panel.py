@@ -65,6 +65,9 @@ class SHPRT_PT_main(bpy.types.Panel):
         box.prop(settings, "rays")
         box.prop(settings, "sampler")
         box.prop(settings, "seed")
+        box.prop(settings, "bounces")
+        if settings.bounces:
+            box.prop(settings, "bounce_tolerance")
         box.prop(settings, "occluder_scope")
         box.prop(settings, "occluders")
         box.prop(settings, "method")

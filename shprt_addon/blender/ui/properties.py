@@ -3,6 +3,7 @@
 import bpy
 
 from ...core.bands import MAX_BANDS
+from ...core.bake.bounces import MAX_BOUNCES
 from ...core.bake.transfer import MAX_RAYS
 from ...core.codec.compression import AUTO_BUDGETS, METHODS
 from ...core.codec.quantizers import QUANTIZER_KINDS
@@ -85,6 +86,15 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
     seed: bpy.props.IntProperty(
         name="Seed", description="Random seed: the same seed gives bit-identical bakes",
         default=0, min=0)
+    bounces: bpy.props.IntProperty(
+        name="Bounces",
+        description="Diffuse bounces gathered on top of the shadowed direct light, with the materials' colours; "
+                    "more than 0 also writes the RGB transfer (SHPRT_TR*, SHPRT_TG*, SHPRT_TB*)",
+        default=0, min=0, max=MAX_BOUNCES, soft_max=4)
+    bounce_tolerance: bpy.props.FloatProperty(
+        name="Bounce Tolerance",
+        description="Stop early after a bounce that adds less than this fraction of the energy so far (0: never)",
+        default=0.0, min=0.0, max=0.99)
     occluder_scope: bpy.props.EnumProperty(
         name="Shadows From",
         description="What casts shadows on the baked objects (the selection chooses only what is baked)",

@@ -31,6 +31,8 @@ def main():
     parser.add_argument("--rays", type=int, default=256)
     parser.add_argument("--max-bounces", type=int, default=3)
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--workers", type=int, default=None,
+                        help="tracing threads (default: the CPU count); 1 is steadier on a loaded machine")
     parser.add_argument("--json")
     args = parser.parse_args()
     suzanne, ground = suzanne_on_plane(args.levels)
@@ -40,7 +42,7 @@ def main():
         seconds, rays = [], 0
         for _ in range(args.runs):
             result = bake_objects([suzanne, ground], bpy.context.evaluated_depsgraph_get(), settings,
-                                  bounces=BounceSettings(bounces))
+                                  bounces=BounceSettings(bounces), workers=args.workers)
             seconds.append(result.seconds)
             rays = result.rays
         rows.append({"bounces": bounces, "seconds": statistics.median(seconds), "rays": int(rays)})
@@ -49,6 +51,7 @@ def main():
         row["ratio_to_shadow_only"] = row["seconds"] / base
         row["this_bounce_seconds"] = None if previous is None else row["seconds"] - previous["seconds"]
     figures = {"vertices": len(suzanne.data.vertices) + len(ground.data.vertices), "rays_per_point": args.rays,
+               "workers": args.workers,
                "rows": rows}
     print(json.dumps(figures, indent=1))
     if args.json:

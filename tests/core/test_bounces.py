@@ -173,3 +173,14 @@ def test_albedo_clamps_and_samples_textures_bilinearly():
     surface = SurfaceAlbedo(np.full((1, 3, 3), 2.0), texture_index=[0], corner_uvs=np.full((1, 3, 2), 0.75),
                             textures=[np.full((2, 2, 3), 0.5)])
     assert np.allclose(surface.at(np.array([0]), np.array([0.2]), np.array([0.3])), 0.5)
+
+
+def test_kept_gather_weights_give_the_same_bits_as_tracing_every_bounce(monkeypatch):
+    """Bounces 2 and 3 apply the weights kept from bounce 1; with no room to keep them every bounce
+    traces again: the same bits, and the rays counted say which happened."""
+    import shprt_addon.core.bake.bounces as bounces
+    kept, *_ = bake_scene(3)
+    monkeypatch.setattr(bounces, "GATHER_CACHE_BYTES", 0)
+    traced, *_ = bake_scene(3)
+    assert np.array_equal(kept.total, traced.total)
+    assert traced.rays > kept.rays

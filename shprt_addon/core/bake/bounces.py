@@ -45,6 +45,12 @@ from .transfer import BakeCancelled, DEFAULT_RAYS_PER_BLOCK, _BlockBaker, check_
 #: the Monte Carlo noise (Cycles' own default is 4 diffuse bounces).
 MAX_BOUNCES = 16
 
+#: A bake with several bounces keeps each point's gather weights from the first bounce (about
+#: 32 bytes per distinct (point, hit vertex) pair: ~8 kB per point at 256 rays) and applies them
+#: to every later bounce instead of tracing again, while they fit in this many bytes; beyond
+#: it every bounce traces again. The same bits either way.
+GATHER_CACHE_BYTES = 512 * 2 ** 20
+
 #: The coefficient whose energy the convergence report and --bounce-tolerance measure:
 #: T_0 (the DC term) is the irradiance under a uniform white light, always >= 0.
 ENERGY_COEFFICIENT = 0
@@ -200,6 +206,10 @@ class _GatherBaker(_BlockBaker):
         front, back : (t, 3) int64 rows of ``source`` a hit on a triangle's front or back
         reads at each corner (the last row of ``source`` is zero: corners with no point).
         """
+        return self.gather_matrix(start, stop, source.shape[0], front, back, albedo).apply(source)
+
+    def gather_matrix(self, start, stop, size, front, back, albedo):
+        """The _GatherMatrix of points [start, stop) over a source of ``size`` rows (see gather)."""
         count, rays = stop - start, self.settings.rays
         hits, contributing = self.hits(start, stop)
         rows = np.flatnonzero(contributing)
@@ -212,24 +222,42 @@ class _GatherBaker(_BlockBaker):
         # per source row first (scalars), then read the bands**2 x 3 values once per (point, row).
         # np.unique sorts the keys (point-major), bincount adds in input order: per point the
         # same bits in any block.
-        size = source.shape[0]
         keys = ((rows // rays)[:, None] * size + corners).ravel()
         pairs, inverse = np.unique(keys, return_inverse=True)
         inverse = inverse.ravel()
         summed = np.empty((pairs.size, 3))                                                  # (u, 3)
         for c in range(3):
             summed[:, c] = np.bincount(inverse, weights=weights[:, c], minlength=pairs.size)
+        return _GatherMatrix(count, rays, pairs // size, pairs % size, summed)
+
+
+class _GatherMatrix:
+    """One block's bounce as weights: point (u,) and source row (u,) int64 of each distinct pair,
+    their summed albedo-times-barycentric weights (u, 3); the same for every bounce, so a bake
+    with several bounces traces once and applies it to each bounce's transfer."""
+
+    def __init__(self, count, rays, points, sources, summed):
+        self.count, self.rays = count, rays
+        self.sources, self.summed = sources.astype(np.int32 if sources.max(initial=0) < 2 ** 31 else np.int64), summed
+        self.first = np.searchsorted(points, np.arange(count))
+        self.has_hits = np.diff(np.r_[self.first, points.size]) > 0
+
+    @property
+    def nbytes(self):
+        return self.sources.nbytes + self.summed.nbytes + self.first.nbytes + self.has_hits.nbytes
+
+    def apply(self, source):
+        """(count, k, 3) float64 gathered from ``source`` (rows, k, 3)."""
         width = int(np.prod(source.shape[1:]))
-        seen = np.tile(summed, (1, width // 3))
-        seen *= source.reshape(size, width)[pairs % size]
-        # Sum each point's pairs in order (reduceat adds one row after another), then the weight
-        # pi / rays of a cosine-weighted ray times rho / pi: rho / rays.
-        out = np.zeros((count,) + source.shape[1:], dtype=np.float64)
-        first = np.searchsorted(pairs // size, np.arange(count))
-        has_hits = np.diff(np.r_[first, pairs.size]) > 0
-        if pairs.size:
-            out[has_hits] = np.add.reduceat(seen, first[has_hits], axis=0).reshape((-1,) + source.shape[1:])
-        return out / rays
+        out = np.zeros((self.count,) + source.shape[1:], dtype=np.float64)
+        if self.sources.size:
+            seen = np.tile(self.summed, (1, width // 3))
+            seen *= source.reshape(source.shape[0], width)[self.sources]
+            # Sum each point's pairs in order (reduceat adds one row after another), then the weight
+            # pi / rays of a cosine-weighted ray times rho / pi: rho / rays.
+            summed = np.add.reduceat(seen, self.first[self.has_hits], axis=0)
+            out[self.has_hits] = summed.reshape((-1,) + source.shape[1:])
+        return out / self.rays
 
 
 def _run_blocks(count, rays, rays_per_block, workers, work, should_cancel):
@@ -382,20 +410,42 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
     total = previous[:targets].copy()
     energy = [previous[:targets, ENERGY_COEFFICIENT, :].copy()]
     done, stopped_early = 0, False
+    size = g + twins + 1
+    cached = None            # per side, its blocks' _GatherMatrix, kept from bounce 1 within the budget
     for bounce in range(1, bounce_settings.bounces + 1):
         source = np.concatenate([previous, np.zeros((1, k, 3))])
         last = bounce == bounce_settings.bounces
         current = []
-        for side, rows in sides:
-            # At the last bounce only the baked points (the first rows of the front side) gather.
-            count = targets if last and rows is sides[0][1] else (0 if last else rows.size)
-            if count == 0:
-                current.append(np.zeros((0 if last else rows.size, k, 3)))
-                continue
-            blocks = _run_blocks(count, rays, rays_per_block, workers,
-                                 lambda a, b, s=side: s.gather(a, b, source, front, back, albedo), should_cancel)
-            current.append(np.concatenate(blocks))
-            traced += count * rays
+        if cached is None and not last:
+            matrices = []
+            for side, rows in sides:
+                matrices.append(_run_blocks(rows.size, rays, rays_per_block, workers,
+                                            lambda a, b, s=side: s.gather_matrix(a, b, size, front, back, albedo),
+                                            should_cancel))
+                traced += rows.size * rays
+            current = [np.concatenate([m.apply(source) for m in blocks] or [np.zeros((0, k, 3))])
+                       for blocks in matrices]
+            if sum(m.nbytes for blocks in matrices for m in blocks) <= GATHER_CACHE_BYTES:
+                cached = matrices
+        elif cached is not None:
+            for blocks, (side, rows) in zip(cached, sides):
+                if last and rows is not sides[0][1]:
+                    current.append(np.zeros((0, k, 3)))
+                    continue
+                current.append(np.concatenate([m.apply(source) for m in blocks] or [np.zeros((0, k, 3))]))
+            if last:
+                current[0] = current[0][:targets]
+        else:
+            for side, rows in sides:
+                # At the last bounce only the baked points (the first rows of the front side) gather.
+                count = targets if last and rows is sides[0][1] else (0 if last else rows.size)
+                if count == 0:
+                    current.append(np.zeros((0 if last else rows.size, k, 3)))
+                    continue
+                blocks = _run_blocks(count, rays, rays_per_block, workers,
+                                     lambda a, b, s=side: s.gather(a, b, source, front, back, albedo), should_cancel)
+                current.append(np.concatenate(blocks))
+                traced += count * rays
         current = np.concatenate(current)
         total += current[:targets]
         energy.append(current[:targets, ENERGY_COEFFICIENT, :].copy())
@@ -408,6 +458,8 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
         if bounce_settings.tolerance > 0 and added < bounce_settings.tolerance * before:
             stopped_early = True
             break
+        if should_cancel is not None and should_cancel():
+            raise BakeCancelled("bake cancelled")
         previous = current
     if not np.all(np.isfinite(total)):
         raise FloatingPointError("the bounce gather produced NaN or Inf transfer values")

@@ -324,3 +324,21 @@ def test_bake_operator_gathers_the_panel_bounces_and_presets_set_them(scene):
     scene.shprt.bounces = 0
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert "SHPRT_TR0" not in ball.data.attributes                  # a bake replaces every SHPRT_ attribute
+
+
+def test_a_cancelled_bounce_bake_leaves_the_previous_attributes(scene):
+    from bake_scenes import snapshot
+    from shprt_addon.core.bake.transfer import BakeCancelled
+    ball, _plane = small_scene(scene)
+    bake([ball], rays=32)
+    before = snapshot(ball.data)
+    calls = [0]
+
+    def cancel_later():
+        calls[0] += 1
+        return calls[0] > 3              # after the direct pass has begun
+    with pytest.raises(BakeCancelled):
+        bake([ball], rays=32, bounces=BounceSettings(3), should_cancel=cancel_later)
+    after = snapshot(ball.data)
+    assert before == after
+    assert "SHPRT_TR0" not in ball.data.attributes

@@ -91,6 +91,12 @@ def build_parser():
     bake.add_argument("--no-ao-colour", action="store_true", help="glTF: do not write the AO as COLOR_0")
     bake.add_argument("--report", metavar="OUT.json", help="write the bake report as JSON")
     bake.add_argument("--lights", default="all", metavar="all|world|none|NAME,NAME", help=LIGHTS_HELP)
+    bake.add_argument("--surface-error", type=int, metavar="POINTS",
+                      help="measure each object's surface error (the interpolated transfer against a reference "
+                           "at this many random surface points) for the report; off by default: it costs "
+                           "POINTS x --surface-error-rays extra rays per object")
+    bake.add_argument("--surface-error-rays", type=int, default=4096, metavar="RAYS",
+                      help="reference rays per surface-error point (default 4096)")
     preview = commands.add_parser("render-preview",
                                   help="render a baked scene's PRT shading (E/pi x grey) with Cycles to a PNG")
     preview.add_argument("blend", metavar="FILE.blend")
@@ -239,7 +245,18 @@ def export_gltf(path):
         print(line)
 
 
-def _bake_to_target(objects, settings, occluders, args, light):
+def _surface_error_settings(args):
+    """--surface-error POINTS [--surface-error-rays RAYS]: core.bake.surface_error.SurfaceErrorSettings or None."""
+    from .core.bake.surface_error import SurfaceErrorSettings
+    if args.surface_error is None:
+        return None
+    try:
+        return SurfaceErrorSettings(args.surface_error, args.surface_error_rays)
+    except ValueError as error:
+        raise CommandError(f"--surface-error: {error}") from None
+
+
+def _bake_to_target(objects, settings, occluders, args, light, surface_error=None):
     """--target-error: a pilot picks bands, rays and method (core/bake/auto_preset.py), then the bake."""
     import bpy
     import numpy as np
@@ -252,7 +269,8 @@ def _bake_to_target(objects, settings, occluders, args, light):
     light = np.asarray(light)
     lights = {b: light[:b * b] for b in range(1, 6)}
     job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
-                  args.apply_modifiers, workers=args.workers, occluder_scope=args.occluder_scope)
+                  args.apply_modifiers, workers=args.workers, occluder_scope=args.occluder_scope,
+                  surface_error=surface_error)
     try:
         points = np.concatenate([t.samples.positions for t in job.targets])
         normals = np.concatenate([t.samples.normals for t in job.targets])
@@ -291,6 +309,7 @@ def run_bake(args):
         raise CommandError(str(error)) from None
     if args.workers is not None and args.workers < 1:
         raise CommandError(f"--workers must be at least 1, got {args.workers}")
+    surface_error = _surface_error_settings(args)
     scene = _open_blend(args.blend)
     if bpy.context.mode.startswith('EDIT'):          # a file saved in Edit Mode opens in it: leave it first
         bpy.ops.object.mode_set(mode='OBJECT')
@@ -316,13 +335,14 @@ def run_bake(args):
         raise CommandError(str(error)) from None
     try:
         if args.target_error is not None:
-            result = _bake_to_target(objects, settings, occluders, args, light)
+            result = _bake_to_target(objects, settings, occluders, args, light, surface_error)
             settings, light = result.settings, result.light.tolist()
             args.bands, args.rays, args.method = settings.bands, settings.rays, result.method
         else:
             result = bake_objects(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders,
                                   args.make_single_user, args.apply_modifiers, workers=args.workers,
-                                  compression=compression, light=light, occluder_scope=args.occluder_scope)
+                                  compression=compression, light=light, occluder_scope=args.occluder_scope,
+                                  surface_error=surface_error)
     except BakeInputError as error:
         raise CommandError(str(error)) from None
     for note in result.notes:

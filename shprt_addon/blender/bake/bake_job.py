@@ -39,6 +39,7 @@ class ObjectResult:
         self.domain, self.seconds, self.degenerate = domain, seconds, degenerate
         self.bytes_per_vertex, self.errors, self.energy = None, None, None
         self.negative_irradiance_share = None         # needs a light
+        self.surface_error = None        # core/bake/surface_error.py's entry, when asked for
 
     def as_report(self):
         report = {"name": self.name, "vertices": self.vertices, "sample_points": self.points,
@@ -49,6 +50,8 @@ class ObjectResult:
             report["bytes_per_vertex"] = self.bytes_per_vertex
             report.update({k: ([json_number(x) for x in v] if isinstance(v, list) else json_number(v))
                            for k, v in self.errors.items()})
+        if self.surface_error is not None:
+            report["surface_error"] = self.surface_error
         return report
 
 
@@ -93,8 +96,9 @@ class BakeJob:
 
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,
-                 occluder_scope="scene"):
+                 occluder_scope="scene", surface_error=None):
         self.settings, self.workers = settings, workers
+        self.surface_error = surface_error   # SurfaceErrorSettings or None (off)
         self.compression = compression or CompressionSettings()
         self.light = light
         try:
@@ -181,6 +185,10 @@ class BakeJob:
                 # shaded figures (no light) are left out.
                 metadata["errors"] = {k: float(v) for k, v in result.errors.items()
                                       if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
+            if self.surface_error is not None:
+                result.surface_error = self.surface_error.measure(
+                    target.arrays, samples.domain, per_element if decoded is None else decoded, self.occluder,
+                    self.settings, self.light, self.workers, should_cancel)
             result.seconds = time.perf_counter() - start
             self.writes.append((target.mesh, samples.domain, per_element, metadata))
             self.packed.append(codes)
@@ -205,7 +213,7 @@ class BakeJob:
 
 def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None,
-                 compression=None, light=None, occluder_scope="scene"):
+                 compression=None, light=None, occluder_scope="scene", surface_error=None):
     """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
 
     occluder_scope : 'scene' (every visible object that renders casts shadows) or 'group'
@@ -213,11 +221,13 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     settings : core.transfer.TransferSettings.
     compression : core.compression.CompressionSettings (default float: no packed codes).
     light : optional (bands**2, 3) light, for the shaded error figures of a quantized method.
+    surface_error : optional core.bake.surface_error.SurfaceErrorSettings: measure each object's
+        surface error (extra rays, not counted in the bake's).
     progress : callable(points_done, points_total); should_cancel : callable() -> bool.
     Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
     """
     job = BakeJob(objects, depsgraph, settings, occluder_collection, make_single_user, apply_modifiers,
-                  backend, workers, compression, light, occluder_scope)
+                  backend, workers, compression, light, occluder_scope, surface_error)
     try:
         job.run(progress, should_cancel)
         return job.finish()

@@ -1,0 +1,90 @@
+"""Area-uniform points on a mesh's triangles, stratified, from counter-based random numbers. No bpy use.
+
+Used by the surface error (core/bake/surface_error.py: where to compare the
+interpolated vertex transfer with a reference) and by the least-squares fit
+(core/bake/least_squares_fit.py: where to sample the transfer). Point i's random
+numbers hash (seed, first_index + i, stream) (hash_random.py), so the same mesh and
+seed always give the same points.
+
+Stratification: point i's position along the mesh's cumulative area is
+(i + u_i) / count, so every triangle of area a gets floor or ceil of
+count * a / total points (a triangle smaller than total / count may get none);
+inside its triangle a point is uniform (Turk 1990, "Generating random points in
+triangles": barycentrics (1 - sqrt r1, sqrt r1 (1 - r2), sqrt r1 r2)).
+"""
+
+import numpy as np
+
+from .hash_random import uniform_floats
+
+
+def triangle_areas(positions, triangles):
+    """(t,) float64 areas of triangles (t, 3) of vertex indices into positions (v, 3)."""
+    p = np.asarray(positions, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    a, b, c = p[t[:, 0]], p[t[:, 1]], p[t[:, 2]]
+    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+
+
+def area_uniform_points(positions, triangles, count, seed, stream=0, first_index=0):
+    """``count`` stratified area-uniform points on the triangles.
+
+    Parameters
+    ----------
+    positions : (v, 3) float, vertex positions.
+    triangles : (t, 3) int, vertex indices.
+    count : int >= 0.
+    seed : int; stream : int, which of the caller's independent point sets (three
+        consecutive hash streams from ``stream`` are used).
+    first_index : int, the hash index of point 0.
+    Returns
+    -------
+    triangle : (count,) int64, the triangle of each point (never a zero-area one).
+    barycentric : (count, 3) float64, weights of the triangle's three corners (sum 1).
+    Raises ValueError when count > 0 and the triangles have no area.
+    """
+    areas = triangle_areas(positions, triangles)
+    cumulative = np.cumsum(areas)            # sequential: deterministic
+    total = float(cumulative[-1]) if cumulative.size else 0.0
+    if count and not total > 0:
+        raise ValueError("cannot place points on a mesh whose triangles have no area")
+    index = np.arange(first_index, first_index + count, dtype=np.int64)
+    u = (np.arange(count, dtype=np.float64) + uniform_floats(seed, index, stream)) / max(count, 1)
+    # side='right' never picks a zero-area triangle: its cumulative area equals its predecessor's.
+    triangle = np.minimum(np.searchsorted(cumulative, u * total, side="right"), len(areas) - 1)
+    root = np.sqrt(uniform_floats(seed, index, stream + 1))
+    r2 = uniform_floats(seed, index, stream + 2)
+    barycentric = np.stack([1.0 - root, root * (1.0 - r2), root * r2], axis=1)
+    return triangle.astype(np.int64), barycentric
+
+
+def interpolate_on_triangles(values, triangle_elements, triangle, barycentric):
+    """Values (n, k) at points: the barycentric blend of their triangle's three elements' values.
+
+    values : (e, k) float, per element (vertex or corner).
+    triangle_elements : (t, 3) int, the elements of each triangle's corners; -1 is an
+        element with no value (contributes 0, as it is written).
+    triangle : (n,) int; barycentric : (n, 3) float, as area_uniform_points returns.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    padded = np.vstack([v, np.zeros((1, v.shape[1]))])                  # row e: the missing element's 0
+    elements = np.asarray(triangle_elements, dtype=np.int64)[triangle]  # (n, 3)
+    elements = np.where(elements < 0, v.shape[0], elements)
+    return np.einsum("nc,nck->nk", barycentric, padded[elements])
+
+
+def interpolated_normals(corner_normals, triangle_corners, triangle, barycentric):
+    """(n, 3) unit shading normals at points (corner normals blended, then normalised) and (n,) bool usable.
+
+    A point whose blended normal has (near) zero length is not usable; its row is 0.
+    """
+    blended = interpolate_on_triangles(corner_normals, triangle_corners, triangle, barycentric)
+    lengths = np.linalg.norm(blended, axis=1)
+    usable = np.isfinite(lengths) & (lengths > 1e-12)
+    unit = np.where(usable[:, None], blended / np.where(usable, lengths, 1.0)[:, None], 0.0)
+    return unit, usable
+
+
+def point_positions(positions, triangles, triangle, barycentric):
+    """(n, 3) float64 positions of points given by triangle and barycentrics."""
+    return interpolate_on_triangles(positions, triangles, triangle, barycentric)

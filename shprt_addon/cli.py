@@ -9,6 +9,7 @@ import json
 import os
 import sys
 
+from .core.bake.fit_bake import FITS
 from .core.bands import MAX_BANDS
 
 EXIT_BAD_INPUT = 2
@@ -91,6 +92,10 @@ def build_parser():
     bake.add_argument("--no-ao-colour", action="store_true", help="glTF: do not write the AO as COLOR_0")
     bake.add_argument("--report", metavar="OUT.json", help="write the bake report as JSON")
     bake.add_argument("--lights", default="all", metavar="all|world|none|NAME,NAME", help=LIGHTS_HELP)
+    bake.add_argument("--fit", default="point", choices=list(FITS),
+                      help="how vertex values are found: point (traced at each vertex, default) or least-squares "
+                           "(fitted to samples over the triangles so the interpolated transfer matches the surface; "
+                           "Kavan, Bargteil and Sloan 2011; the same total rays)")
     bake.add_argument("--surface-error", type=int, metavar="POINTS",
                       help="measure each object's surface error (the interpolated transfer against a reference "
                            "at this many random surface points) for the report; off by default: it costs "
@@ -262,6 +267,7 @@ def _bake_to_target(objects, settings, occluders, args, light, surface_error=Non
     import numpy as np
     from .blender.bake.bake_job import BakeJob
     from .core.bake.auto_preset import choose_preset
+    from .core.bake.fit_bake import FitSettings
     from .core.codec.compression import CompressionSettings
     from .core.bake.transfer import TransferSettings
     if light is None:
@@ -270,7 +276,7 @@ def _bake_to_target(objects, settings, occluders, args, light, surface_error=Non
     lights = {b: light[:b * b] for b in range(1, 6)}
     job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
                   args.apply_modifiers, workers=args.workers, occluder_scope=args.occluder_scope,
-                  surface_error=surface_error)
+                  surface_error=surface_error, fit=FitSettings(args.fit))
     try:
         points = np.concatenate([t.samples.positions for t in job.targets])
         normals = np.concatenate([t.samples.normals for t in job.targets])
@@ -294,6 +300,7 @@ def _bake_to_target(objects, settings, occluders, args, light, surface_error=Non
 def run_bake(args):
     import bpy
     from .blender.scene.bake_inputs import OCCLUDER_SCOPE_NAMES, BakeInputError
+    from .core.bake.fit_bake import FitSettings
     from .blender.bake.bake_job import bake_objects
     from .core.bake.transfer import TransferSettings
 
@@ -342,7 +349,7 @@ def run_bake(args):
             result = bake_objects(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders,
                                   args.make_single_user, args.apply_modifiers, workers=args.workers,
                                   compression=compression, light=light, occluder_scope=args.occluder_scope,
-                                  surface_error=surface_error)
+                                  surface_error=surface_error, fit=FitSettings(args.fit))
     except BakeInputError as error:
         raise CommandError(str(error)) from None
     for note in result.notes:
@@ -368,6 +375,7 @@ def run_bake(args):
             "rays_per_vertex": args.rays,
             "sampler": args.sampler,
             "seed": args.seed,
+            "fit": args.fit,
             "backend": result.backend,
             "rays_per_second": result.rays / max(result.seconds, 1e-9),
             "notes": result.notes,

@@ -46,3 +46,37 @@ def test_bad_surface_error_settings_exit_2_with_one_line(scene, tmp_path, flags)
     result = run_cli("bake", blend, "--report", tmp_path / "r.json", *flags)
     assert result.returncode == 2 and len(result.errors) == 1 and "--surface-error" in result.errors[0], result
     assert not (tmp_path / "r.json").exists()
+
+
+def test_least_squares_fit_spends_no_more_rays_and_lowers_the_coarse_grounds_surface_error(scene, tmp_path):
+    """--fit least-squares: each object reports its fit, samples and rays per sample; the bake's rays do not
+    exceed the point bake's; the coarse ground's contact shadow, missed by its 9 vertices, is followed better.
+    The saved mesh holds the fitted values (finite) in the usual attributes."""
+    blend = _cube_on_plane(tmp_path / "scene.blend")
+    reports = {}
+    for fit in ("point", "least-squares"):
+        path = tmp_path / f"{fit}.json"
+        result = run_cli("bake", blend, "--rays", 128, "--fit", fit, "--report", path, "--save",
+                         tmp_path / f"{fit}.blend", "--surface-error", SURFACE_POINTS,
+                         "--surface-error-rays", REFERENCE_RAYS)
+        assert result.returncode == 0, result
+        reports[fit] = read_json(path)
+    point, fitted = reports["point"], reports["least-squares"]
+    assert point["fit"] == "point" and fitted["fit"] == "least-squares"
+    assert fitted["rays"] <= point["rays"]
+    by_name = {o["name"]: o for o in fitted["objects"]}
+    assert by_name["ground"]["fit"] == "least-squares" and by_name["ground"]["fit_samples"] > 0
+    ground_error = {fit: {o["name"]: o for o in r["objects"]}["ground"]["surface_error"]["ao_rms"]
+                    for fit, r in reports.items()}
+    assert ground_error["least-squares"] < ground_error["point"], ground_error
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "least-squares.blend"), load_ui=False)
+    from bake_scenes import transfer_of
+    import numpy as np
+    values = transfer_of(bpy.data.objects["ground"].data)
+    assert np.all(np.isfinite(values)) and values.shape[1] == 9
+
+
+def test_unknown_fit_is_refused_with_one_line(scene, tmp_path):
+    blend = _cube_on_plane(tmp_path / "scene.blend")
+    result = run_cli("bake", blend, "--report", tmp_path / "r.json", "--fit", "cubic")
+    assert result.returncode == 2 and len(result.errors) == 1 and "--fit" in result.errors[0], result

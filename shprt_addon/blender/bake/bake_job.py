@@ -19,6 +19,7 @@ from ...core.codec.metrics import (coefficient_errors, energy_by_coefficient, js
                                    negative_irradiance_share, shaded_errors)
 from ...core.bake.trace_points import scatter_to_elements
 from ...core.bake.staleness import geometry_hash, group_hash
+from ...core.bake.fit_bake import bake_mesh_transfer
 from ...core.bake.transfer import bake_transfer
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
@@ -40,6 +41,7 @@ class ObjectResult:
         self.bytes_per_vertex, self.errors, self.energy = None, None, None
         self.negative_irradiance_share = None         # needs a light
         self.surface_error = None        # core/bake/surface_error.py's entry, when asked for
+        self.fit = None                  # core/bake/fit_bake.py's details of how the values were found
 
     def as_report(self):
         report = {"name": self.name, "vertices": self.vertices, "sample_points": self.points,
@@ -50,6 +52,8 @@ class ObjectResult:
             report["bytes_per_vertex"] = self.bytes_per_vertex
             report.update({k: ([json_number(x) for x in v] if isinstance(v, list) else json_number(v))
                            for k, v in self.errors.items()})
+        if self.fit is not None:
+            report.update(self.fit)      # "fit": its name, and a least-squares fit's samples, rays, pull, iterations
         if self.surface_error is not None:
             report["surface_error"] = self.surface_error
         return report
@@ -96,8 +100,9 @@ class BakeJob:
 
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,
-                 occluder_scope="scene", surface_error=None):
+                 occluder_scope="scene", surface_error=None, fit=None):
         self.settings, self.workers = settings, workers
+        self.fit = fit                       # core.bake.fit_bake.FitSettings or None (point)
         self.surface_error = surface_error   # SurfaceErrorSettings or None (off)
         self.compression = compression or CompressionSettings()
         self.light = light
@@ -142,7 +147,8 @@ class BakeJob:
 
     @property
     def rays(self):
-        return self.total_points * self.settings.rays
+        traced = getattr(self, "traced_rays", None)      # set by run(): a least-squares fit's own plan
+        return self.total_points * self.settings.rays if traced is None else traced
 
     def run(self, progress=None, should_cancel=None):
         """Trace and compress every target (no bpy here: safe in a worker thread)."""
@@ -153,13 +159,15 @@ class BakeJob:
                 progress(done_before[0] + done, self.total_points)
 
         first_index = 0
+        self.traced_rays = 0
         for target, vertices in zip(self.targets, self.vertex_counts):
             start = time.perf_counter()
             samples = target.samples
-            per_point = bake_transfer(samples.positions, samples.normals, self.occluder, self.settings,
-                                      first_index=first_index, progress=target_progress,
-                                      should_cancel=should_cancel, workers=self.workers, spacing=samples.spacing,
-                                      inward=samples.inward, face_normals=samples.face_normals)
+            fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, self.settings, self.fit,
+                                        first_index=first_index, progress=target_progress,
+                                        should_cancel=should_cancel, workers=self.workers, trace=bake_transfer)
+            per_point = fitted.per_point
+            self.traced_rays += fitted.rays
             per_element = scatter_to_elements(per_point, samples.element_to_point)
             metadata = _metadata(target, self.settings, self.occluder)
             metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)
@@ -170,6 +178,8 @@ class BakeJob:
                 result.negative_irradiance_share = negative_irradiance_share(
                     per_element, light_rows(self.light, per_element.shape[1]))
                 metadata["negative_irradiance_share"] = result.negative_irradiance_share
+            result.fit = fitted.details
+            metadata["fit"] = fitted.details["fit"]
             codes = decoded = None
             if self.compression.quantized:
                 codec = self.compression.design(per_element, self.light)
@@ -213,7 +223,7 @@ class BakeJob:
 
 def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None,
-                 compression=None, light=None, occluder_scope="scene", surface_error=None):
+                 compression=None, light=None, occluder_scope="scene", surface_error=None, fit=None):
     """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
 
     occluder_scope : 'scene' (every visible object that renders casts shadows) or 'group'
@@ -223,11 +233,12 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     light : optional (bands**2, 3) light, for the shaded error figures of a quantized method.
     surface_error : optional core.bake.surface_error.SurfaceErrorSettings: measure each object's
         surface error (extra rays, not counted in the bake's).
+    fit : optional core.bake.fit_bake.FitSettings (default: the point bake).
     progress : callable(points_done, points_total); should_cancel : callable() -> bool.
     Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
     """
     job = BakeJob(objects, depsgraph, settings, occluder_collection, make_single_user, apply_modifiers,
-                  backend, workers, compression, light, occluder_scope, surface_error)
+                  backend, workers, compression, light, occluder_scope, surface_error, fit)
     try:
         job.run(progress, should_cancel)
         return job.finish()

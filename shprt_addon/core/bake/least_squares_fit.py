@@ -1,0 +1,161 @@
+"""Least-squares vertex values: the interpolated transfer fitted to samples over the surface. No bpy use.
+
+Kavan, Bargteil and Sloan, "Least Squares Vertex Baking" (EGSR 2011): a renderer
+shows x_i, the values at a mesh's vertices, through linear interpolation
+f~(p) = sum_i phi_i(p) x_i (phi_i the barycentric hat functions). Instead of
+x_i = f(v_i), choose x to minimise the integrated squared difference
+
+    integral over the surface of |f~(p) - f(p)|^2 dA                        (their eq. 2)
+
+estimated at sample points s with area weights w_s = (total area) / (samples),
+plus a regulariser, so that a vertex whose triangles hold few or no samples stays
+defined. The regulariser here pulls each unknown towards its own traced value f_u
+(the point bake's value, traced at the vertex), scaled by its lumped area
+A_u = sum of a third of its triangles' areas:
+
+    E(x) = sum_s w_s |sum_i phi_i(s) x_i - f_s|^2 + beta sum_u A_u |x_u - f_u|^2
+
+A pull rather than a Laplacian: a transfer that is linear over each triangle makes
+both terms zero at once, so it is reproduced exactly for any beta (a Laplacian
+would flatten it), and a vertex with no samples gets its traced value, not a
+neighbours' average across a crease. beta is chosen in docs/NOTES-surface.md.
+
+Normal equations (sparse, symmetric positive definite since every A_u > 0):
+
+    (B^T W B + beta Lambda) x = B^T W f + beta Lambda f_v
+
+B (samples, unknowns) has three barycentric entries per row, so B^T W B is a sum
+of one 3 x 3 block per triangle, G_t = sum_{s in t} w_s b_s b_s^T (the sampled
+mass matrix of linear elements); products with it gather the three corners'
+values, multiply by G_t and scatter back with bincount. Conjugate gradients with
+a Jacobi preconditioner solve every coefficient (column) at once; all sums are
+sequential (bincount, fixed order), so a solve is deterministic.
+
+Unknowns are what core/bake/trace_points.py traces: vertices (POINT domain) or
+distinct (vertex, normal) pairs (CORNER domain). A hard edge keeps its
+discontinuity: its two sides' corners are different unknowns and no triangle
+couples them; corners of a vertex with equal normals share one unknown.
+"""
+
+import numpy as np
+
+#: CG stops when every column's residual is below this fraction of its right-hand
+#: side's norm (in the Jacobi-scaled norm). The system's condition number after
+#: Jacobi scaling is a few hundred at most on meshes with sampled triangles (the
+#: pull bounds it below), so the solution's relative error stays below ~1e-7.
+CG_RELATIVE_RESIDUAL = 1e-10
+
+#: More iterations than this means the system is far worse than any mesh gives.
+CG_MAX_ITERATIONS = 5000
+
+#: A floor on each unknown's pull weight, as a fraction of the mean lumped area:
+#: keeps the system definite for an unknown whose triangles all have (near) zero
+#: area, yet far too small to change any other value.
+PULL_FLOOR = 1e-9
+
+
+class LeastSquaresSystem:
+    """The normal equations of one mesh's fit.
+
+    Parameters
+    ----------
+    unknowns : int, U.
+    triangle_unknowns : (t, 3) int, the unknown of each triangle corner, -1 for an
+        element with no value (written as 0; held at 0 here).
+    triangle_areas : (t,) float.
+    sample_triangle : (n,) int, sample_barycentric : (n, 3) float, sample_weights : (n,) float.
+    pull : float, beta.
+    """
+
+    def __init__(self, unknowns, triangle_unknowns, triangle_areas, sample_triangle, sample_barycentric,
+                 sample_weights, pull):
+        self.unknowns = int(unknowns)
+        corners = np.asarray(triangle_unknowns, dtype=np.int64).reshape(-1, 3)
+        count = corners.shape[0]
+        self.valid = corners >= 0                                    # (t, 3)
+        self.corners = np.where(self.valid, corners, self.unknowns)  # -1 -> a padding unknown held at 0
+        self.sample_triangle = np.asarray(sample_triangle, dtype=np.int64)
+        self.sample_barycentric = np.asarray(sample_barycentric, dtype=np.float64)
+        self.sample_weights = np.asarray(sample_weights, dtype=np.float64)
+        b, w, t = self.sample_barycentric, self.sample_weights, self.sample_triangle
+        self.blocks = np.empty((count, 3, 3))                        # G_t
+        for i in range(3):
+            for j in range(i, 3):
+                self.blocks[:, i, j] = self.blocks[:, j, i] = np.bincount(t, weights=w * b[:, i] * b[:, j],
+                                                                          minlength=count)
+        areas = np.asarray(triangle_areas, dtype=np.float64)
+        lumped = self._scatter(np.repeat(areas[:, None] / 3.0, 3, axis=1))
+        floor = PULL_FLOOR * (float(lumped.mean()) if self.unknowns else 0.0)
+        self.pull_weights = float(pull) * lumped + max(floor, 1e-300)           # (U,) beta A_u
+        self.diagonal = self._scatter(self.blocks[:, [0, 1, 2], [0, 1, 2]]) + self.pull_weights
+
+    def _scatter(self, per_corner):
+        """(U,) sums of (t, 3) per-corner values into their unknowns (invalid corners dropped)."""
+        return np.bincount(self.corners.ravel(), weights=np.where(self.valid, per_corner, 0.0).ravel(),
+                           minlength=self.unknowns + 1)[:self.unknowns]
+
+    def apply(self, x):
+        """(U, k) A x for (U, k) x."""
+        x = np.asarray(x, dtype=np.float64)
+        padded = np.vstack([x, np.zeros((1, x.shape[1]))])
+        out = self.pull_weights[:, None] * x
+        for column in range(x.shape[1]):
+            values = padded[:, column][self.corners]                          # (t, 3)
+            products = np.einsum("tij,tj->ti", self.blocks, values)
+            out[:, column] += self._scatter(products)
+        return out
+
+    def right_hand_side(self, sample_values, vertex_values):
+        """(U, k) B^T W f + beta Lambda f_v from sample values (n, k) and traced unknown values (U, k)."""
+        f = np.asarray(sample_values, dtype=np.float64)
+        fv = np.asarray(vertex_values, dtype=np.float64)
+        count = self.corners.shape[0]
+        out = self.pull_weights[:, None] * fv
+        for column in range(f.shape[1]):
+            per_corner = np.stack([np.bincount(self.sample_triangle,
+                                               weights=self.sample_weights * self.sample_barycentric[:, i]
+                                               * f[:, column], minlength=count) for i in range(3)], axis=1)
+            out[:, column] += self._scatter(per_corner)
+        return out
+
+    def dense(self):
+        """(U, U) the matrix, for tests on small meshes."""
+        return self.apply(np.eye(self.unknowns))
+
+
+class NotConverged(ArithmeticError):
+    """The conjugate-gradient solve did not reach its tolerance."""
+
+
+def conjugate_gradient(system, rhs, start=None, tolerance=CG_RELATIVE_RESIDUAL, max_iterations=CG_MAX_ITERATIONS):
+    """Solve system.apply(x) = rhs (U, k) for every column at once; Jacobi-preconditioned CG.
+
+    start : optional (U, k) first guess (the traced values: already close).
+    Returns (x (U, k) float64, iterations int). Raises NotConverged.
+    Each column has its own step lengths; a column that has converged stops moving.
+    """
+    b = np.asarray(rhs, dtype=np.float64)
+    inverse_diagonal = 1.0 / system.diagonal[:, None]
+    x = np.zeros_like(b) if start is None else np.array(start, dtype=np.float64)
+    r = b - system.apply(x)
+    z = r * inverse_diagonal
+    p = z.copy()
+    rz = np.sum(r * z, axis=0)
+    goal = tolerance ** 2 * np.sum(b * b * inverse_diagonal, axis=0)
+    for iteration in range(max_iterations + 1):
+        active = rz > goal
+        if not np.any(active):
+            return x, iteration
+        if iteration == max_iterations:
+            break
+        q = system.apply(p)
+        pq = np.sum(p * q, axis=0)
+        alpha = np.where(active & (pq > 0), rz / np.where(pq > 0, pq, 1.0), 0.0)
+        x += alpha * p
+        r -= alpha * q
+        z = r * inverse_diagonal
+        rz_next = np.sum(r * z, axis=0)
+        beta = np.where(active, rz_next / np.where(rz > 0, rz, 1.0), 0.0)
+        p = z + beta * p
+        rz = rz_next
+    raise NotConverged(f"the least-squares solve did not converge in {max_iterations} iterations")

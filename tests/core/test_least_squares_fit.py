@@ -1,0 +1,179 @@
+"""Least-squares vertex baking (core/bake/least_squares_fit.py, fit_bake.py): the CG solve against a dense
+lstsq, exact reproduction of transfer linear over each triangle, hard edges, the ray budget, a real bake."""
+
+import numpy as np
+import pytest
+
+from shprt_addon.core.bake.fit_bake import (FitSettings, bake_mesh_transfer, least_squares_ray_plan)
+from shprt_addon.core.bake.least_squares_fit import LeastSquaresSystem, NotConverged, conjugate_gradient
+from shprt_addon.core.bake.surface_error import measure_surface_error
+from shprt_addon.core.bake.trace_points import choose_sample_points
+from shprt_addon.core.bake.transfer import TransferSettings
+from shprt_addon.core.sampling.surface_points import area_uniform_points, interpolate_on_triangles, triangle_areas
+from shprt_addon.core.sh.convolution import clamped_cosine_coefficients
+from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
+from shprt_addon.raytrace.triangle_scene import TriangleScene
+from shprt_addon.reference.dense_least_squares import dense_least_squares
+
+#: The CG stops at a relative residual of 1e-10; on these meshes (Jacobi-scaled condition
+#: number below ~1e3) the solution is then within 1e-7 of the exact one, relative to its size.
+SOLVE_RTOL = 1e-7
+
+#: The roof scene's best fit is 20 % below the point bake's surface error; the fit at
+#: equal rays must get at least half of that.
+LEAST_SQUARES_GAIN_UNDER_ROOF = 0.9
+
+
+class Mesh:
+    """MeshArrays' names: one corner per triangle corner, corner normals given."""
+
+    def __init__(self, positions, triangles, corner_normals):
+        self.positions = np.asarray(positions, float)
+        self.triangles = np.asarray(triangles, np.int64)
+        self.triangle_corners = np.arange(self.triangles.size).reshape(-1, 3)
+        self.corner_vertices = self.triangles.ravel()
+        self.corner_normals = np.asarray(corner_normals, float)
+
+
+def jittered_grid(n=5, seed=0, tiny=True):
+    """(positions, triangles) of an n x n grid of quads in z = 0, jittered; one sliver triangle if tiny."""
+    rng = np.random.default_rng(seed)
+    xs = np.linspace(0, 1, n + 1)
+    x, y = np.meshgrid(xs, xs)
+    v = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    v[:, :2] += rng.uniform(-0.2, 0.2, (v.shape[0], 2)) / n
+    i = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
+    t = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    if tiny:         # a vertex on a sliver of area ~1e-6 of the grid: it gets no samples
+        v = np.vstack([v, v[0] + [1e-3, -1e-3, 0]])
+        t = np.vstack([t, [[0, v.shape[0] - 1, 1]]])
+    return v, t
+
+
+def synthetic_system(v, t, unknowns_of_corner, samples=200, pull=0.1, seed=0):
+    tri, bary = area_uniform_points(v, t, samples, seed)
+    areas = triangle_areas(v, t)
+    weights = np.full(samples, areas.sum() / samples)
+    unknowns = int(unknowns_of_corner.max()) + 1
+    return LeastSquaresSystem(unknowns, unknowns_of_corner, areas, tri, bary, weights, pull), tri, bary, weights
+
+
+@pytest.mark.parametrize("pull", [0.0, 0.1, 1.0])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_cg_solve_agrees_with_dense_lstsq(pull, seed):
+    """Random sample and vertex values, a sliver with no samples, two corners with no value (-1)."""
+    v, t = jittered_grid(4, seed)
+    corners = t.copy()
+    corners[3, 1] = corners[7, 2] = -1
+    system, tri, bary, w = synthetic_system(v, t, corners, samples=150, pull=pull, seed=seed)
+    rng = np.random.default_rng(seed)
+    f, fv = rng.normal(size=(150, 9)), rng.normal(size=(system.unknowns, 9))
+    x, iterations = conjugate_gradient(system, system.right_hand_side(f, fv))
+    dense = dense_least_squares(system.unknowns, corners, triangle_areas(v, t), tri, bary, w, pull, f, fv)
+    np.testing.assert_allclose(x, dense, rtol=0, atol=SOLVE_RTOL * np.abs(dense).max())
+    assert 0 < iterations < 1000
+    np.testing.assert_allclose(system.dense(), system.dense().T, atol=1e-15)
+
+
+def test_transfer_linear_over_each_triangle_is_reproduced_exactly():
+    """Values x* at the vertices, samples taking the blend of x*: x* is the minimiser (both terms zero)."""
+    v, t = jittered_grid(6, 3)
+    system, tri, bary, _ = synthetic_system(v, t, t, samples=300, pull=0.1)
+    truth = np.random.default_rng(3).normal(size=(system.unknowns, 9))
+    x, _ = conjugate_gradient(system, system.right_hand_side(interpolate_on_triangles(truth, t, tri, bary), truth))
+    np.testing.assert_allclose(x, truth, rtol=0, atol=SOLVE_RTOL * np.abs(truth).max())
+
+
+def test_hard_edge_keeps_its_discontinuity():
+    """Two triangles sharing an edge, each corner its own unknown (a crease): values that jump across the
+    edge are reproduced; with shared unknowns (smooth) the same data is blended."""
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.]])
+    t = np.array([[0, 1, 2], [1, 3, 2]])
+    per_corner = np.arange(6).reshape(2, 3)
+    system, tri, bary, _ = synthetic_system(v, t, per_corner, samples=100)
+    truth = np.zeros((6, 1))
+    truth[:3] = 1.0
+    x, _ = conjugate_gradient(system, system.right_hand_side(interpolate_on_triangles(truth, per_corner, tri, bary),
+                                                             truth))
+    np.testing.assert_allclose(x, truth, atol=SOLVE_RTOL)
+    smooth, *_ = synthetic_system(v, t, t, samples=100)
+    fv = np.array([[1.0], [0.5], [0.5], [0.0]])
+    y, _ = conjugate_gradient(smooth, smooth.right_hand_side(interpolate_on_triangles(truth, per_corner, tri, bary), fv))
+    assert 0.05 < y[1, 0] < 0.95 and 0.05 < y[2, 0] < 0.95
+
+
+def test_cg_refuses_to_run_forever():
+    v, t = jittered_grid(3, 0, tiny=False)
+    system, *_ = synthetic_system(v, t, t, samples=50)
+    with pytest.raises(NotConverged):
+        conjugate_gradient(system, np.ones((system.unknowns, 1)), max_iterations=1)
+
+
+@pytest.mark.parametrize("points,rays,per_point", [(10, 256, 8), (8, 16, 8), (5, 1, 8), (7, 100, 3)])
+def test_ray_plan_spends_at_most_the_point_bakes_rays(points, rays, per_point):
+    per_sample, samples = least_squares_ray_plan(points, rays, per_point)
+    total = (points + samples) * per_sample
+    assert total <= points * rays and total > points * rays - per_sample
+    assert per_sample >= 1
+
+
+def flat_cube():
+    """A closed, flat-shaded unit cube: 12 triangles, each corner its face's normal."""
+    v = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    faces = [((0, 1, 3, 2), (-1, 0, 0)), ((4, 6, 7, 5), (1, 0, 0)), ((0, 4, 5, 1), (0, -1, 0)),
+             ((2, 3, 7, 6), (0, 1, 0)), ((0, 2, 6, 4), (0, 0, -1)), ((1, 5, 7, 3), (0, 0, 1))]
+    t = np.array([tri for (a, b, c, d), _ in faces for tri in ((a, b, c), (a, c, d))])
+    n = np.array([normal for _, normal in faces for _ in range(6)], float)
+    return Mesh(v, t, n)
+
+
+def test_least_squares_bake_of_a_convex_flat_cube_is_exact():
+    """A convex cube's faces see the open hemisphere of their normal: the transfer is constant on each face,
+    and exact whatever the rays (transfer.py's estimator); the fit reproduces it per corner (CORNER domain)."""
+    mesh = flat_cube()
+    samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
+    assert samples.domain == 'CORNER'
+    occluder = EmbreeOccluder(TriangleScene(mesh.positions, mesh.triangles))
+    settings = TransferSettings(bands=3, rays=64)
+    result = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("least-squares"))
+    expected = clamped_cosine_coefficients(samples.normals, 3)
+    np.testing.assert_allclose(result.per_point, expected, rtol=0, atol=SOLVE_RTOL)
+    assert result.rays <= samples.positions.shape[0] * 64 and result.details["fit_samples"] > 0
+    again = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("least-squares"))
+    assert np.array_equal(again.per_point, result.per_point)
+
+
+def test_least_squares_lowers_the_surface_error_under_a_roof():
+    """A 2 x 2 plane under a small roof: the vertices miss the shadow, the fit's surface samples see it.
+    At equal rays the least-squares surface AO error must be below the point bake's (0.126 against 0.152
+    here; 9 vertices cannot follow the shadow's shape, and the best fit at 4096 x 64 rays reaches 0.122)."""
+    plane_v = np.array([[x, y, 0.0] for y in (-2, 0, 2) for x in (-2, 0, 2)])
+    i = np.arange(9).reshape(3, 3)
+    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
+    plane_t = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    plane = Mesh(plane_v, plane_t, np.tile([0, 0, 1.0], (plane_t.size, 1)))
+    roof = np.array([[-0.8, -0.8, 0.3], [0.8, -0.8, 0.3], [0.8, 0.8, 0.3], [-0.8, 0.8, 0.3]])
+    occluder = EmbreeOccluder(TriangleScene(np.vstack([plane_v, roof]),
+                                            np.vstack([plane_t, [[9, 10, 11], [9, 11, 12]]])))
+    samples = choose_sample_points(plane.positions, plane.corner_vertices, plane.corner_normals)
+    settings = TransferSettings(bands=3, rays=256)
+    errors = {}
+    for fit in ("point", "least-squares"):
+        values = bake_mesh_transfer(plane, samples, occluder, settings, FitSettings(fit)).per_point
+        errors[fit] = measure_surface_error(plane, samples.domain, values[samples.element_to_point], occluder,
+                                            3, 0, 2000, 1024)["ao_rms"]
+    assert errors["least-squares"] < LEAST_SQUARES_GAIN_UNDER_ROOF * errors["point"], errors
+
+
+def test_least_squares_bake_is_the_same_in_one_thread_or_two():
+    """Tracing is chunk-invariant (transfer.py) and the solve's sums run in a fixed order: bit-identical."""
+    v, t = jittered_grid(6, 5, tiny=False)
+    v[:, 2] = 0.3 * np.sin(4 * v[:, 0]) * np.cos(3 * v[:, 1])          # a bumpy, self-shadowing sheet
+    mesh = Mesh(v, t, np.tile([0, 0, 1.0], (t.size, 1)))
+    samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
+    occluder = EmbreeOccluder(TriangleScene(v, t))
+    settings = TransferSettings(bands=3, rays=64, seed=7)
+    one = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("least-squares"), workers=1)
+    two = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("least-squares"), workers=2)
+    assert np.array_equal(one.per_point, two.per_point)

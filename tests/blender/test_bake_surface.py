@@ -3,7 +3,8 @@
 import bpy
 import pytest
 
-from bake_scenes import constant_world, cube, grid, read_json, run_cli, save_blend
+from bake_scenes import cube, grid, read_json, run_cli, save_blend
+from world_scenes import constant_world
 
 pytestmark = pytest.mark.blender
 

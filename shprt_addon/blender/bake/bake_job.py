@@ -197,7 +197,7 @@ class BakeJob:
                                       if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
             if self.surface_error is not None:
                 result.surface_error = self.surface_error.measure(
-                    target.arrays, samples.domain, per_element if decoded is None else decoded, self.occluder,
+                    target.arrays, samples, per_element if decoded is None else decoded, self.occluder,
                     self.settings, self.light, self.workers, should_cancel)
             result.seconds = time.perf_counter() - start
             self.writes.append((target.mesh, samples.domain, per_element, metadata))

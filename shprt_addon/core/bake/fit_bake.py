@@ -13,11 +13,13 @@ panel and the docs.
 """
 
 import math
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..sampling.surface_points import area_uniform_points, interpolated_normals, point_positions, triangle_areas
+from ..sampling.surface_points import (area_uniform_points, interpolated_normals, point_positions, point_trace_options,
+                                      surface_trace_options, triangle_areas)
 from .least_squares_fit import LeastSquaresSystem, conjugate_gradient
 from .surface_error import triangle_elements
 from .transfer import bake_transfer
@@ -93,9 +95,10 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     """
     fit = fit or FitSettings()
     count = samples.positions.shape[0]
+    options = point_trace_options(samples)
     if fit.fit == "point" or count == 0:
         per_point = trace(samples.positions, samples.normals, occluder, settings, first_index=first_index,
-                                  workers=workers, progress=progress, should_cancel=should_cancel)
+                          workers=workers, progress=progress, should_cancel=should_cancel, **options)
         return FitResult(per_point, count * settings.rays, {"fit": "point"})
     per_sample, sample_count = least_squares_ray_plan(count, settings.rays, fit.samples_per_point)
     sample_settings = replace(settings, rays=per_sample)
@@ -107,22 +110,28 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         return lambda done, _n: progress(round((offset + done) * count / total), count)
 
     traced = trace(samples.positions, samples.normals, occluder, sample_settings, first_index=first_index,
-                           workers=workers, progress=part_progress(0), should_cancel=should_cancel)
+                   workers=workers, progress=part_progress(0), should_cancel=should_cancel, **options)
     areas = triangle_areas(mesh.positions, mesh.triangles)
     triangle, barycentric = area_uniform_points(mesh.positions, mesh.triangles, sample_count, settings.seed,
                                                 stream=FIT_STREAM, first_index=first_index * settings.rays)
     normals, usable = interpolated_normals(mesh.corner_normals, mesh.triangle_corners, triangle, barycentric)
     triangle, barycentric, normals = triangle[usable], barycentric[usable], normals[usable]
     positions = point_positions(mesh.positions, mesh.triangles, triangle, barycentric)
+    # Surface samples get the same kind of per-point geometry the traced points carry (none on a tracer
+    # that takes none), so that the fit's samples and the vertices are traced alike.
+    sample_options = surface_trace_options(mesh.positions, mesh.triangles, triangle, normals) if options else {}
     values = trace(positions, normals, occluder, sample_settings,
-                           first_index=FIT_SAMPLE_INDEX_BASE + first_index * settings.rays, workers=workers,
-                           progress=part_progress(count), should_cancel=should_cancel)
+                   first_index=FIT_SAMPLE_INDEX_BASE + first_index * settings.rays, workers=workers,
+                   progress=part_progress(count), should_cancel=should_cancel, **sample_options)
+    solve_start = time.perf_counter()
     weights = np.full(triangle.shape[0], float(areas.sum()) / max(sample_count, 1))
     unknowns = samples.element_to_point[triangle_elements(samples.domain, mesh.triangles, mesh.triangle_corners)]
     system = LeastSquaresSystem(count, unknowns, areas, triangle, barycentric, weights, fit.pull)
     per_point, iterations = conjugate_gradient(system, system.right_hand_side(values, traced), start=traced)
+    solve_seconds = time.perf_counter() - solve_start
     if not np.all(np.isfinite(per_point)):
         raise FloatingPointError("the least-squares solve produced NaN or Inf transfer values")
     return FitResult(per_point, total * per_sample,
                      {"fit": "least-squares", "fit_samples": int(triangle.shape[0]),
-                      "fit_rays_per_sample": per_sample, "fit_pull": fit.pull, "fit_iterations": int(iterations)})
+                      "fit_rays_per_sample": per_sample, "fit_pull": fit.pull, "fit_iterations": int(iterations),
+                      "fit_solve_seconds": solve_seconds})

@@ -28,8 +28,8 @@ import math
 import numpy as np
 
 from ..colour import luminance
-from ..sampling.surface_points import area_uniform_points, interpolate_on_triangles, interpolated_normals, \
-    point_positions
+from ..sampling.surface_points import (area_uniform_points, interpolate_on_triangles, interpolated_normals,
+                                      point_positions, point_trace_options, surface_trace_options)
 from .transfer import AO_NORMALISER, TransferSettings, bake_transfer
 
 #: Reference rays per surface point by default: the reference must be far less
@@ -85,6 +85,7 @@ class SurfacePoints:
     """
 
     def __init__(self, mesh, count, seed):
+        self.mesh = mesh
         triangle, barycentric = area_uniform_points(mesh.positions, mesh.triangles, count, seed,
                                                     stream=SURFACE_ERROR_STREAM)
         normals, usable = interpolated_normals(mesh.corner_normals, mesh.triangle_corners, triangle, barycentric)
@@ -92,11 +93,15 @@ class SurfacePoints:
         self.positions = point_positions(mesh.positions, mesh.triangles, self.triangle, self.barycentric)
         self.reference = None
 
-    def trace_reference(self, occluder, bands, rays, seed, workers=None, should_cancel=None):
+    def trace_reference(self, occluder, bands, rays, seed, workers=None, should_cancel=None, local_geometry=False):
+        """(n, bands**2) the reference transfer; local_geometry: give the tracer each point's own
+        triangle (surface_trace_options), as the bake's traced points carry theirs."""
         settings = TransferSettings(bands=bands, rays=rays, sampler="fibonacci",
                                     seed=(int(seed) + REFERENCE_SEED_OFFSET) % 2 ** 63)
+        options = (surface_trace_options(self.mesh.positions, self.mesh.triangles, self.triangle, self.normals)
+                   if local_geometry else {})
         self.reference = bake_transfer(self.positions, self.normals, occluder, settings, workers=workers,
-                                       should_cancel=should_cancel)
+                                       should_cancel=should_cancel, **options)
         return self.reference
 
     def interpolate(self, per_element, domain, mesh):
@@ -106,7 +111,8 @@ class SurfacePoints:
 
 
 def measure_surface_error(mesh, domain, per_element, occluder, bands, seed, count,
-                          reference_rays=DEFAULT_REFERENCE_RAYS, light=None, workers=None, should_cancel=None):
+                          reference_rays=DEFAULT_REFERENCE_RAYS, light=None, workers=None, should_cancel=None,
+                          local_geometry=False):
     """The surface error of one mesh's stored transfer.
 
     mesh : world-space arrays with positions (v, 3), triangles (t, 3) vertex indices,
@@ -114,10 +120,12 @@ def measure_surface_error(mesh, domain, per_element, occluder, bands, seed, coun
         (blender/scene/bake_inputs.py's MeshArrays).
     domain : 'POINT' or 'CORNER'; per_element : (v or c, bands**2) the transfer as stored.
     occluder : the bake's occlusion back end; count : surface points; light : optional (k', 3).
+    local_geometry : trace the reference with each point's own triangle as its face (when the
+        bake's traced points carry such geometry: core/sampling/surface_points.py).
     Returns the report entry {"points", "reference_rays", "ao_rms", "irradiance_rms_percent"}.
     """
     points = SurfacePoints(mesh, count, seed)
-    reference = points.trace_reference(occluder, bands, reference_rays, seed, workers, should_cancel)
+    reference = points.trace_reference(occluder, bands, reference_rays, seed, workers, should_cancel, local_geometry)
     figures = surface_error_figures(points.interpolate(per_element, domain, mesh), reference, light)
     return {"points": figures["points"], "reference_rays": int(reference_rays), "ao_rms": figures["ao_rms"],
             "irradiance_rms_percent": figures["irradiance_rms_percent"]}
@@ -135,8 +143,9 @@ class SurfaceErrorSettings:
         TransferSettings(rays=reference_rays)          # the same range check as a bake's rays
         self.points, self.reference_rays = int(points), int(reference_rays)
 
-    def measure(self, mesh, domain, per_element, occluder, settings, light=None, workers=None,
+    def measure(self, mesh, samples, per_element, occluder, settings, light=None, workers=None,
                 should_cancel=None):
-        """measure_surface_error for a bake with TransferSettings ``settings``."""
-        return measure_surface_error(mesh, domain, per_element, occluder, settings.bands, settings.seed,
-                                     self.points, self.reference_rays, light, workers, should_cancel)
+        """measure_surface_error for a bake with TransferSettings ``settings`` of SamplePoints ``samples``."""
+        return measure_surface_error(mesh, samples.domain, per_element, occluder, settings.bands, settings.seed,
+                                     self.points, self.reference_rays, light, workers, should_cancel,
+                                     local_geometry=bool(point_trace_options(samples)))

@@ -88,3 +88,33 @@ def interpolated_normals(corner_normals, triangle_corners, triangle, barycentric
 def point_positions(positions, triangles, triangle, barycentric):
     """(n, 3) float64 positions of points given by triangle and barycentrics."""
     return interpolate_on_triangles(positions, triangles, triangle, barycentric)
+
+
+def surface_trace_options(positions, triangles, triangle, normals):
+    """The tracer's per-point geometry for points inside triangles: spacing and face normals.
+
+    For a point inside a triangle its own face is that triangle: ``face_normals``
+    (n, 3) is the triangle's unit geometric normal, turned to the side of the
+    point's shading normal (n, 3) (so a mirrored winding cannot flip it), and
+    ``spacing`` (n,) the triangle's mean edge length (the local scale of the ray
+    lift). No ``inward`` move: a point inside its triangle is on no seam.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64)[triangle]
+    a, b, c = p[t[:, 0]], p[t[:, 1]], p[t[:, 2]]
+    cross = np.cross(b - a, c - a)
+    length = np.linalg.norm(cross, axis=1, keepdims=True)
+    geometric = np.divide(cross, length, out=np.array(normals, dtype=np.float64), where=length > 0)
+    geometric *= np.where(np.sum(geometric * normals, axis=1, keepdims=True) < 0, -1.0, 1.0)
+    spacing = (np.linalg.norm(b - a, axis=1) + np.linalg.norm(c - b, axis=1) + np.linalg.norm(a - c, axis=1)) / 3.0
+    return {"spacing": spacing, "face_normals": geometric}
+
+
+def point_trace_options(samples):
+    """The tracer's per-point geometry a SamplePoints carries (spacing, inward, face_normals), those it has.
+
+    Sample points that carry no such geometry give none, and the tracer lifts rays
+    by its defaults; see surface_trace_options for points inside triangles.
+    """
+    names = ("spacing", "inward", "face_normals")
+    return {name: getattr(samples, name) for name in names if getattr(samples, name, None) is not None}

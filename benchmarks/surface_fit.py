@@ -1,0 +1,287 @@
+"""Surface error at equal rays: the point bake against the least-squares fit (docs/NOTES-surface.md).
+
+For each mesh (the sample scene's pillar, a low-poly cube on a plane, a ~500-triangle
+decimated Suzanne, Suzanne subdivided twice and the Stanford bunny, each lit by an
+HDRI world, the sample scene by its own), at each ray count, it bakes the point and
+the least-squares fits (core/bake/fit_bake.py) with the same total rays and measures
+the surface error (core/bake/surface_error.py: the interpolated transfer against a
+reference at stratified random surface points, the same points and reference for
+every bake of a mesh). The low-poly meshes also sweep the least-squares settings:
+the pull beta and the samples per traced point.
+
+``--solve-cost`` instead times the least-squares solve (CG, no tracing) on synthetic
+grids of growing size and the 256-ray point bake's tracing on a smaller grid, and
+extrapolates both to 1M triangles.
+
+A benchmark, not a test. Usage:
+  .venv/bin/python benchmarks/surface_fit.py [--quick] [--rays 64,256] [--points 3000] [--reference-rays 4096]
+  .venv/bin/python benchmarks/surface_fit.py --solve-cost
+"""
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, REPO)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+DATA = os.path.join(REPO, "benchmarks", "data")
+SAMPLE_SCENE = os.path.join(REPO, "sample_scenes", "shprt_sample.blend")
+LOW_POLY_SWEEP = [(pull, per_point) for pull in (0.01, 0.1, 1.0) for per_point in (4, 8, 16)]
+
+
+# --------------------------------------------------------------------------- scenes (bpy)
+
+def _hdri_world(scene, name="grace_256x128.hdr"):
+    import bpy
+    from bench_scenes import image_world
+    image_world(scene, bpy.data.images.load(os.path.join(DATA, "envmaps", name)))
+
+
+def _ground(size=6.0, subdivisions=1):
+    import bpy
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=subdivisions, y_subdivisions=subdivisions, size=size)
+    bpy.context.object.name = "Ground"
+    return bpy.context.object
+
+
+def scene_pillar():
+    import bpy
+    bpy.ops.wm.open_mainfile(filepath=SAMPLE_SCENE, load_ui=False)
+    return [bpy.data.objects["Pillar"]]
+
+
+def scene_cube_on_plane():
+    import bpy
+    bpy.ops.wm.read_homefile(use_empty=True)
+    ground = _ground(4.0, 1)                                  # 4 vertices, 2 triangles
+    bpy.ops.mesh.primitive_cube_add(size=1.0, location=(0, 0, 0.5))
+    bpy.context.object.name = "Cube"                          # flat: CORNER domain
+    _hdri_world(bpy.context.scene)
+    return [bpy.context.object, ground]
+
+
+def _suzanne(levels=0, decimate=None):
+    import bpy
+    bpy.ops.wm.read_homefile(use_empty=True)
+    _ground(6.0, 8)
+    bpy.ops.mesh.primitive_monkey_add(size=2.0, location=(0, 0, 1.0), rotation=(-0.35, 0, 0.3))
+    suzanne = bpy.context.object
+    if levels:
+        modifier = suzanne.modifiers.new("Subdivision", 'SUBSURF')
+        modifier.levels = modifier.render_levels = levels
+        bpy.ops.object.modifier_apply(modifier="Subdivision")
+    if decimate:
+        modifier = suzanne.modifiers.new("Decimate", 'DECIMATE')
+        modifier.ratio = decimate
+        bpy.ops.object.modifier_apply(modifier="Decimate")
+    suzanne.data.shade_smooth()
+    _hdri_world(bpy.context.scene)
+    return suzanne
+
+
+def scene_low_poly_suzanne():
+    suzanne = _suzanne(decimate=0.5)                          # 968 triangles -> ~480
+    suzanne.name = "SuzanneLowPoly"
+    return [suzanne]
+
+
+def scene_suzanne_subdiv2():
+    suzanne = _suzanne(levels=2)
+    suzanne.name = "SuzanneSubdiv2"
+    return [suzanne]
+
+
+def scene_bunny():
+    import bpy
+    from bench_scenes import import_obj
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bunny = import_obj(os.path.join(DATA, "meshes", "stanford-bunny_ajacobson.obj"))
+    low = min((bunny.matrix_world @ v.co).z for v in bunny.data.vertices)
+    _ground(bunny.dimensions.length * 3, 8).location.z = low
+    _hdri_world(bpy.context.scene)
+    bunny.name = "Bunny"
+    return [bunny]
+
+
+LOW_POLY = {"pillar": scene_pillar, "cube_on_plane": scene_cube_on_plane, "suzanne_low_poly": scene_low_poly_suzanne}
+DENSE = {"suzanne_subdiv2": scene_suzanne_subdiv2, "bunny": scene_bunny}
+
+
+# --------------------------------------------------------------------------- measurement
+
+def measure_scene(name, build, rays_list, points, reference_rays, sweep, out):
+    import bpy
+    from shprt_addon.blender.bake.bake_job import BakeJob
+    from shprt_addon.blender.scene.world_reader import project_world
+    from shprt_addon.core.bake.fit_bake import FitSettings, bake_mesh_transfer
+    from shprt_addon.core.bake.surface_error import SurfacePoints, surface_error_figures
+    from shprt_addon.core.bake.trace_points import scatter_to_elements
+    from shprt_addon.core.bake.transfer import TransferSettings
+    from shprt_addon.core.sampling.surface_points import point_trace_options
+
+    objects = build()
+    scene = bpy.context.scene
+    light = project_world(scene, 3).coefficients
+    job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), TransferSettings(rays=rays_list[0]))
+    try:
+        for target in job.targets:
+            mesh, samples = target.arrays, target.samples
+            surface = SurfacePoints(mesh, points, seed=1)
+            start = time.perf_counter()
+            surface.trace_reference(job.occluder, 3, reference_rays, seed=1,
+                                    local_geometry=bool(point_trace_options(samples)))
+            reference_seconds = time.perf_counter() - start
+            print(f"# {name}/{target.name}: {len(mesh.positions)} vertices, {len(mesh.triangles)} triangles, "
+                  f"{samples.positions.shape[0]} traced points ({samples.domain}); reference "
+                  f"{surface.positions.shape[0]} x {reference_rays} rays in {reference_seconds:.1f} s", flush=True)
+            configs = [("point", FitSettings())]
+            configs += [(f"least-squares b={p:g} m={m}", FitSettings("least-squares", p, m))
+                        for p, m in (sweep or [])]
+            if not sweep:
+                configs.append(("least-squares", FitSettings("least-squares")))
+            for rays in rays_list:
+                settings = TransferSettings(bands=3, rays=rays, seed=0)
+                for label, fit in configs:
+                    start = time.perf_counter()
+                    result = bake_mesh_transfer(mesh, samples, job.occluder, settings, fit)
+                    seconds = time.perf_counter() - start
+                    stored = scatter_to_elements(result.per_point, samples.element_to_point)
+                    figures = surface_error_figures(surface.interpolate(stored, samples.domain, mesh),
+                                                    surface.reference, light)
+                    row = (name, target.name, len(mesh.triangles), rays, label, result.rays,
+                           figures["ao_rms"], figures["irradiance_rms_percent"], seconds,
+                           result.details.get("fit_solve_seconds", 0.0))
+                    out.append(row)
+                    print("| " + " | ".join(_cell(x) for x in row) + " |", flush=True)
+    finally:
+        job.discard()
+
+
+def _cell(x):
+    if isinstance(x, float):
+        return f"{x:.4f}" if abs(x) < 100 else f"{x:.1f}"
+    return str(x)
+
+
+def summary(rows):
+    """Per (mesh, rays): the least-squares default's error as a share of the point bake's."""
+    print("\n| mesh | rays | point AO RMS | least-squares AO RMS | change | point irradiance % | "
+          "least-squares irradiance % | change |")
+    print("|---|---|---|---|---|---|---|---|")
+    keyed = {(r[1], r[3], r[4]): r for r in rows}
+    for (obj, rays, label), row in keyed.items():
+        if label != "point":
+            continue
+        ls = keyed.get((obj, rays, "least-squares")) or keyed.get((obj, rays, "least-squares b=0.1 m=8"))
+        if ls is None:
+            continue
+        print(f"| {obj} | {rays} | {row[6]:.4f} | {ls[6]:.4f} | {100 * (ls[6] / row[6] - 1):+.0f} % | "
+              f"{row[7]:.2f} | {ls[7]:.2f} | {100 * (ls[7] / row[7] - 1):+.0f} % |")
+
+
+# --------------------------------------------------------------------------- solve cost (no bpy)
+
+def _grid_mesh(n):
+    """A bumpy n x n grid of quads (2 n^2 triangles), smooth: arrays as MeshArrays names them."""
+    class Mesh:
+        pass
+    xs = np.linspace(-1, 1, n + 1)
+    x, y = np.meshgrid(xs, xs)
+    z = 0.1 * np.sin(6 * x) * np.cos(5 * y)
+    v = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+    i = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
+    t = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    mesh = Mesh()
+    mesh.positions, mesh.triangles = v, t
+    mesh.triangle_corners = np.arange(t.size).reshape(-1, 3)
+    mesh.corner_vertices = t.ravel()
+    mesh.corner_normals = np.tile([0, 0, 1.0], (t.size, 1))
+    return mesh
+
+
+def solve_cost():
+    from shprt_addon.core.bake.fit_bake import DEFAULT_PULL, FIT_STREAM, least_squares_ray_plan
+    from shprt_addon.core.bake.least_squares_fit import LeastSquaresSystem, conjugate_gradient
+    from shprt_addon.core.bake.surface_error import triangle_elements
+    from shprt_addon.core.bake.trace_points import choose_sample_points
+    from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer
+    from shprt_addon.core.sampling.surface_points import area_uniform_points, interpolated_normals, \
+        point_positions, triangle_areas
+    from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
+    from shprt_addon.raytrace.triangle_scene import TriangleScene
+
+    print("| triangles | unknowns | samples | set-up s | CG s | iterations |")
+    print("|---|---|---|---|---|---|")
+    measured = []
+    for n in (100, 224, 400):
+        mesh = _grid_mesh(n)
+        samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
+        count = samples.positions.shape[0]
+        _, sample_count = least_squares_ray_plan(count, 256, 8)
+        tri, bary = area_uniform_points(mesh.positions, mesh.triangles, sample_count, 0, stream=FIT_STREAM)
+        start = time.perf_counter()
+        areas = triangle_areas(mesh.positions, mesh.triangles)
+        unknowns = samples.element_to_point[triangle_elements('POINT', mesh.triangles, mesh.triangle_corners)]
+        system = LeastSquaresSystem(count, unknowns, areas, tri, bary, np.full(sample_count, areas.sum() / sample_count),
+                                    DEFAULT_PULL)
+        rng = np.random.default_rng(0)
+        truth = rng.normal(size=(count, 9))
+        values = np.einsum("nc,nck->nk", bary, truth[unknowns[tri]]) + 0.05 * rng.normal(size=(sample_count, 9))
+        rhs = system.right_hand_side(values, truth + 0.05 * rng.normal(size=truth.shape))
+        setup = time.perf_counter() - start
+        start = time.perf_counter()
+        _, iterations = conjugate_gradient(system, rhs, start=truth)
+        cg = time.perf_counter() - start
+        measured.append((len(mesh.triangles), setup + cg))
+        print(f"| {len(mesh.triangles)} | {count} | {sample_count} | {setup:.2f} | {cg:.2f} | {iterations} |", flush=True)
+    # The 256-ray point bake of a grid, timed; tracing is linear in the rays.
+    mesh = _grid_mesh(100)
+    samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
+    occluder = EmbreeOccluder(TriangleScene(mesh.positions, mesh.triangles))
+    start = time.perf_counter()
+    bake_transfer(samples.positions, samples.normals, occluder, TransferSettings(rays=256))
+    bake = time.perf_counter() - start
+    per_triangle_bake = bake / len(mesh.triangles)
+    slope = (measured[-1][1] - measured[0][1]) / (measured[-1][0] - measured[0][0])
+    solve_1m = measured[-1][1] + slope * (1_000_000 - measured[-1][0])
+    bake_1m = per_triangle_bake * 1_000_000
+    print(f"\n256-ray point bake of {len(mesh.triangles)} triangles: {bake:.2f} s; extrapolated to 1M triangles "
+          f"(~500k vertices): {bake_1m:.0f} s. Solve extrapolated linearly to 1M triangles: {solve_1m:.1f} s "
+          f"= {100 * solve_1m / bake_1m:.1f} % of the bake.")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="low-poly meshes only, 256 rays, no sweep")
+    parser.add_argument("--rays", default="64,256", help="ray counts (default 64,256)")
+    parser.add_argument("--points", type=int, default=3000, help="surface-error points per mesh (default 3000)")
+    parser.add_argument("--reference-rays", type=int, default=4096, help="reference rays per point (default 4096)")
+    parser.add_argument("--only", help="comma-separated scene names")
+    parser.add_argument("--solve-cost", action="store_true", help="time the solve against the bake instead")
+    args = parser.parse_args()
+    if args.solve_cost:
+        solve_cost()
+        return
+    import bpy  # noqa: F401  (bpy before the Blender layer)
+    rays = [256] if args.quick else [int(r) for r in args.rays.split(",")]
+    scenes = dict(LOW_POLY) if args.quick else {**LOW_POLY, **DENSE}
+    if args.only:
+        scenes = {k: v for k, v in scenes.items() if k in args.only.split(",")}
+    print("| scene | object | triangles | rays | fit | rays traced | AO RMS | irradiance RMS % | seconds | solve s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    rows = []
+    for name, build in scenes.items():
+        sweep = LOW_POLY_SWEEP if (name in LOW_POLY and not args.quick) else None
+        measure_scene(name, build, rays, args.points, args.reference_rays, sweep, rows)
+    summary(rows)
+
+
+if __name__ == "__main__":
+    main()

@@ -217,7 +217,7 @@ def solve_cost():
     from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
     from shprt_addon.raytrace.triangle_scene import TriangleScene
 
-    print("| triangles | unknowns | samples | set-up s | CG s | iterations |")
+    print("| triangles | unknowns | samples | set-up CPU s | CG CPU s | iterations |")
     print("|---|---|---|---|---|---|")
     measured = []
     for n in (100, 224, 400):
@@ -225,36 +225,42 @@ def solve_cost():
         samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
         count = samples.positions.shape[0]
         _, sample_count = least_squares_ray_plan(count, 256, 8)
-        tri, bary = area_uniform_points(mesh.positions, mesh.triangles, sample_count, 0, stream=FIT_STREAM)
-        start = time.perf_counter()
-        areas = triangle_areas(mesh.positions, mesh.triangles)
         unknowns = samples.element_to_point[triangle_elements('POINT', mesh.triangles, mesh.triangle_corners)]
-        system = LeastSquaresSystem(count, unknowns, areas, tri, bary, np.full(sample_count, areas.sum() / sample_count),
-                                    DEFAULT_PULL)
         rng = np.random.default_rng(0)
         truth = rng.normal(size=(count, 9))
+        start = time.process_time()            # what bake_mesh_transfer does besides tracing, from here
+        tri, bary = area_uniform_points(mesh.positions, mesh.triangles, sample_count, 0, stream=FIT_STREAM)
+        normals, usable = interpolated_normals(mesh.corner_normals, mesh.triangle_corners, tri, bary)
+        positions = point_positions(mesh.positions, mesh.triangles, tri, bary)
+        areas = triangle_areas(mesh.positions, mesh.triangles)
+        system = LeastSquaresSystem(count, unknowns, areas, tri, bary, np.full(sample_count, areas.sum() / sample_count),
+                                    DEFAULT_PULL)
+        setup = time.process_time() - start
         values = np.einsum("nc,nck->nk", bary, truth[unknowns[tri]]) + 0.05 * rng.normal(size=(sample_count, 9))
-        rhs = system.right_hand_side(values, truth + 0.05 * rng.normal(size=truth.shape))
-        setup = time.perf_counter() - start
-        start = time.perf_counter()
-        _, iterations = conjugate_gradient(system, rhs, start=truth)
-        cg = time.perf_counter() - start
+        traced = truth + 0.05 * rng.normal(size=truth.shape)
+        start = time.process_time()
+        rhs = system.right_hand_side(values, traced)
+        setup += time.process_time() - start
+        start = time.process_time()
+        _, iterations = conjugate_gradient(system, rhs, start=traced)
+        cg = time.process_time() - start
         measured.append((len(mesh.triangles), setup + cg))
         print(f"| {len(mesh.triangles)} | {count} | {sample_count} | {setup:.2f} | {cg:.2f} | {iterations} |", flush=True)
     # The 256-ray point bake of a grid, timed; tracing is linear in the rays.
     mesh = _grid_mesh(100)
     samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
     occluder = EmbreeOccluder(TriangleScene(mesh.positions, mesh.triangles))
-    start = time.perf_counter()
+    start = time.process_time()
     bake_transfer(samples.positions, samples.normals, occluder, TransferSettings(rays=256))
-    bake = time.perf_counter() - start
+    bake = time.process_time() - start
     per_triangle_bake = bake / len(mesh.triangles)
     slope = (measured[-1][1] - measured[0][1]) / (measured[-1][0] - measured[0][0])
     solve_1m = measured[-1][1] + slope * (1_000_000 - measured[-1][0])
     bake_1m = per_triangle_bake * 1_000_000
-    print(f"\n256-ray point bake of {len(mesh.triangles)} triangles: {bake:.2f} s; extrapolated to 1M triangles "
-          f"(~500k vertices): {bake_1m:.0f} s. Solve extrapolated linearly to 1M triangles: {solve_1m:.1f} s "
-          f"= {100 * solve_1m / bake_1m:.1f} % of the bake.")
+    print(f"\nCPU seconds (process time: the machine is shared, so wall time says little; the bake runs on every "
+          f"core, the solve on one). 256-ray point bake of {len(mesh.triangles)} triangles: {bake:.2f} s; "
+          f"extrapolated to 1M triangles (~500k vertices): {bake_1m:.0f} s. Solve extrapolated linearly to 1M "
+          f"triangles: {solve_1m:.1f} s = {100 * solve_1m / bake_1m:.1f} % of the bake.")
 
 
 def main():

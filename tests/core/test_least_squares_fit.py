@@ -177,3 +177,19 @@ def test_least_squares_bake_is_the_same_in_one_thread_or_two():
     one = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("least-squares"), workers=1)
     two = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("least-squares"), workers=2)
     assert np.array_equal(one.per_point, two.per_point)
+
+
+def test_a_vertex_of_high_valence_uses_the_tables_tail_and_agrees_with_dense():
+    """A fan of 40 triangles round one vertex: its row has 41 entries, beyond the product's table width."""
+    from shprt_addon.core.bake.least_squares_fit import ELL_WIDTH
+    ring = 40
+    angles = np.linspace(0, 2 * np.pi, ring, endpoint=False)
+    v = np.vstack([[0, 0, 0], np.stack([np.cos(angles), np.sin(angles), np.zeros(ring)], 1)])
+    t = np.array([[0, 1 + i, 1 + (i + 1) % ring] for i in range(ring)])
+    system, tri, bary, w = synthetic_system(v, t, t, samples=400, pull=0.1)
+    assert ring + 1 > ELL_WIDTH and system._tail[0].size > 0
+    rng = np.random.default_rng(4)
+    f, fv = rng.normal(size=(400, 9)), rng.normal(size=(system.unknowns, 9))
+    x, _ = conjugate_gradient(system, system.right_hand_side(f, fv))
+    dense = dense_least_squares(system.unknowns, t, triangle_areas(v, t), tri, bary, w, 0.1, f, fv)
+    np.testing.assert_allclose(x, dense, rtol=0, atol=SOLVE_RTOL * np.abs(dense).max())

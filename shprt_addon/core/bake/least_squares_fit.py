@@ -26,8 +26,9 @@ Normal equations (sparse, symmetric positive definite since every A_u > 0):
 
 B (samples, unknowns) has three barycentric entries per row, so B^T W B is a sum
 of one 3 x 3 block per triangle, G_t = sum_{s in t} w_s b_s b_s^T (the sampled
-mass matrix of linear elements); products with it gather the three corners'
-values, multiply by G_t and scatter back with bincount. Conjugate gradients with
+mass matrix of linear elements); it is assembled once over the triangle corners
+(np.unique of the index pairs, bincount of the terms) into sparse rows, and a
+product with it is one gather and a short sum per row (ELLPACK layout). Conjugate gradients with
 a Jacobi preconditioner solve every coefficient (column) at once; all sums are
 sequential (bincount, fixed order), so a solve is deterministic.
 
@@ -48,6 +49,14 @@ CG_RELATIVE_RESIDUAL = 1e-10
 #: More iterations than this means the system is far worse than any mesh gives.
 CG_MAX_ITERATIONS = 5000
 
+#: Entries per row kept in the product's ELLPACK table: a vertex of valence 6 has 7;
+#: rows longer than this (fans, poles) put the rest in a short tail.
+ELL_WIDTH = 16
+
+#: Rows per block of the product: a block's gathered values (rows x 16 x 9 float64)
+#: stay within a few megabytes.
+APPLY_BLOCK_ROWS = 4096
+
 #: A floor on each unknown's pull weight, as a fraction of the mean lumped area:
 #: keeps the system definite for an unknown whose triangles all have (near) zero
 #: area, yet far too small to change any other value.
@@ -55,7 +64,7 @@ PULL_FLOOR = 1e-9
 
 
 class LeastSquaresSystem:
-    """The normal equations of one mesh's fit.
+    """The normal equations of one mesh's fit, assembled once as a sparse matrix (rows sorted).
 
     Parameters
     ----------
@@ -65,6 +74,9 @@ class LeastSquaresSystem:
     triangle_areas : (t,) float.
     sample_triangle : (n,) int, sample_barycentric : (n, 3) float, sample_weights : (n,) float.
     pull : float, beta.
+
+    Attributes: rows, columns (m,) int64 and values (m,) float64, the matrix's non-zero
+    entries sorted by row then column; pull_weights (U,) beta A_u (plus the floor); diagonal (U,).
     """
 
     def __init__(self, unknowns, triangle_unknowns, triangle_areas, sample_triangle, sample_barycentric,
@@ -78,16 +90,42 @@ class LeastSquaresSystem:
         self.sample_barycentric = np.asarray(sample_barycentric, dtype=np.float64)
         self.sample_weights = np.asarray(sample_weights, dtype=np.float64)
         b, w, t = self.sample_barycentric, self.sample_weights, self.sample_triangle
-        self.blocks = np.empty((count, 3, 3))                        # G_t
+        blocks = np.empty((count, 3, 3))                             # G_t
         for i in range(3):
             for j in range(i, 3):
-                self.blocks[:, i, j] = self.blocks[:, j, i] = np.bincount(t, weights=w * b[:, i] * b[:, j],
-                                                                          minlength=count)
+                blocks[:, i, j] = blocks[:, j, i] = np.bincount(t, weights=w * b[:, i] * b[:, j], minlength=count)
         areas = np.asarray(triangle_areas, dtype=np.float64)
         lumped = self._scatter(np.repeat(areas[:, None] / 3.0, 3, axis=1))
         floor = PULL_FLOOR * (float(lumped.mean()) if self.unknowns else 0.0)
         self.pull_weights = float(pull) * lumped + max(floor, 1e-300)           # (U,) beta A_u
-        self.diagonal = self._scatter(self.blocks[:, [0, 1, 2], [0, 1, 2]]) + self.pull_weights
+        # Assemble: every triangle adds G_t[i, j] at (corner i's unknown, corner j's unknown), and
+        # the pull adds its weight on the diagonal. np.unique sorts the pairs; bincount sums each
+        # pair's terms in triangle order, so the matrix is the same bits every time.
+        rows = np.repeat(self.corners, 3, axis=1).ravel()                        # (t * 9,) i of (i, j)
+        columns = np.tile(self.corners, (1, 3)).ravel()                          # j
+        keep = (rows < self.unknowns) & (columns < self.unknowns)
+        keys = np.concatenate([rows[keep] * self.unknowns + columns[keep],
+                               np.arange(self.unknowns, dtype=np.int64) * (self.unknowns + 1)])
+        terms = np.concatenate([blocks.ravel()[keep], self.pull_weights])
+        unique, inverse = np.unique(keys, return_inverse=True)
+        self.values = np.bincount(inverse.ravel(), weights=terms, minlength=unique.shape[0])
+        self.rows, self.columns = unique // self.unknowns, unique % self.unknowns
+        self.diagonal = self.values[self.rows == self.columns]          # every row has its diagonal (the pull)
+        # ELLPACK layout for the product: row u's first ELL_WIDTH entries in (U, width) tables (padding:
+        # column 0, value 0), the entries beyond (a vertex of very high valence) in a short tail.
+        starts = np.searchsorted(self.rows, np.arange(self.unknowns))
+        position = np.arange(self.rows.shape[0]) - starts[self.rows]
+        width = int(min(ELL_WIDTH, position.max() + 1)) if position.size else 1
+        in_table = position < width
+        self._table_columns = np.zeros((self.unknowns, width), dtype=np.int64)
+        self._table_values = np.zeros((self.unknowns, width))
+        self._table_columns[self.rows[in_table], position[in_table]] = self.columns[in_table]
+        self._table_values[self.rows[in_table], position[in_table]] = self.values[in_table]
+        tail = ~in_table
+        self._tail = (self.rows[tail], self.columns[tail], self.values[tail])
+        # The right-hand side's scatter: each sample's three corners.
+        self._sample_unknowns = self.corners[t].ravel()                          # (n * 3,)
+        self._sample_factors = (w[:, None] * b).ravel()                           # w_s b_s,i
 
     def _scatter(self, per_corner):
         """(U,) sums of (t, 3) per-corner values into their unknowns (invalid corners dropped)."""
@@ -95,32 +133,34 @@ class LeastSquaresSystem:
                            minlength=self.unknowns + 1)[:self.unknowns]
 
     def apply(self, x):
-        """(U, k) A x for (U, k) x."""
+        """(U, k) A x for (U, k) x: a gather and a short fixed-order sum per row, all columns at once."""
         x = np.asarray(x, dtype=np.float64)
-        padded = np.vstack([x, np.zeros((1, x.shape[1]))])
-        out = self.pull_weights[:, None] * x
-        for column in range(x.shape[1]):
-            values = padded[:, column][self.corners]                          # (t, 3)
-            products = np.einsum("tij,tj->ti", self.blocks, values)
-            out[:, column] += self._scatter(products)
+        out = np.empty_like(x)
+        # In blocks of rows, so the gathered (rows, width, k) block stays in cache.
+        for start in range(0, self.unknowns, APPLY_BLOCK_ROWS):
+            stop = min(start + APPLY_BLOCK_ROWS, self.unknowns)
+            np.einsum("uw,uwk->uk", self._table_values[start:stop], x[self._table_columns[start:stop]],
+                      out=out[start:stop])
+        rows, columns, values = self._tail
+        if rows.size:
+            for column in range(x.shape[1]):
+                out[:, column] += np.bincount(rows, weights=values * x[columns, column], minlength=self.unknowns)
         return out
 
     def right_hand_side(self, sample_values, vertex_values):
         """(U, k) B^T W f + beta Lambda f_v from sample values (n, k) and traced unknown values (U, k)."""
         f = np.asarray(sample_values, dtype=np.float64)
-        fv = np.asarray(vertex_values, dtype=np.float64)
-        count = self.corners.shape[0]
-        out = self.pull_weights[:, None] * fv
+        out = self.pull_weights[:, None] * np.asarray(vertex_values, dtype=np.float64)
         for column in range(f.shape[1]):
-            per_corner = np.stack([np.bincount(self.sample_triangle,
-                                               weights=self.sample_weights * self.sample_barycentric[:, i]
-                                               * f[:, column], minlength=count) for i in range(3)], axis=1)
-            out[:, column] += self._scatter(per_corner)
+            out[:, column] += np.bincount(self._sample_unknowns, weights=self._sample_factors
+                                          * np.repeat(f[:, column], 3), minlength=self.unknowns + 1)[:self.unknowns]
         return out
 
     def dense(self):
         """(U, U) the matrix, for tests on small meshes."""
-        return self.apply(np.eye(self.unknowns))
+        out = np.zeros((self.unknowns, self.unknowns))
+        out[self.rows, self.columns] = self.values
+        return out
 
 
 class NotConverged(ArithmeticError):

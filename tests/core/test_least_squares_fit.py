@@ -15,9 +15,10 @@ from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
 from shprt_addon.raytrace.triangle_scene import TriangleScene
 from shprt_addon.reference.dense_least_squares import dense_least_squares
 
-#: The CG stops at a relative residual of 1e-10; on these meshes (Jacobi-scaled condition
-#: number below ~1e3) the solution is then within 1e-7 of the exact one, relative to its size.
-SOLVE_RTOL = 1e-7
+#: The CG stops at a relative residual of 1e-8 (CG_RELATIVE_RESIDUAL); on these meshes
+#: (Jacobi-scaled condition number below ~1e3) the solution is then within 1e-6 of the
+#: exact one, relative to its size (2e-8 observed on the linear known answer).
+SOLVE_RTOL = 1e-6
 
 #: The roof scene's best fit is 20 % below the point bake's surface error; the fit at
 #: equal rays must get at least half of that.

@@ -43,8 +43,9 @@ import numpy as np
 #: CG stops when every column's residual is below this fraction of its right-hand
 #: side's norm (in the Jacobi-scaled norm). The system's condition number after
 #: Jacobi scaling is a few hundred at most on meshes with sampled triangles (the
-#: pull bounds it below), so the solution's relative error stays below ~1e-7.
-CG_RELATIVE_RESIDUAL = 1e-10
+#: pull bounds it below), so the solution's relative error stays below ~1e-6: far
+#: below the samples' noise, and near the float32 attributes' own rounding.
+CG_RELATIVE_RESIDUAL = 1e-8
 
 #: More iterations than this means the system is far worse than any mesh gives.
 CG_MAX_ITERATIONS = 5000

@@ -67,10 +67,14 @@ def interpolate_on_triangles(values, triangle_elements, triangle, barycentric):
     triangle : (n,) int; barycentric : (n, 3) float, as area_uniform_points returns.
     """
     v = np.asarray(values, dtype=np.float64)
-    padded = np.vstack([v, np.zeros((1, v.shape[1]))])                  # row e: the missing element's 0
     elements = np.asarray(triangle_elements, dtype=np.int64)[triangle]  # (n, 3)
-    elements = np.where(elements < 0, v.shape[0], elements)
-    return np.einsum("nc,nck->nk", barycentric, padded[elements])
+    b = np.asarray(barycentric, dtype=np.float64)
+    out = np.zeros((elements.shape[0], v.shape[1]))
+    for corner in range(3):                                             # b0 v0 + b1 v1 + b2 v2, in that order
+        index = elements[:, corner]
+        present = index >= 0
+        out += np.where(present, b[:, corner], 0.0)[:, None] * v[np.where(present, index, 0)]
+    return out
 
 
 def interpolated_normals(corner_normals, triangle_corners, triangle, barycentric):

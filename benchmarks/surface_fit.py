@@ -233,8 +233,8 @@ def solve_cost():
         normals, usable = interpolated_normals(mesh.corner_normals, mesh.triangle_corners, tri, bary)
         positions = point_positions(mesh.positions, mesh.triangles, tri, bary)
         areas = triangle_areas(mesh.positions, mesh.triangles)
-        system = LeastSquaresSystem(count, unknowns, areas, tri, bary, np.full(sample_count, areas.sum() / sample_count),
-                                    DEFAULT_PULL)
+        weights = np.full(sample_count, areas.sum() / sample_count)
+        system = LeastSquaresSystem(count, unknowns, areas, tri, bary, weights, DEFAULT_PULL)
         setup = time.process_time() - start
         values = np.einsum("nc,nck->nk", bary, truth[unknowns[tri]]) + 0.05 * rng.normal(size=(sample_count, 9))
         traced = truth + 0.05 * rng.normal(size=truth.shape)
@@ -245,7 +245,8 @@ def solve_cost():
         _, iterations = conjugate_gradient(system, rhs, start=traced)
         cg = time.process_time() - start
         measured.append((len(mesh.triangles), setup + cg))
-        print(f"| {len(mesh.triangles)} | {count} | {sample_count} | {setup:.2f} | {cg:.2f} | {iterations} |", flush=True)
+        print(f"| {len(mesh.triangles)} | {count} | {sample_count} | {setup:.2f} | {cg:.2f} | {iterations} |",
+              flush=True)
     # The 256-ray point bake of a grid, timed; tracing is linear in the rays.
     mesh = _grid_mesh(100)
     samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)

@@ -96,6 +96,10 @@ def build_parser():
                       help="how vertex values are found: point (traced at each vertex, default) or least-squares "
                            "(fitted to samples over the triangles so the interpolated transfer matches the surface; "
                            "Kavan, Bargteil and Sloan 2011; the same total rays)")
+    bake.add_argument("--denoise", action="store_true",
+                      help="filter each vertex's transfer with its mesh neighbours (distance, normal and value "
+                           "weights, so creases and contact shadows survive); off by default: it pays only on "
+                           "smooth, dense surfaces at low ray counts (docs/NOTES-surface.md)")
     bake.add_argument("--surface-error", type=int, metavar="POINTS",
                       help="measure each object's surface error (the interpolated transfer against a reference "
                            "at this many random surface points) for the report; off by default: it costs "
@@ -276,7 +280,7 @@ def _bake_to_target(objects, settings, occluders, args, light, surface_error=Non
     lights = {b: light[:b * b] for b in range(1, 6)}
     job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
                   args.apply_modifiers, workers=args.workers, occluder_scope=args.occluder_scope,
-                  surface_error=surface_error, fit=FitSettings(args.fit))
+                  surface_error=surface_error, fit=FitSettings(args.fit), denoise=args.denoise)
     try:
         points = np.concatenate([t.samples.positions for t in job.targets])
         normals = np.concatenate([t.samples.normals for t in job.targets])
@@ -317,6 +321,9 @@ def run_bake(args):
     if args.workers is not None and args.workers < 1:
         raise CommandError(f"--workers must be at least 1, got {args.workers}")
     surface_error = _surface_error_settings(args)
+    if args.denoise and args.fit != "point":
+        raise CommandError("--denoise filters the point bake; --fit least-squares already fits over many samples: "
+                           "give one of them")
     scene = _open_blend(args.blend)
     if bpy.context.mode.startswith('EDIT'):          # a file saved in Edit Mode opens in it: leave it first
         bpy.ops.object.mode_set(mode='OBJECT')
@@ -349,7 +356,7 @@ def run_bake(args):
             result = bake_objects(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders,
                                   args.make_single_user, args.apply_modifiers, workers=args.workers,
                                   compression=compression, light=light, occluder_scope=args.occluder_scope,
-                                  surface_error=surface_error, fit=FitSettings(args.fit))
+                                  surface_error=surface_error, fit=FitSettings(args.fit), denoise=args.denoise)
     except BakeInputError as error:
         raise CommandError(str(error)) from None
     for note in result.notes:
@@ -376,6 +383,7 @@ def run_bake(args):
             "sampler": args.sampler,
             "seed": args.seed,
             "fit": args.fit,
+            "denoise": bool(args.denoise),
             "backend": result.backend,
             "rays_per_second": result.rays / max(result.seconds, 1e-9),
             "notes": result.notes,

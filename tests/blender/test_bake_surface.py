@@ -81,3 +81,26 @@ def test_unknown_fit_is_refused_with_one_line(scene, tmp_path):
     blend = _cube_on_plane(tmp_path / "scene.blend")
     result = run_cli("bake", blend, "--report", tmp_path / "r.json", "--fit", "cubic")
     assert result.returncode == 2 and len(result.errors) == 1 and "--fit" in result.errors[0], result
+
+
+def test_denoise_is_reported_and_refused_with_least_squares(scene, tmp_path):
+    """--denoise: the report and the metadata say so, and the saved values are finite and differ from the
+    plain bake's; with --fit least-squares it is refused with one line before any work."""
+    blend = _cube_on_plane(tmp_path / "scene.blend")
+    plain, filtered = tmp_path / "plain.blend", tmp_path / "filtered.blend"
+    assert run_cli("bake", blend, "--rays", RAYS, "--save", plain).returncode == 0
+    result = run_cli("bake", blend, "--rays", RAYS, "--denoise", "--report", tmp_path / "r.json", "--save", filtered)
+    assert result.returncode == 0, result
+    assert read_json(tmp_path / "r.json")["denoise"] is True
+    import numpy as np
+    from bake_scenes import transfer_of
+    bpy.ops.wm.open_mainfile(filepath=str(plain), load_ui=False)
+    before = transfer_of(bpy.data.objects["ground"].data).copy()
+    bpy.ops.wm.open_mainfile(filepath=str(filtered), load_ui=False)
+    mesh = bpy.data.objects["ground"].data
+    after = transfer_of(mesh)
+    assert np.all(np.isfinite(after)) and not np.array_equal(before, after)
+    assert mesh["shprt"]["denoise"] == 1
+    refused = run_cli("bake", blend, "--denoise", "--fit", "least-squares", "--report", tmp_path / "x.json")
+    assert refused.returncode == 2 and len(refused.errors) == 1 and "--denoise" in refused.errors[0], refused
+    assert not (tmp_path / "x.json").exists()

@@ -100,7 +100,8 @@ def test_hard_edge_keeps_its_discontinuity():
     np.testing.assert_allclose(x, truth, atol=SOLVE_RTOL)
     smooth, *_ = synthetic_system(v, t, t, samples=100)
     fv = np.array([[1.0], [0.5], [0.5], [0.0]])
-    y, _ = conjugate_gradient(smooth, smooth.right_hand_side(interpolate_on_triangles(truth, per_corner, tri, bary), fv))
+    blended = interpolate_on_triangles(truth, per_corner, tri, bary)
+    y, _ = conjugate_gradient(smooth, smooth.right_hand_side(blended, fv))
     assert 0.05 < y[1, 0] < 0.95 and 0.05 < y[2, 0] < 0.95
 
 

@@ -19,6 +19,7 @@ from ...core.codec.metrics import (coefficient_errors, energy_by_coefficient, js
                                    negative_irradiance_share, shaded_errors)
 from ...core.bake.trace_points import scatter_to_elements
 from ...core.bake.staleness import geometry_hash, group_hash
+from ...core.bake.denoise import denoise_mesh_transfer
 from ...core.bake.fit_bake import bake_mesh_transfer
 from ...core.bake.transfer import bake_transfer
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
@@ -100,9 +101,10 @@ class BakeJob:
 
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,
-                 occluder_scope="scene", surface_error=None, fit=None):
+                 occluder_scope="scene", surface_error=None, fit=None, denoise=False):
         self.settings, self.workers = settings, workers
         self.fit = fit                       # core.bake.fit_bake.FitSettings or None (point)
+        self.denoise = denoise               # core/bake/denoise.py's neighbour filter, or not
         self.surface_error = surface_error   # SurfaceErrorSettings or None (off)
         self.compression = compression or CompressionSettings()
         self.light = light
@@ -168,6 +170,8 @@ class BakeJob:
                                         should_cancel=should_cancel, workers=self.workers, trace=bake_transfer)
             per_point = fitted.per_point
             self.traced_rays += fitted.rays
+            if self.denoise:
+                per_point = denoise_mesh_transfer(per_point, target.arrays, samples, self.settings.rays)
             per_element = scatter_to_elements(per_point, samples.element_to_point)
             metadata = _metadata(target, self.settings, self.occluder)
             metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)
@@ -180,6 +184,7 @@ class BakeJob:
                 metadata["negative_irradiance_share"] = result.negative_irradiance_share
             result.fit = fitted.details
             metadata["fit"] = fitted.details["fit"]
+            metadata["denoise"] = bool(self.denoise)
             codes = decoded = None
             if self.compression.quantized:
                 codec = self.compression.design(per_element, self.light)
@@ -223,7 +228,8 @@ class BakeJob:
 
 def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None,
-                 compression=None, light=None, occluder_scope="scene", surface_error=None, fit=None):
+                 compression=None, light=None, occluder_scope="scene", surface_error=None, fit=None,
+                 denoise=False):
     """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
 
     occluder_scope : 'scene' (every visible object that renders casts shadows) or 'group'
@@ -234,11 +240,12 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     surface_error : optional core.bake.surface_error.SurfaceErrorSettings: measure each object's
         surface error (extra rays, not counted in the bake's).
     fit : optional core.bake.fit_bake.FitSettings (default: the point bake).
+    denoise : filter each object's traced transfer with its mesh neighbours (core/bake/denoise.py).
     progress : callable(points_done, points_total); should_cancel : callable() -> bool.
     Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
     """
     job = BakeJob(objects, depsgraph, settings, occluder_collection, make_single_user, apply_modifiers,
-                  backend, workers, compression, light, occluder_scope, surface_error, fit)
+                  backend, workers, compression, light, occluder_scope, surface_error, fit, denoise)
     try:
         job.run(progress, should_cancel)
         return job.finish()

@@ -270,7 +270,7 @@ def _bake_to_target(objects, settings, occluders, args, light, surface_error=Non
     import bpy
     import numpy as np
     from .blender.bake.bake_job import BakeJob
-    from .core.bake.auto_preset import choose_preset
+    from .core.bake.auto_preset import choose_object_presets
     from .core.bake.fit_bake import FitSettings
     from .core.codec.compression import CompressionSettings
     from .core.bake.transfer import TransferSettings
@@ -282,23 +282,45 @@ def _bake_to_target(objects, settings, occluders, args, light, surface_error=Non
                   args.apply_modifiers, workers=args.workers, occluder_scope=args.occluder_scope,
                   surface_error=surface_error, fit=FitSettings(args.fit), denoise=args.denoise)
     try:
-        points = np.concatenate([t.samples.positions for t in job.targets])
-        normals = np.concatenate([t.samples.normals for t in job.targets])
-        preset = choose_preset(points, normals, job.occluder, lights, args.target_error, seed=args.seed)
-        job.settings = TransferSettings(bands=preset["bands"], rays=preset["rays"], sampler=args.sampler,
-                                        seed=args.seed)
+        groups = [(t.name, t.samples.positions, t.samples.normals) for t in job.targets]
+        chosen = choose_object_presets(groups, job.occluder, lights, args.target_error, seed=args.seed)
+        bands = chosen["bands"]
+        for name, preset in chosen["objects"].items():
+            job.target_settings[name] = (
+                TransferSettings(bands=bands, rays=preset["rays"], sampler=args.sampler, seed=args.seed),
+                CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading"))
+            print(f"shprt: --target-error {args.target_error}%: '{name}': {bands} bands, {preset['rays']} rays, "
+                  f"method {preset['method']}{preset['budget'] or ''}", file=sys.stderr)
+        # The group's own settings (for anything not in the presets) follow the most demanding object.
+        preset = max(chosen["objects"].values(), key=lambda p: p["rays"]) if chosen["objects"] else \
+            {"rays": settings.rays, "method": "float", "budget": None}
+        job.settings = TransferSettings(bands=bands, rays=preset["rays"], sampler=args.sampler, seed=args.seed)
         job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading")
-        job.light = lights[preset["bands"]]
-        print(f"shprt: --target-error {args.target_error}%: {preset['bands']} bands, {preset['rays']} rays, "
-              f"method {preset['method']}{preset['budget'] or ''}", file=sys.stderr)
+        job.light = lights[bands]
         job.run()
         result = job.finish()
     except BaseException:
         job.discard()
         raise
-    result.settings, result.light = job.settings, lights[preset["bands"]]
-    result.method = preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}"
+    for entry in result.objects:          # what each object got and why (the pilot's measurements)
+        own = chosen["objects"].get(entry.name)
+        if own is not None:
+            entry.preset = _preset_report(own)
+    result.settings, result.light = job.settings, lights[bands]
+    methods = {(p["method"], p["budget"]) for p in chosen["objects"].values()}
+    result.method = ("per-object" if len(methods) > 1 else
+                     preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}")
     return result
+
+
+def _preset_report(preset):
+    """The report's per-object ``preset``: the choice and the pilot's measurements (JSON-safe)."""
+    method = preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}"
+    return {"bands": preset["bands"], "rays": preset["rays"], "method": method,
+            "noise_percent_at_pilot": preset["noise_percent_at_pilot"],
+            "predicted_noise_percent": preset["predicted_noise_percent"],
+            "truncation_percent": {str(b): v for b, v in preset["truncation_percent"].items()},
+            "quantization_percent": preset["quantization_percent"], "pilot_points": preset["pilot_points"]}
 
 
 def run_bake(args):

@@ -104,3 +104,29 @@ def test_denoise_is_reported_and_refused_with_least_squares(scene, tmp_path):
     refused = run_cli("bake", blend, "--denoise", "--fit", "least-squares", "--report", tmp_path / "x.json")
     assert refused.returncode == 2 and len(refused.errors) == 1 and "--denoise" in refused.errors[0], refused
     assert not (tmp_path / "x.json").exists()
+
+
+def test_target_error_chooses_per_object_and_says_why(scene, tmp_path):
+    """--target-error with two objects that differ: an open plane far from everything (its transfer is exact
+    whatever the rays) gets the fewest rays; a plane under a roof (noise) gets more. Each object's report
+    says what it got and the pilot's figures; each mesh's metadata holds its own rays."""
+    from shprt_addon.core.bake.auto_preset import RAY_LADDER
+    grid(bpy.context.scene, "open", segments=4, size=2.0, location=(50, 0, 0))
+    grid(bpy.context.scene, "shaded", segments=8, size=2.0)
+    grid(bpy.context.scene, "roof", segments=1, size=1.2, location=(0, 0, 0.3))
+    constant_world(bpy.context.scene, (1.0, 1.0, 1.0))
+    blend = save_blend(tmp_path / "two.blend")
+    report_path, out = tmp_path / "r.json", tmp_path / "out.blend"
+    result = run_cli("bake", blend, "--objects", "open,shaded", "--target-error", 1.0, "--report", report_path,
+                     "--save", out)
+    assert result.returncode == 0, result
+    report = read_json(report_path)
+    by_name = {o["name"]: o for o in report["objects"]}
+    assert by_name["open"]["preset"]["rays"] == RAY_LADDER[0]
+    assert by_name["shaded"]["preset"]["rays"] > RAY_LADDER[0]
+    for entry in by_name.values():
+        assert {"bands", "rays", "method", "noise_percent_at_pilot", "truncation_percent"} <= set(entry["preset"])
+    assert report["rays"] == sum(o["sample_points"] * o["preset"]["rays"] for o in report["objects"])
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    for name in ("open", "shaded"):
+        assert bpy.data.objects[name].data["shprt"]["rays"] == by_name[name]["preset"]["rays"]

@@ -43,6 +43,7 @@ class ObjectResult:
         self.negative_irradiance_share = None         # needs a light
         self.surface_error = None        # core/bake/surface_error.py's entry, when asked for
         self.fit = None                  # core/bake/fit_bake.py's details of how the values were found
+        self.preset = None               # what --target-error chose for this object, and why
 
     def as_report(self):
         report = {"name": self.name, "vertices": self.vertices, "sample_points": self.points,
@@ -53,6 +54,8 @@ class ObjectResult:
             report["bytes_per_vertex"] = self.bytes_per_vertex
             report.update({k: ([json_number(x) for x in v] if isinstance(v, list) else json_number(v))
                            for k, v in self.errors.items()})
+        if self.preset is not None:
+            report["preset"] = self.preset
         if self.fit is not None:
             report.update(self.fit)      # "fit": its name, and a least-squares fit's samples, rays, pull, iterations
         if self.surface_error is not None:
@@ -105,6 +108,9 @@ class BakeJob:
         self.settings, self.workers = settings, workers
         self.fit = fit                       # core.bake.fit_bake.FitSettings or None (point)
         self.denoise = denoise               # core/bake/denoise.py's neighbour filter, or not
+        # name -> (TransferSettings, CompressionSettings) for objects that differ from the group's
+        # (--target-error's per-object preset); the group's light and bands are the same for all.
+        self.target_settings = {}
         self.surface_error = surface_error   # SurfaceErrorSettings or None (off)
         self.compression = compression or CompressionSettings()
         self.light = light
@@ -165,15 +171,17 @@ class BakeJob:
         for target, vertices in zip(self.targets, self.vertex_counts):
             start = time.perf_counter()
             samples = target.samples
-            fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, self.settings, self.fit,
+            # The group's settings, or this object's own (the per-object preset of --target-error).
+            settings, compression = self.target_settings.get(target.name, (self.settings, self.compression))
+            fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, settings, self.fit,
                                         first_index=first_index, progress=target_progress,
                                         should_cancel=should_cancel, workers=self.workers, trace=bake_transfer)
             per_point = fitted.per_point
             self.traced_rays += fitted.rays
             if self.denoise:
-                per_point = denoise_mesh_transfer(per_point, target.arrays, samples, self.settings.rays)
+                per_point = denoise_mesh_transfer(per_point, target.arrays, samples, settings.rays)
             per_element = scatter_to_elements(per_point, samples.element_to_point)
-            metadata = _metadata(target, self.settings, self.occluder)
+            metadata = _metadata(target, settings, self.occluder)
             metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)
             result = ObjectResult(target.name, vertices, samples.positions.shape[0], samples.domain, 0.0,
                                   samples.degenerate)
@@ -186,16 +194,16 @@ class BakeJob:
             metadata["fit"] = fitted.details["fit"]
             metadata["denoise"] = bool(self.denoise)
             codes = decoded = None
-            if self.compression.quantized:
-                codec = self.compression.design(per_element, self.light)
+            if compression.quantized:
+                codec = compression.design(per_element, self.light)
                 codes, decoded, result.errors = compression_figures(per_element, codec, self.light)
                 result.bytes_per_vertex = codec.bytes_per_vertex
                 metadata["codec"] = codec.as_metadata()
-                if self.compression.method != "auto":     # auto picks each field's kind itself ("quantizers")
-                    metadata["codec"]["quantizer"] = self.compression.quantizer
+                if compression.method != "auto":     # auto picks each field's kind itself ("quantizers")
+                    metadata["codec"]["quantizer"] = compression.quantizer
                 # What the design was asked for, so that the glTF export designs its frame's codec the same way.
-                metadata["codec"]["objective"] = self.compression.objective
-                metadata["codec"]["budget"] = self.compression.budget
+                metadata["codec"]["objective"] = compression.objective
+                metadata["codec"]["budget"] = compression.budget
                 # ID properties hold finite numbers only: exact results (inf dB) and missing
                 # shaded figures (no light) are left out.
                 metadata["errors"] = {k: float(v) for k, v in result.errors.items()
@@ -203,7 +211,7 @@ class BakeJob:
             if self.surface_error is not None:
                 result.surface_error = self.surface_error.measure(
                     target.arrays, samples, per_element if decoded is None else decoded, self.occluder,
-                    self.settings, self.light, self.workers, should_cancel)
+                    settings, self.light, self.workers, should_cancel)
             result.seconds = time.perf_counter() - start
             self.writes.append((target.mesh, samples.domain, per_element, metadata))
             self.packed.append(codes)

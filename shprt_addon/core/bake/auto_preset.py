@@ -46,12 +46,14 @@ def _shaded_rms_percent(transfer, reference, light):
     return 100.0 * float(np.sqrt(np.mean((e - r) ** 2))) / max(float(np.mean(np.abs(r))), 1e-30)
 
 
-def choose_preset(points, normals, occluder, lights, target_percent, seed=0):
+def choose_preset(points, normals, occluder, lights, target_percent, seed=0, bands=None):
     """Pick (bands, rays, method) for a target shaded RMS error in percent.
 
     lights : dict bands -> (bands**2, 3) light coefficients for bands 1..5.
+    bands : optional, the band count to use (then only rays and method are chosen).
     Returns a dict with the choice and the pilot's measurements.
     """
+    forced_bands = bands
     rng = np.random.default_rng(seed)
     picks = rng.choice(len(points), min(PILOT_POINTS, len(points)), replace=False)
     p, n = np.asarray(points)[picks], np.asarray(normals)[picks]
@@ -66,7 +68,7 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0):
     for b in range(1, 6):
         e = luminance(mean[:, :b * b] @ lights[b])
         truncation[b] = 100.0 * float(np.sqrt(np.mean((e - full) ** 2))) / max(float(np.mean(np.abs(full))), 1e-30)
-    bands = next((b for b in range(1, 6) if truncation[b] <= other_budget), 5)
+    bands = forced_bands or next((b for b in range(1, 6) if truncation[b] <= other_budget), 5)
     light = lights[bands]
     # Rays: one pilot bake's noise at PILOT_RAYS, then the power law.
     noise_at_pilot = _shaded_rms_percent(pilot_a[:, :bands * bands], pilot_b[:, :bands * bands], light) / math.sqrt(2)
@@ -91,6 +93,29 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0):
             "truncation_percent": truncation, "noise_percent_at_pilot": noise_at_pilot,
             "predicted_noise_percent": noise_at_pilot * (PILOT_RAYS / rays) ** NOISE_EXPONENT,
             "quantization_percent": quantization, "pilot_points": len(p)}
+
+
+def choose_object_presets(objects, occluder, lights, target_percent, seed=0):
+    """Per-object presets for one group: what each object needs, not what the hardest one needs.
+
+    objects : list of (name, points (p, 3), normals (p, 3)), each object's traced points.
+    A group shares one band count (one light, projected to those bands, lights every
+    object and goes into the report and the glTF): the most any object needs. Each
+    object then gets the fewest rays and the cheapest method that meet the target on
+    its own pilot (a ground plane's open points have no noise and quantize well).
+    Returns {"bands": B, "objects": {name: choose_preset's dict, bands B}}.
+    """
+    first = {name: choose_preset(p, n, occluder, lights, target_percent, seed)
+             for name, p, n in objects if len(p)}
+    bands = max((preset["bands"] for preset in first.values()), default=1)
+    chosen = {}
+    for name, p, n in objects:
+        if not len(p):
+            continue
+        preset = first[name]
+        chosen[name] = preset if preset["bands"] == bands else choose_preset(p, n, occluder, lights,
+                                                                             target_percent, seed, bands=bands)
+    return {"bands": bands, "objects": chosen}
 
 
 def bake_transfer_adaptive(points, normals, occluder, settings, first_rays=ADAPTIVE_FIRST_RAYS, **kwargs):

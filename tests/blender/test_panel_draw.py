@@ -80,3 +80,17 @@ def test_panel_draws_for_unbaked_and_baked_objects(scene):
     for method in ('M1', 'AUTO', 'FLOAT'):
         scene.shprt.method = method
         draw(bpy.context)
+
+
+def test_panel_shows_the_surface_error_and_the_fit_of_a_bake_that_measured_them(scene):
+    """A bake with a surface error and the least-squares fit: the panel says both (from the mesh's metadata)."""
+    from shprt_addon.core.bake.fit_bake import FitSettings
+    from shprt_addon.core.bake.surface_error import SurfaceErrorSettings
+    ground = grid(scene, segments=4)
+    cube(scene, size=0.5, location=(0, 0, 0.5))
+    bpy.context.view_layer.objects.active = ground
+    bake([ground], rays=16, surface_error=SurfaceErrorSettings(50, 64), fit=FitSettings("least-squares"))
+    assert ground.data["shprt"]["surface_error"]["points"] == 50
+    labels = draw(bpy.context).labels
+    assert any(text.startswith("Surface AO RMS") and "(50 points)" in text for text in labels), labels
+    assert "Vertex values: least-squares fit over the triangles" in labels

@@ -212,6 +212,8 @@ class BakeJob:
                 result.surface_error = self.surface_error.measure(
                     target.arrays, samples, per_element if decoded is None else decoded, self.occluder,
                     settings, self.light, self.workers, should_cancel)
+                # For the panel; ID properties hold no None (no light: no irradiance figure).
+                metadata["surface_error"] = {k: v for k, v in result.surface_error.items() if v is not None}
             result.seconds = time.perf_counter() - start
             self.writes.append((target.mesh, samples.domain, per_element, metadata))
             self.packed.append(codes)

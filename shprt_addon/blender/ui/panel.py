@@ -110,6 +110,14 @@ class SHPRT_PT_main(bpy.types.Panel):
                                    f"max {errors['shaded_max_percent']:.2f}%")
         else:
             col.label(text=f"Float: {4 * metadata.get('bands', 3) ** 2} bytes per vertex")
+        surface = metadata.get("surface_error")          # bake --surface-error (docs/NOTES-surface.md)
+        if surface:
+            irradiance = surface.get("irradiance_rms_percent")
+            col.label(text=f"Surface AO RMS {surface['ao_rms']:.4f}"
+                           + (f", irradiance {irradiance:.1f}%" if irradiance is not None else "")
+                           + f" ({surface['points']} points)")
+        if metadata.get("fit") == "least-squares":
+            col.label(text="Vertex values: least-squares fit over the triangles")
         share = metadata.get("negative_irradiance_share")
         if share:
             col.label(text=f"Negative irradiance at {100 * share:.1f}% of the elements (shown as 0): "

@@ -217,8 +217,8 @@ def solve_cost():
     from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
     from shprt_addon.raytrace.triangle_scene import TriangleScene
 
-    print("| triangles | unknowns | samples | set-up CPU s | CG CPU s | iterations |")
-    print("|---|---|---|---|---|---|")
+    print("| triangles | unknowns | samples | placing samples CPU s | system CPU s | CG CPU s | iterations |")
+    print("|---|---|---|---|---|---|---|")
     measured = []
     for n in (100, 224, 400):
         mesh = _grid_mesh(n)
@@ -232,6 +232,8 @@ def solve_cost():
         tri, bary = area_uniform_points(mesh.positions, mesh.triangles, sample_count, 0, stream=FIT_STREAM)
         normals, usable = interpolated_normals(mesh.corner_normals, mesh.triangle_corners, tri, bary)
         positions = point_positions(mesh.positions, mesh.triangles, tri, bary)
+        placing = time.process_time() - start    # the samples' positions and normals (what tracing needs)
+        start = time.process_time()
         areas = triangle_areas(mesh.positions, mesh.triangles)
         weights = np.full(sample_count, areas.sum() / sample_count)
         system = LeastSquaresSystem(count, unknowns, areas, tri, bary, weights, DEFAULT_PULL)
@@ -244,9 +246,9 @@ def solve_cost():
         start = time.process_time()
         _, iterations = conjugate_gradient(system, rhs, start=traced)
         cg = time.process_time() - start
-        measured.append((len(mesh.triangles), setup + cg))
-        print(f"| {len(mesh.triangles)} | {count} | {sample_count} | {setup:.2f} | {cg:.2f} | {iterations} |",
-              flush=True)
+        measured.append((len(mesh.triangles), placing + setup + cg, setup + cg))
+        print(f"| {len(mesh.triangles)} | {count} | {sample_count} | {placing:.2f} | {setup:.2f} | {cg:.2f} | "
+              f"{iterations} |", flush=True)
     # The 256-ray point bake of a grid, timed; tracing is linear in the rays.
     mesh = _grid_mesh(100)
     samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
@@ -255,13 +257,16 @@ def solve_cost():
     bake_transfer(samples.positions, samples.normals, occluder, TransferSettings(rays=256))
     bake = time.process_time() - start
     per_triangle_bake = bake / len(mesh.triangles)
-    slope = (measured[-1][1] - measured[0][1]) / (measured[-1][0] - measured[0][0])
-    solve_1m = measured[-1][1] + slope * (1_000_000 - measured[-1][0])
+    def at_1m(column):
+        slope = (measured[-1][column] - measured[0][column]) / (measured[-1][0] - measured[0][0])
+        return measured[-1][column] + slope * (1_000_000 - measured[-1][0])
+    solve_1m, system_1m = at_1m(1), at_1m(2)
     bake_1m = per_triangle_bake * 1_000_000
     print(f"\nCPU seconds (process time: the machine is shared, so wall time says little; the bake runs on every "
           f"core, the solve on one). 256-ray point bake of {len(mesh.triangles)} triangles: {bake:.2f} s; "
           f"extrapolated to 1M triangles (~500k vertices): {bake_1m:.0f} s. Solve extrapolated linearly to 1M "
-          f"triangles: {solve_1m:.1f} s = {100 * solve_1m / bake_1m:.1f} % of the bake.")
+          f"triangles: {solve_1m:.1f} s = {100 * solve_1m / bake_1m:.1f} % of the bake; without placing the samples "
+          f"(the system and CG alone) {system_1m:.1f} s = {100 * system_1m / bake_1m:.1f} %.")
 
 
 def main():

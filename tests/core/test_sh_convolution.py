@@ -7,9 +7,10 @@ import pytest
 
 from shprt_addon.core.env.projection import project_equirect
 from shprt_addon.core.sh.basis import sh_basis
+from shprt_addon.core.codec.metrics import negative_irradiance_share
 from shprt_addon.core.sh.convolution import (apply_window, clamped_cosine_band_factor,
                                              clamped_cosine_coefficients, irradiance, irradiance_range,
-                                             window_factors)
+                                             scan_nonnegative_width, widest_nonnegative_width, window_factors)
 from shprt_addon.core.sh.rotation import rotate_sh, sh_rotation_matrix
 from shprt_addon.reference.sh_rotation_reference import sh_rotation_matrix_by_quadrature
 from shprt_addon.core.sh.quadrature import fibonacci_sphere, gauss_sphere_quadrature
@@ -97,3 +98,43 @@ def test_rotation_refuses_reflections_and_bad_shapes():
         sh_rotation_matrix(np.diag([1.0, 1.0, -1.0]), 3)
     with pytest.raises(ValueError, match="3x3"):
         sh_rotation_matrix(np.eye(4), 3)
+
+
+# --------------------------------------------------------------------------- the automatic window
+
+def _sun_light_and_shadowed_transfers(seed=3):
+    """A 3-band light of a small sun plus a dim sky, and shadowed transfers of points that see a random
+    part of the sky: T_k = (pi / N) sum over visible rays of Y_k (cosine-weighted rays, as the bake)."""
+    rng = np.random.default_rng(seed)
+    sun = np.array([[0.3, 0.2, 0.93]]) / np.linalg.norm([0.3, 0.2, 0.93])
+    light = np.outer(sh_basis(sun, 3)[0], [40.0, 36.0, 30.0])
+    light[0] += 0.4 * 2 * math.sqrt(math.pi)
+    dirs = fibonacci_sphere(256)
+    transfers = []
+    for _ in range(200):
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        cosine = dirs @ normal
+        visible = (cosine > 0) & (rng.random(dirs.shape[0]) < rng.uniform(0.1, 1.0))
+        transfers.append(4 * math.pi / dirs.shape[0] * (sh_basis(dirs[visible], 3) * cosine[visible, None]).sum(0))
+    return np.array(transfers), light
+
+
+def test_auto_window_is_the_widest_non_negative_width_and_matches_the_scan():
+    """On shadowed points under a sun the unwindowed light shades some point negative (so the test can
+    fail); the bisected width shades none negative, a width 1% wider does, and the slow scan of 2000
+    widths agrees within its spacing (8 x bands / 2000 = 0.012)."""
+    transfers, light = _sun_light_and_shadowed_transfers()
+    assert negative_irradiance_share(transfers, light) > 0
+    width = widest_nonnegative_width(transfers, light)
+    assert negative_irradiance_share(transfers, apply_window(light, "hanning", width)) == 0.0
+    assert negative_irradiance_share(transfers, apply_window(light, "hanning", width * 1.01)) > 0
+    assert scan_nonnegative_width(transfers, light) == pytest.approx(width, abs=0.012)
+
+
+def test_auto_window_is_none_when_nothing_rings():
+    """A light that shades every point non-negatively needs no window: None."""
+    transfers, light = _sun_light_and_shadowed_transfers()
+    flat = np.zeros_like(light)
+    flat[0] = light[0]
+    assert widest_nonnegative_width(transfers, flat) is None

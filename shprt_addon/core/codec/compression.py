@@ -47,6 +47,8 @@ M3_LLOYD_MAX = (5, 6, 7, 8)
 QUANTIZED_METHODS = ("M1", "M2", "M3", "M4", "auto")
 METHODS = ("float",) + QUANTIZED_METHODS
 AUTO_BUDGETS = (32, 48, 64)
+#: What the automatic allocation minimises (CompressionSettings.objective).
+OBJECTIVES = ("coefficients", "shading")
 #: The automatic allocation gives a coefficient at most this many bits.
 AUTO_MAX_FIELD_BITS = 12
 #: Lloyd-Max is designed on at most this many values per coefficient (a random
@@ -73,8 +75,8 @@ class CompressionSettings:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
         if self.quantizer not in QUANTIZER_KINDS:
             raise ValueError(f"quantizer must be one of {', '.join(QUANTIZER_KINDS)}, got {self.quantizer!r}")
-        if self.objective not in ("coefficients", "shading"):
-            raise ValueError(f"objective must be 'coefficients' or 'shading', got {self.objective!r}")
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
         if self.method == "auto" and self.budget not in AUTO_BUDGETS:
             raise ValueError(f"the automatic allocation's budget is one of {AUTO_BUDGETS} bits, got {self.budget}")
 

@@ -20,11 +20,26 @@ import math
 import numpy as np
 
 from ..bands import band_of_each_coeff, bands_from_n_coeffs, check_bands
+from ..codec.metrics import negative_irradiance_share
 from ..colour import luminance
 from .basis import sh_basis
 from .quadrature import fibonacci_sphere
 
+#: The fixed windows (:func:`window_factors`). The automatic window is a Hanning window
+#: whose width :func:`widest_nonnegative_width` finds for a given bake.
 WINDOWS = ("none", "hanning", "lanczos")
+AUTO_WINDOW = "auto"
+#: The window a bake applies unless told otherwise: chosen from measurements
+#: (benchmarks/choose_window.py, docs/NOTES-window.md).
+DEFAULT_WINDOW = "none"
+#: The shape the automatic window widens or narrows.
+AUTO_WINDOW_SHAPE = "hanning"
+#: Bisection steps of the automatic window's width: each halves the interval of widths
+#: in which the last non-negative one lies; 30 steps pin it far finer than it matters.
+AUTO_WINDOW_STEPS = 30
+#: The widest width the automatic window tries, in multiples of bands: at 8 x bands a
+#: Hanning window keeps more than 95% of the last band, so wider is "none" for any purpose.
+AUTO_WINDOW_MAX_WIDTH_PER_BAND = 8.0
 
 #: Directions at which :func:`irradiance_range` looks for the extremes: 4096
 #: Fibonacci points are 3.2 degrees apart, far finer than the narrowest lobe of 5
@@ -127,3 +142,55 @@ def irradiance_range(light, window="none", width=None):
         "negative": bool(np.any(e.min(axis=0) < 0.0)),
         "contrast": (high - low) / (high + low) if high + low != 0 else 0.0,
     }
+
+
+def widest_nonnegative_width(transfers, light, shape=AUTO_WINDOW_SHAPE, steps=AUTO_WINDOW_STEPS):
+    """The widest width w of window ``shape`` whose windowed light gives no point negative irradiance.
+
+    transfers : (n, k) float, the baked (shadowed) transfer vectors, k <= rows of light.
+    light : (k', 3) float, the unwindowed light.
+    Returns None when the unwindowed light already shades every point non-negatively
+    (no window needed), else w > 0 for :func:`apply_window` (``width=w``).
+
+    Like Filament's cmgen ``--sh-window auto``, which bisects its window's cutoff until
+    the environment's reconstructed irradiance is non-negative; but tested over the
+    baked transfers: E = T . L at a shadowed point integrates the band-limited
+    *radiance* over the visible directions only, and that rings where the unoccluded
+    irradiance (a clamped-cosine average) does not. Width 1 keeps only the DC term,
+    E = T_0 L_0 >= 0 for any non-negative light, so a non-negative width always exists;
+    the bisection assumes negativity grows with width (true in every measured case,
+    docs/NOTES-window.md) and returns the narrow end of its last interval.
+    """
+    t = np.asarray(transfers, dtype=np.float64)
+    c = np.asarray(light, dtype=np.float64)
+    bands = bands_from_n_coeffs(t.shape[1])
+    c = c[:t.shape[1]]
+
+    def negative(width):
+        return negative_irradiance_share(t, apply_window(c, shape, width)) > 0.0
+
+    if not negative_irradiance_share(t, c) > 0.0:
+        return None
+    low, high = 1.0, AUTO_WINDOW_MAX_WIDTH_PER_BAND * bands
+    if not negative(high):
+        return high
+    for _ in range(steps):
+        middle = 0.5 * (low + high)
+        if negative(middle):
+            high = middle
+        else:
+            low = middle
+    return low
+
+
+def scan_nonnegative_width(transfers, light, shape=AUTO_WINDOW_SHAPE, count=2000):
+    """The slow twin of :func:`widest_nonnegative_width`: the widest of ``count`` evenly
+    spaced widths in [1, 8 x bands] that shades every point non-negatively, by trying each."""
+    t = np.asarray(transfers, dtype=np.float64)
+    c = np.asarray(light, dtype=np.float64)[:t.shape[1]]
+    bands = bands_from_n_coeffs(t.shape[1])
+    best = None
+    for width in np.linspace(1.0, AUTO_WINDOW_MAX_WIDTH_PER_BAND * bands, count):
+        if negative_irradiance_share(t, apply_window(c, shape, width)) == 0.0:
+            best = float(width)
+    return best

@@ -18,8 +18,9 @@ from ...core.codec.compression import CompressionSettings
 from ...core.codec.metrics import (coefficient_errors, energy_by_coefficient, json_number,
                                    negative_irradiance_share, shaded_errors)
 from ...core.bake.trace_points import scatter_to_elements
-from ...core.bake.staleness import geometry_hash, group_hash
+from ...core.bake.staleness import geometry_hash, group_hash, light_hash
 from ...core.bake.transfer import bake_transfer
+from ...core.sh.convolution import AUTO_WINDOW, AUTO_WINDOW_SHAPE, WINDOWS, apply_window, widest_nonnegative_width
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
@@ -93,24 +94,36 @@ class BakeJob:
 
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,
-                 occluder_scope="scene"):
+                 occluder_scope="scene", window=None, stage=None):
         self.settings, self.workers = settings, workers
         self.compression = compression or CompressionSettings()
         self.light = light
+        #: None: ``light`` is used as given. Else a name of core.sh.convolution.WINDOWS or
+        #: 'auto': ``light`` is the unwindowed light, windowed once the transfer is traced
+        #: (auto: the widest Hanning width that shades every baked point non-negatively).
+        self.window, self.window_width = window, None
+        self.window_shape = "none"            # the window's shape as applied (auto: Hanning or none)
+        self.unwindowed_light = light
+        if window is not None and window != AUTO_WINDOW and window not in WINDOWS:
+            raise BakeInputError(f"window must be one of {', '.join(WINDOWS + (AUTO_WINDOW,))}, got {window!r}")
+        self.stage = stage or (lambda text: None)
         try:
             self.compression.check_bands(settings.bands)
         except ValueError as error:
             raise BakeInputError(str(error)) from None
         self.start = time.perf_counter()
+        self.stage(f"reading the meshes of {len(objects)} object(s)")
         # Repairs (single-user copies, applied modifiers) make new meshes that the objects
         # get only once every attribute is written; any failure before deletes them.
         inputs = read_bake_inputs(objects, depsgraph, occluder_scope, occluder_collection, make_single_user,
                                   apply_modifiers)
         self.targets, self.notes = inputs.targets, inputs.notes
+        self.stage("building the ray scene")
         try:
             self.occluder = self._build_occluder(inputs, backend)
             self.fingerprints = bake_fingerprints([t.object for t in self.targets], depsgraph, occluder_scope,
                                                   occluder_collection)
+            self._occluder_parts = inputs.occluder_parts         # for record_light
             self.group_hash = group_hash(inputs.occluder_parts,
                                          [(t.samples.positions, t.samples.normals) for t in self.targets],
                                          scene_light(depsgraph.scene))
@@ -142,58 +155,102 @@ class BakeJob:
 
     def run(self, progress=None, should_cancel=None):
         """Trace and compress every target (no bpy here: safe in a worker thread)."""
+        traced = self._trace(progress, should_cancel)
+        self._choose_window([per_element for per_element, _ in traced])
+        for target, vertices, (per_element, seconds) in zip(self.targets, self.vertex_counts, traced):
+            self._compress(target, vertices, per_element, seconds)
+
+    def _trace(self, progress, should_cancel):
+        """[(per_element (e, bands**2) transfer, seconds)] per target."""
         done_before = [0]
 
         def target_progress(done, _count):
             if progress is not None:
                 progress(done_before[0] + done, self.total_points)
 
-        first_index = 0
-        for target, vertices in zip(self.targets, self.vertex_counts):
+        self.stage(f"tracing {self.rays:,} rays ({self.total_points:,} points x {self.settings.rays})")
+        traced, first_index = [], 0
+        for target in self.targets:
             start = time.perf_counter()
             samples = target.samples
             per_point = bake_transfer(samples.positions, samples.normals, self.occluder, self.settings,
                                       first_index=first_index, progress=target_progress,
                                       should_cancel=should_cancel, workers=self.workers, spacing=samples.spacing,
                                       inward=samples.inward, face_normals=samples.face_normals)
-            per_element = scatter_to_elements(per_point, samples.element_to_point)
-            metadata = _metadata(target, self.settings, self.occluder)
-            metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)
-            result = ObjectResult(target.name, vertices, samples.positions.shape[0], samples.domain, 0.0,
-                                  samples.degenerate)
-            result.energy = energy_by_coefficient(per_element)
-            if self.light is not None:
-                result.negative_irradiance_share = negative_irradiance_share(
-                    per_element, light_rows(self.light, per_element.shape[1]))
-                metadata["negative_irradiance_share"] = result.negative_irradiance_share
-            codes = decoded = None
-            if self.compression.quantized:
-                codec = self.compression.design(per_element, self.light)
-                codes, decoded, result.errors = compression_figures(per_element, codec, self.light)
-                result.bytes_per_vertex = codec.bytes_per_vertex
-                metadata["codec"] = codec.as_metadata()
-                if self.compression.method != "auto":     # auto picks each field's kind itself ("quantizers")
-                    metadata["codec"]["quantizer"] = self.compression.quantizer
-                # What the design was asked for, so that the glTF export designs its frame's codec the same way.
-                metadata["codec"]["objective"] = self.compression.objective
-                metadata["codec"]["budget"] = self.compression.budget
-                # ID properties hold finite numbers only: exact results (inf dB) and missing
-                # shaded figures (no light) are left out.
-                metadata["errors"] = {k: float(v) for k, v in result.errors.items()
-                                      if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
-            result.seconds = time.perf_counter() - start
-            self.writes.append((target.mesh, samples.domain, per_element, metadata))
-            self.packed.append(codes)
-            self.decoded.append(decoded)
-            self.results.append(result)
-            if samples.degenerate:
-                self.notes.append(f"object '{target.name}': {samples.degenerate} element(s) with no usable normal "
-                                  f"(loose vertices or degenerate faces) got zero transfer")
+            traced.append((scatter_to_elements(per_point, samples.element_to_point), time.perf_counter() - start))
             first_index += samples.positions.shape[0]
             done_before[0] += samples.positions.shape[0]
+        return traced
+
+    def _choose_window(self, transfers):
+        """Window the light as ``window`` says (auto: searched over every target's transfer)."""
+        self.unwindowed_light = self.light
+        if self.window is None or self.light is None:
+            return
+        if self.window == AUTO_WINDOW:
+            self.window_width = widest_nonnegative_width(np.concatenate(transfers), self.light)
+            self.window_shape = "none" if self.window_width is None else AUTO_WINDOW_SHAPE
+            self.light = apply_window(self.light, self.window_shape, self.window_width)
+        else:
+            self.window_shape = self.window
+            self.light = apply_window(self.light, self.window)
+
+    def _compress(self, target, vertices, per_element, seconds):
+        """Metadata, the codec (packed methods) and the result of one traced target."""
+        start = time.perf_counter()
+        samples = target.samples
+        metadata = _metadata(target, self.settings, self.occluder)
+        metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)
+        if self.window is not None:
+            metadata["window"] = self.window
+            if self.window_width is not None:
+                metadata["window_width"] = self.window_width
+        result = ObjectResult(target.name, vertices, samples.positions.shape[0], samples.domain, 0.0,
+                              samples.degenerate)
+        result.energy = energy_by_coefficient(per_element)
+        if self.light is not None:
+            result.negative_irradiance_share = negative_irradiance_share(
+                per_element, light_rows(self.light, per_element.shape[1]))
+            metadata["negative_irradiance_share"] = result.negative_irradiance_share
+        codes = decoded = None
+        if self.compression.quantized:
+            self.stage(f"compressing '{target.name}' ({self.compression.method})")
+            codec = self.compression.design(per_element, self.light)
+            codes, decoded, result.errors = compression_figures(per_element, codec, self.light)
+            result.bytes_per_vertex = codec.bytes_per_vertex
+            metadata["codec"] = codec.as_metadata()
+            if self.compression.method != "auto":     # auto picks each field's kind itself ("quantizers")
+                metadata["codec"]["quantizer"] = self.compression.quantizer
+            # What the design was asked for, so that the glTF export designs its frame's codec the same way.
+            metadata["codec"]["objective"] = self.compression.objective
+            metadata["codec"]["budget"] = self.compression.budget
+            # ID properties hold finite numbers only: exact results (inf dB) and missing
+            # shaded figures (no light) are left out.
+            metadata["errors"] = {k: float(v) for k, v in result.errors.items()
+                                  if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
+        result.seconds = seconds + time.perf_counter() - start
+        self.writes.append((target.mesh, samples.domain, per_element, metadata))
+        self.packed.append(codes)
+        self.decoded.append(decoded)
+        self.results.append(result)
+        if samples.degenerate:
+            self.notes.append(f"object '{target.name}': {samples.degenerate} element(s) with no usable normal "
+                              f"(loose vertices or degenerate faces) got zero transfer")
+
+    def record_light(self, light):
+        """Record ``light`` (bands**2, 3) as the light the meshes were baked for, in their staleness
+        fingerprints: the command line stores its windowed light on the scene after tracing (an
+        automatic window needs the transfer) and records it here, between ``run`` and ``finish``."""
+        digest = light_hash(light)
+        group = group_hash(self._occluder_parts, [(t.samples.positions, t.samples.normals) for t in self.targets],
+                           light)
+        self.group_hash = group
+        for _, _, _, metadata in self.writes:
+            metadata["light_hash"], metadata["group_hash"] = digest, group
 
     def finish(self):
         """Write every mesh's attributes (all or none) and give repaired objects their meshes."""
+        self.stage("writing the attributes")
         write_bakes(self.writes, self.packed, self.decoded)
         commit_targets(self.targets)
         seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
@@ -205,7 +262,7 @@ class BakeJob:
 
 def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None,
-                 compression=None, light=None, occluder_scope="scene"):
+                 compression=None, light=None, occluder_scope="scene", window=None, stage=None):
     """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
 
     occluder_scope : 'scene' (every visible object that renders casts shadows) or 'group'
@@ -213,11 +270,13 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     settings : core.transfer.TransferSettings.
     compression : core.compression.CompressionSettings (default float: no packed codes).
     light : optional (bands**2, 3) light, for the shaded error figures of a quantized method.
+    window : None (``light`` as given) or a window name / 'auto' applied to ``light`` (BakeJob).
+    stage : optional callable(text), told when each stage begins (the command line's progress).
     progress : callable(points_done, points_total); should_cancel : callable() -> bool.
     Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
     """
     job = BakeJob(objects, depsgraph, settings, occluder_collection, make_single_user, apply_modifiers,
-                  backend, workers, compression, light, occluder_scope)
+                  backend, workers, compression, light, occluder_scope, window, stage)
     try:
         job.run(progress, should_cancel)
         return job.finish()

@@ -1,7 +1,9 @@
 """The headless command line: ``python -m shprt_addon CMD ...`` and ``blender -b -c shprt CMD ...``.
 
-Commands and their flags follow docs/INTERFACE.md; flags beyond it are
-extensions. Bad input exits with status 2 and one line on stderr.
+Commands and their flags are documented in docs/INTERFACE.md. Bad input exits with
+status 2 and one ``shprt: error:`` line on stderr. Every output is checked before any
+work starts and written whole, all of a run's outputs or none (outputs.py); progress
+goes to stderr (progress.py).
 """
 
 import argparse
@@ -9,15 +11,29 @@ import json
 import os
 import sys
 
-from .core.bands import MAX_BANDS
+from ..core.bands import MAX_BANDS
+from ..core.codec.compression import AUTO_BUDGETS, METHODS, OBJECTIVES
+from ..core.codec.quantizers import QUANTIZER_KINDS
+from ..core.sampling.hemisphere import SAMPLERS
+from ..core.sh.convolution import AUTO_WINDOW, DEFAULT_WINDOW, WINDOWS
+from .errors import EXIT_BAD_INPUT, CommandError
+from .native_stderr import held_stderr
+from .outputs import Outputs, check_output_path
+from .progress import Progress
 
-EXIT_BAD_INPUT = 2
+__all__ = ["CommandError", "EXIT_BAD_INPUT", "build_parser", "main", "blender_command", "export_gltf"]
+
+#: Every --window choice: the fixed windows and the automatic one.
+WINDOW_CHOICES = WINDOWS + (AUTO_WINDOW,)
+#: The flags a bake's result can be kept with; a bake needs at least one. Flags not
+#: (yet) in the parser are left out of the refusal's message.
+BAKE_OUTPUT_FLAGS = ("--save", "--gltf", "--report", "--export-job")
+#: render-preview --out: the image format follows the file's extension.
+IMAGE_FORMATS = {".png": 'PNG', ".jpg": 'JPEG', ".jpeg": 'JPEG', ".exr": 'OPEN_EXR'}
 LIGHTS_HELP = ("which light: all (default: the world plus every light that renders), world, none, or "
                "NAME,NAME (those lights; add 'world' to the names for the world too)")
-
-
-class CommandError(Exception):
-    """Bad input to a command: reported as one line on stderr, exit status 2."""
+#: What render-preview --mode shows (the preview material's modes).
+PREVIEW_MODES = ("float", "decoded", "difference")
 
 
 def _bands(text):
@@ -31,32 +47,44 @@ def _bands(text):
 
 
 class OneLineArgumentParser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line on stderr (docs/INTERFACE.md), still exit status 2."""
+    """argparse, but a usage error is one line on stderr, still exit status 2."""
 
     def error(self, message):
         self.exit(EXIT_BAD_INPUT, f"shprt: error: {self.prog.split()[-1]}: {message}\n")
 
 
-def build_parser():
-    parser = OneLineArgumentParser(prog="python -m shprt_addon",
-                                   description="Spherical-harmonics PRT for Blender scenes.")
-    commands = parser.add_subparsers(dest="command", required=True)
+# --------------------------------------------------------------------------- the parser
+
+def _add_common(command):
+    command.add_argument("--quiet", action="store_true", help="print no progress on stderr")
+
+
+def _add_project_env(commands):
     env = commands.add_parser("project-env", help="project an environment to SH light coefficients")
     source = env.add_mutually_exclusive_group(required=True)
     source.add_argument("--hdri", metavar="IMAGE",
                         help="equirect image, taken as a world Environment Texture (default mapping, strength 1)")
     source.add_argument("--scene", metavar="FILE.blend", help="use this file's scene world")
+    env.add_argument("--scene-name", metavar="NAME",
+                     help="with --scene: the scene of that file whose world is used (default: the file's active "
+                          "scene); --scene names the file here, as it always has")
     env.add_argument("--bands", type=_bands, default=3, help="SH bands (default 3: 9 coefficients)")
     env.add_argument("--json", metavar="OUT.json", help="write the coefficients as JSON")
     env.add_argument("--preview", metavar="OUT.png",
                      help="write a PNG: environment | its SH reconstruction | irradiance / pi")
-    env.add_argument("--window", choices=["none", "hanning", "lanczos"], default="none",
-                     help="deringing window applied to the coefficients (default none)")
+    env.add_argument("--window", choices=WINDOWS, default=_fixed_default_window(),
+                     help=f"deringing window applied to the coefficients (default {_fixed_default_window()}; "
+                          "'auto' needs a bake's transfer, so it is offered by bake only)")
     env.add_argument("--render-width", type=int, default=256, metavar="PIXELS",
                      help="equirect width used when the world must be rendered by Cycles (default 256)")
     env.add_argument("--lights", default="all", metavar="all|world|none|NAME,NAME", help=LIGHTS_HELP)
+    _add_common(env)
+
+
+def _add_bake(commands):
     bake = commands.add_parser("bake", help="bake SH transfer into mesh color attributes")
     bake.add_argument("blend", metavar="FILE.blend")
+    bake.add_argument("--scene", metavar="NAME", help="the scene to bake (default: the file's active scene)")
     bake.add_argument("--objects", metavar="NAME,NAME",
                       help="objects to bake as one group (default: every visible mesh object)")
     bake.add_argument("--occluders", metavar="group|COLLECTION",
@@ -64,23 +92,25 @@ def build_parser():
                            "renders; 'group' only the baked objects; a collection's name adds its objects "
                            "('group,NAME' both)")
     bake.add_argument("--hdri", metavar="IMAGE", help="light the bake and the report with this image instead of the world")
+    bake.add_argument("--window", choices=WINDOW_CHOICES, default=DEFAULT_WINDOW,
+                      help=f"deringing window applied to the stored light (default {DEFAULT_WINDOW}; auto: the widest "
+                           "Hanning window that shades every baked vertex non-negatively; docs/NOTES-window.md)")
     bake.add_argument("--bands", type=_bands, default=3, help="SH bands (default 3)")
     bake.add_argument("--rays", type=int, default=256, help="shadow rays per vertex (default 256)")
-    bake.add_argument("--method", default="float", choices=["float", "M1", "M2", "M3", "M4", "auto"],
+    bake.add_argument("--method", default="float", choices=METHODS,
                       help="storage: float, Ko & Ko's M1 (9 bytes), M2/M3 (6), M4 (4), or auto (--budget bits)")
-    bake.add_argument("--quantizer", default="midrise", choices=["midrise", "midtread"],
+    bake.add_argument("--quantizer", default="midrise", choices=QUANTIZER_KINDS,
                       help="uniform quantizer of M1-M4 (default midrise: range ends, so the DC level, exact)")
-    bake.add_argument("--budget", type=int, default=48, choices=[32, 48, 64],
+    bake.add_argument("--budget", type=int, default=48, choices=AUTO_BUDGETS,
                       help="bits per vertex of --method auto (default 48)")
-    bake.add_argument("--objective", default="coefficients", choices=["coefficients", "shading"],
+    bake.add_argument("--objective", default="coefficients", choices=OBJECTIVES,
                       help="what --method auto minimises: coefficient error (default) or the shaded error "
                            "under the bake's light (needs a light; rotation-proof)")
     bake.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     bake.add_argument("--target-error", type=float, metavar="PERCENT",
                       help="pick bands, rays and method automatically for this shaded RMS error (%% of the mean "
                            "irradiance; a pilot bake measures noise, truncation and quantization on this scene)")
-    bake.add_argument("--sampler", default="fibonacci", choices=["fibonacci", "stratified", "sobol"],
-                      help="ray directions (default fibonacci)")
+    bake.add_argument("--sampler", default="fibonacci", choices=SAMPLERS, help="ray directions (default fibonacci)")
     bake.add_argument("--make-single-user", action="store_true",
                       help="give objects that share a mesh their own copy instead of refusing")
     bake.add_argument("--apply-modifiers", action="store_true",
@@ -91,18 +121,49 @@ def build_parser():
     bake.add_argument("--no-ao-colour", action="store_true", help="glTF: do not write the AO as COLOR_0")
     bake.add_argument("--report", metavar="OUT.json", help="write the bake report as JSON")
     bake.add_argument("--lights", default="all", metavar="all|world|none|NAME,NAME", help=LIGHTS_HELP)
+    _add_common(bake)
+
+
+def _add_render_preview(commands):
     preview = commands.add_parser("render-preview",
-                                  help="render a baked scene's PRT shading (E/pi x grey) with Cycles to a PNG")
+                                  help="render a baked scene's PRT shading (E/pi x grey) with Cycles to an image")
     preview.add_argument("blend", metavar="FILE.blend")
-    preview.add_argument("--out", metavar="OUT.png", required=True)
+    preview.add_argument("--out", metavar="OUT.png", required=True,
+                         help="the image file; its extension chooses the format: "
+                              + ", ".join(IMAGE_FORMATS) + " (written under exactly this name)")
+    preview.add_argument("--scene", metavar="NAME", help="the scene to render (default: the file's active scene)")
     preview.add_argument("--width", type=int, default=640, help="image width (height from the scene's aspect)")
     preview.add_argument("--samples", type=int, default=8, help="Cycles samples per pixel (anti-aliasing only)")
+    preview.add_argument("--mode", choices=PREVIEW_MODES, default="float",
+                         help="float shading (default), the quantized method's decoded shading, or "
+                              "|decoded - float| x 10")
+    preview.add_argument("--window", choices=WINDOWS,
+                         help="re-project the scene's world with this deringing window (default: show the light "
+                              "the bake stored, with the bake's window)")
     preview.add_argument("--standard-view", action="store_true",
                          help="the Standard view transform (pixel = linear value, clipped) instead of the scene's")
+    _add_common(preview)
+
+
+def _fixed_default_window():
+    """project-env has no transfer to search over: 'auto' there falls back to Hanning."""
+    return DEFAULT_WINDOW if DEFAULT_WINDOW in WINDOWS else "hanning"
+
+
+def build_parser():
+    parser = OneLineArgumentParser(prog="python -m shprt_addon",
+                                   description="Spherical-harmonics PRT for Blender scenes.")
+    commands = parser.add_subparsers(dest="command", required=True)
+    _add_project_env(commands)
+    _add_bake(commands)
+    _add_render_preview(commands)
     return parser
 
 
-def _open_blend(path):
+# --------------------------------------------------------------------------- shared steps
+
+def _open_blend(path, scene_name=None, flag="--scene"):
+    """Open ``path`` and make the scene named ``scene_name`` (default: the file's active one) current."""
     import bpy
     if not os.path.isfile(path):
         raise CommandError(f"blend file '{path}' not found")
@@ -110,61 +171,112 @@ def _open_blend(path):
         bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
     except RuntimeError as error:
         raise CommandError(f"blend file '{path}' cannot be opened: {str(error).strip()}") from None
+    if scene_name is not None:
+        scene = bpy.data.scenes.get(scene_name)
+        if scene is None:
+            names = ", ".join(f"'{s.name}'" for s in bpy.data.scenes)
+            raise CommandError(f"{flag}: blend file '{path}' has no scene '{scene_name}' (its scenes: {names})")
+        bpy.context.window.scene = scene          # the depsgraph, save and export follow the window's scene
     return bpy.context.scene
 
 
 def _write_json(path, data):
-    """Write JSON to ``path`` whole or not at all (a temporary file renamed into place)."""
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
+    """Write JSON to ``path`` (a staging path: Outputs renames it into place)."""
     text = json.dumps(data, indent=2) + "\n"          # fails before anything is written
-    temporary = os.path.join(directory, f".{os.path.basename(path)}.partial")
-    with open(temporary, "w") as f:
+    with open(path, "w") as f:
         f.write(text)
-    os.replace(temporary, path)
 
+
+def _print_notes(notes):
+    for note in notes:
+        print(f"shprt: note: {note}", file=sys.stderr)
+
+
+def _commit(outputs, progress):
+    if outputs.planned:
+        progress.stage("writing " + ", ".join(f"{o.flag} '{o.path}'" for o in outputs.planned))
+    for path in outputs.commit():
+        print(f"shprt: wrote {path}")
+
+
+# --------------------------------------------------------------------------- project-env
 
 def run_project_env(args):
     import bpy
-    from .blender.scene.world_reader import WorldError
-    from .core.env.light_preview import light_preview_png_pixels
-    from .core.png_writer import write_png
+    from ..blender.scene.command_lights import project_env_light
+    from ..core.env.light_preview import light_preview_png_pixels
+    from ..core.png_writer import write_png
 
     if args.render_width < 16:
         raise CommandError(f"--render-width must be at least 16, got {args.render_width}")
-    if args.scene:
-        scene = _open_blend(args.scene)
-        source = 'WORLD'
-    else:
-        bpy.ops.wm.read_homefile(use_empty=True)
-        scene = bpy.context.scene
-        source = 'HDRI'
-    scene.shprt.world_render_width = args.render_width
-    from .blender.scene.command_lights import project_env_light
-    try:
-        light, coefficients, report, sources = project_env_light(scene, args, source)   # world + --lights
-    except ValueError as error:            # WorldError, a bad --lights
-        raise CommandError(str(error)) from None
-    for note in light.notes:
-        print(f"shprt: note: {note}", file=sys.stderr)
-    low = report["windowed_irradiance_range"]["min_luminance"]
-    print(f"shprt: projected {light.origin} to {args.bands} bands ({light.method}); "
-          f"irradiance luminance {low:.4g} .. {report['windowed_irradiance_range']['max_luminance']:.4g}")
-    if args.json:
-        _write_json(args.json, {
-            "frame": "blender",
-            "bands": args.bands,
-            "coefficients": coefficients.tolist(),
-            "source": light.origin,
-            "method": light.method,
-            "notes": light.notes,
-            "sources": sources,
-            **report,
-        })
-    if args.preview:
-        os.makedirs(os.path.dirname(os.path.abspath(args.preview)), exist_ok=True)
-        write_png(args.preview, light_preview_png_pixels(light.radiance, coefficients))
+    if args.scene_name is not None and not args.scene:
+        raise CommandError("--scene-name needs --scene FILE.blend")
+    progress = Progress(args.quiet)
+    with Outputs() as outputs:
+        for flag, path in (("--json", args.json), ("--preview", args.preview)):
+            if path is not None:
+                outputs.plan(flag, path)
+        if args.scene:
+            scene = _open_blend(args.scene, args.scene_name, "--scene-name")
+            source = 'WORLD'
+        else:
+            bpy.ops.wm.read_homefile(use_empty=True)
+            scene = bpy.context.scene
+            source = 'HDRI'
+        scene.shprt.world_render_width = args.render_width
+        progress.stage(f"projecting {'the world of scene ' + repr(scene.name) if args.scene else repr(args.hdri)}")
+        try:
+            light, coefficients, report, sources = project_env_light(scene, args, source)   # world + --lights
+        except ValueError as error:            # WorldError, a bad --lights
+            raise CommandError(str(error)) from None
+        _print_notes(light.notes)
+        low = report["windowed_irradiance_range"]["min_luminance"]
+        print(f"shprt: projected {light.origin} to {args.bands} bands ({light.method}); "
+              f"irradiance luminance {low:.4g} .. {report['windowed_irradiance_range']['max_luminance']:.4g}")
+        if args.json:
+            _write_json(outputs.staging_path("--json"), {
+                "frame": "blender", "bands": args.bands, "coefficients": coefficients.tolist(),
+                "source": light.origin, "method": light.method, "notes": light.notes, "sources": sources, **report,
+            })
+        if args.preview:
+            write_png(outputs.staging_path("--preview"), light_preview_png_pixels(light.radiance, coefficients))
+        _commit(outputs, progress)
     return 0
+
+
+# --------------------------------------------------------------------------- bake
+
+def _bake_settings(args):
+    """(TransferSettings, CompressionSettings) from the flags, or CommandError; touches no file."""
+    from ..core.bake.transfer import TransferSettings
+    from ..core.codec.compression import CompressionSettings
+    try:
+        compression = CompressionSettings(args.method, args.quantizer, args.budget, args.objective)
+        compression.check_bands(args.bands)
+        settings = TransferSettings(bands=args.bands, rays=args.rays, sampler=args.sampler, seed=args.seed)
+    except ValueError as error:
+        raise CommandError(str(error)) from None
+    if args.workers is not None and args.workers < 1:
+        raise CommandError(f"--workers must be at least 1, got {args.workers}")
+    if args.target_error is not None and args.target_error <= 0:
+        raise CommandError(f"--target-error must be a percentage above 0, got {args.target_error}")
+    return settings, compression
+
+
+def _plan_bake_outputs(outputs, args):
+    """Plan --save, --gltf and --report; a bake that keeps nothing is refused."""
+    given = [(flag, getattr(args, flag[2:].replace("-", "_"), None)) for flag in BAKE_OUTPUT_FLAGS]
+    if not any(path for _, path in given):
+        known = [flag for flag in BAKE_OUTPUT_FLAGS if hasattr(args, flag[2:].replace("-", "_"))]
+        raise CommandError("bake keeps nothing without an output: give " + ", ".join(known[:-1])
+                           + f" or {known[-1]}")
+    if args.gltf:
+        extension = os.path.splitext(args.gltf)[1].lower()
+        if extension not in (".glb", ".gltf"):
+            raise CommandError(f"--gltf '{args.gltf}' must end in .glb (binary) or .gltf (with a .bin beside it)")
+    for flag, path in given:
+        if path and flag != "--export-job":
+            outputs.plan(flag, path)
 
 
 def _bake_objects_named(scene, names):
@@ -180,10 +292,26 @@ def _bake_objects_named(scene, names):
     return objects
 
 
+def _occluders(args):
+    """(occluder scope, collection or None) of --occluders group|COLLECTION|group,COLLECTION."""
+    import bpy
+    from ..blender.scene.bake_inputs import OCCLUDER_SCOPE_NAMES
+    scope, occluders = "scene", None
+    for name in [n.strip() for n in (args.occluders or "").split(",") if n.strip()]:
+        if name in OCCLUDER_SCOPE_NAMES:
+            scope = name
+        elif occluders is not None:
+            raise CommandError(f"--occluders names two collections ('{occluders.name}', '{name}'); give one")
+        else:
+            occluders = bpy.data.collections.get(name)
+            if occluders is None:
+                raise CommandError(f"occluder collection '{name}' not found")
+    return scope, occluders
+
+
 def _bake_light(scene, args):
-    """Light coefficients for the report (None without a world); stored on the scene too."""
-    from .blender.scene.light_store import store_light
-    from .blender.scene.world_reader import WorldError, project_hdri_file, project_world
+    """(unwindowed (bands**2, 3) light, its origin), or (None, None) without a world."""
+    from ..blender.scene.world_reader import WorldError, project_hdri_file, project_world
     if args.hdri:
         try:
             light = project_hdri_file(args.hdri, args.bands)
@@ -197,11 +325,139 @@ def _bake_light(scene, args):
         except WorldError as error:
             print(f"shprt: note: no light for the report: {error}", file=sys.stderr)
             return None, None
-    for note in light.notes:
-        print(f"shprt: note: {note}", file=sys.stderr)
-    store_light(scene, light.coefficients, light.origin)
-    return light.coefficients.tolist(), light.origin
+    _print_notes(light.notes)
+    return light.coefficients, light.origin
 
+
+def _store_bake_light(scene, light, origin, window):
+    """The windowed light goes on the scene (what the preview and the glTF export shade with)."""
+    from ..blender.scene.light_store import store_light
+    from ..core.sh.convolution import irradiance_range
+    if light is None:
+        return
+    store_light(scene, light, origin, irradiance_range(light)["min_luminance"])
+    if window in WINDOWS:
+        scene.shprt.window = window.upper()       # the panel names the window the stored light carries
+
+
+def _run_job(job, progress):
+    """Run and finish a BakeJob (discarding its repairs on any failure); returns the BakeResult."""
+    try:
+        job.run(progress=lambda done, total: progress.rays(done, total, job.settings.rays))
+        return job.finish()
+    except BaseException:
+        job.discard()
+        raise
+    finally:
+        progress.close()
+
+
+def _bake_to_target(job, args, light, progress):
+    """--target-error: a pilot picks bands, rays and method (core/bake/auto_preset.py) for ``job``."""
+    import numpy as np
+    from ..core.bake.auto_preset import choose_preset
+    from ..core.bake.transfer import TransferSettings
+    from ..core.codec.compression import CompressionSettings
+    if light is None:
+        job.discard()
+        raise CommandError("--target-error needs a light to measure against: a world or --hdri")
+    lights = {b: light[:b * b] for b in range(1, 6)}
+    try:
+        progress.stage("pilot bake for --target-error")
+        points = np.concatenate([t.samples.positions for t in job.targets])
+        normals = np.concatenate([t.samples.normals for t in job.targets])
+        preset = choose_preset(points, normals, job.occluder, lights, args.target_error, seed=args.seed)
+    except BaseException:
+        job.discard()
+        raise
+    job.settings = TransferSettings(bands=preset["bands"], rays=preset["rays"], sampler=args.sampler, seed=args.seed)
+    job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading")
+    job.light = lights[preset["bands"]]
+    print(f"shprt: --target-error {args.target_error}%: {preset['bands']} bands, {preset['rays']} rays, "
+          f"method {preset['method']}{preset['budget'] or ''}", file=sys.stderr)
+    args.bands, args.rays = preset["bands"], preset["rays"]
+    args.method = preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}"
+    return _run_job(job, progress)
+
+
+def _bake_report(args, job, result, compression, light_origin, light_sources):
+    light = job.light.tolist() if job.light is not None else None
+    return {
+        "rays": int(result.rays),
+        "seconds": result.seconds,
+        "bands": args.bands,
+        "method": args.method if args.method != "auto" else f"auto{args.budget}",
+        "quantizer": args.quantizer if compression.quantized and args.method != "auto" else None,
+        "light": light,
+        "light_source": light_origin,
+        "light_sources": light_sources,
+        "window": args.window,
+        "window_width": job.window_width,
+        "rays_per_vertex": args.rays,
+        "sampler": args.sampler,
+        "seed": args.seed,
+        "backend": result.backend,
+        "rays_per_second": result.rays / max(result.seconds, 1e-9),
+        "notes": result.notes,
+        "occluders": result.occluders,
+        "objects": [o.as_report() for o in result.objects],
+    }
+
+
+def _write_bake_outputs(outputs, scene, args, report):
+    import bpy
+    if args.save:
+        bpy.ops.wm.save_as_mainfile(filepath=outputs.staging_path("--save"), copy=True)
+    if args.gltf:
+        scene.shprt.export_ao_colour = not args.no_ao_colour
+        export_gltf(outputs.staging_path("--gltf"), flag_path=outputs.get("--gltf").path)
+    if args.report:
+        _write_json(outputs.staging_path("--report"), report)
+
+
+def run_bake(args):
+    import bpy
+    import numpy as np
+    from ..blender.bake.bake_job import BakeJob
+    from ..blender.scene.bake_inputs import BakeInputError
+
+    settings, compression = _bake_settings(args)
+    progress = Progress(args.quiet)
+    with Outputs() as outputs:
+        _plan_bake_outputs(outputs, args)
+        progress.stage(f"reading '{args.blend}'")
+        scene = _open_blend(args.blend, args.scene)
+        if bpy.context.mode.startswith('EDIT'):          # a file saved in Edit Mode opens in it: leave it first
+            bpy.ops.object.mode_set(mode='OBJECT')
+        objects = _bake_objects_named(scene, args.objects)
+        occluder_scope, occluders = _occluders(args)
+        if args.target_error is not None:
+            args.bands = 5        # the pilot compares 1..5 bands: project the light to all of them
+        from ..blender.scene.command_lights import bake_light
+        try:
+            light, light_origin, light_sources = bake_light(scene, args, objects, _bake_light)   # world + --lights
+        except ValueError as error:            # a bad --lights, a light that cannot be projected
+            raise CommandError(str(error)) from None
+        light = None if light is None else np.asarray(light, dtype=np.float64)
+        try:
+            job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
+                          args.apply_modifiers, workers=args.workers, compression=compression, light=light,
+                          occluder_scope=occluder_scope, window=args.window, stage=progress.stage)
+            result = (_bake_to_target(job, args, light, progress) if args.target_error is not None
+                      else _run_job(job, progress))
+        except BakeInputError as error:
+            raise CommandError(str(error)) from None
+        _store_bake_light(scene, job.light, light_origin, args.window)
+        _print_notes(result.notes)
+        print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
+              f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")
+        _write_bake_outputs(outputs, scene, args, _bake_report(args, job, result, compression, light_origin,
+                                                                light_sources))
+        _commit(outputs, progress)
+    return 0
+
+
+# --------------------------------------------------------------------------- glTF
 
 def _last_error_line(error):
     """The one line that says what went wrong in an operator's RuntimeError.
@@ -215,192 +471,150 @@ def _last_error_line(error):
     return lines[-1]
 
 
-def export_gltf(path):
-    """Export the open scene through Blender's glTF exporter, with shprt's hooks (docs/INTERFACE.md)."""
+def export_gltf(path, flag_path=None):
+    """Export the open scene through Blender's glTF exporter, with shprt's hooks.
+
+    ``path`` is where the file is written (a staging path under the bake); ``flag_path``
+    the target named in error messages (default ``path``). The exporter's own stderr
+    (a traceback when it fails) is held back: a failure is one CommandError line.
+    """
     import bpy
-    from .blender.export.gltf_export import remove_helpers
+    from ..blender.export.gltf_export import remove_helpers
     path = os.path.abspath(path)
+    named = flag_path or path
     if os.path.isdir(path):
-        raise CommandError(f"glTF export to '{path}' failed: it is a folder")
+        raise CommandError(f"glTF export to '{named}' failed: it is a folder")
     try:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-    except OSError as error:
-        raise CommandError(f"glTF export to '{path}' failed: cannot make its folder: {error.strerror}") from None
-    try:
-        bpy.ops.export_scene.gltf(filepath=path, export_format='GLB' if path.lower().endswith(".glb") else 'GLTF_SEPARATE',
-                                  export_attributes=True, export_apply=True, export_extras=True,
-                                  export_cameras=True)
+        with held_stderr() as held:
+            bpy.ops.export_scene.gltf(filepath=path,
+                                      export_format='GLB' if path.lower().endswith(".glb") else 'GLTF_SEPARATE',
+                                      export_attributes=True, export_apply=True, export_extras=True,
+                                      export_cameras=True, use_active_scene=True)
     except RuntimeError as error:
-        raise CommandError(f"glTF export to '{path}' failed: {_last_error_line(error)}") from None
+        raise CommandError(f"glTF export to '{named}' failed: {_last_error_line(error)}") from None
     finally:
         remove_helpers()          # also when the exporter failed before its post-export hook
-    from .blender.export.gltf_export import last_export_summary
+    if held[0]:
+        sys.stderr.write(held[0])  # the exporter's warnings of an export that worked
+    from ..blender.export.gltf_export import last_export_summary
     for line in last_export_summary():      # what the file holds, with the error of its codes
         print(line)
 
 
-def _bake_to_target(objects, settings, occluders, args, light):
-    """--target-error: a pilot picks bands, rays and method (core/bake/auto_preset.py), then the bake."""
-    import bpy
-    import numpy as np
-    from .blender.bake.bake_job import BakeJob
-    from .core.bake.auto_preset import choose_preset
-    from .core.codec.compression import CompressionSettings
-    from .core.bake.transfer import TransferSettings
-    if light is None:
-        raise CommandError("--target-error needs a light to measure against: a world or --hdri")
-    light = np.asarray(light)
-    lights = {b: light[:b * b] for b in range(1, 6)}
-    job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
-                  args.apply_modifiers, workers=args.workers, occluder_scope=args.occluder_scope)
-    try:
-        points = np.concatenate([t.samples.positions for t in job.targets])
-        normals = np.concatenate([t.samples.normals for t in job.targets])
-        preset = choose_preset(points, normals, job.occluder, lights, args.target_error, seed=args.seed)
-        job.settings = TransferSettings(bands=preset["bands"], rays=preset["rays"], sampler=args.sampler,
-                                        seed=args.seed)
-        job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading")
-        job.light = lights[preset["bands"]]
-        print(f"shprt: --target-error {args.target_error}%: {preset['bands']} bands, {preset['rays']} rays, "
-              f"method {preset['method']}{preset['budget'] or ''}", file=sys.stderr)
-        job.run()
-        result = job.finish()
-    except BaseException:
-        job.discard()
-        raise
-    result.settings, result.light = job.settings, lights[preset["bands"]]
-    result.method = preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}"
-    return result
+# --------------------------------------------------------------------------- render-preview
+
+def _check_preview_arguments(args):
+    if args.width < 1:
+        raise CommandError(f"--width must be at least 1 pixel, got {args.width}")
+    if args.samples < 1:
+        raise CommandError(f"--samples must be at least 1, got {args.samples}")
+    extension = os.path.splitext(args.out)[1].lower()
+    if extension not in IMAGE_FORMATS:
+        check_output_path("--out", args.out)           # a folder or a missing folder is said first
+        raise CommandError(f"--out '{args.out}': the extension chooses the image format; use one of "
+                           + ", ".join(IMAGE_FORMATS))
+    return IMAGE_FORMATS[extension]
 
 
-def run_bake(args):
-    import bpy
-    from .blender.scene.bake_inputs import OCCLUDER_SCOPE_NAMES, BakeInputError
-    from .blender.bake.bake_job import bake_objects
-    from .core.bake.transfer import TransferSettings
+def _preview_light(scene, args):
+    """(bands**2, 3) light to show: the stored one, or the world re-projected with --window."""
+    from ..blender.scene.light_store import stored_light
+    from ..blender.scene.world_reader import WorldError, project_world
+    from ..core.sh.convolution import apply_window
+    light = stored_light(scene)
+    if light is not None and args.window is None:
+        return light
+    try:
+        projected = project_world(scene, 3, scene.shprt.world_render_width)
+    except WorldError as error:
+        raise CommandError(f"no stored light and {error}" if light is None else f"--window: {error}") from None
+    if light is not None and projected.origin != scene.shprt.light_origin:
+        print(f"shprt: note: --window re-projects the world ({projected.origin}); the stored light came from "
+              f"{scene.shprt.light_origin}", file=sys.stderr)
+    return apply_window(projected.coefficients, args.window or "none")
 
-    from .core.codec.compression import CompressionSettings
-    try:
-        compression = CompressionSettings(args.method, args.quantizer, args.budget, args.objective)
-        compression.check_bands(args.bands)
-    except ValueError as error:
-        raise CommandError(str(error)) from None
-    try:
-        settings = TransferSettings(bands=args.bands, rays=args.rays, sampler=args.sampler, seed=args.seed)
-    except ValueError as error:
-        raise CommandError(str(error)) from None
-    if args.workers is not None and args.workers < 1:
-        raise CommandError(f"--workers must be at least 1, got {args.workers}")
-    scene = _open_blend(args.blend)
-    if bpy.context.mode.startswith('EDIT'):          # a file saved in Edit Mode opens in it: leave it first
-        bpy.ops.object.mode_set(mode='OBJECT')
-    objects = _bake_objects_named(scene, args.objects)
-    args.occluder_scope, occluders = "scene", None
-    for name in [n.strip() for n in (args.occluders or "").split(",") if n.strip()]:
-        if name in OCCLUDER_SCOPE_NAMES:
-            args.occluder_scope = name
-        elif occluders is not None:
-            raise CommandError(f"--occluders names two collections ('{occluders.name}', '{name}'); give one")
-        else:
-            occluders = bpy.data.collections.get(name)
-            if occluders is None:
-                raise CommandError(f"occluder collection '{name}' not found")
-    if args.target_error is not None:
-        if args.target_error <= 0:
-            raise CommandError(f"--target-error must be a percentage above 0, got {args.target_error}")
-        args.bands = 5            # the pilot compares 1..5 bands: project the light to all of them
-    from .blender.scene.command_lights import bake_light
-    try:
-        light, light_origin, light_sources = bake_light(scene, args, objects, _bake_light)   # world + --lights
-    except ValueError as error:            # a bad --lights, a light that cannot be projected
-        raise CommandError(str(error)) from None
-    try:
-        if args.target_error is not None:
-            result = _bake_to_target(objects, settings, occluders, args, light)
-            settings, light = result.settings, result.light.tolist()
-            args.bands, args.rays, args.method = settings.bands, settings.rays, result.method
-        else:
-            result = bake_objects(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders,
-                                  args.make_single_user, args.apply_modifiers, workers=args.workers,
-                                  compression=compression, light=light, occluder_scope=args.occluder_scope)
-    except BakeInputError as error:
-        raise CommandError(str(error)) from None
-    for note in result.notes:
-        print(f"shprt: note: {note}", file=sys.stderr)
-    print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
-          f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")
-    if args.save:
-        os.makedirs(os.path.dirname(os.path.abspath(args.save)), exist_ok=True)
-        bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(args.save), copy=True)
-    if args.gltf:
-        scene.shprt.export_ao_colour = not args.no_ao_colour
-        export_gltf(args.gltf)
-    if args.report:
-        _write_json(args.report, {
-            "rays": int(result.rays),
-            "seconds": result.seconds,
-            "bands": args.bands,
-            "method": args.method if args.method != "auto" else f"auto{args.budget}",
-            "quantizer": args.quantizer if compression.quantized and args.method != "auto" else None,
-            "light": light,
-            "light_source": light_origin,
-            "light_sources": light_sources,
-            "rays_per_vertex": args.rays,
-            "sampler": args.sampler,
-            "seed": args.seed,
-            "backend": result.backend,
-            "rays_per_second": result.rays / max(result.seconds, 1e-9),
-            "notes": result.notes,
-            "occluders": result.occluders,
-            "objects": [o.as_report() for o in result.objects],
-        })
-    return 0
+
+def _baked_meshes(scene, args):
+    baked = [o for o in scene.objects if o.type == 'MESH' and "SHPRT_T0" in o.data.attributes]
+    if not baked:
+        raise CommandError(f"blend file '{args.blend}' has no baked meshes (no SHPRT_T0 attributes)")
+    if args.mode != "float":
+        floats = [o.name for o in baked if "SHPRT_D0" not in o.data.attributes]
+        if floats:
+            raise CommandError(f"--mode {args.mode} needs a quantized bake (SHPRT_D0 attributes); "
+                               f"'{floats[0]}' holds the float transfer only")
+    return baked
+
+
+def _set_up_render(scene, args, file_format):
+    render = scene.render
+    aspect = render.resolution_y / render.resolution_x
+    render.resolution_x, render.resolution_y = args.width, max(1, round(args.width * aspect))
+    render.resolution_percentage = 100
+    render.engine = 'CYCLES'
+    scene.cycles.device = 'CPU'
+    scene.cycles.samples = args.samples
+    scene.cycles.use_denoising = False
+    if args.standard_view:
+        scene.view_settings.view_transform = 'Standard'
+    render.image_settings.file_format = file_format
+    if file_format == 'JPEG':
+        render.image_settings.color_mode = 'RGB'
+        render.image_settings.quality = 95
 
 
 def run_render_preview(args):
     import bpy
-    from .blender.scene.light_store import stored_light
-    from .blender.preview.material import preview_material, update_preview_light
-    from .blender.preview.render import prepare_preview_render
-    from .blender.scene.world_reader import WorldError, project_world
+    from ..blender.preview.material import preview_material, set_preview_mode, update_preview_light
 
-    scene = _open_blend(args.blend)
-    if scene.camera is None:
-        raise CommandError(f"scene '{scene.name}' has no camera to render from")
-    light = stored_light(scene)
-    if light is None:
-        try:
-            light = project_world(scene, 3).coefficients
-        except WorldError as error:
-            raise CommandError(f"no stored light and {error}") from None
-    baked = [o for o in scene.objects if o.type == 'MESH' and "SHPRT_T0" in o.data.attributes]
-    if not baked:
-        raise CommandError(f"blend file '{args.blend}' has no baked meshes (no SHPRT_T0 attributes)")
-    update_preview_light(light)
-    prepare_preview_render(scene, baked, preview_material(), args.width, args.samples)
-    render = scene.render
-    if args.standard_view:
-        scene.view_settings.view_transform = 'Standard'
-    render.image_settings.file_format = 'PNG'
-    render.filepath = os.path.abspath(args.out)
-    os.makedirs(os.path.dirname(render.filepath), exist_ok=True)
-    bpy.ops.render.render(write_still=True)
-    print(f"shprt: rendered {len(baked)} baked object(s) to {args.out}")
+    file_format = _check_preview_arguments(args)
+    progress = Progress(args.quiet)
+    with Outputs() as outputs:
+        outputs.plan("--out", args.out)
+        progress.stage(f"reading '{args.blend}'")
+        scene = _open_blend(args.blend, args.scene)
+        if scene.camera is None:
+            raise CommandError(f"scene '{scene.name}' has no camera to render from")
+        baked = _baked_meshes(scene, args)
+        update_preview_light(_preview_light(scene, args))
+        material = preview_material()
+        set_preview_mode(args.mode.upper())
+        for obj in baked:
+            obj.data.materials.clear()
+            obj.data.materials.append(material)
+        _set_up_render(scene, args, file_format)
+        progress.stage(f"rendering {scene.render.resolution_x} x {scene.render.resolution_y} at {args.samples} spp")
+        bpy.ops.render.render()
+        bpy.data.images["Render Result"].save_render(filepath=outputs.staging_path("--out"), scene=scene)
+        _commit(outputs, progress)
+    print(f"shprt: rendered {len(baked)} baked object(s) to {outputs.get('--out').path}")
     return 0
 
 
 COMMANDS = {"project-env": run_project_env, "bake": run_bake, "render-preview": run_render_preview}
 
 
+# --------------------------------------------------------------------------- entry points
+
 def _ensure_enabled():
     """Enable this package as an add-on (not just registered), so that the glTF exporter
     finds our hooks. Its name is whatever this package is imported as: ``shprt_addon``
     under ``python -m shprt_addon``, ``bl_ext.<repo>.shprt`` once installed. Under
-    ``blender -c shprt`` it is enabled already (that is what registered the command)."""
+    ``blender -c shprt`` it is enabled already (that is what registered the command).
+
+    addon_utils.enable reloads a module that is already imported unless its
+    ``__time__`` equals the file's mtime (it prints "module changed on disk ...
+    reloading..." and runs the package's __init__ a second time); ``python -m``
+    imported the package before any add-on machinery, so it has no ``__time__`` yet.
+    Setting it as addon_utils itself would have is what addon_utils does for its own
+    bl_pkg in the same situation."""
     import bpy                    # before addon_utils, which bpy puts on the path
     import addon_utils
-    name = __package__
+    name = __package__.rpartition(".")[0]
     if name not in bpy.context.preferences.addons:
+        package = sys.modules[name]
+        if getattr(package, "__time__", 0) == 0 and getattr(package, "__file__", None):
+            package.__time__ = os.path.getmtime(package.__file__)
         addon_utils.enable(name, default_set=True)
         if name not in bpy.context.preferences.addons:
             raise CommandError(f"could not enable the add-on {name!r}")

@@ -179,7 +179,11 @@ class CliResult:
         self.returncode = completed.returncode
         self.stdout = completed.stdout
         self.stderr = completed.stderr
-        self.shprt_lines = [line for line in completed.stderr.splitlines() if line.startswith("shprt:")]
+        # Progress lines ('shprt: progress: ...', one per stage when stderr is not a terminal) come
+        # before an error from a later stage; the error is still the one line that says what went wrong.
+        self.progress = [line for line in completed.stderr.splitlines() if line.startswith("shprt: progress:")]
+        self.shprt_lines = [line for line in completed.stderr.splitlines()
+                            if line.startswith("shprt:") and line not in self.progress]
         self.errors = [line for line in self.shprt_lines if line.startswith("shprt: error:")]
 
     def __repr__(self):

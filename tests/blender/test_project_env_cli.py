@@ -48,9 +48,9 @@ def check_json(data, bands):
 
 
 def assert_cli_error(result, *names):
-    """Exit status non-zero and exactly one stderr line: 'shprt: error: ...' naming ``names``."""
+    """Exit status non-zero and exactly one stderr line besides progress: 'shprt: error: ...' naming ``names``."""
     assert result.returncode != 0, result
-    lines = result.stderr.strip().splitlines()
+    lines = [line for line in result.stderr.strip().splitlines() if not line.startswith("shprt: progress:")]
     assert len(lines) == 1, f"stderr has {len(lines)} lines:\n{result.stderr}"
     assert lines[0].startswith("shprt: error: "), lines[0]
     for name in names:

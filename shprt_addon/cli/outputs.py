@@ -1,0 +1,154 @@
+"""Every file a command writes: checked before any work, written whole, all of them or none.
+
+A command plans each output (flag and path) before it opens a scene or traces a ray;
+planning refuses a folder given as a file, a parent that is a file, two flags naming
+one file, a missing folder it cannot make (it makes one it can, and removes it again
+if the run fails), and a folder it cannot write in, by making the output's staging
+folder there (``.NAME.XXXX.partial``, beside the target so that the final rename stays
+on one file system). Writers write into :meth:`Outputs.staging_path`, under the
+target's own name, so that an exporter that writes companion files (a .gltf's .bin)
+names them as it would beside the target. Only :meth:`Outputs.commit`, after every
+output is written, renames them into place; a failure anywhere before it, or an
+exception out of the ``with`` block, removes every staging folder, and a rename that
+fails during the commit removes the outputs already renamed, so a run leaves all of
+its outputs or none (an older file a committed output had replaced is not restored).
+"""
+
+import os
+import shutil
+import tempfile
+
+from .errors import CommandError
+
+
+class PlannedOutput:
+    """One output: the flag that named it, its absolute target path, its staging folder."""
+
+    def __init__(self, flag, path, staging):
+        self.flag, self.path, self.staging = flag, path, staging
+
+    @property
+    def staging_path(self):
+        return os.path.join(self.staging, os.path.basename(self.path))
+
+
+def check_output_path(flag, path):
+    """The absolute target of ``flag PATH``, or CommandError naming the flag and the path.
+
+    A missing folder is fine here (:meth:`Outputs.plan` makes it) unless the nearest
+    existing part of the path is a file."""
+    if not path:
+        raise CommandError(f"{flag} needs a file name")
+    target = os.path.abspath(path)
+    if os.path.isdir(target):
+        raise CommandError(f"{flag} '{path}' is a folder; give a file name")
+    existing = os.path.dirname(target)
+    while not os.path.exists(existing) and os.path.dirname(existing) != existing:
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise CommandError(f"{flag} '{path}': '{existing}' is not a folder")
+    return target
+
+
+def _make_folder(flag, path, folder):
+    """Make ``folder`` and its missing parents; returns the top-most folder made (None: it existed)."""
+    if os.path.isdir(folder):
+        return None
+    top = folder
+    while not os.path.exists(os.path.dirname(top)):
+        top = os.path.dirname(top)
+    try:
+        os.makedirs(folder)
+    except OSError as error:
+        raise CommandError(f"{flag} '{path}': cannot make folder '{folder}': {error.strerror or error}") from None
+    return top
+
+
+class Outputs:
+    """The outputs of one run; use as ``with Outputs() as outputs: ... outputs.commit()``."""
+
+    def __init__(self):
+        self.planned = []
+        self.written = []
+        #: Folders that planning made: removed again unless the run commits.
+        self.made_folders = []
+
+    def plan(self, flag, path):
+        """Check ``flag PATH`` and make its staging folder; returns the PlannedOutput."""
+        target = check_output_path(flag, path)
+        for other in self.planned:
+            if other.path == target:
+                raise CommandError(f"{flag} and {other.flag} name the same file '{path}'")
+        made = _make_folder(flag, path, os.path.dirname(target))
+        if made is not None:
+            self.made_folders.append(made)
+        try:
+            staging = tempfile.mkdtemp(prefix=f".{os.path.basename(target)}.", suffix=".partial",
+                                       dir=os.path.dirname(target))
+        except OSError as error:
+            raise CommandError(f"{flag} '{path}': cannot write in folder '{os.path.dirname(target)}': "
+                               f"{error.strerror or error}") from None
+        output = PlannedOutput(flag, target, staging)
+        self.planned.append(output)
+        return output
+
+    def get(self, flag):
+        for output in self.planned:
+            if output.flag == flag:
+                return output
+        raise KeyError(flag)
+
+    def staging_path(self, flag):
+        """Where the writer of ``flag`` writes: the staging folder, under the target's name."""
+        return self.get(flag).staging_path
+
+    def commit(self):
+        """Rename every staged file into place; returns the paths written, in plan order."""
+        moved = []
+        try:
+            for output in self.planned:
+                if not os.path.exists(output.staging_path):
+                    raise CommandError(f"{output.flag} '{output.path}' was not written")
+                for name in sorted(os.listdir(output.staging)):
+                    destination = os.path.join(os.path.dirname(output.path), name)
+                    os.replace(os.path.join(output.staging, name), destination)
+                    moved.append(destination)
+        except OSError as error:
+            for path in moved:
+                _remove(path)
+            raise CommandError(f"writing the outputs failed ({error.strerror or error}: "
+                               f"'{error.filename}'); none was kept") from None
+        except CommandError:
+            for path in moved:
+                _remove(path)
+            raise
+        finally:
+            self.discard(keep_folders=bool(moved))
+        self.written = moved
+        return moved
+
+    def discard(self, keep_folders=False):
+        """Remove every staging folder and what is in it, and (unless kept) the folders planning made."""
+        for output in self.planned:
+            shutil.rmtree(output.staging, ignore_errors=True)
+        if not keep_folders:
+            for folder in reversed(self.made_folders):
+                shutil.rmtree(folder, ignore_errors=True)
+            self.made_folders = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, traceback):
+        self.discard(keep_folders=bool(self.written))
+        return False
+
+
+def _remove(path):
+    try:
+        if os.path.isdir(path):
+            shutil.rmtree(path)
+        else:
+            os.remove(path)
+    except OSError:
+        pass

@@ -143,8 +143,10 @@ def repository_user_texts(root):
             # that the property's items are built from.
             texts += [(f"shprt_addon/blender/ui/{name}", s)
                       for s in user_visible_strings(_read(os.path.join(ui, name)), every_string=True)]
-    cli = os.path.join(root, "shprt_addon", "cli.py")
-    texts += [("shprt_addon/cli.py", s) for s in user_visible_strings(_read(cli))]
+    cli = os.path.join(root, "shprt_addon", "cli")
+    for name in sorted(os.listdir(cli)):
+        if name.endswith(".py"):
+            texts += [(f"shprt_addon/cli/{name}", s) for s in user_visible_strings(_read(os.path.join(cli, name)))]
     return texts
 
 

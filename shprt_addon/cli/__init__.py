@@ -72,9 +72,10 @@ def _add_project_env(commands):
     env.add_argument("--json", metavar="OUT.json", help="write the coefficients as JSON")
     env.add_argument("--preview", metavar="OUT.png",
                      help="write a PNG: environment | its SH reconstruction | irradiance / pi")
-    env.add_argument("--window", choices=WINDOWS, default=_fixed_default_window(),
-                     help=f"deringing window applied to the coefficients (default {_fixed_default_window()}; "
-                          "'auto' needs a bake's transfer, so it is offered by bake only)")
+    env.add_argument("--window", choices=WINDOW_CHOICES, default=DEFAULT_WINDOW,
+                     help=f"deringing window applied to the coefficients (default {DEFAULT_WINDOW}; auto: the "
+                          "widest Hanning window whose irradiance is non-negative over the sphere; bake's auto "
+                          "looks at its shadowed vertices instead)")
     env.add_argument("--render-width", type=int, default=256, metavar="PIXELS",
                      help="equirect width used when the world must be rendered by Cycles (default 256)")
     env.add_argument("--lights", default="all", metavar="all|world|none|NAME,NAME", help=LIGHTS_HELP)
@@ -137,17 +138,12 @@ def _add_render_preview(commands):
     preview.add_argument("--mode", choices=PREVIEW_MODES, default="float",
                          help="float shading (default), the quantized method's decoded shading, or "
                               "|decoded - float| x 10")
-    preview.add_argument("--window", choices=WINDOWS,
-                         help="re-project the scene's world with this deringing window (default: show the light "
-                              "the bake stored, with the bake's window)")
+    preview.add_argument("--window", choices=WINDOW_CHOICES,
+                         help="re-project the scene's world with this deringing window (auto: searched over the "
+                              "baked meshes; default: show the light the bake stored, with the bake's window)")
     preview.add_argument("--standard-view", action="store_true",
                          help="the Standard view transform (pixel = linear value, clipped) instead of the scene's")
     _add_common(preview)
-
-
-def _fixed_default_window():
-    """project-env has no transfer to search over: 'auto' there falls back to Hanning."""
-    return DEFAULT_WINDOW if DEFAULT_WINDOW in WINDOWS else "hanning"
 
 
 def build_parser():
@@ -389,6 +385,7 @@ def _bake_report(args, job, result, compression, light_origin, light_sources):
         "method": args.method if args.method != "auto" else f"auto{args.budget}",
         "quantizer": args.quantizer if compression.quantized and args.method != "auto" else None,
         "light": light,
+        "light_unwindowed": job.unwindowed_light.tolist() if job.unwindowed_light is not None else None,
         "light_source": light_origin,
         "light_sources": light_sources,
         "window": args.window,
@@ -516,11 +513,13 @@ def _check_preview_arguments(args):
     return IMAGE_FORMATS[extension]
 
 
-def _preview_light(scene, args):
+def _preview_light(scene, args, baked):
     """(bands**2, 3) light to show: the stored one, or the world re-projected with --window."""
+    import numpy as np
+    from ..blender.scene.attributes import METADATA_KEY, read_transfer
     from ..blender.scene.light_store import stored_light
     from ..blender.scene.world_reader import WorldError, project_world
-    from ..core.sh.convolution import apply_window
+    from ..core.sh.convolution import AUTO_WINDOW_SHAPE, apply_window, widest_nonnegative_width
     light = stored_light(scene)
     if light is not None and args.window is None:
         return light
@@ -531,7 +530,12 @@ def _preview_light(scene, args):
     if light is not None and projected.origin != scene.shprt.light_origin:
         print(f"shprt: note: --window re-projects the world ({projected.origin}); the stored light came from "
               f"{scene.shprt.light_origin}", file=sys.stderr)
-    return apply_window(projected.coefficients, args.window or "none")
+    if args.window != AUTO_WINDOW:
+        return apply_window(projected.coefficients, args.window or "none")
+    bands = min(3, *(int(o.data.get(METADATA_KEY, {}).get("bands", 3)) for o in baked))
+    transfers = np.concatenate([read_transfer(o.data, bands) for o in baked])
+    width = widest_nonnegative_width(transfers, projected.coefficients)
+    return projected.coefficients if width is None else apply_window(projected.coefficients, AUTO_WINDOW_SHAPE, width)
 
 
 def _baked_meshes(scene, args):
@@ -576,7 +580,7 @@ def run_render_preview(args):
         if scene.camera is None:
             raise CommandError(f"scene '{scene.name}' has no camera to render from")
         baked = _baked_meshes(scene, args)
-        update_preview_light(_preview_light(scene, args))
+        update_preview_light(_preview_light(scene, args, baked))
         material = preview_material()
         set_preview_mode(args.mode.upper())
         for obj in baked:

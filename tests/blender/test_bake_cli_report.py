@@ -68,9 +68,11 @@ def test_report_light_equals_project_env_of_the_same_hdri(scene, tmp_path):
     (same image, same projection, same floats through JSON), even though the scene has no world."""
     blend = _two_object_file(tmp_path / "hdri.blend")
     report_path, light_path = tmp_path / "report.json", tmp_path / "light.json"
-    baked = run_cli("bake", blend, "--rays", RAYS, "--hdri", HDRI, "--report", report_path)
+    # --window none on both: the automatic windows differ by design (the bake's looks at its shadowed
+    # vertices, project-env's at the unoccluded sphere); the projection itself is what is compared.
+    baked = run_cli("bake", blend, "--rays", RAYS, "--hdri", HDRI, "--report", report_path, "--window", "none")
     assert baked.returncode == 0, baked
-    projected = run_cli("project-env", "--hdri", HDRI, "--json", light_path)
+    projected = run_cli("project-env", "--hdri", HDRI, "--json", light_path, "--window", "none")
     assert projected.returncode == 0, projected
     light = np.array(read_json(report_path)["light"])
     coefficients = np.array(read_json(light_path)["coefficients"])

@@ -295,6 +295,7 @@ def test_bake_window_is_applied_stored_and_reported(addon, sunny_blend, tmp_path
     none, hanning = json.load(open(none_report)), json.load(open(hanning_report))
     assert none["window"] == "none" and hanning["window"] == "hanning"
     np.testing.assert_allclose(hanning["light"], apply_window(none["light"], "hanning"), rtol=1e-12)
+    assert hanning["light_unwindowed"] == none["light"] == none["light_unwindowed"]
     light, _, meshes = _light_and_transfer(out)
     np.testing.assert_allclose(light, hanning["light"], rtol=1e-6)
     assert all(m[METADATA_KEY]["window"] == "hanning" for m in meshes)
@@ -318,7 +319,7 @@ def test_auto_window_keeps_every_baked_vertex_non_negative(addon, sunny_blend, t
 
 def test_render_preview_window(baked_blend, tmp_path):
     out = tmp_path / "w.png"
-    result = run_cli("render-preview", baked_blend, "--out", out, "--width", 16, "--samples", 1, "--window", "lanczos")
+    result = run_cli("render-preview", baked_blend, "--out", out, "--width", 16, "--samples", 1, "--window", "auto")
     assert result.returncode == 0 and out.exists(), result
 
 

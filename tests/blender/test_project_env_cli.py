@@ -58,10 +58,10 @@ def assert_cli_error(result, *names):
 
 
 def test_hdri_json_has_the_interface_layout_and_values(scene, cli, tmp_path):
-    """--hdri, default bands: 9 rows equal to the exact projection of the file's texels."""
+    """--hdri, default bands, no window: 9 rows equal to the exact projection of the file's texels."""
     sky = write_sky(str(tmp_path / "sky.exr"), scene)
     out = tmp_path / "out" / "light.json"          # the folder is made
-    result = cli("project-env", "--hdri", sky, "--json", out)
+    result = cli("project-env", "--hdri", sky, "--json", out, "--window", "none")
     assert result.returncode == 0, result.stderr
     got = check_json(read_json(out), 3)
     expected = project_equirect(sky_pixels(), 3).coefficients
@@ -71,7 +71,9 @@ def test_hdri_json_has_the_interface_layout_and_values(scene, cli, tmp_path):
 def test_bands_option_sets_the_row_count(scene, cli, tmp_path):
     sky = write_sky(str(tmp_path / "sky.exr"), scene)
     out = tmp_path / "light2.json"
-    result = cli("project-env", "--hdri", sky, "--bands", 2, "--json", out)
+    # --window none: the coefficients are compared with the plain projection (at 2 bands this sky's
+    # irradiance dips below zero, so the default automatic window would damp band 1).
+    result = cli("project-env", "--hdri", sky, "--bands", 2, "--json", out, "--window", "none")
     assert result.returncode == 0, result.stderr
     got = check_json(read_json(out), 2)
     expected = project_equirect(sky_pixels(), 2).coefficients
@@ -141,3 +143,20 @@ def test_bands_out_of_range_is_one_line(cli, tmp_path, bands):
 
 def test_no_source_is_one_line(cli):
     assert_cli_error(cli("project-env"), "--hdri", "--scene")
+
+
+def test_default_auto_window_keeps_the_irradiance_non_negative(scene, cli, tmp_path):
+    """At 2 bands this sky's plain projection has negative irradiance somewhere on the sphere (so the test can
+    fail); the default window (auto) is the widest Hanning width whose irradiance is non-negative everywhere,
+    and the JSON names it."""
+    from shprt_addon.core.sh.convolution import apply_window, irradiance_range
+    sky = write_sky(str(tmp_path / "sky.exr"), scene)
+    out = tmp_path / "auto.json"
+    result = cli("project-env", "--hdri", sky, "--bands", 2, "--json", out)
+    assert result.returncode == 0, result.stderr
+    data = read_json(out)
+    plain = project_equirect(sky_pixels(), 2).coefficients
+    assert irradiance_range(plain)["negative"]
+    assert data["window"] == "auto" and data["window_width"] > 0
+    np.testing.assert_allclose(check_json(data, 2), apply_window(plain, "hanning", data["window_width"]), rtol=1e-9)
+    assert not irradiance_range(check_json(data, 2))["negative"]

@@ -29,9 +29,11 @@ from .quadrature import fibonacci_sphere
 #: whose width :func:`widest_nonnegative_width` finds for a given bake.
 WINDOWS = ("none", "hanning", "lanczos")
 AUTO_WINDOW = "auto"
-#: The window a bake applies unless told otherwise: chosen from measurements
-#: (benchmarks/choose_window.py, docs/NOTES-window.md).
-DEFAULT_WINDOW = "none"
+#: The window the command line applies unless told otherwise, chosen from measurements
+#: (benchmarks/choose_window.py, docs/NOTES-window.md): of the four, only 'auto' leaves no
+#: baked vertex with negative irradiance on every scene and light measured, and where a
+#: fixed window also does, 'auto' (the widest such) has the lower error against Cycles.
+DEFAULT_WINDOW = "auto"
 #: The shape the automatic window widens or narrows.
 AUTO_WINDOW_SHAPE = "hanning"
 #: Bisection steps of the automatic window's width: each halves the interval of widths
@@ -194,3 +196,12 @@ def scan_nonnegative_width(transfers, light, shape=AUTO_WINDOW_SHAPE, count=2000
         if negative_irradiance_share(t, apply_window(c, shape, width)) == 0.0:
             best = float(width)
     return best
+
+
+def unoccluded_nonnegative_width(light, shape=AUTO_WINDOW_SHAPE):
+    """:func:`widest_nonnegative_width` over unoccluded surfaces facing every direction: the
+    window that keeps the light's irradiance (not a bake's) non-negative over the sphere, as
+    Filament's cmgen ``--sh-window auto`` does. For ``project-env``, which has no bake."""
+    c = np.asarray(light, dtype=np.float64)
+    normals = fibonacci_sphere(RANGE_DIRECTIONS)
+    return widest_nonnegative_width(clamped_cosine_coefficients(normals, bands_from_n_coeffs(c.shape[0])), c, shape)

@@ -36,10 +36,11 @@ sys.path.insert(0, REPO)
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bpy  # noqa: E402
-from bench_scenes import import_obj, mesh_from_arrays  # noqa: E402
+from bench_scenes import image_world, import_obj, mesh_from_arrays  # noqa: E402
 from mesh_files import read_off, y_up_to_z_up  # noqa: E402
 from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
 from shprt_addon.blender.scene.attributes import read_transfer  # noqa: E402
+from shprt_addon.blender.scene.cycles_settings import configure_cycles  # noqa: E402
 from shprt_addon.blender.scene.world_reader import project_world  # noqa: E402
 from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
 from shprt_addon.core.codec.metrics import negative_irradiance_share  # noqa: E402
@@ -61,22 +62,12 @@ def light_files():
 
 
 def set_world(path):
-    scene = bpy.context.scene
-    world = bpy.data.worlds.new(os.path.basename(path))
-    scene.world = world
-    world.use_nodes = True
-    nodes, links = world.node_tree.nodes, world.node_tree.links
-    nodes.clear()
-    env = nodes.new('ShaderNodeTexEnvironment')
-    env.image = bpy.data.images.load(path, check_existing=True)
-    env.interpolation = 'Closest'            # the piecewise-constant image that project_world integrates
-    background, output = nodes.new('ShaderNodeBackground'), nodes.new('ShaderNodeOutputWorld')
-    links.new(env.outputs['Color'], background.inputs['Color'])
-    links.new(background.outputs['Background'], output.inputs['Surface'])
+    image = bpy.data.images.load(path, check_existing=True)
+    world = image_world(bpy.context.scene, image, os.path.basename(path))
     # An importance map as fine as the image: a coarser one is unbiased but leaves a small sun
     # (city.exr: 3.5e4 at its peak) so noisy at 64 spp that Cycles' noise hides every window.
     world.cycles.sampling_method = 'MANUAL'
-    world.cycles.sample_map_resolution = max(256, env.image.size[0])
+    world.cycles.sample_map_resolution = max(256, image.size[0])
 
 
 def decimate(obj, vertices):
@@ -122,13 +113,9 @@ def scenes(vertices):
 
 
 def cycles_direct(objects, samples):
-    """Per object, (e, 3) E / pi of Cycles' DIFFUSE DIRECT bake, in the domain of its SHPRT_T0."""
-    scene = bpy.context.scene
-    scene.render.engine = 'CYCLES'
-    c = scene.cycles
-    c.device, c.samples, c.seed = 'CPU', samples, 0
-    c.use_adaptive_sampling = c.use_denoising = False
-    c.max_bounces = 0
+    """Per object, (e, 3) E / pi of Cycles' DIFFUSE DIRECT bake, in the domain of its SHPRT_T0 (CORNER for
+    flat-shaded objects, so not cycles_settings.bake_vertex_colors, which bakes POINT)."""
+    scene = configure_cycles(bpy.context.scene, samples, seed=0, max_bounces=0)
     for other in scene.objects:
         other.select_set(False)
     for obj in objects:

@@ -550,15 +550,11 @@ def _baked_meshes(scene, args):
     return baked
 
 
-def _set_up_render(scene, args, file_format):
+def _set_up_render(scene, args, baked, file_format):
+    from ..blender.preview.material import preview_material
+    from ..blender.preview.render import prepare_preview_render
+    prepare_preview_render(scene, baked, preview_material(), args.width, args.samples)
     render = scene.render
-    aspect = render.resolution_y / render.resolution_x
-    render.resolution_x, render.resolution_y = args.width, max(1, round(args.width * aspect))
-    render.resolution_percentage = 100
-    render.engine = 'CYCLES'
-    scene.cycles.device = 'CPU'
-    scene.cycles.samples = args.samples
-    scene.cycles.use_denoising = False
     if args.standard_view:
         scene.view_settings.view_transform = 'Standard'
     render.image_settings.file_format = file_format
@@ -569,7 +565,7 @@ def _set_up_render(scene, args, file_format):
 
 def run_render_preview(args):
     import bpy
-    from ..blender.preview.material import preview_material, set_preview_mode, update_preview_light
+    from ..blender.preview.material import set_preview_mode, update_preview_light
 
     file_format = _check_preview_arguments(args)
     progress = Progress(args.quiet)
@@ -581,12 +577,8 @@ def run_render_preview(args):
             raise CommandError(f"scene '{scene.name}' has no camera to render from")
         baked = _baked_meshes(scene, args)
         update_preview_light(_preview_light(scene, args, baked))
-        material = preview_material()
         set_preview_mode(args.mode.upper())
-        for obj in baked:
-            obj.data.materials.clear()
-            obj.data.materials.append(material)
-        _set_up_render(scene, args, file_format)
+        _set_up_render(scene, args, baked, file_format)
         progress.stage(f"rendering {scene.render.resolution_x} x {scene.render.resolution_y} at {args.samples} spp")
         bpy.ops.render.render()
         bpy.data.images["Render Result"].save_render(filepath=outputs.staging_path("--out"), scene=scene)

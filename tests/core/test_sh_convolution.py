@@ -10,9 +10,10 @@ from shprt_addon.core.sh.basis import sh_basis
 from shprt_addon.core.codec.metrics import negative_irradiance_share
 from shprt_addon.core.sh.convolution import (apply_window, clamped_cosine_band_factor,
                                              clamped_cosine_coefficients, irradiance, irradiance_range,
-                                             scan_nonnegative_width, widest_nonnegative_width, window_factors)
+                                             widest_nonnegative_width, window_factors)
 from shprt_addon.core.sh.rotation import rotate_sh, sh_rotation_matrix
 from shprt_addon.reference.sh_rotation_reference import sh_rotation_matrix_by_quadrature
+from shprt_addon.reference.window_reference import scan_nonnegative_width
 from shprt_addon.core.sh.quadrature import fibonacci_sphere, gauss_sphere_quadrature
 
 

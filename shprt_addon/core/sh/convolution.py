@@ -185,19 +185,6 @@ def widest_nonnegative_width(transfers, light, shape=AUTO_WINDOW_SHAPE, steps=AU
     return low
 
 
-def scan_nonnegative_width(transfers, light, shape=AUTO_WINDOW_SHAPE, count=2000):
-    """The slow twin of :func:`widest_nonnegative_width`: the widest of ``count`` evenly
-    spaced widths in [1, 8 x bands] that shades every point non-negatively, by trying each."""
-    t = np.asarray(transfers, dtype=np.float64)
-    c = np.asarray(light, dtype=np.float64)[:t.shape[1]]
-    bands = bands_from_n_coeffs(t.shape[1])
-    best = None
-    for width in np.linspace(1.0, AUTO_WINDOW_MAX_WIDTH_PER_BAND * bands, count):
-        if negative_irradiance_share(t, apply_window(c, shape, width)) == 0.0:
-            best = float(width)
-    return best
-
-
 def unoccluded_nonnegative_width(light, shape=AUTO_WINDOW_SHAPE):
     """:func:`widest_nonnegative_width` over unoccluded surfaces facing every direction: the
     window that keeps the light's irradiance (not a bake's) non-negative over the sphere, as

@@ -19,7 +19,7 @@ def project_scene_light(scene, bands=None, source=None, hdri_path=None, window=N
     bands = settings.bands if bands is None else bands
     source = settings.light_source if source is None else source
     hdri_path = settings.hdri_path if hdri_path is None else hdri_path
-    window = WINDOW_NAMES[settings.window] if window is None else window
+    window = WINDOW_NAMES[settings.window] if window is None else window.lower()   # the enum or a core name
     if source == 'HDRI':
         light = project_hdri_file(hdri_path, bands)
     else:

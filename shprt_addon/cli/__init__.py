@@ -412,38 +412,53 @@ def _write_bake_outputs(outputs, scene, args, report):
         _write_json(outputs.staging_path("--report"), report)
 
 
-def run_bake(args):
+def _read_bake_inputs(args, progress):
+    """Open the file; (scene, objects to bake, occluder scope, occluder collection, light, light origin,
+    light sources): the light is the world's or --hdri's plus the scene lights --lights selects."""
     import bpy
     import numpy as np
+    from ..blender.scene.command_lights import bake_light
+    progress.stage(f"reading '{args.blend}'")
+    scene = _open_blend(args.blend, args.scene)
+    if bpy.context.mode.startswith('EDIT'):          # a file saved in Edit Mode opens in it: leave it first
+        bpy.ops.object.mode_set(mode='OBJECT')
+    objects = _bake_objects_named(scene, args.objects)
+    occluder_scope, occluders = _occluders(args)
+    if args.target_error is not None:
+        args.bands = 5        # the pilot compares 1..5 bands: project the light to all of them
+    try:
+        light, light_origin, light_sources = bake_light(scene, args, objects, _bake_light)   # world + --lights
+    except ValueError as error:            # a bad --lights, a light that cannot be projected
+        raise CommandError(str(error)) from None
+    light = None if light is None else np.asarray(light, dtype=np.float64)
+    return scene, objects, occluder_scope, occluders, light, light_origin, light_sources
+
+
+def _bake(args, settings, compression, inputs, progress):
+    """The bake itself (BakeJob, or the --target-error pilot and bake); returns (job, BakeResult)."""
+    import bpy
     from ..blender.bake.bake_job import BakeJob
     from ..blender.scene.bake_inputs import BakeInputError
+    _, objects, occluder_scope, occluders, light, _, _ = inputs
+    try:
+        job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
+                      args.apply_modifiers, workers=args.workers, compression=compression, light=light,
+                      occluder_scope=occluder_scope, window=args.window, stage=progress.stage)
+        result = (_bake_to_target(job, args, light, progress) if args.target_error is not None
+                  else _run_job(job, progress))
+    except BakeInputError as error:
+        raise CommandError(str(error)) from None
+    return job, result
 
+
+def run_bake(args):
     settings, compression = _bake_settings(args)
     progress = Progress(args.quiet)
     with Outputs() as outputs:
         _plan_bake_outputs(outputs, args)
-        progress.stage(f"reading '{args.blend}'")
-        scene = _open_blend(args.blend, args.scene)
-        if bpy.context.mode.startswith('EDIT'):          # a file saved in Edit Mode opens in it: leave it first
-            bpy.ops.object.mode_set(mode='OBJECT')
-        objects = _bake_objects_named(scene, args.objects)
-        occluder_scope, occluders = _occluders(args)
-        if args.target_error is not None:
-            args.bands = 5        # the pilot compares 1..5 bands: project the light to all of them
-        from ..blender.scene.command_lights import bake_light
-        try:
-            light, light_origin, light_sources = bake_light(scene, args, objects, _bake_light)   # world + --lights
-        except ValueError as error:            # a bad --lights, a light that cannot be projected
-            raise CommandError(str(error)) from None
-        light = None if light is None else np.asarray(light, dtype=np.float64)
-        try:
-            job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
-                          args.apply_modifiers, workers=args.workers, compression=compression, light=light,
-                          occluder_scope=occluder_scope, window=args.window, stage=progress.stage)
-            result = (_bake_to_target(job, args, light, progress) if args.target_error is not None
-                      else _run_job(job, progress))
-        except BakeInputError as error:
-            raise CommandError(str(error)) from None
+        inputs = _read_bake_inputs(args, progress)
+        scene, light_origin, light_sources = inputs[0], inputs[-2], inputs[-1]
+        job, result = _bake(args, settings, compression, inputs, progress)
         _store_bake_light(scene, job.light, light_origin, args.window)
         _print_notes(result.notes)
         print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "

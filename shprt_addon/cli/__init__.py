@@ -17,7 +17,7 @@ from ..core.codec.quantizers import QUANTIZER_KINDS
 from ..core.sampling.hemisphere import SAMPLERS
 from ..core.sh.convolution import AUTO_WINDOW, DEFAULT_WINDOW, WINDOWS
 from .errors import EXIT_BAD_INPUT, CommandError
-from .native_stderr import held_stderr
+from .native_output import held_output, replay
 from .outputs import Outputs, check_output_path
 from .progress import Progress
 
@@ -487,8 +487,8 @@ def export_gltf(path, flag_path=None):
     """Export the open scene through Blender's glTF exporter, with shprt's hooks.
 
     ``path`` is where the file is written (a staging path under the bake); ``flag_path``
-    the target named in error messages (default ``path``). The exporter's own stderr
-    (a traceback when it fails) is held back: a failure is one CommandError line.
+    the target named in error messages (default ``path``). What the exporter prints (a
+    traceback when it fails) is held back: a failure is one CommandError line.
     """
     import bpy
     from ..blender.export.gltf_export import remove_helpers
@@ -497,7 +497,7 @@ def export_gltf(path, flag_path=None):
     if os.path.isdir(path):
         raise CommandError(f"glTF export to '{named}' failed: it is a folder")
     try:
-        with held_stderr() as held:
+        with held_output() as held:
             bpy.ops.export_scene.gltf(filepath=path,
                                       export_format='GLB' if path.lower().endswith(".glb") else 'GLTF_SEPARATE',
                                       export_attributes=True, export_apply=True, export_extras=True,
@@ -506,8 +506,7 @@ def export_gltf(path, flag_path=None):
         raise CommandError(f"glTF export to '{named}' failed: {_last_error_line(error)}") from None
     finally:
         remove_helpers()          # also when the exporter failed before its post-export hook
-    if held[0]:
-        sys.stderr.write(held[0])  # the exporter's warnings of an export that worked
+    replay(held)                   # the exporter's log and warnings of an export that worked
     from ..blender.export.gltf_export import last_export_summary
     for line in last_export_summary():      # what the file holds, with the error of its codes
         print(line)

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from bake_scenes import REPO, cube, grid, run_cli, save_blend
+from script_runner import SCRIPTS
 from world_scenes import constant_world, environment_world, equirect_cap, float_image
 
 from shprt_addon.blender.scene.attributes import METADATA_KEY, read_transfer
@@ -161,16 +162,17 @@ def test_gltf_extension_is_checked(small_blend, tmp_path):
     assert_refused_before_work(run_cli("bake", small_blend, "--gltf", tmp_path / "x.obj"), "--gltf", ".glb")
 
 
-def test_exporter_failure_prints_no_traceback(scene, addon, capfd, tmp_path):
-    """The glTF exporter's own traceback (printed at the file-descriptor level before its RuntimeError)
-    is held back: the failure is one CommandError line, and stderr has no traceback."""
-    from shprt_addon.cli import CommandError, export_gltf
-    grid(scene, "ground", segments=2)
-    capfd.readouterr()
-    with pytest.raises(CommandError) as failure:
-        export_gltf(str(tmp_path / ("x" * 300 + ".glb")))
-    assert "\n" not in str(failure.value)
-    assert "Traceback" not in capfd.readouterr().err
+def test_exporter_failure_prints_no_traceback(tmp_path):
+    """When the glTF exporter itself fails (a file name the system refuses), its traceback, which it prints
+    on the process's stderr before raising, is held back: the failure is one CommandError line and stderr
+    has no traceback (issue 13: 13 lines of exporter traceback)."""
+    command = [sys.executable, os.path.join(SCRIPTS, "export_failure.py"), str(tmp_path)]
+    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=120)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
+    assert done.returncode == 0 and lines, done.stderr[-3000:]
+    message = json.loads(lines[-1][len("RESULT "):])["message"]
+    assert message and "\n" not in message and "File name too long" in message, message
+    assert "Traceback" not in done.stderr and "Traceback" not in done.stdout, done.stderr[-3000:]
 
 
 # --------------------------------------------------------------------------- 2. a bake must keep something

@@ -306,7 +306,9 @@ def _occluders(args):
 
 
 def _bake_light(scene, args):
-    """(unwindowed (bands**2, 3) light, its origin), or (None, None) without a world."""
+    """(unwindowed (bands**2, 3) light, its origin), or (None, None) without a world; stored on the
+    scene as the light's world part (command_lights adds the scene lights; the window comes after)."""
+    from ..blender.scene.light_store import store_light
     from ..blender.scene.world_reader import WorldError, project_hdri_file, project_world
     if args.hdri:
         try:
@@ -322,24 +324,42 @@ def _bake_light(scene, args):
             print(f"shprt: note: no light for the report: {error}", file=sys.stderr)
             return None, None
     _print_notes(light.notes)
+    store_light(scene, light.coefficients, light.origin)
     return light.coefficients, light.origin
 
 
-def _store_bake_light(scene, light, origin, window):
-    """The windowed light goes on the scene (what the preview and the glTF export shade with)."""
-    from ..blender.scene.light_store import store_light
-    from ..core.sh.convolution import irradiance_range
-    if light is None:
+def _store_bake_light(scene, job):
+    """The bake's window on every stored part of the light (the world's and each scene light's): the
+    window is linear per band, so the stored total (what the preview and the glTF export shade with)
+    is then the light the bake used, and the parts still add up to it."""
+    from ..blender.scene.light_store import (replace_source_coefficients, store_light, stored_light_sources,
+                                             stored_world_light)
+    from ..core.sh.convolution import apply_window, irradiance_range
+    if job.light is None or job.window is None:
         return
-    store_light(scene, light, origin, irradiance_range(light)["min_luminance"])
-    if window in WINDOWS:
-        scene.shprt.window = window.upper()       # the panel names the window the stored light carries
+    settings = scene.shprt
+    shape = job.window_shape
+    width = job.window_width if job.window == AUTO_WINDOW else job.settings.bands + 1
+    world = stored_world_light(scene)
+    if world is not None:
+        windowed = apply_window(world, shape, width)
+        store_light(scene, windowed, settings.light_origin, irradiance_range(windowed)["min_luminance"])
+    for source in stored_light_sources(scene):
+        replace_source_coefficients(scene, source["name"], apply_window(source["coefficients"], shape, width),
+                                    settings.light_sources[source["name"]].angle_from_distant)
+    if job.window in WINDOWS:
+        settings.window = job.window.upper()      # the panel names the window the stored light carries
 
 
-def _run_job(job, progress):
-    """Run and finish a BakeJob (discarding its repairs on any failure); returns the BakeResult."""
+def _run_job(job, progress, scene):
+    """Run and finish a BakeJob (discarding its repairs on any failure); returns the BakeResult.
+
+    Between the two, the windowed light goes on the scene and into the meshes' fingerprints."""
+    from ..blender.scene.staleness import scene_light
     try:
         job.run(progress=lambda done, total: progress.rays(done, total, job.settings.rays))
+        _store_bake_light(scene, job)
+        job.record_light(scene_light(scene))
         return job.finish()
     except BaseException:
         job.discard()
@@ -348,7 +368,7 @@ def _run_job(job, progress):
         progress.close()
 
 
-def _bake_to_target(job, args, light, progress):
+def _bake_to_target(job, args, light, progress, scene):
     """--target-error: a pilot picks bands, rays and method (core/bake/auto_preset.py) for ``job``."""
     import numpy as np
     from ..core.bake.auto_preset import choose_preset
@@ -373,7 +393,17 @@ def _bake_to_target(job, args, light, progress):
           f"method {preset['method']}{preset['budget'] or ''}", file=sys.stderr)
     args.bands, args.rays = preset["bands"], preset["rays"]
     args.method = preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}"
-    return _run_job(job, progress)
+    return _run_job(job, progress, scene)
+
+
+def _windowed_sources(light_sources, job):
+    """The report's scene light sources with the bake's window, so that they still add up to ``light``."""
+    from ..core.sh.convolution import apply_window
+    if job.window is None or not light_sources:
+        return light_sources
+    width = job.window_width if job.window == AUTO_WINDOW else job.settings.bands + 1
+    return [dict(source, coefficients=apply_window(source["coefficients"], job.window_shape, width).tolist())
+            for source in light_sources]
 
 
 def _bake_report(args, job, result, compression, light_origin, light_sources):
@@ -387,7 +417,7 @@ def _bake_report(args, job, result, compression, light_origin, light_sources):
         "light": light,
         "light_unwindowed": job.unwindowed_light.tolist() if job.unwindowed_light is not None else None,
         "light_source": light_origin,
-        "light_sources": light_sources,
+        "light_sources": _windowed_sources(light_sources, job),
         "window": args.window,
         "window_width": job.window_width,
         "rays_per_vertex": args.rays,
@@ -439,13 +469,13 @@ def _bake(args, settings, compression, inputs, progress):
     import bpy
     from ..blender.bake.bake_job import BakeJob
     from ..blender.scene.bake_inputs import BakeInputError
-    _, objects, occluder_scope, occluders, light, _, _ = inputs
+    scene, objects, occluder_scope, occluders, light, _, _ = inputs
     try:
         job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
                       args.apply_modifiers, workers=args.workers, compression=compression, light=light,
                       occluder_scope=occluder_scope, window=args.window, stage=progress.stage)
-        result = (_bake_to_target(job, args, light, progress) if args.target_error is not None
-                  else _run_job(job, progress))
+        result = (_bake_to_target(job, args, light, progress, scene) if args.target_error is not None
+                  else _run_job(job, progress, scene))
     except BakeInputError as error:
         raise CommandError(str(error)) from None
     return job, result
@@ -459,7 +489,6 @@ def run_bake(args):
         inputs = _read_bake_inputs(args, progress)
         scene, light_origin, light_sources = inputs[0], inputs[-2], inputs[-1]
         job, result = _bake(args, settings, compression, inputs, progress)
-        _store_bake_light(scene, job.light, light_origin, args.window)
         _print_notes(result.notes)
         print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
               f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")

@@ -145,7 +145,7 @@ def lamp_blend(tmp_path_factory):
 
 def test_project_env_json_has_the_sources_and_their_total(cli, lamp_blend, tmp_path):
     out = tmp_path / "all.json"
-    run = cli("project-env", "--scene", lamp_blend, "--json", out)
+    run = cli("project-env", "--scene", lamp_blend, "--json", out, "--window", "none")
     assert run.returncode == 0, run.stderr
     data = json.loads(out.read_text())
     assert [(s["name"], s["type"]) for s in data["sources"]] == [("Lamp", "POINT"), ("Panel", "AREA"), ("Sun", "SUN")]
@@ -157,8 +157,10 @@ def test_project_env_json_has_the_sources_and_their_total(cli, lamp_blend, tmp_p
 
 
 def _project(cli, blend, tmp_path, lights):
+    # --window none: the parts are compared as projected (the default automatic window is chosen per
+    # run, on each run's own total, so windowed runs need not add up).
     out = tmp_path / f"{lights}.json"
-    run = cli("project-env", "--scene", blend, "--json", out, "--lights", lights)
+    run = cli("project-env", "--scene", blend, "--json", out, "--lights", lights, "--window", "none")
     assert run.returncode == 0, run.stderr
     return out.read_text()
 
@@ -188,7 +190,8 @@ def test_bad_lights_name_is_one_line_exit_2(cli, lamp_blend, tmp_path):
 
 def test_bake_report_light_is_the_world_plus_its_light_sources(cli, lamp_blend, tmp_path):
     report, saved = tmp_path / "report.json", tmp_path / "baked.blend"
-    run = cli("bake", lamp_blend, "--objects", "ball", "--rays", "16", "--report", report, "--save", saved)
+    run = cli("bake", lamp_blend, "--objects", "ball", "--rays", "16", "--report", report, "--save", saved,
+              "--window", "none")
     assert run.returncode == 0, run.stderr
     data = json.loads(report.read_text())
     sources = data["light_sources"]

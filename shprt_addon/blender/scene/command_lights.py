@@ -45,24 +45,37 @@ def _no_world(bands, why):
 def project_env_light(scene, args, source):
     """project-env's (light, total coefficients, report, sources): the world's light as
     project_scene_light gives it (or none), plus the selected scene lights."""
-    from ...core.sh.convolution import irradiance_range
+    from ...core.sh.convolution import (AUTO_WINDOW, AUTO_WINDOW_SHAPE, apply_window, irradiance_range,
+                                        unoccluded_nonnegative_width)
     from .light_projection import WINDOW_NAMES, project_scene_light
     from .light_store import store_light, store_light_sources
     selection = selection_of(args)
     objects = [o for o in scene.objects if o.type == 'MESH' and o.visible_get()]
-    window = WINDOW_NAMES[args.window.upper()]
+    # 'auto' (the command line's default) is chosen on the total light below; until then nothing is windowed.
+    auto = args.window == AUTO_WINDOW
+    window = "none" if auto else WINDOW_NAMES[args.window.upper()]
     projected, sources = _project_sources(scene, selection, args.bands, objects, window)
     if selection.world and not (source == 'WORLD' and scene.world is None and projected):
-        light, coefficients, report = project_scene_light(scene, args.bands, source, args.hdri, args.window)
+        world_window = "none" if auto and projected else args.window
+        light, coefficients, report = project_scene_light(scene, args.bands, source, args.hdri, world_window)
     else:
         why = "no world (--lights)" if not selection.world else "no world"
         light = _no_world(args.bands, why)
         coefficients, report = light.coefficients, {"window": window}
+    total = coefficients + sum((p["coefficients"] for p in projected), np.zeros_like(coefficients))
+    unwindowed = total
+    if auto and projected:
+        width = unoccluded_nonnegative_width(total)
+        shape = AUTO_WINDOW_SHAPE if width is not None else "none"
+        coefficients, total = apply_window(coefficients, shape, width), apply_window(total, shape, width)
+        for p, entry in zip(projected, sources):
+            p["coefficients"] = apply_window(p["coefficients"], shape, width)
+            entry["coefficients"] = np.asarray(p["coefficients"]).tolist()
+        report.update(window=AUTO_WINDOW, window_width=width)
     store_light(scene, coefficients, light.origin)
     store_light_sources(scene, projected)
-    total = coefficients + sum((p["coefficients"] for p in projected), np.zeros_like(coefficients))
     if projected or not selection.world:
-        report["irradiance_range"] = irradiance_range(total)
+        report["irradiance_range"] = irradiance_range(unwindowed)
         report["windowed_irradiance_range"] = irradiance_range(total)
         light.origin = " + ".join([light.origin] * selection.world + [f"light '{p['name']}'" for p in projected]) \
             or "nothing (--lights none)"

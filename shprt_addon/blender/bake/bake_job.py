@@ -18,9 +18,12 @@ from ...core.codec.compression import CompressionSettings
 from ...core.codec.metrics import (coefficient_errors, energy_by_coefficient, json_number,
                                    negative_irradiance_share, shaded_errors)
 from ...core.bake.trace_points import scatter_to_elements
-from ...core.bake.staleness import geometry_hash, group_hash
+from ...core.bake.denoise import denoise_mesh_transfer
+from ...core.bake.fit_bake import bake_mesh_transfer
+from ...core.bake.staleness import geometry_hash, group_hash, light_hash
 from ...core.bake.bounces import BounceSettings, bake_with_bounces
 from ...core.bake.transfer import bake_transfer
+from ...core.sh.convolution import AUTO_WINDOW, AUTO_WINDOW_SHAPE, WINDOWS, apply_window, widest_nonnegative_width
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
@@ -40,8 +43,11 @@ class ObjectResult:
         self.name, self.vertices, self.points = name, vertices, points
         self.domain, self.seconds, self.degenerate = domain, seconds, degenerate
         self.bytes_per_vertex, self.errors, self.energy = None, None, None
-        self.energy_per_bounce = None
         self.negative_irradiance_share = None         # needs a light
+        self.surface_error = None        # core/bake/surface_error.py's entry, when asked for
+        self.fit = None                  # core/bake/fit_bake.py's details of how the values were found
+        self.preset = None               # what --target-error chose for this object, and why
+        self.energy_per_bounce = None    # with bounces: mean T_0 per channel, direct then each bounce
 
     def as_report(self):
         report = {"name": self.name, "vertices": self.vertices, "sample_points": self.points,
@@ -57,6 +63,12 @@ class ObjectResult:
             report["bytes_per_vertex"] = self.bytes_per_vertex
             report.update({k: ([json_number(x) for x in v] if isinstance(v, list) else json_number(v))
                            for k, v in self.errors.items()})
+        if self.preset is not None:
+            report["preset"] = self.preset
+        if self.fit is not None:
+            report.update(self.fit)      # "fit": its name, and a least-squares fit's samples, rays, pull, iterations
+        if self.surface_error is not None:
+            report["surface_error"] = self.surface_error
         return report
 
 
@@ -103,19 +115,39 @@ class BakeJob:
 
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,
-                 occluder_scope="scene", bounces=None, albedo=None):
+                 occluder_scope="scene", window=None, stage=None, surface_error=None, fit=None, denoise=False,
+                 bounces=None, albedo=None):
         """bounces : core BounceSettings (default none: the shadowed direct transfer only);
         albedo : optional (3,) RGB for every surface instead of the materials' (--albedo)."""
         self.settings, self.workers = settings, workers
         self.bounce_settings = bounces or BounceSettings()
         self.albedo_override = albedo
+        if self.bounce_settings.bounces and ((fit is not None and fit.fit != "point") or denoise):
+            raise BakeInputError("bounces are gathered at the traced points only: a least-squares fit or "
+                                 "denoising does not take bounces yet")
+        self.fit = fit                       # core.bake.fit_bake.FitSettings or None (point)
+        self.denoise = denoise               # core/bake/denoise.py's neighbour filter, or not
+        # name -> (TransferSettings, CompressionSettings) for objects that differ from the group's
+        # (--target-error's per-object preset); the group's light and bands are the same for all.
+        self.target_settings = {}
+        self.surface_error = surface_error   # SurfaceErrorSettings or None (off)
         self.compression = compression or CompressionSettings()
         self.light = light
+        #: None: ``light`` is used as given. Else a name of core.sh.convolution.WINDOWS or
+        #: 'auto': ``light`` is the unwindowed light, windowed once the transfer is traced
+        #: (auto: the widest Hanning width that shades every baked point non-negatively).
+        self.window, self.window_width = window, None
+        self.window_shape = "none"            # the window's shape as applied (auto: Hanning or none)
+        self.unwindowed_light = light
+        if window is not None and window != AUTO_WINDOW and window not in WINDOWS:
+            raise BakeInputError(f"window must be one of {', '.join(WINDOWS + (AUTO_WINDOW,))}, got {window!r}")
+        self.stage = stage or (lambda text: None)
         try:
             self.compression.check_bands(settings.bands)
         except ValueError as error:
             raise BakeInputError(str(error)) from None
         self.start = time.perf_counter()
+        self.stage(f"reading the meshes of {len(objects)} object(s)")
         # Repairs (single-user copies, applied modifiers) make new meshes that the objects
         # get only once every attribute is written; any failure before deletes them.
         self.part_notes = []
@@ -125,10 +157,12 @@ class BakeJob:
                                   apply_modifiers, on_part=on_part)
         self.targets, self.notes = inputs.targets, inputs.notes
         self.notes += self.part_notes
+        self.stage("building the ray scene")
         try:
             self.occluder = self._build_occluder(inputs, backend)
             self.fingerprints = bake_fingerprints([t.object for t in self.targets], depsgraph, occluder_scope,
                                                   occluder_collection)
+            self._occluder_parts = inputs.occluder_parts         # for record_light
             self.group_hash = group_hash(inputs.occluder_parts,
                                          [(t.samples.positions, t.samples.normals) for t in self.targets],
                                          scene_light(depsgraph.scene))
@@ -139,7 +173,7 @@ class BakeJob:
         self.vertex_counts = [len(t.mesh.vertices) for t in self.targets]
         self.total_points = sum(t.samples.positions.shape[0] for t in self.targets)
         self.writes, self.packed, self.decoded, self.results = [], [], [], []
-        self.rgb, self.bounce_result, self.gather = [], None, None
+        self.rgb, self.bounce_energy, self.bounce_result, self.gather = [], {}, None, None
         if self.bounce_settings.bounces > 0:
             self.gather = gather_inputs(inputs.part_extras, self.keep)
 
@@ -160,13 +194,14 @@ class BakeJob:
 
     @property
     def rays(self):
-        if self.bounce_result is not None:
-            return self.bounce_result.rays
-        return self.total_points * self.settings.rays
+        traced = getattr(self, "traced_rays", None)      # set by run(): a least-squares fit's own plan
+        return self.total_points * self.settings.rays if traced is None else traced
 
     def _bake_bounces(self, should_cancel):
         """Direct transfer and bounces of every target in one gather over the whole ray scene."""
         points, albedo = self.gather
+        self.stage(f"gathering {self.bounce_settings.bounces} diffuse bounce(s) over "
+                   f"{points.positions.shape[0]:,} points of the ray scene")
         self.bounce_result = bake_with_bounces(points, self.total_points, self.occluder, self.settings,
                                                self.bounce_settings, albedo, workers=self.workers,
                                                should_cancel=should_cancel)
@@ -174,74 +209,147 @@ class BakeJob:
 
     def run(self, progress=None, should_cancel=None):
         """Trace and compress every target (no bpy here: safe in a worker thread)."""
+        traced = self._trace(progress, should_cancel)
+        self._choose_window([per_element for per_element, _, _ in traced])
+        for target, vertices, (per_element, seconds, details) in zip(self.targets, self.vertex_counts, traced):
+            self._compress(target, vertices, per_element, seconds, details, should_cancel)
+
+    def _trace(self, progress, should_cancel):
+        """[(per_element (e, bands**2) transfer, seconds, the fit's details)] per target."""
         done_before = [0]
 
         def target_progress(done, _count):
             if progress is not None:
                 progress(done_before[0] + done, self.total_points)
 
-        first_index = 0
+        self.stage(f"tracing {self.rays:,} rays ({self.total_points:,} points x {self.settings.rays})")
+        traced, first_index = [], 0
+        self.traced_rays = 0
         bounced = self._bake_bounces(should_cancel) if self.bounce_settings.bounces > 0 else None
-        for target, vertices in zip(self.targets, self.vertex_counts):
+        for target in self.targets:
             start = time.perf_counter()
             samples = target.samples
-            rows = slice(first_index, first_index + samples.positions.shape[0])
-            if bounced is None:
-                per_point = bake_transfer(samples.positions, samples.normals, self.occluder, self.settings,
-                                          first_index=first_index, progress=target_progress,
-                                          should_cancel=should_cancel, workers=self.workers,
-                                          spacing=samples.spacing, inward=samples.inward,
-                                          face_normals=samples.face_normals)
-            else:
-                per_point = bounced.direct[rows]
-            per_element = scatter_to_elements(per_point, samples.element_to_point)
-            metadata = _metadata(target, self.settings, self.occluder)
-            metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)
-            result = ObjectResult(target.name, vertices, samples.positions.shape[0], samples.domain, 0.0,
-                                  samples.degenerate)
-            result.energy = energy_by_coefficient(per_element)
-            rgb = None
+            settings, _ = self._settings_of(target)
             if bounced is not None:
-                total = bounced.total[rows]
-                rgb = scatter_to_elements(total.reshape(total.shape[0], -1),
-                                          samples.element_to_point).reshape((-1,) + total.shape[1:])
-                # Mean T_0 per channel over the object's points, direct (index 0) then each bounce.
-                result.energy_per_bounce = [[json_number(x) for x in e.mean(axis=0)] if e.shape[0] else [0.0] * 3
-                                            for e in bounced.bounce_energy[:, rows, :]]
-                metadata.update(bounces=int(self.bounce_settings.bounces), bounces_done=int(bounced.bounces_done))
-            self.rgb.append(rgb)
-            if self.light is not None:
-                result.negative_irradiance_share = negative_irradiance_share(
-                    per_element, light_rows(self.light, per_element.shape[1]))
-                metadata["negative_irradiance_share"] = result.negative_irradiance_share
-            codes = decoded = None
-            if self.compression.quantized:
-                codec = self.compression.design(per_element, self.light)
-                codes, decoded, result.errors = compression_figures(per_element, codec, self.light)
-                result.bytes_per_vertex = codec.bytes_per_vertex
-                metadata["codec"] = codec.as_metadata()
-                if self.compression.method != "auto":     # auto picks each field's kind itself ("quantizers")
-                    metadata["codec"]["quantizer"] = self.compression.quantizer
-                # What the design was asked for, so that the glTF export designs its frame's codec the same way.
-                metadata["codec"]["objective"] = self.compression.objective
-                metadata["codec"]["budget"] = self.compression.budget
-                # ID properties hold finite numbers only: exact results (inf dB) and missing
-                # shaded figures (no light) are left out.
-                metadata["errors"] = {k: float(v) for k, v in result.errors.items()
-                                      if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
-            result.seconds = time.perf_counter() - start
-            self.writes.append((target.mesh, samples.domain, per_element, metadata))
-            self.packed.append(codes)
-            self.decoded.append(decoded)
-            self.results.append(result)
-            if samples.degenerate:
-                self.notes.append(f"object '{target.name}': {samples.degenerate} element(s) with no usable normal "
-                                  f"(loose vertices or degenerate faces) got zero transfer")
+                # The gather's direct part is the shadow bake's, bit for bit (core/bake/bounces.py).
+                rows = slice(first_index, first_index + samples.positions.shape[0])
+                self._keep_bounces(target, bounced, rows)
+                traced.append((scatter_to_elements(bounced.direct[rows], samples.element_to_point),
+                               time.perf_counter() - start, {"fit": "point"}))
+                first_index += samples.positions.shape[0]
+                continue
+            fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, settings, self.fit,
+                                        first_index=first_index, progress=target_progress,
+                                        should_cancel=should_cancel, workers=self.workers, trace=bake_transfer)
+            per_point = fitted.per_point
+            self.traced_rays += fitted.rays
+            if self.denoise:
+                per_point = denoise_mesh_transfer(per_point, target.arrays, samples, settings.rays)
+            traced.append((scatter_to_elements(per_point, samples.element_to_point), time.perf_counter() - start,
+                           fitted.details))
             first_index += samples.positions.shape[0]
             done_before[0] += samples.positions.shape[0]
+        if bounced is not None:
+            self.traced_rays = bounced.rays
+        return traced
+
+    def _keep_bounces(self, target, bounced, rows):
+        """The RGB transfer per element and the energy per bounce of one target's ``rows`` of the gather."""
+        total = bounced.total[rows]
+        rgb = scatter_to_elements(total.reshape(total.shape[0], -1), target.samples.element_to_point)
+        self.rgb.append(rgb.reshape((-1,) + total.shape[1:]))
+        # Mean T_0 per channel over the object's points, direct (index 0) then each bounce.
+        self.bounce_energy[target.name] = [[json_number(x) for x in e.mean(axis=0)] if e.shape[0] else [0.0] * 3
+                                           for e in bounced.bounce_energy[:, rows, :]]
+
+    def _choose_window(self, transfers):
+        """Window the light as ``window`` says (auto: searched over every target's transfer)."""
+        self.unwindowed_light = self.light
+        if self.window is None or self.light is None:
+            return
+        if self.window == AUTO_WINDOW:
+            self.window_width = widest_nonnegative_width(np.concatenate(transfers), self.light)
+            self.window_shape = "none" if self.window_width is None else AUTO_WINDOW_SHAPE
+            self.light = apply_window(self.light, self.window_shape, self.window_width)
+        else:
+            self.window_shape = self.window
+            self.light = apply_window(self.light, self.window)
+
+    def _settings_of(self, target):
+        """(TransferSettings, CompressionSettings): the group's, or the target's own (the per-object
+        preset of --target-error)."""
+        return self.target_settings.get(target.name, (self.settings, self.compression))
+
+    def _compress(self, target, vertices, per_element, seconds, details, should_cancel=None):
+        """Metadata, the codec (packed methods), the surface error and the result of one traced target."""
+        start = time.perf_counter()
+        samples = target.samples
+        settings, compression = self._settings_of(target)
+        metadata = _metadata(target, settings, self.occluder)
+        metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)
+        if self.window is not None:
+            metadata["window"] = self.window
+            if self.window_width is not None:
+                metadata["window_width"] = self.window_width
+        result = ObjectResult(target.name, vertices, samples.positions.shape[0], samples.domain, 0.0,
+                              samples.degenerate)
+        result.energy = energy_by_coefficient(per_element)
+        if self.light is not None:
+            result.negative_irradiance_share = negative_irradiance_share(
+                per_element, light_rows(self.light, per_element.shape[1]))
+            metadata["negative_irradiance_share"] = result.negative_irradiance_share
+        result.fit = details
+        metadata["fit"] = details["fit"]
+        if target.name in self.bounce_energy:
+            result.energy_per_bounce = self.bounce_energy[target.name]
+            metadata.update(bounces=int(self.bounce_settings.bounces),
+                            bounces_done=int(self.bounce_result.bounces_done))
+        metadata["denoise"] = bool(self.denoise)
+        codes = decoded = None
+        if compression.quantized:
+            self.stage(f"compressing '{target.name}' ({compression.method})")
+            codec = compression.design(per_element, self.light)
+            codes, decoded, result.errors = compression_figures(per_element, codec, self.light)
+            result.bytes_per_vertex = codec.bytes_per_vertex
+            metadata["codec"] = codec.as_metadata()
+            if compression.method != "auto":     # auto picks each field's kind itself ("quantizers")
+                metadata["codec"]["quantizer"] = compression.quantizer
+            # What the design was asked for, so that the glTF export designs its frame's codec the same way.
+            metadata["codec"]["objective"] = compression.objective
+            metadata["codec"]["budget"] = compression.budget
+            # ID properties hold finite numbers only: exact results (inf dB) and missing
+            # shaded figures (no light) are left out.
+            metadata["errors"] = {k: float(v) for k, v in result.errors.items()
+                                  if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
+        if self.surface_error is not None:
+            result.surface_error = self.surface_error.measure(
+                target.arrays, samples, per_element if decoded is None else decoded, self.occluder,
+                settings, self.light, self.workers, should_cancel)
+            # For the panel; ID properties hold no None (no light: no irradiance figure).
+            metadata["surface_error"] = {k: v for k, v in result.surface_error.items() if v is not None}
+        result.seconds = seconds + time.perf_counter() - start
+        self.writes.append((target.mesh, samples.domain, per_element, metadata))
+        self.packed.append(codes)
+        self.decoded.append(decoded)
+        self.results.append(result)
+        if samples.degenerate:
+            self.notes.append(f"object '{target.name}': {samples.degenerate} element(s) with no usable normal "
+                              f"(loose vertices or degenerate faces) got zero transfer")
+
+    def record_light(self, light):
+        """Record ``light`` (bands**2, 3) as the light the meshes were baked for, in their staleness
+        fingerprints: the command line stores its windowed light on the scene after tracing (an
+        automatic window needs the transfer) and records it here, between ``run`` and ``finish``."""
+        digest = light_hash(light)
+        group = group_hash(self._occluder_parts, [(t.samples.positions, t.samples.normals) for t in self.targets],
+                           light)
+        self.group_hash = group
+        for _, _, _, metadata in self.writes:
+            metadata["light_hash"], metadata["group_hash"] = digest, group
 
     def finish(self):
         """Write every mesh's attributes (all or none) and give repaired objects their meshes."""
+        self.stage("writing the attributes")
         write_bakes(self.writes, self.packed, self.decoded, self.rgb)
         commit_targets(self.targets)
         seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
@@ -258,7 +366,8 @@ class BakeJob:
 
 def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None,
-                 compression=None, light=None, occluder_scope="scene", bounces=None, albedo=None):
+                 compression=None, light=None, occluder_scope="scene", window=None, stage=None,
+                 surface_error=None, fit=None, denoise=False, bounces=None, albedo=None):
     """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
 
     occluder_scope : 'scene' (every visible object that renders casts shadows) or 'group'
@@ -266,12 +375,19 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     settings : core.transfer.TransferSettings.
     compression : core.compression.CompressionSettings (default float: no packed codes).
     light : optional (bands**2, 3) light, for the shaded error figures of a quantized method.
+    window : None (``light`` as given) or a window name / 'auto' applied to ``light`` (BakeJob).
+    stage : optional callable(text), told when each stage begins (the command line's progress).
+    surface_error : optional core.bake.surface_error.SurfaceErrorSettings: measure each object's
+        surface error (extra rays, not counted in the bake's).
+    fit : optional core.bake.fit_bake.FitSettings (default: the point bake).
+    denoise : filter each object's traced transfer with its mesh neighbours (core/bake/denoise.py).
     bounces : core BounceSettings; albedo : optional (3,) override (BakeJob).
     progress : callable(points_done, points_total); should_cancel : callable() -> bool.
     Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
     """
     job = BakeJob(objects, depsgraph, settings, occluder_collection, make_single_user, apply_modifiers,
-                  backend, workers, compression, light, occluder_scope, bounces, albedo)
+                  backend, workers, compression, light, occluder_scope, window, stage, surface_error, fit, denoise,
+                  bounces, albedo)
     try:
         job.run(progress, should_cancel)
         return job.finish()

@@ -1,0 +1,784 @@
+"""The headless command line: ``python -m shprt_addon CMD ...`` and ``blender -b -c shprt CMD ...``.
+
+Commands and their flags are documented in docs/INTERFACE.md. Bad input exits with
+status 2 and one ``shprt: error:`` line on stderr. Every output is checked before any
+work starts and written whole, all of a run's outputs or none (outputs.py); progress
+goes to stderr (progress.py).
+"""
+
+import argparse
+import json
+import os
+import sys
+
+from ..core.bake.fit_bake import FITS
+from ..core.bands import MAX_BANDS
+from ..core.codec.compression import AUTO_BUDGETS, METHODS, OBJECTIVES
+from ..core.codec.quantizers import QUANTIZER_KINDS
+from ..core.sampling.hemisphere import SAMPLERS
+from ..core.sh.convolution import AUTO_WINDOW, DEFAULT_WINDOW, WINDOWS
+from .errors import EXIT_BAD_INPUT, CommandError
+from .native_output import held_output, replay
+from .outputs import Outputs, check_output_path
+from .progress import Progress
+
+__all__ = ["CommandError", "EXIT_BAD_INPUT", "build_parser", "main", "blender_command", "export_gltf"]
+
+#: Every --window choice: the fixed windows and the automatic one.
+WINDOW_CHOICES = WINDOWS + (AUTO_WINDOW,)
+#: The flags a bake's result can be kept with; a bake needs at least one. Flags not
+#: (yet) in the parser are left out of the refusal's message.
+BAKE_OUTPUT_FLAGS = ("--save", "--gltf", "--report", "--export-job")
+#: render-preview --out: the image format follows the file's extension.
+IMAGE_FORMATS = {".png": 'PNG', ".jpg": 'JPEG', ".jpeg": 'JPEG', ".exr": 'OPEN_EXR'}
+LIGHTS_HELP = ("which light: all (default: the world plus every light that renders), world, none, or "
+               "NAME,NAME (those lights; add 'world' to the names for the world too)")
+#: What render-preview --mode shows (the preview material's modes).
+PREVIEW_MODES = ("float", "decoded", "difference")
+
+
+def _bands(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bands must be a whole number, got {text!r}") from None
+    if not 1 <= value <= MAX_BANDS:
+        raise argparse.ArgumentTypeError(f"bands must be between 1 and {MAX_BANDS}, got {value}")
+    return value
+
+
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr, still exit status 2."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"shprt: error: {self.prog.split()[-1]}: {message}\n")
+
+
+# --------------------------------------------------------------------------- the parser
+
+def _add_common(command):
+    command.add_argument("--quiet", action="store_true", help="print no progress on stderr")
+
+
+def _add_project_env(commands):
+    env = commands.add_parser("project-env", help="project an environment to SH light coefficients")
+    source = env.add_mutually_exclusive_group(required=True)
+    source.add_argument("--hdri", metavar="IMAGE",
+                        help="equirect image, taken as a world Environment Texture (default mapping, strength 1)")
+    source.add_argument("--scene", metavar="FILE.blend", help="use this file's scene world")
+    env.add_argument("--scene-name", metavar="NAME",
+                     help="with --scene: the scene of that file whose world is used (default: the file's active "
+                          "scene); --scene names the file here, as it always has")
+    env.add_argument("--bands", type=_bands, default=3, help="SH bands (default 3: 9 coefficients)")
+    env.add_argument("--json", metavar="OUT.json", help="write the coefficients as JSON")
+    env.add_argument("--preview", metavar="OUT.png",
+                     help="write a PNG: environment | its SH reconstruction | irradiance / pi")
+    env.add_argument("--window", choices=WINDOW_CHOICES, default=DEFAULT_WINDOW,
+                     help=f"deringing window applied to the coefficients (default {DEFAULT_WINDOW}; auto: the "
+                          "widest Hanning window whose irradiance is non-negative over the sphere; bake's auto "
+                          "looks at its shadowed vertices instead)")
+    env.add_argument("--render-width", type=int, default=256, metavar="PIXELS",
+                     help="equirect width used when the world must be rendered by Cycles (default 256)")
+    env.add_argument("--lights", default="all", metavar="all|world|none|NAME,NAME", help=LIGHTS_HELP)
+    _add_common(env)
+
+
+def _add_bake(commands):
+    bake = commands.add_parser("bake", help="bake SH transfer into mesh color attributes")
+    bake.add_argument("blend", metavar="FILE.blend")
+    bake.add_argument("--scene", metavar="NAME", help="the scene to bake (default: the file's active scene)")
+    bake.add_argument("--objects", metavar="NAME,NAME",
+                      help="objects to bake as one group (default: every visible mesh object)")
+    bake.add_argument("--occluders", metavar="group|COLLECTION",
+                      help="what casts shadows besides the baked objects: by default every visible object that "
+                           "renders; 'group' only the baked objects; a collection's name adds its objects "
+                           "('group,NAME' both)")
+    bake.add_argument("--hdri", metavar="IMAGE", help="light the bake and the report with this image instead of the world")
+    bake.add_argument("--window", choices=WINDOW_CHOICES, default=DEFAULT_WINDOW,
+                      help=f"deringing window applied to the stored light (default {DEFAULT_WINDOW}; auto: the widest "
+                           "Hanning window that shades every baked vertex non-negatively; docs/NOTES-window.md)")
+    bake.add_argument("--bands", type=_bands, default=3, help="SH bands (default 3)")
+    bake.add_argument("--rays", type=int, default=256, help="shadow rays per vertex (default 256)")
+    bake.add_argument("--method", default="float", choices=METHODS,
+                      help="storage: float, Ko & Ko's M1 (9 bytes), M2/M3 (6), M4 (4), or auto (--budget bits)")
+    bake.add_argument("--quantizer", default="midrise", choices=QUANTIZER_KINDS,
+                      help="uniform quantizer of M1-M4 (default midrise: range ends, so the DC level, exact)")
+    bake.add_argument("--budget", type=int, default=48, choices=AUTO_BUDGETS,
+                      help="bits per vertex of --method auto (default 48)")
+    bake.add_argument("--objective", default="coefficients", choices=OBJECTIVES,
+                      help="what --method auto minimises: coefficient error (default) or the shaded error "
+                           "under the bake's light (needs a light; rotation-proof)")
+    bake.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    bake.add_argument("--target-error", type=float, metavar="PERCENT",
+                      help="pick bands, rays and method automatically for this shaded RMS error (%% of the mean "
+                           "irradiance; a pilot bake measures noise, truncation and quantization on this scene)")
+    bake.add_argument("--sampler", default="fibonacci", choices=SAMPLERS, help="ray directions (default fibonacci)")
+    bake.add_argument("--make-single-user", action="store_true",
+                      help="give objects that share a mesh their own copy instead of refusing")
+    bake.add_argument("--apply-modifiers", action="store_true",
+                      help="apply topology-changing modifiers of baked objects instead of refusing")
+    bake.add_argument("--bounces", type=int, default=0, metavar="N",
+                      help="diffuse bounces gathered on top of the shadowed direct light (default 0); "
+                           "N > 0 also writes the RGB transfer SHPRT_TR*, SHPRT_TG*, SHPRT_TB*")
+    bake.add_argument("--albedo", metavar="R,G,B",
+                      help="with --bounces: this diffuse albedo for every surface instead of the materials' "
+                           "(each from 0 to 1)")
+    bake.add_argument("--bounce-tolerance", type=float, default=0.0, metavar="F",
+                      help="with --bounces: stop early after a bounce that adds less than F of the energy so far "
+                           "(default 0: all N bounces)")
+    bake.add_argument("--workers", type=int, default=None, help="tracing threads (default: CPU count)")
+    bake.add_argument("--save", metavar="OUT.blend", help="save the baked scene here")
+    bake.add_argument("--gltf", metavar="OUT.glb", help="export the baked scene as glTF binary (.glb) or .gltf")
+    bake.add_argument("--no-ao-colour", action="store_true", help="glTF: do not write the AO as COLOR_0")
+    bake.add_argument("--report", metavar="OUT.json", help="write the bake report as JSON")
+    bake.add_argument("--lights", default="all", metavar="all|world|none|NAME,NAME", help=LIGHTS_HELP)
+    bake.add_argument("--fit", default="point", choices=list(FITS),
+                      help="how vertex values are found: point (traced at each vertex, default) or least-squares "
+                           "(fitted to samples over the triangles so the interpolated transfer matches the surface; "
+                           "Kavan, Bargteil and Sloan 2011; the same total rays)")
+    bake.add_argument("--denoise", action="store_true",
+                      help="filter each vertex's transfer with its mesh neighbours (distance, normal and value "
+                           "weights, so creases and contact shadows survive); off by default: it pays only on "
+                           "smooth, dense surfaces at low ray counts (docs/NOTES-surface.md)")
+    bake.add_argument("--surface-error", type=int, metavar="POINTS",
+                      help="measure each object's surface error (the interpolated transfer against a reference "
+                           "at this many random surface points) for the report; off by default: it costs "
+                           "POINTS x --surface-error-rays extra rays per object")
+    bake.add_argument("--surface-error-rays", type=int, default=4096, metavar="RAYS",
+                      help="reference rays per surface-error point (default 4096)")
+    _add_common(bake)
+
+
+def _add_render_preview(commands):
+    preview = commands.add_parser("render-preview",
+                                  help="render a baked scene's PRT shading (E/pi x grey) with Cycles to an image")
+    preview.add_argument("blend", metavar="FILE.blend")
+    preview.add_argument("--out", metavar="OUT.png", required=True,
+                         help="the image file; its extension chooses the format: "
+                              + ", ".join(IMAGE_FORMATS) + " (written under exactly this name)")
+    preview.add_argument("--scene", metavar="NAME", help="the scene to render (default: the file's active scene)")
+    preview.add_argument("--width", type=int, default=640, help="image width (height from the scene's aspect)")
+    preview.add_argument("--samples", type=int, default=8, help="Cycles samples per pixel (anti-aliasing only)")
+    preview.add_argument("--mode", choices=PREVIEW_MODES, default="float",
+                         help="float shading (default), the quantized method's decoded shading, or "
+                              "|decoded - float| x 10")
+    preview.add_argument("--window", choices=WINDOW_CHOICES,
+                         help="re-project the scene's world with this deringing window (auto: searched over the "
+                              "baked meshes; default: show the light the bake stored, with the bake's window)")
+    preview.add_argument("--standard-view", action="store_true",
+                         help="the Standard view transform (pixel = linear value, clipped) instead of the scene's")
+    _add_common(preview)
+
+
+def build_parser():
+    parser = OneLineArgumentParser(prog="python -m shprt_addon",
+                                   description="Spherical-harmonics PRT for Blender scenes.")
+    commands = parser.add_subparsers(dest="command", required=True)
+    _add_project_env(commands)
+    _add_bake(commands)
+    _add_render_preview(commands)
+    return parser
+
+
+# --------------------------------------------------------------------------- shared steps
+
+def _open_blend(path, scene_name=None, flag="--scene"):
+    """Open ``path`` and make the scene named ``scene_name`` (default: the file's active one) current."""
+    import bpy
+    if not os.path.isfile(path):
+        raise CommandError(f"blend file '{path}' not found")
+    try:
+        bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
+    except RuntimeError as error:
+        raise CommandError(f"blend file '{path}' cannot be opened: {str(error).strip()}") from None
+    if scene_name is not None:
+        scene = bpy.data.scenes.get(scene_name)
+        if scene is None:
+            names = ", ".join(f"'{s.name}'" for s in bpy.data.scenes)
+            raise CommandError(f"{flag}: blend file '{path}' has no scene '{scene_name}' (its scenes: {names})")
+        bpy.context.window.scene = scene          # the depsgraph, save and export follow the window's scene
+    return bpy.context.scene
+
+
+def _write_json(path, data):
+    """Write JSON to ``path`` (a staging path: Outputs renames it into place)."""
+    text = json.dumps(data, indent=2) + "\n"          # fails before anything is written
+    with open(path, "w") as f:
+        f.write(text)
+
+
+def _print_notes(notes):
+    for note in notes:
+        print(f"shprt: note: {note}", file=sys.stderr)
+
+
+def _commit(outputs, progress):
+    if outputs.planned:
+        progress.stage("writing " + ", ".join(f"{o.flag} '{o.path}'" for o in outputs.planned))
+    for path in outputs.commit():
+        print(f"shprt: wrote {path}")
+
+
+# --------------------------------------------------------------------------- project-env
+
+def run_project_env(args):
+    import bpy
+    from ..blender.scene.command_lights import project_env_light
+    from ..core.env.light_preview import light_preview_png_pixels
+    from ..core.png_writer import write_png
+
+    if args.render_width < 16:
+        raise CommandError(f"--render-width must be at least 16, got {args.render_width}")
+    if args.scene_name is not None and not args.scene:
+        raise CommandError("--scene-name needs --scene FILE.blend")
+    progress = Progress(args.quiet)
+    with Outputs() as outputs:
+        for flag, path in (("--json", args.json), ("--preview", args.preview)):
+            if path is not None:
+                outputs.plan(flag, path)
+        if args.scene:
+            scene = _open_blend(args.scene, args.scene_name, "--scene-name")
+            source = 'WORLD'
+        else:
+            bpy.ops.wm.read_homefile(use_empty=True)
+            scene = bpy.context.scene
+            source = 'HDRI'
+        scene.shprt.world_render_width = args.render_width
+        progress.stage(f"projecting {'the world of scene ' + repr(scene.name) if args.scene else repr(args.hdri)}")
+        try:
+            light, coefficients, report, sources = project_env_light(scene, args, source)   # world + --lights
+        except ValueError as error:            # WorldError, a bad --lights
+            raise CommandError(str(error)) from None
+        _print_notes(light.notes)
+        low = report["windowed_irradiance_range"]["min_luminance"]
+        print(f"shprt: projected {light.origin} to {args.bands} bands ({light.method}); "
+              f"irradiance luminance {low:.4g} .. {report['windowed_irradiance_range']['max_luminance']:.4g}")
+        if args.json:
+            _write_json(outputs.staging_path("--json"), {
+                "frame": "blender", "bands": args.bands, "coefficients": coefficients.tolist(),
+                "source": light.origin, "method": light.method, "notes": light.notes, "sources": sources, **report,
+            })
+        if args.preview:
+            write_png(outputs.staging_path("--preview"), light_preview_png_pixels(light.radiance, coefficients))
+        _commit(outputs, progress)
+    return 0
+
+
+# --------------------------------------------------------------------------- bake
+
+def _bake_settings(args):
+    """(TransferSettings, CompressionSettings) from the flags, or CommandError; touches no file."""
+    from ..core.bake.transfer import TransferSettings
+    from ..core.codec.compression import CompressionSettings
+    try:
+        compression = CompressionSettings(args.method, args.quantizer, args.budget, args.objective)
+        compression.check_bands(args.bands)
+        settings = TransferSettings(bands=args.bands, rays=args.rays, sampler=args.sampler, seed=args.seed)
+    except ValueError as error:
+        raise CommandError(str(error)) from None
+    if args.workers is not None and args.workers < 1:
+        raise CommandError(f"--workers must be at least 1, got {args.workers}")
+    if args.target_error is not None and args.target_error <= 0:
+        raise CommandError(f"--target-error must be a percentage above 0, got {args.target_error}")
+    _surface_error_settings(args)          # checked here, before any file is read
+    bounces, _ = _bounce_options(args)
+    if bounces.bounces and args.target_error is not None:
+        raise CommandError("--target-error does not choose bounces yet; give --bounces without it")
+    if bounces.bounces and (args.denoise or args.fit != "point"):
+        raise CommandError("--bounces gathers at the traced points: it does not take --fit least-squares "
+                           "or --denoise yet")
+    if args.denoise and args.fit != "point":
+        raise CommandError("--denoise filters the point bake; --fit least-squares already fits over many samples: "
+                           "give one of them")
+    return settings, compression
+
+
+def _bounce_options(args):
+    """(BounceSettings, albedo override or None) from --bounces, --bounce-tolerance and --albedo."""
+    from ..core.bake.bounces import BounceSettings
+    if args.bounces < 0:
+        raise CommandError(f"--bounces must be 0 or more, got {args.bounces}")
+    try:
+        bounces = BounceSettings(args.bounces, args.bounce_tolerance)
+    except ValueError as error:
+        raise CommandError(f"--bounces/--bounce-tolerance: {error}") from None
+    if args.albedo is None:
+        return bounces, None
+    try:
+        albedo = [float(x) for x in args.albedo.split(",")]
+    except ValueError:
+        albedo = []
+    if len(albedo) != 3 or not all(0.0 <= a <= 1.0 for a in albedo):
+        # Refused, not clamped: a typed number outside [0, 1] is a mistake, not a material.
+        raise CommandError(f"--albedo must be three numbers from 0 to 1 as R,G,B, got {args.albedo!r}")
+    if args.bounces == 0:
+        raise CommandError("--albedo needs --bounces 1 or more (the direct transfer does not use albedo)")
+    return bounces, albedo
+
+
+def _surface_error_settings(args):
+    """--surface-error POINTS [--surface-error-rays RAYS]: core.bake.surface_error.SurfaceErrorSettings or None."""
+    from ..core.bake.surface_error import SurfaceErrorSettings
+    if args.surface_error is None:
+        return None
+    try:
+        return SurfaceErrorSettings(args.surface_error, args.surface_error_rays)
+    except ValueError as error:
+        raise CommandError(f"--surface-error: {error}") from None
+
+
+def _plan_bake_outputs(outputs, args):
+    """Plan --save, --gltf and --report; a bake that keeps nothing is refused."""
+    given = [(flag, getattr(args, flag[2:].replace("-", "_"), None)) for flag in BAKE_OUTPUT_FLAGS]
+    if not any(path for _, path in given):
+        known = [flag for flag in BAKE_OUTPUT_FLAGS if hasattr(args, flag[2:].replace("-", "_"))]
+        raise CommandError("bake keeps nothing without an output: give " + ", ".join(known[:-1])
+                           + f" or {known[-1]}")
+    if args.gltf:
+        extension = os.path.splitext(args.gltf)[1].lower()
+        if extension not in (".glb", ".gltf"):
+            raise CommandError(f"--gltf '{args.gltf}' must end in .glb (binary) or .gltf (with a .bin beside it)")
+    for flag, path in given:
+        if path and flag != "--export-job":
+            outputs.plan(flag, path)
+
+
+def _bake_objects_named(scene, names):
+    import bpy
+    if names is None:
+        return [o for o in scene.objects if o.type == 'MESH' and o.visible_get()]
+    objects = []
+    for name in [n.strip() for n in names.split(",") if n.strip()]:
+        obj = bpy.data.objects.get(name)
+        if obj is None or obj.name not in scene.objects:
+            raise CommandError(f"object '{name}' is not in scene '{scene.name}'")
+        objects.append(obj)
+    return objects
+
+
+def _occluders(args):
+    """(occluder scope, collection or None) of --occluders group|COLLECTION|group,COLLECTION."""
+    import bpy
+    from ..blender.scene.bake_inputs import OCCLUDER_SCOPE_NAMES
+    scope, occluders = "scene", None
+    for name in [n.strip() for n in (args.occluders or "").split(",") if n.strip()]:
+        if name in OCCLUDER_SCOPE_NAMES:
+            scope = name
+        elif occluders is not None:
+            raise CommandError(f"--occluders names two collections ('{occluders.name}', '{name}'); give one")
+        else:
+            occluders = bpy.data.collections.get(name)
+            if occluders is None:
+                raise CommandError(f"occluder collection '{name}' not found")
+    return scope, occluders
+
+
+def _bake_light(scene, args):
+    """(unwindowed (bands**2, 3) light, its origin), or (None, None) without a world; stored on the
+    scene as the light's world part (command_lights adds the scene lights; the window comes after)."""
+    from ..blender.scene.light_store import store_light
+    from ..blender.scene.world_reader import WorldError, project_hdri_file, project_world
+    if args.hdri:
+        try:
+            light = project_hdri_file(args.hdri, args.bands)
+        except WorldError as error:
+            raise CommandError(str(error)) from None
+    elif scene.world is None:
+        return None, None
+    else:
+        try:
+            light = project_world(scene, args.bands, scene.shprt.world_render_width)
+        except WorldError as error:
+            print(f"shprt: note: no light for the report: {error}", file=sys.stderr)
+            return None, None
+    _print_notes(light.notes)
+    store_light(scene, light.coefficients, light.origin)
+    return light.coefficients, light.origin
+
+
+def _store_bake_light(scene, job):
+    """The bake's window on every stored part of the light (the world's and each scene light's): the
+    window is linear per band, so the stored total (what the preview and the glTF export shade with)
+    is then the light the bake used, and the parts still add up to it."""
+    from ..blender.scene.light_store import (replace_source_coefficients, store_light, stored_light_sources,
+                                             stored_world_light)
+    from ..core.sh.convolution import apply_window, irradiance_range
+    if job.light is None or job.window is None:
+        return
+    settings = scene.shprt
+    shape = job.window_shape
+    width = job.window_width if job.window == AUTO_WINDOW else job.settings.bands + 1
+    world = stored_world_light(scene)
+    if world is not None:
+        windowed = apply_window(world, shape, width)
+        store_light(scene, windowed, settings.light_origin, irradiance_range(windowed)["min_luminance"])
+    for source in stored_light_sources(scene):
+        replace_source_coefficients(scene, source["name"], apply_window(source["coefficients"], shape, width),
+                                    settings.light_sources[source["name"]].angle_from_distant)
+    if job.window in WINDOWS:
+        settings.window = job.window.upper()      # the panel names the window the stored light carries
+
+
+def _run_job(job, progress, scene):
+    """Run and finish a BakeJob (discarding its repairs on any failure); returns the BakeResult.
+
+    Between the two, the windowed light goes on the scene and into the meshes' fingerprints."""
+    from ..blender.scene.staleness import scene_light
+    try:
+        job.run(progress=lambda done, total: progress.rays(done, total, job.settings.rays))
+        _store_bake_light(scene, job)
+        job.record_light(scene_light(scene))
+        return job.finish()
+    except BaseException:
+        job.discard()
+        raise
+    finally:
+        progress.close()
+
+
+def _bake_to_target(job, args, light, progress, scene):
+    """--target-error: a pilot per object picks rays and method, and one band count for the group
+    (core/bake/auto_preset.py), for ``job``; each object's report says what it got and why."""
+    from ..core.bake.auto_preset import choose_object_presets
+    from ..core.bake.transfer import TransferSettings
+    from ..core.codec.compression import CompressionSettings
+    if light is None:
+        job.discard()
+        raise CommandError("--target-error needs a light to measure against: a world or --hdri")
+    lights = {b: light[:b * b] for b in range(1, 6)}
+    try:
+        progress.stage("pilot bake for --target-error")
+        groups = [(t.name, t.samples.positions, t.samples.normals) for t in job.targets]
+        chosen = choose_object_presets(groups, job.occluder, lights, args.target_error, seed=args.seed)
+    except BaseException:
+        job.discard()
+        raise
+    bands = chosen["bands"]
+    for name, preset in chosen["objects"].items():
+        job.target_settings[name] = (
+            TransferSettings(bands=bands, rays=preset["rays"], sampler=args.sampler, seed=args.seed),
+            CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading"))
+        print(f"shprt: --target-error {args.target_error}%: '{name}': {bands} bands, {preset['rays']} rays, "
+              f"method {preset['method']}{preset['budget'] or ''}", file=sys.stderr)
+    # The group's own settings (for anything not in the presets) follow the most demanding object.
+    preset = max(chosen["objects"].values(), key=lambda p: p["rays"]) if chosen["objects"] else \
+        {"rays": job.settings.rays, "method": "float", "budget": None}
+    job.settings = TransferSettings(bands=bands, rays=preset["rays"], sampler=args.sampler, seed=args.seed)
+    job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading")
+    job.light = lights[bands]
+    result = _run_job(job, progress, scene)
+    for entry in result.objects:          # what each object got and why (the pilot's measurements)
+        own = chosen["objects"].get(entry.name)
+        if own is not None:
+            entry.preset = _preset_report(own)
+    methods = {(p["method"], p["budget"]) for p in chosen["objects"].values()}
+    args.bands, args.rays = bands, preset["rays"]
+    args.method = ("per-object" if len(methods) > 1 else
+                   preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}")
+    return result
+
+
+def _preset_report(preset):
+    """The report's per-object ``preset``: the choice and the pilot's measurements (JSON-safe)."""
+    method = preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}"
+    return {"bands": preset["bands"], "rays": preset["rays"], "method": method,
+            "noise_percent_at_pilot": preset["noise_percent_at_pilot"],
+            "predicted_noise_percent": preset["predicted_noise_percent"],
+            "truncation_percent": {str(b): v for b, v in preset["truncation_percent"].items()},
+            "quantization_percent": preset["quantization_percent"], "pilot_points": preset["pilot_points"]}
+
+
+def _windowed_sources(light_sources, job):
+    """The report's scene light sources with the bake's window, so that they still add up to ``light``."""
+    from ..core.sh.convolution import apply_window
+    if job.window is None or not light_sources:
+        return light_sources
+    width = job.window_width if job.window == AUTO_WINDOW else job.settings.bands + 1
+    return [dict(source, coefficients=apply_window(source["coefficients"], job.window_shape, width).tolist())
+            for source in light_sources]
+
+
+def _bake_report(args, job, result, compression, light_origin, light_sources):
+    light = job.light.tolist() if job.light is not None else None
+    return {
+        "rays": int(result.rays),
+        "seconds": result.seconds,
+        "bands": args.bands,
+        "method": args.method if args.method != "auto" else f"auto{args.budget}",
+        "quantizer": args.quantizer if compression.quantized and args.method != "auto" else None,
+        "light": light,
+        "light_unwindowed": job.unwindowed_light.tolist() if job.unwindowed_light is not None else None,
+        "light_source": light_origin,
+        "light_sources": _windowed_sources(light_sources, job),
+        "window": args.window,
+        "window_width": job.window_width,
+        "rays_per_vertex": args.rays,
+        "sampler": args.sampler,
+        "seed": args.seed,
+        "fit": args.fit,
+        "denoise": bool(args.denoise),
+        "backend": result.backend,
+        "rays_per_second": result.rays / max(result.seconds, 1e-9),
+        "notes": result.notes,
+        "occluders": result.occluders,
+        "bounces": args.bounces,
+        "bounces_done": result.bounces_done,
+        "bounce_tolerance": args.bounce_tolerance,
+        "bounces_stopped_early": result.bounces_stopped_early,
+        "albedo": _bounce_options(args)[1],
+        "objects": [o.as_report() for o in result.objects],
+    }
+
+
+def _write_bake_outputs(outputs, scene, args, report):
+    import bpy
+    if args.save:
+        bpy.ops.wm.save_as_mainfile(filepath=outputs.staging_path("--save"), copy=True)
+    if args.gltf:
+        scene.shprt.export_ao_colour = not args.no_ao_colour
+        export_gltf(outputs.staging_path("--gltf"), flag_path=outputs.get("--gltf").path)
+    if args.report:
+        _write_json(outputs.staging_path("--report"), report)
+
+
+def _read_bake_inputs(args, progress):
+    """Open the file; (scene, objects to bake, occluder scope, occluder collection, light, light origin,
+    light sources): the light is the world's or --hdri's plus the scene lights --lights selects."""
+    import bpy
+    import numpy as np
+    from ..blender.scene.command_lights import bake_light
+    progress.stage(f"reading '{args.blend}'")
+    scene = _open_blend(args.blend, args.scene)
+    if bpy.context.mode.startswith('EDIT'):          # a file saved in Edit Mode opens in it: leave it first
+        bpy.ops.object.mode_set(mode='OBJECT')
+    objects = _bake_objects_named(scene, args.objects)
+    occluder_scope, occluders = _occluders(args)
+    if args.target_error is not None:
+        args.bands = 5        # the pilot compares 1..5 bands: project the light to all of them
+    try:
+        light, light_origin, light_sources = bake_light(scene, args, objects, _bake_light)   # world + --lights
+    except ValueError as error:            # a bad --lights, a light that cannot be projected
+        raise CommandError(str(error)) from None
+    light = None if light is None else np.asarray(light, dtype=np.float64)
+    return scene, objects, occluder_scope, occluders, light, light_origin, light_sources
+
+
+def _bake(args, settings, compression, inputs, progress):
+    """The bake itself (BakeJob, or the --target-error pilot and bake); returns (job, BakeResult)."""
+    import bpy
+    from ..blender.bake.bake_job import BakeJob
+    from ..blender.scene.bake_inputs import BakeInputError
+    from ..core.bake.fit_bake import FitSettings
+    scene, objects, occluder_scope, occluders, light, _, _ = inputs
+    try:
+        job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
+                      args.apply_modifiers, workers=args.workers, compression=compression, light=light,
+                      occluder_scope=occluder_scope, window=args.window, stage=progress.stage,
+                      surface_error=_surface_error_settings(args), fit=FitSettings(args.fit), denoise=args.denoise,
+                      bounces=_bounce_options(args)[0], albedo=_bounce_options(args)[1])
+        result = (_bake_to_target(job, args, light, progress, scene) if args.target_error is not None
+                  else _run_job(job, progress, scene))
+    except BakeInputError as error:
+        raise CommandError(str(error)) from None
+    return job, result
+
+
+def run_bake(args):
+    settings, compression = _bake_settings(args)
+    progress = Progress(args.quiet)
+    with Outputs() as outputs:
+        _plan_bake_outputs(outputs, args)
+        inputs = _read_bake_inputs(args, progress)
+        scene, light_origin, light_sources = inputs[0], inputs[-2], inputs[-1]
+        job, result = _bake(args, settings, compression, inputs, progress)
+        _print_notes(result.notes)
+        print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
+              f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")
+        _write_bake_outputs(outputs, scene, args, _bake_report(args, job, result, compression, light_origin,
+                                                                light_sources))
+        _commit(outputs, progress)
+    return 0
+
+
+# --------------------------------------------------------------------------- glTF
+
+def _last_error_line(error):
+    """The one line that says what went wrong in an operator's RuntimeError.
+
+    Blender puts the whole Python traceback of a failed operator into the message
+    ("Error: Python: Traceback ...", then "Location: ..."); its last line before
+    Location names the exception, e.g. "IsADirectoryError: [Errno 21] Is a directory: ...".
+    """
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    lines = [line for line in lines if not line.startswith("Location:")] or ["unknown error"]
+    return lines[-1]
+
+
+def export_gltf(path, flag_path=None):
+    """Export the open scene through Blender's glTF exporter, with shprt's hooks.
+
+    ``path`` is where the file is written (a staging path under the bake); ``flag_path``
+    the target named in error messages (default ``path``). What the exporter prints (a
+    traceback when it fails) is held back: a failure is one CommandError line.
+    """
+    import bpy
+    from ..blender.export.gltf_export import remove_helpers
+    path = os.path.abspath(path)
+    named = flag_path or path
+    if os.path.isdir(path):
+        raise CommandError(f"glTF export to '{named}' failed: it is a folder")
+    try:
+        with held_output() as held:
+            bpy.ops.export_scene.gltf(filepath=path,
+                                      export_format='GLB' if path.lower().endswith(".glb") else 'GLTF_SEPARATE',
+                                      export_attributes=True, export_apply=True, export_extras=True,
+                                      export_cameras=True, use_active_scene=True)
+    except RuntimeError as error:
+        raise CommandError(f"glTF export to '{named}' failed: {_last_error_line(error)}") from None
+    finally:
+        remove_helpers()          # also when the exporter failed before its post-export hook
+    replay(held)                   # the exporter's log and warnings of an export that worked
+    from ..blender.export.gltf_export import last_export_summary
+    for line in last_export_summary():      # what the file holds, with the error of its codes
+        print(line)
+
+
+# --------------------------------------------------------------------------- render-preview
+
+def _check_preview_arguments(args):
+    if args.width < 1:
+        raise CommandError(f"--width must be at least 1 pixel, got {args.width}")
+    if args.samples < 1:
+        raise CommandError(f"--samples must be at least 1, got {args.samples}")
+    extension = os.path.splitext(args.out)[1].lower()
+    if extension not in IMAGE_FORMATS:
+        check_output_path("--out", args.out)           # a folder or a missing folder is said first
+        raise CommandError(f"--out '{args.out}': the extension chooses the image format; use one of "
+                           + ", ".join(IMAGE_FORMATS))
+    return IMAGE_FORMATS[extension]
+
+
+def _preview_light(scene, args, baked):
+    """(bands**2, 3) light to show: the stored one, or the world re-projected with --window."""
+    import numpy as np
+    from ..blender.scene.attributes import METADATA_KEY, read_transfer
+    from ..blender.scene.light_store import stored_light
+    from ..blender.scene.world_reader import WorldError, project_world
+    from ..core.sh.convolution import AUTO_WINDOW_SHAPE, apply_window, widest_nonnegative_width
+    light = stored_light(scene)
+    if light is not None and args.window is None:
+        return light
+    try:
+        projected = project_world(scene, 3, scene.shprt.world_render_width)
+    except WorldError as error:
+        raise CommandError(f"no stored light and {error}" if light is None else f"--window: {error}") from None
+    if light is not None and projected.origin != scene.shprt.light_origin:
+        print(f"shprt: note: --window re-projects the world ({projected.origin}); the stored light came from "
+              f"{scene.shprt.light_origin}", file=sys.stderr)
+    if args.window != AUTO_WINDOW:
+        return apply_window(projected.coefficients, args.window or "none")
+    bands = min(3, *(int(o.data.get(METADATA_KEY, {}).get("bands", 3)) for o in baked))
+    transfers = np.concatenate([read_transfer(o.data, bands) for o in baked])
+    width = widest_nonnegative_width(transfers, projected.coefficients)
+    return projected.coefficients if width is None else apply_window(projected.coefficients, AUTO_WINDOW_SHAPE, width)
+
+
+def _baked_meshes(scene, args):
+    baked = [o for o in scene.objects if o.type == 'MESH' and "SHPRT_T0" in o.data.attributes]
+    if not baked:
+        raise CommandError(f"blend file '{args.blend}' has no baked meshes (no SHPRT_T0 attributes)")
+    if args.mode != "float":
+        floats = [o.name for o in baked if "SHPRT_D0" not in o.data.attributes]
+        if floats:
+            raise CommandError(f"--mode {args.mode} needs a quantized bake (SHPRT_D0 attributes); "
+                               f"'{floats[0]}' holds the float transfer only")
+    return baked
+
+
+def _set_up_render(scene, args, baked, file_format):
+    from ..blender.preview.material import preview_material
+    from ..blender.preview.render import prepare_preview_render
+    prepare_preview_render(scene, baked, preview_material(), args.width, args.samples)
+    render = scene.render
+    if args.standard_view:
+        scene.view_settings.view_transform = 'Standard'
+    render.image_settings.file_format = file_format
+    if file_format == 'JPEG':
+        render.image_settings.color_mode = 'RGB'
+        render.image_settings.quality = 95
+
+
+def run_render_preview(args):
+    import bpy
+    from ..blender.preview.material import set_preview_mode, update_preview_light
+
+    file_format = _check_preview_arguments(args)
+    progress = Progress(args.quiet)
+    with Outputs() as outputs:
+        outputs.plan("--out", args.out)
+        progress.stage(f"reading '{args.blend}'")
+        scene = _open_blend(args.blend, args.scene)
+        if scene.camera is None:
+            raise CommandError(f"scene '{scene.name}' has no camera to render from")
+        baked = _baked_meshes(scene, args)
+        update_preview_light(_preview_light(scene, args, baked))
+        set_preview_mode(args.mode.upper())
+        _set_up_render(scene, args, baked, file_format)
+        progress.stage(f"rendering {scene.render.resolution_x} x {scene.render.resolution_y} at {args.samples} spp")
+        bpy.ops.render.render()
+        bpy.data.images["Render Result"].save_render(filepath=outputs.staging_path("--out"), scene=scene)
+        _commit(outputs, progress)
+    print(f"shprt: rendered {len(baked)} baked object(s) to {outputs.get('--out').path}")
+    return 0
+
+
+COMMANDS = {"project-env": run_project_env, "bake": run_bake, "render-preview": run_render_preview}
+
+
+# --------------------------------------------------------------------------- entry points
+
+def _ensure_enabled():
+    """Enable this package as an add-on (not just registered), so that the glTF exporter
+    finds our hooks. Its name is whatever this package is imported as: ``shprt_addon``
+    under ``python -m shprt_addon``, ``bl_ext.<repo>.shprt`` once installed. Under
+    ``blender -c shprt`` it is enabled already (that is what registered the command).
+
+    addon_utils.enable reloads a module that is already imported unless its
+    ``__time__`` equals the file's mtime (it prints "module changed on disk ...
+    reloading..." and runs the package's __init__ a second time); ``python -m``
+    imported the package before any add-on machinery, so it has no ``__time__`` yet.
+    Setting it as addon_utils itself would have is what addon_utils does for its own
+    bl_pkg in the same situation."""
+    import bpy                    # before addon_utils, which bpy puts on the path
+    import addon_utils
+    name = __package__.rpartition(".")[0]
+    if name not in bpy.context.preferences.addons:
+        package = sys.modules[name]
+        if getattr(package, "__time__", 0) == 0 and getattr(package, "__file__", None):
+            package.__time__ = os.path.getmtime(package.__file__)
+        addon_utils.enable(name, default_set=True)
+        if name not in bpy.context.preferences.addons:
+            raise CommandError(f"could not enable the add-on {name!r}")
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        _ensure_enabled()
+        return COMMANDS[args.command](args)
+    except CommandError as error:
+        print(f"shprt: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def blender_command(argv):
+    """The handler of ``blender -c shprt ARGS``, registered by the add-on's register().
+
+    Blender passes the arguments after the command id and wants an exit status back;
+    argparse's exits (usage errors: 2, --help: 0) become return values instead of a
+    SystemExit escaping into Blender."""
+    try:
+        return main(list(argv))
+    except SystemExit as exit_:
+        code = exit_.code
+        return code if isinstance(code, int) else (0 if code is None else 1)

@@ -1,0 +1,132 @@
+"""The bake's surface accuracy options through the command line: --surface-error (and --fit)."""
+
+import bpy
+import pytest
+
+from bake_scenes import cube, grid, read_json, run_cli, save_blend
+from world_scenes import constant_world
+
+pytestmark = pytest.mark.blender
+
+RAYS = 32
+SURFACE_POINTS = 300
+REFERENCE_RAYS = 256
+
+
+def _cube_on_plane(path):
+    grid(bpy.context.scene, "ground", segments=2, size=4.0)       # 9 vertices: coarse under the cube
+    cube(bpy.context.scene, "box", size=1.0, location=(0, 0, 0.5))
+    constant_world(bpy.context.scene, (1.0, 1.0, 1.0))
+    return save_blend(path)
+
+
+def test_surface_error_is_reported_per_object_and_off_by_default(scene, tmp_path):
+    """--surface-error N adds {points, reference_rays, ao_rms, irradiance_rms_percent} per object; the
+    coarse ground under a cube has a contact shadow its 9 vertices miss, so its AO error is clearly > 0;
+    without the flag there is no such key and the bake's rays do not count the reference's."""
+    blend = _cube_on_plane(tmp_path / "scene.blend")
+    with_error, without = tmp_path / "with.json", tmp_path / "without.json"
+    result = run_cli("bake", blend, "--rays", RAYS, "--report", with_error, "--surface-error", SURFACE_POINTS,
+                     "--surface-error-rays", REFERENCE_RAYS)
+    assert result.returncode == 0, result
+    assert run_cli("bake", blend, "--rays", RAYS, "--report", without).returncode == 0
+    report, plain = read_json(with_error), read_json(without)
+    assert report["rays"] == plain["rays"]
+    by_name = {o["name"]: o["surface_error"] for o in report["objects"]}
+    for entry in by_name.values():
+        assert set(entry) == {"points", "reference_rays", "ao_rms", "irradiance_rms_percent"}
+        assert 0 < entry["points"] <= SURFACE_POINTS and entry["reference_rays"] == REFERENCE_RAYS
+        assert entry["irradiance_rms_percent"] is not None        # the world lights the report
+    assert by_name["ground"]["ao_rms"] > 0.05
+    assert all("surface_error" not in o for o in plain["objects"])
+
+
+@pytest.mark.parametrize("flags", [("--surface-error", 0), ("--surface-error", 10, "--surface-error-rays", 0)])
+def test_bad_surface_error_settings_exit_2_with_one_line(scene, tmp_path, flags):
+    blend = _cube_on_plane(tmp_path / "scene.blend")
+    result = run_cli("bake", blend, "--report", tmp_path / "r.json", *flags)
+    assert result.returncode == 2 and len(result.errors) == 1 and "--surface-error" in result.errors[0], result
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_least_squares_fit_spends_no_more_rays_and_lowers_the_coarse_grounds_surface_error(scene, tmp_path):
+    """--fit least-squares: each object reports its fit, samples and rays per sample; the bake's rays do not
+    exceed the point bake's; the coarse ground's contact shadow, missed by its 9 vertices, is followed better.
+    The saved mesh holds the fitted values (finite) in the usual attributes."""
+    blend = _cube_on_plane(tmp_path / "scene.blend")
+    reports = {}
+    for fit in ("point", "least-squares"):
+        path = tmp_path / f"{fit}.json"
+        result = run_cli("bake", blend, "--rays", 128, "--fit", fit, "--report", path, "--save",
+                         tmp_path / f"{fit}.blend", "--surface-error", SURFACE_POINTS,
+                         "--surface-error-rays", REFERENCE_RAYS)
+        assert result.returncode == 0, result
+        reports[fit] = read_json(path)
+    point, fitted = reports["point"], reports["least-squares"]
+    assert point["fit"] == "point" and fitted["fit"] == "least-squares"
+    assert fitted["rays"] <= point["rays"]
+    by_name = {o["name"]: o for o in fitted["objects"]}
+    assert by_name["ground"]["fit"] == "least-squares" and by_name["ground"]["fit_samples"] > 0
+    ground_error = {fit: {o["name"]: o for o in r["objects"]}["ground"]["surface_error"]["ao_rms"]
+                    for fit, r in reports.items()}
+    assert ground_error["least-squares"] < ground_error["point"], ground_error
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "least-squares.blend"), load_ui=False)
+    from bake_scenes import transfer_of
+    import numpy as np
+    values = transfer_of(bpy.data.objects["ground"].data)
+    assert np.all(np.isfinite(values)) and values.shape[1] == 9
+
+
+def test_unknown_fit_is_refused_with_one_line(scene, tmp_path):
+    blend = _cube_on_plane(tmp_path / "scene.blend")
+    result = run_cli("bake", blend, "--report", tmp_path / "r.json", "--fit", "cubic")
+    assert result.returncode == 2 and len(result.errors) == 1 and "--fit" in result.errors[0], result
+
+
+def test_denoise_is_reported_and_refused_with_least_squares(scene, tmp_path):
+    """--denoise: the report and the metadata say so, and the saved values are finite and differ from the
+    plain bake's; with --fit least-squares it is refused with one line before any work."""
+    blend = _cube_on_plane(tmp_path / "scene.blend")
+    plain, filtered = tmp_path / "plain.blend", tmp_path / "filtered.blend"
+    assert run_cli("bake", blend, "--rays", RAYS, "--save", plain).returncode == 0
+    result = run_cli("bake", blend, "--rays", RAYS, "--denoise", "--report", tmp_path / "r.json", "--save", filtered)
+    assert result.returncode == 0, result
+    assert read_json(tmp_path / "r.json")["denoise"] is True
+    import numpy as np
+    from bake_scenes import transfer_of
+    bpy.ops.wm.open_mainfile(filepath=str(plain), load_ui=False)
+    before = transfer_of(bpy.data.objects["ground"].data).copy()
+    bpy.ops.wm.open_mainfile(filepath=str(filtered), load_ui=False)
+    mesh = bpy.data.objects["ground"].data
+    after = transfer_of(mesh)
+    assert np.all(np.isfinite(after)) and not np.array_equal(before, after)
+    assert mesh["shprt"]["denoise"] == 1
+    refused = run_cli("bake", blend, "--denoise", "--fit", "least-squares", "--report", tmp_path / "x.json")
+    assert refused.returncode == 2 and len(refused.errors) == 1 and "--denoise" in refused.errors[0], refused
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_target_error_chooses_per_object_and_says_why(scene, tmp_path):
+    """--target-error with two objects that differ: an open plane far from everything (its transfer is exact
+    whatever the rays) gets the fewest rays; a plane under a roof (noise) gets more. Each object's report
+    says what it got and the pilot's figures; each mesh's metadata holds its own rays."""
+    from shprt_addon.core.bake.auto_preset import RAY_LADDER
+    grid(bpy.context.scene, "open", segments=4, size=2.0, location=(50, 0, 0))
+    grid(bpy.context.scene, "shaded", segments=8, size=2.0)
+    grid(bpy.context.scene, "roof", segments=1, size=1.2, location=(0, 0, 0.3))
+    constant_world(bpy.context.scene, (1.0, 1.0, 1.0))
+    blend = save_blend(tmp_path / "two.blend")
+    report_path, out = tmp_path / "r.json", tmp_path / "out.blend"
+    result = run_cli("bake", blend, "--objects", "open,shaded", "--target-error", 1.0, "--report", report_path,
+                     "--save", out)
+    assert result.returncode == 0, result
+    report = read_json(report_path)
+    by_name = {o["name"]: o for o in report["objects"]}
+    assert by_name["open"]["preset"]["rays"] == RAY_LADDER[0]
+    assert by_name["shaded"]["preset"]["rays"] > RAY_LADDER[0]
+    for entry in by_name.values():
+        assert {"bands", "rays", "method", "noise_percent_at_pilot", "truncation_percent"} <= set(entry["preset"])
+    assert report["rays"] == sum(o["sample_points"] * o["preset"]["rays"] for o in report["objects"])
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    for name in ("open", "shaded"):
+        assert bpy.data.objects[name].data["shprt"]["rays"] == by_name[name]["preset"]["rays"]

@@ -118,6 +118,7 @@ def _add_bake(commands):
     bake.add_argument("--apply-modifiers", action="store_true",
                       help="apply topology-changing modifiers of baked objects instead of refusing")
     bake.add_argument("--workers", type=int, default=None, help="tracing threads (default: CPU count)")
+    _add_texel_arguments(bake)
     bake.add_argument("--save", metavar="OUT.blend", help="save the baked scene here")
     bake.add_argument("--gltf", metavar="OUT.glb", help="export the baked scene as glTF binary (.glb) or .gltf")
     bake.add_argument("--no-ao-colour", action="store_true", help="glTF: do not write the AO as COLOR_0")
@@ -159,6 +160,55 @@ def _add_render_preview(commands):
     preview.add_argument("--standard-view", action="store_true",
                          help="the Standard view transform (pixel = linear value, clipped) instead of the scene's")
     _add_common(preview)
+
+
+def _add_texel_arguments(bake):
+    """The texel target's flags (docs/INTERFACE.md: texel maps)."""
+    from ..core.texels.texel_settings import BAKE_TARGET_NAMES
+    bake.add_argument("--target", choices=BAKE_TARGET_NAMES, default="vertices",
+                      help="bake per vertex into attributes (default) or per texel of a UV map into images")
+    bake.add_argument("--uv", metavar="NAME", help="texels: the UV map (default: each mesh's active UV map)")
+    bake.add_argument("--resolution", metavar="W[xH]", default="1024",
+                      help="texels: the maps' size in texels, 1 to 65535 each (default 1024)")
+    bake.add_argument("--texel-samples", type=int, default=4, metavar="K",
+                      help="texels: sample points in a texel that straddles triangles (default 4)")
+    bake.add_argument("--dilate", type=int, default=None, metavar="PX",
+                      help="texels: grow every UV island by PX texels (default max(2, size / 256))")
+    bake.add_argument("--save-images", metavar="DIR",
+                      help="texels: write the maps here (float maps as OpenEXR, codes as PNG); "
+                           "without it they are packed into the .blend")
+
+
+def _texel_settings(args):
+    """(TexelSettings, image folder) of a texel bake, checked before any work; (None, None) for vertices."""
+    if args.target != "texels":
+        for flag, value in (("--uv", args.uv), ("--save-images", args.save_images), ("--dilate", args.dilate)):
+            if value is not None:
+                raise CommandError(f"{flag} needs --target texels")
+        return None, None
+    from ..blender.scene.texel_images import check_image_folder
+    from ..core.texels.texel_settings import TexelSettings, parse_resolution
+    try:
+        width, height = parse_resolution(args.resolution)
+        texels = TexelSettings(width, height, args.uv, args.texel_samples, args.dilate)
+    except ValueError as error:
+        message = str(error)
+        if "samples" in message:
+            message = f"--texel-samples: {message}"
+        elif "dilation" in message:
+            message = f"--dilate: {message}"
+        raise CommandError(message) from None
+    if args.target_error is not None:
+        raise CommandError("--target-error works with --target vertices only")
+    if args.fit != "point" or args.denoise:
+        raise CommandError("--fit least-squares and --denoise work with --target vertices only")
+    folder = None
+    if args.save_images:
+        try:
+            folder = check_image_folder(args.save_images)
+        except ValueError as error:
+            raise CommandError(str(error)) from None
+    return texels, folder
 
 
 def build_parser():
@@ -292,7 +342,7 @@ def _surface_error_settings(args):
 def _plan_bake_outputs(outputs, args):
     """Plan --save, --gltf and --report; a bake that keeps nothing is refused."""
     given = [(flag, getattr(args, flag[2:].replace("-", "_"), None)) for flag in BAKE_OUTPUT_FLAGS]
-    if not any(path for _, path in given):
+    if not any(path for _, path in given) and not getattr(args, "save_images", None):
         known = [flag for flag in BAKE_OUTPUT_FLAGS if hasattr(args, flag[2:].replace("-", "_"))]
         raise CommandError("bake keeps nothing without an output: give " + ", ".join(known[:-1])
                            + f" or {known[-1]}")
@@ -475,6 +525,7 @@ def _bake_report(args, job, result, compression, light_origin, light_sources):
         "window": args.window,
         "window_width": job.window_width,
         "rays_per_vertex": args.rays,
+        "target": args.target,
         "sampler": args.sampler,
         "seed": args.seed,
         "fit": args.fit,
@@ -520,13 +571,24 @@ def _read_bake_inputs(args, progress):
     return scene, objects, occluder_scope, occluders, light, light_origin, light_sources
 
 
-def _bake(args, settings, compression, inputs, progress):
-    """The bake itself (BakeJob, or the --target-error pilot and bake); returns (job, BakeResult)."""
+def _bake(args, settings, compression, inputs, progress, texels=None, image_folder=None):
+    """The bake itself (BakeJob, TexelBakeJob, or the --target-error pilot and bake); returns (job, BakeResult)."""
     import bpy
     from ..blender.bake.bake_job import BakeJob
     from ..blender.scene.bake_inputs import BakeInputError
     from ..core.bake.fit_bake import FitSettings
     scene, objects, occluder_scope, occluders, light, _, _ = inputs
+    if texels is not None:
+        from ..blender.bake.texel_bake import TexelBakeJob
+        try:
+            job = TexelBakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, texels, image_folder,
+                               occluder_collection=occluders, make_single_user=args.make_single_user,
+                               apply_modifiers=args.apply_modifiers, workers=args.workers, compression=compression,
+                               light=light, occluder_scope=occluder_scope, window=args.window,
+                               stage=progress.stage)
+            return job, _run_job(job, progress, scene)
+        except BakeInputError as error:
+            raise CommandError(str(error)) from None
     try:
         job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), settings, occluders, args.make_single_user,
                       args.apply_modifiers, workers=args.workers, compression=compression, light=light,
@@ -541,12 +603,13 @@ def _bake(args, settings, compression, inputs, progress):
 
 def run_bake(args):
     settings, compression = _bake_settings(args)
+    texels, image_folder = _texel_settings(args)
     progress = Progress(args.quiet)
     with Outputs() as outputs:
         _plan_bake_outputs(outputs, args)
         inputs = _read_bake_inputs(args, progress)
         scene, light_origin, light_sources = inputs[0], inputs[-2], inputs[-1]
-        job, result = _bake(args, settings, compression, inputs, progress)
+        job, result = _bake(args, settings, compression, inputs, progress, texels, image_folder)
         _print_notes(result.notes)
         print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
               f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")

@@ -232,9 +232,10 @@ class _BlockBaker:
     """Everything one block needs; shared read-only by the worker threads."""
 
     def __init__(self, points, normals, occluder, settings, first_index, spacing=None, inward=None,
-                 face_normals=None):
+                 face_normals=None, indices=None, surface_normals=None):
         self.points, self.normals, self.inward = points, normals, inward
         self.face_normals = face_normals
+        self.indices, self.surface_normals = indices, surface_normals
         self.occluder, self.settings, self.first_index = occluder, settings, first_index
         # Points given without a mesh around them take the scene's diagonal as their spacing.
         self.spacing = np.full(points.shape[0], float(occluder.diagonal)) if spacing is None else spacing
@@ -301,7 +302,8 @@ class _BlockBaker:
         """Visibility (n, rays) float64 0/1, frames and local directions of points [start, stop)."""
         s = self.settings
         count = stop - start
-        indices = np.arange(self.first_index + start, self.first_index + stop, dtype=np.int64)
+        indices = (self.indices[start:stop] if self.indices is not None else
+                   np.arange(self.first_index + start, self.first_index + stop, dtype=np.int64))
         normals = self.normals[start:stop]
         frames = random_azimuth_frames(normals, s.seed, indices)
         origins, directions, visible = self.scratch(count)
@@ -326,12 +328,33 @@ class _BlockBaker:
         else:
             local = self.local_directions(indices)
             directions[:] = world_directions(frames, local).reshape(count, s.rays, 3)
+        if self.surface_normals is not None:
+            self.pass_own_surface(origins, directions, centred, lift, start, stop)
         blocked = self.occluder.occluded(origins.reshape(-1, 4)[:, :3], directions.reshape(-1, 3))
         blocked = blocked.reshape(count, s.rays)
         if self.face_normals is not None:
             blocked |= self.below_own_faces(directions, start, stop)
         np.logical_not(blocked, out=visible, casting="unsafe")
         return visible, frames, local
+
+    def pass_own_surface(self, origins, directions, centred, lift, start, stop):
+        """Start the rays that head below a point's own surface just below it (in place).
+
+        A perturbed (normal-mapped) shading normal's hemisphere dips below the face; Cycles'
+        AO bake into an image traces such rays through the face they start on (it skips
+        its own primitive), so they are blocked only by what lies beyond it (measured,
+        docs/NOTES-texels.md: an open plane with a 60-degree tilted normal map has Cycles
+        AO 1.00, and 0.76 over a floor). Per point and per ray, so chunking changes no bit.
+        """
+        ng = self.surface_normals[start:stop]
+        below = np.einsum("prj,pj->pr", directions, ng.astype(np.float32)) < 0
+        if not np.any(below):
+            return
+        lowered = centred - ng * lift[:, None]
+        if self.inward is not None:
+            lowered += self.nudges(lift, start, stop)
+        rows, rays = np.nonzero(below)
+        origins[rows, rays, :3] = (lowered * self.to_unit).astype(np.float32)[rows]
 
     def below_own_faces(self, directions, start, stop):
         """(n, rays) bool: rays that leave below the plane of the point's own faces.
@@ -436,7 +459,8 @@ class _BlockRunner:
 
 
 def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_block=DEFAULT_RAYS_PER_BLOCK,
-                  workers=None, progress=None, should_cancel=None, spacing=None, inward=None, face_normals=None):
+                  workers=None, progress=None, should_cancel=None, spacing=None, inward=None, face_normals=None,
+                  indices=None, surface_normals=None):
     """Transfer vectors of surface points.
 
     Parameters
@@ -465,6 +489,13 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
     face_normals : optional (n, 3) float, unit mean geometric normal of each point's own
         faces (core/bake/geometry.py: own_face_normals): the lift goes along it, and rays
         that leave below its plane count as blocked, as in Cycles' AO bake.
+    indices : optional (n,) int64 global indices of the points (instead of first_index +
+        0 .. n - 1), for points that are not numbered contiguously (texels: a function of
+        their pixel, core/texels/texel_points.py).
+    surface_normals : optional (n, 3) unit normals of the faces the points lie on, for
+        shading normals that differ from them (normal maps): rays heading below the face
+        start just below it, as Cycles' image bake traces them through the face they
+        leave (instead of face_normals' blocking).
     Returns
     -------
     (n, bands**2) float64, Blender world frame.
@@ -486,7 +517,14 @@ def bake_transfer(points, normals, occluder, settings, first_index=0, rays_per_b
         face_normals = np.asarray(face_normals, dtype=np.float64).reshape(-1, 3)
         if face_normals.shape[0] != count or not np.all(np.isfinite(face_normals)):
             raise ValueError(f"face_normals must be ({count}, 3) and finite")
-    baker = _BlockBaker(points, normals, occluder, settings, first_index, spacing, inward, face_normals)
+    if indices is not None:
+        indices = np.asarray(indices, dtype=np.int64).reshape(-1)
+        if indices.shape[0] != count:
+            raise ValueError(f"{indices.shape[0]} indices for {count} points")
+    if surface_normals is not None:
+        surface_normals = np.asarray(surface_normals, dtype=np.float64).reshape(count, 3)
+    baker = _BlockBaker(points, normals, occluder, settings, first_index, spacing, inward, face_normals, indices,
+                        surface_normals)
     blocks = block_ranges(count, max(1, rays_per_block // settings.rays))
     workers = max(1, min(workers or os.cpu_count() or 1, len(blocks)))
     runner = _BlockRunner(baker, out, progress, should_cancel)

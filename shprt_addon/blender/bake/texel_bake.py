@@ -1,0 +1,206 @@
+"""A bake into texels: the transfer at every covered texel of a UV map, into images (``bake --target texels``).
+
+The same job as a vertex bake (bake_job.py: the same objects, occluders, back end,
+settings and estimator), with the traced points the texels' instead of the
+vertices': for each tile of rows (core/texels/coverage.py) the samples' positions
+and normals are interpolated on their triangles (core/texels/texel_points.py), the
+normal perturbed where a material has a tangent-space normal map
+(core/texels/normal_maps.py), and traced by core bake_transfer with indices of
+their own (deterministic and the same in any tiling). Every island then grows
+by the margin (core/texels/dilation.py), and the maps are written as images
+(scene/texel_images.py), all of them or none.
+
+Vertex bakes have no normal-map perturbation: a vertex has one normal.
+"""
+
+import time
+
+import numpy as np
+
+from ...core.codec.metrics import energy_by_coefficient
+from ...core.texels.coverage import UVTriangles, rasterise_tiles, PAIR_BUDGET
+from ...core.texels.dilation import apply_sources, dilation_sources
+from ...core.texels.maps import float_map_names, float_map_pixels, packed_map_bytes, packed_map_names
+from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
+from ...core.texels.texel_points import accumulate, interpolate, sample_indices, sample_points, sample_uvs
+from ...core.bake.transfer import bake_transfer
+from ..scene.bake_inputs import BakeInputError
+from ..scene.texel_images import TexelMap, write_texel_images
+from ..scene.texel_inputs import TexelInputError, check_uv_map, read_texel_inputs
+from .bake_job import BakeJob, ObjectResult, compression_figures
+
+#: Overlap warnings name at most this many faces.
+FACES_NAMED = 8
+
+
+class TexelResult(ObjectResult):
+    """ObjectResult with the texel bake's figures (the report's objects entries gain them)."""
+
+    def as_report(self):
+        report = super().as_report()
+        report.update(self.texels)
+        return report
+
+
+class TexelBakeJob(BakeJob):
+    """BakeJob whose points are texels. ``texels``: core.texels.texel_settings.TexelSettings;
+    ``image_folder``: where --save-images writes the maps (None: packed into the .blend)."""
+
+    def __init__(self, objects, depsgraph, settings, texels, image_folder=None, **job_options):
+        self.texel_settings, self.image_folder = texels, image_folder
+        # Checked before the occluders are built: a missing or tiled UV map is cheap to find.
+        try:
+            self.uv_names = {obj.name: check_uv_map(obj, texels.uv) for obj in objects if obj.type == 'MESH'}
+        except TexelInputError as error:
+            raise BakeInputError(str(error)) from None
+        super().__init__(objects, depsgraph, settings, **job_options)
+        try:
+            self.inputs = [read_texel_inputs(t.object, depsgraph, self.uv_names[t.name], t.arrays.triangles.shape[0],
+                                             t.object.evaluated_get(depsgraph).matrix_world) for t in self.targets]
+        except TexelInputError as error:
+            self.discard()
+            raise BakeInputError(str(error)) from None
+        except BaseException:
+            self.discard()
+            raise
+        for inputs in self.inputs:
+            self.notes += inputs.notes
+        self.maps = []
+        self.total_points = texels.width * texels.height * len(self.targets)   # progress counts texel rows
+        self.samples_traced = 0
+
+    @property
+    def rays(self):
+        return self.samples_traced * self.settings.rays
+
+    def run(self, progress=None, should_cancel=None):
+        """Trace every target's texels, dilate and (for quantized methods) encode them; no bpy here."""
+        ts = self.texel_settings
+        texel_count = ts.width * ts.height
+        for number, (target, inputs) in enumerate(zip(self.targets, self.inputs)):
+            start = time.perf_counter()
+            arrays = target.arrays
+            corner_positions = arrays.positions[arrays.triangles]
+            corner_normals = arrays.corner_normals[arrays.triangle_corners]
+            tris = UVTriangles(inputs.uv_triangles, ts.width, ts.height)
+            # float32 image-sized accumulator: 4096^2 x 9 coefficients is 600 MB, float64 would double it
+            values = np.zeros((texel_count, self.settings.bands ** 2), dtype=np.float32)
+            covered = np.zeros(texel_count, dtype=bool)
+            overlaps, traced, unusable = [], 0, 0
+            rows = max(1, PAIR_BUDGET // ts.width)
+            for tile in rasterise_tiles(tris, ts.width, ts.height, ts.samples, tile_rows=rows):
+                if tile.sample_texel.size:
+                    positions, normals, usable = sample_points(corner_positions, corner_normals, tile.triangle,
+                                                               tile.barycentrics)
+                    normals = self._perturb(inputs, tile, normals, usable)
+                    per_sample = np.zeros((positions.shape[0], values.shape[1]))
+                    if np.any(usable):
+                        per_sample[usable] = bake_transfer(
+                            positions[usable], normals[usable], self.occluder, self.settings,
+                            indices=sample_indices(tile, number)[usable], workers=self.workers,
+                            should_cancel=should_cancel)
+                    accumulate(values, tile, per_sample)
+                    covered[tile.texels] = True
+                    overlaps.append(tile.overlaps)
+                    traced += int(usable.sum())
+                    unusable += int((~usable).sum())
+                if progress is not None:
+                    progress(number * texel_count + tile.rows[1] * ts.width, self.total_points)
+            self.samples_traced += traced
+            source = dilation_sources(covered.reshape(ts.height, ts.width), ts.margin).ravel()
+            filled = source >= 0
+            result = TexelResult(target.name, len(target.mesh.vertices), traced, "TEXEL", 0.0, unusable)
+            result.energy = energy_by_coefficient(values[covered].astype(np.float64))
+            images = [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
+                      zip(float_map_names(target.name, values.shape[1]),
+                          float_map_pixels(apply_sources(values, source), filled))]
+            codec_metadata = None
+            if self.compression.quantized:
+                per_texel = values[covered].astype(np.float64)
+                codec = self.compression.design(per_texel, self.light)
+                codes, _, result.errors = compression_figures(per_texel, codec, self.light)
+                result.bytes_per_vertex = codec.bytes_per_vertex
+                all_codes = np.zeros((texel_count, codes.shape[1]), dtype=np.uint8)
+                all_codes[covered] = codes
+                images += [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
+                           zip(packed_map_names(target.name, codes.shape[1]),
+                               packed_map_bytes(apply_sources(all_codes, source)))]
+                codec_metadata = codec.as_metadata()
+            pairs = np.unique(np.concatenate(overlaps), axis=0) if overlaps else np.zeros((0, 2), np.int64)
+            faces = self._overlap_faces(target, pairs)
+            if faces:
+                shown = ", ".join(str(f) for f in faces[:FACES_NAMED]) + (" ..." if len(faces) > FACES_NAMED else "")
+                self.notes.append(f"object '{target.name}': UV map '{inputs.uv_name}' overlaps itself: faces "
+                                  f"{shown} share texels ({len(faces)} faces); each overlapping texel holds one "
+                                  f"face's transfer")
+            result.texels = {"target": "texels", "uv_map": inputs.uv_name, "resolution": [ts.width, ts.height],
+                             "texel_samples": ts.samples, "dilate": ts.margin,
+                             "covered_texels": int(covered.sum()), "filled_texels": int(filled.sum()),
+                             "overlapping_faces": faces, "maps": [m.name for m in images],
+                             "normal_maps": sorted(nm.material for nm in inputs.normal_maps.values())}
+            result.seconds = time.perf_counter() - start
+            metadata = {"target": "texels", "uv_map": inputs.uv_name, "resolution": [ts.width, ts.height],
+                        "texel_samples": ts.samples, "dilate": ts.margin, "bands": self.settings.bands,
+                        "rays": self.settings.rays, "sampler": self.settings.sampler, "seed": self.settings.seed,
+                        "maps": [m.name for m in images]}
+            if codec_metadata is not None:
+                metadata["codec"] = codec_metadata
+            self.maps.append((target, images, metadata))
+            self.results.append(result)
+
+    def _perturb(self, inputs, tile, normals, usable):
+        if not inputs.normal_maps:
+            return normals
+        out = normals.copy()
+        materials = inputs.material_index[tile.triangle]
+        uv = sample_uvs(inputs.uv_triangles, tile.triangle, tile.barycentrics)
+        for slot, normal_map in inputs.normal_maps.items():
+            pick = usable & (materials == slot)
+            if not np.any(pick):
+                continue
+            tangent_corners, sign_corners = inputs.tangents[normal_map.uv_map or inputs.uv_name]
+            tangents = interpolate(tangent_corners, tile.triangle[pick], tile.barycentrics[pick])
+            signs = interpolate(sign_corners[..., None], tile.triangle[pick], tile.barycentrics[pick])[:, 0]
+            colours = sample_bilinear(normal_map.pixels, uv[pick])
+            out[pick] = perturbed_normals(normals[pick], tangents, np.sign(signs), colours, normal_map.strength)
+        return out
+
+    @staticmethod
+    def _overlap_faces(target, pairs):
+        """Sorted polygon indices of the triangles in overlapping pairs."""
+        if pairs.shape[0] == 0:
+            return []
+        mesh = target.object.data
+        mesh.calc_loop_triangles()
+        polygon = np.empty(len(mesh.loop_triangles), dtype=np.int32)
+        mesh.loop_triangles.foreach_get("polygon_index", polygon)
+        tris = np.unique(pairs.ravel())
+        tris = tris[tris < polygon.size]
+        return sorted(int(p) for p in np.unique(polygon[tris]))
+
+    def finish(self):
+        """Write every map (all or none) and the metadata; give repaired objects their meshes."""
+        from ..scene.bake_inputs import commit_targets
+        from .bake_job import BakeResult
+        images = [image for _, maps, _ in self.maps for image in maps]
+        for image in images:
+            if image.is_float and not np.all(np.isfinite(image.pixels)):
+                raise FloatingPointError(f"image '{image.name}': the bake produced NaN or Inf; nothing was written")
+        self.written = write_texel_images(images, self.image_folder)
+        for target, _, metadata in self.maps:
+            target.mesh["shprt_texels"] = metadata
+        commit_targets(self.targets)
+        seconds = time.perf_counter() - self.start
+        return BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders)
+
+
+def bake_texels(objects, depsgraph, settings, texels, image_folder=None, progress=None, should_cancel=None,
+                **job_options):
+    """Bake ``objects`` into texel maps as one group (bake_job.bake_objects' options). Returns BakeResult."""
+    job = TexelBakeJob(objects, depsgraph, settings, texels, image_folder, **job_options)
+    try:
+        job.run(progress, should_cancel)
+        return job.finish()
+    except BaseException:
+        job.discard()
+        raise

@@ -1,0 +1,165 @@
+"""Reading what a texel bake needs from a mesh: its UV triangles, and the tangent-space normal maps of its materials.
+
+The UVs, tangents and material indices come from the object's evaluated mesh, in the
+order of the bake target's loop triangles (scene/bake_inputs.py: mesh_arrays), so
+triangle j here is triangle j of the target's arrays.
+
+Normal maps (core/texels/normal_maps.py): a material counts when its output's
+Surface is a shader whose Normal input is linked from a Normal Map node in tangent
+space, whose Color is linked from an Image Texture node with an image. The image is
+sampled at the bake's UV map and the tangents are the Normal Map node's UV map's
+(the bake's when the node names none), computed by mesh.calc_tangents as Blender does
+(MikkTSpace). Anything else in between (mix nodes, bump nodes, another vector into
+the image) is not followed: the material bakes with the plain normal, and a note says so.
+"""
+
+import numpy as np
+
+from ...core.texels.coverage import check_uv_range
+
+
+class TexelInputError(ValueError):
+    """A mesh cannot be baked into texels as it is; the message names the object and the setting."""
+
+
+class NormalMap:
+    """One material's tangent-space normal map: pixels (h, w, 3) float32 linear (row 0 at v = 0), strength,
+    uv_map (the name whose tangents it uses), and the material's name."""
+
+    def __init__(self, material, pixels, strength, uv_map):
+        self.material, self.pixels, self.strength, self.uv_map = material, pixels, strength, uv_map
+
+
+class TexelInputs:
+    """uv_name : the UV map used; uv_triangles (t, 3, 2) float64; material_index (t,) int64;
+    normal_maps : {material slot index: NormalMap}; tangents : {uv name: ((t, 3, 3) float64 world
+    tangents per triangle corner, (t, 3) float64 signs)}; notes : list of str."""
+
+    def __init__(self, uv_name, uv_triangles, material_index, normal_maps, tangents, notes):
+        self.uv_name, self.uv_triangles, self.material_index = uv_name, uv_triangles, material_index
+        self.normal_maps, self.tangents, self.notes = normal_maps, tangents, notes
+
+
+def chosen_uv_name(obj, uv):
+    """The UV map a texel bake of obj uses (``uv`` or the active one); TexelInputError when there is none."""
+    layers = obj.data.uv_layers
+    if len(layers) == 0:
+        raise TexelInputError(f"object '{obj.name}' has no UV map to bake texels into: unwrap it (UV > Unwrap) "
+                              f"or bake --target vertices")
+    if uv is None:
+        return layers.active.name if layers.active is not None else layers[0].name
+    if uv not in layers:
+        names = ", ".join(f"'{layer.name}'" for layer in layers)
+        raise TexelInputError(f"object '{obj.name}' has no UV map '{uv}' (--uv); it has {names}")
+    return uv
+
+
+def check_uv_map(obj, uv):
+    """Check before any work that obj's UV map exists and lies in [0, 1]; returns its name."""
+    name = chosen_uv_name(obj, uv)
+    data = obj.data.uv_layers[name].uv
+    values = np.empty(len(data) * 2, dtype=np.float32)
+    data.foreach_get("vector", values)
+    problem = check_uv_range(values.reshape(-1, 2))
+    if problem is not None:
+        raise TexelInputError(f"object '{obj.name}': UV map '{name}' has {problem}; UDIM tiles and wrapped UVs "
+                              f"are not supported: pack the UVs into [0, 1] (tile 1001)")
+    return name
+
+
+def _image_normal_map(material):
+    """(NormalMap fields) of a material's tangent-space normal map, or (None, why not) when it has none usable."""
+    if material is None or not material.use_nodes or material.node_tree is None:
+        return None, None
+    tree = material.node_tree
+    output = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.is_active_output),
+                  None) or next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"), None)
+    if output is None or not output.inputs["Surface"].is_linked:
+        return None, None
+    shader = output.inputs["Surface"].links[0].from_node
+    normal = shader.inputs.get("Normal")
+    if normal is None or not normal.is_linked:
+        return None, None
+    node = normal.links[0].from_node
+    if node.bl_idname != "ShaderNodeNormalMap":
+        return None, f"material '{material.name}': its Normal input comes from a {node.bl_idname} node, not a " \
+                     f"Normal Map node, so the texel bake uses the mesh's normal"
+    if node.space != 'TANGENT':
+        return None, f"material '{material.name}': Normal Map node in {node.space} space is not supported " \
+                     f"(tangent space only), so the texel bake uses the mesh's normal"
+    colour = node.inputs["Color"]
+    if not colour.is_linked or colour.links[0].from_node.bl_idname != "ShaderNodeTexImage" \
+            or colour.links[0].from_node.image is None:
+        return None, f"material '{material.name}': its Normal Map's Color is not an Image Texture with an " \
+                     f"image, so the texel bake uses the mesh's normal"
+    if node.inputs["Strength"].is_linked:
+        return None, f"material '{material.name}': a linked normal-map Strength is not supported"
+    image = colour.links[0].from_node.image
+    width, height = image.size
+    if width == 0 or height == 0:
+        return None, f"material '{material.name}': normal map image '{image.name}' has no pixels"
+    buffer = np.empty(width * height * image.channels, dtype=np.float32)
+    image.pixels.foreach_get(buffer)
+    pixels = buffer.reshape(height, width, image.channels)[..., :3]
+    return NormalMap(material.name, pixels, float(node.inputs["Strength"].default_value), node.uv_map or None), None
+
+
+def read_texel_inputs(obj, depsgraph, uv_name, triangle_count, matrix_world):
+    """TexelInputs of obj's evaluated mesh (triangle_count: the target's loop triangles, to check they match)."""
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    notes = []
+    try:
+        mesh.calc_loop_triangles()
+        if len(mesh.loop_triangles) != triangle_count:
+            raise TexelInputError(f"object '{obj.name}': its evaluated mesh changed while baking")
+        tri_corners = np.empty(triangle_count * 3, dtype=np.int32)
+        mesh.loop_triangles.foreach_get("loops", tri_corners)
+        tri_corners = tri_corners.reshape(-1, 3)
+        material_index = np.empty(triangle_count, dtype=np.int32)
+        mesh.loop_triangles.foreach_get("material_index", material_index)
+        layer = mesh.uv_layers.get(uv_name)
+        if layer is None:
+            raise TexelInputError(f"object '{obj.name}': its evaluated mesh has no UV map '{uv_name}' (a modifier "
+                                  f"removed it?)")
+        uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+        layer.uv.foreach_get("vector", uv)
+        uv_triangles = uv.reshape(-1, 2).astype(np.float64)[tri_corners]
+        normal_maps = {}
+        for slot, material_slot in enumerate(obj.material_slots):
+            found, why_not = _image_normal_map(material_slot.material)
+            if found is not None:
+                normal_maps[slot] = found
+            elif why_not:
+                notes.append(f"object '{obj.name}': {why_not}")
+        tangents = {}
+        for name in {nm.uv_map or uv_name for nm in normal_maps.values()}:
+            tangents[name] = _tangents(obj, mesh, name, tri_corners, matrix_world)
+        if not normal_maps and len(obj.material_slots) == 0 and obj.active_material is None:
+            pass
+        return TexelInputs(uv_name, uv_triangles, material_index.astype(np.int64), normal_maps, tangents, notes)
+    finally:
+        evaluated.to_mesh_clear()
+
+
+def _tangents(obj, mesh, name, tri_corners, matrix_world):
+    """((t, 3, 3) world tangents, (t, 3) signs) per triangle corner from mesh.calc_tangents(uvmap=name)."""
+    if name not in mesh.uv_layers:
+        raise TexelInputError(f"object '{obj.name}': a Normal Map node uses UV map '{name}', which the mesh lacks")
+    try:
+        mesh.calc_tangents(uvmap=name)
+    except RuntimeError as error:
+        raise TexelInputError(f"object '{obj.name}': Blender cannot compute tangents for its normal map "
+                              f"({str(error).strip()}); triangulate n-gons first") from None
+    count = len(mesh.loops)
+    tangent = np.empty(count * 3, dtype=np.float32)
+    sign = np.empty(count, dtype=np.float32)
+    mesh.loops.foreach_get("tangent", tangent)
+    mesh.loops.foreach_get("bitangent_sign", sign)
+    mesh.free_tangents()
+    m = np.array(matrix_world, dtype=np.float64)[:3, :3]
+    # A tangent is a direction along the surface: it moves with the matrix itself.
+    world = tangent.reshape(-1, 3).astype(np.float64) @ m.T
+    # A mirroring matrix flips the bitangent's handedness relative to the normal.
+    flip = -1.0 if np.linalg.det(m) < 0 else 1.0
+    return world[tri_corners], sign.astype(np.float64)[tri_corners] * flip

@@ -1,0 +1,60 @@
+"""Scenes and read-back helpers for the texel-bake tests (test_bake_texels*.py)."""
+
+import bpy  # before bmesh, which is bpy's
+
+import bmesh
+import numpy as np
+from mathutils import Matrix
+
+from shprt_addon.blender.bake.texel_bake import bake_texels
+from shprt_addon.core.bake.transfer import TransferSettings
+from shprt_addon.core.texels.texel_settings import TexelSettings
+
+
+def _object(bm, name, scene, smooth=True):
+    mesh = bpy.data.meshes.new(name)
+    bm.to_mesh(mesh)
+    bm.free()
+    mesh.shade_smooth() if smooth else mesh.shade_flat()
+    obj = bpy.data.objects.new(name, mesh)
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def uv_grid(scene, name="grid", segments=8, size=2.0, location=(0, 0, 0)):
+    """A flat +Z square whose UV map 'UVMap' spans [0, 1]^2 (bmesh's grid UVs)."""
+    bm = bmesh.new()
+    bm.loops.layers.uv.new("UVMap")          # calc_uvs fills an existing layer
+    bmesh.ops.create_grid(bm, x_segments=segments, y_segments=segments, size=size / 2,
+                          matrix=Matrix.Translation(location), calc_uvs=True)
+    return _object(bm, name, scene)
+
+
+def uv_sphere(scene, name="sphere", segments=32, rings=16, radius=0.5, location=(0, 0, 0)):
+    """A smooth UV sphere with bmesh's own UVs (islands in [0, 1])."""
+    bm = bmesh.new()
+    bm.loops.layers.uv.new("UVMap")
+    bmesh.ops.create_uvsphere(bm, u_segments=segments, v_segments=rings, radius=radius,
+                              matrix=Matrix.Translation(location), calc_uvs=True)
+    return _object(bm, name, scene)
+
+
+def texel_bake(objects, width=32, height=None, rays=64, samples=4, dilate=None, uv=None, folder=None, **kwargs):
+    settings = TransferSettings(bands=3, rays=rays)
+    texels = TexelSettings(width, height or width, uv, samples, dilate)
+    return bake_texels(list(objects), bpy.context.evaluated_depsgraph_get(), settings, texels, folder, **kwargs)
+
+
+def image_rgba(name):
+    """(h, w, 4) float32 pixels of image ``name`` (row 0 at v = 0)."""
+    image = bpy.data.images[name]
+    w, h = image.size
+    out = np.empty(w * h * 4, dtype=np.float32)
+    image.pixels.foreach_get(out)
+    return out.reshape(h, w, 4)
+
+
+def texel_transfer(object_name, maps=3):
+    """(h, w, 9) float64 transfer from the <object>_SHPRT_T0..T2 images, and (h, w) bool filled (alpha)."""
+    parts = [image_rgba(f"{object_name}_SHPRT_T{i}") for i in range(maps)]
+    return np.concatenate([p[..., :3] for p in parts], axis=2).astype(np.float64), parts[0][..., 3] > 0

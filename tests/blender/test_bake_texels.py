@@ -9,7 +9,7 @@ import pytest
 
 from shprt_addon.core.bake.transfer import AO_NORMALISER
 from bake_scenes import run_cli, save_blend, read_json
-from texel_scenes import image_rgba, texel_bake, texel_transfer, uv_grid, uv_sphere
+from texel_scenes import smart_unwrap, image_rgba, texel_bake, texel_transfer, uv_grid, uv_sphere
 
 pytestmark = pytest.mark.blender
 
@@ -29,3 +29,68 @@ def test_open_plane_texels_hold_the_exact_open_transfer(scene):
     assert report["covered_texels"] == 256 and report["target"] == "texels"
     assert plane.data["shprt_texels"]["maps"] == ["grid_SHPRT_T0", "grid_SHPRT_T1", "grid_SHPRT_T2"]
     assert "SHPRT_T0" not in plane.data.attributes    # a texel bake writes images, not attributes
+
+
+def test_tiles_and_threads_change_no_bit(scene, monkeypatch):
+    sphere = uv_sphere(scene, segments=12, rings=6)
+    uv_grid(scene, "floor", segments=2, size=3, location=(0, 0, -0.5))
+    texel_bake([sphere], width=24, rays=32, workers=1)
+    first, _ = texel_transfer("sphere")
+    import shprt_addon.blender.bake.texel_bake as texel_bake_module
+    monkeypatch.setattr(texel_bake_module, "PAIR_BUDGET", 24 * 3)        # 3-row tiles
+    texel_bake([sphere], width=24, rays=32, workers=2)
+    second, _ = texel_transfer("sphere")
+    assert np.array_equal(first, second)
+
+
+def test_sphere_islands_have_no_empty_texel_within_the_margin(scene):
+    sphere = smart_unwrap(uv_sphere(scene))
+    result = texel_bake([sphere], width=64, rays=16, dilate=2, occluder_scope="group")
+    _, filled = texel_transfer("sphere")
+    report = result.objects[0].as_report()
+    assert report["filled_texels"] == int(filled.sum()) > report["covered_texels"]
+    # Every texel within 2 of a covered texel is filled: rebuild coverage from the report's map.
+    from shprt_addon.core.texels.coverage import covered_mask, rasterise_tiles
+    from texel_scenes import uv_triangles_of
+    covered = covered_mask(rasterise_tiles(uv_triangles_of(sphere), 64, 64), 64, 64)
+    ring = covered.copy()
+    for dy in range(-2, 3):
+        for dx in range(-2, 3):
+            shifted = np.zeros_like(covered)
+            shifted[max(0, dy):64 + min(0, dy), max(0, dx):64 + min(0, dx)] = \
+                covered[max(0, -dy):64 + min(0, -dy), max(0, -dx):64 + min(0, -dx)]
+            ring |= shifted
+    assert np.array_equal(filled, ring)
+    t, _ = texel_transfer("sphere")
+    # An isolated sphere sees its whole upper hemisphere from everywhere: AO exactly 1 where filled.
+    np.testing.assert_allclose(t[filled][:, 0] / AO_NORMALISER, 1.0, atol=OPEN_TOLERANCE)
+
+
+def test_save_images_writes_float_exr_that_reads_back_exactly(scene, tmp_path):
+    plane = uv_grid(scene, segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    texel_bake([plane], width=16, rays=32, folder=str(tmp_path))
+    t, _ = texel_transfer("grid")
+    names = sorted(os.listdir(tmp_path))
+    assert names == ["grid_SHPRT_T0.exr", "grid_SHPRT_T1.exr", "grid_SHPRT_T2.exr"]
+    loaded = bpy.data.images.load(str(tmp_path / "grid_SHPRT_T0.exr"))
+    pixels = np.empty(16 * 16 * 4, dtype=np.float32)
+    loaded.pixels.foreach_get(pixels)
+    assert np.array_equal(pixels.reshape(16, 16, 4)[..., :3], t[..., :3].astype(np.float32))
+    assert t[..., 0].min() < 0.9 * t[..., 0].max()           # the roof shadows part of the plane
+
+
+def test_quantized_maps_hold_the_codes_bytes(scene, tmp_path):
+    from shprt_addon.core.texels.maps import codes_from_packed_maps
+    plane = uv_grid(scene, segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    from shprt_addon.core.codec.compression import CompressionSettings, codec_from_metadata
+    texel_bake([plane], width=16, rays=32, dilate=0, compression=CompressionSettings("M2"))
+    codec = codec_from_metadata(plane.data["shprt_texels"]["codec"].to_dict())
+    t, filled = texel_transfer("grid")
+    maps = [np.round(image_rgba(f"grid_SHPRT_Q{j}") * 255).astype(np.uint8).reshape(-1, 4)
+            for j in range(-(-codec.bytes_per_vertex // 4))]
+    codes = codes_from_packed_maps(maps, codec.bytes_per_vertex)
+    expected = codec.encode(t.reshape(-1, 9)[filled.ravel()])
+    assert np.array_equal(codes[filled.ravel()], expected)
+    assert bpy.data.images["grid_SHPRT_Q0"].packed_file is not None

@@ -58,3 +58,26 @@ def texel_transfer(object_name, maps=3):
     """(h, w, 9) float64 transfer from the <object>_SHPRT_T0..T2 images, and (h, w) bool filled (alpha)."""
     parts = [image_rgba(f"{object_name}_SHPRT_T{i}") for i in range(maps)]
     return np.concatenate([p[..., :3] for p in parts], axis=2).astype(np.float64), parts[0][..., 3] > 0
+
+
+def uv_triangles_of(obj, uv="UVMap"):
+    """(t, 3, 2) float64 UV triangles of obj's loop triangles."""
+    mesh = obj.data
+    mesh.calc_loop_triangles()
+    corners = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int32)
+    mesh.loop_triangles.foreach_get("loops", corners)
+    values = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+    mesh.uv_layers[uv].uv.foreach_get("vector", values)
+    return values.reshape(-1, 2).astype(np.float64)[corners.reshape(-1, 3)]
+
+
+def smart_unwrap(obj, margin=0.05):
+    """Replace obj's UVs by Smart UV Project's islands (separate islands with margins between them)."""
+    bpy.context.view_layer.objects.active = obj
+    for other in bpy.context.view_layer.objects:
+        other.select_set(other == obj)
+    bpy.ops.object.mode_set(mode='EDIT')
+    bpy.ops.mesh.select_all(action='SELECT')
+    bpy.ops.uv.smart_project(island_margin=margin)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    return obj

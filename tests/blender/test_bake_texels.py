@@ -94,3 +94,70 @@ def test_quantized_maps_hold_the_codes_bytes(scene, tmp_path):
     expected = codec.encode(t.reshape(-1, 9)[filled.ravel()])
     assert np.array_equal(codes[filled.ravel()], expected)
     assert bpy.data.images["grid_SHPRT_Q0"].packed_file is not None
+
+
+# --------------------------------------------------------------------------- bad input through the CLI
+
+@pytest.fixture(scope="module")
+def texel_blend(addon, tmp_path_factory):
+    """A .blend with a good UV grid, a grid without UVs, one with UVs in UDIM tile 1002, one folded onto itself."""
+    from bake_scenes import reset_blender
+    scene = reset_blender()
+    uv_grid(scene, "good", segments=2)
+    bare = uv_grid(scene, "bare", segments=2, location=(3, 0, 0))
+    bare.data.uv_layers.remove(bare.data.uv_layers[0])
+    tiled = uv_grid(scene, "tiled", segments=2, location=(6, 0, 0))
+    for loop_uv in tiled.data.uv_layers[0].uv:
+        loop_uv.vector = (loop_uv.vector[0] + 1.0, loop_uv.vector[1])
+    folded = uv_grid(scene, "folded", segments=2, location=(9, 0, 0))
+    for loop_uv in folded.data.uv_layers[0].uv:          # the right half mirrored onto the left
+        loop_uv.vector = (0.5 - abs(loop_uv.vector[0] - 0.5), loop_uv.vector[1])
+    return save_blend(tmp_path_factory.mktemp("texels") / "texels.blend")
+
+
+def one_error(result, *words):
+    assert result.returncode == 2, result
+    assert len(result.errors) == 1 and "Traceback" not in result.stderr, result
+    for word in words:
+        assert word in result.errors[0], result.errors[0]
+
+
+@pytest.mark.parametrize("resolution", ["0", "65536", "64x0", "abc"])
+def test_bad_resolution_is_one_error_line(texel_blend, tmp_path, resolution):
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", resolution,
+                     "--report", tmp_path / "r.json")
+    one_error(result, "--resolution")
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_no_uv_map_is_one_error_line(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "bare", "--target", "texels", "--resolution", "8",
+                     "--report", tmp_path / "r.json")
+    one_error(result, "'bare'", "no UV map")
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--uv", "Other",
+                     "--resolution", "8", "--report", tmp_path / "r.json")
+    one_error(result, "'good'", "'Other'", "--uv")
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_uvs_outside_the_unit_square_are_refused_as_udim_tiles(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "tiled", "--target", "texels", "--resolution", "8",
+                     "--report", tmp_path / "r.json")
+    one_error(result, "'tiled'", "outside [0, 1]", "UDIM")
+
+
+def test_texel_flags_need_the_texel_target(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "good", "--save-images", tmp_path, "--report",
+                     tmp_path / "r.json")
+    one_error(result, "--save-images", "--target texels")
+
+
+def test_overlapping_uvs_warn_and_name_the_faces(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "folded", "--target", "texels", "--resolution", "16",
+                     "--rays", "8", "--report", tmp_path / "r.json", "--save-images", tmp_path / "maps")
+    assert result.returncode == 0, result
+    notes = [line for line in result.shprt_lines if "overlaps itself" in line]
+    assert len(notes) == 1 and "'folded'" in notes[0] and "faces 0, 1, 2, 3 " in notes[0], result.shprt_lines
+    report = read_json(tmp_path / "r.json")
+    assert report["target"] == "texels" and report["objects"][0]["overlapping_faces"] == [0, 1, 2, 3]
+    assert sorted(os.listdir(tmp_path / "maps")) == [f"folded_SHPRT_T{i}.exr" for i in range(3)]

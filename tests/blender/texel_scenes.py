@@ -81,3 +81,24 @@ def smart_unwrap(obj, margin=0.05):
     bpy.ops.uv.smart_project(island_margin=margin)
     bpy.ops.object.mode_set(mode='OBJECT')
     return obj
+
+
+def normal_map_material(obj, colour, size=4, strength=1.0, name="bumpy"):
+    """Give obj a material whose Principled BSDF's Normal comes from a tangent-space Normal Map node
+    reading a size x size Non-Color image filled with ``colour`` (linear RGB); returns the image."""
+    image = bpy.data.images.new(name + "_normal", size, size, alpha=False, float_buffer=True)
+    image.colorspace_settings.name = 'Non-Color'
+    pixels = np.tile(np.r_[np.asarray(colour, dtype=np.float32), 1.0], size * size)
+    image.pixels.foreach_set(pixels)
+    material = bpy.data.materials.new(name)
+    material.use_nodes = True
+    tree = material.node_tree
+    bsdf = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    normal_map = tree.nodes.new("ShaderNodeNormalMap")
+    normal_map.inputs["Strength"].default_value = strength
+    texture = tree.nodes.new("ShaderNodeTexImage")
+    texture.image = image
+    tree.links.new(texture.outputs["Color"], normal_map.inputs["Color"])
+    tree.links.new(normal_map.outputs["Normal"], bsdf.inputs["Normal"])
+    obj.data.materials.append(material)
+    return image

@@ -1,0 +1,88 @@
+"""Proof of the texel bake: read at each vertex's UV it agrees with the vertex bake; normal maps perturb it."""
+
+import bpy
+import numpy as np
+import pytest
+
+from shprt_addon.core.bake.transfer import AO_NORMALISER
+from shprt_addon.core.texels.normal_maps import sample_bilinear
+from bake_scenes import bake, attribute_array
+from texel_scenes import texel_bake, texel_transfer, uv_grid, uv_sphere, uv_triangles_of
+
+pytestmark = pytest.mark.blender
+
+#: Rays per point in the texel-versus-vertex comparison.
+COMPARE_RAYS = 256
+
+#: The RMS AO difference between the vertex bake and the texel bake read at the vertices'
+#: UVs allowed: two independent estimates of a visible fraction p with R rays differ by
+#: sqrt(2 p (1 - p) / R) <= sqrt(0.5 / R) = 0.044 at R = 256 for Monte Carlo sampling (the
+#: Fibonacci sampler does better), plus the bilinear read's interpolation between texel
+#: centres; measured 0.0044 on this scene, so 0.015 holds both with room, and a texel bake of another point (or normal) fails it.
+TEXEL_VERTEX_RMS = 0.015
+
+
+def test_texel_bake_read_at_vertex_uvs_agrees_with_the_vertex_bake(scene):
+    sphere = uv_sphere(scene, segments=48, rings=24)
+    uv_grid(scene, "floor", segments=2, size=4, location=(0, 0, -0.5))
+    bake([sphere], rays=COMPARE_RAYS)
+    vertex_ao = attribute_array(sphere.data, "SHPRT_AO")[:, 0]
+    texel_bake([sphere], width=256, rays=COMPARE_RAYS)
+    t, _ = texel_transfer("sphere")
+    mesh = sphere.data
+    uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+    mesh.uv_layers["UVMap"].uv.foreach_get("vector", uv)
+    corners = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", corners)
+    read = sample_bilinear(t[..., :1] / AO_NORMALISER, uv.reshape(-1, 2).astype(np.float64))[:, 0]
+    # Read away from the map's border columns (u = 0 and 1 wrap across the seam) and the poles.
+    inner = (uv.reshape(-1, 2)[:, 0] > 0.01) & (uv.reshape(-1, 2)[:, 0] < 0.99) & \
+            (uv.reshape(-1, 2)[:, 1] > 0.05) & (uv.reshape(-1, 2)[:, 1] < 0.95)
+    difference = read[inner] - vertex_ao[corners[inner]]
+    rms = float(np.sqrt(np.mean(difference ** 2)))
+    print(f"texel vs vertex AO: RMS {rms:.4f}, max {np.abs(difference).max():.4f} over {inner.sum()} corners; "
+          f"AO range {vertex_ao.min():.3f} .. {vertex_ao.max():.3f}")
+    assert vertex_ao.min() < 0.5                 # the floor shadows the sphere's underside: a real test
+    assert rms < TEXEL_VERTEX_RMS
+
+
+#: An open plane's transfer is exact whatever the ray count (the unoccluded-exact estimator):
+#: float32 storage only, and the float32 rounding of the normal map's colour.
+NORMAL_MAP_TOLERANCE = 1e-5
+
+#: Rays for the tilted normals: the plane itself blocks the tilted hemisphere's part below it.
+TILT_RAYS = 4096
+
+#: A partly blocked hemisphere's transfer by TILT_RAYS Fibonacci rays against a 400k-point
+#: quadrature: the point set's error is O(1 / rays) at the blocked boundary, ~1e-3 measured.
+TILT_TOLERANCE = 5e-3
+
+
+def blocked_below_plane(normal, points=400_000):
+    """(9,) transfer of a point with shading normal ``normal`` whose rays below z = 0 are blocked."""
+    from shprt_addon.core.sh.basis import sh_basis
+    from shprt_addon.core.sh.quadrature import fibonacci_sphere
+    w = fibonacci_sphere(points)
+    weight = np.maximum(w @ normal, 0.0) * (w[:, 2] > 0)
+    return (sh_basis(w, 3) * weight[:, None]).sum(axis=0) * 4 * np.pi / points
+
+
+@pytest.mark.parametrize("angle", [0.0, 30.0, 60.0])
+def test_a_tangent_space_normal_map_tilts_the_texel_normals(scene, angle):
+    from bake_scenes import expected_open_transfer
+    from texel_scenes import normal_map_material
+    plane = uv_grid(scene, segments=2)
+    theta = np.radians(angle)
+    # Tangent space (T, B, N) = (+X, +Y, +Z) on bmesh's grid (u along x, v along y).
+    normal_map_material(plane, (0.5 + 0.5 * np.sin(theta), 0.5, 0.5 + 0.5 * np.cos(theta)))
+    result = texel_bake([plane], width=8, rays=TILT_RAYS, dilate=0, occluder_scope="group")
+    t, _ = texel_transfer("grid")
+    tilted = np.array([np.sin(theta), 0.0, np.cos(theta)])
+    expected = blocked_below_plane(tilted)
+    np.testing.assert_allclose(t.reshape(-1, 9), np.broadcast_to(expected, (64, 9)), atol=TILT_TOLERANCE)
+    assert result.objects[0].as_report()["normal_maps"] == ["bumpy"]
+    # The vertex bake has no normal map: every vertex keeps the plane's own normal.
+    bake([plane], rays=16, occluder_scope="group")
+    np.testing.assert_allclose(attribute_array(plane.data, "SHPRT_T0")[:, :3],
+                               np.broadcast_to(expected_open_transfer(np.array([[0, 0, 1.0]]))[0, :3], (9, 3)),
+                               atol=NORMAL_MAP_TOLERANCE)

@@ -50,7 +50,7 @@ def test_texel_bake_read_at_vertex_uvs_agrees_with_the_vertex_bake(scene):
 #: float32 storage only, and the float32 rounding of the normal map's colour.
 NORMAL_MAP_TOLERANCE = 1e-5
 
-#: Rays for the tilted normals: the plane itself blocks the tilted hemisphere's part below it.
+#: Rays for the tilted normals over a floor, which blocks the tilted hemisphere's part below the plane.
 TILT_RAYS = 4096
 
 #: A partly blocked hemisphere's transfer by TILT_RAYS Fibonacci rays against a 400k-point
@@ -69,19 +69,27 @@ def blocked_below_plane(normal, points=400_000):
 
 @pytest.mark.parametrize("angle", [0.0, 30.0, 60.0])
 def test_a_tangent_space_normal_map_tilts_the_texel_normals(scene, angle):
+    """Open plane: rays that dip below it pass through it (as Cycles traces them), so the transfer is
+    exactly the open transfer about the tilted normal; over a floor they are blocked by the floor."""
     from bake_scenes import expected_open_transfer
     from texel_scenes import normal_map_material
     plane = uv_grid(scene, segments=2)
     theta = np.radians(angle)
     # Tangent space (T, B, N) = (+X, +Y, +Z) on bmesh's grid (u along x, v along y).
     normal_map_material(plane, (0.5 + 0.5 * np.sin(theta), 0.5, 0.5 + 0.5 * np.cos(theta)))
-    result = texel_bake([plane], width=8, rays=TILT_RAYS, dilate=0, occluder_scope="group")
-    t, _ = texel_transfer("grid")
     tilted = np.array([np.sin(theta), 0.0, np.cos(theta)])
-    expected = blocked_below_plane(tilted)
-    np.testing.assert_allclose(t.reshape(-1, 9), np.broadcast_to(expected, (64, 9)), atol=TILT_TOLERANCE)
+    result = texel_bake([plane], width=8, rays=16, dilate=0, occluder_scope="group")
+    t, _ = texel_transfer("grid")
+    np.testing.assert_allclose(t.reshape(-1, 9), np.broadcast_to(expected_open_transfer(tilted[None])[0], (64, 9)),
+                               atol=NORMAL_MAP_TOLERANCE)
     assert result.objects[0].as_report()["normal_maps"] == ["bumpy"]
+    floor = uv_grid(scene, "floor", segments=1, size=400, location=(0, 0, -0.01))
+    texel_bake([plane], width=8, rays=TILT_RAYS, dilate=0)
+    t, _ = texel_transfer("grid")
+    np.testing.assert_allclose(t.reshape(-1, 9), np.broadcast_to(blocked_below_plane(tilted), (64, 9)),
+                               atol=TILT_TOLERANCE)
     # The vertex bake has no normal map: every vertex keeps the plane's own normal.
+    bpy.data.objects.remove(floor)
     bake([plane], rays=16, occluder_scope="group")
     np.testing.assert_allclose(attribute_array(plane.data, "SHPRT_T0")[:, :3],
                                np.broadcast_to(expected_open_transfer(np.array([[0, 0, 1.0]]))[0, :3], (9, 3)),

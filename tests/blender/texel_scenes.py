@@ -102,3 +102,40 @@ def normal_map_material(obj, colour, size=4, strength=1.0, name="bumpy"):
     tree.links.new(normal_map.outputs["Normal"], bsdf.inputs["Normal"])
     obj.data.materials.append(material)
     return image
+
+
+def cycles_ao_image(scene, obj, width, height, samples, distance=1000.0, uv="UVMap"):
+    """Cycles' AO bake of obj into a new W x H float image of its UV map (IMAGE_TEXTURES, no margin).
+
+    Returns ((h, w) float64 AO, (h, w) bool: the texels Cycles baked, its alpha). The image
+    node is added to every material of obj (a material is made when it has none) and made active.
+    """
+    from shprt_addon.blender.scene.cycles_settings import configure_cycles
+    world = bpy.data.worlds.new("AOWorld")
+    scene.world = world
+    world.light_settings.distance = distance
+    configure_cycles(scene, samples, seed=0)
+    image = bpy.data.images.new("cycles_ao", width, height, alpha=True, float_buffer=True)
+    image.colorspace_settings.name = 'Non-Color'
+    image.pixels.foreach_set(np.zeros(width * height * 4, dtype=np.float32))
+    if not obj.data.materials:
+        material = bpy.data.materials.new("plain")
+        material.use_nodes = True
+        obj.data.materials.append(material)
+    for material in obj.data.materials:
+        tree = material.node_tree
+        node = tree.nodes.new("ShaderNodeTexImage")
+        node.image = image
+        tree.nodes.active = node
+    obj.data.uv_layers.active = obj.data.uv_layers[uv]
+    for other in scene.objects:
+        other.select_set(other == obj)
+    bpy.context.view_layer.objects.active = obj
+    bake_settings = scene.render.bake
+    bake_settings.target = 'IMAGE_TEXTURES'
+    bake_settings.margin = 0
+    bpy.ops.object.bake(type='AO', target='IMAGE_TEXTURES', margin=0, use_clear=False)
+    pixels = np.empty(width * height * 4, dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    pixels = pixels.reshape(height, width, 4)
+    return pixels[..., 0].astype(np.float64), pixels[..., 3] > 0

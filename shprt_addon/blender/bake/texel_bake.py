@@ -22,7 +22,8 @@ from ...core.texels.coverage import UVTriangles, rasterise_tiles, PAIR_BUDGET
 from ...core.texels.dilation import apply_sources, dilation_sources
 from ...core.texels.maps import float_map_names, float_map_pixels, packed_map_bytes, packed_map_names
 from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
-from ...core.texels.texel_points import accumulate, interpolate, sample_indices, sample_points, sample_uvs
+from ...core.texels.texel_points import (accumulate, face_normals, interpolate, sample_indices, sample_points,
+                                         sample_uvs)
 from ...core.bake.transfer import bake_transfer
 from ..scene.bake_inputs import BakeInputError
 from ..scene.texel_images import TexelMap, write_texel_images
@@ -92,12 +93,14 @@ class TexelBakeJob(BakeJob):
                 if tile.sample_texel.size:
                     positions, normals, usable = sample_points(corner_positions, corner_normals, tile.triangle,
                                                                tile.barycentrics)
+                    surface = face_normals(corner_positions, tile.triangle, normals)
                     normals = self._perturb(inputs, tile, normals, usable)
                     per_sample = np.zeros((positions.shape[0], values.shape[1]))
                     if np.any(usable):
                         per_sample[usable] = bake_transfer(
                             positions[usable], normals[usable], self.occluder, self.settings,
-                            indices=sample_indices(tile, number)[usable], workers=self.workers,
+                            indices=sample_indices(tile, number)[usable], surface_normals=surface[usable],
+                            workers=self.workers,
                             should_cancel=should_cancel)
                     accumulate(values, tile, per_sample)
                     covered[tile.texels] = True

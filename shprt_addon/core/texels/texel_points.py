@@ -57,3 +57,15 @@ def sample_points(corner_positions, corner_normals, triangle, barycentrics):
 def accumulate(out, tile, per_sample):
     """Add each sample's weighted value (m, k) into out (texels, k) float at its texel (in place)."""
     np.add.at(out, tile.sample_texel, per_sample * tile.weight[:, None])
+
+
+def face_normals(corner_positions, triangle, shading_normals):
+    """(m, 3) unit geometric normals of the samples' triangles, on the side of their shading normals (m, 3).
+
+    corner_positions : (t, 3, 3) world space. A zero-area triangle gets its shading normal.
+    """
+    a, b, c = (corner_positions[triangle, i] for i in range(3))
+    n = np.cross(b - a, c - a)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where(length > 0, n / np.maximum(length, 1e-300), shading_normals)
+    return np.where(np.sum(n * shading_normals, axis=1, keepdims=True) < 0, -n, n)

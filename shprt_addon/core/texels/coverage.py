@@ -38,6 +38,9 @@ MIN_UV_AREA = 1e-12
 #: that only share an edge never are (their interiors are disjoint).
 OVERLAP_MARGIN = 1e-4
 
+#: Corner i + 1 of corner i (a fancy index is cheaper than np.roll on short axes).
+_NEXT = np.array([1, 2, 0])
+
 #: Largest supersampling count per straddling texel.
 MAX_TEXEL_SAMPLES = 64
 
@@ -101,7 +104,7 @@ def edge_functions(corners, points, orientation):
     triangle's orientation (n,), so the value is the distance from the edge's line.
     """
     a = corners
-    b = np.roll(corners, -1, axis=1)
+    b = corners[:, _NEXT]
     edge = b - a                                                   # (n, 3, 2)
     rel = points[:, None, :] - a
     cross = edge[..., 0] * rel[..., 1] - edge[..., 1] * rel[..., 0]
@@ -117,42 +120,50 @@ def box_touches(corners, centres, orientation):
     signed distance plus the square's half-extent along the edge normal is <= 0.
     """
     a = corners
-    edge = np.roll(corners, -1, axis=1) - a
+    edge = corners[:, _NEXT] - a
     rel = centres[:, None, :] - a
     cross = (edge[..., 0] * rel[..., 1] - edge[..., 1] * rel[..., 0]) * orientation[:, None]
     reach = 0.5 * (np.abs(edge[..., 0]) + np.abs(edge[..., 1]))
     return np.all(cross + reach > 0, axis=1)
 
 
+def barycentrics_inside(corners, points, orientation):
+    """(n, 3) barycentrics of points (n, 2) in triangles (n, 3, 2), and (n,) bool: inside (edges included)."""
+    ax, ay = corners[..., 0], corners[..., 1]
+    ex, ey = ax[:, _NEXT] - ax, ay[:, _NEXT] - ay
+    cross = ex * (points[:, 1:] - ay) - ey * (points[:, :1] - ax)
+    return cross[:, _NEXT] / cross.sum(axis=1, keepdims=True), np.all(cross * orientation[:, None] >= 0, axis=1)
+
+
 def closest_barycentrics(corners, points, orientation):
     """(n, 3) barycentrics of the point of each triangle (n, 3, 2) closest to points (n, 2), and (n,) distances.
 
     Inside (every edge function >= 0): the point itself, distance 0. Outside: the
-    nearest point on the three edges (each clamped to its segment).
+    nearest point on the three edges (each clamped to its segment). Worked on x and
+    y separately, and the edge projections only for the points outside.
     """
-    a = corners
-    b = np.roll(corners, -1, axis=1)
-    edge = b - a
-    rel = points[:, None, :] - a
-    length2 = np.maximum(np.einsum("nij,nij->ni", edge, edge), 1e-300)
-    t = np.clip(np.einsum("nij,nij->ni", rel, edge) / length2, 0.0, 1.0)      # (n, 3)
-    foot = a + t[..., None] * edge
-    gap = np.hypot(*(points[:, None, :] - foot).transpose(2, 0, 1))           # (n, 3)
-    nearest = np.argmin(gap, axis=1)
-    rows = np.arange(points.shape[0])
-    distance = gap[rows, nearest]
-    # Barycentrics of the foot on edge i (corner i to i + 1): (1 - t) at i, t at i + 1.
-    edge_bary = np.zeros((points.shape[0], 3))
-    edge_bary[rows, nearest] = 1.0 - t[rows, nearest]
-    edge_bary[rows, (nearest + 1) % 3] = t[rows, nearest]
-    # Exact barycentrics inside: sub-triangle areas opposite each corner.
-    doubled = ((b[:, 0, 0] - a[:, 0, 0]) * (a[:, 2, 1] - a[:, 0, 1])
-               - (b[:, 0, 1] - a[:, 0, 1]) * (a[:, 2, 0] - a[:, 0, 0]))
-    cross = edge[..., 0] * rel[..., 1] - edge[..., 1] * rel[..., 0]           # edge i vs point: weight of corner i+2
-    inside_bary = np.roll(cross, -1, axis=1) / doubled[:, None]
+    ax, ay = corners[..., 0], corners[..., 1]                 # (n, 3)
+    ex, ey = ax[:, _NEXT] - ax, ay[:, _NEXT] - ay
+    rx, ry = points[:, :1] - ax, points[:, 1:] - ay
+    # cross[i]: twice the signed area of (corner i, corner i + 1, point), the weight of corner i + 2
+    cross = ex * ry - ey * rx
     inside = np.all(cross * orientation[:, None] >= 0, axis=1)
-    bary = np.where(inside[:, None], inside_bary, edge_bary)
-    return bary, np.where(inside, 0.0, distance)
+    bary = cross[:, _NEXT] / cross.sum(axis=1, keepdims=True)
+    distance = np.zeros(points.shape[0])
+    out = np.flatnonzero(~inside)
+    if out.size:
+        ex, ey, rx, ry = ex[out], ey[out], rx[out], ry[out]
+        t = np.clip((rx * ex + ry * ey) / np.maximum(ex * ex + ey * ey, 1e-300), 0.0, 1.0)
+        gap = np.hypot(rx - t * ex, ry - t * ey)                # (o, 3)
+        nearest = np.argmin(gap, axis=1)
+        rows = np.arange(out.size)
+        edge_bary = np.zeros((out.size, 3))
+        # The foot on edge i (corner i to i + 1): 1 - t at corner i, t at corner i + 1.
+        edge_bary[rows, nearest] = 1.0 - t[rows, nearest]
+        edge_bary[rows, (nearest + 1) % 3] = t[rows, nearest]
+        bary[out] = edge_bary
+        distance[out] = gap[rows, nearest]
+    return bary, distance
 
 
 class TexelTile:
@@ -264,8 +275,17 @@ def _tile(tris, offsets, y_start, y_stop):
         rep = np.repeat(pairs, k)
         number = np.tile(np.arange(k), pairs.size)
         points = np.column_stack([x[rep], y[rep]]).astype(np.float64) + offsets[number]
-        bary, distance = closest_barycentrics(corners[rep], points, orientation[rep])
         sample_group = group[rep] * k + number
+        rep_corners, rep_orientation = corners[rep], orientation[rep]
+        bary, inside = barycentrics_inside(rep_corners, points, rep_orientation)
+        # Only samples that no touching triangle contains need the (costlier) nearest point.
+        contained = np.zeros(int(sample_group.max()) + 1, dtype=bool)
+        contained[sample_group[inside]] = True
+        need = np.flatnonzero(~contained[sample_group])
+        distance = np.where(inside, 0.0, np.inf)
+        if need.size:
+            bary[need], distance[need] = closest_barycentrics(rep_corners[need], points[need],
+                                                              rep_orientation[need])
         chosen = _nearest_per_group(sample_group, distance, tri[rep])
         out_texel.append(flat[rep][chosen])
         out_number.append(number[chosen])

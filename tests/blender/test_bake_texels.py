@@ -161,3 +161,18 @@ def test_overlapping_uvs_warn_and_name_the_faces(texel_blend, tmp_path):
     report = read_json(tmp_path / "r.json")
     assert report["target"] == "texels" and report["objects"][0]["overlapping_faces"] == [0, 1, 2, 3]
     assert sorted(os.listdir(tmp_path / "maps")) == [f"folded_SHPRT_T{i}.exr" for i in range(3)]
+
+
+def test_the_bake_operator_bakes_texels_when_the_panel_says_texels(scene):
+    plane = uv_grid(scene, segments=2)
+    plane.select_set(True)
+    bpy.context.view_layer.objects.active = plane
+    settings = scene.shprt
+    settings.bake_target = 'TEXELS'
+    settings.texel_width, settings.texel_height, settings.rays = 16, 8, 16
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert bpy.data.images["grid_SHPRT_T0"].size[:] == (16, 8)
+    assert "SHPRT_T0" not in plane.data.attributes
+    settings.texel_uv = "Missing"
+    with pytest.raises(RuntimeError, match="no UV map 'Missing'"):
+        bpy.ops.shprt.bake()

@@ -29,6 +29,10 @@ class RecordingLayout:
         assert hasattr(data, name), f"the panel shows a missing property {name!r}"
         self.props.append(name)
 
+    def prop_search(self, data, name, search_data, search_name, **kwargs):
+        assert hasattr(data, name) and hasattr(search_data, search_name), f"prop_search of {name!r}"
+        self.props.append(name)
+
     def operator(self, idname, **kwargs):
         category, name = idname.split(".")
         assert hasattr(getattr(bpy.ops, category), name), f"the panel offers a missing operator {idname!r}"
@@ -94,3 +98,13 @@ def test_panel_shows_the_surface_error_and_the_fit_of_a_bake_that_measured_them(
     labels = draw(bpy.context).labels
     assert any(text.startswith("Surface AO RMS") and "(50 points)" in text for text in labels), labels
     assert "Vertex values: least-squares fit over the triangles" in labels
+
+
+def test_panel_draws_the_texel_settings_for_bake_into_texels(scene):
+    ground = grid(scene, segments=4)
+    bpy.context.view_layer.objects.active = ground
+    assert "texel_width" not in draw(bpy.context).props
+    scene.shprt.bake_target = 'TEXELS'
+    props = draw(bpy.context).props
+    assert {"bake_target", "texel_uv", "texel_width", "texel_height", "texel_samples", "texel_dilate",
+            "texel_folder"} <= set(props)

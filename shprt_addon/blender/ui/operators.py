@@ -66,6 +66,22 @@ def bake_summary(result):
     return line
 
 
+def texel_job(context, objects, transfer, compression, make_single_user, apply_modifiers):
+    """The panel's texel bake (Bake Into: Texels) as a TexelBakeJob; ValueError for bad settings."""
+    from ..bake.texel_bake import TexelBakeJob
+    from ..scene.light_store import stored_light
+    from ..scene.texel_images import check_image_folder
+    from ...core.texels.texel_settings import TexelSettings
+    s = context.scene.shprt
+    texels = TexelSettings(s.texel_width, s.texel_height, s.texel_uv or None, s.texel_samples,
+                           None if s.texel_dilate < 0 else s.texel_dilate)
+    folder = check_image_folder(bpy.path.abspath(s.texel_folder)) if s.texel_folder else None
+    return TexelBakeJob(objects, context.evaluated_depsgraph_get(), transfer, texels, folder,
+                        occluder_collection=s.occluders, make_single_user=make_single_user,
+                        apply_modifiers=apply_modifiers, compression=compression, light=stored_light(context.scene),
+                        occluder_scope=s.occluder_scope.lower())
+
+
 class SHPRT_OT_bake(bpy.types.Operator):
     """Bake SH transfer of the selected mesh objects, as one group that shadows itself (ESC cancels)"""
 
@@ -95,9 +111,12 @@ class SHPRT_OT_bake(bpy.types.Operator):
         transfer, compression = scene_settings(context.scene)
         objects = [o for o in context.selected_objects if o.type == 'MESH']
         settings = context.scene.shprt
-        job = BakeJob(objects, context.evaluated_depsgraph_get(), transfer, settings.occluders,
-                      self.make_single_user, self.apply_modifiers, compression=compression,
-                      light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower())
+        if settings.bake_target == 'TEXELS':
+            job = texel_job(context, objects, transfer, compression, self.make_single_user, self.apply_modifiers)
+        else:
+            job = BakeJob(objects, context.evaluated_depsgraph_get(), transfer, settings.occluders,
+                          self.make_single_user, self.apply_modifiers, compression=compression,
+                          light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower())
         others = [o.name for o in context.selected_objects
                   if o.type != 'MESH' and (o.type != 'EMPTY' or o.instance_type != 'NONE')]
         if others:
@@ -126,7 +145,7 @@ class SHPRT_OT_bake(bpy.types.Operator):
         for note in result.notes:
             self.report({'WARNING'}, note)
         self.report({'INFO'}, bake_summary(result))
-        if bpy.context.scene.shprt.assign_preview:
+        if bpy.context.scene.shprt.assign_preview and bpy.context.scene.shprt.bake_target == 'VERTICES':
             self._show_preview([t.name for t in job.targets])
         return {'FINISHED'}
 

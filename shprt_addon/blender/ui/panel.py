@@ -67,6 +67,20 @@ class SHPRT_PT_main(bpy.types.Panel):
         box.prop(settings, "seed")
         box.prop(settings, "occluder_scope")
         box.prop(settings, "occluders")
+        box.prop(settings, "bake_target")
+        if settings.bake_target == 'TEXELS':
+            col = box.column(align=True)
+            obj = context.active_object
+            if obj is not None and obj.type == 'MESH':
+                col.prop_search(settings, "texel_uv", obj.data, "uv_layers")
+            else:
+                col.prop(settings, "texel_uv")
+            row = col.row(align=True)
+            row.prop(settings, "texel_width")
+            row.prop(settings, "texel_height")
+            col.prop(settings, "texel_samples")
+            col.prop(settings, "texel_dilate")
+            col.prop(settings, "texel_folder")
         box.prop(settings, "method")
         if settings.method in {'M1', 'M2', 'M3', 'M4'}:
             box.prop(settings, "quantizer")

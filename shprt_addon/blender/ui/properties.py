@@ -8,6 +8,8 @@ from ...core.codec.compression import AUTO_BUDGETS, METHODS
 from ...core.codec.quantizers import QUANTIZER_KINDS
 from ...core.sampling.hemisphere import SAMPLERS
 from ...core.sh.convolution import WINDOWS
+from ...core.texels.coverage import MAX_TEXEL_SAMPLES
+from ...core.texels.texel_settings import BAKE_TARGETS
 from ..scene.bake_inputs import OCCLUDER_SCOPES
 from ..scene.light_store import LIGHT_ROWS
 from .light_source_properties import SHPRT_PG_light_source
@@ -94,6 +96,26 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         name="Occluders", type=bpy.types.Collection,
         description="A collection whose objects also cast shadows on the baked objects, whatever their render "
                     "settings, but are not baked themselves")
+
+    bake_target: bpy.props.EnumProperty(
+        name="Bake Into",
+        description="Per vertex into mesh attributes, or per texel of a UV map into images",
+        items=[(name.upper(), label, description) for name, label, description in BAKE_TARGETS],
+        default='VERTICES')
+    texel_uv: bpy.props.StringProperty(
+        name="UV Map", description="The UV map to bake texels into (empty: each mesh's active UV map)", default="")
+    texel_width: bpy.props.IntProperty(name="Width", description="Texel map width", default=1024, min=1, max=65535)
+    texel_height: bpy.props.IntProperty(name="Height", description="Texel map height", default=1024, min=1,
+                                        max=65535)
+    texel_samples: bpy.props.IntProperty(
+        name="Texel Samples", description="Sample points in a texel that straddles triangles (an edge or a seam)",
+        default=4, min=1, max=MAX_TEXEL_SAMPLES)
+    texel_dilate: bpy.props.IntProperty(
+        name="Margin", description="Texels every UV island grows by, so filtering finds no empty texel "
+                                   "(-1: max(2, size / 256))", default=-1, min=-1, max=4096)
+    texel_folder: bpy.props.StringProperty(
+        name="Image Folder", description="Write the maps here (OpenEXR, PNG for codes); empty: pack them into "
+                                         "the .blend", subtype='DIR_PATH', default="")
 
     method: bpy.props.EnumProperty(
         name="Method",

@@ -696,6 +696,8 @@ def _preview_light(scene, args, baked):
               f"{scene.shprt.light_origin}", file=sys.stderr)
     if args.window != AUTO_WINDOW:
         return apply_window(projected.coefficients, args.window or "none")
+    if not baked:                 # texel bakes only: no vertex transfer to choose the width from
+        return projected.coefficients
     bands = min(3, *(int(o.data.get(METADATA_KEY, {}).get("bands", 3)) for o in baked))
     transfers = np.concatenate([read_transfer(o.data, bands) for o in baked])
     width = widest_nonnegative_width(transfers, projected.coefficients)
@@ -704,14 +706,32 @@ def _preview_light(scene, args, baked):
 
 def _baked_meshes(scene, args):
     baked = [o for o in scene.objects if o.type == 'MESH' and "SHPRT_T0" in o.data.attributes]
-    if not baked:
-        raise CommandError(f"blend file '{args.blend}' has no baked meshes (no SHPRT_T0 attributes)")
+    if not baked and not _texel_baked_meshes(scene):
+        raise CommandError(f"blend file '{args.blend}' has no baked meshes (no SHPRT_T0 attributes or texel maps)")
     if args.mode != "float":
         floats = [o.name for o in baked if "SHPRT_D0" not in o.data.attributes]
         if floats:
             raise CommandError(f"--mode {args.mode} needs a quantized bake (SHPRT_D0 attributes); "
                                f"'{floats[0]}' holds the float transfer only")
     return baked
+
+
+def _texel_baked_meshes(scene):
+    """Meshes baked into texel maps (and not per vertex): render-preview shows them through their maps."""
+    return [o for o in scene.objects if o.type == 'MESH' and "shprt_texels" in o.data
+            and "SHPRT_T0" not in o.data.attributes]
+
+
+def _set_up_texel_previews(scene, args):
+    """Give each texel-baked mesh its texel preview material (blender/preview/texel_material.py); returns them."""
+    from ..blender.preview.render import prepare_preview_render
+    from ..blender.preview.texel_material import texel_preview_material
+    texel = _texel_baked_meshes(scene)
+    if texel and args.mode != "float":
+        raise CommandError(f"--mode {args.mode} shows vertex bakes only; '{texel[0].name}' is baked into texel maps")
+    for obj in texel:
+        prepare_preview_render(scene, [obj], texel_preview_material(obj), args.width, args.samples)
+    return texel
 
 
 def _set_up_render(scene, args, baked, file_format):
@@ -743,6 +763,9 @@ def run_render_preview(args):
         update_preview_light(_preview_light(scene, args, baked))
         set_preview_mode(args.mode.upper())
         _set_up_render(scene, args, baked, file_format)
+        texel = _set_up_texel_previews(scene, args)
+        update_preview_light(_preview_light(scene, args, baked))     # into the texel group, now that it exists
+        baked = baked + texel
         progress.stage(f"rendering {scene.render.resolution_x} x {scene.render.resolution_y} at {args.samples} spp")
         bpy.ops.render.render()
         bpy.data.images["Render Result"].save_render(filepath=outputs.staging_path("--out"), scene=scene)

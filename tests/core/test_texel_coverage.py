@@ -124,3 +124,20 @@ def test_dilation_fills_exactly_the_ring_from_the_nearest_covered_texel(pixels):
 
 def test_default_dilation_grows_with_the_resolution():
     assert default_dilation(64, 64) == 2 and default_dilation(4096, 1024) == 16
+
+
+@pytest.mark.parametrize("pixels, level", [(1, 1), (3, 2), (7, 3)])
+def test_a_margin_keeps_the_mip_levels_it_covers_free_of_empty_texels(pixels, level):
+    """A 2^L x 2^L box (mip level L) that holds a covered texel is wholly filled once islands grow by
+    2^L - 1 texels (the box's farthest texel is that far away); with no margin it is not."""
+    tris = random_uv_triangles(5, 31)
+    size = 64
+    covered = covered_mask(rasterise_tiles(tris, size, size), size, size)
+    block = 2 ** level
+
+    def boxes(mask):
+        return mask.reshape(size // block, block, size // block, block).transpose(0, 2, 1, 3).reshape(
+            size // block, size // block, -1)
+    touched = boxes(covered).any(axis=-1)
+    assert boxes(dilation_sources(covered, pixels) >= 0)[touched].all()
+    assert not boxes(dilation_sources(covered, 0) >= 0)[touched].all()

@@ -48,19 +48,23 @@ def _vector_math(nodes, operation, x, y):
     return node
 
 
-def _irradiance_sum(group, prefix, lights, x, y):
+def _irradiance_sum(group, prefix, lights, x, y, colours=None):
     """Nodes summing L_k * T_k over the coefficients of attributes ``prefix``0..; returns the node of
-    max(sum, 0) per channel."""
+    max(sum, 0) per channel. ``colours``: sockets to read T0.. from instead (the texel preview's maps)."""
     nodes, links = group.nodes, group.links
     total = None
     for j, name in enumerate(transfer_attribute_names(PREVIEW_BANDS)):
-        attribute = nodes.new('ShaderNodeAttribute')
-        attribute.attribute_type = 'GEOMETRY'
-        attribute.attribute_name = prefix + name[len("SHPRT_T"):]
-        attribute.location = (x, y - 220 * j)
+        if colours is None:
+            attribute = nodes.new('ShaderNodeAttribute')
+            attribute.attribute_type = 'GEOMETRY'
+            attribute.attribute_name = prefix + name[len("SHPRT_T"):]
+            attribute.location = (x, y - 220 * j)
+            colour = attribute.outputs["Color"]
+        else:
+            colour = colours[j]
         separate = nodes.new('ShaderNodeSeparateColor')
         separate.location = (x + 200, y - 220 * j)
-        links.new(attribute.outputs["Color"], separate.inputs["Color"])
+        links.new(colour, separate.inputs["Color"])
         for c in range(3):
             k = 3 * j + c
             if k >= len(lights):
@@ -151,8 +155,17 @@ def _build_group(group):
 
 
 def update_preview_light(coefficients):
-    """Write (bands**2, 3) light coefficients into the group's light nodes (missing bands are 0)."""
-    group = ensure_preview_group()
+    """Write (bands**2, 3) light coefficients into the group's light nodes (missing bands are 0),
+    and into the texel preview's group when there is one (texel_material.py)."""
+    write_light_nodes(ensure_preview_group(), coefficients)
+    from .texel_material import TEXEL_GROUP_NAME
+    texel_group = bpy.data.node_groups.get(TEXEL_GROUP_NAME)
+    if texel_group is not None:
+        write_light_nodes(texel_group, coefficients)
+
+
+def write_light_nodes(group, coefficients):
+    """The light nodes ("SHPRT L0" ..) of a preview group set to (bands**2, 3) coefficients (missing: 0)."""
     for k in range(PREVIEW_BANDS * PREVIEW_BANDS):
         node = group.nodes[_light_node_name(k)]
         value = coefficients[k] if k < len(coefficients) else (0.0, 0.0, 0.0)

@@ -147,6 +147,11 @@ class SHPRT_OT_bake(bpy.types.Operator):
         self.report({'INFO'}, bake_summary(result))
         if bpy.context.scene.shprt.assign_preview and bpy.context.scene.shprt.bake_target == 'VERTICES':
             self._show_preview([t.name for t in job.targets])
+        elif bpy.context.scene.shprt.assign_preview:
+            from ..preview.texel_material import assign_texel_preview
+            for target in job.targets:
+                assign_texel_preview(target.object)
+            refresh_preview_light(bpy.context.scene)
         return {'FINISHED'}
 
     def _show_preview(self, names):

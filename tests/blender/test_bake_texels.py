@@ -37,7 +37,7 @@ def test_tiles_and_threads_change_no_bit(scene, monkeypatch):
     texel_bake([sphere], width=24, rays=32, workers=1)
     first, _ = texel_transfer("sphere")
     import shprt_addon.blender.bake.texel_bake as texel_bake_module
-    monkeypatch.setattr(texel_bake_module, "PAIR_BUDGET", 24 * 3)        # 3-row tiles
+    monkeypatch.setattr(texel_bake_module, "default_tile_rows", lambda width, samples: 3)
     texel_bake([sphere], width=24, rays=32, workers=2)
     second, _ = texel_transfer("sphere")
     assert np.array_equal(first, second)

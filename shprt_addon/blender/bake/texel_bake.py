@@ -17,13 +17,12 @@ import time
 
 import numpy as np
 
-from ...core.codec.metrics import energy_by_coefficient
-from ...core.texels.coverage import UVTriangles, rasterise_tiles, PAIR_BUDGET
+from ...core.texels.coverage import UVTriangles, default_tile_rows, rasterise_tiles
 from ...core.texels.dilation import apply_sources, dilation_sources
-from ...core.texels.maps import float_map_names, float_map_pixels, packed_map_bytes, packed_map_names
+from ...core.texels.maps import FloatMapArrays, float_map_names, packed_map_bytes, packed_map_names
 from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
-from ...core.texels.texel_points import (accumulate, face_normals, interpolate, sample_indices, sample_points,
-                                         sample_uvs)
+from ...core.texels.texel_points import (face_normals, interpolate, sample_indices, sample_points, sample_uvs,
+                                         texel_means)
 from ...core.bake.transfer import bake_transfer
 from ..scene.bake_inputs import BakeInputError
 from ..scene.texel_images import TexelMap, write_texel_images
@@ -84,25 +83,24 @@ class TexelBakeJob(BakeJob):
             corner_positions = arrays.positions[arrays.triangles]
             corner_normals = arrays.corner_normals[arrays.triangle_corners]
             tris = UVTriangles(inputs.uv_triangles, ts.width, ts.height)
-            # float32 image-sized accumulator: 4096^2 x 9 coefficients is 600 MB, float64 would double it
-            values = np.zeros((texel_count, self.settings.bands ** 2), dtype=np.float32)
+            maps = FloatMapArrays(texel_count, self.settings.bands ** 2)
             covered = np.zeros(texel_count, dtype=bool)
             overlaps, traced, unusable = [], 0, 0
-            rows = max(1, PAIR_BUDGET // ts.width)
+            rows = default_tile_rows(ts.width, ts.samples)
             for tile in rasterise_tiles(tris, ts.width, ts.height, ts.samples, tile_rows=rows):
                 if tile.sample_texel.size:
                     positions, normals, usable = sample_points(corner_positions, corner_normals, tile.triangle,
                                                                tile.barycentrics)
                     surface = face_normals(corner_positions, tile.triangle, normals)
                     normals = self._perturb(inputs, tile, normals, usable)
-                    per_sample = np.zeros((positions.shape[0], values.shape[1]))
+                    per_sample = np.zeros((positions.shape[0], maps.coefficients))
                     if np.any(usable):
                         per_sample[usable] = bake_transfer(
                             positions[usable], normals[usable], self.occluder, self.settings,
                             indices=sample_indices(tile, number)[usable], surface_normals=surface[usable],
                             workers=self.workers,
                             should_cancel=should_cancel)
-                    accumulate(values, tile, per_sample)
+                    maps.write(tile.texels, texel_means(tile, per_sample))
                     covered[tile.texels] = True
                     overlaps.append(tile.overlaps)
                     traced += int(usable.sum())
@@ -113,13 +111,13 @@ class TexelBakeJob(BakeJob):
             source = dilation_sources(covered.reshape(ts.height, ts.width), ts.margin).ravel()
             filled = source >= 0
             result = TexelResult(target.name, len(target.mesh.vertices), traced, "TEXEL", 0.0, unusable)
-            result.energy = energy_by_coefficient(values[covered].astype(np.float64))
+            result.energy = maps.energy()
+            maps.dilate(source)
             images = [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
-                      zip(float_map_names(target.name, values.shape[1]),
-                          float_map_pixels(apply_sources(values, source), filled))]
+                      zip(float_map_names(target.name, maps.coefficients), maps.maps)]
             codec_metadata = None
             if self.compression.quantized:
-                per_texel = values[covered].astype(np.float64)
+                per_texel = maps.values(np.flatnonzero(covered))
                 codec = self.compression.design(per_texel, self.light)
                 codes, _, result.errors = compression_figures(per_texel, codec, self.light)
                 result.bytes_per_vertex = codec.bytes_per_vertex
@@ -187,7 +185,7 @@ class TexelBakeJob(BakeJob):
         from .bake_job import BakeResult
         images = [image for _, maps, _ in self.maps for image in maps]
         for image in images:
-            if image.is_float and not np.all(np.isfinite(image.pixels)):
+            if image.is_float and not all(np.all(np.isfinite(rows)) for rows in np.array_split(image.pixels, 64)):
                 raise FloatingPointError(f"image '{image.name}': the bake produced NaN or Inf; nothing was written")
         self.written = write_texel_images(images, self.image_folder)
         for target, _, metadata in self.maps:

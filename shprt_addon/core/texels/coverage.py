@@ -25,8 +25,10 @@ import math
 
 import numpy as np
 
-#: Candidate (texel, triangle) pairs held at once: a few tens of megabytes of arrays.
-PAIR_BUDGET = 1 << 20
+#: Texel samples per tile of rows (texels x samples), and candidate (texel, triangle) pairs
+#: per chunk: a tile's arrays stay near a hundred megabytes (each candidate sample of a
+#: straddling texel carries some 150 bytes of corners, barycentrics and indices).
+PAIR_BUDGET = 1 << 18
 
 #: A UV triangle with less than this area in texels squared covers nothing and is
 #: skipped (and counted): its barycentrics are undefined. A 1-texel sliver at 4096^2
@@ -232,6 +234,11 @@ def _nearest_per_group(group_of_pair, distance, pair_triangle):
     return order[first]
 
 
+def default_tile_rows(width, samples):
+    """Rows per tile: about PAIR_BUDGET texel samples (a straddling texel has ``samples``), at least one row."""
+    return max(1, PAIR_BUDGET // (int(width) * max(1, int(samples))))
+
+
 def rasterise_tiles(uv_triangles, width, height, samples=1, tile_rows=None):
     """Yield TexelTile for each tile of rows of a W x H map of UV triangles (t, 3, 2) float (u, v in [0, 1]).
 
@@ -241,7 +248,7 @@ def rasterise_tiles(uv_triangles, width, height, samples=1, tile_rows=None):
     """
     tris = uv_triangles if isinstance(uv_triangles, UVTriangles) else UVTriangles(uv_triangles, width, height)
     offsets = sample_offsets(samples)
-    rows = tile_rows or max(1, PAIR_BUDGET // tris.width)
+    rows = tile_rows or default_tile_rows(tris.width, samples)
     for y_start in range(0, tris.height, rows):
         y_stop = min(tris.height, y_start + rows)
         yield _tile(tris, offsets, y_start, y_stop)

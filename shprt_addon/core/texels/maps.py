@@ -21,20 +21,6 @@ def float_map_count(coefficients):
     return -(-int(coefficients) // 3)
 
 
-def float_map_pixels(values, filled):
-    """List of (texels, 4) float32 RGBA: values (texels, bands**2), filled (texels,) bool."""
-    values = np.asarray(values)
-    bands_from_n_coeffs(values.shape[1])
-    maps = []
-    for i in range(float_map_count(values.shape[1])):
-        rgba = np.zeros((values.shape[0], 4), dtype=np.float32)
-        part = values[:, 3 * i:3 * i + 3]
-        rgba[:, :part.shape[1]] = part
-        rgba[:, 3] = filled
-        maps.append(rgba)
-    return maps
-
-
 def packed_map_bytes(codes):
     """List of (texels, 4) uint8 RGBA from codes (texels, bytes) uint8: bytes 4j .. 4j + 3 in image j."""
     codes = np.asarray(codes, dtype=np.uint8)
@@ -57,3 +43,42 @@ def float_map_names(object_name, coefficients):
 def packed_map_names(object_name, byte_count):
     """['<object>_SHPRT_Q0', ...]: one per 4 bytes of code."""
     return [f"{object_name}_SHPRT_Q{j}" for j in range(-(-int(byte_count) // 4))]
+
+
+class FloatMapArrays:
+    """The float maps of one bake as they fill: ``maps`` a list of (texels, 4) float32 RGBA arrays.
+
+    Tiles write their texels' sums straight into the image-sized RGBA arrays (no second
+    image-sized copy of the transfer), islands are dilated in place, and the arrays are
+    what the images are made from: a 4096^2 bake holds 3 x 268 MB here, the images' own
+    copies beside them, and a tile's working set.
+    """
+
+    def __init__(self, texel_count, coefficients):
+        self.coefficients = int(coefficients)
+        self.maps = [np.zeros((texel_count, 4), dtype=np.float32) for _ in range(float_map_count(coefficients))]
+        self.squares = np.zeros(self.coefficients)          # sum over covered texels of T_k^2
+
+    def write(self, texels, values):
+        """Texels (c,) get values (c, coefficients) float, alpha 1."""
+        values = np.asarray(values, dtype=np.float64)
+        self.squares += np.sum(values * values, axis=0)
+        for i, rgba in enumerate(self.maps):
+            part = values[:, 3 * i:3 * i + 3]
+            rgba[texels, :part.shape[1]] = part
+            rgba[texels, 3] = 1.0
+
+    def dilate(self, source):
+        """Fill each empty texel whose dilation source (texels,) int is >= 0 from that texel (in place)."""
+        grown = np.flatnonzero((source >= 0) & (self.maps[0][:, 3] == 0))
+        for rgba in self.maps:
+            rgba[grown] = rgba[source[grown]]
+
+    def values(self, texels):
+        """(c, coefficients) float64 transfer of texels (c,)."""
+        return np.concatenate([m[texels, :3] for m in self.maps], axis=1)[:, :self.coefficients].astype(np.float64)
+
+    def energy(self):
+        """The share of each coefficient in sum_k T_k^2 over the covered texels (metrics.energy_by_coefficient)."""
+        total = self.squares.sum()
+        return (self.squares / total if total > 0 else self.squares).tolist()

@@ -54,9 +54,14 @@ def sample_points(corner_positions, corner_normals, triangle, barycentrics):
     return positions, normals, usable
 
 
-def accumulate(out, tile, per_sample):
-    """Add each sample's weighted value (m, k) into out (texels, k) float at its texel (in place)."""
-    np.add.at(out, tile.sample_texel, per_sample * tile.weight[:, None])
+def texel_means(tile, per_sample):
+    """(c, k) float64: the weighted mean of each of the tile's texels' samples (m, k) (tile.texels order).
+
+    A texel's samples are contiguous (sorted by texel), so one reduceat sums them in a
+    fixed order: the same bits whatever the tiling.
+    """
+    starts = np.flatnonzero(np.r_[True, tile.sample_texel[1:] != tile.sample_texel[:-1]])
+    return np.add.reduceat(per_sample * tile.weight[:, None], starts, axis=0)
 
 
 def face_normals(corner_positions, triangle, shading_normals):

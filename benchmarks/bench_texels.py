@@ -1,0 +1,83 @@
+"""Texel bakes against vertex bakes: texels per second, vertices per second at the same rays, and peak memory.
+
+The Stanford bunny (benchmarks/data) unwrapped by Smart UV Project, alone (its own
+shadows), baked per vertex and then into a W x W map through the whole Blender path
+(read, trace, dilate, write the images). One resolution per run, so that the peak
+RSS is that resolution's: run it once per size.
+
+Usage: .venv/bin/python benchmarks/bench_texels.py --resolution 1024 [--rays 64] [--json OUT]
+"""
+
+import argparse
+import json
+import os
+import resource
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import bpy  # noqa: E402
+from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
+from shprt_addon.blender.bake.texel_bake import bake_texels  # noqa: E402
+from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
+from shprt_addon.core.texels.texel_settings import TexelSettings  # noqa: E402
+
+BUNNY = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "meshes", "stanford-bunny_ajacobson.obj")
+
+
+def rss_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def unwrapped_bunny():
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.obj_import(filepath=BUNNY)
+    bunny = bpy.context.selected_objects[0]
+    bpy.context.view_layer.objects.active = bunny
+    bpy.ops.object.mode_set(mode='EDIT')
+    bpy.ops.mesh.select_all(action='SELECT')
+    bpy.ops.uv.smart_project(island_margin=0.01)
+    bpy.ops.object.mode_set(mode='OBJECT')
+    bunny.data.shade_smooth()
+    return bunny
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--resolution", type=int, default=1024)
+    parser.add_argument("--rays", type=int, default=64)
+    parser.add_argument("--texel-samples", type=int, default=4)
+    parser.add_argument("--json")
+    args = parser.parse_args()
+    bunny = unwrapped_bunny()
+    settings = TransferSettings(rays=args.rays)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    start = time.perf_counter()
+    vertex = bake_objects([bunny], depsgraph, settings)
+    vertex_seconds = time.perf_counter() - start
+    before = rss_mb()
+    start = time.perf_counter()
+    texel = bake_texels([bunny], depsgraph, settings, TexelSettings(args.resolution, args.resolution,
+                                                                    samples=args.texel_samples))
+    texel_seconds = time.perf_counter() - start
+    report = texel.objects[0].as_report()
+    row = {"resolution": args.resolution, "rays": args.rays, "texel_samples": args.texel_samples,
+           "vertices": vertex.objects[0].points, "vertex_seconds": vertex_seconds,
+           "vertices_per_second": vertex.objects[0].points / vertex_seconds,
+           "covered_texels": report["covered_texels"], "samples_traced": report["sample_points"],
+           "texel_seconds": texel_seconds, "texels_per_second": report["covered_texels"] / texel_seconds,
+           "samples_per_second": report["sample_points"] / texel_seconds,
+           "peak_rss_mb": rss_mb(), "rss_before_texels_mb": before}
+    print(f"{args.resolution}^2, {args.rays} rays: {row['vertices']:,} vertices in {vertex_seconds:.1f} s "
+          f"({row['vertices_per_second']:,.0f}/s); {row['covered_texels']:,} texels ({row['samples_traced']:,} "
+          f"samples) in {texel_seconds:.1f} s ({row['texels_per_second']:,.0f} texels/s, "
+          f"{row['samples_per_second']:,.0f} samples/s); peak RSS {row['peak_rss_mb']:.0f} MB "
+          f"(before the texel bake {before:.0f} MB)")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(row, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()

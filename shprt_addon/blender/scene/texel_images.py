@@ -23,10 +23,7 @@ class TexelMap:
 
     def __init__(self, name, pixels, width, height):
         self.name, self.pixels, self.width, self.height = name, pixels, width, height
-
-    @property
-    def is_float(self):
-        return self.pixels.dtype != np.uint8
+        self.is_float = pixels.dtype != np.uint8
 
 
 def check_image_folder(folder):
@@ -76,6 +73,7 @@ def write_texel_images(maps, folder=None):
         for texel_map in maps:
             image = _new_image(texel_map)
             made.append(image)
+            texel_map.pixels = None          # the image holds them now: free ours before the next is made
             path = _store(image, texel_map, folder)
             if path is not None:
                 paths.append(path)

@@ -18,7 +18,7 @@ COMPARE_RAYS = 256
 #: UVs allowed: two independent estimates of a visible fraction p with R rays differ by
 #: sqrt(2 p (1 - p) / R) <= sqrt(0.5 / R) = 0.044 at R = 256 for Monte Carlo sampling (the
 #: Fibonacci sampler does better), plus the bilinear read's interpolation between texel
-#: centres; measured 0.0044 on this scene, so 0.015 holds both with room, and a texel bake of another point (or normal) fails it.
+#: centres; measured 0.0046 on this scene, so 0.015 holds both with room, and a texel bake of another point (or normal) fails it.
 TEXEL_VERTEX_RMS = 0.015
 
 

@@ -22,7 +22,7 @@ from ...core.texels.dilation import apply_sources, dilation_sources
 from ...core.texels.maps import FloatMapArrays, float_map_names, packed_map_bytes, packed_map_names
 from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
 from ...core.texels.texel_points import (face_normals, interpolate, sample_indices, sample_points, sample_uvs,
-                                         texel_means)
+                                         texel_means, towards_centroid)
 from ...core.bake.transfer import bake_transfer
 from ..scene.bake_inputs import BakeInputError
 from ..scene.texel_images import TexelMap, write_texel_images
@@ -82,6 +82,7 @@ class TexelBakeJob(BakeJob):
             arrays = target.arrays
             corner_positions = arrays.positions[arrays.triangles]
             corner_normals = arrays.corner_normals[arrays.triangle_corners]
+            corner_spacing = arrays.spacing[arrays.triangles][..., None]        # (t, 3, 1): the lift's scale
             tris = UVTriangles(inputs.uv_triangles, ts.width, ts.height)
             maps = FloatMapArrays(texel_count, self.settings.bands ** 2)
             covered = np.zeros(texel_count, dtype=bool)
@@ -92,12 +93,15 @@ class TexelBakeJob(BakeJob):
                     positions, normals, usable = sample_points(corner_positions, corner_normals, tile.triangle,
                                                                tile.barycentrics)
                     surface = face_normals(corner_positions, tile.triangle, normals)
+                    spacing = interpolate(corner_spacing, tile.triangle, tile.barycentrics)[:, 0]
+                    inward = towards_centroid(corner_positions, tile.triangle, positions, surface)
                     normals = self._perturb(inputs, tile, normals, usable)
                     per_sample = np.zeros((positions.shape[0], maps.coefficients))
                     if np.any(usable):
                         per_sample[usable] = bake_transfer(
                             positions[usable], normals[usable], self.occluder, self.settings,
                             indices=sample_indices(tile, number)[usable], surface_normals=surface[usable],
+                            spacing=spacing[usable], inward=inward[usable],
                             workers=self.workers,
                             should_cancel=should_cancel)
                     maps.write(tile.texels, texel_means(tile, per_sample))

@@ -74,3 +74,16 @@ def face_normals(corner_positions, triangle, shading_normals):
     length = np.linalg.norm(n, axis=1, keepdims=True)
     n = np.where(length > 0, n / np.maximum(length, 1e-300), shading_normals)
     return np.where(np.sum(n * shading_normals, axis=1, keepdims=True) < 0, -n, n)
+
+
+def towards_centroid(corner_positions, triangle, positions, surface_normals):
+    """(m, 3): from each sample towards its triangle's centroid, in the triangle's plane.
+
+    The bake nudges a ray origin along it by up to its lift (core/bake/transfer.py), as it
+    does a vertex towards its faces: a sample clamped onto an island's edge then lies inside
+    its face, not on the seam with a neighbouring mesh. Inside a face it moves a lift's
+    length within the face, which changes nothing the rays can see.
+    """
+    centroid = corner_positions[triangle].mean(axis=1)
+    d = centroid - positions
+    return d - np.sum(d * surface_normals, axis=1, keepdims=True) * surface_normals

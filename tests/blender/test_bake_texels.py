@@ -176,3 +176,32 @@ def test_the_bake_operator_bakes_texels_when_the_panel_says_texels(scene):
     settings.texel_uv = "Missing"
     with pytest.raises(RuntimeError, match="no UV map 'Missing'"):
         bpy.ops.shprt.bake()
+
+
+def test_a_failed_write_leaves_the_previous_maps(scene, monkeypatch):
+    plane = uv_grid(scene, segments=2)
+    texel_bake([plane], width=8, rays=16)
+    before = image_rgba("grid_SHPRT_T0").copy()
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))      # the next bake differs
+    import shprt_addon.blender.scene.texel_images as texel_images
+    real, calls = texel_images._store, []
+
+    def failing_store(image, texel_map, folder):
+        calls.append(texel_map.name)
+        if len(calls) == 2:
+            raise OSError("disk full")
+        return real(image, texel_map, folder)
+    monkeypatch.setattr(texel_images, "_store", failing_store)
+    with pytest.raises(OSError, match="disk full"):
+        texel_bake([plane], width=8, rays=16)
+    assert np.array_equal(image_rgba("grid_SHPRT_T0"), before)
+    assert sorted(i.name for i in bpy.data.images) == ["grid_SHPRT_T0", "grid_SHPRT_T1", "grid_SHPRT_T2"]
+
+
+def test_save_images_into_a_file_is_one_error_line(texel_blend, tmp_path):
+    blocker = tmp_path / "maps"
+    blocker.write_text("not a folder")
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "8",
+                     "--save-images", blocker, "--report", tmp_path / "r.json")
+    one_error(result, "--save-images", "is a file")
+    assert not (tmp_path / "r.json").exists()

@@ -79,7 +79,7 @@ def test_cycles_render_of_the_texel_preview_equals_the_maps_sum(scene, tmp_path)
 
 #: A pixel shows a dark seam when the texel preview is this much (of the brightest pixel) below
 #: the vertex preview of the same bake settings: far above the two bakes' noise at 64 rays (the
-#: texel-versus-vertex RMS at 256 rays is 0.0044 in AO), far below an empty texel's pull (a
+#: texel-versus-vertex RMS at 256 rays is 0.0046 in AO), far below an empty texel's pull (a
 #: texel read half from an empty neighbour is darker by half its value).
 SEAM_DROP = 0.15
 

@@ -205,3 +205,14 @@ def test_save_images_into_a_file_is_one_error_line(texel_blend, tmp_path):
                      "--save-images", blocker, "--report", tmp_path / "r.json")
     one_error(result, "--save-images", "is a file")
     assert not (tmp_path / "r.json").exists()
+
+
+def test_packed_maps_survive_saving_and_reopening(scene, tmp_path):
+    plane = uv_grid(scene, segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    texel_bake([plane], width=8, rays=16)
+    before = image_rgba("grid_SHPRT_T1").copy()
+    path = save_blend(tmp_path / "baked.blend")
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert bpy.data.images["grid_SHPRT_T1"].packed_file is not None
+    assert np.array_equal(image_rgba("grid_SHPRT_T1"), before)

@@ -46,6 +46,9 @@ def _new_image(texel_map):
                                 float_buffer=texel_map.is_float)
     image.colorspace_settings.name = 'Non-Color'
     image.alpha_mode = 'STRAIGHT'
+    # No material uses a map until the preview is assigned: without a fake user, saving the
+    # .blend would drop the image (Blender writes no datablock with zero users).
+    image.use_fake_user = True
     values = texel_map.pixels.astype(np.float32) / 255.0 if not texel_map.is_float else texel_map.pixels
     image.pixels.foreach_set(np.ascontiguousarray(values, dtype=np.float32).ravel())
     image.update()

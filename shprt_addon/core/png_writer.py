@@ -1,4 +1,4 @@
-"""A minimal 8-bit RGB PNG writer, so previews need neither PIL nor bpy. No bpy use."""
+"""A minimal 8-bit RGB / RGBA PNG writer, so previews and texel maps need neither PIL nor bpy. No bpy use."""
 
 import struct
 import zlib
@@ -12,13 +12,14 @@ def _chunk(kind, data):
 
 
 def encode_png(rgb):
-    """PNG file bytes of an (h, w, 3) uint8 image whose row 0 is the TOP."""
+    """PNG file bytes of an (h, w, 3) or (h, w, 4) uint8 image whose row 0 is the TOP (RGBA: colour
+    type 6, straight alpha; every byte is stored exactly)."""
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
-    if rgb.ndim != 3 or rgb.shape[2] != 3:
-        raise ValueError(f"encode_png needs (h, w, 3) uint8, got shape {rgb.shape}")
-    h, w = rgb.shape[:2]
-    rows = np.concatenate([np.zeros((h, 1), np.uint8), rgb.reshape(h, w * 3)], axis=1)
-    header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)   # 8-bit, truecolour
+    if rgb.ndim != 3 or rgb.shape[2] not in (3, 4):
+        raise ValueError(f"encode_png needs (h, w, 3) or (h, w, 4) uint8, got shape {rgb.shape}")
+    h, w, channels = rgb.shape
+    rows = np.concatenate([np.zeros((h, 1), np.uint8), rgb.reshape(h, w * channels)], axis=1)
+    header = struct.pack(">IIBBBBB", w, h, 8, 2 if channels == 3 else 6, 0, 0, 0)   # 8-bit truecolour (+alpha)
     return (b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", header)
             + _chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)) + _chunk(b"IEND", b""))
 

@@ -265,6 +265,7 @@ class glTF2ExportUserExtension:
         self.ao_colour = True
         #: Exporter settings this export changed: {key: the user's value}, put back after the export.
         self.changed_settings = {}
+        self.texel_maps = {}           # {mesh name: TexelMapExport} (gltf_texel_maps.py)
 
     def pre_export_hook(self, export_settings):
         remove_helpers()                         # leftovers of an export that failed
@@ -273,11 +274,17 @@ class glTF2ExportUserExtension:
         scene = bpy.context.scene
         self.ao_colour = getattr(getattr(scene, "shprt", None), "export_ao_colour", True)
         baked = {}
+        from .gltf_texel_maps import prepare_texel_maps, texel_baked
+        self.texel_maps = {obj.data.name: prepare_texel_maps(obj.data, gltf_frame_transfer)
+                           for obj in exported_objects(scene, export_settings)
+                           if obj.type == 'MESH' and texel_baked(obj.data)}
         for obj in exported_objects(scene, export_settings):
             if obj.type == 'MESH' and METADATA_KEY in obj.data and "SHPRT_T0" in obj.data.attributes:
                 baked.setdefault(obj.data.name, []).append(obj)
         if not baked:
-            return                               # not shprt's export: the user's settings stay as they are
+            if self.texel_maps:
+                self._take_light(scene)          # texel maps only: the light still goes with them
+            return                               # no vertex bake: the user's settings stay as they are
         depsgraph = bpy.context.evaluated_depsgraph_get()
         bpy.app.timers.register(_cleanup_timer, first_interval=0.0)
         for mesh_name, objects in baked.items():
@@ -303,14 +310,17 @@ class glTF2ExportUserExtension:
         self._change_setting(export_settings, "gltf_all_vertex_colors", False,
                              "shprt: 'export all vertex colors' is off for this export, so that shprt's signed "
                              "data is not written again as clamped COLOR_n; colors used by materials still export")
+        self._take_light(scene)
+        for mesh_name, extras in self.extras_by_mesh.items():
+            _last_summary.append(export_summary(mesh_name, extras))
+
+    def _take_light(self, scene):
         light = stored_light(scene)
         if light is not None:
             from .gltf_import import recorded_light
             # A light imported from a shprt file and not changed since is written as the file had it.
             self.light = recorded_light(scene, light) or gltf_frame_light(light).tolist()
             self.light_sources = gltf_light_sources(scene, BLENDER_TO_GLTF)   # the parts, glTF's frame
-        for mesh_name, extras in self.extras_by_mesh.items():
-            _last_summary.append(export_summary(mesh_name, extras))
 
     def _change_setting(self, export_settings, key, value, message):
         """Set one exporter setting for this export (remembering the user's, put back after)."""
@@ -331,6 +341,10 @@ class glTF2ExportUserExtension:
 
     def gather_mesh_hook(self, gltf_mesh, blender_mesh, blender_object, vertex_groups, modifiers,
                          materials, export_settings):
+        texel_maps = self._texel_maps_for(blender_mesh)
+        if texel_maps is not None:
+            gltf_mesh.extras = dict(gltf_mesh.extras or {}, shprt=texel_maps.extras)
+            return
         extras = self._extras_for(blender_mesh)
         if extras is None:
             if METADATA_KEY in blender_mesh and "SHPRT_T0" in blender_mesh.attributes and gltf_mesh.extras:
@@ -353,6 +367,12 @@ class glTF2ExportUserExtension:
                 return self.extras_by_mesh[name]
         return None
 
+    def _texel_maps_for(self, blender_mesh):
+        for name in (blender_mesh.name, getattr(blender_mesh.original, "name", None)):
+            if name in self.texel_maps:
+                return self.texel_maps[name]
+        return None
+
     def gather_scene_hook(self, gltf_scene, blender_scene, export_settings):
         if self.light is not None:
             gltf_scene.extras = dict(gltf_scene.extras or {}, shprt_light=self.light)
@@ -362,6 +382,8 @@ class glTF2ExportUserExtension:
     def gather_gltf_extensions_hook(self, gltf, export_settings):
         # Everything is gathered and the buffer built: the file has not been written yet.
         remove_helpers()
+        from .gltf_texel_maps import add_texel_maps
+        add_texel_maps(gltf, self.texel_maps)
 
     def post_export_hook(self, export_settings):
         remove_helpers()

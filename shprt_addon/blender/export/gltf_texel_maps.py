@@ -1,0 +1,104 @@
+"""glTF export of texel maps: each texel-baked mesh's maps as PNG textures bound through ``meshes[i].extras.shprt``.
+
+glTF images are 8-bit PNG or JPEG, so the maps go as codes: a quantized bake as its own
+method's codes, a float bake as M1's (8 bits per coefficient, uniform levels: the one
+layout whose bytes filter, docs/NOTES-texels.md). The transfer is turned into glTF's
+frame first (the same SH rotation as the vertex attributes) and encoded again there with
+a codec designed on the glTF-frame texels. Image j holds bytes 4j .. 4j + 3 in R, G, B, A;
+rows are flipped, since glTF's texture row 0 is the top and its v runs down (the
+exporter writes v' = 1 - v). Samplers: NEAREST for every method but M1 (LINEAR allowed
+there; mipmaps never, since the empty texels beyond the margin would average in), and
+CLAMP_TO_EDGE. The images are PNG data URIs, added once the exporter has built its
+buffer (gather_gltf_extensions_hook); the extras name them by texture index.
+"""
+
+import base64
+
+import numpy as np
+
+import bpy
+
+from ...core.codec.compression import CompressionSettings
+from ...core.png_writer import encode_png
+from ...core.texels.maps import float_map_count, packed_map_bytes
+from ..scene.light_store import light_rows, stored_light
+
+NEAREST, LINEAR, CLAMP_TO_EDGE = 9728, 9729, 33071
+
+
+class TexelMapExport:
+    """One mesh's maps in glTF's frame: ``extras`` (its extras.shprt, textures filled in at the end),
+    ``pngs`` (PNG bytes per image), ``filter`` (the sampler's filter)."""
+
+    def __init__(self, extras, pngs, filter_):
+        self.extras, self.pngs, self.filter = extras, pngs, filter_
+
+
+def texel_baked(mesh):
+    """Whether a mesh has a texel bake whose float maps are all in bpy.data.images."""
+    metadata = mesh.get("shprt_texels")
+    return metadata is not None and all(name in bpy.data.images for name in metadata["maps"]
+                                        if "_SHPRT_T" in name)
+
+
+def read_float_maps(metadata, bands):
+    """((texels, bands**2) float64 Blender-frame transfer, (texels,) bool filled) from a mesh's float maps."""
+    names = [n for n in metadata["maps"] if "_SHPRT_T" in n][:float_map_count(bands * bands)]
+    parts, filled = [], None
+    for name in names:
+        image = bpy.data.images[name]
+        pixels = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
+        image.pixels.foreach_get(pixels)
+        pixels = pixels.reshape(-1, 4)
+        parts.append(pixels[:, :3])
+        filled = pixels[:, 3] > 0 if filled is None else filled
+    return np.concatenate(parts, axis=1)[:, :bands * bands].astype(np.float64), filled
+
+
+def prepare_texel_maps(mesh, to_gltf_frame):
+    """TexelMapExport of a texel-baked mesh; ``to_gltf_frame`` turns (n, B^2) transfer into glTF's frame."""
+    metadata = mesh["shprt_texels"].to_dict()
+    bands = int(metadata["bands"])
+    width, height = (int(v) for v in metadata["resolution"])
+    transfer, filled = read_float_maps(metadata, bands)
+    codec_data = metadata.get("codec")
+    method = codec_data["method"] if codec_data else "M1"
+    if method.startswith("auto"):
+        settings = CompressionSettings("auto", budget=int(codec_data.get("budget", 48)))
+    else:
+        settings = CompressionSettings(method)
+    settings.check_bands(bands)
+    gltf_transfer = to_gltf_frame(transfer[filled])
+    light = stored_light(bpy.context.scene)
+    codec = settings.design(gltf_transfer, light_rows(light, bands * bands) if light is not None else None)
+    codes = np.zeros((transfer.shape[0], codec.bytes_per_vertex), dtype=np.uint8)
+    codes[filled] = codec.encode(gltf_transfer)
+    pngs = [encode_png(rgba.reshape(height, width, 4)[::-1]) for rgba in packed_map_bytes(codes)]
+    extras = {"format": 1, "bands": bands, "frame": "gltf", "target": "texels", **codec.as_metadata()}
+    uv_names = [layer.name for layer in mesh.uv_layers]
+    extras["maps"] = {"texcoord": uv_names.index(metadata["uv_map"]), "width": width, "height": height,
+                      "textures": [], "filter": "nearest" if method != "M1" else "linear",
+                      "bytes_per_texel": codec.bytes_per_vertex}
+    return TexelMapExport(extras, pngs, NEAREST if method != "M1" else LINEAR)
+
+
+def add_texel_maps(gltf, exports):
+    """Append every export's images, samplers and textures to the gathered glTF and name them in its extras."""
+    from io_scene_gltf2.io.com import gltf2_io
+    if not exports:
+        return
+    gltf.images = gltf.images or []
+    gltf.samplers = gltf.samplers or []
+    gltf.textures = gltf.textures or []
+    for name, export in exports.items():
+        sampler = len(gltf.samplers)
+        gltf.samplers.append(gltf2_io.Sampler(extensions=None, extras=None, mag_filter=export.filter,
+                                              min_filter=export.filter, name=f"{name}_SHPRT",
+                                              wrap_s=CLAMP_TO_EDGE, wrap_t=CLAMP_TO_EDGE))
+        for j, png in enumerate(export.pngs):
+            gltf.images.append(gltf2_io.Image(buffer_view=None, extensions=None, extras=None, mime_type="image/png",
+                                              name=f"{name}_SHPRT_Q{j}",
+                                              uri="data:image/png;base64," + base64.b64encode(png).decode("ascii")))
+            export.extras["maps"]["textures"].append(len(gltf.textures))
+            gltf.textures.append(gltf2_io.Texture(extensions=None, extras=None, name=f"{name}_SHPRT_Q{j}",
+                                                  sampler=sampler, source=len(gltf.images) - 1))

@@ -38,6 +38,9 @@ export function extrasProblem(extras) {
   if (extras.frame !== undefined && extras.frame !== 'gltf') {
     return `extras.shprt.frame is ${JSON.stringify(extras.frame)}; this viewer reads 'gltf' only`;
   }
+  if (extras.target === 'texels') {
+    return 'it holds texel maps (extras.shprt.maps), which this viewer does not decode yet';
+  }
   const bands = extras.bands;
   if (!Number.isInteger(bands) || bands < 1) return `extras.shprt.bands is ${JSON.stringify(bands)}`;
   if (extras.method !== 'float') {

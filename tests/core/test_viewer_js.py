@@ -144,7 +144,8 @@ def test_extras_checks(node, tmp_path):
     m2 = {"format": 1, "bands": 3, "method": "M2", "frame": "gltf", "quantizer": "midrise",
           "bits": METHOD_BITS["M2"], "levels": levels, "scale": [0.1] * 9, "bias": [0.0] * 9}
     cases = [m2, {"format": 1, "bands": 3, "method": "float", "frame": "gltf"}, dict(m2, format=2),
-             dict(m2, format="1"), dict(m2, frame="blender"), dict(m2, bits=[8, 6]), None]
+             dict(m2, format="1"), dict(m2, frame="blender"), dict(m2, bits=[8, 6]), None,
+             dict(m2, target="texels", maps={"texcoord": 0, "textures": [0, 1]})]
     answer = run(node, tmp_path, {"extras": cases, "extras_layouts": [
         dict(m2, method="auto48", scale=[0.1, 0, 0.1, 0, 0.1, 0, 0.1, 0, 0.1])]})
     problems = answer["extras"]
@@ -154,6 +155,7 @@ def test_extras_checks(node, tmp_path):
     assert "frame" in problems[4]
     assert "bits" in problems[5]
     assert problems[6] == "no extras.shprt"
+    assert "texel maps" in problems[7] and "does not decode" in problems[7]     # shown plain, with a notice
     auto = answer["extras_layouts"][0]
     assert auto["table"] == [k % 2 == 1 for k in range(9)] and auto["mismatch"] == ""
     assert len(auto["uniforms"]["shprt_levels"]) == sum(2 ** b for k, b in enumerate(METHOD_BITS["M2"]) if k % 2)

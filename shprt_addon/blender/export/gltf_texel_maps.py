@@ -75,6 +75,7 @@ def prepare_texel_maps(mesh, to_gltf_frame):
     codes[filled] = codec.encode(gltf_transfer)
     pngs = [encode_png(rgba.reshape(height, width, 4)[::-1]) for rgba in packed_map_bytes(codes)]
     extras = {"format": 1, "bands": bands, "frame": "gltf", "target": "texels", **codec.as_metadata()}
+    extras["scale"] = extras["step"]            # the vertex extras' name for it (FORMAT.md "extras")
     uv_names = [layer.name for layer in mesh.uv_layers]
     extras["maps"] = {"texcoord": uv_names.index(metadata["uv_map"]), "width": width, "height": height,
                       "textures": [], "filter": "nearest" if method != "M1" else "linear",

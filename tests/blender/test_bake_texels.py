@@ -216,3 +216,11 @@ def test_packed_maps_survive_saving_and_reopening(scene, tmp_path):
     bpy.ops.wm.open_mainfile(filepath=path)
     assert bpy.data.images["grid_SHPRT_T1"].packed_file is not None
     assert np.array_equal(image_rgba("grid_SHPRT_T1"), before)
+
+
+@pytest.mark.parametrize("flags", [["--fit", "least-squares"], ["--denoise"], ["--target-error", "2"]])
+def test_vertex_only_flags_are_refused_for_texels(texel_blend, tmp_path, flags):
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "8", *flags,
+                     "--report", tmp_path / "r.json")
+    one_error(result, "--target vertices only")
+    assert not (tmp_path / "r.json").exists()

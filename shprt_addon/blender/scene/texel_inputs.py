@@ -69,7 +69,7 @@ def check_uv_map(obj, uv):
 
 def _image_normal_map(material):
     """(NormalMap fields) of a material's tangent-space normal map, or (None, why not) when it has none usable."""
-    if material is None or not material.use_nodes or material.node_tree is None:
+    if material is None or material.node_tree is None:
         return None, None
     tree = material.node_tree
     output = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.is_active_output),

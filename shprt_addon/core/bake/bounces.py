@@ -168,18 +168,8 @@ class _RecordingTracer:
 class _GatherBaker(_BlockBaker):
     """The shadow pass's block baker, with the intersect query and the gather.
 
-    ``indices`` (n,) int64, optional: the global index of each point (what its random
-    numbers hash), where the points are not numbered first_index, first_index + 1, ...
-    """
-
-    def __init__(self, points, normals, occluder, settings, first_index, indices=None, **geometry):
-        super().__init__(points, normals, occluder, settings, first_index, **geometry)
-        self.indices = indices
-
-    def point_indices(self, start, stop):
-        if self.indices is None:
-            return super().point_indices(start, stop)
-        return self.indices[start:stop]
+    Its ``indices`` (n,) int64 (optional, _BlockBaker's) are the points' global indices where
+    they are not first_index, first_index + 1, ... (the back twins')."""
 
     def hits(self, start, stop):
         """Trace points [start, stop): (direct transfer or None, RayHits, (n*rays,) bool contributing)."""
@@ -362,7 +352,7 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
     tracer = _RecordingTracer(intersector)
 
     def baker(positions, normals, geometry, indices):
-        return _GatherBaker(positions, normals, tracer, settings, 0, indices, **geometry)
+        return _GatherBaker(positions, normals, tracer, settings, 0, indices=indices, **geometry)
 
     def report(stage, done, total):
         if progress is not None:

@@ -1,0 +1,84 @@
+"""Texel maps as image pixels: float transfer in RGBA float images, packed codes in 8-bit RGBA. No bpy use.
+
+Float maps: map i holds coefficients 3i, 3i + 1, 3i + 2 in R, G, B (coefficient k in
+channel k - 3i), alpha 1 where a texel has a value (covered or dilated), 0 elsewhere,
+like the vertex attributes SHPRT_T0..T2 (4 and 5 bands: T3.. as there).
+
+Packed codes: image j holds bytes 4j .. 4j + 3 of each texel's code in R, G, B, A, the
+bytes of the vertex codes (SHPRT_Q0.. big-endian words: b0 is R). Bytes are not
+numbers that filter: the mean of two codes' bytes decodes to neither, so a decoder
+must fetch these texels without filtering (nearest, no mipmaps), and an image
+sampler that interpolates (Linear, Cubic) gives wrong transfer wherever neighbouring
+codes differ. The float maps filter correctly.
+"""
+
+import numpy as np
+
+from ..bands import bands_from_n_coeffs
+
+
+def float_map_count(coefficients):
+    return -(-int(coefficients) // 3)
+
+
+def packed_map_bytes(codes):
+    """List of (texels, 4) uint8 RGBA from codes (texels, bytes) uint8: bytes 4j .. 4j + 3 in image j."""
+    codes = np.asarray(codes, dtype=np.uint8)
+    count = -(-codes.shape[1] // 4)
+    padded = np.zeros((codes.shape[0], 4 * count), dtype=np.uint8)
+    padded[:, :codes.shape[1]] = codes
+    return [np.ascontiguousarray(padded[:, 4 * j:4 * j + 4]) for j in range(count)]
+
+
+def codes_from_packed_maps(maps, byte_count):
+    """(texels, bytes) uint8: the inverse of packed_map_bytes."""
+    return np.concatenate([np.asarray(m, dtype=np.uint8) for m in maps], axis=1)[:, :byte_count]
+
+
+def float_map_names(object_name, coefficients):
+    """['<object>_SHPRT_T0', ...]."""
+    return [f"{object_name}_SHPRT_T{i}" for i in range(float_map_count(coefficients))]
+
+
+def packed_map_names(object_name, byte_count):
+    """['<object>_SHPRT_Q0', ...]: one per 4 bytes of code."""
+    return [f"{object_name}_SHPRT_Q{j}" for j in range(-(-int(byte_count) // 4))]
+
+
+class FloatMapArrays:
+    """The float maps of one bake as they fill: ``maps`` a list of (texels, 4) float32 RGBA arrays.
+
+    Tiles write their texels' sums straight into the image-sized RGBA arrays (no second
+    image-sized copy of the transfer), islands are dilated in place, and the arrays are
+    what the images are made from: a 4096^2 bake holds 3 x 268 MB here, the images' own
+    copies beside them, and a tile's working set.
+    """
+
+    def __init__(self, texel_count, coefficients):
+        self.coefficients = int(coefficients)
+        self.maps = [np.zeros((texel_count, 4), dtype=np.float32) for _ in range(float_map_count(coefficients))]
+        self.squares = np.zeros(self.coefficients)          # sum over covered texels of T_k^2
+
+    def write(self, texels, values):
+        """Texels (c,) get values (c, coefficients) float, alpha 1."""
+        values = np.asarray(values, dtype=np.float64)
+        self.squares += np.sum(values * values, axis=0)
+        for i, rgba in enumerate(self.maps):
+            part = values[:, 3 * i:3 * i + 3]
+            rgba[texels, :part.shape[1]] = part
+            rgba[texels, 3] = 1.0
+
+    def dilate(self, source):
+        """Fill each empty texel whose dilation source (texels,) int is >= 0 from that texel (in place)."""
+        grown = np.flatnonzero((source >= 0) & (self.maps[0][:, 3] == 0))
+        for rgba in self.maps:
+            rgba[grown] = rgba[source[grown]]
+
+    def values(self, texels):
+        """(c, coefficients) float64 transfer of texels (c,)."""
+        return np.concatenate([m[texels, :3] for m in self.maps], axis=1)[:, :self.coefficients].astype(np.float64)
+
+    def energy(self):
+        """The share of each coefficient in sum_k T_k^2 over the covered texels (metrics.energy_by_coefficient)."""
+        total = self.squares.sum()
+        return (self.squares / total if total > 0 else self.squares).tolist()

@@ -1,0 +1,226 @@
+"""Texel bakes (blender/bake/texel_bake.py): known answers on open and shadowed planes, images and margins,
+determinism, and bad input through the command line."""
+
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+from shprt_addon.core.bake.transfer import AO_NORMALISER
+from bake_scenes import run_cli, save_blend, read_json
+from texel_scenes import smart_unwrap, image_rgba, texel_bake, texel_transfer, uv_grid, uv_sphere
+
+pytestmark = pytest.mark.blender
+
+#: An open plane's transfer is exact whatever the ray count (the unoccluded-exact estimator),
+#: up to float32 storage in the image.
+OPEN_TOLERANCE = 1e-6
+
+
+def test_open_plane_texels_hold_the_exact_open_transfer(scene):
+    plane = uv_grid(scene, segments=4)
+    result = texel_bake([plane], width=16, dilate=0)
+    t, filled = texel_transfer("grid")
+    assert filled.all()                               # the grid's UVs cover the whole square
+    ao = t[..., 0] / AO_NORMALISER
+    np.testing.assert_allclose(ao, 1.0, atol=OPEN_TOLERANCE)
+    report = result.objects[0].as_report()
+    assert report["covered_texels"] == 256 and report["target"] == "texels"
+    assert plane.data["shprt_texels"]["maps"] == ["grid_SHPRT_T0", "grid_SHPRT_T1", "grid_SHPRT_T2"]
+    assert "SHPRT_T0" not in plane.data.attributes    # a texel bake writes images, not attributes
+
+
+def test_tiles_and_threads_change_no_bit(scene, monkeypatch):
+    sphere = uv_sphere(scene, segments=12, rings=6)
+    uv_grid(scene, "floor", segments=2, size=3, location=(0, 0, -0.5))
+    texel_bake([sphere], width=24, rays=32, workers=1)
+    first, _ = texel_transfer("sphere")
+    import shprt_addon.blender.bake.texel_bake as texel_bake_module
+    monkeypatch.setattr(texel_bake_module, "default_tile_rows", lambda width, samples: 3)
+    texel_bake([sphere], width=24, rays=32, workers=2)
+    second, _ = texel_transfer("sphere")
+    assert np.array_equal(first, second)
+
+
+def test_sphere_islands_have_no_empty_texel_within_the_margin(scene):
+    sphere = smart_unwrap(uv_sphere(scene))
+    result = texel_bake([sphere], width=64, rays=16, dilate=2, occluder_scope="group")
+    _, filled = texel_transfer("sphere")
+    report = result.objects[0].as_report()
+    assert report["filled_texels"] == int(filled.sum()) > report["covered_texels"]
+    # Every texel within 2 of a covered texel is filled: rebuild coverage from the report's map.
+    from shprt_addon.core.texels.coverage import covered_mask, rasterise_tiles
+    from texel_scenes import uv_triangles_of
+    covered = covered_mask(rasterise_tiles(uv_triangles_of(sphere), 64, 64), 64, 64)
+    ring = covered.copy()
+    for dy in range(-2, 3):
+        for dx in range(-2, 3):
+            shifted = np.zeros_like(covered)
+            shifted[max(0, dy):64 + min(0, dy), max(0, dx):64 + min(0, dx)] = \
+                covered[max(0, -dy):64 + min(0, -dy), max(0, -dx):64 + min(0, -dx)]
+            ring |= shifted
+    assert np.array_equal(filled, ring)
+    t, _ = texel_transfer("sphere")
+    # An isolated sphere sees its whole upper hemisphere from everywhere: AO exactly 1 where filled.
+    np.testing.assert_allclose(t[filled][:, 0] / AO_NORMALISER, 1.0, atol=OPEN_TOLERANCE)
+
+
+def test_save_images_writes_float_exr_that_reads_back_exactly(scene, tmp_path):
+    plane = uv_grid(scene, segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    texel_bake([plane], width=16, rays=32, folder=str(tmp_path))
+    t, _ = texel_transfer("grid")
+    names = sorted(os.listdir(tmp_path))
+    assert names == ["grid_SHPRT_T0.exr", "grid_SHPRT_T1.exr", "grid_SHPRT_T2.exr"]
+    loaded = bpy.data.images.load(str(tmp_path / "grid_SHPRT_T0.exr"))
+    pixels = np.empty(16 * 16 * 4, dtype=np.float32)
+    loaded.pixels.foreach_get(pixels)
+    assert np.array_equal(pixels.reshape(16, 16, 4)[..., :3], t[..., :3].astype(np.float32))
+    assert t[..., 0].min() < 0.9 * t[..., 0].max()           # the roof shadows part of the plane
+
+
+def test_quantized_maps_hold_the_codes_bytes(scene, tmp_path):
+    from shprt_addon.core.texels.maps import codes_from_packed_maps
+    plane = uv_grid(scene, segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    from shprt_addon.core.codec.compression import CompressionSettings, codec_from_metadata
+    texel_bake([plane], width=16, rays=32, dilate=0, compression=CompressionSettings("M2"))
+    codec = codec_from_metadata(plane.data["shprt_texels"]["codec"].to_dict())
+    t, filled = texel_transfer("grid")
+    maps = [np.round(image_rgba(f"grid_SHPRT_Q{j}") * 255).astype(np.uint8).reshape(-1, 4)
+            for j in range(-(-codec.bytes_per_vertex // 4))]
+    codes = codes_from_packed_maps(maps, codec.bytes_per_vertex)
+    expected = codec.encode(t.reshape(-1, 9)[filled.ravel()])
+    assert np.array_equal(codes[filled.ravel()], expected)
+    assert bpy.data.images["grid_SHPRT_Q0"].packed_file is not None
+
+
+# --------------------------------------------------------------------------- bad input through the CLI
+
+@pytest.fixture(scope="module")
+def texel_blend(addon, tmp_path_factory):
+    """A .blend with a good UV grid, a grid without UVs, one with UVs in UDIM tile 1002, one folded onto itself."""
+    from bake_scenes import reset_blender
+    scene = reset_blender()
+    uv_grid(scene, "good", segments=2)
+    bare = uv_grid(scene, "bare", segments=2, location=(3, 0, 0))
+    bare.data.uv_layers.remove(bare.data.uv_layers[0])
+    tiled = uv_grid(scene, "tiled", segments=2, location=(6, 0, 0))
+    for loop_uv in tiled.data.uv_layers[0].uv:
+        loop_uv.vector = (loop_uv.vector[0] + 1.0, loop_uv.vector[1])
+    folded = uv_grid(scene, "folded", segments=2, location=(9, 0, 0))
+    for loop_uv in folded.data.uv_layers[0].uv:          # the right half mirrored onto the left
+        loop_uv.vector = (0.5 - abs(loop_uv.vector[0] - 0.5), loop_uv.vector[1])
+    return save_blend(tmp_path_factory.mktemp("texels") / "texels.blend")
+
+
+def one_error(result, *words):
+    assert result.returncode == 2, result
+    assert len(result.errors) == 1 and "Traceback" not in result.stderr, result
+    for word in words:
+        assert word in result.errors[0], result.errors[0]
+
+
+@pytest.mark.parametrize("resolution", ["0", "65536", "64x0", "abc"])
+def test_bad_resolution_is_one_error_line(texel_blend, tmp_path, resolution):
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", resolution,
+                     "--report", tmp_path / "r.json")
+    one_error(result, "--resolution")
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_no_uv_map_is_one_error_line(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "bare", "--target", "texels", "--resolution", "8",
+                     "--report", tmp_path / "r.json")
+    one_error(result, "'bare'", "no UV map")
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--uv", "Other",
+                     "--resolution", "8", "--report", tmp_path / "r.json")
+    one_error(result, "'good'", "'Other'", "--uv")
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_uvs_outside_the_unit_square_are_refused_as_udim_tiles(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "tiled", "--target", "texels", "--resolution", "8",
+                     "--report", tmp_path / "r.json")
+    one_error(result, "'tiled'", "outside [0, 1]", "UDIM")
+
+
+def test_texel_flags_need_the_texel_target(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "good", "--save-images", tmp_path, "--report",
+                     tmp_path / "r.json")
+    one_error(result, "--save-images", "--target texels")
+
+
+def test_overlapping_uvs_warn_and_name_the_faces(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "folded", "--target", "texels", "--resolution", "16",
+                     "--rays", "8", "--report", tmp_path / "r.json", "--save-images", tmp_path / "maps")
+    assert result.returncode == 0, result
+    notes = [line for line in result.shprt_lines if "overlaps itself" in line]
+    assert len(notes) == 1 and "'folded'" in notes[0] and "faces 0, 1, 2, 3 " in notes[0], result.shprt_lines
+    report = read_json(tmp_path / "r.json")
+    assert report["target"] == "texels" and report["objects"][0]["overlapping_faces"] == [0, 1, 2, 3]
+    assert sorted(os.listdir(tmp_path / "maps")) == [f"folded_SHPRT_T{i}.exr" for i in range(3)]
+
+
+def test_the_bake_operator_bakes_texels_when_the_panel_says_texels(scene):
+    plane = uv_grid(scene, segments=2)
+    plane.select_set(True)
+    bpy.context.view_layer.objects.active = plane
+    settings = scene.shprt
+    settings.bake_target = 'TEXELS'
+    settings.texel_width, settings.texel_height, settings.rays = 16, 8, 16
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert bpy.data.images["grid_SHPRT_T0"].size[:] == (16, 8)
+    assert "SHPRT_T0" not in plane.data.attributes
+    settings.texel_uv = "Missing"
+    with pytest.raises(RuntimeError, match="no UV map 'Missing'"):
+        bpy.ops.shprt.bake()
+
+
+def test_a_failed_write_leaves_the_previous_maps(scene, monkeypatch):
+    plane = uv_grid(scene, segments=2)
+    texel_bake([plane], width=8, rays=16)
+    before = image_rgba("grid_SHPRT_T0").copy()
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))      # the next bake differs
+    import shprt_addon.blender.scene.texel_images as texel_images
+    real, calls = texel_images._store, []
+
+    def failing_store(image, texel_map, folder):
+        calls.append(texel_map.name)
+        if len(calls) == 2:
+            raise OSError("disk full")
+        return real(image, texel_map, folder)
+    monkeypatch.setattr(texel_images, "_store", failing_store)
+    with pytest.raises(OSError, match="disk full"):
+        texel_bake([plane], width=8, rays=16)
+    assert np.array_equal(image_rgba("grid_SHPRT_T0"), before)
+    assert sorted(i.name for i in bpy.data.images) == ["grid_SHPRT_T0", "grid_SHPRT_T1", "grid_SHPRT_T2"]
+
+
+def test_save_images_into_a_file_is_one_error_line(texel_blend, tmp_path):
+    blocker = tmp_path / "maps"
+    blocker.write_text("not a folder")
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "8",
+                     "--save-images", blocker, "--report", tmp_path / "r.json")
+    one_error(result, "--save-images", "is a file")
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_packed_maps_survive_saving_and_reopening(scene, tmp_path):
+    plane = uv_grid(scene, segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    texel_bake([plane], width=8, rays=16)
+    before = image_rgba("grid_SHPRT_T1").copy()
+    path = save_blend(tmp_path / "baked.blend")
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert bpy.data.images["grid_SHPRT_T1"].packed_file is not None
+    assert np.array_equal(image_rgba("grid_SHPRT_T1"), before)
+
+
+@pytest.mark.parametrize("flags", [["--fit", "least-squares"], ["--denoise"], ["--target-error", "2"]])
+def test_vertex_only_flags_are_refused_for_texels(texel_blend, tmp_path, flags):
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "8", *flags,
+                     "--report", tmp_path / "r.json")
+    one_error(result, "--target vertices only")
+    assert not (tmp_path / "r.json").exists()

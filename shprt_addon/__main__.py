@@ -4,4 +4,7 @@ import sys
 
 from .cli import main
 
-sys.exit(main())
+# Guarded: multiprocessing's spawn (Dask's LocalCluster workers) imports this module as
+# __mp_main__ in every worker process, which must not run the command line again.
+if __name__ == "__main__":
+    sys.exit(main())

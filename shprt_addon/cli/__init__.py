@@ -17,6 +17,7 @@ from ..core.codec.compression import AUTO_BUDGETS, METHODS, OBJECTIVES
 from ..core.codec.quantizers import QUANTIZER_KINDS
 from ..core.sampling.hemisphere import SAMPLERS
 from ..core.sh.convolution import AUTO_WINDOW, DEFAULT_WINDOW, WINDOWS
+from . import jobs
 from .errors import EXIT_BAD_INPUT, CommandError
 from .native_output import held_output, replay
 from .outputs import Outputs, check_output_path
@@ -138,6 +139,7 @@ def _add_bake(commands):
                            "POINTS x --surface-error-rays extra rays per object")
     bake.add_argument("--surface-error-rays", type=int, default=4096, metavar="RAYS",
                       help="reference rays per surface-error point (default 4096)")
+    jobs.add_bake_flags(bake)
     _add_common(bake)
 
 
@@ -218,6 +220,7 @@ def build_parser():
     _add_project_env(commands)
     _add_bake(commands)
     _add_render_preview(commands)
+    jobs.add_job_commands(commands, _add_common)
     return parser
 
 
@@ -603,6 +606,8 @@ def _bake(args, settings, compression, inputs, progress, texels=None, image_fold
 
 def run_bake(args):
     settings, compression = _bake_settings(args)
+    if jobs.elsewhere(args):
+        return jobs.run_bake_elsewhere(args, settings, compression)
     texels, image_folder = _texel_settings(args)
     progress = Progress(args.quiet)
     with Outputs() as outputs:
@@ -774,7 +779,8 @@ def run_render_preview(args):
     return 0
 
 
-COMMANDS = {"project-env": run_project_env, "bake": run_bake, "render-preview": run_render_preview}
+COMMANDS = {"project-env": run_project_env, "bake": run_bake, "render-preview": run_render_preview,
+            "trace": jobs.run_trace, "apply-job": jobs.run_apply_job}
 
 
 # --------------------------------------------------------------------------- entry points
@@ -806,7 +812,13 @@ def _ensure_enabled():
 def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
-        _ensure_enabled()
+        if args.command not in jobs.WITHOUT_BLENDER:
+            try:
+                import bpy  # noqa: F401
+            except ImportError:
+                raise CommandError(f"'{args.command}' needs Blender (the bpy module); without it only "
+                                   f"{', '.join(jobs.WITHOUT_BLENDER)} runs (docs/DISTRIBUTED.md)") from None
+            _ensure_enabled()
         return COMMANDS[args.command](args)
     except CommandError as error:
         print(f"shprt: error: {error}", file=sys.stderr)

@@ -1,5 +1,5 @@
 """Imports run one way: core <- raytrace <- reference (test oracles, built on the back ends'
-interface); core <- raytrace <- blender.scene <- blender.bake, blender.preview
+interface); core <- raytrace <- farm (workers without Blender) <- blender.scene <- blender.bake, blender.preview
 <- blender.export <- cli <- blender.ui (which registers the command line in Blender).
 
 Every module of the package is parsed (not imported, so this needs no bpy) and each of its
@@ -22,6 +22,7 @@ RANKS = {
     "core": 0,
     "raytrace": 1,
     "reference": 1.5,          # may use raytrace/occluder.py, the back ends' interface
+    "farm": 1.7,               # tracing job ranges without Blender: core and raytrace only
     "blender.scene": 2,
     "blender.bake": 3,
     "blender.preview": 3,

@@ -85,7 +85,14 @@ class BakeResult:
 
 
 def make_occluder(triangle_scene, backend="auto"):
-    """The fastest available back end (or the one named); returns (occluder, notes)."""
+    """The fastest available back end (or the one named); returns (occluder, notes).
+
+    backend 'none': no ray structure at all (a bake traced elsewhere: --export-job,
+    --cluster, apply-job), only the scene's frame.
+    """
+    if backend == "none":
+        from ...raytrace.untraced import UntracedScene
+        return UntracedScene(triangle_scene), []
     if backend in ("auto", "embree") and embree_available():
         return EmbreeOccluder(triangle_scene), []
     if backend == "embree":
@@ -162,6 +169,9 @@ class BakeJob:
                 raise BakeInputError("every triangle of the bake has zero area")
         scene = TriangleScene(vertices, kept)
         inputs.census.triangles = int(kept.shape[0])
+        #: World-space (vertices (v, 3) float64, triangles (t, 3) int32) of the ray scene,
+        #: what a job file carries to workers (blender/bake/job_export.py).
+        self.occluder_geometry = (vertices, scene.triangles)
         occluder, backend_notes = make_occluder(scene, backend)
         self.notes += backend_notes
         return occluder
@@ -177,6 +187,34 @@ class BakeJob:
         self._choose_window([per_element for per_element, _, _ in traced])
         for target, vertices, (per_element, seconds, details) in zip(self.targets, self.vertex_counts, traced):
             self._compress(target, vertices, per_element, seconds, details, should_cancel)
+
+    def run_traced(self, per_point, backend):
+        """Compress transfer traced elsewhere (a job's rows: farm/, apply-job, --cluster) as run() does.
+
+        per_point : (total_points, bands**2) float64, every target's points in order, as
+        bake_transfer traced them for the point fit (the only fit a job carries).
+        backend : the name of what traced them (the metadata's and the report's back end).
+        """
+        if per_point.shape != (self.total_points, self.settings.bands ** 2):
+            raise ValueError(f"traced rows of shape {per_point.shape} for {self.total_points} points")
+        if self.fit is not None and self.fit.fit != "point":
+            raise ValueError(f"a job carries the point fit only, not {self.fit.fit}")
+        traced, first = [], 0
+        self.traced_rays = 0
+        for target in self.targets:
+            samples = target.samples
+            count = samples.positions.shape[0]
+            rows = per_point[first:first + count]
+            settings, _ = self._settings_of(target)
+            self.traced_rays += count * settings.rays
+            if self.denoise:
+                rows = denoise_mesh_transfer(rows, target.arrays, samples, settings.rays)
+            traced.append((scatter_to_elements(rows, samples.element_to_point), 0.0, {"fit": "point"}))
+            first += count
+        self.occluder.name = backend
+        self._choose_window([per_element for per_element, _, _ in traced])
+        for target, vertices, (per_element, seconds, details) in zip(self.targets, self.vertex_counts, traced):
+            self._compress(target, vertices, per_element, seconds, details)
 
     def _trace(self, progress, should_cancel):
         """[(per_element (e, bands**2) transfer, seconds, the fit's details)] per target."""

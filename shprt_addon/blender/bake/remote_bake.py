@@ -1,0 +1,52 @@
+"""Bakes whose rays are traced elsewhere: a job file for a farm, rows from a cluster or from parts.
+
+The scene is read as for any bake (BakeJob, but with no ray structure: backend
+'none'), its tracing is described as a core BakeJobData (job_export.py), and the
+traced rows come back through BakeJob.run_traced, which denoises, windows,
+compresses and stages the writes exactly as a local bake does; finish() writes every
+mesh or none.
+"""
+
+from .bake_job import BakeJob
+from .job_export import check_matches, job_data
+
+
+class SceneReading:
+    """How a bake reads its scene and treats its rows (kept in the job, so apply-job does the same).
+
+    occluders : a collection or None; occluder_scope : 'scene' or 'group'; the repairs;
+    window, denoise : as BakeJob; lights, hdri : the bake's light flags (recorded only);
+    stage : optional callable(text), the command line's progress.
+    """
+
+    def __init__(self, occluders=None, occluder_scope="scene", make_single_user=False, apply_modifiers=False,
+                 window=None, denoise=False, stage=None, lights="all", hdri=None):
+        self.occluders, self.occluder_scope = occluders, occluder_scope
+        self.make_single_user, self.apply_modifiers = make_single_user, apply_modifiers
+        self.window, self.denoise, self.stage = window, denoise, stage
+        self.lights, self.hdri = lights, hdri
+
+    def prepare(self, objects, depsgraph, settings, compression, light):
+        return BakeJob(objects, depsgraph, settings, self.occluders, self.make_single_user, self.apply_modifiers,
+                       backend="none", compression=compression, light=light, occluder_scope=self.occluder_scope,
+                       window=self.window, stage=self.stage, denoise=self.denoise)
+
+    def describe(self, job, light, light_source):
+        return job_data(job, light, light_source, {
+            "occluders": self.occluders.name if self.occluders else None, "occluder_scope": self.occluder_scope,
+            "make_single_user": bool(self.make_single_user), "apply_modifiers": bool(self.apply_modifiers),
+            "window": self.window, "denoise": bool(self.denoise), "lights": self.lights, "hdri": self.hdri})
+
+
+def export_job(reading, objects, depsgraph, settings, compression=None, light=None, light_source=None):
+    """(BakeJobData, notes) of a bake, changing nothing in the scene (repairs are discarded)."""
+    job = reading.prepare(objects, depsgraph, settings, compression, light)
+    try:
+        return reading.describe(job, light, light_source), job.notes
+    finally:
+        job.discard()
+
+
+def apply_rows(job, data, blend):
+    """BakeInputError unless the prepared ``job`` (read from ``blend``) is the one ``data`` was made from."""
+    check_matches(job, data, blend)

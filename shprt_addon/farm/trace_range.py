@@ -1,0 +1,51 @@
+"""Trace one range of a bake job: what a worker does. numpy and embreex only, no bpy.
+
+The worker rebuilds the ray scene from the job's world-space triangles exactly as
+the bake does (raytrace/triangle_scene.py is deterministic), then calls the same
+core bake_transfer with ``first_index`` = the range's start, so its rows are the
+whole bake's rows bit for bit (core/bake/transfer.py).
+"""
+
+import threading
+
+from ..core.bake.transfer import TransferSettings, bake_transfer
+from ..core.job.parts import Part
+from ..raytrace.embree_occluder import EmbreeOccluder, embree_available
+from ..raytrace.triangle_scene import TriangleScene
+
+
+class WorkerError(RuntimeError):
+    """A worker cannot trace (no embreex); one line."""
+
+
+_cache_lock = threading.Lock()
+_occluders = {}       # content hash -> occluder: one BVH build per job per worker process
+
+
+def job_occluder(job):
+    """The Embree occluder of a job's triangles, built once per process and job."""
+    if not embree_available():
+        raise WorkerError("embreex cannot be imported in this Python: a worker needs numpy and embreex "
+                          "(pip install embreex, or pip install . in the project)")
+    key = job.content_hash
+    with _cache_lock:
+        occluder = _occluders.get(key)
+        if occluder is None:
+            _occluders.clear()            # one job at a time: a farm node's memory holds one scene
+            occluder = EmbreeOccluder(TriangleScene(job.occluder_vertices, job.occluder_triangles))
+            _occluders[key] = occluder
+    return occluder
+
+
+def job_settings(job):
+    return TransferSettings(**job.settings["transfer"])
+
+
+def trace_range(job, start, stop, workers=None, progress=None, should_cancel=None):
+    """Part with the transfer rows (stop - start, bands**2) float64 of the job's points [start, stop)."""
+    occluder = job_occluder(job)
+    extra = {name: array[start:stop] for name, array in job.point_arrays.items()}
+    rows = bake_transfer(job.points[start:stop], job.normals[start:stop], occluder, job_settings(job),
+                         first_index=start, workers=workers, progress=progress, should_cancel=should_cancel,
+                         **extra)
+    return Part(job.content_hash, start, stop, rows, occluder.name)

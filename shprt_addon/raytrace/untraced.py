@@ -1,0 +1,18 @@
+"""A ray scene's frame without a ray structure: for a bake whose rays are traced elsewhere.
+
+``bake --export-job`` and ``--cluster`` read the scene and ship its triangles to
+workers (farm/), and ``apply-job`` writes rows traced by them: none of them traces
+here, so none pays for a BVH build. Tracing with it is an error, not a silent result.
+"""
+
+
+class UntracedScene:
+    name = "none"
+
+    def __init__(self, triangle_scene):
+        self.centre = triangle_scene.centre
+        self.diagonal = triangle_scene.diagonal
+        self.to_unit = triangle_scene.to_unit
+
+    def occluded(self, origins, directions):
+        raise RuntimeError("this bake's rays are traced by workers (farm/), not here")

@@ -1,4 +1,4 @@
-"""shprt_addon.core and shprt_addon.reference import without Blender.
+"""shprt_addon.core, shprt_addon.reference and shprt_addon.farm (the workers) import without Blender.
 
 A fresh interpreter sets sys.modules['bpy'] (and mathutils, bmesh, gpu) to None, so
 that any ``import bpy`` raises ImportError, then imports every module of the two
@@ -19,7 +19,7 @@ import importlib, json, pkgutil, sys
 for name in ("bpy", "mathutils", "bmesh", "gpu"):
     sys.modules[name] = None          # 'import bpy' now raises ImportError
 imported, failed = [], {}
-for package_name in ("shprt_addon.core", "shprt_addon.reference"):
+for package_name in ("shprt_addon.core", "shprt_addon.reference", "shprt_addon.farm"):
     package = importlib.import_module(package_name)
     imported.append(package_name)
     for info in pkgutil.walk_packages(package.__path__, package_name + "."):

@@ -15,26 +15,10 @@ import pytest
 
 from shprt_addon.core.job.job_file import read_job
 from shprt_addon.core.job.parts import Part, write_part
-from bake_scenes import REPO, run_cli, snapshot
+from bake_scenes import run_cli
+from job_helpers import RAYS, SAMPLE, baked_attributes
 
 pytestmark = pytest.mark.blender
-
-SAMPLE = f"{REPO}/sample_scenes/shprt_sample.blend"
-#: Few rays: the identity does not depend on the count, and the sample scene has ~7,300 points.
-RAYS = 16
-
-
-def baked_attributes(path):
-    """{object name: {attribute name: bytes}} of every SHPRT_ attribute in a saved .blend."""
-    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
-    out = {}
-    for obj in bpy.context.scene.objects:
-        if obj.type == 'MESH':
-            attributes = snapshot(obj.data)["attributes"]
-            out[obj.name] = {k: v for k, v in attributes.items() if k.startswith("SHPRT_")}
-    assert out and all(out.values()), "every mesh of the sample scene is baked"
-    return out
-
 
 @pytest.fixture(scope="module")
 def plain(tmp_path_factory):

@@ -97,3 +97,10 @@ def test_a_different_seed_changes_the_rows():
     job, other = small_job(seed=3), small_job(seed=4)
     assert not np.array_equal(trace_range(other, 0, other.point_count).rows, whole_bake(job))
     assert whole_bake(job)[:, 0].min() < 0.5 * whole_bake(job)[:, 0].max(), "the box must shadow the ground"
+
+
+def test_a_blender_command_without_bpy_is_one_line(tmp_path):
+    result = subprocess.run([sys.executable, "-c", BLOCKED, "bake", "scene.blend", "--save", str(tmp_path / "x.blend")],
+                            cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert "needs Blender" in result.stderr and "trace" in result.stderr

@@ -1,0 +1,111 @@
+"""Dask distributed as the driver: a job's ranges as tasks on a loopback LocalCluster equal the whole
+bake bit for bit, a worker killed mid-bake costs a retry and not the bake, a scheduler that is gone
+is a one-line error. Skipped where the optional 'distributed' package is not installed.
+"""
+
+import os
+import signal
+import socket
+
+import numpy as np
+import pytest
+
+from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer
+from shprt_addon.farm.dask_driver import ClusterError, DaskCluster, parse_cluster
+from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
+from shprt_addon.raytrace.triangle_scene import TriangleScene
+from job_scenes import small_job
+
+distributed = pytest.importorskip("distributed", reason="--cluster needs the optional 'distributed' package "
+                                                         "(requirements-cluster.txt)")
+
+#: Seconds for a refused connection to give up in the test (the CLI waits longer on real networks).
+GONE_TIMEOUT = 2.0
+
+
+def whole_bake(job):
+    occluder = EmbreeOccluder(TriangleScene(job.occluder_vertices, job.occluder_triangles))
+    return bake_transfer(job.points, job.normals, occluder, TransferSettings(**job.settings["transfer"]))
+
+
+@pytest.fixture(scope="module")
+def loopback_cluster():
+    """Two worker processes (one thread each, with nannies that restart a killed worker), loopback only."""
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address=None)
+    yield cluster
+    cluster.close()
+
+
+@pytest.mark.parametrize("text, expected", [("local:2", ("local", 2)), ("tcp://10.0.0.1:8786", ("address", "tcp://10.0.0.1:8786")),
+                                            ("tls://farm:8786", ("address", "tls://farm:8786"))])
+def test_cluster_addresses(text, expected):
+    assert parse_cluster(text) == expected
+
+
+@pytest.mark.parametrize("text", ["local:0", "local:x", "local", "http://x:1", "8786", "tcp://"])
+def test_bad_cluster_addresses_are_refused(text):
+    with pytest.raises(ClusterError, match="--cluster"):
+        parse_cluster(text)
+
+
+def test_ranges_as_tasks_equal_the_whole_bake(loopback_cluster):
+    job = small_job(rays=64)
+    cluster = DaskCluster(loopback_cluster.scheduler_address)
+    try:
+        seen = []
+        rows, backend = cluster.trace(job, progress=lambda done, total: seen.append(done), tasks=7)
+    finally:
+        cluster.close()
+    assert backend == "embree" and np.array_equal(rows, whole_bake(job))
+    assert len(seen) == 7 and seen[-1] == job.point_count and seen == sorted(seen)
+
+
+def _bigger_job():
+    """Enough work (points x rays) that tasks are still queued when a worker is killed."""
+    from bake_meshes import closed_box, grid
+    from shprt_addon.core.job.job_file import BakeJobData
+    v, t = grid(size=1.0, n=48)
+    bv, bt = closed_box(0.3)
+    bv = bv + [0.0, 0.0, 0.5]
+    base = small_job(rays=512)
+    n = v.shape[0]
+    settings = dict(base.settings, objects=[{"name": "Ground", "domain": "POINT", "vertices": n, "elements": n,
+                                             "points": n, "degenerate": 0}])
+    return BakeJobData(occluder_vertices=np.concatenate([v, bv]), occluder_triangles=np.concatenate([t, bt + n]),
+                       points=v, normals=np.tile([0.0, 0.0, 1.0], (n, 1)), element_to_point=np.arange(n),
+                       light=base.light, settings=settings)
+
+
+def test_a_worker_killed_mid_bake_costs_a_retry_not_the_bake(loopback_cluster):
+    """SIGKILL one worker process as the first range comes back: its tasks run again elsewhere and the
+    rows are still the whole bake's, bit for bit."""
+    job = _bigger_job()
+    cluster = DaskCluster(loopback_cluster.scheduler_address)
+    pids = cluster.client.run(os.getpid)
+    assert len(pids) == 2
+    victim = sorted(pids.values())[0]
+    killed = []
+
+    def kill_once(done, total):
+        if not killed:
+            os.kill(victim, signal.SIGKILL)
+            killed.append(done)
+
+    try:
+        rows, _ = cluster.trace(job, progress=kill_once, tasks=40)
+        after = cluster.client.run(os.getpid)
+    finally:
+        cluster.close()
+    assert killed and killed[0] < job.point_count, "the kill happened while ranges were outstanding"
+    assert victim not in after.values(), "the killed worker is gone (its nanny started a new one)"
+    assert np.array_equal(rows, whole_bake(job))
+
+
+def test_a_scheduler_that_is_gone_is_one_line():
+    with socket.socket() as s:            # a loopback port with nobody listening
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ClusterError) as error:
+        DaskCluster(f"tcp://127.0.0.1:{port}", timeout=GONE_TIMEOUT)
+    assert "\n" not in str(error.value) and f"127.0.0.1:{port}" in str(error.value)

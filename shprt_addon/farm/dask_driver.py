@@ -15,13 +15,18 @@ scheduler reschedules them; ``retries`` covers a task that raised), not the bake
 Security: Dask's tcp:// is unauthenticated and unencrypted: see docs/DISTRIBUTED.md.
 """
 
+import json
 import logging
 import math
+import os
+import threading
 
 import numpy as np
 
 from ..core.bake.transfer import BakeCancelled
+from ..core.job.job_file import ARRAY_FIELDS, POINT_ARRAY_PREFIX, BakeJobData
 from ..core.job.parts import split_ranges
+from . import task_shim
 
 #: Seconds to wait for a scheduler to answer (and for its first worker): a scheduler
 #: that is gone should be a prompt one-line error, not a hang.
@@ -70,11 +75,41 @@ def _distributed():
     return distributed
 
 
-def trace_task(job, start, stop):
+def job_payload(job):
+    """What the workers receive once: the job as plain arrays and JSON (no shprt class, so a worker
+    that knows this package under another name can read it; task_shim.py), its hash, this package's folder."""
+    arrays = {name: getattr(job, name) for name, _, _ in ARRAY_FIELDS}
+    arrays.update({POINT_ARRAY_PREFIX + k: v for k, v in job.point_arrays.items()})
+    return {"arrays": arrays, "settings": json.dumps(job.settings), "content_hash": job.content_hash,
+            "package_dir": os.path.dirname(os.path.dirname(os.path.abspath(__file__)))}
+
+
+_jobs_lock = threading.Lock()
+_jobs = {}          # content hash -> BakeJobData: one per worker process
+
+
+def trace_payload(payload, start, stop):
     """One task on a worker: (start, stop, rows (stop - start, bands**2) float64, back end name)."""
     from .trace_range import trace_range
-    part = trace_range(job, start, stop, workers=1)
+    digest = payload["content_hash"]
+    with _jobs_lock:
+        job = _jobs.get(digest)
+        if job is None:
+            _jobs.clear()
+            settings = json.loads(payload["settings"])
+            arrays = payload["arrays"]
+            job = BakeJobData(settings=settings,
+                              point_arrays={k: arrays[POINT_ARRAY_PREFIX + k] for k in settings["point_arrays"]},
+                              **{name: arrays[name] for name, _, _ in ARRAY_FIELDS})
+            _jobs[digest] = job
+    part = trace_range(job, start, stop, workers=1, job_hash=digest)
     return start, stop, part.rows, part.backend
+
+
+def task_count(job, workers):
+    """Ranges for ``workers`` workers: RAYS_PER_TASK rays each, at least TASKS_PER_WORKER per worker."""
+    rays = job.point_count * job.settings["transfer"]["rays"]
+    return max(TASKS_PER_WORKER * workers, math.ceil(rays / RAYS_PER_TASK))
 
 
 class DaskCluster:
@@ -118,15 +153,18 @@ class DaskCluster:
         out = np.empty((count, width), dtype=np.float64)
         if count == 0:
             return out, "none"
-        if tasks is None:
-            rays = count * job.settings["transfer"]["rays"]
-            tasks = max(TASKS_PER_WORKER * self.worker_count(), math.ceil(rays / RAYS_PER_TASK))
-        ranges = split_ranges(count, tasks)
-        digest = job.content_hash
+        ranges = split_ranges(count, tasks or task_count(job, self.worker_count()))
+        payload = job_payload(job)
+        digest = payload["content_hash"]
+        import cloudpickle
+        if task_shim.__name__ not in cloudpickle.list_registry_pickle_by_value():
+            cloudpickle.register_pickle_by_value(task_shim)
         try:
-            shared = self.client.scatter(job, broadcast=True, hash=False)
-            futures = [self.client.submit(trace_task, shared, a, b, key=f"shprt-trace-{digest[:16]}-{a}-{b}",
-                                          retries=TASK_RETRIES, pure=False) for a, b in ranges]
+            # In a list: scatter would take a dict's keys for the futures' keys.
+            [shared] = self.client.scatter([payload], broadcast=True, hash=False)
+            futures = [self.client.submit(task_shim.trace_on_worker, shared, a, b,
+                                          key=f"shprt-trace-{digest[:16]}-{a}-{b}", retries=TASK_RETRIES, pure=False)
+                       for a, b in ranges]
             done, backend = 0, None
             for future in distributed.as_completed(futures):
                 start, stop, rows, backend = future.result()
@@ -157,3 +195,4 @@ class DaskCluster:
                 self.local.close()
             except Exception:
                 pass
+

@@ -22,12 +22,15 @@ _cache_lock = threading.Lock()
 _occluders = {}       # content hash -> occluder: one BVH build per job per worker process
 
 
-def job_occluder(job):
-    """The Embree occluder of a job's triangles, built once per process and job."""
+def job_occluder(job, job_hash=None):
+    """The Embree occluder of a job's triangles, built once per process and job.
+
+    job_hash : the job's content hash when the caller knows it (hashing a large job
+    again for every task would cost a good part of a task)."""
     if not embree_available():
         raise WorkerError("embreex cannot be imported in this Python: a worker needs numpy and embreex "
                           "(pip install embreex, or pip install . in the project)")
-    key = job.content_hash
+    key = job_hash or job.content_hash
     with _cache_lock:
         occluder = _occluders.get(key)
         if occluder is None:
@@ -41,11 +44,12 @@ def job_settings(job):
     return TransferSettings(**job.settings["transfer"])
 
 
-def trace_range(job, start, stop, workers=None, progress=None, should_cancel=None):
+def trace_range(job, start, stop, workers=None, progress=None, should_cancel=None, job_hash=None):
     """Part with the transfer rows (stop - start, bands**2) float64 of the job's points [start, stop)."""
-    occluder = job_occluder(job)
+    job_hash = job_hash or job.content_hash
+    occluder = job_occluder(job, job_hash)
     extra = {name: array[start:stop] for name, array in job.point_arrays.items()}
     rows = bake_transfer(job.points[start:stop], job.normals[start:stop], occluder, job_settings(job),
                          first_index=start, workers=workers, progress=progress, should_cancel=should_cancel,
                          **extra)
-    return Part(job.content_hash, start, stop, rows, occluder.name)
+    return Part(job_hash, start, stop, rows, occluder.name)

@@ -109,3 +109,42 @@ def test_a_scheduler_that_is_gone_is_one_line():
     with pytest.raises(ClusterError) as error:
         DaskCluster(f"tcp://127.0.0.1:{port}", timeout=GONE_TIMEOUT)
     assert "\n" not in str(error.value) and f"127.0.0.1:{port}" in str(error.value)
+
+
+#: A worker where this package is importable under no name (as for a LocalCluster started by the
+#: Blender application, whose add-on is bl_ext.<repo>.shprt): it gets the task by value.
+FOREIGN_WORKER = r"""
+import pickle, sys
+import os
+repo = sys.argv[1]
+sys.path = [p for p in sys.path if p not in ("", ".") and os.path.abspath(p) != repo]
+try:
+    import shprt_addon
+    raise SystemExit("shprt_addon must not be importable here")
+except ImportError:
+    pass
+function, payload, start, stop = pickle.loads(sys.stdin.buffer.read())
+start, stop, rows, backend = function(payload, start, stop)
+sys.stdout.buffer.write(pickle.dumps((rows, backend)))
+"""
+
+
+def test_the_task_travels_by_value_to_a_worker_that_cannot_import_the_package(tmp_path):
+    import pickle
+    import subprocess
+    import sys
+    import cloudpickle
+    from shprt_addon.farm import task_shim
+    from shprt_addon.farm.dask_driver import job_payload
+    job = small_job(rays=16)
+    cloudpickle.register_pickle_by_value(task_shim)
+    try:
+        message = cloudpickle.dumps((task_shim.trace_on_worker, job_payload(job), 5, 40))
+    finally:
+        cloudpickle.unregister_pickle_by_value(task_shim)
+    repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    result = subprocess.run([sys.executable, "-c", FOREIGN_WORKER, repo], input=message, capture_output=True,
+                            cwd=str(tmp_path), timeout=120)
+    assert result.returncode == 0, result.stderr.decode()
+    rows, backend = pickle.loads(result.stdout)
+    assert backend == "embree" and np.array_equal(rows, whole_bake(job)[5:40])

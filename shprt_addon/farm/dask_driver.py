@@ -20,6 +20,7 @@ import logging
 import math
 import os
 import threading
+import types
 
 import numpy as np
 
@@ -106,6 +107,17 @@ def trace_payload(payload, start, stop):
     return start, stop, part.rows, part.backend
 
 
+def by_value(function):
+    """A copy of a self-contained function (builtins and its own imports only) that pickle cannot find
+    by name, so Dask falls back to cloudpickle, which sends its code: neither the scheduler (which
+    unpickles the task graph) nor the workers need to import this package under this name."""
+    copy = types.FunctionType(function.__code__, {"__builtins__": __builtins__}, function.__name__,
+                              function.__defaults__)
+    copy.__module__ = "__shprt_task__"            # no such module: never pickled by reference
+    copy.__qualname__ = function.__qualname__
+    return copy
+
+
 def task_count(job, workers):
     """Ranges for ``workers`` workers: RAYS_PER_TASK rays each, at least TASKS_PER_WORKER per worker."""
     rays = job.point_count * job.settings["transfer"]["rays"]
@@ -156,13 +168,11 @@ class DaskCluster:
         ranges = split_ranges(count, tasks or task_count(job, self.worker_count()))
         payload = job_payload(job)
         digest = payload["content_hash"]
-        import cloudpickle
-        if task_shim.__name__ not in cloudpickle.list_registry_pickle_by_value():
-            cloudpickle.register_pickle_by_value(task_shim)
+        task = by_value(task_shim.trace_on_worker)
         try:
             # In a list: scatter would take a dict's keys for the futures' keys.
             [shared] = self.client.scatter([payload], broadcast=True, hash=False)
-            futures = [self.client.submit(task_shim.trace_on_worker, shared, a, b,
+            futures = [self.client.submit(task, shared, a, b,
                                           key=f"shprt-trace-{digest[:16]}-{a}-{b}", retries=TASK_RETRIES, pure=False)
                        for a, b in ranges]
             done, backend = 0, None

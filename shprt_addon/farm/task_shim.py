@@ -3,8 +3,8 @@
 Inside Blender the add-on's package is ``bl_ext.<repo>.shprt``, a name no worker can
 import, and a pip-installed worker knows it as ``shprt_addon``. So the task and the
 job travel without naming this package: the job as plain arrays and a JSON string
-(dask_driver.job_payload), this module's one function by value (cloudpickle's
-register_pickle_by_value). On the worker it imports ``shprt_addon`` (``pip install .``),
+(dask_driver.job_payload), this module's one function by value (dask_driver.by_value:
+the scheduler unpickles the task graph too). On the worker it imports ``shprt_addon`` (``pip install .``),
 or, for a LocalCluster started by Blender, loads the client's own package folder under
 that name.
 """

@@ -133,18 +133,60 @@ def test_the_task_travels_by_value_to_a_worker_that_cannot_import_the_package(tm
     import pickle
     import subprocess
     import sys
-    import cloudpickle
     from shprt_addon.farm import task_shim
-    from shprt_addon.farm.dask_driver import job_payload
+    from shprt_addon.farm.dask_driver import by_value, job_payload
+    from distributed.protocol.pickle import dumps
     job = small_job(rays=16)
-    cloudpickle.register_pickle_by_value(task_shim)
-    try:
-        message = cloudpickle.dumps((task_shim.trace_on_worker, job_payload(job), 5, 40))
-    finally:
-        cloudpickle.unregister_pickle_by_value(task_shim)
+    message = dumps((by_value(task_shim.trace_on_worker), job_payload(job), 5, 40))     # as Dask sends it
+    assert b"_make_function" in message and b"shprt_addon.farm.task_shim" not in message, "sent by value"
     repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     result = subprocess.run([sys.executable, "-c", FOREIGN_WORKER, repo], input=message, capture_output=True,
                             cwd=str(tmp_path), timeout=120)
     assert result.returncode == 0, result.stderr.decode()
     rows, backend = pickle.loads(result.stdout)
     assert backend == "embree" and np.array_equal(rows, whole_bake(job)[5:40])
+
+
+def test_separate_scheduler_and_worker_without_the_package_then_the_scheduler_killed(tmp_path):
+    """`dask scheduler` and `dask worker` started as a user would, neither able to import this package by
+    name: the first ranges come back (the task and the job travel by value); the scheduler SIGKILLed
+    mid-bake is then one ClusterError line, promptly."""
+    import subprocess
+    import sys
+    import time
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    folder = os.path.dirname(sys.executable)
+    environment = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    started = [subprocess.Popen([os.path.join(folder, "dask"), "scheduler", "--host", "127.0.0.1", "--port",
+                                 str(port), "--no-dashboard"], cwd=str(tmp_path), env=environment,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        time.sleep(2)
+        started.append(subprocess.Popen([os.path.join(folder, "dask"), "worker", f"tcp://127.0.0.1:{port}",
+                                         "--nthreads", "1", "--no-dashboard"], cwd=str(tmp_path), env=environment,
+                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        cluster = DaskCluster(f"tcp://127.0.0.1:{port}", timeout=20)
+        job = small_job(rays=4096)
+        seen = []
+
+        def kill_scheduler(done, total):
+            seen.append(done)
+            if started[0].poll() is None:
+                started[0].kill()
+
+        began = time.perf_counter()
+        try:
+            with pytest.raises(ClusterError) as error:
+                cluster.trace(job, progress=kill_scheduler, tasks=40)
+        finally:
+            cluster.close()
+        assert seen and seen[0] < job.point_count, "a range came back before the scheduler went"
+        assert "\n" not in str(error.value) and f"127.0.0.1:{port}" in str(error.value)
+        assert time.perf_counter() - began < 30
+    finally:
+        for process in started:
+            if process.poll() is None:
+                process.kill()
+            process.wait(timeout=30)

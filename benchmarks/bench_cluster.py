@@ -80,6 +80,9 @@ def main():
         (rows, backend), traced = _seconds(cluster.trace, data)
         row["cluster_trace_with_scatter"] = traced
         row["cluster_tasks"] = task_count(data, cluster.worker_count())
+        # Dask's own cost per task: as many trivial tasks as the bake had, submitted and gathered.
+        trivial = [cluster.client.submit(int, k, pure=False) for k in range(row["cluster_tasks"])]
+        _, row["trivial_tasks_round_trip"] = _seconds(cluster.client.gather, trivial)
         _, row["cluster_merge_and_compress"] = _seconds(job.run_traced, rows, backend)
         cluster_rows = [w[2].copy() for w in job.writes]
         _, row["cluster_write"] = _seconds(job.finish)

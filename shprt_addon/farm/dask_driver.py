@@ -3,7 +3,7 @@
 ``bake ... --cluster local:N`` starts a LocalCluster of N worker processes (one
 thread each) on this machine; ``--cluster tcp://HOST:PORT`` (or ``tls://``) uses a
 running scheduler (``dask scheduler`` / ``dask worker`` started by the user). The
-job goes to the workers once (``scatter(broadcast=True)``), each range of sample
+job goes to the workers once (scattered to one, then replicated worker to worker), each range of sample
 points is one task, results are gathered as they finish, and the merge puts every
 row where the whole bake would have: bit-identical, because every row depends only
 on its global point index (core/bake/transfer.py).
@@ -170,8 +170,12 @@ class DaskCluster:
         digest = payload["content_hash"]
         task = by_value(task_shim.trace_on_worker)
         try:
-            # In a list: scatter would take a dict's keys for the futures' keys.
-            [shared] = self.client.scatter([payload], broadcast=True, hash=False)
+            # In a list: scatter would take a dict's keys for the futures' keys. Sent to one worker,
+            # then copied worker to worker (replicate): the holders double each round, so the
+            # client's link carries the job once, not once per machine (docs/DISTRIBUTED.md).
+            [shared] = self.client.scatter([payload], hash=False)
+            if self.worker_count() > 1:
+                self.client.replicate([shared])
             futures = [self.client.submit(task, shared, a, b,
                                           key=f"shprt-trace-{digest[:16]}-{a}-{b}", retries=TASK_RETRIES, pure=False)
                        for a, b in ranges]

@@ -226,7 +226,8 @@ def run_apply_job(args):
                                seed=settings.seed, method=compression.method, budget=compression.budget,
                                quantizer=compression.quantizer, window=bake.get("window"), fit="point",
                                denoise=bool(bake.get("denoise")), lights=bake.get("lights", "all"),
-                               hdri=bake.get("hdri"), scene=None, objects=None, target_error=None)
+                               hdri=bake.get("hdri"), scene=None, objects=None, target_error=None,
+                               make_single_user=bake["make_single_user"], apply_modifiers=bake["apply_modifiers"])
     with Outputs() as outputs:
         if not (args.save or args.gltf or args.report):
             raise CommandError("apply-job keeps nothing without an output: give --save, --gltf or --report")
@@ -252,7 +253,6 @@ def run_apply_job(args):
                                    f"'{args.blend}'")
         light_sources = _job_light_on_scene(scene, baked, objects, data, _bake_light)
         reading = _reading(baked, bake["occluder_scope"], occluders, progress)
-        reading.make_single_user, reading.apply_modifiers = bake["make_single_user"], bake["apply_modifiers"]
         light = data.light if data.light.shape[0] else None
         try:
             job = reading.prepare(objects, bpy.context.evaluated_depsgraph_get(), settings, compression, light)

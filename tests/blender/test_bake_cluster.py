@@ -39,7 +39,7 @@ def test_local_cluster_equals_the_plain_bake(addon, tmp_path):
     cluster = run_cli("bake", SAMPLE, "--rays", RAYS, "--seed", 5, "--cluster", "local:2",
                       "--save", tmp_path / "cluster.blend", "--report", tmp_path / "cluster.json")
     assert cluster.returncode == 0, cluster
-    assert any("100%" in line for line in cluster.shprt_lines), "progress reaches the end"
+    assert "embree)" in cluster.stdout, "the workers traced with Embree"
     assert baked_attributes(tmp_path / "cluster.blend") == baked_attributes(tmp_path / "plain.blend")
 
 

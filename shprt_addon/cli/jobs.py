@@ -61,6 +61,8 @@ def _check_flags(args):
     flag = "--export-job" if args.export_job else "--cluster"
     if args.target_error is not None:
         raise CommandError(f"--target-error runs a pilot bake here: it cannot be combined with {flag}")
+    if getattr(args, "target", "vertices") != "vertices":
+        raise CommandError(f"{flag} carries vertex bakes only; --target {args.target} is baked here")
     if args.fit != "point":
         raise CommandError(f"{flag} carries the point fit only; --fit {args.fit} traces its own samples here")
     if args.surface_error is not None:
@@ -227,7 +229,8 @@ def run_apply_job(args):
                                quantizer=compression.quantizer, window=bake.get("window"), fit="point",
                                denoise=bool(bake.get("denoise")), lights=bake.get("lights", "all"),
                                hdri=bake.get("hdri"), scene=None, objects=None, target_error=None,
-                               make_single_user=bake["make_single_user"], apply_modifiers=bake["apply_modifiers"])
+                               make_single_user=bake["make_single_user"], apply_modifiers=bake["apply_modifiers"],
+                               target="vertices")
     with Outputs() as outputs:
         if not (args.save or args.gltf or args.report):
             raise CommandError("apply-job keeps nothing without an output: give --save, --gltf or --report")

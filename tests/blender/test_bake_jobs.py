@@ -111,3 +111,11 @@ def test_export_job_refuses_outputs_it_does_not_write(plain, tmp_path):
     result = run_cli("bake", SAMPLE, "--export-job", tmp_path / "job.npz", "--save", tmp_path / "x.blend")
     assert result.returncode == 2 and "--save" in result.errors[0], result
     assert not (tmp_path / "job.npz").exists() and not (tmp_path / "x.blend").exists()
+
+
+@pytest.mark.parametrize("flags, named", [(["--fit", "least-squares"], "--fit"), (["--surface-error", "10"], "--surface-error"),
+                                          (["--target", "texels", "--uv", "UVMap"], "--target")])
+def test_what_a_job_cannot_carry_is_refused(tmp_path, flags, named):
+    result = run_cli("bake", SAMPLE, "--export-job", tmp_path / "job.npz", *flags)
+    assert result.returncode == 2 and named in result.errors[0], result
+    assert not (tmp_path / "job.npz").exists()

@@ -518,6 +518,7 @@ def _bake_report(args, job, result, compression, light_origin, light_sources):
     return {
         "rays": int(result.rays),
         "seconds": result.seconds,
+        "stages": result.stages,
         "bands": args.bands,
         "method": args.method if args.method != "auto" else f"auto{args.budget}",
         "quantizer": args.quantizer if compression.quantized and args.method != "auto" else None,

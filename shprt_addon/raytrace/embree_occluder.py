@@ -29,6 +29,10 @@ class EmbreeOccluder(SceneOccluder):
         super().__init__(triangle_scene)
         self._scene = rtcore_scene.EmbreeScene()
         self._mesh = TriangleMesh(self._scene, self.vertices, self.triangles)
+        # embreex builds the BVH (rtcCommitScene) lazily in the first query: build it here,
+        # once, where the bake times building, and not in whichever worker thread comes
+        # first (two threads' first queries would each commit the scene).
+        self._scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32), query='OCCLUDED')
 
     def occluded(self, origins, directions):
         """(m,) bool: True where the ray from ``origins`` along ``directions`` hits a triangle.

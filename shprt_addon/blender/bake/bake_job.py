@@ -24,10 +24,12 @@ from ...core.bake.staleness import geometry_hash, group_hash, light_hash
 from ...core.bake.transfer import bake_transfer
 from ...core.sh.convolution import AUTO_WINDOW, AUTO_WINDOW_SHAPE, WINDOWS, apply_window, widest_nonnegative_width
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
+from ...raytrace.timed_occluder import TimedOccluder
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
 from ..scene.bake_inputs import BakeInputError, commit_targets, discard_targets, drop_zero_area, read_bake_inputs
 from ..scene.staleness import bake_fingerprints, scene_light
+from .stage_clock import StageClock
 from ..scene.light_store import light_rows
 
 SLOW_BACKEND_WARNING = ("embreex is not available in this Python: baking with Blender's BVHTree, "
@@ -77,9 +79,11 @@ def compression_figures(per_element, codec, light):
 
 class BakeResult:
     """What a bake did: ``objects`` (ObjectResult list), ``rays``, ``seconds``, ``backend``, ``notes``,
-    ``occluders`` (what cast shadows: the report's ``occluders`` dict)."""
+    ``occluders`` (what cast shadows: the report's ``occluders`` dict).
+    ``stages``: {stage: seconds} for every name of stage_clock.STAGES (the report's ``stages``)."""
 
-    def __init__(self, objects, rays, seconds, backend, notes, occluders=None):
+    def __init__(self, objects, rays, seconds, backend, notes, occluders=None, stages=None):
+        self.stages = stages
         self.objects, self.rays, self.seconds = objects, rays, seconds
         self.backend, self.notes, self.occluders = backend, notes, occluders
 
@@ -108,11 +112,15 @@ class BakeJob:
     (any thread: numpy and Embree only, no bpy; checks ``should_cancel`` between
     blocks), ``finish`` (main thread: writes every mesh at once, or none). ``discard``
     undoes ``prepare``'s repairs when the bake does not finish.
+
+    ``stages`` ({stage: seconds}, stage_clock.STAGES) grows as the phases run.
     """
 
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,
                  occluder_scope="scene", window=None, stage=None, surface_error=None, fit=None, denoise=False):
+        self.clock = StageClock()
+        self.stages = self.clock.seconds
         self.settings, self.workers = settings, workers
         self.fit = fit                       # core.bake.fit_bake.FitSettings or None (point)
         self.denoise = denoise               # core/bake/denoise.py's neighbour filter, or not
@@ -139,18 +147,21 @@ class BakeJob:
         self.stage(f"reading the meshes of {len(objects)} object(s)")
         # Repairs (single-user copies, applied modifiers) make new meshes that the objects
         # get only once every attribute is written; any failure before deletes them.
-        inputs = read_bake_inputs(objects, depsgraph, occluder_scope, occluder_collection, make_single_user,
-                                  apply_modifiers)
+        with self.clock.stage("reading"):
+            inputs = read_bake_inputs(objects, depsgraph, occluder_scope, occluder_collection, make_single_user,
+                                      apply_modifiers)
         self.targets, self.notes = inputs.targets, inputs.notes
         self.stage("building the ray scene")
         try:
-            self.occluder = self._build_occluder(inputs, backend)
-            self.fingerprints = bake_fingerprints([t.object for t in self.targets], depsgraph, occluder_scope,
-                                                  occluder_collection)
-            self._occluder_parts = inputs.occluder_parts         # for record_light
-            self.group_hash = group_hash(inputs.occluder_parts,
-                                         [(t.samples.positions, t.samples.normals) for t in self.targets],
-                                         scene_light(depsgraph.scene))
+            with self.clock.stage("building"):
+                self.occluder = self._build_occluder(inputs, backend)
+            with self.clock.stage("hashing"):
+                self.fingerprints = bake_fingerprints([t.object for t in self.targets], depsgraph, occluder_scope,
+                                                      occluder_collection)
+                self._occluder_parts = inputs.occluder_parts         # for record_light
+                self.group_hash = group_hash(inputs.occluder_parts,
+                                             [(t.samples.positions, t.samples.normals) for t in self.targets],
+                                             scene_light(depsgraph.scene))
         except BaseException:
             discard_targets(self.targets)
             raise
@@ -174,7 +185,7 @@ class BakeJob:
         self.occluder_geometry = (vertices, scene.triangles)
         occluder, backend_notes = make_occluder(scene, backend)
         self.notes += backend_notes
-        return occluder
+        return TimedOccluder(occluder)          # its time inside the back end splits tracing from projecting
 
     @property
     def rays(self):
@@ -184,7 +195,8 @@ class BakeJob:
     def run(self, progress=None, should_cancel=None):
         """Trace and compress every target (no bpy here: safe in a worker thread)."""
         traced = self._trace(progress, should_cancel)
-        self._choose_window([per_element for per_element, _, _ in traced])
+        with self.clock.stage("quantizing"):
+            self._choose_window([per_element for per_element, _, _ in traced])
         for target, vertices, (per_element, seconds, details) in zip(self.targets, self.vertex_counts, traced):
             self._compress(target, vertices, per_element, seconds, details, should_cancel)
 
@@ -217,7 +229,13 @@ class BakeJob:
             self._compress(target, vertices, per_element, seconds, details)
 
     def _trace(self, progress, should_cancel):
-        """[(per_element (e, bands**2) transfer, seconds, the fit's details)] per target."""
+        """[(per_element (e, bands**2) transfer, seconds, the fit's details)] per target.
+
+        Tracing and projecting run interleaved in bake_transfer's worker threads, so each
+        target's trace is split by the share of those threads' time spent inside the back
+        end (raytrace/timed_occluder.py): that share is tracing, the rest (ray set-up, SH
+        projection, the rotation to world space, a fit's solve, --denoise) projecting.
+        """
         done_before = [0]
 
         def target_progress(done, _count):
@@ -231,6 +249,8 @@ class BakeJob:
             start = time.perf_counter()
             samples = target.samples
             settings, _ = self._settings_of(target)
+            inside_before = self.occluder.seconds
+            self.occluder.threads = set()              # the threads of this target only
             fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, settings, self.fit,
                                         first_index=first_index, progress=target_progress,
                                         should_cancel=should_cancel, workers=self.workers, trace=bake_transfer)
@@ -238,6 +258,10 @@ class BakeJob:
             self.traced_rays += fitted.rays
             if self.denoise:
                 per_point = denoise_mesh_transfer(per_point, target.arrays, samples, settings.rays)
+            wall = time.perf_counter() - start
+            tracing = min(wall, (self.occluder.seconds - inside_before) / max(1, len(self.occluder.threads)))
+            self.clock.add("tracing", tracing)
+            self.clock.add("projecting", wall - tracing)
             traced.append((scatter_to_elements(per_point, samples.element_to_point), time.perf_counter() - start,
                            fitted.details))
             first_index += samples.positions.shape[0]
@@ -299,6 +323,7 @@ class BakeJob:
             # shaded figures (no light) are left out.
             metadata["errors"] = {k: float(v) for k, v in result.errors.items()
                                   if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
+        self.clock.add("quantizing", time.perf_counter() - start)      # all but the surface error's own rays
         if self.surface_error is not None:
             result.surface_error = self.surface_error.measure(
                 target.arrays, samples, per_element if decoded is None else decoded, self.occluder,
@@ -328,10 +353,12 @@ class BakeJob:
     def finish(self):
         """Write every mesh's attributes (all or none) and give repaired objects their meshes."""
         self.stage("writing the attributes")
-        write_bakes(self.writes, self.packed, self.decoded)
-        commit_targets(self.targets)
+        with self.clock.stage("writing"):
+            write_bakes(self.writes, self.packed, self.decoded)
+            commit_targets(self.targets)
         seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
-        return BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders)
+        return BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders,
+                          dict(self.stages))
 
     def discard(self):
         discard_targets(self.targets)

@@ -1,0 +1,45 @@
+"""The bake's per-stage timing (the report's ``stages``, docs/INTERFACE.md): every stage named, each
+non-negative, together no more than the bake's ``seconds``."""
+
+import bpy
+import pytest
+
+from bake_scenes import bake, cube, grid, read_json, run_cli, save_blend, uv_sphere
+from shprt_addon.blender.bake.stage_clock import STAGES
+
+pytestmark = pytest.mark.blender
+
+#: The stages are disjoint intervals inside the one interval ``seconds`` measures, each
+#: read with time.perf_counter, so their sum can exceed it only by the rounding of a
+#: handful of float additions of numbers below a minute.
+SUM_SLACK_SECONDS = 1e-9
+
+
+def _check_stages(stages, seconds):
+    assert list(stages) == list(STAGES)
+    assert all(isinstance(v, float) and v >= 0.0 for v in stages.values()), stages
+    assert sum(stages.values()) <= seconds + SUM_SLACK_SECONDS, (stages, seconds)
+
+
+def test_stages_are_every_stage_and_add_up_to_no_more_than_the_bake(scene):
+    """A quantized two-object bake: every stage key, non-negative, summed <= seconds; the ones that
+    must take time here (reading a mesh, building Embree, tracing rays, writing attributes) do."""
+    from shprt_addon.core.codec.compression import CompressionSettings
+    ground = grid(scene, "ground", segments=8)
+    ball = uv_sphere(scene, "ball", location=(0, 0, 0.6))
+    result = bake([ground, ball], rays=64, compression=CompressionSettings("M3"))
+    _check_stages(result.stages, result.seconds)
+    for name in ("reading", "building", "tracing", "projecting", "quantizing", "writing"):
+        assert result.stages[name] > 0.0, name
+
+
+def test_cli_report_has_the_stages(scene, tmp_path):
+    """bake --report writes ``stages`` with the same rule, through the command a user runs."""
+    grid(bpy.context.scene, "ground", segments=4)
+    cube(bpy.context.scene, "box", size=0.5, location=(0, 0, 1))
+    blend = save_blend(tmp_path / "stages.blend")
+    report_path = tmp_path / "report.json"
+    result = run_cli("bake", blend, "--rays", 16, "--report", report_path)
+    assert result.returncode == 0, result
+    report = read_json(report_path)
+    _check_stages(report["stages"], report["seconds"])

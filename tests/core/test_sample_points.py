@@ -53,3 +53,17 @@ def test_loose_vertices_and_zero_normals_are_counted_and_get_zero():
     assert np.all(out[3] == 0) and np.all(out[:3] == 1)
     s = choose_sample_points(v, c, np.array([[0, 0, 1.], [0, 0, 0], [0, 0, 1]]))
     assert s.degenerate == 2           # the zero-normal vertex and the loose one
+
+
+def test_first_corners_is_the_lowest_corner_of_each_vertex():
+    """first_corners (one np.minimum.at) against the obvious loop: the lowest corner index of each
+    vertex, -1 for vertices no corner uses, on a shuffled corner list with repeats and gaps."""
+    from shprt_addon.core.bake.trace_points import first_corners
+    rng = np.random.default_rng(7)
+    corners = rng.integers(0, 40, size=300)          # vertices 40..49 and some below 40 unused
+    expected = np.full(50, -1)
+    for index, vertex in enumerate(corners):
+        if expected[vertex] == -1:
+            expected[vertex] = index
+    np.testing.assert_array_equal(first_corners(corners, 50), expected)
+    np.testing.assert_array_equal(first_corners(np.zeros(0, dtype=np.int64), 3), [-1, -1, -1])

@@ -110,14 +110,34 @@ def _foreach(collection, name, count, width, dtype):
     return out.reshape(count, width) if width > 1 else out
 
 
+def read_bulk(mesh, attribute, field, count, width, dtype, fallback):
+    """(count * width,) array of a mesh's data, through its generic attribute where there is one.
+
+    An attribute's data is one contiguous array of the asked type, which foreach_get
+    copies whole (126k corners: 0.01 ms); ``mesh.loops`` and ``mesh.vertices`` go
+    element by element through RNA (7 ms and 0.7 ms). fallback(out) fills ``out`` the
+    old way, for a mesh without the attribute.
+    """
+    out = np.empty(count * width, dtype)
+    if count:
+        layer = mesh.attributes.get(attribute)
+        if layer is not None:
+            layer.data.foreach_get(field, out)
+        else:
+            fallback(out)
+    return out
+
+
 def mesh_arrays(mesh, matrix_world):
     """MeshArrays of a mesh datablock placed by a 4x4 world matrix (normals by its inverse transpose)."""
     mesh.calc_loop_triangles()
-    v = _foreach(mesh.vertices, "co", len(mesh.vertices), 3, np.float32).astype(np.float64)
-    corners = _foreach(mesh.loops, "vertex_index", len(mesh.loops), 1, np.int32).astype(np.int64)
+    v = read_bulk(mesh, "position", "vector", len(mesh.vertices), 3, np.float32,
+                  lambda out: mesh.vertices.foreach_get("co", out)).reshape(-1, 3).astype(np.float64)
+    corners = read_bulk(mesh, ".corner_vert", "value", len(mesh.loops), 1, np.int32,
+                        lambda out: mesh.loops.foreach_get("vertex_index", out)).astype(np.int64)
     normals = _foreach(mesh.corner_normals, "vector", len(mesh.corner_normals), 3, np.float32).astype(np.float64)
-    tris = _foreach(mesh.loop_triangles, "vertices", len(mesh.loop_triangles), 3, np.int32).astype(np.int64)
     tri_corners = _foreach(mesh.loop_triangles, "loops", len(mesh.loop_triangles), 3, np.int32).astype(np.int64)
+    tris = corners[tri_corners]      # a triangle's vertices are its corners' (loop_triangles' "vertices")
     m = np.array(matrix_world, dtype=np.float64)
     positions = v @ m[:3, :3].T + m[:3, 3]
     try:

@@ -17,20 +17,8 @@ would clear only edits that cancel exactly.
 import numpy as np
 
 from ...core.bake.staleness import array_digest, combined_digest, geometry_hash, light_hash
-from .bake_inputs import GEOMETRY_TYPES, casting_instances, gather_targets
+from .bake_inputs import GEOMETRY_TYPES, casting_instances, gather_targets, read_bulk as _read
 from .light_store import stored_light
-
-
-def _read(mesh, attribute, field, count, width, dtype, fallback):
-    """A mesh array in bulk: through its attribute where there is one (far faster), else the old way."""
-    out = np.empty(count * width, dtype)
-    if count:
-        layer = mesh.attributes.get(attribute)
-        if layer is not None:
-            layer.data.foreach_get(field, out)
-        else:
-            fallback(out)
-    return out
 
 
 def _mesh_digest(mesh, with_normals):

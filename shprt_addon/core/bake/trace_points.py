@@ -87,13 +87,12 @@ def _choose_points(vertex_positions, corner_vertices, corner_normals, vertex_spa
     usable = np.isfinite(lengths) & (lengths > 1e-12)
     unit = np.where(usable[:, None], normals / np.where(usable, lengths, 1.0)[:, None], 0.0)
     # Is any vertex split? Compare each corner with the first corner of its vertex.
-    order = np.argsort(corners, kind="stable")
-    sorted_vertices = corners[order]
-    first_of_vertex = np.full(positions.shape[0], -1, dtype=np.int64)
-    starts = np.r_[True, sorted_vertices[1:] != sorted_vertices[:-1]] if corners.size else np.zeros(0, bool)
-    first_of_vertex[sorted_vertices[starts]] = order[starts]
+    first_of_vertex = first_corners(corners, positions.shape[0])
     reference = unit[first_of_vertex[corners]] if corners.size else unit
-    split = np.any(np.abs(unit - reference) > NORMAL_SPLIT_TOLERANCE, axis=1)
+    # Smooth shading gives every corner of a vertex the same normal bit for bit: one
+    # comparison settles it; only otherwise is each corner tested against the tolerance.
+    split = (np.zeros(corners.shape[0], dtype=bool) if np.array_equal(unit, reference) else
+             np.any(np.abs(unit - reference) > NORMAL_SPLIT_TOLERANCE, axis=1))
     if not np.any(split):
         has_corner = first_of_vertex >= 0
         good = has_corner & usable[np.where(has_corner, first_of_vertex, 0)]
@@ -117,6 +116,19 @@ def _choose_points(vertex_positions, corner_vertices, corner_normals, vertex_spa
 
 def _take(per_vertex, vertices):
     return None if per_vertex is None else np.asarray(per_vertex, dtype=np.float64)[vertices]
+
+
+def first_corners(corner_vertices, vertex_count):
+    """(v,) int64: the lowest corner index of each vertex, -1 for a vertex with no corner.
+
+    One unbuffered minimum per corner (np.minimum.at) instead of a stable sort of all
+    corners (the slow, obvious twin: tests/core/test_sample_points.py).
+    """
+    count = corner_vertices.shape[0]
+    first = np.full(vertex_count, count, dtype=np.int64)
+    np.minimum.at(first, corner_vertices, np.arange(count, dtype=np.int64))
+    first[first == count] = -1
+    return first
 
 
 def scatter_to_elements(per_point, element_to_point):

@@ -8,15 +8,19 @@ bakes AO at several sample counts; shprt bakes its full 9-coefficient transfer a
 several ray counts, and its AO is T_0 / 0.886227. For each, the AO RMSE against the
 reference (the reference's own noise removed in quadrature) and the wall time are
 recorded; the time each needs to reach the same RMSE is interpolated log-log, and
-the speed ratio is reported at two error levels.
+the speed ratio is reported at two error levels. With ``--runs N`` the timed rows
+(not the reference) run N times in turn, and each ratio is given as the median and
+the range over the runs; every shprt row keeps its bake's stage breakdown (the
+report's ``stages``).
 
-Usage: .venv/bin/python benchmarks/bench_bake_vs_cycles_ao.py [--reference-samples 1024] [--json OUT]
+Usage: .venv/bin/python benchmarks/bench_bake_vs_cycles_ao.py [--reference-samples 1024] [--runs 3] [--json OUT]
 """
 
 import argparse
 import json
 import math
 import os
+import statistics
 import sys
 import time
 
@@ -48,11 +52,11 @@ def cycles_ao(obj, samples, seed=0):
 def shprt_ao(obj, occluders, rays):
     settings = TransferSettings(bands=3, rays=rays)
     start = time.perf_counter()
-    bake_objects([obj], bpy.context.evaluated_depsgraph_get(), settings, occluders)
+    result = bake_objects([obj], bpy.context.evaluated_depsgraph_get(), settings, occluders)
     seconds = time.perf_counter() - start
     values = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
     obj.data.color_attributes[AO_NAME].data.foreach_get("color", values)
-    return values.reshape(-1, 4)[:, 0].astype(np.float64), seconds
+    return values.reshape(-1, 4)[:, 0].astype(np.float64), seconds, result.stages
 
 
 def time_at_error(rows, target):
@@ -65,10 +69,40 @@ def time_at_error(rows, target):
     return None
 
 
+def timed_rows(suzanne, occluders, rmse, reference):
+    """Every Cycles and shprt row once, and the equal-error ratios of these rows."""
+    cycles_rows, shprt_rows = [], []
+    for samples in CYCLES_SAMPLES:
+        ao, seconds = cycles_ao(suzanne, samples)
+        err, raw = rmse(ao)
+        cycles_rows.append({"samples": samples, "seconds": seconds, "rmse": err, "raw_rmse": raw})
+        print(f"  Cycles {samples:>5} spp: {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f})")
+    for rays in SHPRT_RAYS:
+        ao, seconds, stages = shprt_ao(suzanne, occluders, rays)
+        err, raw = rmse(ao)
+        bias = float(np.mean(ao - reference))
+        shprt_rows.append({"rays": rays, "seconds": seconds, "rmse": err, "raw_rmse": raw, "bias": bias,
+                           "stages": stages})
+        print(f"  shprt  {rays:>5} rays: {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f}), bias {bias:+.4f}; "
+              + ", ".join(f"{k} {v * 1e3:.0f}" for k, v in stages.items()) + " ms")
+    rows = {"cycles": cycles_rows, "shprt": shprt_rows, "ratios": [], "load_average": os.getloadavg()[0]}
+    # The two error levels: Cycles' own at 64 and 256 samples per pixel.
+    levels = [r["rmse"] for r in cycles_rows if r["samples"] in (64, 256)]
+    for level in levels:
+        tc = time_at_error([(r["rmse"], r["seconds"]) for r in cycles_rows], level)
+        ts = time_at_error([(r["rmse"], r["seconds"]) for r in shprt_rows], level)
+        ratio = tc / ts if tc and ts else None
+        rows["ratios"].append({"rmse": level, "cycles_seconds": tc, "shprt_seconds": ts, "speedup": ratio})
+        print(f"  at RMSE {level:.4f}: Cycles {tc and round(tc, 2)} s, shprt {ts and round(ts, 3)} s, "
+              f"speed-up {ratio and round(ratio, 1)}x")
+    return rows
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reference-samples", type=int, default=1024)
     parser.add_argument("--levels", type=int, default=3)
+    parser.add_argument("--runs", type=int, default=1)
     parser.add_argument("--json")
     args = parser.parse_args()
 
@@ -88,29 +122,24 @@ def main():
         raw = float(np.sqrt(np.mean((values - reference) ** 2)))
         return math.sqrt(max(raw * raw - ref_noise * ref_noise, 0.0)), raw
 
-    cycles_rows, shprt_rows = [], []
-    for samples in CYCLES_SAMPLES:
-        ao, seconds = cycles_ao(suzanne, samples)
-        err, raw = rmse(ao)
-        cycles_rows.append({"samples": samples, "seconds": seconds, "rmse": err, "raw_rmse": raw})
-        print(f"  Cycles {samples:>5} spp: {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f})")
-    for rays in SHPRT_RAYS:
-        ao, seconds = shprt_ao(suzanne, occluders, rays)
-        err, raw = rmse(ao)
-        bias = float(np.mean(ao - reference))
-        shprt_rows.append({"rays": rays, "seconds": seconds, "rmse": err, "raw_rmse": raw, "bias": bias})
-        print(f"  shprt  {rays:>5} rays: {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f}), bias {bias:+.4f}")
     results = {"vertices": len(suzanne.data.vertices), "reference_samples": args.reference_samples,
-               "reference_noise": ref_noise, "cycles": cycles_rows, "shprt": shprt_rows, "ratios": []}
-    # The two error levels: Cycles' own at 64 and 256 samples per pixel.
-    levels = [r["rmse"] for r in cycles_rows if r["samples"] in (64, 256)]
-    for level in levels:
-        tc = time_at_error([(r["rmse"], r["seconds"]) for r in cycles_rows], level)
-        ts = time_at_error([(r["rmse"], r["seconds"]) for r in shprt_rows], level)
-        ratio = tc / ts if tc and ts else None
-        results["ratios"].append({"rmse": level, "cycles_seconds": tc, "shprt_seconds": ts, "speedup": ratio})
-        print(f"  at RMSE {level:.4f}: Cycles {tc and round(tc, 2)} s, shprt {ts and round(ts, 3)} s, "
-              f"speed-up {ratio and round(ratio, 1)}x")
+               "reference_noise": ref_noise, "runs": []}
+    for run in range(args.runs):
+        print(f"  run {run + 1} of {args.runs} (load average {os.getloadavg()[0]:.1f})")
+        results["runs"].append(timed_rows(suzanne, occluders, rmse, reference))
+    if args.runs > 1:
+        results["ratios"] = []
+        for i, first in enumerate(results["runs"][0]["ratios"]):
+            speedups = [r["ratios"][i]["speedup"] for r in results["runs"] if r["ratios"][i]["speedup"]]
+            if not speedups:
+                continue
+            summary = {"rmse": first["rmse"], "median": statistics.median(speedups), "min": min(speedups),
+                       "max": max(speedups), "speedups": speedups}
+            results["ratios"].append(summary)
+            print(f"  at RMSE {first['rmse']:.4f}: speed-up median {summary['median']:.1f}x "
+                  f"(range {summary['min']:.1f}-{summary['max']:.1f}x over {len(speedups)} runs)")
+    else:
+        results.update(results["runs"][0])
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)

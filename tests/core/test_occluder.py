@@ -67,3 +67,24 @@ def test_embree_agrees_with_brute_force_at_any_place_and_size(scale, offset):
     assert 0.1 < unit_embree.mean() < 0.9                        # the soup really occludes some rays
     assert np.count_nonzero(embree != brute) <= GRAZING_SHARE * RAYS
     assert np.count_nonzero(embree != unit_embree) <= GRAZING_SHARE * RAYS
+
+
+def test_timed_occluder_answers_as_the_wrapped_back_end_and_counts_its_time():
+    """TimedOccluder (the bake's split of tracing from projecting) keeps the wrapped back end's frame,
+    name and answers ray for ray, and adds up a positive time over the threads that called it."""
+    from concurrent.futures import ThreadPoolExecutor
+    from shprt_addon.raytrace.timed_occluder import TimedOccluder
+    v, t = soup(40, seed=3)
+    inner = EmbreeOccluder(TriangleScene(v, t))
+    timed = TimedOccluder(inner)
+    assert isinstance(timed, Occluder) and timed.name == inner.name
+    assert timed.to_unit == inner.to_unit and timed.diagonal == inner.diagonal
+    np.testing.assert_array_equal(timed.centre, inner.centre)
+    rng = np.random.default_rng(4)
+    origins = rng.uniform(-0.5, 0.5, (RAYS, 3)).astype(np.float32)
+    directions = normalise_directions(rng.normal(size=(RAYS, 3)), np.float32)
+    blocks = [(origins[a:a + 500], directions[a:a + 500]) for a in range(0, RAYS, 500)]
+    with ThreadPoolExecutor(2) as pool:
+        answers = list(pool.map(lambda block: timed.occluded(*block), blocks))
+    np.testing.assert_array_equal(np.concatenate(answers), inner.occluded(origins, directions))
+    assert timed.seconds > 0.0 and 1 <= len(timed.threads) <= 2

@@ -2,7 +2,8 @@
 
 Suzanne subdivided 5 times (about 1M triangles, 500k vertices) on a plane, baked
 through the whole Blender path (read the evaluated mesh, build Embree, trace,
-write the attributes). Goal: <= 30 s wall time and <= 2 GB peak RSS.
+write the attributes). Goal: <= 15 s wall time and <= 2 GB peak RSS (issue 17; the
+Bake issue's was 30 s). The bake's stage breakdown is printed too.
 
 Usage: .venv/bin/python benchmarks/bench_bake_million.py [--rays 256] [--json OUT]
 """
@@ -41,10 +42,13 @@ def main():
     wall = time.perf_counter() - start
     row = {"triangles": triangles, "vertices": len(suzanne.data.vertices), "rays": result.rays,
            "wall_seconds": wall, "bake_seconds": result.seconds, "rays_per_second": result.rays / result.seconds,
-           "peak_rss_mb": rss_mb(), "rss_before_bake_mb": before}
+           "peak_rss_mb": rss_mb(), "rss_before_bake_mb": before, "stages": result.stages,
+           "load_average": os.getloadavg()[0]}
     print(f"{triangles:,} triangles, {row['vertices']:,} vertices, {result.rays:,} rays: {wall:.1f} s wall "
           f"({row['rays_per_second'] / 1e6:.2f} M rays/s over the bake itself), "
-          f"peak RSS {row['peak_rss_mb']:.0f} MB (before the bake {before:.0f} MB)")
+          f"peak RSS {row['peak_rss_mb']:.0f} MB (before the bake {before:.0f} MB); load average "
+          f"{row['load_average']:.1f}")
+    print("  stages: " + ", ".join(f"{k} {v:.2f} s" for k, v in result.stages.items()))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(row, f, indent=2)

@@ -19,7 +19,12 @@
    bake at the same total rays (interpolated log-log), AO RMSE against a reference of
    two 2048-ray bakes with different seeds (their own noise removed in quadrature).
 
-Usage: .venv/bin/python benchmarks/measure_ray_allocation.py [--points 4000] [--json OUT]
+3. **Denoising** (`bake --denoise`, core/bake/denoise.py) on the equal-error benchmark's
+   scene (Suzanne subdivided 3 times over a plane, every vertex): AO RMSE with and without
+   it at 32 .. 256 rays, against the same two-seed 2048-ray reference (``--denoise``; the
+   filter's own measurements on other meshes are in docs/NOTES-surface.md).
+
+Usage: .venv/bin/python benchmarks/measure_ray_allocation.py [--points 4000] [--denoise] [--json OUT]
 """
 
 import argparse
@@ -37,6 +42,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bpy  # noqa: E402
 from bench_scenes import import_obj, mesh_from_arrays, suzanne_on_plane  # noqa: E402
 from mesh_files import read_off, triangulate, y_up_to_z_up  # noqa: E402
+from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
+from shprt_addon.blender.scene.attributes import AO_NAME  # noqa: E402
 from shprt_addon.blender.scene.bake_inputs import gather_targets  # noqa: E402
 from shprt_addon.core.bake.transfer import AO_NORMALISER, TransferSettings, bake_transfer  # noqa: E402
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder  # noqa: E402
@@ -94,11 +101,43 @@ def rmse_at(rows, rays):
     return float(np.exp(np.interp(math.log(rays), xs, ys)))
 
 
+def denoise_rows():
+    """AO RMSE of the benchmark scene's Suzanne with and without --denoise at a few ray counts."""
+    suzanne, ground = suzanne_on_plane(3)
+    collection = bpy.data.collections.new("Occluders")
+    collection.objects.link(ground)
+
+    def ao(rays, seed=0, denoise=False):
+        bake_objects([suzanne], bpy.context.evaluated_depsgraph_get(), TransferSettings(rays=rays, seed=seed),
+                     collection, denoise=denoise)
+        values = np.empty(len(suzanne.data.vertices) * 4, dtype=np.float32)
+        suzanne.data.color_attributes[AO_NAME].data.foreach_get("color", values)
+        return values.reshape(-1, 4)[:, 0].astype(np.float64)
+
+    first, second = ao(REFERENCE_RAYS, 1001), ao(REFERENCE_RAYS, 1002)
+    reference, noise = 0.5 * (first + second), 0.5 * float(np.sqrt(np.mean((first - second) ** 2)))
+    rows = []
+    for rays in (32, 64, 128, 256):
+        plain, filtered = (math.sqrt(max(float(np.mean((ao(rays, denoise=d) - reference) ** 2)) - noise ** 2, 0.0))
+                           for d in (False, True))
+        rows.append({"rays": rays, "rmse": plain, "denoised_rmse": filtered})
+        print(f"  {rays} rays: AO RMSE {plain:.4f}, with --denoise {filtered:.4f}")
+    return rows
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--points", type=int, default=4000)
+    parser.add_argument("--denoise", action="store_true", help="measure only --denoise on the benchmark scene")
     parser.add_argument("--json")
     args = parser.parse_args()
+    if args.denoise:
+        print("Suzanne (subdiv 3) over a plane, every vertex, with and without --denoise:")
+        rows = denoise_rows()
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump(rows, f, indent=2)
+        return
     results = []
     for name, (occluder, points, normals, vertices) in scenes():
         keep = np.random.default_rng(0).choice(len(points), min(args.points, len(points)), replace=False)

@@ -25,11 +25,13 @@ from ...core.bake.bounces import BounceSettings, bake_with_bounces
 from ...core.bake.transfer import bake_transfer
 from ...core.sh.convolution import AUTO_WINDOW, AUTO_WINDOW_SHAPE, WINDOWS, apply_window, widest_nonnegative_width
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
+from ...raytrace.timed_occluder import TimedOccluder
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
 from ..scene.bounce_inputs import gather_inputs, kept_rows, part_reader
 from ..scene.bake_inputs import BakeInputError, commit_targets, discard_targets, drop_zero_area, read_bake_inputs
 from ..scene.staleness import bake_fingerprints, scene_light
+from .stage_clock import StageClock
 from ..scene.light_store import light_rows
 
 SLOW_BACKEND_WARNING = ("embreex is not available in this Python: baking with Blender's BVHTree, "
@@ -85,9 +87,11 @@ def compression_figures(per_element, codec, light):
 
 class BakeResult:
     """What a bake did: ``objects`` (ObjectResult list), ``rays``, ``seconds``, ``backend``, ``notes``,
-    ``occluders`` (what cast shadows: the report's ``occluders`` dict)."""
+    ``occluders`` (what cast shadows: the report's ``occluders`` dict).
+    ``stages``: {stage: seconds} for every name of stage_clock.STAGES (the report's ``stages``)."""
 
-    def __init__(self, objects, rays, seconds, backend, notes, occluders=None):
+    def __init__(self, objects, rays, seconds, backend, notes, occluders=None, stages=None):
+        self.stages = stages
         self.objects, self.rays, self.seconds = objects, rays, seconds
         self.backend, self.notes, self.occluders = backend, notes, occluders
         self.bounces = self.bounces_done = 0
@@ -95,7 +99,14 @@ class BakeResult:
 
 
 def make_occluder(triangle_scene, backend="auto"):
-    """The fastest available back end (or the one named); returns (occluder, notes)."""
+    """The fastest available back end (or the one named); returns (occluder, notes).
+
+    backend 'none': no ray structure at all (a bake traced elsewhere: --export-job,
+    --cluster, apply-job), only the scene's frame.
+    """
+    if backend == "none":
+        from ...raytrace.untraced import UntracedScene
+        return UntracedScene(triangle_scene), []
     if backend in ("auto", "embree") and embree_available():
         return EmbreeOccluder(triangle_scene), []
     if backend == "embree":
@@ -111,6 +122,8 @@ class BakeJob:
     (any thread: numpy and Embree only, no bpy; checks ``should_cancel`` between
     blocks), ``finish`` (main thread: writes every mesh at once, or none). ``discard``
     undoes ``prepare``'s repairs when the bake does not finish.
+
+    ``stages`` ({stage: seconds}, stage_clock.STAGES) grows as the phases run.
     """
 
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
@@ -119,6 +132,8 @@ class BakeJob:
                  bounces=None, albedo=None):
         """bounces : core BounceSettings (default none: the shadowed direct transfer only);
         albedo : optional (3,) RGB for every surface instead of the materials' (--albedo)."""
+        self.clock = StageClock()
+        self.stages = self.clock.seconds
         self.settings, self.workers = settings, workers
         self.bounce_settings = bounces or BounceSettings()
         self.albedo_override = albedo
@@ -153,19 +168,22 @@ class BakeJob:
         self.part_notes = []
         # With bounces every part's points and albedo are read as its mesh goes by.
         on_part = part_reader(self.part_notes, albedo) if self.bounce_settings.bounces > 0 else None
-        inputs = read_bake_inputs(objects, depsgraph, occluder_scope, occluder_collection, make_single_user,
-                                  apply_modifiers, on_part=on_part)
+        with self.clock.stage("reading"):
+            inputs = read_bake_inputs(objects, depsgraph, occluder_scope, occluder_collection, make_single_user,
+                                      apply_modifiers, on_part=on_part)
         self.targets, self.notes = inputs.targets, inputs.notes
         self.notes += self.part_notes
         self.stage("building the ray scene")
         try:
-            self.occluder = self._build_occluder(inputs, backend)
-            self.fingerprints = bake_fingerprints([t.object for t in self.targets], depsgraph, occluder_scope,
-                                                  occluder_collection)
-            self._occluder_parts = inputs.occluder_parts         # for record_light
-            self.group_hash = group_hash(inputs.occluder_parts,
-                                         [(t.samples.positions, t.samples.normals) for t in self.targets],
-                                         scene_light(depsgraph.scene))
+            with self.clock.stage("building"):
+                self.occluder = self._build_occluder(inputs, backend)
+            with self.clock.stage("hashing"):
+                self.fingerprints = bake_fingerprints([t.object for t in self.targets], depsgraph, occluder_scope,
+                                                      occluder_collection)
+                self._occluder_parts = inputs.occluder_parts         # for record_light
+                self.group_hash = group_hash(inputs.occluder_parts,
+                                             [(t.samples.positions, t.samples.normals) for t in self.targets],
+                                             scene_light(depsgraph.scene))
         except BaseException:
             discard_targets(self.targets)
             raise
@@ -188,9 +206,12 @@ class BakeJob:
         scene = TriangleScene(vertices, kept)
         inputs.census.triangles = int(kept.shape[0])
         self.keep = kept_rows(triangles, kept)
+        #: World-space (vertices (v, 3) float64, triangles (t, 3) int32) of the ray scene,
+        #: what a job file carries to workers (blender/bake/job_export.py).
+        self.occluder_geometry = (vertices, scene.triangles)
         occluder, backend_notes = make_occluder(scene, backend)
         self.notes += backend_notes
-        return occluder
+        return TimedOccluder(occluder)          # its time inside the back end splits tracing from projecting
 
     @property
     def rays(self):
@@ -210,12 +231,47 @@ class BakeJob:
     def run(self, progress=None, should_cancel=None):
         """Trace and compress every target (no bpy here: safe in a worker thread)."""
         traced = self._trace(progress, should_cancel)
-        self._choose_window([per_element for per_element, _, _ in traced])
+        with self.clock.stage("quantizing"):
+            self._choose_window([per_element for per_element, _, _ in traced])
         for target, vertices, (per_element, seconds, details) in zip(self.targets, self.vertex_counts, traced):
             self._compress(target, vertices, per_element, seconds, details, should_cancel)
 
+    def run_traced(self, per_point, backend):
+        """Compress transfer traced elsewhere (a job's rows: farm/, apply-job, --cluster) as run() does.
+
+        per_point : (total_points, bands**2) float64, every target's points in order, as
+        bake_transfer traced them for the point fit (the only fit a job carries).
+        backend : the name of what traced them (the metadata's and the report's back end).
+        """
+        if per_point.shape != (self.total_points, self.settings.bands ** 2):
+            raise ValueError(f"traced rows of shape {per_point.shape} for {self.total_points} points")
+        if self.fit is not None and self.fit.fit != "point":
+            raise ValueError(f"a job carries the point fit only, not {self.fit.fit}")
+        traced, first = [], 0
+        self.traced_rays = 0
+        for target in self.targets:
+            samples = target.samples
+            count = samples.positions.shape[0]
+            rows = per_point[first:first + count]
+            settings, _ = self._settings_of(target)
+            self.traced_rays += count * settings.rays
+            if self.denoise:
+                rows = denoise_mesh_transfer(rows, target.arrays, samples, settings.rays)
+            traced.append((scatter_to_elements(rows, samples.element_to_point), 0.0, {"fit": "point"}))
+            first += count
+        self.occluder.name = backend
+        self._choose_window([per_element for per_element, _, _ in traced])
+        for target, vertices, (per_element, seconds, details) in zip(self.targets, self.vertex_counts, traced):
+            self._compress(target, vertices, per_element, seconds, details)
+
     def _trace(self, progress, should_cancel):
-        """[(per_element (e, bands**2) transfer, seconds, the fit's details)] per target."""
+        """[(per_element (e, bands**2) transfer, seconds, the fit's details)] per target.
+
+        Tracing and projecting run interleaved in bake_transfer's worker threads, so each
+        target's trace is split by the share of those threads' time spent inside the back
+        end (raytrace/timed_occluder.py): that share is tracing, the rest (ray set-up, SH
+        projection, the rotation to world space, a fit's solve, --denoise) projecting.
+        """
         done_before = [0]
 
         def target_progress(done, _count):
@@ -238,6 +294,8 @@ class BakeJob:
                                time.perf_counter() - start, {"fit": "point"}))
                 first_index += samples.positions.shape[0]
                 continue
+            inside_before = self.occluder.seconds
+            self.occluder.threads = set()              # the threads of this target only
             fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, settings, self.fit,
                                         first_index=first_index, progress=target_progress,
                                         should_cancel=should_cancel, workers=self.workers, trace=bake_transfer)
@@ -245,6 +303,10 @@ class BakeJob:
             self.traced_rays += fitted.rays
             if self.denoise:
                 per_point = denoise_mesh_transfer(per_point, target.arrays, samples, settings.rays)
+            wall = time.perf_counter() - start
+            tracing = min(wall, (self.occluder.seconds - inside_before) / max(1, len(self.occluder.threads)))
+            self.clock.add("tracing", tracing)
+            self.clock.add("projecting", wall - tracing)
             traced.append((scatter_to_elements(per_point, samples.element_to_point), time.perf_counter() - start,
                            fitted.details))
             first_index += samples.positions.shape[0]
@@ -321,6 +383,7 @@ class BakeJob:
             # shaded figures (no light) are left out.
             metadata["errors"] = {k: float(v) for k, v in result.errors.items()
                                   if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
+        self.clock.add("quantizing", time.perf_counter() - start)      # all but the surface error's own rays
         if self.surface_error is not None:
             result.surface_error = self.surface_error.measure(
                 target.arrays, samples, per_element if decoded is None else decoded, self.occluder,
@@ -350,10 +413,12 @@ class BakeJob:
     def finish(self):
         """Write every mesh's attributes (all or none) and give repaired objects their meshes."""
         self.stage("writing the attributes")
-        write_bakes(self.writes, self.packed, self.decoded, self.rgb)
-        commit_targets(self.targets)
+        with self.clock.stage("writing"):
+            write_bakes(self.writes, self.packed, self.decoded, self.rgb)
+            commit_targets(self.targets)
         seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
-        result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders)
+        result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders,
+                            dict(self.stages))
         result.bounces = self.bounce_settings.bounces
         if self.bounce_result is not None:
             result.bounces_done = self.bounce_result.bounces_done

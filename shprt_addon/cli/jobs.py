@@ -230,7 +230,7 @@ def run_apply_job(args):
                                denoise=bool(bake.get("denoise")), lights=bake.get("lights", "all"),
                                hdri=bake.get("hdri"), scene=None, objects=None, target_error=None,
                                make_single_user=bake["make_single_user"], apply_modifiers=bake["apply_modifiers"],
-                               target="vertices")
+                               target="vertices", bounces=0, bounce_tolerance=0.0, albedo=None)
     with Outputs() as outputs:
         if not (args.save or args.gltf or args.report):
             raise CommandError("apply-job keeps nothing without an output: give --save, --gltf or --report")

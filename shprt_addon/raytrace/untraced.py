@@ -5,14 +5,13 @@ workers (farm/), and ``apply-job`` writes rows traced by them: none of them trac
 here, so none pays for a BVH build. Tracing with it is an error, not a silent result.
 """
 
+from .occluder import SceneOccluder
 
-class UntracedScene:
+
+class UntracedScene(SceneOccluder):
+    """The scene's frame and geometry (SceneOccluder), for a bake whose rays others trace."""
+
     name = "none"
-
-    def __init__(self, triangle_scene):
-        self.centre = triangle_scene.centre
-        self.diagonal = triangle_scene.diagonal
-        self.to_unit = triangle_scene.to_unit
 
     def occluded(self, origins, directions):
         raise RuntimeError("this bake's rays are traced by workers (farm/), not here")

@@ -52,26 +52,28 @@ class ClusterError(RuntimeError):
     """--cluster cannot be used as given; one line."""
 
 
-def parse_cluster(text):
-    """('local', N) for 'local:N', ('address', text) for tcp:// or tls://; ClusterError otherwise."""
+def parse_cluster(text, setting="--cluster"):
+    """('local', N) for 'local:N', ('address', text) for tcp:// or tls://; ClusterError otherwise.
+
+    setting : how the error names where ``text`` came from (the flag, or the panel's setting)."""
     if text.startswith("local:"):
         try:
             count = int(text[len("local:"):])
         except ValueError:
             count = 0
         if count < 1:
-            raise ClusterError(f"--cluster {text}: local:N needs a whole number of workers N >= 1")
+            raise ClusterError(f"{setting} {text}: local:N needs a whole number of workers N >= 1")
         return "local", count
     if text.startswith(SCHEMES) and len(text) > len("tcp://"):
         return "address", text
-    raise ClusterError(f"--cluster must be local:N, tcp://HOST:PORT or tls://HOST:PORT, got {text!r}")
+    raise ClusterError(f"{setting} must be local:N, tcp://HOST:PORT or tls://HOST:PORT, got {text!r}")
 
 
-def _distributed():
+def _distributed(setting="--cluster"):
     try:
         import distributed
     except ImportError:
-        raise ClusterError("--cluster needs Dask's 'distributed' package: pip install distributed "
+        raise ClusterError(f"{setting} needs Dask's 'distributed' package: pip install distributed "
                            "(or pip install .[cluster])") from None
     return distributed
 
@@ -127,9 +129,9 @@ def task_count(job, workers):
 class DaskCluster:
     """A connection to a Dask cluster (started here for local:N); close() when done."""
 
-    def __init__(self, spec, timeout=CONNECT_TIMEOUT):
-        kind, value = parse_cluster(spec)
-        distributed = _distributed()
+    def __init__(self, spec, timeout=CONNECT_TIMEOUT, setting="--cluster"):
+        kind, value = parse_cluster(spec, setting)
+        distributed = _distributed(setting)
         self.spec, self.local = spec, None
         try:
             if kind == "local":

@@ -76,6 +76,7 @@ def test_panel_draws_for_unbaked_and_baked_objects(scene):
     bpy.context.view_layer.objects.active = ground
     layout = draw(bpy.context)
     assert {"shprt.bake", "shprt.project_world", "shprt.export_gltf", "shprt.apply_preset"} <= set(layout.operators)
+    assert "cluster" in layout.props, "the Bake box offers the Cluster setting"
     assert "Active object: not baked" in layout.labels
     bake([ground, block], rays=16, compression=CompressionSettings("M2"))
     layout = draw(bpy.context)

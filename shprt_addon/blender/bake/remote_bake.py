@@ -7,6 +7,8 @@ compresses and stages the writes exactly as a local bake does; finish() writes e
 mesh or none.
 """
 
+from ...core.bake.transfer import BakeCancelled
+from ...farm.dask_driver import DaskCluster, parse_cluster
 from .bake_job import BakeJob
 from .job_export import check_matches, job_data
 
@@ -50,3 +52,49 @@ def export_job(reading, objects, depsgraph, settings, compression=None, light=No
 def apply_rows(job, data, blend):
     """BakeInputError unless the prepared ``job`` (read from ``blend``) is the one ``data`` was made from."""
     check_matches(job, data, blend)
+
+
+class ClusterBake:
+    """A vertex bake whose rays a Dask cluster traces, in BakeJob's three phases (the panel's Cluster
+    setting; the command line's --cluster takes the same path: prepare, describe, trace, run_traced).
+
+    The constructor (main thread) reads the scene as ``reading`` says; ``run`` (any thread: no bpy)
+    connects to ``spec`` (farm/dask_driver.py: 'local:N', 'tcp://HOST:PORT' or 'tls://HOST:PORT'),
+    traces every range with ``progress`` and ``should_cancel`` as a local run does, closes the
+    connection and compresses the rows; ``finish`` writes every mesh or none; ``discard`` undoes
+    the repairs. ``setting`` names ``spec`` in errors (ClusterError, one line).
+    """
+
+    def __init__(self, spec, reading, objects, depsgraph, settings, compression=None, light=None,
+                 light_source=None, setting="--cluster"):
+        parse_cluster(spec, setting)          # a malformed address is refused before the scene is read
+        self.spec, self.setting = spec, setting
+        self.job = reading.prepare(objects, depsgraph, settings, compression, light)
+        try:
+            self.data = reading.describe(self.job, light, light_source)
+        except BaseException:
+            self.job.discard()
+            raise
+        self.targets, self.notes, self.total_points = self.job.targets, self.job.notes, self.job.total_points
+
+    @property
+    def rays(self):
+        return self.job.rays
+
+    def run(self, progress=None, should_cancel=None):
+        """Trace on the cluster and compress (ClusterError if it cannot be reached or fails;
+        BakeCancelled once ``should_cancel`` says so, checked as ranges finish)."""
+        cluster = DaskCluster(self.spec, setting=self.setting)
+        try:
+            if should_cancel is not None and should_cancel():      # Esc while the workers started
+                raise BakeCancelled("bake cancelled")
+            rows, backend = cluster.trace(self.data, progress=progress, should_cancel=should_cancel)
+        finally:
+            cluster.close()
+        self.job.run_traced(rows, backend)
+
+    def finish(self):
+        return self.job.finish()
+
+    def discard(self):
+        self.job.discard()

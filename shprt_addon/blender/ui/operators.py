@@ -82,6 +82,55 @@ def texel_job(context, objects, transfer, compression, make_single_user, apply_m
                         occluder_scope=s.occluder_scope.lower())
 
 
+#: How errors name the panel's Cluster setting (scene.shprt.cluster).
+CLUSTER_SETTING = "Cluster"
+
+
+def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
+    """The panel's bake of the selected meshes, prepared (main thread): a BakeJob, a TexelBakeJob, or a
+    ClusterBake when the Cluster setting is filled in; each has run(progress, should_cancel) for the
+    worker thread, then finish() or discard(). BakeInputError, ValueError or ClusterError for bad settings."""
+    from ..bake.bake_job import BakeJob
+    from ..scene.light_store import stored_light
+    transfer, compression = scene_settings(context.scene)
+    objects = [o for o in context.selected_objects if o.type == 'MESH']
+    settings = context.scene.shprt
+    cluster = settings.cluster.strip()
+    if settings.bake_target == 'TEXELS':
+        if cluster:
+            raise ValueError(f"{CLUSTER_SETTING} '{cluster}' traces vertex bakes only: set Bake Into to "
+                             f"Vertices, or clear {CLUSTER_SETTING} to bake texels on this machine")
+        job = texel_job(context, objects, transfer, compression, make_single_user, apply_modifiers)
+    elif cluster:
+        if settings.bounces:              # as bake --bounces with --cluster: a job carries direct light only
+            raise ValueError(f"{CLUSTER_SETTING} '{cluster}' traces direct light only: Bounces "
+                             f"({settings.bounces}) are gathered on this machine; set Bounces to 0, or clear "
+                             f"{CLUSTER_SETTING}")
+        from ..bake.remote_bake import ClusterBake, SceneReading
+        # The panel's bake reads the scene as a local one does: the stored light as it is (no window
+        # applied after tracing), no denoising; only where the rays are traced differs.
+        reading = SceneReading(settings.occluders, settings.occluder_scope.lower(), make_single_user,
+                               apply_modifiers)
+        job = ClusterBake(cluster, reading, objects, context.evaluated_depsgraph_get(), transfer, compression,
+                          stored_light(context.scene), settings.light_origin or None, setting=CLUSTER_SETTING)
+    else:
+        from ...core.bake.bounces import BounceSettings
+        job = BakeJob(objects, context.evaluated_depsgraph_get(), transfer, settings.occluders,
+                      make_single_user, apply_modifiers, compression=compression,
+                      light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower(),
+                      bounces=BounceSettings(settings.bounces, settings.bounce_tolerance))
+    others = [o.name for o in context.selected_objects
+              if o.type != 'MESH' and (o.type != 'EMPTY' or o.instance_type != 'NONE')]
+    if others:
+        # Only meshes can hold attributes; say what became of the rest of the selection.
+        shown = ", ".join(f"'{n}'" for n in others[:3]) + (" ..." if len(others) > 3 else "")
+        job.notes.append(f"{len(others)} selected object(s) that are not meshes are not baked ({shown}); "
+                         + ("they cast shadows as the scene's objects do, when they render" if settings.occluder_scope == 'SCENE' else
+                            "with Shadows From 'Group Only' they cast no shadow: add them to the "
+                            "occluder collection"))
+    return job
+
+
 class SHPRT_OT_bake(bpy.types.Operator):
     """Bake SH transfer of the selected mesh objects, as one group that shadows itself (ESC cancels)"""
 
@@ -106,29 +155,7 @@ class SHPRT_OT_bake(bpy.types.Operator):
         return any(o.type == 'MESH' for o in context.selected_objects)
 
     def _job(self, context):
-        from ..bake.bake_job import BakeJob
-        from ..scene.light_store import stored_light
-        transfer, compression = scene_settings(context.scene)
-        objects = [o for o in context.selected_objects if o.type == 'MESH']
-        settings = context.scene.shprt
-        if settings.bake_target == 'TEXELS':
-            job = texel_job(context, objects, transfer, compression, self.make_single_user, self.apply_modifiers)
-        else:
-            from ...core.bake.bounces import BounceSettings
-            job = BakeJob(objects, context.evaluated_depsgraph_get(), transfer, settings.occluders,
-                          self.make_single_user, self.apply_modifiers, compression=compression,
-                          light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower(),
-                          bounces=BounceSettings(settings.bounces, settings.bounce_tolerance))
-        others = [o.name for o in context.selected_objects
-                  if o.type != 'MESH' and (o.type != 'EMPTY' or o.instance_type != 'NONE')]
-        if others:
-            # Only meshes can hold attributes; say what became of the rest of the selection.
-            shown = ", ".join(f"'{n}'" for n in others[:3]) + (" ..." if len(others) > 3 else "")
-            job.notes.append(f"{len(others)} selected object(s) that are not meshes are not baked ({shown}); "
-                             + ("they cast shadows as the scene's objects do, when they render" if settings.occluder_scope == 'SCENE' else
-                                "with Shadows From 'Group Only' they cast no shadow: add them to the "
-                                "occluder collection"))
-        return job
+        return panel_bake_job(context, self.make_single_user, self.apply_modifiers)
 
     def _leave_edit_mode(self, context):
         """Leave Edit Mode, as Blender's own bake does: the edits reach the meshes, and attributes
@@ -180,10 +207,11 @@ class SHPRT_OT_bake(bpy.types.Operator):
 
     def _execute(self, context):
         from ...core.bake.transfer import BakeCancelled
+        from ...farm.dask_driver import ClusterError
         from ..scene.bake_inputs import BakeInputError
         try:
             job = self._job(context)
-        except (BakeInputError, ValueError) as error:
+        except (BakeInputError, ValueError, ClusterError) as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
         wm = context.window_manager
@@ -191,7 +219,7 @@ class SHPRT_OT_bake(bpy.types.Operator):
         try:
             job.run(progress=lambda done, total: wm.progress_update(int(1000 * done / max(total, 1))))
             return self._finish(job)
-        except (ValueError, FloatingPointError) as error:
+        except (ValueError, FloatingPointError, ClusterError) as error:
             job.discard()
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
@@ -206,11 +234,12 @@ class SHPRT_OT_bake(bpy.types.Operator):
         """Bake in a worker thread and stay responsive: progress, time left, ESC to cancel."""
         import threading
         import time
+        from ...farm.dask_driver import ClusterError
         from ..scene.bake_inputs import BakeInputError
         self._leave_edit_mode(context)
         try:
             self.job = self._job(context)
-        except (BakeInputError, ValueError) as error:
+        except (BakeInputError, ValueError, ClusterError) as error:
             self._return_to_edit_mode(context)
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
@@ -240,7 +269,9 @@ class SHPRT_OT_bake(bpy.types.Operator):
         fraction = self.done / self.total
         elapsed = time.perf_counter() - self.started
         left = f", about {elapsed * (1 - fraction) / fraction:.0f} s left" if fraction > 0.02 else ""
-        text = f"SH PRT bake: {100 * fraction:.0f}%{left} (Esc to cancel)"
+        spec = getattr(self.job, "spec", None)          # a ClusterBake: say where the rays are traced
+        where = f" on {spec}" if spec else ""
+        text = f"SH PRT bake{where}: {100 * fraction:.0f}%{left} (Esc to cancel)"
         if context.workspace is not None:
             context.workspace.status_text_set(text)
         context.window_manager.progress_update(int(1000 * fraction))

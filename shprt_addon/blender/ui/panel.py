@@ -89,6 +89,7 @@ class SHPRT_PT_main(bpy.types.Panel):
             box.prop(settings, "quantizer")
         elif settings.method == 'AUTO':
             box.prop(settings, "budget")
+        box.prop(settings, "cluster")
         row = box.row(align=True)
         row.operator("shprt.bake", icon='RENDER_STILL')
         row.operator("shprt.clear", icon='X')

@@ -127,6 +127,15 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         name="Image Folder", description="Write the maps here (OpenEXR, PNG for codes); empty: pack them into "
                                          "the .blend", subtype='DIR_PATH', default="")
 
+    cluster: bpy.props.StringProperty(
+        name="Cluster",
+        description="Trace the rays on a Dask cluster (vertex bakes; needs the distributed package): local:N "
+                    "starts N worker processes on this machine, tcp://HOST:PORT uses a running Dask scheduler. "
+                    "Empty: bake on this machine. Dask's tcp:// is unauthenticated and unencrypted: never point "
+                    "this at a scheduler on a public network; across machines use tls://HOST:PORT with "
+                    "certificates (docs/DISTRIBUTED.md)",
+        default="")
+
     method: bpy.props.EnumProperty(
         name="Method",
         description="How the transfer is stored per vertex",

@@ -8,6 +8,7 @@ the meshes' previous attributes as they were. Loopback only.
 """
 
 import socket
+import sys
 import threading
 
 import bpy
@@ -140,4 +141,16 @@ def test_cluster_with_bounces_is_refused_by_name(scene):
     scene.shprt.cluster, scene.shprt.bounces = "local:1", 2
     with pytest.raises(RuntimeError, match=r"Cluster 'local:1' traces direct light only: Bounces \(2\)"):
         bpy.ops.shprt.bake()
+    assert not any(_shprt_attributes(objects).values())
+
+
+def test_without_distributed_the_cluster_bake_is_one_line_and_writes_nothing(scene, monkeypatch):
+    """As on a Blender whose Python lacks the optional package."""
+    objects = _selected_scene(scene)
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    scene.shprt.cluster = "local:1"
+    with pytest.raises(RuntimeError) as raised:
+        bpy.ops.shprt.bake()
+    message = str(raised.value).strip()
+    assert len(message.splitlines()) == 1 and "Cluster needs Dask's 'distributed' package" in message, message
     assert not any(_shprt_attributes(objects).values())

@@ -1,7 +1,6 @@
 """glTF export of texel maps (blender/export/gltf_texel_maps.py): PNG code textures with matching samplers,
 bound through meshes[i].extras.shprt.maps, that decode to the glTF-frame transfer; the validator accepts them."""
 
-import base64
 import struct
 import zlib
 
@@ -73,8 +72,11 @@ def test_texel_maps_decode_to_the_gltf_frame_transfer(texel_glb, method, filter_
         texture = glb.json["textures"][index]
         sampler = glb.json["samplers"][texture["sampler"]]
         assert sampler["magFilter"] == sampler["minFilter"] == filter_
-        uri = glb.json["images"][texture["source"]]["uri"]
-        images.append(decode_png(base64.b64decode(uri.split(",", 1)[1]))[::-1].reshape(-1, 4))   # row 0 at v = 0
+        image = glb.json["images"][texture["source"]]
+        assert "uri" not in image and image["mimeType"] == "image/png", image
+        view = glb.json["bufferViews"][image["bufferView"]]
+        png = glb.bin[view.get("byteOffset", 0):view.get("byteOffset", 0) + view["byteLength"]]
+        images.append(decode_png(png)[::-1].reshape(-1, 4))   # row 0 at v = 0
     codec = codec_from_metadata(extras)
     decoded = codec.decode(codes_from_packed_maps(images, codec.bytes_per_vertex))
     bpy.ops.wm.open_mainfile(filepath=blend)
@@ -92,3 +94,6 @@ def test_validator_accepts_texel_map_files(texel_glb, validator, tmp_path):
     for path, report in reports.items():
         print(path, {k: report[k] for k in ("numErrors", "numWarnings", "numInfos", "numHints")})
         assert report["numErrors"] == 0, report["messages"]
+        codes = {message[1] for message in report["messages"]}
+        assert "DATA_URI_GLB" not in codes, report["messages"]
+        print(path, sorted(codes))

@@ -351,6 +351,8 @@ class glTF2ExportUserExtension:
                          materials, export_settings):
         texel_maps = self._texel_maps_for(blender_mesh)
         if texel_maps is not None:
+            from .gltf_texel_maps import bind_texel_maps
+            bind_texel_maps(texel_maps)          # the traversal moves the PNGs into the buffer
             gltf_mesh.extras = dict(gltf_mesh.extras or {}, shprt=texel_maps.extras)
             return
         extras = self._extras_for(blender_mesh)
@@ -390,8 +392,6 @@ class glTF2ExportUserExtension:
     def gather_gltf_extensions_hook(self, gltf, export_settings):
         # Everything is gathered and the buffer built: the file has not been written yet.
         remove_helpers()
-        from .gltf_texel_maps import add_texel_maps
-        add_texel_maps(gltf, self.texel_maps)
 
     def post_export_hook(self, export_settings):
         remove_helpers()

@@ -8,11 +8,12 @@ a codec designed on the glTF-frame texels. Image j holds bytes 4j .. 4j + 3 in R
 rows are flipped, since glTF's texture row 0 is the top and its v runs down (the
 exporter writes v' = 1 - v). Samplers: NEAREST for every method but M1 (LINEAR allowed
 there; mipmaps never, since the empty texels beyond the margin would average in), and
-CLAMP_TO_EDGE. The images are PNG data URIs, added once the exporter has built its
-buffer (gather_gltf_extensions_hook); the extras name them by texture index.
+CLAMP_TO_EDGE. The images are PNGs in the file's binary buffer (``bufferView`` and
+``mimeType``): gather_mesh_hook puts the exporter's own Texture, Sampler and Image objects
+(the PNG bytes as BinaryData) in the mesh's extras, and the exporter's traversal, which
+walks into extras dicts, stores each in its root list, replaces it by its index and moves
+the bytes into its buffer (a .glb's BIN chunk), before the buffer is finalised.
 """
-
-import base64
 
 import numpy as np
 
@@ -27,11 +28,11 @@ NEAREST, LINEAR, CLAMP_TO_EDGE = 9728, 9729, 33071
 
 
 class TexelMapExport:
-    """One mesh's maps in glTF's frame: ``extras`` (its extras.shprt, textures filled in at the end),
+    """One mesh's maps in glTF's frame: ``name`` (the mesh's), ``extras`` (its extras.shprt, textures filled in at the end),
     ``pngs`` (PNG bytes per image), ``filter`` (the sampler's filter)."""
 
-    def __init__(self, extras, pngs, filter_):
-        self.extras, self.pngs, self.filter = extras, pngs, filter_
+    def __init__(self, name, extras, pngs, filter_):
+        self.name, self.extras, self.pngs, self.filter = name, extras, pngs, filter_
 
 
 def texel_baked(mesh):
@@ -80,26 +81,25 @@ def prepare_texel_maps(mesh, to_gltf_frame):
     extras["maps"] = {"texcoord": uv_names.index(metadata["uv_map"]), "width": width, "height": height,
                       "textures": [], "filter": "nearest" if method != "M1" else "linear",
                       "bytes_per_texel": codec.bytes_per_vertex}
-    return TexelMapExport(extras, pngs, NEAREST if method != "M1" else LINEAR)
+    return TexelMapExport(mesh.name, extras, pngs, NEAREST if method != "M1" else LINEAR)
 
 
-def add_texel_maps(gltf, exports):
-    """Append every export's images, samplers and textures to the gathered glTF and name them in its extras."""
+def bind_texel_maps(export):
+    """Fill ``export.extras["maps"]["textures"]`` with glTF Texture objects whose images carry the PNGs as binary data.
+
+    Called from gather_mesh_hook: the exporter's traversal of the mesh then turns each Texture
+    (and its Sampler and Image) into an index and the PNG bytes into a bufferView. A mesh
+    gathered again (two objects sharing it) keeps the textures it has.
+    """
     from io_scene_gltf2.io.com import gltf2_io
-    if not exports:
+    from io_scene_gltf2.io.exp.binary_data import BinaryData
+    textures = export.extras["maps"]["textures"]
+    if textures:
         return
-    gltf.images = gltf.images or []
-    gltf.samplers = gltf.samplers or []
-    gltf.textures = gltf.textures or []
-    for name, export in exports.items():
-        sampler = len(gltf.samplers)
-        gltf.samplers.append(gltf2_io.Sampler(extensions=None, extras=None, mag_filter=export.filter,
-                                              min_filter=export.filter, name=f"{name}_SHPRT",
-                                              wrap_s=CLAMP_TO_EDGE, wrap_t=CLAMP_TO_EDGE))
-        for j, png in enumerate(export.pngs):
-            gltf.images.append(gltf2_io.Image(buffer_view=None, extensions=None, extras=None, mime_type="image/png",
-                                              name=f"{name}_SHPRT_Q{j}",
-                                              uri="data:image/png;base64," + base64.b64encode(png).decode("ascii")))
-            export.extras["maps"]["textures"].append(len(gltf.textures))
-            gltf.textures.append(gltf2_io.Texture(extensions=None, extras=None, name=f"{name}_SHPRT_Q{j}",
-                                                  sampler=sampler, source=len(gltf.images) - 1))
+    sampler = gltf2_io.Sampler(extensions=None, extras=None, mag_filter=export.filter, min_filter=export.filter,
+                               name=f"{export.name}_SHPRT", wrap_s=CLAMP_TO_EDGE, wrap_t=CLAMP_TO_EDGE)
+    for j, png in enumerate(export.pngs):
+        image = gltf2_io.Image(buffer_view=BinaryData(png), extensions=None, extras=None, mime_type="image/png",
+                               name=f"{export.name}_SHPRT_Q{j}", uri=None)
+        textures.append(gltf2_io.Texture(extensions=None, extras=None, name=f"{export.name}_SHPRT_Q{j}",
+                                         sampler=sampler, source=image))

@@ -129,7 +129,8 @@ function useFileCamera() {
 async function rebuild() {
   if (!state.info) return;
   const notices = await P.buildMaterials(state.info, shared, { variant: state.variant,
-    levels: params.get('levels') || 'auto', maxVertexUniforms: renderer.capabilities.maxVertexUniforms });
+    levels: params.get('levels') || 'auto', maxVertexUniforms: renderer.capabilities.maxVertexUniforms,
+    maxFragmentUniforms: renderer.capabilities.maxFragmentUniforms });
   state.notices = [...state.info.notices, ...notices];
   $('meshes').innerHTML = '';
   for (const line of P.describe(state.info)) {

@@ -56,7 +56,12 @@ export function inspect(gltf, lightOverride = null) {
     let problem = S.extrasProblem(extras);
     const t = [0, 1, 2].filter(j => geometry.getAttribute(`_shprt_t${j}`));
     const q = [0, 1, 2].filter(j => geometry.getAttribute(`_shprt_q${j}`));
-    if (!problem) {
+    const texels = !problem && extras.target === 'texels';
+    if (texels) {
+      const uvName = S.uvAttributeName(extras.maps.texcoord);
+      if (!geometry.getAttribute(uvName)) problem = `its texel maps are on TEXCOORD_${extras.maps.texcoord}, which the primitive lacks`;
+      else if (extras.bands > 3) notices.push(`mesh '${name}': ${extras.bands} bands; shaded with the first 3`);
+    } else if (!problem) {
       const needT = Math.ceil(Math.min(extras.bands * extras.bands, S.COEFFICIENTS) / 3);
       if (t.length < needT) problem = `extras.shprt is there but the primitive lacks _SHPRT_T0.._SHPRT_T${needT - 1}`;
       if (!problem && extras.method !== 'float') {
@@ -65,7 +70,7 @@ export function inspect(gltf, lightOverride = null) {
       }
       if (!problem && extras.bands > 3) notices.push(`mesh '${name}': ${extras.bands} bands; shaded with the first 3`);
     }
-    meshes.push({ object, name, extras, problem, t: t.length, q: q.length, color: !!geometry.getAttribute('color'),
+    meshes.push({ object, name, extras, problem, texels, t: t.length, q: q.length, color: !!geometry.getAttribute('color'),
       originalMaterial: object.material, decoder: null, material: null });
   });
   const fromFile = S.sceneLight(json);
@@ -89,7 +94,45 @@ export function inspect(gltf, lightOverride = null) {
   } else if (usable.length && fromFile.notice && !lightOverride) {
     notices.push(fromFile.notice);
   }
-  return { meshes, light, lightBands, notices, hasPrt: usable.length > 0, json };
+  return { meshes, light, lightBands, notices, hasPrt: usable.length > 0, json, parser: gltf.parser };
+}
+
+/** The bytes of glTF image i: its bufferView, or its uri (a data URI, or relative to the file). */
+async function imageBytes(parser, index) {
+  const image = parser.json.images[index];
+  if (image.bufferView !== undefined) return new Uint8Array(await parser.getDependency('bufferView', image.bufferView));
+  if (image.uri === undefined) throw new Error(`images[${index}] has neither bufferView nor uri`);
+  const response = await fetch(new URL(image.uri, new URL(parser.options.path || '', window.location.href)));
+  if (!response.ok) throw new Error(`images[${index}]: HTTP ${response.status}`);
+  return new Uint8Array(await response.arrayBuffer());
+}
+
+/**
+ * The code maps of a texel-baked mesh as RGBA8UI textures (exact bytes, NEAREST, no mipmaps),
+ * one per extras.shprt.maps.textures entry. PNG row 0 (glTF's v = 0) is data row 0, so texel
+ * (floor(u W), floor(v H)) is fetched at glTF texture coordinate (u, v).
+ */
+export async function loadCodeMaps(parser, extras) {
+  const maps = extras.maps;
+  const textures = [];
+  for (const index of maps.textures) {
+    const source = (parser.json.textures || [])[index];
+    if (!source || source.source === undefined) throw new Error(`textures[${index}] has no image`);
+    const png = await S.decodeRgbaPng(await imageBytes(parser, source.source));
+    if (png.width !== maps.width || png.height !== maps.height) {
+      throw new Error(`textures[${index}] is ${png.width} x ${png.height}, extras.shprt.maps says ${maps.width} x ${maps.height}`);
+    }
+    const texture = new THREE.DataTexture(png.data, png.width, png.height, THREE.RGBAIntegerFormat, THREE.UnsignedByteType);
+    texture.internalFormat = 'RGBA8UI';
+    texture.minFilter = texture.magFilter = THREE.NearestFilter;
+    texture.wrapS = texture.wrapT = THREE.ClampToEdgeWrapping;
+    texture.generateMipmaps = false;
+    texture.flipY = false;
+    texture.unpackAlignment = 1;
+    texture.needsUpdate = true;
+    textures.push(texture);
+  }
+  return textures;
 }
 
 /**
@@ -98,10 +141,14 @@ export function inspect(gltf, lightOverride = null) {
  * to the shader's names and sets the per-mesh decoder uniforms. probe: the read-back shader.
  */
 export async function buildMaterials(info, shared, { variant = 'float', probe = false, fetchText, levels = 'auto',
-  maxVertexUniforms = 1024 } = {}) {
+  maxVertexUniforms = 1024, maxFragmentUniforms = 1024 } = {}) {
   const notices = [];
   for (const m of info.meshes) {
     if (m.problem) continue;
+    if (m.texels) {
+      await buildTexelMaterial(m, info, shared, { variant, probe, fetchText, levels, maxFragmentUniforms, notices });
+      continue;
+    }
     const geometry = m.object.geometry;
     for (let j = 0; j < m.t; j++) geometry.setAttribute(`shprt_t${j}`, plainAttribute(geometry.getAttribute(`_shprt_t${j}`)));
     m.decoder = null;
@@ -174,6 +221,68 @@ export async function buildMaterials(info, shared, { variant = 'float', probe = 
   return notices;
 }
 
+/** The per-mesh decoder uniforms (bias, step, levels: in uniforms or a texture) of a decoder; sets m.levelTexture. */
+function decoderUniforms(m, variant, levels, maxUniforms, notices) {
+  const u = m.decoder.uniforms;
+  const uniforms = {
+    shprt_bias: { value: new Float32Array(u.shprt_bias.length ? u.shprt_bias : new Array(9).fill(0)) },
+    shprt_step: { value: new Float32Array(u.shprt_step.length ? u.shprt_step : new Array(9).fill(0)) },
+    shprt_levels: { value: new Float32Array(u.shprt_levels.length ? u.shprt_levels : [0]) },
+  };
+  m.levelTexture = false;
+  const count = u.shprt_levels.length;
+  const tooMany = count + S.OTHER_UNIFORM_VECTORS > maxUniforms;
+  if (count && (levels === 'texture' || (levels === 'auto' && tooMany))) {
+    if (m.decoder.source === 'shipped') {
+      m.decoder = { ...m.decoder, source: 'generated', file: null, text: S.generateDecoder(m.decoder.layout, variant) };
+    }
+    m.decoder = { ...m.decoder, text: S.levelsInTexture(m.decoder.text) };
+    const width = Math.min(count, S.LEVEL_TEXTURE_WIDTH), height = Math.ceil(count / S.LEVEL_TEXTURE_WIDTH);
+    const data = new Float32Array(width * height);
+    data.set(u.shprt_levels);
+    const texture = new THREE.DataTexture(data, width, height, THREE.RedFormat, THREE.FloatType);
+    texture.minFilter = texture.magFilter = THREE.NearestFilter;
+    texture.generateMipmaps = false;
+    texture.needsUpdate = true;
+    uniforms.shprt_levels_texture = { value: texture };
+    delete uniforms.shprt_levels;
+    m.levelTexture = true;
+  } else if (tooMany) {
+    notices.push(`mesh '${m.name}': its ${count} levels exceed this GPU's ${maxUniforms} fragment uniform vectors`);
+  }
+  return uniforms;
+}
+
+/**
+ * The material of a texel-mapped mesh: its code maps fetched per fragment (S.texelFragmentShader)
+ * and decoded with the same decoder text as vertex codes. A map that cannot be read leaves the
+ * mesh with its own material and a notice.
+ */
+async function buildTexelMaterial(m, info, shared, { variant, probe, fetchText, levels, maxFragmentUniforms, notices }) {
+  try {
+    m.decoder = await S.decoderFor(m.extras, variant, fetchText);
+    if (!m.maps) m.maps = await loadCodeMaps(info.parser, m.extras);
+  } catch (error) {
+    m.problem = `its texel maps cannot be decoded: ${error.message}`;
+    notices.push(`mesh '${m.name}' is shown with plain lighting: ${m.problem}`);
+    return;
+  }
+  if (m.decoder.notice) notices.push(`mesh '${m.name}': ${m.decoder.notice}`);
+  const uniforms = { ...shared, ...decoderUniforms(m, variant, levels, maxFragmentUniforms, notices) };
+  m.maps.forEach((texture, j) => { uniforms[`shprt_map${j}`] = { value: texture }; });
+  const material = new THREE.RawShaderMaterial({
+    glslVersion: THREE.GLSL3,
+    vertexShader: S.texelVertexShader({ uvName: S.uvAttributeName(m.extras.maps.texcoord), probe }),
+    fragmentShader: S.texelFragmentShader({ decoder: m.decoder, variant, probe }),
+    uniforms,
+    side: THREE.DoubleSide,
+  });
+  material.name = `shprt texels ${m.decoder.layout.name} (${variant})`;
+  if (m.material) m.material.dispose();
+  m.material = material;
+  m.object.material = material;
+}
+
 /** Meshes without usable data keep their glTF material; these lights give them plain shading. */
 export function plainLights() {
   const group = new THREE.Group();
@@ -191,6 +300,10 @@ export function describe(info) {
     if (m.problem) return `${m.name}: plain lighting`;
     if (!m.decoder) return `${m.name}: float transfer (${m.extras.bands} bands)`;
     const d = m.decoder;
+    if (m.texels) {
+      return `${m.name}: ${m.extras.method} texel maps ${m.extras.maps.width} x ${m.extras.maps.height}, ` +
+        `${S.layoutBytes(d.layout)} B/texel, decoded per fragment` + (m.levelTexture ? ', levels in a texture' : '');
+    }
     return `${m.name}: ${m.extras.method}, ${S.layoutBytes(d.layout)} B/vertex, ` +
       (d.source === 'shipped' ? `shipped ${d.file}` : 'decoder generated from the extras') +
       (m.levelTexture ? ', levels in a texture' : '');

@@ -39,7 +39,8 @@ export function extrasProblem(extras) {
     return `extras.shprt.frame is ${JSON.stringify(extras.frame)}; this viewer reads 'gltf' only`;
   }
   if (extras.target === 'texels') {
-    return 'it holds texel maps (extras.shprt.maps), which this viewer does not decode yet';
+    const problem = mapsProblem(extras);
+    if (problem) return problem;
   }
   const bands = extras.bands;
   if (!Number.isInteger(bands) || bands < 1) return `extras.shprt.bands is ${JSON.stringify(bands)}`;
@@ -60,6 +61,79 @@ export function extrasProblem(extras) {
     if (bands > 3) return `method ${extras.method} with ${bands} bands: packed codes hold at most 3 bands`;
   }
   return '';
+}
+
+/** Why a texel-baked mesh's extras.shprt.maps cannot be decoded, or '' (docs/FORMAT.md "Texel maps"). */
+export function mapsProblem(extras) {
+  const maps = extras.maps;
+  if (!maps || typeof maps !== 'object') return "extras.shprt.target is 'texels' but extras.shprt.maps is missing";
+  if (extras.method === 'float') return "texel maps hold codes: extras.shprt.method 'float' has no codec to decode them";
+  if (!Number.isInteger(maps.texcoord) || maps.texcoord < 0 || maps.texcoord > 3) {
+    return `extras.shprt.maps.texcoord is ${JSON.stringify(maps.texcoord)} (TEXCOORD_0..3 are read)`;
+  }
+  for (const key of ['width', 'height']) {
+    if (!Number.isInteger(maps[key]) || maps[key] < 1) return `extras.shprt.maps.${key} is ${JSON.stringify(maps[key])}`;
+  }
+  if (!Array.isArray(maps.textures) || !maps.textures.length || !maps.textures.every(Number.isInteger)) {
+    return 'extras.shprt.maps.textures should list texture indices';
+  }
+  if (Array.isArray(extras.bits) && maps.textures.length * 4 < byteCount(extras.bits)) {
+    return `extras.shprt.maps.textures holds ${4 * maps.textures.length} bytes a texel; its codes need ${byteCount(extras.bits)}`;
+  }
+  return '';
+}
+
+/** The three.js attribute name of glTF's TEXCOORD_n (GLTFLoader's: uv, uv1, uv2, uv3). */
+export function uvAttributeName(texcoord) { return texcoord === 0 ? 'uv' : `uv${texcoord}`; }
+
+/**
+ * An 8-bit RGBA PNG's exact bytes: {width, height, data: Uint8Array of width x height x 4, row 0
+ * first (the PNG's top row)}. The maps are decoded here rather than through an <img> or
+ * ImageBitmap, which may premultiply alpha or convert colours: the alpha byte is code, not
+ * opacity. Non-interlaced, bit depth 8, colour type 6, any row filters; zlib through the
+ * browser's DecompressionStream.
+ */
+export async function decodeRgbaPng(bytes) {
+  bytes = bytes instanceof Uint8Array ? bytes : new Uint8Array(bytes);
+  const signature = [137, 80, 78, 71, 13, 10, 26, 10];
+  if (!signature.every((b, i) => bytes[i] === b)) throw new Error('not a PNG');
+  const view = new DataView(bytes.buffer, bytes.byteOffset, bytes.byteLength);
+  let at = 8, width = 0, height = 0;
+  const idat = [];
+  while (at + 8 <= bytes.length) {
+    const length = view.getUint32(at), kind = String.fromCharCode(...bytes.subarray(at + 4, at + 8));
+    const body = bytes.subarray(at + 8, at + 8 + length);
+    if (kind === 'IHDR') {
+      width = view.getUint32(at + 8); height = view.getUint32(at + 12);
+      const [depth, colour, , , interlace] = body.subarray(8, 13);
+      if (depth !== 8 || colour !== 6 || interlace !== 0) {
+        throw new Error(`PNG of bit depth ${depth}, colour type ${colour}, interlace ${interlace}: maps are 8-bit RGBA`);
+      }
+    } else if (kind === 'IDAT') idat.push(body);
+    at += 12 + length;
+  }
+  const stream = new Blob(idat).stream().pipeThrough(new DecompressionStream('deflate'));
+  const raw = new Uint8Array(await new Response(stream).arrayBuffer());
+  const stride = 4 * width;
+  if (raw.length < height * (stride + 1)) throw new Error('PNG data is shorter than its size says');
+  const data = new Uint8Array(height * stride);
+  for (let y = 0; y < height; y++) {
+    const filter = raw[y * (stride + 1)], line = raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1));
+    const row = data.subarray(y * stride, (y + 1) * stride), up = y ? data.subarray((y - 1) * stride, y * stride) : null;
+    for (let x = 0; x < stride; x++) {
+      const a = x >= 4 ? row[x - 4] : 0, b = up ? up[x] : 0, c = up && x >= 4 ? up[x - 4] : 0;
+      let predicted = 0;
+      if (filter === 1) predicted = a;
+      else if (filter === 2) predicted = b;
+      else if (filter === 3) predicted = (a + b) >> 1;
+      else if (filter === 4) {
+        const pa = Math.abs(b - c), pb = Math.abs(a - c), pc = Math.abs(a + b - 2 * c);
+        predicted = pa <= pb && pa <= pc ? a : (pb <= pc ? b : c);
+      } else if (filter !== 0) throw new Error(`PNG row filter ${filter}`);
+      row[x] = (line[x] + predicted) & 255;
+    }
+  }
+  return { width, height, data };
 }
 
 /**
@@ -564,4 +638,53 @@ export function fragmentShader({ probe = false } = {}) {
     'vec3 srgb(vec3 c)', '{', '    c = clamp(c, 0.0, 1.0);',
     '    return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), c));', '}',
     'void main() { fragColor = vec4(srgb(v_radiance), 1.0); }', ''].join('\n');
+}
+
+/**
+ * Vertex shader of a texel-mapped mesh: passes the UV map (TEXCOORD_n, three.js name uvName) on
+ * to the fragment stage, which decodes. probe: the mesh drawn in UV space instead (glTF (u, v)
+ * to clip (2u - 1, 2v - 1)), so that pixel (i, j) of a W x H target samples u = (i + 0.5) / W,
+ * v = (j + 0.5) / H.
+ */
+export function texelVertexShader({ uvName = 'uv', probe = false } = {}) {
+  return ['precision highp float;', 'precision highp int;', '', 'in vec3 position;', `in vec2 ${uvName};`,
+    'uniform mat4 modelViewMatrix;', 'uniform mat4 projectionMatrix;', 'out vec2 v_uv;', '',
+    'void main()', '{', `    v_uv = ${uvName};`,
+    probe ? `    gl_Position = vec4(${uvName} * 2.0 - 1.0, 0.0, 1.0);`
+      : '    gl_Position = projectionMatrix * modelViewMatrix * vec4(position, 1.0);', '}', ''].join('\n');
+}
+
+/**
+ * Fragment shader of a texel-mapped mesh: the same decoder text as the vertex path (its
+ * shprt_fields / shprt_decode, unchanged), fed with texel codes instead of vertex attributes.
+ * Each map j is an RGBA8UI texture (usampler2D shprt_map_j, NEAREST) of bytes 4j .. 4j + 3; the
+ * texel at the fragment's UV is fetched (texelFetch: no filtering, codes do not filter) and
+ * its bytes go to the decoder as q_j (vec4 of 0..255, or uvec4 for the int variant).
+ * Modes: decoded and float both show the decode (the file has no float transfer for texels),
+ * difference is 0, ao is t_0 / 0.886227. probe: raw E / pi (not times the albedo, no sRGB).
+ */
+export function texelFragmentShader({ decoder, variant, probe = false }) {
+  const q = layoutAttributes(decoder.layout);
+  const qType = variant === 'int' ? 'uvec4' : 'vec4';
+  const out = ['precision highp float;', 'precision highp int;', 'precision highp usampler2D;', '',
+    '// ---- decoder: ' + (decoder.file ? `shprt_addon/shaders/${decoder.file}` : 'generated from the extras'),
+    decoder.text, '// ---- end of decoder', ''];
+  for (let j = 0; j < q; j++) out.push(`uniform highp usampler2D shprt_map${j};`);
+  out.push('uniform vec3 shprt_light[9];', 'uniform int shprt_mode;', 'in vec2 v_uv;', 'out highp vec4 fragColor;', '',
+    '// the sRGB transfer function (what Blender\'s "Standard" view applies)',
+    'vec3 srgb(vec3 c)', '{', '    c = clamp(c, 0.0, 1.0);',
+    '    return mix(c * 12.92, 1.055 * pow(c, vec3(1.0 / 2.4)) - 0.055, step(vec3(0.0031308), c));', '}', '',
+    'void main()', '{',
+    '    // glTF texture coordinates: u right, v down from row 0 (the PNG\'s top row, data row 0 here)',
+    '    ivec2 size = textureSize(shprt_map0, 0);',
+    '    ivec2 texel = clamp(ivec2(floor(v_uv * vec2(size))), ivec2(0), size - 1);');
+  for (let j = 0; j < q; j++) out.push(`    ${qType} q${j} = ${qType}(texelFetch(shprt_map${j}, texel, 0));`);
+  const pi = '3.14159265358979';
+  out.push('    highp float t[9];', `    shprt_decode(${Array.from({ length: q }, (_, j) => `q${j}`).join(', ')}, t);`,
+    `    vec3 shaded = shprt_irradiance(shprt_light, t) / ${pi};`,
+    '    if (shprt_mode == 2) shaded = vec3(0.0);',
+    '    if (shprt_mode == 3) shaded = t[0] / 0.886227 * vec3(1.0);',
+    probe ? '    fragColor = vec4(shaded, 1.0);'
+      : `    fragColor = vec4(srgb(shprt_mode == 3 ? shaded : shaded * ${ALBEDO.toFixed(1)}), 1.0);`, '}', '');
+  return out.join('\n');
 }

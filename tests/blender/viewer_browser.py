@@ -232,7 +232,11 @@ def export_with_camera(blend, glb):
 def read_png(path):
     """(h, w, channels) uint8 of an 8-bit, non-interlaced greyscale, RGB or RGBA PNG (no PIL needed)."""
     with open(path, "rb") as f:
-        data = f.read()
+        return png_bytes_rgba(f.read(), path)
+
+
+def png_bytes_rgba(data, path="PNG"):
+    """(h, w, channels) uint8 of the bytes of an 8-bit, non-interlaced greyscale, RGB or RGBA PNG."""
     assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
     at, chunks, header = 8, [], None
     while at < len(data):

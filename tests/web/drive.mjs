@@ -2,7 +2,8 @@
 // /usr/bin/chromium: never `npx playwright install`) runs the tests' browser tasks in turn.
 //
 // JOB: {base: 'http://127.0.0.1:PORT', executable: '/usr/bin/chromium', tasks: [...]}, a task being
-//   {kind: 'probe', glb: URL, variant, mode, levels}: tests/web/probe.html's read-back of E / pi per vertex;
+//   {kind: 'probe', glb: URL, variant, mode, levels, light}: tests/web/probe.html's read-back of E / pi per vertex
+//     (per UV-space pixel for a texel-mapped mesh); light: 9 rows of [r, g, b] replacing the file's;
 //   {kind: 'page', url: URL, width, height, screenshot: PATH or null, actions: [...]}: the viewer, until
 //     <html data-state> is 'ready' or 'error', then the actions on its panel; a screenshot with a
 //     transparent background.
@@ -34,7 +35,7 @@ for (const task of job.tasks) {
       await page.goto(`${job.base}/tests/web/probe.html`);
       await page.waitForFunction(() => window.shprtProbe !== undefined, null, { timeout: 30000 });
       const answer = await page.evaluate(([glb, options]) => window.shprtProbe(glb, options),
-        [task.glb, { variant: task.variant, mode: task.mode, levels: task.levels || 'auto' }]);
+        [task.glb, { variant: task.variant, mode: task.mode, levels: task.levels || 'auto', light: task.light || null }]);
       results.push({ ...answer, console: console_, seconds: (Date.now() - t0) / 1000 });
     } else {
       await page.goto(`${job.base}${task.url}`);

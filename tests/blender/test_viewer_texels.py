@@ -21,7 +21,7 @@ import pytest
 from bake_scenes import reset_blender, run_cli, save_blend
 from gltf_files import Glb, decode_by_levels, unpack_fields_msb_first
 from texel_scenes import uv_grid
-from viewer_browser import png_bytes_rgba, probe_values, run_browser, start_server
+from viewer_browser import png_bytes_rgba, probe_values, read_png, run_browser, start_server
 
 pytestmark = pytest.mark.blender
 
@@ -54,13 +54,16 @@ def texel_probes(addon, chromium, viewer_modules, tmp_path_factory):
         assert result.returncode == 0, result
     tasks = [{"kind": "probe", "glb": f"/_data/{method}.glb", "variant": variant, "mode": "decoded",
               "light": LIGHT if light == "right" else WRONG_LIGHT} for method, variant, light in CASES]
+    shot = os.path.join(folder, "viewer_M2.png")
+    tasks.append({"kind": "page", "url": "/viewer/index.html?file=/_data/M2.glb&camera=frame&transparent=1&ui=0",
+                  "width": 320, "height": 240, "screenshot": shot})
     base, server = start_server(folder)
     try:
         results, seconds = run_browser(base, tasks, folder, chromium)
     finally:
         server.shutdown()
     print(f"\nviewer texel probe: {len(tasks)} read-backs, {seconds:.1f} s")
-    out = {}
+    out = {"page": (results[-1], shot)}
     for case, result in zip(CASES, results):
         assert "error" not in result, result["error"]
         assert not result["console"], result["console"]
@@ -126,3 +129,14 @@ def test_a_wrong_light_does_not_match(texel_probes):
     # ... while it matches numpy's decode under that same wrong light.
     expected_wrong, rounding_wrong = expected_pixels(glb, WRONG_LIGHT)
     assert np.all(np.abs(pixels[..., :3] - expected_wrong) <= RELATIVE_TOLERANCE * rounding_wrong + 1e-7)
+
+
+def test_viewer_page_shades_the_texel_mesh(texel_probes):
+    """The viewer page itself: the plate listed as decoded per fragment, no console error, drawn lit."""
+    result, shot = texel_probes["page"]
+    assert "error" not in result, result["error"]
+    assert result["state"] == "ready" and not result["console"], result
+    assert any(line.startswith("plate: M2 texel maps 16 x 8") and "per fragment" in line for line in result["meshes"]), result
+    rgba = read_png(shot)
+    covered = rgba[..., 3] == 255
+    assert covered.mean() > 0.05 and rgba[..., :3][covered].mean() > 20, (covered.mean(), rgba[..., :3][covered].mean())

@@ -145,7 +145,10 @@ def test_extras_checks(node, tmp_path):
           "bits": METHOD_BITS["M2"], "levels": levels, "scale": [0.1] * 9, "bias": [0.0] * 9}
     cases = [m2, {"format": 1, "bands": 3, "method": "float", "frame": "gltf"}, dict(m2, format=2),
              dict(m2, format="1"), dict(m2, frame="blender"), dict(m2, bits=[8, 6]), None,
-             dict(m2, target="texels", maps={"texcoord": 0, "textures": [0, 1]})]
+             dict(m2, target="texels", maps={"texcoord": 0, "textures": [0, 1]}),
+             dict(m2, target="texels", maps={"texcoord": 0, "width": 16, "height": 8, "textures": [0, 1]}),
+             dict(m2, target="texels", maps={"texcoord": 0, "width": 16, "height": 8, "textures": [0]}),
+             dict(m2, target="texels")]
     answer = run(node, tmp_path, {"extras": cases, "extras_layouts": [
         dict(m2, method="auto48", scale=[0.1, 0, 0.1, 0, 0.1, 0, 0.1, 0, 0.1])]})
     problems = answer["extras"]
@@ -155,7 +158,11 @@ def test_extras_checks(node, tmp_path):
     assert "frame" in problems[4]
     assert "bits" in problems[5]
     assert problems[6] == "no extras.shprt"
-    assert "texel maps" in problems[7] and "does not decode" in problems[7]     # shown plain, with a notice
+    # Texel maps are decoded (per fragment) when extras.shprt.maps is complete; else a notice names the key.
+    assert "maps.width" in problems[7]
+    assert problems[8] == ""
+    assert "4 bytes a texel" in problems[9] and "need 6" in problems[9]
+    assert "extras.shprt.maps is missing" in problems[10]
     auto = answer["extras_layouts"][0]
     assert auto["table"] == [k % 2 == 1 for k in range(9)] and auto["mismatch"] == ""
     assert len(auto["uniforms"]["shprt_levels"]) == sum(2 ** b for k, b in enumerate(METHOD_BITS["M2"]) if k % 2)

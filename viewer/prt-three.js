@@ -177,35 +177,7 @@ export async function buildMaterials(info, shared, { variant = 'float', probe = 
         geometry.setAttribute(`shprt_q${j}`, bound);
       }
     }
-    const u = m.decoder ? m.decoder.uniforms : { shprt_bias: [], shprt_step: [], shprt_levels: [] };
-    const uniforms = {
-      ...shared,
-      shprt_bias: { value: new Float32Array(u.shprt_bias.length ? u.shprt_bias : new Array(9).fill(0)) },
-      shprt_step: { value: new Float32Array(u.shprt_step.length ? u.shprt_step : new Array(9).fill(0)) },
-      shprt_levels: { value: new Float32Array(u.shprt_levels.length ? u.shprt_levels : [0]) },
-    };
-    m.levelTexture = false;
-    const count = u.shprt_levels.length;
-    const tooMany = count + S.OTHER_UNIFORM_VECTORS > maxVertexUniforms;
-    if (count && (levels === 'texture' || (levels === 'auto' && tooMany))) {
-      if (m.decoder.source === 'shipped') {
-        // Never edit a shipped file: a generated decoder of the same layout reads the texture.
-        m.decoder = { ...m.decoder, source: 'generated', file: null, text: S.generateDecoder(m.decoder.layout, variant) };
-      }
-      m.decoder = { ...m.decoder, text: S.levelsInTexture(m.decoder.text) };
-      const width = Math.min(count, S.LEVEL_TEXTURE_WIDTH), height = Math.ceil(count / S.LEVEL_TEXTURE_WIDTH);
-      const data = new Float32Array(width * height);
-      data.set(u.shprt_levels);
-      const texture = new THREE.DataTexture(data, width, height, THREE.RedFormat, THREE.FloatType);
-      texture.minFilter = texture.magFilter = THREE.NearestFilter;
-      texture.generateMipmaps = false;
-      texture.needsUpdate = true;
-      uniforms.shprt_levels_texture = { value: texture };
-      delete uniforms.shprt_levels;
-      m.levelTexture = true;
-    } else if (tooMany) {
-      notices.push(`mesh '${m.name}': its ${count} levels exceed this GPU's ${maxVertexUniforms} vertex uniform vectors`);
-    }
+    const uniforms = { ...shared, ...decoderUniforms(m, variant, levels, maxVertexUniforms, 'vertex', notices) };
     const material = new THREE.RawShaderMaterial({
       glslVersion: THREE.GLSL3,
       vertexShader: S.vertexShader({ decoder: m.decoder, variant, have: { t: m.t, color: m.color }, probe }),
@@ -221,9 +193,14 @@ export async function buildMaterials(info, shared, { variant = 'float', probe = 
   return notices;
 }
 
-/** The per-mesh decoder uniforms (bias, step, levels: in uniforms or a texture) of a decoder; sets m.levelTexture. */
-function decoderUniforms(m, variant, levels, maxUniforms, notices) {
-  const u = m.decoder.uniforms;
+/**
+ * A mesh's decoder uniforms (bias, step, and the level table in uniforms, or in an R32F texture
+ * when it would not fit the stage's maxUniforms vectors or levels is 'texture'); sets
+ * m.levelTexture, and swaps m.decoder for the texture-reading text then. No decoder (float
+ * transfer): placeholders.
+ */
+function decoderUniforms(m, variant, levels, maxUniforms, stage, notices) {
+  const u = m.decoder ? m.decoder.uniforms : { shprt_bias: [], shprt_step: [], shprt_levels: [] };
   const uniforms = {
     shprt_bias: { value: new Float32Array(u.shprt_bias.length ? u.shprt_bias : new Array(9).fill(0)) },
     shprt_step: { value: new Float32Array(u.shprt_step.length ? u.shprt_step : new Array(9).fill(0)) },
@@ -234,6 +211,7 @@ function decoderUniforms(m, variant, levels, maxUniforms, notices) {
   const tooMany = count + S.OTHER_UNIFORM_VECTORS > maxUniforms;
   if (count && (levels === 'texture' || (levels === 'auto' && tooMany))) {
     if (m.decoder.source === 'shipped') {
+      // Never edit a shipped file: a generated decoder of the same layout reads the texture.
       m.decoder = { ...m.decoder, source: 'generated', file: null, text: S.generateDecoder(m.decoder.layout, variant) };
     }
     m.decoder = { ...m.decoder, text: S.levelsInTexture(m.decoder.text) };
@@ -248,7 +226,7 @@ function decoderUniforms(m, variant, levels, maxUniforms, notices) {
     delete uniforms.shprt_levels;
     m.levelTexture = true;
   } else if (tooMany) {
-    notices.push(`mesh '${m.name}': its ${count} levels exceed this GPU's ${maxUniforms} fragment uniform vectors`);
+    notices.push(`mesh '${m.name}': its ${count} levels exceed this GPU's ${maxUniforms} ${stage} uniform vectors`);
   }
   return uniforms;
 }
@@ -268,7 +246,7 @@ async function buildTexelMaterial(m, info, shared, { variant, probe, fetchText, 
     return;
   }
   if (m.decoder.notice) notices.push(`mesh '${m.name}': ${m.decoder.notice}`);
-  const uniforms = { ...shared, ...decoderUniforms(m, variant, levels, maxFragmentUniforms, notices) };
+  const uniforms = { ...shared, ...decoderUniforms(m, variant, levels, maxFragmentUniforms, 'fragment', notices) };
   m.maps.forEach((texture, j) => { uniforms[`shprt_map${j}`] = { value: texture }; });
   const material = new THREE.RawShaderMaterial({
     glslVersion: THREE.GLSL3,

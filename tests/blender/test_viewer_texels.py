@@ -33,8 +33,10 @@ LIGHT = [[3.0, 2.8, 2.6], [1.6, 1.5, 1.4], [0.3, 0.2, 0.1], [-0.4, -0.3, -0.2],
          [0.1, 0.1, 0.0], [0.2, 0.1, 0.1], [-0.3, -0.2, -0.2], [0.05, 0.0, 0.1], [0.2, 0.2, 0.1]]
 #: The same light upside down: the odd band (l = 1) negated.
 WRONG_LIGHT = [[-c for c in row] if k in (1, 2, 3) else row for k, row in enumerate(LIGHT)]
+#: (method, decoder variant, light): "right-levels-texture" reads the level tables from a texture, as the
+#: viewer does when they exceed the GPU's fragment uniforms (forced here).
 CASES = [("M2", "float", "right"), ("M2", "int", "right"), ("float", "float", "right"), ("auto", "int", "right"),
-         ("M2", "float", "wrong")]
+         ("auto", "float", "right-levels-texture"), ("M2", "float", "wrong")]
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +55,8 @@ def texel_probes(addon, chromium, viewer_modules, tmp_path_factory):
                          f"{WIDTH}x{HEIGHT}", "--rays", "32", *options, "--gltf", glbs[method])
         assert result.returncode == 0, result
     tasks = [{"kind": "probe", "glb": f"/_data/{method}.glb", "variant": variant, "mode": "decoded",
-              "light": LIGHT if light == "right" else WRONG_LIGHT} for method, variant, light in CASES]
+              "light": WRONG_LIGHT if light == "wrong" else LIGHT,
+              "levels": "texture" if light.endswith("levels-texture") else "auto"} for method, variant, light in CASES]
     shot = os.path.join(folder, "viewer_M2.png")
     tasks.append({"kind": "page", "url": "/viewer/index.html?file=/_data/M2.glb&camera=frame&transparent=1&ui=0",
                   "width": 320, "height": 240, "screenshot": shot})
@@ -106,10 +109,11 @@ def gpu_pixels(result):
     return np.concatenate([rgb, alpha[:, None]], axis=1).reshape(result["height"], result["width"], 4)
 
 
-@pytest.mark.parametrize("case", [c for c in CASES if c[2] == "right"], ids="-".join)
+@pytest.mark.parametrize("case", [c for c in CASES if c[2].startswith("right")], ids="-".join)
 def test_per_fragment_decode_matches_numpy(texel_probes, case):
     result, glb = texel_probes[case]
     assert result["texels"] and result["width"] == OVERSAMPLING * WIDTH and result["height"] == OVERSAMPLING * HEIGHT
+    assert result["levelTexture"] == case[2].endswith("levels-texture")
     pixels = gpu_pixels(result)
     covered = pixels[..., 3] == 1.0
     # The plate's UV map is the whole square: every pixel centre lies in a triangle.

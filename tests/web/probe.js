@@ -58,7 +58,7 @@ window.shprtProbe = async (url, { variant = 'float', mode = 'decoded', width = 1
       const association = gltf.parser.associations.get(m.object) || {};
       meshes.push({ name: m.name, mesh: association.meshes, primitive: association.primitives, texels: true,
         width: w, height: h, method: m.extras.method, source: m.decoder.source, file: m.decoder.file,
-        decoder: m.decoder.text, rgba: base64(readBack(scene, w, h, shared)) });
+        decoder: m.decoder.text, levelTexture: !!m.levelTexture, rgba: base64(readBack(scene, w, h, shared)) });
       continue;
     }
     const source = m.object.geometry;

@@ -21,15 +21,22 @@ import tempfile
 from .errors import CommandError
 
 
-class PlannedOutput:
-    """One output: the flag that named it, its absolute target path, its staging folder."""
+#: Flags whose file is staged beside the target rather than in a staging folder: Blender
+#: rewrites a saved .blend's relative paths (images, libraries) relative to the folder it
+#: is saved in, so a .blend saved one folder deeper would point one folder too far up.
+STAGED_BESIDE = {"--save"}
 
-    def __init__(self, flag, path, staging):
-        self.flag, self.path, self.staging = flag, path, staging
+
+class PlannedOutput:
+    """One output: the flag that named it, its absolute target path, its staging folder
+    (or, for a flag of STAGED_BESIDE, its staging file in the target's own folder)."""
+
+    def __init__(self, flag, path, staging, beside=False):
+        self.flag, self.path, self.staging, self.beside = flag, path, staging, beside
 
     @property
     def staging_path(self):
-        return os.path.join(self.staging, os.path.basename(self.path))
+        return self.staging if self.beside else os.path.join(self.staging, os.path.basename(self.path))
 
 
 def check_output_path(flag, path):
@@ -82,13 +89,21 @@ class Outputs:
         made = _make_folder(flag, path, os.path.dirname(target))
         if made is not None:
             self.made_folders.append(made)
+        beside = flag in STAGED_BESIDE
         try:
-            staging = tempfile.mkdtemp(prefix=f".{os.path.basename(target)}.", suffix=".partial",
-                                       dir=os.path.dirname(target))
+            if beside:
+                handle, staging = tempfile.mkstemp(prefix=f".{os.path.basename(target)}.",
+                                                   suffix=".partial" + os.path.splitext(target)[1],
+                                                   dir=os.path.dirname(target))
+                os.close(handle)
+                os.remove(staging)            # the writer makes it; an empty one would count as written
+            else:
+                staging = tempfile.mkdtemp(prefix=f".{os.path.basename(target)}.", suffix=".partial",
+                                           dir=os.path.dirname(target))
         except OSError as error:
             raise CommandError(f"{flag} '{path}': cannot write in folder '{os.path.dirname(target)}': "
                                f"{error.strerror or error}") from None
-        output = PlannedOutput(flag, target, staging)
+        output = PlannedOutput(flag, target, staging, beside)
         self.planned.append(output)
         return output
 
@@ -109,6 +124,10 @@ class Outputs:
             for output in self.planned:
                 if not os.path.exists(output.staging_path):
                     raise CommandError(f"{output.flag} '{output.path}' was not written")
+                if output.beside:
+                    os.replace(output.staging, output.path)
+                    moved.append(output.path)
+                    continue
                 for name in sorted(os.listdir(output.staging)):
                     destination = os.path.join(os.path.dirname(output.path), name)
                     os.replace(os.path.join(output.staging, name), destination)
@@ -130,7 +149,10 @@ class Outputs:
     def discard(self, keep_folders=False):
         """Remove every staging folder and what is in it, and (unless kept) the folders planning made."""
         for output in self.planned:
-            shutil.rmtree(output.staging, ignore_errors=True)
+            if output.beside:
+                _remove(output.staging)
+            else:
+                shutil.rmtree(output.staging, ignore_errors=True)
         if not keep_folders:
             for folder in reversed(self.made_folders):
                 shutil.rmtree(folder, ignore_errors=True)

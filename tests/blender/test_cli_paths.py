@@ -373,3 +373,27 @@ def test_no_module_reload_line(small_blend, tmp_path):
     assert result.returncode == 0, result
     assert "changed on disk" not in result.stdout + result.stderr
     assert "reloading" not in result.stdout + result.stderr
+
+
+def test_a_saved_blend_keeps_its_relative_image_paths(tmp_path):
+    """--save into another folder: the saved file's relative image paths still find the images.
+    (The .blend is staged beside its target: Blender rewrites relative paths for the folder a file
+    is saved in, and a file staged one folder deeper pointed one folder too far up, so the demo's
+    render lost its world image.)"""
+    import shutil
+    source = tmp_path / "scenes"          # beside the output folder, as sample_scenes/ is beside out/
+    source.mkdir()
+    for name in ("shprt_sample.blend", "courtyard.exr"):
+        shutil.copy(os.path.join(REPO, "sample_scenes", name), source / name)
+    out = tmp_path / "out" / "baked.blend"
+    result = run_cli("bake", source / "shprt_sample.blend", "--rays", "1",
+                     "--objects", "Pillar", "--save", out, "--quiet")
+    assert result.returncode == 0, result
+    check = ("import bpy, json, os; bpy.ops.wm.open_mainfile(filepath=%r); "
+             "print('RESULT', json.dumps([(i.filepath, os.path.exists(bpy.path.abspath(i.filepath))) "
+             "for i in bpy.data.images if i.source == 'FILE']))" % str(out))
+    done = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, timeout=120)
+    images = json.loads([line for line in done.stdout.splitlines() if line.startswith("RESULT ")][-1][7:])
+    assert images, "the sample scene's world image is a file"
+    assert all(found for _, found in images), images
+    assert sorted(os.listdir(out.parent)) == ["baked.blend"], "no staging file is left beside it"

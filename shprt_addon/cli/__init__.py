@@ -497,6 +497,7 @@ def _bake_to_target(job, args, light, progress, scene):
     """--target-error: a pilot per object picks rays and method, and one band count for the group
     (core/bake/auto_preset.py), for ``job``; each object's report says what it got and why."""
     from ..core.bake.auto_preset import choose_object_presets
+    from ..core.sampling.surface_points import point_trace_options
     from ..core.bake.transfer import TransferSettings
     from ..core.codec.compression import CompressionSettings
     if light is None:
@@ -505,7 +506,9 @@ def _bake_to_target(job, args, light, progress, scene):
     lights = {b: light[:b * b] for b in range(1, 6)}
     try:
         progress.stage("pilot bake for --target-error")
-        groups = [(t.name, t.samples.positions, t.samples.normals) for t in job.targets]
+        # The pilot traces as the bake will: the same lift, nudge and horizon per point.
+        groups = [(t.name, t.samples.positions, t.samples.normals, point_trace_options(t.samples))
+                  for t in job.targets]
         chosen = choose_object_presets(groups, job.occluder, lights, args.target_error, seed=args.seed)
     except BaseException:
         job.discard()

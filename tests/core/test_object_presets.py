@@ -35,3 +35,30 @@ def test_an_open_object_gets_the_fewest_rays_beside_an_occluded_one_and_bands_ar
     assert chosen["objects"]["open"]["rays"] == RAY_LADDER[0]
     assert chosen["objects"]["inside"]["rays"] > RAY_LADDER[0]
     assert math.isclose(chosen["objects"]["open"]["noise_percent_at_pilot"], 0.0, abs_tol=1e-9)
+
+
+def test_the_pilot_traces_with_the_bakes_per_point_geometry(monkeypatch):
+    """choose_object_presets hands each object's spacing, inward and face normals to the pilot's
+    tracer, subset to the pilot's points, so the pilot lifts and nudges its rays as the bake does."""
+    from shprt_addon.core.bake import auto_preset
+    seen = []
+
+    def recording_trace(points, normals, occluder, settings, **options):
+        seen.append({k: np.asarray(v).copy() for k, v in options.items()})
+        out = np.zeros((len(points), settings.bands ** 2))
+        out[:, 0] = 0.886227 * 0.282095 * 2.0            # an open hemisphere's T_0 (any known value)
+        return out
+
+    monkeypatch.setattr(auto_preset, "bake_transfer", recording_trace)
+    count = 50
+    points = np.stack([np.arange(count, dtype=float), np.zeros(count), np.zeros(count)], axis=1)
+    normals = np.tile([0.0, 0.0, 1.0], (count, 1))
+    spacing = np.arange(count, dtype=float) + 1.0
+    options = {"spacing": spacing, "inward": np.zeros((count, 3)), "face_normals": normals.copy()}
+    lights = {b: np.eye(b * b, 3) for b in range(1, 6)}
+    auto_preset.choose_object_presets([("plane", points, normals, options)], None, lights, 5.0)
+    assert seen and all(set(call) == {"spacing", "inward", "face_normals"} for call in seen)
+    # The subset is the pilot's own points: a spacing is its point's x + 1.
+    for call in seen:
+        assert len(call["spacing"]) == min(auto_preset.PILOT_POINTS, count)
+        assert np.all(np.isin(call["spacing"], spacing))

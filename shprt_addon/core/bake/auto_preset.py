@@ -46,19 +46,23 @@ def _shaded_rms_percent(transfer, reference, light):
     return 100.0 * float(np.sqrt(np.mean((e - r) ** 2))) / max(float(np.mean(np.abs(r))), 1e-30)
 
 
-def choose_preset(points, normals, occluder, lights, target_percent, seed=0, bands=None):
+def choose_preset(points, normals, occluder, lights, target_percent, seed=0, bands=None, trace_options=None):
     """Pick (bands, rays, method) for a target shaded RMS error in percent.
 
     lights : dict bands -> (bands**2, 3) light coefficients for bands 1..5.
     bands : optional, the band count to use (then only rays and method are chosen).
+    trace_options : optional dict of the tracer's per-point geometry, each (p, ...) like
+        points (spacing, inward, face_normals: core/sampling/surface_points.py
+        point_trace_options), so that the pilot lifts and nudges its rays as the bake will.
     Returns a dict with the choice and the pilot's measurements.
     """
     forced_bands = bands
     rng = np.random.default_rng(seed)
     picks = rng.choice(len(points), min(PILOT_POINTS, len(points)), replace=False)
     p, n = np.asarray(points)[picks], np.asarray(normals)[picks]
-    pilot_a = bake_transfer(p, n, occluder, TransferSettings(bands=5, rays=PILOT_RAYS, seed=seed + 1))
-    pilot_b = bake_transfer(p, n, occluder, TransferSettings(bands=5, rays=PILOT_RAYS, seed=seed + 2))
+    options = {name: np.asarray(values)[picks] for name, values in (trace_options or {}).items()}
+    pilot_a = bake_transfer(p, n, occluder, TransferSettings(bands=5, rays=PILOT_RAYS, seed=seed + 1), **options)
+    pilot_b = bake_transfer(p, n, occluder, TransferSettings(bands=5, rays=PILOT_RAYS, seed=seed + 2), **options)
     mean = 0.5 * (pilot_a + pilot_b)
     noise_budget = target_percent / math.sqrt(2.0)
     other_budget = target_percent / 2.0
@@ -98,23 +102,25 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
 def choose_object_presets(objects, occluder, lights, target_percent, seed=0):
     """Per-object presets for one group: what each object needs, not what the hardest one needs.
 
-    objects : list of (name, points (p, 3), normals (p, 3)), each object's traced points.
+    objects : list of (name, points (p, 3), normals (p, 3)) or (name, points, normals,
+        trace_options), each object's traced points (trace_options: as choose_preset's).
     A group shares one band count (one light, projected to those bands, lights every
     object and goes into the report and the glTF): the most any object needs. Each
     object then gets the fewest rays and the cheapest method that meet the target on
     its own pilot (a ground plane's open points have no noise and quantize well).
     Returns {"bands": B, "objects": {name: choose_preset's dict, bands B}}.
     """
-    first = {name: choose_preset(p, n, occluder, lights, target_percent, seed)
-             for name, p, n in objects if len(p)}
+    objects = [tuple(entry) + (None,) * (4 - len(entry)) for entry in objects]
+    first = {name: choose_preset(p, n, occluder, lights, target_percent, seed, trace_options=options)
+             for name, p, n, options in objects if len(p)}
     bands = max((preset["bands"] for preset in first.values()), default=1)
     chosen = {}
-    for name, p, n in objects:
+    for name, p, n, options in objects:
         if not len(p):
             continue
         preset = first[name]
-        chosen[name] = preset if preset["bands"] == bands else choose_preset(p, n, occluder, lights,
-                                                                             target_percent, seed, bands=bands)
+        chosen[name] = preset if preset["bands"] == bands else choose_preset(
+            p, n, occluder, lights, target_percent, seed, bands=bands, trace_options=options)
     return {"bands": bands, "objects": chosen}
 
 

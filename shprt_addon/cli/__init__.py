@@ -476,13 +476,18 @@ def _store_bake_light(scene, job):
         settings.window = job.window.upper()      # the panel names the window the stored light carries
 
 
-def _run_job(job, progress, scene):
+def _run_job(job, progress, scene, trace=None):
     """Run and finish a BakeJob (discarding its repairs on any failure); returns the BakeResult.
 
-    Between the two, the windowed light goes on the scene and into the meshes' fingerprints."""
+    trace : optional callable() that fills the job instead of tracing here (apply-job's and the
+    cluster's rows traced elsewhere: ``job.run_traced``). Between it and ``finish``, the windowed
+    light goes on the scene and into the meshes' fingerprints."""
     from ..blender.scene.staleness import scene_light
     try:
-        job.run(progress=lambda done, total: progress.rays(done, total, job.settings.rays))
+        if trace is None:
+            job.run(progress=lambda done, total: progress.rays(done, total, job.settings.rays))
+        else:
+            trace()
         _store_bake_light(scene, job)
         job.record_light(scene_light(scene))
         return job.finish()

@@ -123,18 +123,8 @@ def _export(outputs, args, settings, compression, inputs, progress):
 
 def _finish_traced(job, rows, backend, scene, progress):
     """run_traced, the bake's light on the scene, finish (discarding the repairs on any failure)."""
-    from ..blender.scene.staleness import scene_light
-    from . import _store_bake_light
-    try:
-        job.run_traced(rows, backend)
-        _store_bake_light(scene, job)
-        job.record_light(scene_light(scene))
-        return job.finish()
-    except BaseException:
-        job.discard()
-        raise
-    finally:
-        progress.close()
+    from . import _run_job
+    return _run_job(job, progress, scene, trace=lambda: job.run_traced(rows, backend))
 
 
 def _keep(outputs, scene, args, job, result, compression, light_origin, light_sources):

@@ -453,6 +453,11 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     job = BakeJob(objects, depsgraph, settings, occluder_collection, make_single_user, apply_modifiers,
                   backend, workers, compression, light, occluder_scope, window, stage, surface_error, fit, denoise,
                   bounces, albedo)
+    return run_to_the_end(job, progress, should_cancel)
+
+
+def run_to_the_end(job, progress=None, should_cancel=None):
+    """``job.run`` then ``job.finish``, or ``job.discard`` on any failure or cancel; the BakeResult."""
     try:
         job.run(progress, should_cancel)
         return job.finish()

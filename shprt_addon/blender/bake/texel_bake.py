@@ -27,7 +27,7 @@ from ...core.bake.transfer import bake_transfer
 from ..scene.bake_inputs import BakeInputError
 from ..scene.texel_images import TexelMap, write_texel_images
 from ..scene.texel_inputs import TexelInputError, check_uv_map, read_texel_inputs
-from .bake_job import BakeJob, ObjectResult, compression_figures
+from .bake_job import BakeJob, ObjectResult, compression_figures, run_to_the_end
 
 #: Overlap warnings name at most this many faces.
 FACES_NAMED = 8
@@ -203,9 +203,4 @@ def bake_texels(objects, depsgraph, settings, texels, image_folder=None, progres
                 **job_options):
     """Bake ``objects`` into texel maps as one group (bake_job.bake_objects' options). Returns BakeResult."""
     job = TexelBakeJob(objects, depsgraph, settings, texels, image_folder, **job_options)
-    try:
-        job.run(progress, should_cancel)
-        return job.finish()
-    except BaseException:
-        job.discard()
-        raise
+    return run_to_the_end(job, progress, should_cancel)

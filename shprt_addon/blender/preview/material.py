@@ -267,12 +267,19 @@ def preview_material(base_color=DEFAULT_BASE, name=MATERIAL_NAME):
         group = nodes.new('ShaderNodeGroup')
         group.node_tree = ensure_preview_group()
         group.inputs["Base Color"].default_value = (*base_color[:3], 1.0)
-        emission = nodes.new('ShaderNodeEmission')
-        output = nodes.new('ShaderNodeOutputMaterial')
-        links.new(group.outputs["Color"], emission.inputs["Color"])
-        links.new(emission.outputs["Emission"], output.inputs["Surface"])
-        group.location, emission.location, output.location = (-300, 0), (0, 0), (250, 0)
+        emit_group_colour(nodes, links, group, x=-300)
     return material
+
+
+def emit_group_colour(nodes, links, group, x):
+    """Emission of the preview group's Color into the material output (the preview is unlit: the
+    group's colour is the PRT shading itself); the group stands at x, the two nodes right of it."""
+    emission = nodes.new('ShaderNodeEmission')
+    output = nodes.new('ShaderNodeOutputMaterial')
+    links.new(group.outputs["Color"], emission.inputs["Color"])
+    links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    group.location, emission.location, output.location = (x, 0), (x + 300, 0), (x + 550, 0)
+    return emission, output
 
 
 def uses_preview_group(material):

@@ -16,7 +16,7 @@ import bpy
 
 from ..scene.attributes import transfer_attribute_names
 from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, _light_node_name, _vector_math,
-                       write_light_nodes)
+                       emit_group_colour, write_light_nodes)
 
 TEXEL_GROUP_NAME = "SHPRT Texel Preview"
 TEXEL_MATERIAL_PREFIX = "SHPRT Texel Preview"
@@ -85,11 +85,7 @@ def texel_preview_material(obj):
         texture.location = (-450, -280 * j)
         links.new(uv.outputs["UV"], texture.inputs["Vector"])
         links.new(texture.outputs["Color"], group.inputs[MAP_INPUTS[j]])
-    emission = nodes.new('ShaderNodeEmission')
-    output = nodes.new('ShaderNodeOutputMaterial')
-    links.new(group.outputs["Color"], emission.inputs["Color"])
-    links.new(emission.outputs["Emission"], output.inputs["Surface"])
-    group.location, emission.location, output.location = (-100, 0), (200, 0), (400, 0)
+    emit_group_colour(nodes, links, group, x=-100)
     return material
 
 

@@ -19,6 +19,8 @@ def pytest_configure(config):
     # World.use_nodes warns of its removal in 6.0 on every read; the reader must
     # still read it for 4.2 (docs/NOTES-blender.md). The warning says nothing about shprt.
     config.addinivalue_line("filterwarnings", "ignore:'World.use_nodes' is expected:DeprecationWarning")
+    # Material.use_nodes likewise: the preview materials still set it for Blender 4.2.
+    config.addinivalue_line("filterwarnings", "ignore:'Material.use_nodes' is expected:DeprecationWarning")
 
 
 @pytest.fixture(scope="session")

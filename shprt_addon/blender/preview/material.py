@@ -56,6 +56,35 @@ def _vector_math(nodes, operation, x, y):
     return node
 
 
+def _add_term(nodes, links, total, term, x, y):
+    """The running sum's node after adding ``term`` (a Vector Math node) to ``total`` (None at first)."""
+    if total is None:
+        return term
+    add = _vector_math(nodes, 'ADD', x, y)
+    links.new(total.outputs["Vector"], add.inputs[0])
+    links.new(term.outputs["Vector"], add.inputs[1])
+    return add
+
+
+def _clamped_at_zero(nodes, links, total, x, y):
+    """max(total, 0) per channel: no negative irradiance is shown as a colour."""
+    clamped = _vector_math(nodes, 'MAXIMUM', x, y)
+    clamped.inputs[1].default_value = (0.0, 0.0, 0.0)
+    links.new(total.outputs["Vector"], clamped.inputs[0])
+    return clamped
+
+
+def light_nodes(nodes):
+    """The PREVIEW_BANDS**2 Combine XYZ nodes holding L_k (RGB), named for write_light_nodes."""
+    lights = []
+    for k in range(PREVIEW_BANDS * PREVIEW_BANDS):
+        light = nodes.new('ShaderNodeCombineXYZ')
+        light.name = light.label = _light_node_name(k)
+        light.location = (-1400, -75 * k)
+        lights.append(light)
+    return lights
+
+
 def _irradiance_sum(group, prefix, lights, x, y, colours=None):
     """Nodes summing L_k * T_k over the coefficients of attributes ``prefix``0..; returns the node of
     max(sum, 0) per channel. ``colours``: sockets to read T0.. from instead (the texel preview's maps)."""
@@ -80,17 +109,8 @@ def _irradiance_sum(group, prefix, lights, x, y, colours=None):
             scaled = _vector_math(nodes, 'SCALE', x + 600, y - 75 * k)
             links.new(lights[k].outputs["Vector"], scaled.inputs[0])
             links.new(separate.outputs[c], scaled.inputs["Scale"])
-            if total is None:
-                total = scaled
-            else:
-                add = _vector_math(nodes, 'ADD', x + 800, y - 75 * k)
-                links.new(total.outputs["Vector"], add.inputs[0])
-                links.new(scaled.outputs["Vector"], add.inputs[1])
-                total = add
-    clamped = _vector_math(nodes, 'MAXIMUM', x + 1000, y)
-    clamped.inputs[1].default_value = (0.0, 0.0, 0.0)
-    links.new(total.outputs["Vector"], clamped.inputs[0])
-    return clamped
+            total = _add_term(nodes, links, total, scaled, x + 800, y - 75 * k)
+    return _clamped_at_zero(nodes, links, total, x + 1000, y)
 
 
 def _rgb_irradiance_sum(group, lights, x, y):
@@ -123,16 +143,8 @@ def _rgb_irradiance_sum(group, lights, x, y):
             product = _vector_math(nodes, 'MULTIPLY', x + 600, y - 75 * k)
             links.new(lights[k].outputs["Vector"], product.inputs[0])
             links.new(combine.outputs["Vector"], product.inputs[1])
-            if total is None:
-                total = product
-            else:
-                add = _vector_math(nodes, 'ADD', x + 800, y - 75 * k)
-                links.new(total.outputs["Vector"], add.inputs[0])
-                links.new(product.outputs["Vector"], add.inputs[1])
-                total = add
-    clamped = _vector_math(nodes, 'MAXIMUM', x + 1000, y)
-    clamped.inputs[1].default_value = (0.0, 0.0, 0.0)
-    links.new(total.outputs["Vector"], clamped.inputs[0])
+            total = _add_term(nodes, links, total, product, x + 800, y - 75 * k)
+    clamped = _clamped_at_zero(nodes, links, total, x + 1000, y)
     largest = dc[0]
     for other in dc[1:]:
         biggest = nodes.new('ShaderNodeMath')
@@ -172,12 +184,7 @@ def _build_group(group):
     marker = nodes.new('NodeFrame')
     marker.name = marker.label = GROUP_VERSION_NODE
     inputs, outputs = nodes.new('NodeGroupInput'), nodes.new('NodeGroupOutput')
-    lights = []
-    for k in range(PREVIEW_BANDS * PREVIEW_BANDS):
-        light = nodes.new('ShaderNodeCombineXYZ')
-        light.name = light.label = _light_node_name(k)
-        light.location = (-1400, -75 * k)
-        lights.append(light)
+    lights = light_nodes(nodes)
     shown = {}
     for name in MODE_NODES.values():
         value = nodes.new('ShaderNodeValue')

@@ -15,7 +15,7 @@ import math
 import bpy
 
 from ..scene.attributes import transfer_attribute_names
-from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, _light_node_name, _vector_math,
+from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, _vector_math, light_nodes,
                        emit_group_colour, write_light_nodes)
 
 TEXEL_GROUP_NAME = "SHPRT Texel Preview"
@@ -38,12 +38,7 @@ def ensure_texel_group():
     group.interface.items_tree["Base Color"].default_value = (*DEFAULT_BASE, 1.0)
     nodes, links = group.nodes, group.links
     inputs, outputs = nodes.new('NodeGroupInput'), nodes.new('NodeGroupOutput')
-    lights = []
-    for k in range(PREVIEW_BANDS * PREVIEW_BANDS):
-        light = nodes.new('ShaderNodeCombineXYZ')
-        light.name = light.label = _light_node_name(k)
-        light.location = (-1400, -75 * k)
-        lights.append(light)
+    lights = light_nodes(nodes)
     total = _irradiance_sum(group, None, lights, -1200, 0, colours=[inputs.outputs[n] for n in MAP_INPUTS])
     over_pi = _vector_math(nodes, 'SCALE', 400, 0)
     over_pi.inputs["Scale"].default_value = 1.0 / math.pi

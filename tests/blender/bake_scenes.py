@@ -20,6 +20,7 @@ from mathutils import Matrix
 
 from shprt_addon.blender.scene.attributes import AO_NAME, METADATA_KEY, transfer_attribute_names
 from shprt_addon.blender.bake.bake_job import bake_objects
+from shprt_addon.blender.scene.cycles_settings import configure_cycles
 from shprt_addon.core.sh.convolution import clamped_cosine_coefficients
 from shprt_addon.core.bake.transfer import TransferSettings
 
@@ -200,3 +201,24 @@ def run_cli(*args, timeout=120):
 def read_json(path):
     with open(path) as f:
         return json.load(f)
+
+
+def render_exact_exr(scene, path, width, height):
+    """(height, width, 4) float32 pixels (row 0 at the bottom) of a 1-sample Cycles render of the
+    scene's camera into a 32-bit EXR at ``path``: a box filter too narrow to blend pixels and the
+    Standard view, so that an emission shader's value comes back as it was computed."""
+    render = scene.render
+    render.resolution_x, render.resolution_y, render.resolution_percentage = width, height, 100
+    configure_cycles(scene, 1)
+    scene.cycles.pixel_filter_type = 'BOX'
+    scene.cycles.filter_width = 0.01
+    scene.view_settings.view_transform = 'Standard'
+    render.image_settings.file_format = 'OPEN_EXR'
+    render.image_settings.color_depth = '32'
+    render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    image = bpy.data.images.load(str(path), check_existing=False)
+    pixels = np.empty(width * height * 4, dtype=np.float32)
+    image.pixels.foreach_get(pixels)
+    bpy.data.images.remove(image)
+    return pixels.reshape(height, width, 4)

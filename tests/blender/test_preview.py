@@ -9,7 +9,7 @@ import pytest
 import bpy
 import pytest
 
-from bake_scenes import bake, cube, grid, transfer_of, vertex_positions_world
+from bake_scenes import bake, cube, grid, render_exact_exr, transfer_of, vertex_positions_world
 from world_scenes import environment_world, float_image
 
 from shprt_addon.blender.scene.attributes import read_transfer
@@ -53,24 +53,7 @@ def render_top_view(scene, tmp_path, size=2.0):
     camera.location = (0.0, 0.0, 5.0)
     scene.collection.objects.link(camera)
     scene.camera = camera
-    render = scene.render
-    render.resolution_x = render.resolution_y = SEGMENTS + 1
-    render.resolution_percentage = 100
-    render.engine = 'CYCLES'
-    scene.cycles.samples = 1
-    scene.cycles.use_denoising = False
-    scene.cycles.pixel_filter_type = 'BOX'
-    scene.cycles.filter_width = 0.01
-    scene.view_settings.view_transform = 'Standard'
-    render.image_settings.file_format = 'OPEN_EXR'
-    render.image_settings.color_depth = '32'
-    path = str(tmp_path / "top.exr")
-    render.filepath = path
-    bpy.ops.render.render(write_still=True)
-    image = bpy.data.images.load(path)
-    pixels = np.empty((SEGMENTS + 1) ** 2 * 4, dtype=np.float32)
-    image.pixels.foreach_get(pixels)
-    return pixels.reshape(SEGMENTS + 1, SEGMENTS + 1, 4)[..., :3]
+    return render_exact_exr(scene, tmp_path / "top.exr", SEGMENTS + 1, SEGMENTS + 1)[..., :3]
 
 
 def vertex_pixels(rendered, positions, size=2.0):

@@ -7,6 +7,8 @@ import bpy
 import numpy as np
 import pytest
 
+from bake_scenes import render_exact_exr
+
 from shprt_addon.blender.preview.material import preview_material, update_preview_light
 from shprt_addon.blender.preview.texel_material import assign_texel_preview
 from shprt_addon.blender.scene.light_store import store_light
@@ -30,24 +32,8 @@ def light_coefficients():
 
 def render(scene, tmp_path, width, height, camera):
     scene.camera = camera
-    render = scene.render
-    render.resolution_x, render.resolution_y, render.resolution_percentage = width, height, 100
-    render.film_transparent = True          # alpha marks the object's pixels
-    render.engine = 'CYCLES'
-    scene.cycles.samples = 1
-    scene.cycles.use_denoising = False
-    scene.cycles.pixel_filter_type = 'BOX'
-    scene.cycles.filter_width = 0.01
-    scene.view_settings.view_transform = 'Standard'
-    render.image_settings.file_format = 'OPEN_EXR'
-    render.image_settings.color_depth = '32'
-    render.filepath = str(tmp_path / "render.exr")
-    bpy.ops.render.render(write_still=True)
-    image = bpy.data.images.load(render.filepath, check_existing=False)
-    pixels = np.empty(width * height * 4, dtype=np.float32)
-    image.pixels.foreach_get(pixels)
-    bpy.data.images.remove(image)
-    return pixels.reshape(height, width, 4)
+    scene.render.film_transparent = True          # alpha marks the object's pixels
+    return render_exact_exr(scene, tmp_path / "render.exr", width, height)
 
 
 def camera(scene, location, rotation, ortho_scale=None):

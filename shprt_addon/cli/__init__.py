@@ -15,6 +15,7 @@ from ..core.bake.fit_bake import FITS
 from ..core.bands import MAX_BANDS
 from ..core.codec.compression import AUTO_BUDGETS, METHODS, OBJECTIVES
 from ..core.codec.quantizers import QUANTIZER_KINDS
+from ..core.lights.sources import LIGHT_CENTRES
 from ..core.sampling.hemisphere import SAMPLERS
 from ..core.sh.convolution import AUTO_WINDOW, DEFAULT_WINDOW, WINDOWS
 from . import jobs
@@ -134,6 +135,10 @@ def _add_bake(commands):
     bake.add_argument("--no-ao-colour", action="store_true", help="glTF: do not write the AO as COLOR_0")
     bake.add_argument("--report", metavar="OUT.json", help="write the bake report as JSON")
     bake.add_argument("--lights", default="all", metavar="all|world|none|NAME,NAME", help=LIGHTS_HELP)
+    bake.add_argument("--light-centre", default="group", choices=list(LIGHT_CENTRES),
+                      help="where point, spot and area lights are seen from: group (default: the centre of the "
+                           "baked objects' bounds, one light for all) or object (each object's own centre, a light "
+                           "per object, stored on its mesh and exported per glTF mesh)")
     bake.add_argument("--fit", default="point", choices=list(FITS),
                       help="how vertex values are found: point (traced at each vertex, default) or least-squares "
                            "(fitted to samples over the triangles so the interpolated transfer matches the surface; "
@@ -453,6 +458,16 @@ def _bake_light(scene, args):
     return light.coefficients, light.origin
 
 
+def _bake_window(job):
+    """The bake's window as a function of (bands**2, 3) coefficients, or None when the light is as given."""
+    from ..core.sh.convolution import apply_window
+    if job.light is None or job.window is None:
+        return None
+    width = job.window_width if job.window == AUTO_WINDOW else job.settings.bands + 1
+    shape = job.window_shape
+    return lambda coefficients: apply_window(coefficients, shape, width)
+
+
 def _store_bake_light(scene, job):
     """The bake's window on every stored part of the light (the world's and each scene light's): the
     window is linear per band, so the stored total (what the preview and the glTF export shade with)
@@ -672,11 +687,19 @@ def run_bake(args):
         inputs = _read_bake_inputs(args, progress)
         scene, light_origin, light_sources = inputs[0], inputs[-2], inputs[-1]
         job, result = _bake(args, settings, compression, inputs, progress, texels, image_folder)
+        from ..blender.scene.command_lights import object_centre_lights
+        try:
+            own_lights = object_centre_lights(scene, args, inputs[1], _bake_window(job))   # --light-centre
+        except ValueError as error:
+            raise CommandError(str(error)) from None
         _print_notes(result.notes)
         print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
               f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")
-        _write_bake_outputs(outputs, scene, args, _bake_report(args, job, result, compression, light_origin,
-                                                                light_sources))
+        report = _bake_report(args, job, result, compression, light_origin, light_sources)
+        for entry in report["objects"]:
+            entry.update(own_lights.get(entry["name"], {}))
+        report["light_centre"] = args.light_centre
+        _write_bake_outputs(outputs, scene, args, report)
         _commit(outputs, progress)
     return 0
 

@@ -23,6 +23,8 @@ post-processes files or reimplements the exporter:
   exporter already wrote one for a material). A baked mesh left out loses the
   Blender-side bake metadata that export_extras would otherwise write as its
   extras.shprt (Blender-frame codec, no matching attributes).
+  A mesh with its own light (``--light-centre object``) gets ``extras.shprt_light`` and
+  ``extras.shprt_light_sources`` (its total and its sources, glTF's frame; gltf_light_sources.py).
 - ``gather_scene_hook``: ``scenes[0].extras.shprt_light``, the light in glTF's frame.
 - The helpers are removed once the exporter has gathered everything
   (``gather_gltf_extensions_hook``, after the buffer is built and before the file is
@@ -43,7 +45,7 @@ from ...core.sh.rotation import sh_rotation_matrix
 from ...core.bake.transfer import AO_NORMALISER
 from ..scene.attributes import METADATA_KEY, RGB_PREFIXES, read_rgb_transfer, read_transfer, transfer_attribute_names
 from ..scene.light_store import light_rows, stored_light
-from .gltf_light_sources import gltf_light_sources
+from .gltf_light_sources import gltf_light_sources, gltf_mesh_light
 from ..scene.staleness import stale_reason
 
 HELPER_PREFIX = "_SHPRT_"
@@ -354,6 +356,7 @@ class glTF2ExportUserExtension:
             from .gltf_texel_maps import bind_texel_maps
             bind_texel_maps(texel_maps)          # the traversal moves the PNGs into the buffer
             gltf_mesh.extras = dict(gltf_mesh.extras or {}, shprt=texel_maps.extras)
+            self._own_light(gltf_mesh, blender_mesh)
             return
         extras = self._extras_for(blender_mesh)
         if extras is None:
@@ -363,11 +366,22 @@ class glTF2ExportUserExtension:
                 gltf_mesh.extras = {k: v for k, v in gltf_mesh.extras.items() if k != METADATA_KEY} or None
             return
         gltf_mesh.extras = dict(gltf_mesh.extras or {}, shprt=extras)
+        self._own_light(gltf_mesh, blender_mesh)
         for primitive in gltf_mesh.primitives:
             attributes = primitive.attributes
             ao = attributes.pop(HELPER_PREFIX + "AO", None)
             if ao is not None and self.ao_colour and "COLOR_0" not in attributes:
                 attributes["COLOR_0"] = ao
+
+    def _own_light(self, gltf_mesh, blender_mesh):
+        """``extras.shprt_light`` and ``shprt_light_sources`` of a mesh with its own light, glTF's frame
+        (in place of the Blender-frame record and preview offsets that export_extras copies)."""
+        from ..scene.object_lights import OBJECT_LIGHT_KEY, OFFSET_PREFIX
+        mesh = getattr(blender_mesh, "original", None) or blender_mesh
+        own = gltf_mesh_light(bpy.context.scene, mesh, BLENDER_TO_GLTF)
+        extras = {k: v for k, v in (gltf_mesh.extras or {}).items()
+                  if k != OBJECT_LIGHT_KEY and not k.startswith(OFFSET_PREFIX)}
+        gltf_mesh.extras = dict(extras, **own) if own else (extras or None)
 
     def _extras_for(self, blender_mesh):
         # The exporter's evaluated copy (modifiers applied) keeps the original mesh's name.

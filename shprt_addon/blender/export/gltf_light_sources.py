@@ -20,3 +20,28 @@ def gltf_light_sources(scene, blender_to_gltf):
         out.append({"name": source["name"], "type": source["type"], "enabled": source["enabled"],
                     "factor": source["factor"], "coefficients": turned.tolist()})
     return out
+
+
+def gltf_mesh_light(scene, mesh, blender_to_gltf):
+    """``meshes[i].extras`` of a mesh with its own light (``--light-centre object``), glTF's frame:
+    {"shprt_light": its total (the scene's with its own projections), "shprt_light_sources": its
+    sources as in the scene's list}; None when the mesh has no light of its own."""
+    from ..scene.object_lights import has_object_light, object_light, object_light_sources
+    if not hasattr(scene, "shprt") or not has_object_light(mesh):
+        return None
+    total = object_light(scene, mesh)
+    if total is None:
+        return None
+    stored = {s["name"]: s for s in stored_light_sources(scene)}
+    sources = []
+    for own in object_light_sources(mesh):
+        group = stored.get(own["name"])
+        if group is None:
+            continue                      # a light the scene no longer has: not part of the total
+        c = own["coefficients"]
+        sources.append({"name": own["name"], "type": own["type"], "enabled": group["enabled"],
+                        "factor": group["factor"], "angle_from_distant": own["angle_from_distant"],
+                        "coefficients": (sh_rotation_matrix(blender_to_gltf, bands_from_n_coeffs(c.shape[0]))
+                                         @ c).tolist()})
+    turned = sh_rotation_matrix(blender_to_gltf, bands_from_n_coeffs(total.shape[0])) @ total
+    return {"shprt_light": turned.tolist(), "shprt_light_sources": sources}

@@ -1,5 +1,6 @@
 """Live scene lights: a stored light source that moves, turns or changes is projected again,
-alone, from the centre it was first projected from; the total is re-summed (no bake).
+alone, from the centre it was first projected from (and from each own-light mesh's centre,
+--light-centre object); the total is re-summed (no bake).
 
 The angle from distant is then measured over the corners of the group's bounds (the vertices
 are not kept), which is close to, and never far below, the figure over the vertices.
@@ -46,6 +47,7 @@ def refresh_light_sources(scene, names):
         except ValueError:
             continue
         replace_source_coefficients(scene, name, coefficients, angle_from_distant(light, centre, corners))
+        _refresh_object_lights(scene, light, item.bands)
         done.append(name)
     if done:
         from .material import update_preview_light
@@ -53,3 +55,19 @@ def refresh_light_sources(scene, names):
         if light is not None:
             update_preview_light(light)
     return done
+
+
+def _refresh_object_lights(scene, light, bands):
+    """The moved light's projection on every mesh with its own light, from that mesh's own centre."""
+    from ..scene.object_lights import (meshes_with_own_light, object_light_centre, object_light_sources,
+                                       replace_object_source)
+    for mesh in meshes_with_own_light(scene):
+        if light.name not in {s["name"] for s in object_light_sources(mesh)}:
+            continue
+        centre, (low, high) = object_light_centre(mesh)
+        try:
+            coefficients = project_light_source(light, centre, bands, float(np.linalg.norm(high - low)))
+        except ValueError:
+            continue
+        replace_object_source(scene, mesh, light.name, coefficients,
+                              angle_from_distant(light, centre, bounds_corners(low, high)))

@@ -2,7 +2,8 @@
 
 E = sum_k L_k T_k (docs/INTERFACE.md), and the preview shows E / pi times the base
 colour, which is what a diffuse surface under the light reflects. The light's
-coefficients are values inside the group ("SHPRT L0" ...), refreshed by
+coefficients are values inside the group ("SHPRT L0" ...; an object baked with its own
+light centre adds its offset from them, Object attributes on its mesh), refreshed by
 :func:`update_preview_light` whenever the light is projected again (preview_live.py
 does it when the world changes or rotates); the transfer comes from the mesh's
 SHPRT_T* attributes through Attribute nodes, so one group serves every baked mesh.
@@ -39,8 +40,9 @@ GROUP_NAME = "SHPRT Preview"
 MATERIAL_NAME = "SHPRT Preview"
 #: Bands the group sums: every band a bake can have.
 PREVIEW_BANDS = MAX_BANDS
-#: Marks a group built by this version (all bands, clamped, RGB transfer); older groups are rebuilt.
-GROUP_VERSION_NODE = "SHPRT Version 3"
+#: Marks a group built by this version (all bands, clamped, RGB transfer, per-object light offsets);
+#: older groups are rebuilt.
+GROUP_VERSION_NODE = "SHPRT Version 4"
 DIFFERENCE_GAIN = 10.0
 MODE_NODES = {"DECODED": "SHPRT Show Decoded", "DIFFERENCE": "SHPRT Show Difference"}
 
@@ -75,13 +77,25 @@ def _clamped_at_zero(nodes, links, total, x, y):
 
 
 def light_nodes(nodes):
-    """The PREVIEW_BANDS**2 Combine XYZ nodes holding L_k (RGB), named for write_light_nodes."""
+    """Per coefficient k, the node whose Vector is the light L_k (RGB) an object is shaded with: the
+    scene's (a Combine XYZ named for write_light_nodes) plus the object's own offset, an Object
+    attribute ``shprt_light_offset_L<k>`` (scene/object_lights.py: --light-centre object), which
+    Blender looks up on the object, then its mesh, and reads as 0 when neither has it."""
+    from ..scene.object_lights import offset_name
+    links = nodes.id_data.links
     lights = []
     for k in range(PREVIEW_BANDS * PREVIEW_BANDS):
         light = nodes.new('ShaderNodeCombineXYZ')
         light.name = light.label = _light_node_name(k)
-        light.location = (-1400, -75 * k)
-        lights.append(light)
+        light.location = (-1800, -75 * k)
+        offset = nodes.new('ShaderNodeAttribute')
+        offset.attribute_type = 'OBJECT'
+        offset.attribute_name = offset_name(k)
+        offset.location = (-1800, -75 * k - 30)
+        own = _vector_math(nodes, 'ADD', -1600, -75 * k)
+        links.new(light.outputs["Vector"], own.inputs[0])
+        links.new(offset.outputs["Vector"], own.inputs[1])
+        lights.append(own)
     return lights
 
 

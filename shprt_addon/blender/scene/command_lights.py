@@ -104,3 +104,35 @@ def bake_light(scene, args, objects, world_light):
     total = world + sum(p["coefficients"] for p in projected)
     names = [origin] if light is not None else []
     return total.tolist(), " + ".join(names + [f"light '{p['name']}'" for p in projected]), sources
+
+
+def object_centre_lights(scene, args, objects, window=None):
+    """After a bake: with ``--light-centre object``, each baked object's selected lights projected from
+    its own centre and stored on its mesh (object_lights.py); with ``group``, the baked objects' own
+    lights removed (they show the scene's again). ``window``: a function applied to each projection
+    (the bake's window, as on the scene's sources). Returns {object name: report entries}:
+    ``light_centre``, ``light`` (the object's total) and ``light_sources`` (angles from its own centre)."""
+    from .object_lights import clear_object_light, object_light, project_object_lights, store_object_light
+    if getattr(args, "light_centre", "group") != "object":
+        for obj in objects:
+            clear_object_light(obj.data)
+        return {}
+    from .light_sources import scene_lights
+    lights = scene_lights(scene, selection_of(args))
+    out = {}
+    for name, projected in project_object_lights(lights, objects, args.bands).items():
+        obj = scene.objects[name]
+        for p in projected:
+            if window is not None:
+                p["coefficients"] = window(p["coefficients"])
+            if p["warning"]:
+                print(f"shprt: warning: object '{name}': {p['warning']}", file=sys.stderr)
+        store_object_light(scene, obj, projected)
+        total = object_light(scene, obj.data)
+        out[name] = {"light_centre": [float(v) for v in projected[0]["centre"]] if projected else None,
+                     "light": None if total is None else total.tolist(),
+                     "light_sources": [{"name": p["name"], "type": p["type"],
+                                        "coefficients": np.asarray(p["coefficients"]).tolist(),
+                                        "angle_from_distant": p["angle_from_distant"], "warning": p["warning"]}
+                                       for p in projected]}
+    return out

@@ -9,8 +9,8 @@ emission (colour x strength), with a note when it has nodes.
 Point, spot and area lights are projected as seen from one centre, by default the centre
 of the baked group's bounds; how far that is from distant over the baked points is in
 each source's ``angle_from_distant`` (core/lights/sources.py, DISTANT_WARNING_DEGREES).
-Projecting each baked object from its own centre (a light per object, stored per mesh) is
-not built yet.
+With ``--light-centre object`` (scene.shprt.light_centre) each baked object is also seen from
+its own centre, its lights stored on its mesh (object_lights.py).
 """
 
 import math
@@ -125,12 +125,13 @@ def group_points(objects):
     return np.concatenate(out) if out else np.zeros((0, 3))
 
 
-def project_lights(lights, centre, bands, points=None):
+def project_lights(lights, centre, bands, points=None, seen_from="the group's"):
     """Project each LightSource from ``centre``; a list of dicts, one per light:
 
     name, type, coefficients (bands**2, 3) float64, angle_from_distant (degrees), warning
     (a sentence, or '' when the light is near enough to distant), notes. ``points`` (n, 3),
-    the baked vertices, also give the group's size (core: AT_CENTRE_FRACTION)."""
+    the baked vertices, also give the group's size (core: AT_CENTRE_FRACTION); ``seen_from`` names
+    the centre in the warning ("the group's", or "the object's" for --light-centre object)."""
     points = np.zeros((0, 3)) if points is None else points
     low, high = (points.min(axis=0), points.max(axis=0)) if len(points) else (np.zeros(3), np.zeros(3))
     size = float(np.linalg.norm(high - low))
@@ -144,7 +145,7 @@ def project_lights(lights, centre, bands, points=None):
         if angle > DISTANT_WARNING_DEGREES:
             warning = (f"light '{light.name}' is near the baked objects: its direction varies by up to "
                        f"{angle:.1f} degrees over them (more than {DISTANT_WARNING_DEGREES:g}); "
-                       f"PRT takes it as distant, seen from the group's centre")
+                       f"PRT takes it as distant, seen from {seen_from} centre")
         out.append({"name": light.name, "type": light.type, "coefficients": coefficients,
                     "angle_from_distant": angle, "warning": warning, "notes": list(light.notes),
                     "centre": np.asarray(centre, dtype=np.float64), "bounds": (low, high)})

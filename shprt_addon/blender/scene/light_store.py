@@ -85,6 +85,7 @@ def resum_light(scene, min_irradiance=None):
             parts.append((source.bands, _rows(source.coefficients, source.bands), source.factor))
     if not parts:
         settings.light_bands = 0
+        _rewrite_object_offsets(scene)
         return
     bands = max(b for b, _, _ in parts)
     total = np.zeros((bands * bands, 3))
@@ -97,6 +98,13 @@ def resum_light(scene, min_irradiance=None):
         settings.light_min_irradiance = irradiance_range(total)["min_luminance"]
     elif min_irradiance is not None:
         settings.light_min_irradiance = float(min_irradiance)
+    _rewrite_object_offsets(scene)
+
+
+def _rewrite_object_offsets(scene):
+    """Objects with their own light (--light-centre object) follow the scene's toggles and factors."""
+    from .object_lights import rewrite_offsets
+    rewrite_offsets(scene)
 
 
 def stored_light(scene):

@@ -23,7 +23,8 @@ class SHPRT_UL_light_sources(bpy.types.UIList):
 
 class SHPRT_OT_project_lights(bpy.types.Operator):
     """Project the scene's lights that render into SH light sources, seen from the centre of the selected
-    meshes' bounds (every visible mesh when none is selected), and add them to the stored light"""
+    meshes' bounds (every visible mesh when none is selected), and add them to the stored light; with
+    Light Centre = Each Object, also from each mesh's own centre, stored on the mesh"""
 
     bl_idname = "shprt.project_lights"
     bl_label = "Project Lights"
@@ -32,13 +33,22 @@ class SHPRT_OT_project_lights(bpy.types.Operator):
     def execute(self, context):
         from ..scene.light_sources import group_bounds_centre, group_points, project_lights, scene_lights
         from ..scene.light_store import store_light_sources, stored_light
+        from ..scene.object_lights import clear_object_light, project_object_lights, store_object_light
         scene = context.scene
         objects = [o for o in context.selected_objects if o.type == 'MESH'] or \
             [o for o in scene.objects if o.type == 'MESH' and o.visible_get()]
         try:
-            projected = project_lights(scene_lights(scene), group_bounds_centre(objects), scene.shprt.bands,
+            lights = scene_lights(scene)
+            projected = project_lights(lights, group_bounds_centre(objects), scene.shprt.bands,
                                        group_points(objects))
+            own = project_object_lights(lights, objects, scene.shprt.bands) \
+                if scene.shprt.light_centre == 'OBJECT' else {}
             store_light_sources(scene, projected)
+            for obj in objects:          # each object's own light, or none (it shows the group's)
+                if obj.name in own:
+                    store_object_light(scene, obj, own[obj.name])
+                else:
+                    clear_object_light(obj.data)
         except ValueError as error:
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
@@ -47,14 +57,19 @@ class SHPRT_OT_project_lights(bpy.types.Operator):
             from ..preview.material import update_preview_light
             update_preview_light(light)
         for p in projected:
-            for note in p["notes"] + ([p["warning"]] if p["warning"] else []):
+            for note in p["notes"] + ([p["warning"]] if p["warning"] and not own else []):
                 self.report({'WARNING'}, note)
+        for name, parts in own.items():
+            for p in parts:
+                if p["warning"]:
+                    self.report({'WARNING'}, f"object '{name}': {p['warning']}")
         self.report({'INFO'}, f"projected {len(projected)} light(s) to {scene.shprt.bands} bands")
         return {'FINISHED'}
 
 
 def draw_light_sources(layout, settings):
     """The sources list under the panel's Light box (nothing but the button when none is stored)."""
+    layout.prop(settings, "light_centre")
     layout.operator("shprt.project_lights", icon='LIGHT')
     if len(settings.light_sources) == 0:
         return

@@ -158,6 +158,13 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
                ('DECODED', "Decoded", "Shading from the quantized method's decoded transfer"),
                ('DIFFERENCE', "Difference x10", "How far the decoded shading is from the float shading, x10")],
         default='FLOAT', update=lambda self, context: _preview_mode_changed(self, context))
+    light_centre: bpy.props.EnumProperty(
+        name="Light Centre",
+        description="Where Project Lights sees point, spot and area lights from",
+        items=[('GROUP', "Group", "The centre of the meshes' bounds: one light for all of them"),
+               ('OBJECT', "Each Object", "Each mesh's own centre: a light per object, stored on its mesh "
+                                         "(the preview and the glTF export use it)")],
+        default='GROUP')
     live_light: bpy.props.BoolProperty(
         name="Live Light",
         description="Project the world again when it changes or rotates (direct worlds only; sky textures "

@@ -20,6 +20,9 @@ from .caps import cap_zonal, weighted_cap_projection, zonal_towards
 from .cycles_units import (AREA_SHAPES, LIGHT_TYPES, area_of_emitter, area_radiance, point_delta_intensity,
                            point_radiance, spot_attenuation, spot_edges, spread_attenuation, sun_cap_radiance)
 
+#: Where point, spot and area lights are seen from (``--light-centre``, scene.shprt.light_centre):
+#: the centre of the baked group's bounds (one light for all), or each object's own centre.
+LIGHT_CENTRES = ("group", "object")
 #: Largest angle (degrees) between a local light's direction seen from the centre and seen
 #: from a baked point before the report warns. The clamped cosine changes by up to sin(angle)
 #: of its peak when the light's direction is off by that angle: 10 degrees is 17%, about the

@@ -73,8 +73,11 @@ function applyLight() {
   const tilt = THREE.MathUtils.degToRad(Number($('tilt').value));
   $('azimuth-value').textContent = $('azimuth').value;
   $('tilt-value').textContent = $('tilt').value;
+  const rotation = S.lightRotation(azimuth, tilt);
   const light = state.sources.length ? S.lightWithSources(state.baseLight, state.sources, state.sourceOn) : state.baseLight;
-  P.setLight(shared, S.rotateLight(light, S.lightRotation(azimuth, tilt)));
+  P.setLight(shared, S.rotateLight(light, rotation));
+  // Meshes baked with their own light centre: their own light, the same toggles and rotation.
+  P.setMeshLights(state.info, own => S.rotateLight(S.meshLightWithSources(own, state.sources, state.sourceOn), rotation));
   requestRender();
 }
 

@@ -31,6 +31,13 @@ export function setLight(shared, rows) {
   rows.forEach((row, k) => shared.shprt_light.value[k].set(row[0], row[1], row[2]));
 }
 
+/** Each mesh with its own light (extras.shprt_light): its uniform from light(own) (9 rows). */
+export function setMeshLights(info, light) {
+  for (const m of info.meshes) {
+    if (m.lightUniform) light(m.ownLight).forEach((row, k) => m.lightUniform.value[k].set(row[0], row[1], row[2]));
+  }
+}
+
 function plainAttribute(attribute) {
   // An interleaved accessor is copied out (clone() of an InterleavedBufferAttribute does that).
   return attribute.isInterleavedBufferAttribute ? attribute.clone() : attribute;
@@ -70,8 +77,12 @@ export function inspect(gltf, lightOverride = null) {
       }
       if (!problem && extras.bands > 3) notices.push(`mesh '${name}': ${extras.bands} bands; shaded with the first 3`);
     }
+    // A mesh baked with its own light centre carries its own light (not with a ?light= override).
+    const own = lightOverride ? { light: null, sources: [], notices: [] } : S.meshLight(meshDef);
+    notices.push(...own.notices);
     meshes.push({ object, name, extras, problem, texels, t: t.length, q: q.length, color: !!geometry.getAttribute('color'),
-      originalMaterial: object.material, decoder: null, material: null });
+      originalMaterial: object.material, decoder: null, material: null, ownLight: own.light ? own : null,
+      lightUniform: own.light ? { value: Array.from({ length: S.COEFFICIENTS }, () => new THREE.Vector3()) } : null });
   });
   const fromFile = S.sceneLight(json);
   let light = fromFile.light, lightBands = fromFile.bands;
@@ -178,6 +189,7 @@ export async function buildMaterials(info, shared, { variant = 'float', probe = 
       }
     }
     const uniforms = { ...shared, ...decoderUniforms(m, variant, levels, maxVertexUniforms, 'vertex', notices) };
+    if (m.lightUniform) uniforms.shprt_light = m.lightUniform;        // the mesh's own light
     const material = new THREE.RawShaderMaterial({
       glslVersion: THREE.GLSL3,
       vertexShader: S.vertexShader({ decoder: m.decoder, variant, have: { t: m.t, color: m.color }, probe }),
@@ -247,6 +259,7 @@ async function buildTexelMaterial(m, info, shared, { variant, probe, fetchText, 
   }
   if (m.decoder.notice) notices.push(`mesh '${m.name}': ${m.decoder.notice}`);
   const uniforms = { ...shared, ...decoderUniforms(m, variant, levels, maxFragmentUniforms, 'fragment', notices) };
+  if (m.lightUniform) uniforms.shprt_light = m.lightUniform;
   m.maps.forEach((texture, j) => { uniforms[`shprt_map${j}`] = { value: texture }; });
   const material = new THREE.RawShaderMaterial({
     glslVersion: THREE.GLSL3,

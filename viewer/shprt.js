@@ -190,6 +190,32 @@ export function lightWithSources(total, sources, on) {
 }
 
 /**
+ * A mesh's own light (meshes[i].extras.shprt_light and shprt_light_sources, glTF frame), written
+ * when it was baked with `--light-centre object`: {light (9 rows) or null, sources, notices}.
+ * null light: the mesh has none and is shaded with the scene's.
+ */
+export function meshLight(meshDef) {
+  const extras = meshDef && meshDef.extras;
+  const name = (meshDef && meshDef.name) || 'a mesh';
+  if (!extras || extras.shprt_light === undefined) return { light: null, sources: [], notices: [] };
+  const read = lightRows(extras.shprt_light, `mesh '${name}' extras.shprt_light`);
+  if (!read.light) return { light: null, sources: [], notices: [`${read.notice}: shaded with the scene's light`] };
+  const own = sceneLightSources({ scenes: [{ extras: { shprt_light_sources: extras.shprt_light_sources } }] });
+  return { light: read.light, sources: own.sources, notices: own.notices };
+}
+
+/**
+ * A mesh's own light with the scene's toggles (sceneSources[i] on or off as on[i]): its total minus
+ * each own source as the file had it, plus on[i] x factor of the own source of the same name. 9 rows.
+ */
+export function meshLightWithSources(own, sceneSources, on) {
+  const zero = own.light.map(() => [0, 0, 0]);
+  const aligned = sceneSources.map(s => own.sources.find(o => o.name === s.name) ||
+    { name: s.name, enabled: false, factor: 0, light: zero });
+  return lightWithSources(own.light, aligned, on);
+}
+
+/**
  * A light file as `project-env --json` writes it ({frame, bands, coefficients}) in glTF's frame:
  * {light, bands, notice}. frame 'blender' (project-env's) is turned by the SH rotation of
  * glTF's Y-up axes, as the exporter does; 'gltf' is used as it is.

@@ -187,3 +187,27 @@ def test_scene_light_toggles(node, tmp_path):
     np.testing.assert_allclose(np.array(as_file["light"]), total, atol=1e-12)
     np.testing.assert_allclose(np.array(swapped["light"]), world + b, atol=1e-12)
     assert none["sources"] == [] and none["notices"] == []
+
+
+def test_a_mesh_with_its_own_light_follows_the_scene_toggles(node, tmp_path):
+    """meshes[i].extras.shprt_light (--light-centre object): the mesh's own total; turning a scene
+    source off takes the mesh's own projection of it out (not the scene's), a mesh without its own
+    light has none (it is shaded with the scene's), and a bad one is a notice naming the mesh."""
+    rng = np.random.default_rng(5)
+    world, lamp_group, lamp_own = (rng.normal(size=(9, 3)) for _ in range(3))
+    source = {"name": "Lamp", "type": "POINT", "enabled": True, "factor": 2.0}
+    json_file = {"scenes": [{"extras": {"shprt_light": (world + 2 * lamp_group).tolist(),
+                                        "shprt_light_sources": [dict(source, coefficients=lamp_group.tolist())]}}],
+                 "meshes": [{"name": "own", "extras": {"shprt_light": (world + 2 * lamp_own).tolist(),
+                                                       "shprt_light_sources": [dict(source,
+                                                                                    coefficients=lamp_own.tolist())]}},
+                            {"name": "plain"}, {"name": "bad", "extras": {"shprt_light": [[1, 2]]}}]}
+    answer = run(node, tmp_path, {"mesh_lights": [{"json": json_file, "mesh": 0, "on": [False]},
+                                                  {"json": json_file, "mesh": 0, "on": [True]},
+                                                  {"json": json_file, "mesh": 1, "on": [True]},
+                                                  {"json": json_file, "mesh": 2, "on": [True]}]})["mesh_lights"]
+    off, on, plain, bad = answer
+    np.testing.assert_allclose(np.array(off["toggled"]), world, atol=1e-12)
+    np.testing.assert_allclose(np.array(on["toggled"]), world + 2 * lamp_own, atol=1e-12)
+    assert plain["light"] is None and plain["notices"] == []
+    assert bad["light"] is None and "mesh 'bad'" in bad["notices"][0]

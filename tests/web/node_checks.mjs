@@ -2,7 +2,8 @@
 // on the tests' inputs, one JSON answer on stdout (tests/core/test_viewer_js.py).
 // REQUEST: {rotations: [3x3...], lights: [{light, rotation}], layouts: [{name, bits, kinds, variant}],
 //           shipped: {NAME: text}, extras: [extras...], light_files: [{...}],
-//           light_sources: [{json: a glTF json, on: [bool per source]}]}
+//           light_sources: [{json: a glTF json, on: [bool per source]}],
+//           mesh_lights: [{json, mesh: index, on: [bool per scene source]}]}
 import { readFileSync } from 'node:fs';
 import * as S from '../../viewer/shprt.js';
 
@@ -28,5 +29,10 @@ out.light_sources = (request.light_sources || []).map(({ json, on }) => {
   const read = S.sceneLightSources(json);
   const total = S.sceneLight(json).light;
   return { ...read, light: total && on ? S.lightWithSources(total, read.sources, on) : null };
+});
+out.mesh_lights = (request.mesh_lights || []).map(({ json, mesh, on }) => {
+  const own = S.meshLight(json.meshes[mesh]);
+  const scene = S.sceneLightSources(json);
+  return { ...own, toggled: own.light ? S.meshLightWithSources(own, scene.sources, on) : null };
 });
 process.stdout.write(JSON.stringify(out));

@@ -42,6 +42,7 @@ window.shprtProbe = async (url, { variant = 'float', mode = 'decoded', width = 1
   const info = P.inspect(gltf);
   const shared = P.sharedUniforms();
   P.setLight(shared, light || info.light);
+  if (!light) P.setMeshLights(info, own => own.light);       // meshes with their own light (extras.shprt_light)
   shared.shprt_mode.value = S.MODES[mode];
   const notices = [...info.notices, ...await P.buildMaterials(info, shared, { variant, probe: true, levels,
     maxVertexUniforms: renderer.capabilities.maxVertexUniforms,

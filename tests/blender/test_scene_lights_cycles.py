@@ -119,3 +119,52 @@ def test_large_area_light_with_occlusion_matches_cycles(scene):
     assert error(coefficients) < OCCLUDED_TOLERANCE_PERCENT
     turned = rotate_sh(coefficients, np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]))
     assert error(turned) > DISCRIMINATION * OCCLUDED_TOLERANCE_PERCENT
+
+
+def _emission_nodes(light, colour=(1.0, 0.5, 0.25), strength=2.5):
+    light.data.use_nodes = True
+    emission = light.data.node_tree.nodes["Emission"]
+    emission.inputs["Color"].default_value = (*colour, 1.0)
+    emission.inputs["Strength"].default_value = strength
+    return emission
+
+
+def test_a_constant_emission_node_tree_scales_the_light_as_in_cycles(scene):
+    """A light whose Emission has constant Color and Strength: Cycles multiplies them into the light;
+    so does shprt (read from the node tree), and without them the fit misses by far."""
+    from light_scenes import LIGHT_CASES as cases
+    kind, location, rotation, settings = cases["point soft"]
+    ball = uv_sphere(scene, "ball", segments=48, rings=24, radius=0.005)
+    light = add_light(scene, kind, location=location, rotation=rotation, **settings)
+    _emission_nodes(light)
+    direct_diffuse_settings(scene, SAMPLES)
+    e_over_pi = cycles_direct_diffuse(scene, ball)
+    normals = vertex_normals(ball.data)
+    weights = np.sqrt(np.clip(1.0 - normals[:, 2] ** 2, 1e-3, None))
+    fit, *_ = np.linalg.lstsq(sh_basis(normals, 5) * weights[:, None], e_over_pi * weights[:, None], rcond=None)
+    source = light_source(light)
+    assert source.notes == []
+    np.testing.assert_allclose(source.strength, 100.0 * np.array([2.5, 1.25, 0.625]), rtol=1e-6)
+    ours = clamped_cosine_factors(3)[:, None] * project_light_source(source, [0, 0, 0], 3) / math.pi
+    assert worst(fit[:9], ours) < FIT_TOLERANCE, (fit[:9, 0], ours[:, 0])
+    source.strength = source.strength / np.array([2.5, 1.25, 0.625])          # the node tree left out
+    plain = clamped_cosine_factors(3)[:, None] * project_light_source(source, [0, 0, 0], 3) / math.pi
+    assert worst(fit[:9], plain) > DISCRIMINATION * FIT_TOLERANCE
+    print(f"node tree: fitted DC / ours {fit[0, 0] / ours[0, 0]:.4f}, worst {100 * worst(fit[:9], ours):.2f}% of DC; "
+          f"without the node tree {100 * worst(fit[:9], plain):.0f}%")
+
+
+def test_a_textured_or_unlinked_node_tree_is_a_note_naming_the_light(scene):
+    """Anything but constant Color and Strength is left out, with a note naming the light."""
+    light = add_light(scene, 'POINT', "Textured", location=(0, 0, 3), energy=100.0)
+    emission = _emission_nodes(light)
+    texture = light.data.node_tree.nodes.new('ShaderNodeTexNoise')
+    light.data.node_tree.links.new(texture.outputs["Color"], emission.inputs["Color"])
+    source = light_source(light)
+    np.testing.assert_allclose(source.strength, [100.0] * 3, rtol=1e-6)
+    (note,) = source.notes
+    assert "light 'Textured'" in note and "Color is linked" in note
+    for link in list(light.data.node_tree.links):
+        light.data.node_tree.links.remove(link)
+    (note,) = light_source(light).notes
+    assert "no Emission reaches its Light Output" in note

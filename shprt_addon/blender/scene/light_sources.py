@@ -3,8 +3,9 @@
 A light counts when it renders: a LIGHT object of the view layer that is not disabled for
 rendering (its own or a collection's camera icon) and whose object is visible to diffuse
 rays (Object > Visibility > Diffuse, which Cycles honours for lights). Portals emit nothing
-and are left out. Light node trees are not read: a light is taken as Cycles' default
-emission (colour x strength), with a note when it has nodes.
+and are left out. A light's node tree is read when it is one factor (node_tree_factor: an
+Emission of constant Color and Strength); otherwise the light is taken as colour x strength,
+with a note naming it.
 
 Point, spot and area lights are projected as seen from one centre, by default the centre
 of the baked group's bounds; how far that is from distant over the baked points is in
@@ -76,11 +77,41 @@ def light_source(obj):
     elif data.type == 'AREA':
         settings.update(shape=data.shape, size=data.size, size_y=data.size_y,
                         spread=getattr(data, "spread", math.pi))
+    factor, note = node_tree_factor(data, obj.name)
+    settings["strength"] = strength * factor
     source = LightSource(**settings)
-    if getattr(data, "use_nodes", False) and data.node_tree is not None:
-        source.notes.append(f"light '{obj.name}' has a node tree, which shprt does not read: "
-                            f"it is taken as colour x power")
+    if note:
+        source.notes.append(note)
     return source
+
+
+def node_tree_factor(data, name):
+    """((3,) float64 factor, note) of a light's node tree: Cycles multiplies the light's colour x
+    power by its shader's emission. An Emission node straight into the active Light Output, with
+    constant (unlinked) Color and Strength, gives Color x Strength, read exactly; without nodes the
+    factor is 1. Anything else (textures, IES, Blackbody or other nodes linked into the Emission,
+    a Mix or a group in between, no emission linked) cannot be one factor: it is left out (the
+    light is taken as colour x power) and ``note`` names the light and says why."""
+    tree = data.node_tree if getattr(data, "use_nodes", False) else None
+    if tree is None:
+        return np.ones(3), ""
+    outputs = [n for n in tree.nodes if n.type == 'OUTPUT_LIGHT']
+    output = next((n for n in outputs if getattr(n, "is_active_output", False)), outputs[0] if outputs else None)
+    why = None
+    if output is None or not output.inputs["Surface"].is_linked:
+        why = "no Emission reaches its Light Output"
+    else:
+        emission = output.inputs["Surface"].links[0].from_node
+        if emission.type != 'EMISSION':
+            why = f"its Light Output is fed by a {emission.bl_label} node, not an Emission"
+        elif emission.inputs["Color"].is_linked or emission.inputs["Strength"].is_linked:
+            linked = [n for n in ("Color", "Strength") if emission.inputs[n].is_linked]
+            why = f"its Emission's {' and '.join(linked)} {'is' if len(linked) == 1 else 'are'} linked to other nodes"
+        else:
+            colour = np.array(emission.inputs["Color"].default_value[:3], dtype=np.float64)
+            return colour * float(emission.inputs["Strength"].default_value), ""
+    return np.ones(3), (f"light '{name}' has a node tree shprt cannot read as one factor ({why}; textures "
+                        f"and IES are not read): it is taken as colour x power, without the node tree")
 
 
 def scene_lights(scene, selection=None, view_layer=None):

@@ -311,3 +311,57 @@ def test_the_depsgraph_handler_reprojects_a_moved_light(scene):
     fresh = project_light_source(light_source(lamp), [0, 0, 0], 3)
     np.testing.assert_allclose(stored_light(scene), fresh, rtol=1e-6, atol=1e-8)
     assert not np.allclose(before, fresh)
+
+
+# --------------------------------------------------------------------------- instanced lights
+
+def _lamp_collection(name="Lamps"):
+    """A collection (not in the scene) holding a spot light 1 m above its origin, turned."""
+    lamps = bpy.data.collections.new(name)
+    data = bpy.data.lights.new("Lamp", 'SPOT')
+    data.energy, data.shadow_soft_size, data.spot_size = 300.0, 0.2, math.radians(70)
+    lamp = bpy.data.objects.new("Lamp", data)
+    lamp.location, lamp.rotation_euler = (0.0, 0.0, 1.0), (0.3, 0.0, 0.0)
+    lamps.objects.link(lamp)
+    return lamps, lamp
+
+
+def test_a_collection_instance_of_a_lamp_is_the_lamp_moved_there(scene):
+    """An empty instancing a collection with a lamp gives the same coefficients as the lamp itself
+    moved to the instance's world transform, named "Empty/Lamp"."""
+    from mathutils import Matrix
+    lamps, lamp = _lamp_collection()
+    empty = bpy.data.objects.new("Empty", None)
+    empty.instance_type, empty.instance_collection = 'COLLECTION', lamps
+    empty.location, empty.rotation_euler, empty.scale = (1.0, -2.0, 3.0), (0.2, -0.4, 0.9), (1.0, 1.0, 1.0)
+    scene.collection.objects.link(empty)
+    bpy.context.view_layer.update()
+    (instanced,) = scene_lights(scene)
+    assert instanced.name == "Empty/Lamp"
+    # the lamp itself, moved where the instance is (and in the scene): the same light
+    lamp_there = bpy.data.objects.new("Lamp there", lamp.data)
+    lamp_there.matrix_world = empty.matrix_world @ Matrix(lamp.matrix_world)
+    scene.collection.objects.link(lamp_there)
+    bpy.context.view_layer.update()
+    centre = np.array([0.5, 0.5, 0.0])
+    np.testing.assert_allclose(instanced.matrix, matrix_of(lamp_there), atol=1e-6)
+    np.testing.assert_allclose(project_light_source(instanced, centre, 3),
+                               project_light_source(light_source(lamp_there), centre, 3), rtol=1e-5, atol=1e-9)
+    named = scene_lights(scene, LightSelection.parse("Empty/Lamp"))
+    assert [s.name for s in named] == ["Empty/Lamp"]
+    empty.hide_render = True                               # an instancer that does not render
+    bpy.context.view_layer.update()
+    assert [s.name for s in scene_lights(scene)] == ["Lamp there"]
+
+
+def test_two_instances_of_one_lamp_have_unique_names(scene):
+    lamps, _ = _lamp_collection()
+    for name, x in (("A", 0.0), ("B", 4.0)):
+        empty = bpy.data.objects.new(name, None)
+        empty.instance_type, empty.instance_collection = 'COLLECTION', lamps
+        empty.location = (x, 0.0, 0.0)
+        scene.collection.objects.link(empty)
+    bpy.context.view_layer.update()
+    lights = scene_lights(scene)
+    assert [s.name for s in lights] == ["A/Lamp", "B/Lamp"]
+    np.testing.assert_allclose(lights[1].position - lights[0].position, [4.0, 0.0, 0.0], atol=1e-6)

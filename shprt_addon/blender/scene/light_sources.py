@@ -58,15 +58,17 @@ def light_renders(obj, view_layer):
     return not all(c.hide_render for c in obj.users_collection) if obj.users_collection else True
 
 
-def light_source(obj):
-    """LightSource of a LIGHT object (its evaluated transform), with Cycles' strength."""
+def light_source(obj, matrix=None, name=None):
+    """LightSource of a LIGHT object (its evaluated transform, or ``matrix`` (4, 4) for an instance of
+    it, named ``name``), with Cycles' strength."""
     data = obj.data
+    name = name or obj.name
     colour = np.array(data.color, dtype=np.float64)
     if getattr(data, "use_temperature", False):
         colour = colour * np.array(data.temperature_color, dtype=np.float64)
     strength = colour * data.energy * 2.0 ** getattr(data, "exposure", 0.0)
-    settings = dict(name=obj.name, type=data.type, strength=strength,
-                    matrix=np.array(obj.matrix_world, dtype=np.float64),
+    settings = dict(name=name, type=data.type, strength=strength,
+                    matrix=np.array(obj.matrix_world if matrix is None else matrix, dtype=np.float64),
                     normalize=getattr(data, "normalize", True))
     if data.type == 'SUN':
         settings.update(angle=data.angle)
@@ -77,7 +79,7 @@ def light_source(obj):
     elif data.type == 'AREA':
         settings.update(shape=data.shape, size=data.size, size_y=data.size_y,
                         spread=getattr(data, "spread", math.pi))
-    factor, note = node_tree_factor(data, obj.name)
+    factor, note = node_tree_factor(data, name)
     settings["strength"] = strength * factor
     source = LightSource(**settings)
     if note:
@@ -115,22 +117,64 @@ def node_tree_factor(data, name):
 
 
 def scene_lights(scene, selection=None, view_layer=None):
-    """The LightSources that ``selection`` names (default: every light that renders).
+    """The LightSources that ``selection`` names (default: every light that renders): the scene's LIGHT
+    objects and the lights instanced by collections or geometry nodes (instanced_lights).
 
-    A name that is not a light of the scene is a ValueError naming it."""
+    A name that is neither is a ValueError naming it."""
     import bpy
     view_layer = view_layer or bpy.context.view_layer
     selection = selection or LightSelection()
+    instances = instanced_lights()
     if selection.names is None:
-        objects = [o for o in scene.objects if light_renders(o, view_layer)]
+        sources = [light_source(o) for o in scene.objects if light_renders(o, view_layer)]
+        sources += [light_source(obj, matrix, name) for name, (obj, matrix, parent) in instances.items()
+                    if instance_renders(obj, parent)]
     else:
-        objects = []
+        sources = []
         for name in selection.names:
             obj = scene.objects.get(name)
-            if obj is None or obj.type != 'LIGHT':
+            if obj is not None and obj.type == 'LIGHT':
+                sources.append(light_source(obj))
+            elif name in instances:
+                sources.append(light_source(instances[name][0], instances[name][1], name))
+            else:
                 raise ValueError(f"--lights: '{name}' is not a light object of scene '{scene.name}'")
-            objects.append(obj)
-    return [light_source(o) for o in sorted(objects, key=lambda o: o.name)]
+    return sorted(sources, key=lambda s: s.name)
+
+
+#: Separates an instanced light's instancer from its own name: "Empty/Lamp".
+INSTANCE_SEPARATOR = "/"
+
+
+def instanced_lights(depsgraph=None):
+    """{name: (light object, (4, 4) world matrix, instancer object or None)} of the lights the evaluated depsgraph instances
+    (collection instance empties, geometry-node instances, particles), named "Instancer/Light";
+    a light the same instancer instances again is "Instancer/Light 2", "... 3" in the depsgraph's
+    order. A light inside an instanced collection is taken at the instance's world matrix."""
+    import bpy
+    depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
+    out = {}
+    for instance in depsgraph.object_instances:
+        if not instance.is_instance or instance.object.type != 'LIGHT':
+            continue
+        parent = instance.parent.original.name if instance.parent is not None else "instance"
+        base = f"{parent}{INSTANCE_SEPARATOR}{instance.object.original.name}"
+        name, count = base, 1
+        while name in out:
+            count += 1
+            name = f"{base} {count}"
+        out[name] = (instance.object, np.array(instance.matrix_world, dtype=np.float64),
+                     instance.parent.original if instance.parent is not None else None)
+    return out
+
+
+def instance_renders(obj, parent=None):
+    """Whether an instanced light renders to diffuse surfaces (the depsgraph has already left out
+    instancers hidden in the viewport): the instancer's render toggle and the light's own render,
+    diffuse and portal settings."""
+    if (parent is not None and parent.hide_render) or obj.hide_render or not getattr(obj, "visible_diffuse", True):
+        return False
+    return not (obj.data.type == 'AREA' and getattr(obj.data.cycles, "is_portal", False))
 
 
 def group_bounds_centre(objects):

@@ -365,3 +365,48 @@ def test_two_instances_of_one_lamp_have_unique_names(scene):
     lights = scene_lights(scene)
     assert [s.name for s in lights] == ["A/Lamp", "B/Lamp"]
     np.testing.assert_allclose(lights[1].position - lights[0].position, [4.0, 0.0, 0.0], atol=1e-6)
+
+
+# --------------------------------------------------------------------------- glTF import of the sources
+
+@pytest.fixture(scope="module")
+def lamps_glb(lamp_blend, tmp_path_factory):
+    from bake_scenes import run_cli
+    folder = tmp_path_factory.mktemp("lamps_glb")
+    run = run_cli("bake", lamp_blend, "--objects", "ball", "--rays", "16", "--window", "none",
+              "--gltf", folder / "lamps.glb", "--report", folder / "report.json")
+    assert run.returncode == 0, run.stderr
+    return folder / "lamps.glb", json.loads((folder / "report.json").read_text())
+
+
+def test_gltf_import_restores_the_sources_and_exports_them_again_unchanged(scene, gltf_hooks, lamps_glb, tmp_path):
+    """Import: scenes[0].extras.shprt_light_sources become scene.shprt.light_sources (Blender frame, the
+    file's toggles and factors), the world's part the total minus them; exported again unchanged, the
+    extras are the file's, byte for byte (as JSON values)."""
+    from gltf_files import Glb, export_gltf
+    glb_path, report = lamps_glb
+    original = Glb(glb_path)
+    assert bpy.ops.import_scene.gltf(filepath=str(glb_path)) == {'FINISHED'}
+    parts = stored_light_sources(scene)
+    assert [(p["name"], p["type"], p["enabled"], p["factor"]) for p in parts] == \
+        [("Lamp", "POINT", True, 1.0), ("Panel", "AREA", True, 1.0), ("Sun", "SUN", True, 1.0)]
+    for part, baked in zip(parts, report["light_sources"]):
+        np.testing.assert_allclose(part["coefficients"], baked["coefficients"], rtol=1e-5,
+                                   atol=1e-6 * abs(baked["coefficients"][0][0]))
+    world = np.array(report["light"]) - sum(np.array(s["coefficients"]) for s in report["light_sources"])
+    np.testing.assert_allclose(stored_world_light(scene), world, atol=1e-5 * abs(np.array(report["light"])).max())
+    export_gltf(tmp_path / "again.glb")
+    again = Glb(tmp_path / "again.glb").json["scenes"][0]["extras"]
+    first = original.json["scenes"][0]["extras"]
+    assert json.dumps(again["shprt_light_sources"]) == json.dumps(first["shprt_light_sources"])
+    assert json.dumps(again["shprt_light"]) == json.dumps(first["shprt_light"])
+    # a changed factor is the scene's own again: the file's numbers are no longer written (the
+    # export itself would now leave the stale ball out, and with it the light: the list it would write)
+    from shprt_addon.blender.export.gltf_export import BLENDER_TO_GLTF
+    from shprt_addon.blender.export.gltf_light_sources import gltf_light_sources
+    scene.shprt.light_sources["Lamp"].factor = 2.0
+    changed = gltf_light_sources(scene, BLENDER_TO_GLTF)
+    assert [s["factor"] for s in changed] == [2.0, 1.0, 1.0]
+    for written, file_source in zip(changed, first["shprt_light_sources"]):
+        np.testing.assert_allclose(written["coefficients"], file_source["coefficients"], rtol=1e-5,
+                                   atol=1e-6 * abs(np.array(file_source["coefficients"])).max())

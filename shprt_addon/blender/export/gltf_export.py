@@ -380,7 +380,7 @@ class glTF2ExportUserExtension:
         mesh = getattr(blender_mesh, "original", None) or blender_mesh
         own = gltf_mesh_light(bpy.context.scene, mesh, BLENDER_TO_GLTF)
         extras = {k: v for k, v in (gltf_mesh.extras or {}).items()
-                  if k != OBJECT_LIGHT_KEY and not k.startswith(OFFSET_PREFIX)}
+                  if k not in (OBJECT_LIGHT_KEY, "shprt_light_sources") and not k.startswith(OFFSET_PREFIX)}
         gltf_mesh.extras = dict(extras, **own) if own else (extras or None)
 
     def _extras_for(self, blender_mesh):

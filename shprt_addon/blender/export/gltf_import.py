@@ -25,7 +25,9 @@ values in [0, 1]. So:
   and the extras as JSON in the metadata), so that exporting the mesh again, unchanged,
   writes exactly the file's numbers: a turn there and back in float32 would not.
 - ``gather_import_scene_before_hook``: ``scenes[0].extras.shprt_light`` becomes the
-  scene's stored light (Blender frame) when the scene has none.
+  scene's stored light (Blender frame) when the scene has none, and ``shprt_light_sources``
+  its stored sources (with the file's toggles and factors; the world's part is the total
+  minus the enabled sources x factor); unchanged, both are exported again as the file had them.
 - ``gather_import_scene_after_nodes_hook``: once the objects exist, each imported baked
   mesh gets its fingerprints (scene/staleness.py), as a bake of the object alone: it
   goes stale when the object or the stored light changes.
@@ -49,7 +51,7 @@ from ...core.sh.convolution import irradiance_range
 from ...core.sh.rotation import sh_rotation_matrix
 from ..scene.attributes import (METADATA_KEY, packed_attribute_names, packed_payloads, transfer_attribute_names,
                                 write_bakes)
-from ..scene.light_store import light_rows, store_light, stored_light
+from ..scene.light_store import light_rows, resum_light, store_light, store_light_sources, stored_light
 
 HELPER_PREFIX = "_SHPRT_"
 #: Blender-side copies of the file's glTF-frame data (SHPRT_GLTF_T0.., SHPRT_GLTF_Q0.., SHPRT_GLTF_AO).
@@ -295,21 +297,40 @@ class glTF2ImportUserExtension:
         if blender_scene.shprt.light_bands:
             gltf.log.warning(f"shprt: scene '{blender_scene.name}' keeps its own stored light, not the file's")
             return
+        sources = gltf_scene.extras.get("shprt_light_sources")
         try:
             rows = np.asarray(light, dtype=np.float64)
             blender_light = blender_frame(rows.T).T
-            store_light(blender_scene, blender_light, "the glTF file's shprt_light",
-                        irradiance_range(blender_light)["min_luminance"])
-        except (ValueError, TypeError) as error:
+            parts = _blender_sources(sources) if sources is not None else []
+        except (ValueError, TypeError, KeyError, AttributeError) as error:
             gltf.log.warning(f"shprt: the file's shprt_light was not imported: {error}")
             return
+        # The world's part: the file's total minus its enabled sources x factor (docs/INTERFACE.md).
+        world = light_rows(blender_light, max([blender_light.shape[0]] + [p["coefficients"].shape[0] for p in parts]))
+        for p in parts:
+            if p["enabled"]:
+                world -= p["factor"] * light_rows(p["coefficients"], world.shape[0])
+        try:
+            store_light(blender_scene, world, "the glTF file's shprt_light", irradiance_range(world)["min_luminance"])
+            store_light_sources(blender_scene, parts)
+        except ValueError as error:
+            gltf.log.warning(f"shprt: the file's shprt_light was not imported: {error}")
+            return
+        for p in parts:                              # the file's toggles and factors (one re-sum below)
+            item = blender_scene.shprt.light_sources[p["name"]]
+            item["enabled"], item["factor"] = p["enabled"], p["factor"]
+        resum_light(blender_scene)
         # The file's numbers, for an export of the light unchanged (see the module docstring).
-        blender_scene[LIGHT_RECORD_KEY] = {"gltf": json.dumps(light),
-                                           "blender": stored_light(blender_scene).ravel().tolist()}
+        record = {"gltf": json.dumps(light), "blender": stored_light(blender_scene).ravel().tolist()}
+        if sources is not None:
+            record.update(sources_gltf=json.dumps(sources), sources_blender=json.dumps(sources_state(blender_scene)))
+        blender_scene[LIGHT_RECORD_KEY] = record
 
     def gather_import_scene_after_nodes_hook(self, gltf_scene, blender_scene, gltf):
-        if "shprt_light" in blender_scene.keys() and LIGHT_RECORD_KEY in blender_scene.keys():
-            del blender_scene["shprt_light"]      # the file's extras as a custom property: the stored light has it
+        if LIGHT_RECORD_KEY in blender_scene.keys():
+            for key in ("shprt_light", "shprt_light_sources"):
+                if key in blender_scene.keys():
+                    del blender_scene[key]    # the file's extras as a custom property: the stored light has it
         if not self.imported_meshes:
             return
         from ..scene.bake_inputs import gather_targets
@@ -327,6 +348,39 @@ class glTF2ImportUserExtension:
             for key, value in bake_fingerprints([obj], depsgraph, "group", None)[obj.name].items():
                 metadata[key] = value
         self.imported_meshes = []
+
+
+def _blender_sources(sources):
+    """The file's shprt_light_sources (glTF frame) as store_light_sources' list, Blender frame."""
+    if not isinstance(sources, list):
+        raise ValueError("shprt_light_sources is not a list")
+    parts = []
+    for i, entry in enumerate(sources):
+        rows = np.asarray(entry["coefficients"], dtype=np.float64)
+        if rows.ndim != 2 or rows.shape[1] != 3:
+            raise ValueError(f"shprt_light_sources[{i}] is not rows of [r, g, b]")
+        parts.append({"name": str(entry["name"]), "type": str(entry.get("type", "")),
+                      "coefficients": blender_frame(rows.T).T, "enabled": bool(entry.get("enabled", True)),
+                      "factor": float(entry.get("factor", 1.0)), "angle_from_distant": 0.0})
+    return parts
+
+
+def sources_state(scene):
+    """The stored sources as stored (float32 values as float64 lists), to tell an unchanged import."""
+    from ..scene.light_store import stored_light_sources
+    return [[s["name"], s["type"], s["enabled"], s["factor"], s["coefficients"].ravel().tolist()]
+            for s in stored_light_sources(scene)]
+
+
+def recorded_light_sources(scene):
+    """The file's shprt_light_sources (as it had them) when the stored sources are still the ones
+    imported from it, else None."""
+    record = scene.get(LIGHT_RECORD_KEY) if hasattr(scene, "get") else None
+    if record is None or "sources_gltf" not in record:
+        return None
+    if json.loads(record["sources_blender"]) != sources_state(scene):
+        return None
+    return json.loads(record["sources_gltf"])
 
 
 def recorded_light(scene, light):

@@ -12,7 +12,12 @@ from ..scene.light_store import stored_light_sources
 
 
 def gltf_light_sources(scene, blender_to_gltf):
-    """List of dicts for the extras (empty when the scene stores no sources)."""
+    """List of dicts for the extras (empty when the scene stores no sources). Sources imported from a
+    shprt file and not changed since are written as the file had them (gltf_import.py)."""
+    from .gltf_import import recorded_light_sources
+    recorded = recorded_light_sources(scene) if hasattr(scene, "shprt") else None
+    if recorded is not None:
+        return recorded
     out = []
     for source in stored_light_sources(scene) if hasattr(scene, "shprt") else []:
         c = source["coefficients"]

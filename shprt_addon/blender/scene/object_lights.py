@@ -73,7 +73,12 @@ def clear_object_light(mesh):
 
 
 def has_object_light(mesh):
-    return mesh is not None and OBJECT_LIGHT_KEY in mesh
+    """Whether a mesh carries its own light record (a glTF file's extras imported as a custom
+    property of the same name is a list, not a record, and does not count)."""
+    if mesh is None or OBJECT_LIGHT_KEY not in mesh:
+        return False
+    record = mesh[OBJECT_LIGHT_KEY]
+    return hasattr(record, "to_dict") and "sources" in record
 
 
 def object_light_sources(mesh):

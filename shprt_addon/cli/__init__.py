@@ -74,7 +74,9 @@ def _add_project_env(commands):
     env.add_argument("--bands", type=_bands, default=3, help="SH bands (default 3: 9 coefficients)")
     env.add_argument("--json", metavar="OUT.json", help="write the coefficients as JSON")
     env.add_argument("--preview", metavar="OUT.png",
-                     help="write a PNG: environment | its SH reconstruction | irradiance / pi")
+                     help="write a PNG: the radiance (the world and the --lights scene lights, seen from the "
+                          "centre; lights smaller than a pixel are left out of it, with a note) | the total's SH "
+                          "reconstruction | irradiance / pi")
     env.add_argument("--window", choices=WINDOW_CHOICES, default=DEFAULT_WINDOW,
                      help=f"deringing window applied to the coefficients (default {DEFAULT_WINDOW}; auto: the "
                           "widest Hanning window whose irradiance is non-negative over the sphere; bake's auto "

@@ -410,3 +410,37 @@ def test_gltf_import_restores_the_sources_and_exports_them_again_unchanged(scene
     for written, file_source in zip(changed, first["shprt_light_sources"]):
         np.testing.assert_allclose(written["coefficients"], file_source["coefficients"], rtol=1e-5,
                                    atol=1e-6 * abs(np.array(file_source["coefficients"])).max())
+
+
+# --------------------------------------------------------------------------- project-env --preview
+
+#: The picture is 8-bit sRGB: one step at the horizon's byte (about 60) is 1.7% of its linear
+#: value, and the ratio below has that error twice at most.
+PICTURE_RATIO_TOLERANCE = 0.05
+
+
+def test_project_env_preview_shows_the_world_and_the_lights(tmp_path):
+    """The left panel is the radiance seen from the centre: the world (constant 0.05) plus a disk
+    light of power 100 W, 8 m across, 4 m straight above (half-angle 45 degrees): radiance
+    P / (pi A) above, the world alone at the horizon. A delta sun is named in a note."""
+    from bake_scenes import reset_blender, run_cli
+    from viewer_browser import read_png
+    from shprt_addon.core.colour import srgb_to_linear
+    scene = reset_blender()
+    uv_sphere(scene, "ball", radius=0.1, location=(0, 0, 0))
+    constant_world(scene, (0.05, 0.05, 0.05))
+    add_light(scene, 'AREA', "Disk", location=(0, 0, 4), energy=100.0, shape='DISK', size=8.0)
+    add_light(scene, 'SUN', "Sun", rotation=(0.5, 0.2, 0), energy=2.0, angle=0.0)
+    blend = save_blend(tmp_path / "disk.blend")
+    ratios = {}
+    for lights in ("all", "world"):
+        png = tmp_path / f"{lights}.png"
+        run = run_cli("project-env", "--scene", blend, "--lights", lights, "--preview", png)
+        assert run.returncode == 0, run.stderr
+        left = srgb_to_linear(read_png(png)[..., :3].astype(np.float64) / 255.0)[:, :512]
+        top, horizon = left[int(0.1 * 256)].mean(), left[128].mean()
+        ratios[lights] = top / horizon
+        assert ("light 'Sun' is smaller than a pixel" in run.stderr) == (lights == "all")
+    disk = 100.0 / (math.pi * math.pi / 4 * 8.0 ** 2)
+    assert ratios["all"] == pytest.approx((0.05 + disk) / 0.05, rel=PICTURE_RATIO_TOLERANCE)
+    assert ratios["world"] == pytest.approx(1.0, rel=PICTURE_RATIO_TOLERANCE)

@@ -19,11 +19,12 @@ def selection_of(args):
     return LightSelection.parse(getattr(args, "lights", "all"))
 
 
-def _project_sources(scene, selection, bands, objects, window=None):
-    """(projected list, sources report list) for the selected lights, seen from the objects' centre."""
+def _project_sources(scene, selection, bands, objects, window=None, lights=None):
+    """(projected list, sources report list) for the selected lights, seen from the objects' centre.
+    ``lights``: the LightSources when the caller has read them (scene_lights)."""
     from ...core.sh.convolution import apply_window
     from .light_sources import group_bounds_centre, group_points, project_lights, scene_lights
-    lights = scene_lights(scene, selection)
+    lights = scene_lights(scene, selection) if lights is None else lights
     projected = project_lights(lights, group_bounds_centre(objects), bands, group_points(objects))
     for p in projected:
         if window is not None:
@@ -49,12 +50,14 @@ def project_env_light(scene, args, source):
                                         unoccluded_nonnegative_width)
     from .light_projection import WINDOW_NAMES, project_scene_light
     from .light_store import store_light, store_light_sources
+    from .light_sources import group_bounds_centre, scene_lights
     selection = selection_of(args)
     objects = [o for o in scene.objects if o.type == 'MESH' and o.visible_get()]
     # 'auto' (the command line's default) is chosen on the total light below; until then nothing is windowed.
     auto = args.window == AUTO_WINDOW
     window = "none" if auto else WINDOW_NAMES[args.window.upper()]
-    projected, sources = _project_sources(scene, selection, args.bands, objects, window)
+    lights = scene_lights(scene, selection)
+    projected, sources = _project_sources(scene, selection, args.bands, objects, window, lights)
     if selection.world and not (source == 'WORLD' and scene.world is None and projected):
         world_window = "none" if auto and projected else args.window
         light, coefficients, report = project_scene_light(scene, args.bands, source, args.hdri, world_window)
@@ -74,12 +77,51 @@ def project_env_light(scene, args, source):
         report.update(window=AUTO_WINDOW, window_width=width)
     store_light(scene, coefficients, light.origin)
     store_light_sources(scene, projected)
+    if lights:          # the preview's left panel: the world and the lights as seen from the centre
+        light.radiance, hidden = radiance_with_lights(light.radiance, lights, group_bounds_centre(objects),
+                                                      PREVIEW_PIXEL)
+        light.notes = list(light.notes) + [f"light '{name}' is smaller than a pixel of --preview's left panel "
+                                           f"(or a delta): it is in the other two panels only" for name in hidden]
     if projected or not selection.world:
         report["irradiance_range"] = irradiance_range(unwindowed)
         report["windowed_irradiance_range"] = irradiance_range(total)
         light.origin = " + ".join([light.origin] * selection.world + [f"light '{p['name']}'" for p in projected]) \
             or "nothing (--lights none)"
     return light, total, report, sources
+
+
+#: The angular size (radians) of a pixel of project-env's --preview panels (512 wide, 2 pi).
+PREVIEW_PIXEL = 2.0 * np.pi / 512
+
+
+def radiance_with_lights(world_radiance, lights, centre, pixel):
+    """(callable (n, 3) directions -> (n, 3) radiance of the world plus the lights seen from
+    ``centre``, names of the lights left out): for the preview picture, the lights drawn ray by
+    ray (reference/light_projection_reference.py's radiance, Cycles' formulas), those seen under
+    less than ``pixel`` radians (and deltas) left out, as a picture would miss them."""
+    from ...reference.light_projection_reference import radiance_seen
+    from ...core.lights.sources import area_sides
+    centre = np.asarray(centre, dtype=np.float64)
+    drawn, hidden = [], []
+    for light in lights:
+        d = float(np.linalg.norm(light.position - centre))
+        if light.type == "SUN":
+            size = light.angle
+        elif light.type in ("POINT", "SPOT"):
+            size = 2.0 * np.arctan2(light.radius, d) if d > 0 else np.pi
+        else:
+            size = 2.0 * np.arctan2(0.5 * max(area_sides(light)[:2]), d) if d > 0 else np.pi
+        (drawn if size >= pixel else hidden).append(light)
+    hidden = [light.name for light in hidden]
+
+    def radiance(dirs):
+        dirs = np.asarray(dirs, dtype=np.float64)
+        out = world_radiance(dirs)[:, :3].astype(np.float64) if world_radiance is not None \
+            else np.zeros((dirs.shape[0], 3))
+        for light in drawn:
+            out = out + radiance_seen(light, centre, dirs)[:, None] * light.strength[None, :]
+        return out
+    return radiance, hidden
 
 
 def bake_light(scene, args, objects, world_light):

@@ -580,8 +580,20 @@ def _windowed_sources(light_sources, job):
             for source in light_sources]
 
 
-def _bake_report(args, job, result, compression, light_origin, light_sources):
+def _object_lights(scene, args, job, result):
+    """After the bake: each baked object's own light with --light-centre object (command_lights.
+    object_centre_lights, the bake's window applied); {object name: its report entries}."""
+    from ..blender.scene.command_lights import object_centre_lights
+    try:
+        baked = [scene.objects[o.name] for o in result.objects if o.name in scene.objects]
+        return object_centre_lights(scene, args, baked, _bake_window(job))
+    except ValueError as error:
+        raise CommandError(str(error)) from None
+
+
+def _bake_report(args, job, result, compression, light_origin, light_sources, own_lights=None):
     light = job.light.tolist() if job.light is not None else None
+    objects = [dict(o.as_report(), **(own_lights or {}).get(o.name, {})) for o in result.objects]
     return {
         "rays": int(result.rays),
         "seconds": result.seconds,
@@ -610,7 +622,8 @@ def _bake_report(args, job, result, compression, light_origin, light_sources):
         "bounce_tolerance": args.bounce_tolerance,
         "bounces_stopped_early": getattr(result, "bounces_stopped_early", False),
         "albedo": _bounce_options(args)[1],
-        "objects": [o.as_report() for o in result.objects],
+        "light_centre": getattr(args, "light_centre", "group"),
+        "objects": objects,
     }
 
 
@@ -689,19 +702,12 @@ def run_bake(args):
         inputs = _read_bake_inputs(args, progress)
         scene, light_origin, light_sources = inputs[0], inputs[-2], inputs[-1]
         job, result = _bake(args, settings, compression, inputs, progress, texels, image_folder)
-        from ..blender.scene.command_lights import object_centre_lights
-        try:
-            own_lights = object_centre_lights(scene, args, inputs[1], _bake_window(job))   # --light-centre
-        except ValueError as error:
-            raise CommandError(str(error)) from None
+        own_lights = _object_lights(scene, args, job, result)            # --light-centre
         _print_notes(result.notes)
         print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
               f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")
-        report = _bake_report(args, job, result, compression, light_origin, light_sources)
-        for entry in report["objects"]:
-            entry.update(own_lights.get(entry["name"], {}))
-        report["light_centre"] = args.light_centre
-        _write_bake_outputs(outputs, scene, args, report)
+        _write_bake_outputs(outputs, scene, args, _bake_report(args, job, result, compression, light_origin,
+                                                                light_sources, own_lights))
         _commit(outputs, progress)
     return 0
 

@@ -67,6 +67,9 @@ def _check_flags(args):
         raise CommandError(f"{flag} carries the point fit only; --fit {args.fit} traces its own samples here")
     if args.surface_error is not None:
         raise CommandError(f"--surface-error traces its reference here: it cannot be combined with {flag}")
+    if args.export_job and getattr(args, "light_centre", "group") != "group":
+        raise CommandError("--export-job carries the group's light only; --light-centre object needs a bake here "
+                           "or --cluster")
     if not args.cluster:
         return None
     try:
@@ -128,12 +131,12 @@ def _finish_traced(job, rows, backend, scene, progress):
 
 
 def _keep(outputs, scene, args, job, result, compression, light_origin, light_sources):
-    from . import _bake_report, _print_notes, _write_bake_outputs
+    from . import _bake_report, _object_lights, _print_notes, _write_bake_outputs
     _print_notes(result.notes)
     print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
           f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")
     _write_bake_outputs(outputs, scene, args, _bake_report(args, job, result, compression, light_origin,
-                                                            light_sources))
+                                                            light_sources, _object_lights(scene, args, job, result)))
 
 
 def _bake_on_cluster(outputs, cluster, args, settings, compression, inputs, progress):

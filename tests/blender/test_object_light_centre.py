@@ -115,6 +115,12 @@ def test_bad_light_centre_is_one_line_exit_2(cli, spheres_blend, tmp_path):
               "--report", tmp_path / "r.json")
     assert run.returncode == 2 and "--light-centre" in run.stderr
     assert not (tmp_path / "r.json").exists()
+    job = tmp_path / "job.npz"
+    run = cli("bake", spheres_blend, "--objects", "left", "--rays", "16", "--light-centre", "object",
+              "--export-job", job)
+    errors = [line for line in run.stderr.splitlines() if line.startswith("shprt: error:")]
+    assert run.returncode == 2 and len(errors) == 1 and "--light-centre object" in errors[0]
+    assert not job.exists()
 
 
 # --------------------------------------------------------------------------- the Blender side

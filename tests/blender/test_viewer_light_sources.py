@@ -54,3 +54,38 @@ def test_toggling_every_source_off_leaves_the_world(chromium, viewer_modules, tm
     on, off_, alone = (read_png(shots[n]).astype(int) for n in ("on", "off", "world"))
     assert np.abs(off_ - alone).max() <= PIXEL_STEPS
     assert np.abs(on - alone)[..., :3].max() > LIGHTS_ON_DIFFERENCE
+
+
+#: The GPU's float32 sum against numpy's float64, relative to the sum of the terms' magnitudes
+#: (test_viewer_decode.py's RELATIVE_TOLERANCE).
+FLOAT32_SUM = 1e-5
+
+
+def test_a_mesh_with_its_own_light_is_shaded_with_it(chromium, viewer_modules, tmp_path):
+    """--light-centre object: each sphere's vertices, read back from the viewer's own shader, are
+    E / pi under that mesh's extras.shprt_light, which differs from the scene's by far."""
+    from test_object_light_centre import two_spheres_blend
+    from viewer_browser import expected_radiance, probe_values
+    blend = two_spheres_blend(str(tmp_path / "two.blend"))
+    glb_path = str(tmp_path / "two.glb")
+    done = subprocess.run([sys.executable, "-m", "shprt_addon", "bake", blend, "--objects", "left,right",
+                           "--rays", "32", "--lights", "Lamp", "--light-centre", "object", "--gltf", glb_path],
+                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    glb = Glb(glb_path)
+    base, server = start_server(str(tmp_path))
+    try:
+        (result,), _ = run_browser(base, [{"kind": "probe", "glb": "/_data/two.glb", "variant": "float",
+                                           "mode": "float", "levels": "auto"}], str(tmp_path), chromium)
+    finally:
+        server.shutdown()
+    assert "error" not in result and not result["console"], result
+    assert len(result["meshes"]) == 2
+    for mesh in result["meshes"]:
+        own = np.array(glb.json["meshes"][mesh["mesh"]]["extras"]["shprt_light"])[:9]
+        got, alpha = probe_values(mesh)
+        assert np.all(alpha == 1.0)
+        want, scale = expected_radiance(glb, mesh["mesh"], mesh["primitive"], "float", own)
+        assert float((np.abs(got - want) / np.maximum(scale, 1e-30)).max()) <= FLOAT32_SUM, mesh["name"]
+        shared, _ = expected_radiance(glb, mesh["mesh"], mesh["primitive"], "float")
+        assert np.abs(shared - want).max() > 0.1 * np.abs(want).max()       # not the scene's light

@@ -284,13 +284,14 @@ def primitive_attribute(glb, mesh, primitive, name):
     return glb.accessor(glb.json["meshes"][mesh]["primitives"][primitive]["attributes"][name])
 
 
-def expected_radiance(glb, mesh, primitive, mode="decoded"):
+def expected_radiance(glb, mesh, primitive, mode="decoded", light=None):
     """(count, 3) float64 max(E, 0) / pi per vertex and (count, 3) the scale of its float32 rounding,
     sum_k |L_k| m_k / pi, from the glb alone: t from the levels (decoded) or _SHPRT_T* (float);
-    m_k = |t_k|, or |bias_k| + step_k p_k for a uniform field (what a GPU adds up)."""
+    m_k = |t_k|, or |bias_k| + step_k p_k for a uniform field (what a GPU adds up). ``light``:
+    (k, 3) rows to shade with instead of the scene's (a mesh's own extras.shprt_light)."""
     from gltf_files import decode_by_levels, unpack_fields_msb_first
     extras = glb.json["meshes"][mesh]["extras"]["shprt"]
-    light = glb.scene_light()
+    light = glb.scene_light() if light is None else np.asarray(light, dtype=np.float64)
     k = min(extras["bands"] ** 2, 9)
     if mode == "decoded" and extras["method"] != "float":
         attributes = glb.json["meshes"][mesh]["primitives"][primitive]["attributes"]

@@ -195,3 +195,14 @@ def test_preview_render_shades_each_object_with_its_own_light(scene, tmp_path):
         group = t @ stored_light(scene) / math.pi * 0.8
         assert not np.allclose(expected, group, rtol=0.05)   # the test can tell the two apart
         np.testing.assert_allclose(shown[obj.name], expected, rtol=PIXEL_TOLERANCE)
+
+
+def test_objects_sharing_a_mesh_are_refused_by_name(scene):
+    left, right, _ = planes_and_lamp(scene)
+    twin = bpy.data.objects.new("twin", left.data)
+    twin.location = (0.0, 5.0, 0.0)
+    scene.collection.objects.link(twin)
+    bpy.context.view_layer.update()
+    with pytest.raises(RuntimeError, match="objects 'left', 'twin' share mesh 'left'"):
+        bpy.ops.shprt.project_lights()
+    assert OBJECT_LIGHT_KEY not in left.data and OBJECT_LIGHT_KEY not in right.data

@@ -42,8 +42,19 @@ def own_centre(obj):
 
 
 def project_object_lights(lights, objects, bands):
-    """{object name: light_sources.project_lights' list} with each object seen from its own centre."""
+    """{object name: light_sources.project_lights' list} with each object seen from its own centre.
+
+    Objects that share a mesh are refused (a ValueError naming them): the light is stored on
+    the mesh, and each object has its own centre."""
     from .light_sources import group_points, project_lights
+    users = {}
+    for obj in objects:
+        users.setdefault(obj.data.name, []).append(obj.name)
+    for mesh, names in users.items():
+        if len(names) > 1:
+            raise ValueError(f"objects {', '.join(repr(n) for n in names)} share mesh '{mesh}': a light per object "
+                             f"is stored on its mesh, so each needs its own (Make Single User), or use the group's "
+                             f"centre")
     return {obj.name: project_lights(lights, own_centre(obj), bands, group_points([obj]), "the object's")
             for obj in objects}
 

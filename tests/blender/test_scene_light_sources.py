@@ -355,6 +355,7 @@ def test_a_collection_instance_of_a_lamp_is_the_lamp_moved_there(scene):
 
 
 def test_two_instances_of_one_lamp_have_unique_names(scene):
+    """Two empties instancing one collection: "A/Lamp" and "B/Lamp", each at its own place."""
     lamps, _ = _lamp_collection()
     for name, x in (("A", 0.0), ("B", 4.0)):
         empty = bpy.data.objects.new(name, None)
@@ -444,3 +445,31 @@ def test_project_env_preview_shows_the_world_and_the_lights(tmp_path):
     disk = 100.0 / (math.pi * math.pi / 4 * 8.0 ** 2)
     assert ratios["all"] == pytest.approx((0.05 + disk) / 0.05, rel=PICTURE_RATIO_TOLERANCE)
     assert ratios["world"] == pytest.approx(1.0, rel=PICTURE_RATIO_TOLERANCE)
+
+
+def test_geometry_node_instances_of_a_lamp_are_lights_at_their_points(scene):
+    """Instance on Points of a lamp (Object Info, As Instance) on a mesh's two vertices: two lights
+    at the points (in the carrier's world frame), "Carrier/Lamp" and "Carrier/Lamp 2"."""
+    _, lamp = _lamp_collection()
+    lamp.location, lamp.rotation_euler = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    points = bpy.data.meshes.new("points")
+    points.from_pydata([(0.0, 0.0, 0.0), (3.0, 0.0, 0.0)], [], [])
+    carrier = bpy.data.objects.new("Carrier", points)
+    carrier.location = (0.0, 1.0, 2.0)
+    scene.collection.objects.link(carrier)
+    tree = bpy.data.node_groups.new("instances", 'GeometryNodeTree')
+    tree.interface.new_socket("Geometry", in_out='INPUT', socket_type='NodeSocketGeometry')
+    tree.interface.new_socket("Geometry", in_out='OUTPUT', socket_type='NodeSocketGeometry')
+    given, out = tree.nodes.new('NodeGroupInput'), tree.nodes.new('NodeGroupOutput')
+    info = tree.nodes.new('GeometryNodeObjectInfo')
+    info.inputs["Object"].default_value = lamp
+    info.inputs["As Instance"].default_value = True
+    place = tree.nodes.new('GeometryNodeInstanceOnPoints')
+    tree.links.new(given.outputs[0], place.inputs["Points"])
+    tree.links.new(info.outputs["Geometry"], place.inputs["Instance"])
+    tree.links.new(place.outputs["Instances"], out.inputs[0])
+    carrier.modifiers.new("instances", 'NODES').node_group = tree
+    bpy.context.view_layer.update()
+    lights = scene_lights(scene)
+    assert [s.name for s in lights] == ["Carrier/Lamp", "Carrier/Lamp 2"]
+    np.testing.assert_allclose(sorted(s.position.tolist() for s in lights), [[0, 1, 2], [3, 1, 2]], atol=1e-6)

@@ -206,3 +206,21 @@ def test_objects_sharing_a_mesh_are_refused_by_name(scene):
     with pytest.raises(RuntimeError, match="objects 'left', 'twin' share mesh 'left'"):
         bpy.ops.shprt.project_lights()
     assert OBJECT_LIGHT_KEY not in left.data and OBJECT_LIGHT_KEY not in right.data
+
+
+def test_gltf_import_gives_each_mesh_its_own_light_back(scene, gltf_hooks, cli, spheres_blend, tmp_path):
+    """Export -> import: each sphere's mesh gets its own light record again (Blender's frame), and
+    its light (the scene's total with its own projections) is the report's, so the preview and a
+    new export use it."""
+    data, glb, _ = _bake(cli, spheres_blend, tmp_path, "object")
+    assert bpy.ops.import_scene.gltf(filepath=str(glb)) == {'FINISHED'}
+    for entry in data["objects"]:
+        mesh = scene.objects[entry["name"]].data
+        assert OBJECT_LIGHT_KEY in mesh and "shprt_light_sources" not in mesh.keys()
+        (own,) = object_light_sources(mesh)
+        (reported,) = entry["light_sources"]
+        scale = abs(reported["coefficients"][0][0])
+        np.testing.assert_allclose(own["coefficients"], reported["coefficients"], rtol=1e-6, atol=1e-7 * scale)
+        np.testing.assert_allclose(object_light(scene, mesh), entry["light"], rtol=1e-5, atol=1e-6 * scale)
+        offset = np.array([mesh[offset_name(k)] for k in range(9)])
+        np.testing.assert_allclose(offset, object_light(scene, mesh) - stored_light(scene), atol=1e-6 * scale)

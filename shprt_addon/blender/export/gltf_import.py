@@ -28,6 +28,8 @@ values in [0, 1]. So:
   scene's stored light (Blender frame) when the scene has none, and ``shprt_light_sources``
   its stored sources (with the file's toggles and factors; the world's part is the total
   minus the enabled sources x factor); unchanged, both are exported again as the file had them.
+  A mesh's own light (``meshes[i].extras.shprt_light_sources``, ``--light-centre object``)
+  becomes its ``mesh["shprt_light"]`` record again (``gather_import_scene_after_nodes_hook``).
 - ``gather_import_scene_after_nodes_hook``: once the objects exist, each imported baked
   mesh gets its fingerprints (scene/staleness.py), as a bake of the object alone: it
   goes stale when the object or the stored light changes.
@@ -206,6 +208,8 @@ class glTF2ImportUserExtension:
         self.taken = {}
         #: Blender mesh names imported with shprt data, waiting for their objects' geometry hash.
         self.imported_meshes = []
+        #: Blender mesh name -> the file's meshes[i].extras.shprt_light_sources (a mesh's own light).
+        self.mesh_lights = {}
 
     # -- meshes
 
@@ -230,6 +234,9 @@ class glTF2ImportUserExtension:
                              f"keeps its own PRT data")
 
     def gather_import_mesh_after_hook(self, pymesh, mesh, gltf):
+        extras = pymesh.extras if isinstance(pymesh.extras, dict) else {}
+        if "shprt_light_sources" in extras:           # --light-centre object: the mesh's own light
+            self.mesh_lights[mesh.name] = extras["shprt_light_sources"]
         entry = self.taken.pop(id(pymesh), None)
         if entry is None:
             return
@@ -326,11 +333,24 @@ class glTF2ImportUserExtension:
             record.update(sources_gltf=json.dumps(sources), sources_blender=json.dumps(sources_state(blender_scene)))
         blender_scene[LIGHT_RECORD_KEY] = record
 
+    def _restore_mesh_lights(self, blender_scene, gltf):
+        """Each imported mesh with its own light gets it back (on its first object)."""
+        for obj in blender_scene.objects:
+            sources = self.mesh_lights.pop(obj.data.name, None) if obj.type == 'MESH' else None
+            if sources is None:
+                continue
+            try:
+                _restore_mesh_light(blender_scene, obj, sources)
+            except (ValueError, TypeError, KeyError, AttributeError) as error:
+                gltf.log.warning(f"shprt: mesh '{obj.data.name}' imported without its own light: {error}")
+        self.mesh_lights = {}
+
     def gather_import_scene_after_nodes_hook(self, gltf_scene, blender_scene, gltf):
         if LIGHT_RECORD_KEY in blender_scene.keys():
             for key in ("shprt_light", "shprt_light_sources"):
                 if key in blender_scene.keys():
                     del blender_scene[key]    # the file's extras as a custom property: the stored light has it
+        self._restore_mesh_lights(blender_scene, gltf)
         if not self.imported_meshes:
             return
         from ..scene.bake_inputs import gather_targets
@@ -348,6 +368,24 @@ class glTF2ImportUserExtension:
             for key, value in bake_fingerprints([obj], depsgraph, "group", None)[obj.name].items():
                 metadata[key] = value
         self.imported_meshes = []
+
+
+def _restore_mesh_light(scene, obj, sources):
+    """A mesh's own light from the file's meshes[i].extras.shprt_light_sources (glTF frame): its
+    record (scene/object_lights.py), seen from the object's bounds centre as imported; the
+    importer's copies of the extras as custom properties are replaced by it."""
+    from ..scene.light_sources import group_bounds_centre, group_points
+    from ..scene.object_lights import store_object_light
+    parts = _blender_sources(sources)
+    points = group_points([obj])
+    bounds = (points.min(axis=0), points.max(axis=0)) if len(points) else (np.zeros(3), np.zeros(3))
+    centre = group_bounds_centre([obj])
+    for key in ("shprt_light", "shprt_light_sources"):
+        if key in obj.data.keys():
+            del obj.data[key]
+    projected = [dict(p, angle_from_distant=float(entry.get("angle_from_distant", 0.0)), centre=centre, bounds=bounds)
+                 for p, entry in zip(parts, sources)]
+    store_object_light(scene, obj, projected)
 
 
 def _blender_sources(sources):

@@ -108,7 +108,9 @@ def radiance_with_lights(world_radiance, lights, centre, pixel):
         if light.type == "SUN":
             size = light.angle
         elif light.type in ("POINT", "SPOT"):
-            size = 2.0 * np.arctan2(light.radius, d) if d > 0 else np.pi
+            # At the centre itself (a sphere light around it) the rays' geometry has no direction
+            # to the light: not drawn (the projection has it, as a uniform sphere).
+            size = 2.0 * np.arctan2(light.radius, d) if d > 0 else 0.0
         else:
             size = 2.0 * np.arctan2(0.5 * max(area_sides(light)[:2]), d) if d > 0 else np.pi
         (drawn if size >= pixel else hidden).append(light)

@@ -270,3 +270,35 @@ def test_bad_light_settings_name_the_light():
         light("POINT", radius=-1.0)
     with pytest.raises(ValueError, match="not finite"):
         light("SUN", strength=(math.nan, 0, 0))
+
+
+#: Random rays that land within float rounding of a light's outline may be counted in by one
+#: side and out by the other (their measure is zero; at 20000 rays a couple at most).
+OUTLINE_RAYS = 2
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_picture_radiance_matches_the_ray_by_ray_reference(name):
+    """core/lights/radiance.py (project-env's --preview) against the reference's radiance_seen, ray
+    by ray over the whole sphere: the same value on every ray but those on the outline."""
+    from shprt_addon.core.lights.radiance import drawable_size, light_radiance
+    from shprt_addon.reference.light_projection_reference import radiance_seen
+    source, _ = CASES[name]
+    rng = np.random.default_rng(7)
+    dirs = rng.normal(size=(20000, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    ours = light_radiance(source, CENTRE, dirs)[:, 0]
+    reference = radiance_seen(source, CENTRE, dirs)
+    assert np.count_nonzero(reference) > 20                     # the rays do meet the light
+    differ = ~np.isclose(ours, reference, rtol=ROUNDING, atol=0.0)
+    assert np.count_nonzero(differ) <= OUTLINE_RAYS, (name, np.count_nonzero(differ))
+    assert drawable_size(source, CENTRE) > 0.0
+
+
+def test_deltas_have_no_picture():
+    from shprt_addon.core.lights.radiance import drawable_size, light_radiance
+    deltas = [light("SUN", angle=0.0), light("POINT", position=(0, 0, 2), radius=0.0),
+              light("AREA", position=(0, 0, 2), size=0.0), light("POINT", position=CENTRE, radius=0.5)]
+    for source in deltas:
+        assert drawable_size(source, CENTRE) == 0.0
+        assert not np.any(light_radiance(source, CENTRE, np.eye(3)))

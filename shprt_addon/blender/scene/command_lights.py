@@ -97,31 +97,19 @@ PREVIEW_PIXEL = 2.0 * np.pi / 512
 def radiance_with_lights(world_radiance, lights, centre, pixel):
     """(callable (n, 3) directions -> (n, 3) radiance of the world plus the lights seen from
     ``centre``, names of the lights left out): for the preview picture, the lights drawn ray by
-    ray (reference/light_projection_reference.py's radiance, Cycles' formulas), those seen under
-    less than ``pixel`` radians (and deltas) left out, as a picture would miss them."""
-    from ...reference.light_projection_reference import radiance_seen
-    from ...core.lights.sources import area_sides
+    ray (core/lights/radiance.py), those seen under less than ``pixel`` radians (and deltas, and
+    a sphere light around the centre itself) left out, as a picture would miss them."""
+    from ...core.lights.radiance import drawable_size, light_radiance
     centre = np.asarray(centre, dtype=np.float64)
-    drawn, hidden = [], []
-    for light in lights:
-        d = float(np.linalg.norm(light.position - centre))
-        if light.type == "SUN":
-            size = light.angle
-        elif light.type in ("POINT", "SPOT"):
-            # At the centre itself (a sphere light around it) the rays' geometry has no direction
-            # to the light: not drawn (the projection has it, as a uniform sphere).
-            size = 2.0 * np.arctan2(light.radius, d) if d > 0 else 0.0
-        else:
-            size = 2.0 * np.arctan2(0.5 * max(area_sides(light)[:2]), d) if d > 0 else np.pi
-        (drawn if size >= pixel else hidden).append(light)
-    hidden = [light.name for light in hidden]
+    drawn = [light for light in lights if drawable_size(light, centre) >= pixel]
+    hidden = [light.name for light in lights if drawable_size(light, centre) < pixel]
 
     def radiance(dirs):
         dirs = np.asarray(dirs, dtype=np.float64)
         out = world_radiance(dirs)[:, :3].astype(np.float64) if world_radiance is not None \
             else np.zeros((dirs.shape[0], 3))
         for light in drawn:
-            out = out + radiance_seen(light, centre, dirs)[:, None] * light.strength[None, :]
+            out = out + light_radiance(light, centre, dirs)
         return out
     return radiance, hidden
 

@@ -128,6 +128,11 @@ def write_offsets(scene, mesh):
     offset = _offset(scene, mesh)
     for k in range(OFFSET_ROWS):
         mesh[offset_name(k)] = [float(v) for v in offset[k]]
+    # A custom property written from Python tags nothing: the viewport reads Object attributes
+    # again when the objects that show the mesh are tagged.
+    for obj in scene.objects:
+        if obj.type == 'MESH' and obj.data == mesh:
+            obj.update_tag(refresh={'OBJECT'})
 
 
 def object_light(scene, mesh):

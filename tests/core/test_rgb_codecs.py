@@ -46,4 +46,78 @@ def test_the_fitted_colour_does_at_least_as_well_as_the_true_tint():
 def test_uniform_quantizer_levels_cover_the_range():
     values = np.linspace(0.5, 1.5, 101)
     rounded, levels = quantize_uniform(values, 5)
-    assert levels.size == 32 and np.all(np.abs(rounded - values) <= (1.0 / 32) / 2 + 1e-12)
+    # Mid-rise: 31 steps over the range, both ends exact.
+    assert levels.size == 32 and levels[0] == 0.5 and levels[-1] == 1.5
+    assert np.all(np.abs(rounded - values) <= (1.0 / 31) / 2 + 1e-12)
+
+
+# --- the stored codecs (RGBCodec): streams, the slow twin, the method mapping ----------------
+
+from shprt_addon.core.codec.compression import CompressionSettings  # noqa: E402
+from shprt_addon.core.codec.rgb_codecs import (RGB_CODECS, STREAMS, channel_settings,  # noqa: E402
+                                               design_rgb_codec, rgb_codec_from_metadata)
+from shprt_addon.reference.rgb_codecs_reference import decode_reference, encode_reference  # noqa: E402
+
+#: Vertices the one-at-a-time reference runs over (it is slow).
+REFERENCE_VERTICES = 150
+
+
+@pytest.mark.parametrize("name", RGB_CODECS)
+@pytest.mark.parametrize("method", ["M2", "M3", "M4", "auto"])
+def test_the_fast_codec_equals_the_one_vertex_reference(name, method):
+    t = transfer_rgb(seed=3)
+    codec = design_rgb_codec(t, name, CompressionSettings(method))
+    part = t[:REFERENCE_VERTICES]
+    fast = codec.encode(part)
+    slow = encode_reference(codec, part)
+    assert list(fast) == list(STREAMS[name])
+    for stream in fast:
+        np.testing.assert_array_equal(fast[stream], slow[stream])
+    np.testing.assert_array_equal(codec.decode(fast), decode_reference(codec, fast))
+
+
+@pytest.mark.parametrize("name, streams, sizes", [("3x48", "RGB", 6), ("3x32", "RGB", 4), ("48+565", "M", 8)])
+def test_streams_and_their_bytes(name, streams, sizes):
+    codec = design_rgb_codec(transfer_rgb(), name)
+    assert tuple(codec.encode(transfer_rgb()[:5])) == tuple(streams)
+    assert all(codec.stream_bytes(s) == sizes for s in streams)
+    assert codec.bytes_per_vertex == sizes * len(streams)
+
+
+@pytest.mark.parametrize("name", RGB_CODECS)
+def test_the_metadata_rebuilds_the_same_decoder(name):
+    t = transfer_rgb(seed=5)
+    codec = design_rgb_codec(t, name, CompressionSettings("auto", budget=64))
+    codes = codec.encode(t)
+    again = rgb_codec_from_metadata(codec.as_metadata())
+    np.testing.assert_array_equal(again.decode(codes), codec.decode(codes))
+    for stream, packed in again.encode(t).items():
+        np.testing.assert_array_equal(packed, codes[stream])
+
+
+def test_a_constant_tint_is_recovered_by_the_colour():
+    """T_c = a_c T with a grey base the 48-bit method holds closely: decoded channels keep the ratios
+    a_R : a_G : a_B to within the colour's step."""
+    tint = np.array([1.0, 0.5, 0.25])
+    t = transfer_rgb()[:, :, :1] * tint
+    codec = design_rgb_codec(t, "48+565")
+    decoded = codec.decode(codec.encode(t))
+    ratio = decoded[:, 0, :] / decoded[:, 0, :1]
+    # Each scale is off by at most half its step; the ratio of two by about a step over the smallest R scale.
+    allowed = max(q.step for q in codec.colour) / codec.colour[0].levels[0]
+    assert allowed < 0.05
+    np.testing.assert_allclose(ratio, np.broadcast_to(tint, ratio.shape), atol=allowed)
+
+
+@pytest.mark.parametrize("method, name, expected", [
+    ("M2", "3x48", ("M2", 48)), ("M3", "3x48", ("M3", 48)), ("M1", "3x48", ("M2", 48)), ("M4", "3x48", ("M2", 48)),
+    ("M4", "3x32", ("M4", 32)), ("M2", "3x32", ("M4", 32)), ("M3", "48+565", ("M3", 48)),
+    ("auto", "3x48", ("auto", 48)), ("auto", "3x32", ("auto", 32)), ("auto", "48+565", ("auto", 48))])
+def test_the_bake_method_maps_to_the_codecs_size(method, name, expected):
+    settings = channel_settings(CompressionSettings(method, "midtread", budget=64), name)
+    assert (settings.method, settings.budget) == expected and settings.quantizer == "midtread"
+
+
+def test_an_unknown_codec_is_refused_by_name():
+    with pytest.raises(ValueError, match="3x48, 3x32, 48\\+565"):
+        design_rgb_codec(transfer_rgb(), "3x16")

@@ -13,7 +13,7 @@ import sys
 
 from ..core.bake.fit_bake import FITS
 from ..core.bands import MAX_BANDS
-from ..core.codec.compression import AUTO_BUDGETS, METHODS, OBJECTIVES
+from ..core.codec.compression import AUTO_BUDGETS, DEFAULT_RGB_CODEC, METHODS, OBJECTIVES, RGB_CODECS
 from ..core.codec.quantizers import QUANTIZER_KINDS
 from ..core.lights.sources import LIGHT_CENTRES
 from ..core.sampling.hemisphere import SAMPLERS
@@ -130,6 +130,12 @@ def _add_bake(commands):
     bake.add_argument("--bounce-tolerance", type=float, default=0.0, metavar="F",
                       help="with --bounces: stop early after a bounce that adds less than F of the energy so far "
                            "(default 0: all N bounces)")
+    bake.add_argument("--rgb-codec", choices=RGB_CODECS, default=None,
+                      help=f"with --bounces and a quantized --method: how the RGB transfer is packed (default "
+                           f"{DEFAULT_RGB_CODEC}: each channel its own 48-bit method, 18 bytes; 3x32: 32-bit "
+                           f"methods, 12 bytes; 48+565: a 48-bit method of the channel mean and a 5,6,5 colour, "
+                           f"8 bytes); each channel's method is --method at that size (M2/M3 for 48 bits, M4 for "
+                           f"32, others become M2 or M4; auto takes the codec's budget)")
     bake.add_argument("--workers", type=int, default=None, help="tracing threads (default: CPU count)")
     _add_texel_arguments(bake)
     bake.add_argument("--save", metavar="OUT.blend", help="save the baked scene here")
@@ -331,7 +337,8 @@ def _bake_settings(args):
     from ..core.bake.transfer import TransferSettings
     from ..core.codec.compression import CompressionSettings
     try:
-        compression = CompressionSettings(args.method, args.quantizer, args.budget, args.objective)
+        compression = CompressionSettings(args.method, args.quantizer, args.budget, args.objective,
+                                          getattr(args, "rgb_codec", None) or DEFAULT_RGB_CODEC)
         compression.check_bands(args.bands)
         settings = TransferSettings(bands=args.bands, rays=args.rays, sampler=args.sampler, seed=args.seed)
     except ValueError as error:
@@ -342,6 +349,9 @@ def _bake_settings(args):
         raise CommandError(f"--target-error must be a percentage above 0, got {args.target_error}")
     _surface_error_settings(args)          # checked here, before any file is read
     bounces, _ = _bounce_options(args)
+    if getattr(args, "rgb_codec", None) and (not bounces.bounces or not compression.quantized):
+        raise CommandError(f"--rgb-codec {args.rgb_codec} packs the RGB transfer of --bounces 1 or more with a "
+                           f"quantized --method (got --bounces {args.bounces}, --method {args.method})")
     if bounces.bounces and args.target_error is not None:
         raise CommandError("--target-error does not choose bounces yet; give --bounces without it")
     if bounces.bounces and (getattr(args, "export_job", None) or getattr(args, "cluster", None)):
@@ -623,6 +633,7 @@ def _bake_report(args, job, result, compression, light_origin, light_sources, ow
         "bounces_stopped_early": getattr(result, "bounces_stopped_early", False),
         "albedo": _bounce_options(args)[1],
         "light_centre": getattr(args, "light_centre", "group"),
+        "rgb_codec": compression.rgb_codec if compression.quantized and args.bounces else None,
         "objects": objects,
     }
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from ... import __version__
 from ...core.codec.compression import CompressionSettings
+from ...core.codec.rgb_codecs import design_rgb_codec, rgb_shaded_errors
 from ...core.codec.metrics import (coefficient_errors, energy_by_coefficient, json_number,
                                    negative_irradiance_share, shaded_errors)
 from ...core.bake.trace_points import scatter_to_elements
@@ -50,6 +51,7 @@ class ObjectResult:
         self.fit = None                  # core/bake/fit_bake.py's details of how the values were found
         self.preset = None               # what --target-error chose for this object, and why
         self.energy_per_bounce = None    # with bounces: mean T_0 per channel, direct then each bounce
+        self.rgb_codes = None            # with bounces and a packed method: the RGB codes' report entries
 
     def as_report(self):
         report = {"name": self.name, "vertices": self.vertices, "sample_points": self.points,
@@ -65,6 +67,8 @@ class ObjectResult:
             report["bytes_per_vertex"] = self.bytes_per_vertex
             report.update({k: ([json_number(x) for x in v] if isinstance(v, list) else json_number(v))
                            for k, v in self.errors.items()})
+        if self.rgb_codes is not None:
+            report.update(self.rgb_codes)
         if self.preset is not None:
             report["preset"] = self.preset
         if self.fit is not None:
@@ -191,6 +195,7 @@ class BakeJob:
         self.vertex_counts = [len(t.mesh.vertices) for t in self.targets]
         self.total_points = sum(t.samples.positions.shape[0] for t in self.targets)
         self.writes, self.packed, self.decoded, self.results = [], [], [], []
+        self.rgb_packed, self.rgb_decoded = [], []        # one per write: RGB codes and their decoding, or None
         self.rgb, self.bounce_energy, self.bounce_result, self.gather = [], {}, None, None
         if self.bounce_settings.bounces > 0:
             self.gather = gather_inputs(inputs.part_extras, self.keep)
@@ -383,6 +388,10 @@ class BakeJob:
             # shaded figures (no light) are left out.
             metadata["errors"] = {k: float(v) for k, v in result.errors.items()
                                   if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
+        rgb_codes = rgb_decoded = None
+        if compression.quantized and len(self.writes) < len(self.rgb):
+            rgb_codes, rgb_decoded = self._compress_rgb(target, self.rgb[len(self.writes)], compression, metadata,
+                                                        result)
         self.clock.add("quantizing", time.perf_counter() - start)      # all but the surface error's own rays
         if self.surface_error is not None:
             result.surface_error = self.surface_error.measure(
@@ -394,10 +403,28 @@ class BakeJob:
         self.writes.append((target.mesh, samples.domain, per_element, metadata))
         self.packed.append(codes)
         self.decoded.append(decoded)
+        self.rgb_packed.append(rgb_codes)
+        self.rgb_decoded.append(rgb_decoded)
         self.results.append(result)
         if samples.degenerate:
             self.notes.append(f"object '{target.name}': {samples.degenerate} element(s) with no usable normal "
                               f"(loose vertices or degenerate faces) got zero transfer")
+
+    def _compress_rgb(self, target, rgb, compression, metadata, result):
+        """The RGB codes of one target's (e, k, 3) RGB transfer (core/codec/rgb_codecs.py) with the
+        codec ``compression.rgb_codec`` names; their layout goes into the metadata ('rgb_codec')."""
+        self.stage(f"compressing '{target.name}' RGB transfer ({compression.rgb_codec})")
+        codec = design_rgb_codec(rgb, compression.rgb_codec, compression, self.light)
+        codes = codec.encode(rgb)
+        decoded = codec.decode(codes)
+        metadata["rgb_codec"] = codec.as_metadata()
+        result.rgb_codes = {"rgb_codec": codec.name, "rgb_bytes_per_vertex": codec.bytes_per_vertex,
+                            "rgb_shaded_rms_percent": None, "rgb_shaded_max_percent": None}     # no light
+        if self.light is not None:
+            errors = rgb_shaded_errors(rgb, decoded, light_rows(self.light, rgb.shape[1]))
+            result.rgb_codes.update({k: json_number(v) for k, v in errors.items()})
+            metadata["rgb_codec"]["errors"] = {k: float(v) for k, v in errors.items() if np.isfinite(v)}
+        return codes, decoded
 
     def record_light(self, light):
         """Record ``light`` (bands**2, 3) as the light the meshes were baked for, in their staleness
@@ -414,7 +441,7 @@ class BakeJob:
         """Write every mesh's attributes (all or none) and give repaired objects their meshes."""
         self.stage("writing the attributes")
         with self.clock.stage("writing"):
-            write_bakes(self.writes, self.packed, self.decoded, self.rgb)
+            write_bakes(self.writes, self.packed, self.decoded, self.rgb, self.rgb_packed, self.rgb_decoded)
             commit_targets(self.targets)
         seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
         result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders,

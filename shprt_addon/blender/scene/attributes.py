@@ -107,6 +107,46 @@ def packed_payloads(packed):
     return {name: np.ascontiguousarray(words[:, j]) for j, name in enumerate(names)}
 
 
+#: The decoded RGB transfer of the packed RGB codes, laid out as SHPRT_TR.. (the preview's decoded mode).
+DECODED_RGB_PREFIXES = ("SHPRT_DR", "SHPRT_DG", "SHPRT_DB")
+
+
+def rgb_packed_attribute_names(stream, byte_count):
+    """['SHPRT_QR0', ...]: one INT attribute per 4 bytes of one RGB codes stream (R, G, B or M)."""
+    return [f"{ATTRIBUTE_PREFIX}Q{stream}{j}" for j in range(-(-byte_count // 4))]
+
+
+def rgb_packed_payloads(streams):
+    """{name: (e,) int32} for {stream: (e, bytes) uint8} RGB codes (core/codec/rgb_codecs.py):
+    SHPRT_QR0.., SHPRT_QG0.., SHPRT_QB0.. (3x48, 3x32) or SHPRT_QM0.. (48+565), each word big-endian
+    as SHPRT_Q0.. are."""
+    payloads = {}
+    for stream, packed in streams.items():
+        for name, words in packed_payloads(packed).items():
+            payloads[f"{ATTRIBUTE_PREFIX}Q{stream}{name[len(ATTRIBUTE_PREFIX) + 1:]}"] = words
+    return payloads
+
+
+def read_packed_words(mesh, names, byte_count):
+    """(e, byte_count) uint8 codes from INT attributes ``names`` (the inverse of :func:`packed_payloads`)."""
+    words = np.empty((len(mesh.attributes[names[0]].data), len(names)), dtype=np.int32)
+    for j, name in enumerate(names):
+        mesh.attributes[name].data.foreach_get("value", words[:, j])
+    return np.ascontiguousarray(words.astype(">i4")).view(np.uint8).reshape(words.shape[0], -1)[:, :byte_count]
+
+
+def read_rgb_codes(mesh, rgb_metadata):
+    """{stream: (e, bytes) uint8} RGB codes read back from a mesh (layout: its metadata's rgb_codec)."""
+    return {stream: read_packed_words(mesh, rgb_packed_attribute_names(stream, int(data["bytes"])),
+                                      int(data["bytes"]))
+            for stream, data in rgb_metadata["streams"].items()}
+
+
+def read_decoded_rgb_transfer(mesh, bands):
+    """(e, bands**2, 3) float64 decoded RGB transfer from SHPRT_DR.., SHPRT_DG.., SHPRT_DB..."""
+    return np.stack([read_transfer(mesh, bands, prefix) for prefix in DECODED_RGB_PREFIXES], axis=2)
+
+
 def _stage(mesh, domain, payloads):
     staged = []
     try:
@@ -134,17 +174,21 @@ def _remove(mesh, names):
             mesh.attributes.remove(attribute)
 
 
-def write_bakes(writes, packed=None, decoded=None, rgb=None):
+def write_bakes(writes, packed=None, decoded=None, rgb=None, rgb_packed=None, rgb_decoded=None):
     """Write every mesh's attributes and metadata, or none.
 
     writes : list of (mesh, domain, per_element (e, bands**2) float64, metadata dict).
     packed : optional list (one per write) of (e, bytes) uint8 packed codes, or None.
     decoded : optional list (one per write) of (e, bands**2) decoded transfer, or None.
     rgb : optional list (one per write) of (e, bands**2, 3) RGB transfer with bounces, or None.
+    rgb_packed : optional list (one per write) of {stream: (e, bytes) uint8} RGB codes, or None.
+    rgb_decoded : optional list (one per write) of (e, bands**2, 3) decoded RGB transfer, or None.
     """
     packed = packed or [None] * len(writes)
     decoded = decoded or [None] * len(writes)
     rgb = rgb or [None] * len(writes)
+    rgb_packed = rgb_packed or [None] * len(writes)
+    rgb_decoded = rgb_decoded or [None] * len(writes)
     for (mesh, _, values, _), colour in zip(writes, rgb):
         if not np.all(np.isfinite(values)) or (colour is not None and not np.all(np.isfinite(colour))):
             raise FloatingPointError(f"mesh '{mesh.name}': the bake produced NaN or Inf; nothing was written")
@@ -154,10 +198,17 @@ def write_bakes(writes, packed=None, decoded=None, rgb=None):
               for mesh, _, _, _ in writes]
     staged = []
     try:
-        for (mesh, domain, values, _), codes, decoded_values, colour in zip(writes, packed, decoded, rgb):
+        for (mesh, domain, values, _), codes, decoded_values, colour, rgb_codes, rgb_values in zip(
+                writes, packed, decoded, rgb, rgb_packed, rgb_decoded):
             payloads = attribute_payloads(values)
             if colour is not None:
                 payloads.update(rgb_payloads(colour))
+            if rgb_codes is not None:
+                payloads.update(rgb_packed_payloads(rgb_codes))
+            if rgb_values is not None:
+                for c, prefix in enumerate(DECODED_RGB_PREFIXES):
+                    payloads.update(attribute_payloads(np.ascontiguousarray(rgb_values[:, :, c]), prefix,
+                                                       with_ao=False))
             if codes is not None:
                 payloads.update(packed_payloads(codes))
             if decoded_values is not None:

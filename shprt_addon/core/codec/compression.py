@@ -47,6 +47,10 @@ M3_LLOYD_MAX = (5, 6, 7, 8)
 QUANTIZED_METHODS = ("M1", "M2", "M3", "M4", "auto")
 METHODS = ("float",) + QUANTIZED_METHODS
 AUTO_BUDGETS = (32, 48, 64)
+#: How RGB transfer (--bounces) is packed beside the direct codes (core/codec/rgb_codecs.py).
+RGB_CODECS = ("3x48", "3x32", "48+565")
+#: docs/NOTES-bounces.md: under 1% shaded error on every object measured.
+DEFAULT_RGB_CODEC = "3x48"
 #: What the automatic allocation minimises (CompressionSettings.objective).
 OBJECTIVES = ("coefficients", "shading")
 #: The automatic allocation gives a coefficient at most this many bits.
@@ -69,6 +73,9 @@ class CompressionSettings:
     #: What the automatic allocation minimises: 'coefficients' (the coefficient
     #: PSNR) or 'shading' (the shaded error under the bake's light, rotation-proof).
     objective: str = "coefficients"
+    #: With RGB transfer (bounces): how it is packed (RGB_CODECS; rgb_codecs.channel_settings says
+    #: which method each channel gets from ``method``).
+    rgb_codec: str = DEFAULT_RGB_CODEC
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -77,6 +84,8 @@ class CompressionSettings:
             raise ValueError(f"quantizer must be one of {', '.join(QUANTIZER_KINDS)}, got {self.quantizer!r}")
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
+        if self.rgb_codec not in RGB_CODECS:
+            raise ValueError(f"the RGB codec must be one of {', '.join(RGB_CODECS)}, got {self.rgb_codec!r}")
         if self.method == "auto" and self.budget not in AUTO_BUDGETS:
             raise ValueError(f"the automatic allocation's budget is one of {AUTO_BUDGETS} bits, got {self.budget}")
 

@@ -34,15 +34,14 @@ reference/rgb_codecs_reference.py is the slow twin (one vertex at a time, bit st
 import numpy as np
 
 from .bit_packing import byte_count, pack_columns, unpack_columns
-from .compression import METHOD_BITS, Codec, CompressionSettings, check_transfer, codec_from_metadata
+from .compression import (DEFAULT_RGB_CODEC, METHOD_BITS, RGB_CODECS, CompressionSettings, check_transfer,
+                          codec_from_metadata)
 from .quantizers import Quantizer, uniform_quantizer
 
-RGB_CODECS = ("3x48", "3x32", "48+565")
-#: The name the measurements used for the same list.
+#: The name the measurements used for the list (RGB_CODECS is defined with the other lists,
+#: in compression.py; the default, 3x48: docs/NOTES-bounces.md, under 1% shaded error everywhere
+#: measured, below a 256-ray bake's Monte Carlo noise).
 RGB_SCHEMES = RGB_CODECS
-#: The default (docs/NOTES-bounces.md: under 1% shaded error everywhere measured, below a 256-ray
-#: bake's Monte Carlo noise; 3x32 is 0.6-2.6%, 48+565 up to 6%).
-DEFAULT_RGB_CODEC = "3x48"
 #: One line per codec for the command line's help and the panel's tooltips.
 RGB_CODEC_DESCRIPTIONS = {
     "3x48": "each channel its own 48-bit method (18 bytes a vertex)",
@@ -69,6 +68,8 @@ def channel_settings(compression, rgb_codec):
     """The CompressionSettings of each channel (or of the mean) under ``rgb_codec`` for a bake's
     quantized ``compression`` (see the module docstring)."""
     bits = CHANNEL_BITS[check_rgb_codec(rgb_codec)]
+    if compression.method == "float":
+        raise ValueError("RGB codes need a quantized method; 'float' keeps the RGB transfer as floats only")
     if compression.method == "auto":
         return CompressionSettings("auto", compression.quantizer, bits, compression.objective)
     method = compression.method

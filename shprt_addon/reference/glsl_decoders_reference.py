@@ -9,7 +9,8 @@ whole generated ``shprt_decode``.
 
 import numpy as np
 
-from ..core.codec.glsl_decoders import COEFFICIENTS, decoder_layout, field_expression, field_segments
+from ..core.codec.glsl_decoders import (COEFFICIENTS, colour_segments, decoder_layout, field_expression,
+                                        field_segments, rgb_stream_layouts)
 
 
 def evaluate(tree, packed, variant):
@@ -58,3 +59,22 @@ def decode_numpy(source, packed, uniforms, variant="float", decode="arithmetic")
         else:
             out[:, k] = levels[offset + p.astype(np.int64)]
     return out
+
+
+def decode_rgb_numpy(source, streams, uniforms, variant="float", decode="arithmetic"):
+    """(n, 9, 3) float32 as the generated shprt_decode_rgb computes it, from {stream: (n, >= bytes) uint8}
+    codes and glsl_decoders.rgb_uniform_values: each stream decoded as decode_numpy does with its own
+    uniforms, and 48+565's colour s_c = bias_c + step_c * p_c (float32), t_k,c = t_k * s_c."""
+    data = source if isinstance(source, dict) else source.as_metadata()
+    decoded = {}
+    for stream, _layout, _count in rgb_stream_layouts(data, decode):
+        own = {name[:-len(stream) - 1]: v for name, v in uniforms.items() if name.endswith(f"_{stream}")}
+        decoded[stream] = decode_numpy(data["streams"][stream], streams[stream], own, variant, decode)
+    if "colour" not in data:
+        return np.stack([decoded[s] for s in ("R", "G", "B")], axis=2)
+    bias = np.asarray(uniforms["shprt_colour_bias"], dtype=np.float32)
+    step = np.asarray(uniforms["shprt_colour_step"], dtype=np.float32)
+    packed = np.asarray(streams["M"], dtype=np.uint8)
+    scales = np.stack([bias[c] + step[c] * evaluate(field_expression(pieces, variant), packed, variant).astype(np.float32)
+                       for c, pieces in enumerate(colour_segments(data))], axis=1)
+    return decoded["M"][:, :, None] * scales[:, None, :]

@@ -333,3 +333,107 @@ def test_the_compile_check_catches_errors(glslang, tmp_path, variant):
     path.write_text(broken)
     result = subprocess.run([glslang, str(path)], capture_output=True, text=True, timeout=60)
     assert result.returncode != 0
+
+
+# --- RGB codes (interreflections): the RGB codecs' decoders ---------------------------------
+
+from shprt_addon.core.codec.compression import RGB_CODECS, CompressionSettings  # noqa: E402
+from shprt_addon.core.codec.rgb_codecs import design_rgb_codec  # noqa: E402
+from shprt_addon.reference.glsl_decoders_reference import decode_rgb_numpy  # noqa: E402
+
+RGB_METHODS = [("M2", 48), ("M3", 48), ("M4", 48), ("auto", 48), ("auto", 32)]
+
+
+@functools.lru_cache(maxsize=None)
+def rgb_codec(name, method, budget):
+    base = synthetic_transfer("M2")
+    tint = 1.0 + 0.4 * np.random.default_rng(11).uniform(size=(base.shape[0], 1, 3))
+    t = base[:, :, None] * tint
+    return design_rgb_codec(t, name, CompressionSettings(method, budget=budget)), t
+
+
+def stream_bytes(codes, codec):
+    """Each stream's bytes as its attributes hold them (zeros up to 4 per attribute)."""
+    out = {}
+    for stream, packed in codes.items():
+        padded = np.zeros((packed.shape[0], 4 * -(-codec.stream_bytes(stream) // 4)), dtype=np.uint8)
+        padded[:, :packed.shape[1]] = packed
+        out[stream] = padded
+    return out
+
+
+@pytest.mark.parametrize("decode", gd.DECODES)
+@pytest.mark.parametrize("variant", gd.VARIANTS)
+@pytest.mark.parametrize("method, budget", RGB_METHODS)
+@pytest.mark.parametrize("name", RGB_CODECS)
+def test_rgb_decoding_reproduces_the_rgb_codec(name, method, budget, variant, decode):
+    """The RGB shader's decode in float32 equals RGBCodec.decode: within a few float32 ulps of the
+    values' size (two roundings more for 48+565's product with its colour)."""
+    c, t = rgb_codec(name, method, budget)
+    codes = c.encode(t)
+    got = decode_rgb_numpy(c, stream_bytes(codes, c), gd.rgb_uniform_values(c, decode), variant, decode)
+    expected = c.decode(codes)
+    # The operands' size: the largest level of any field (bias + step * p), times the largest colour scale.
+    size = max(np.abs(levels).max() for codec in c.codecs.values() for levels in codec.levels)
+    if c.colour is not None:
+        size *= max(np.abs(q.levels).max() for q in c.colour)
+    ulp = np.spacing(np.float32(size))
+    assert got.shape == expected.shape
+    assert np.max(np.abs(got - expected)) <= 4 * ARITHMETIC_ULPS * ulp
+
+
+def test_a_wrong_channel_is_caught_by_the_rgb_check():
+    """Not vacuous: the R and B streams swapped decode to another answer."""
+    c, t = rgb_codec("3x48", "M2", 48)
+    codes = c.encode(t)
+    swapped = dict(codes, R=codes["B"], B=codes["R"])
+    got = decode_rgb_numpy(c, stream_bytes(swapped, c), gd.rgb_uniform_values(c), "float")
+    assert np.max(np.abs(got - c.decode(codes))) > 1e-3
+
+
+def test_rgb_uniforms_name_their_stream():
+    c, _ = rgb_codec("3x32", "M4", 48)
+    assert set(gd.rgb_uniform_values(c)) == {f"shprt_{u}_{s}" for u in ("bias", "step") for s in "RGB"}
+    c, _ = rgb_codec("48+565", "M3", 48)
+    assert set(gd.rgb_uniform_values(c)) == {"shprt_bias_M", "shprt_step_M", "shprt_levels_M",
+                                             "shprt_colour_bias", "shprt_colour_step"}
+    assert gd.rgb_uniform_values(c.as_metadata()) == gd.rgb_uniform_values(c)
+
+
+def rgb_vertex_shader(decoder, codec, variant, version):
+    """A minimal vertex shader around an RGB decoder: every stream's attributes in, irradiance out."""
+    es1 = version == "100"
+    vector = "vec4" if variant == "float" else "uvec4"
+    lines, names, location = [f"#version {version}", decoder], [], 1
+    for stream in codec.codecs:
+        for j in range(-(-codec.stream_bytes(stream) // 4)):
+            name = f"a_shprt_q{stream}{j}"
+            names.append(name)
+            if es1:
+                lines.append(f"attribute vec4 {name};")
+            elif version.endswith("core"):
+                lines.append(f"layout(location = {location}) in {vector} {name};")
+            else:
+                lines.append(f"in {vector} {name};")
+            location += 1
+    lines += ["attribute vec3 a_position;" if es1 else "in vec3 a_position;", "uniform vec3 u_light[9];",
+              "varying vec3 v_irradiance;" if es1 else "out vec3 v_irradiance;",
+              "void main()", "{", "    float tr[9];", "    float tg[9];", "    float tb[9];",
+              f"    shprt_decode_rgb({', '.join(names)}, tr, tg, tb);",
+              "    v_irradiance = shprt_irradiance_rgb(u_light, tr, tg, tb);",
+              "    gl_Position = vec4(a_position, 1.0);", "}", ""]
+    return "\n".join(lines)
+
+
+RGB_COMPILE_CASES = [(n, m, b, v, d, ver) for n in RGB_CODECS for m, b in (("M3", 48), ("auto", 32))
+                     for v in gd.VARIANTS for d in gd.DECODES for ver in GLSL_VERSIONS[v]]
+
+
+@pytest.mark.parametrize("name, method, budget, variant, decode, version", RGB_COMPILE_CASES,
+                         ids=["-".join(map(str, c)).replace(" ", "") for c in RGB_COMPILE_CASES])
+def test_rgb_decoder_compiles(glslang, tmp_path, name, method, budget, variant, decode, version):
+    c, _ = rgb_codec(name, method, budget)
+    path = tmp_path / "rgb.vert"
+    path.write_text(rgb_vertex_shader(gd.generate_rgb_decoder(c, variant, decode), c, variant, version))
+    result = subprocess.run([glslang, str(path)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr

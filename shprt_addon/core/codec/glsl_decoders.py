@@ -136,22 +136,23 @@ def _float_literal(value):
     return text
 
 
-def to_glsl(tree, variant):
-    """GLSL text of an expression tree (float or int variant)."""
+def to_glsl(tree, variant, attribute="q"):
+    """GLSL text of an expression tree (float or int variant); byte j is component j % 4 of
+    ``attribute`` + str(j // 4) (q0, q1, ...; qR0, ... for the RGB codes' streams)."""
     op = tree[0]
     if op == "byte":
-        return f"q{tree[1] // 4}.{COMPONENTS[tree[1] % 4]}"
+        return f"{attribute}{tree[1] // 4}.{COMPONENTS[tree[1] % 4]}"
     if op == "zero":
         return "0.0" if variant == "float" else "0u"
     if op == "mul":
-        return f"{to_glsl(tree[1], variant)} * {_float_literal(tree[2])}"
+        return f"{to_glsl(tree[1], variant, attribute)} * {_float_literal(tree[2])}"
     if op in ("floor", "fract"):
-        return f"{op}({to_glsl(tree[1], variant)})"
+        return f"{op}({to_glsl(tree[1], variant, attribute)})"
     if op == "add":                                    # children are products, calls or names
-        return f"{to_glsl(tree[1], variant)} + {to_glsl(tree[2], variant)}"
+        return f"{to_glsl(tree[1], variant, attribute)} + {to_glsl(tree[2], variant, attribute)}"
 
     def operand(node):
-        text = to_glsl(node, variant)
+        text = to_glsl(node, variant, attribute)
         return text if node[0] == "byte" else f"({text})"
 
     if op in ("shr", "shl"):
@@ -159,7 +160,7 @@ def to_glsl(tree, variant):
     if op == "and":
         return f"{operand(tree[1])} & 0x{int(tree[2]):X}u"
     if op == "or":
-        left = to_glsl(tree[1], variant) if tree[1][0] == "or" else operand(tree[1])
+        left = to_glsl(tree[1], variant, attribute) if tree[1][0] == "or" else operand(tree[1])
         return f"{left} | {operand(tree[2])}"
     raise ValueError(f"unknown expression node {op!r}")
 
@@ -277,8 +278,8 @@ def _segment_comment(segment):
     return f"b{segment.byte}[{high}]" if high == low else f"b{segment.byte}[{high}..{low}]"
 
 
-def _field_line(k, bits, offset, segments, variant):
-    expression = to_glsl(field_expression(segments, variant), variant)
+def _field_line(k, bits, offset, segments, variant, attribute="q"):
+    expression = to_glsl(field_expression(segments, variant), variant, attribute)
     if bits == 0:
         where = "0 bits: nothing stored, code 0"
     else:
@@ -329,11 +330,13 @@ def generate_decoder(source, variant="float", decode="arithmetic"):
     return "\n".join(lines)
 
 
-def _parameters(layout, variant):
-    """('in highp vec4 q0, ...', 'q0, ...'): the attributes as parameters and as arguments."""
+def _parameters(layout, variant, attribute="q", count=None):
+    """('in highp vec4 q0, ...', 'q0, ...'): the attributes as parameters and as arguments
+    (``count`` of them: the layout's own by default)."""
     vector = _VARIANT_TEXT[variant]["vector"]
-    return (", ".join(f"in highp {vector} q{j}" for j in range(layout.attributes)),
-            ", ".join(f"q{j}" for j in range(layout.attributes)))
+    count = layout.attributes if count is None else count
+    return (", ".join(f"in highp {vector} {attribute}{j}" for j in range(count)),
+            ", ".join(f"{attribute}{j}" for j in range(count)))
 
 
 def _decoder_header(layout, variant):
@@ -386,24 +389,25 @@ def _decoder_declarations(layout, variant):
     return lines
 
 
-def _fields_function(layout, variant):
+def _fields_function(layout, variant, suffix="", attribute="q", count=None):
     """shprt_fields: the codes p_k of one vertex, one commented line per field."""
-    params, _ = _parameters(layout, variant)
+    params, _ = _parameters(layout, variant, attribute, count)
     n = len(layout.bits)
     segments = field_segments(layout.bits)
     offsets = [int(o) for o in field_offsets(layout.bits)]
-    lines = [_field_line(k, layout.bits[k], offsets[k], segments[k], variant) for k in range(n)]
+    lines = [_field_line(k, layout.bits[k], offsets[k], segments[k], variant, attribute) for k in range(n)]
     lines += [(f"    p[{k}] = {'0.0' if variant == 'float' else '0u'};", "// not stored")
               for k in range(n, COEFFICIENTS)]
     return (["", f"// The codes p_k of one vertex ({'integer-valued floats' if variant == 'float' else 'uints'} "
              f"0 .. 2^bits - 1).",
-             f"void shprt_fields({params}, out highp {_VARIANT_TEXT[variant]['scalar']} p[9])", "{"]
+             f"void shprt_fields{suffix}({params}, out highp {_VARIANT_TEXT[variant]['scalar']} p[9])", "{"]
             + _align(lines) + ["}"])
 
 
-def _decode_function(layout, variant):
-    """shprt_decode: the transfer coefficients t_k from the codes, arithmetic or looked up."""
-    params, args = _parameters(layout, variant)
+def _decode_function(layout, variant, suffix="", attribute="q", count=None):
+    """shprt_decode: the transfer coefficients t_k from the codes, arithmetic or looked up
+    (``suffix``: after every function and uniform name, for the RGB codes' streams)."""
+    params, args = _parameters(layout, variant, attribute, count)
     n, level_offsets = len(layout.bits), layout.level_offsets
     as_float = "p[{k}]" if variant == "float" else "float(p[{k}])"
     lines = []
@@ -411,15 +415,15 @@ def _decode_function(layout, variant):
         if k >= n:
             lines.append((f"    t[{k}] = 0.0;", "// not stored"))
         elif level_offsets[k] is None:
-            lines.append((f"    t[{k}] = shprt_bias[{k}] + shprt_step[{k}] * {as_float.format(k=k)};",
+            lines.append((f"    t[{k}] = shprt_bias{suffix}[{k}] + shprt_step{suffix}[{k}] * {as_float.format(k=k)};",
                           "// uniform: level p = bias + step * p"))
         else:
-            lines.append((f"    t[{k}] = shprt_levels[{level_offsets[k]} + int(p[{k}])];",
+            lines.append((f"    t[{k}] = shprt_levels{suffix}[{level_offsets[k]} + int(p[{k}])];",
                           f"// {layout.kinds[k]}: table levels[{k}] at {level_offsets[k]}"))
     return (["", "// The transfer coefficients t_k = levels[k][p_k] (docs/INTERFACE.md), layout as SHPRT_T0..T2:",
              "// (t0, t1, t2), (t3, t4, t5), (t6, t7, t8).",
-             f"void shprt_decode({params}, out highp float t[9])", "{",
-             f"    highp {_VARIANT_TEXT[variant]['scalar']} p[9];", f"    shprt_fields({args}, p);"]
+             f"void shprt_decode{suffix}({params}, out highp float t[9])", "{",
+             f"    highp {_VARIANT_TEXT[variant]['scalar']} p[9];", f"    shprt_fields{suffix}({args}, p);"]
             + _align(lines) + ["}"])
 
 
@@ -434,6 +438,125 @@ def _irradiance_function():
             "             + L[3] * t[3] + L[4] * t[4] + L[5] * t[5]",
             "             + L[6] * t[6] + L[7] * t[7] + L[8] * t[8], vec3(0.0));", "}", "",
             "#endif // SHPRT_DECODER", ""]
+
+
+# --- RGB transfer (interreflections): the RGB codecs' streams -----------------------------------
+#
+# core/codec/rgb_codecs.py: 3x48 and 3x32 are three streams R, G, B, each a whole codec of its own
+# (attributes _SHPRT_QR0.., _SHPRT_QG0.., _SHPRT_QB0..); 48+565 one stream M (_SHPRT_QM0..): the
+# channel mean's codec, then three colour fields of 5, 6, 5 bits, each a mid-rise scale
+# s_c = bias_c + step_c * p. Each stream gets the single-codec functions with its name after
+# every function and uniform (shprt_decode_R, shprt_bias_R, ...); shprt_decode_rgb gives the
+# three channels' coefficients and shprt_irradiance_rgb E_c = sum_k L_k,c t_k,c.
+
+def _rgb_data(source):
+    return source if isinstance(source, dict) else source.as_metadata()
+
+
+def rgb_stream_layouts(source, decode="arithmetic"):
+    """[(stream, DecoderLayout of its codec, attributes of the stream)] of an RGBCodec or its metadata."""
+    data = _rgb_data(source)
+    return [(stream, codec_layout(codec, decode), -(-int(codec.get("bytes", byte_count(codec["stream_bits"]))) // 4))
+            for stream, codec in data["streams"].items()]
+
+
+def colour_segments(source):
+    """The 48+565 colour fields' Segments (R, G, B) within stream M, or None for the other codecs."""
+    data = _rgb_data(source)
+    if "colour" not in data:
+        return None
+    bits = [int(b) for b in data["streams"]["M"]["stream_bits"]]
+    return field_segments(bits)[len(bits) - 3:]
+
+
+def rgb_uniform_values(source, decode="arithmetic"):
+    """{uniform name: list of floats} for an RGB decoder: each stream's uniform_values with its name
+    after it (shprt_bias_R, ...), and 48+565's colour bias and step (shprt_colour_bias, shprt_colour_step)."""
+    data = _rgb_data(source)
+    values = {}
+    for stream, codec in data["streams"].items():
+        for name, v in uniform_values(codec, decode).items():
+            values[f"{name}_{stream}"] = v
+    if "colour" in data:
+        values["shprt_colour_bias"] = [float(v) for v in data["colour"]["bias"]]
+        values["shprt_colour_step"] = [float(v) for v in data["colour"]["step"]]
+    return values
+
+
+def _rgb_stream_declarations(stream, layout):
+    lines = []
+    if layout.arithmetic:
+        lines += [f"uniform highp float shprt_bias_{stream}[9];", f"uniform highp float shprt_step_{stream}[9];"]
+    if layout.level_count:
+        lines += [f"#define SHPRT_LEVEL_COUNT_{stream} {layout.level_count}",
+                  f"uniform highp float shprt_levels_{stream}[SHPRT_LEVEL_COUNT_{stream}];"]
+    return lines
+
+
+def _colour_function(segments, variant, count):
+    """shprt_colour_M: 48+565's per-vertex scale (s_R, s_G, s_B) from its three fields."""
+    params, _ = _parameters(None, variant, "qM", count)
+    lines = []
+    for c, (channel, pieces) in enumerate(zip("rgb", segments)):
+        code = to_glsl(field_expression(pieces, variant), variant, "qM")
+        value = f"({code})" if variant == "float" else f"float({code})"
+        lines.append((f"    s.{channel} = shprt_colour_bias[{c}] + shprt_colour_step[{c}] * {value};",
+                      "// " + " : ".join(_segment_comment(p) for p in pieces)))
+    return (["", "// 48+565's colour: the scale of each channel, s_c = bias_c + step_c * p_c (mid-rise levels).",
+             f"vec3 shprt_colour_M({params})", "{", "    highp vec3 s;"] + _align(lines) + ["    return s;", "}"])
+
+
+def generate_rgb_decoder(source, variant="float", decode="arithmetic"):
+    """GLSL text of the decoder of RGB codes: an RGBCodec (core/codec/rgb_codecs.py) or its metadata."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
+    data = _rgb_data(source)
+    streams = rgb_stream_layouts(data, decode)
+    limit = MAX_FLOAT_FIELD_BITS if variant == "float" else MAX_INT_FIELD_BITS
+    if max(max(layout.bits) for _, layout, _ in streams) > limit:
+        raise ValueError(f"the {variant} variant extracts fields of at most {limit} bits")
+    name = data["rgb_codec"]
+    inputs = ", ".join(f"q{stream}0..q{stream}{count - 1}" if count > 1 else f"q{stream}0"
+                       for stream, _, count in streams)
+    lines = [f"// shprt RGB transfer decoder for the RGB codec {name} "
+             f"({', '.join(f'{s}: {layout.name}' for s, layout, _ in streams)}):",
+             f"// {_VARIANT_TEXT[variant]['title']}.",
+             "// Generated by shprt_addon/core/codec/glsl_decoders.py (generate_rgb_decoder); docs/INTERFACE.md",
+             "// (\"RGB codes\") describes the streams. Stream X is the attributes _SHPRT_QX0.. (4 bytes each),",
+             "// fields most significant bit first as the direct codes' _SHPRT_Q0.. are.",
+             *_comment(f"Inputs: {inputs}, the _SHPRT_Q<stream> attributes as {_VARIANT_TEXT[variant]['inputs']}."),
+             "// Uniforms: shprt_addon.core.codec.glsl_decoders.rgb_uniform_values gives them (each stream's",
+             "// shprt_bias_X, shprt_step_X, shprt_levels_X" + (", and shprt_colour_bias[3], shprt_colour_step[3])."
+                                                             if "colour" in data else ")."),
+             "", "#ifndef SHPRT_RGB_DECODER", "#define SHPRT_RGB_DECODER 1", ""]
+    for stream, layout, count in streams:
+        lines += _rgb_stream_declarations(stream, layout)
+    if "colour" in data:
+        lines += ["uniform highp float shprt_colour_bias[3];", "uniform highp float shprt_colour_step[3];"]
+    for stream, layout, count in streams:
+        lines += _fields_function(layout, variant, f"_{stream}", f"q{stream}", count)
+        lines += _decode_function(layout, variant, f"_{stream}", f"q{stream}", count)
+    if "colour" in data:
+        lines += _colour_function(colour_segments(data), variant, streams[0][2])
+    params = ", ".join(_parameters(None, variant, f"q{stream}", count)[0] for stream, _, count in streams)
+    lines += ["", "// The three channels' coefficients, each laid out as SHPRT_T0..T2 (docs/INTERFACE.md).",
+              f"void shprt_decode_rgb({params}, out highp float tr[9], out highp float tg[9], out highp float tb[9])",
+              "{"]
+    if "colour" in data:
+        args = _parameters(None, variant, "qM", streams[0][2])[1]
+        lines += ["    highp float t[9];", f"    shprt_decode_M({args}, t);", f"    highp vec3 s = shprt_colour_M({args});",
+                  "    for (int k = 0; k < 9; k++) {", "        tr[k] = t[k] * s.r;", "        tg[k] = t[k] * s.g;",
+                  "        tb[k] = t[k] * s.b;", "    }"]
+    else:
+        for (stream, _, count), out in zip(streams, ("tr", "tg", "tb")):
+            lines.append(f"    shprt_decode_{stream}({_parameters(None, variant, f'q{stream}', count)[1]}, {out});")
+    lines += ["}", "",
+              "// Irradiance per channel E_c = sum_k L_k,c t_k,c (docs/INTERFACE.md), clamped at 0.",
+              "vec3 shprt_irradiance_rgb(in vec3 L[9], in highp float tr[9], in highp float tg[9], in highp float tb[9])",
+              "{", "    highp vec3 e = vec3(0.0);", "    for (int k = 0; k < 9; k++) {",
+              "        e += L[k] * vec3(tr[k], tg[k], tb[k]);", "    }", "    return max(e, vec3(0.0));", "}", "",
+              "#endif // SHPRT_RGB_DECODER", ""]
+    return "\n".join(lines)
 
 
 def shader_filename(method, variant):

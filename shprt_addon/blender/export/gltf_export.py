@@ -41,6 +41,7 @@ import bpy
 from ...core.bands import bands_from_n_coeffs
 from ...core.codec.compression import CompressionSettings
 from ...core.codec.metrics import coefficient_errors, json_number, shaded_errors
+from ...core.codec.rgb_codecs import design_rgb_codec, rgb_shaded_errors
 from ...core.sh.rotation import sh_rotation_matrix
 from ...core.bake.transfer import AO_NORMALISER
 from ..scene.attributes import METADATA_KEY, RGB_PREFIXES, read_rgb_transfer, read_transfer, transfer_attribute_names
@@ -218,6 +219,9 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
             _add_transfer_helpers(mesh, domain, gltf_frame_transfer(rgb[:, :, c]), prefix[len("SHPRT_"):])
         extras["rgb_transfer"] = True
         extras["bounces"] = int(metadata.get("bounces_done", metadata.get("bounces", 0)))
+        if metadata.get("codec") and metadata.get("rgb_codec"):
+            frame_rgb = np.stack([gltf_frame_transfer(rgb[:, :, c]) for c in range(3)], axis=2)
+            extras["rgb_codes"] = _add_rgb_code_helpers(mesh, domain, frame_rgb, metadata, light)
     codec_data = metadata.get("codec")
     if codec_data:
         codec, settings = export_codec(transfer, codec_data, light)
@@ -236,6 +240,30 @@ def prepare_mesh(mesh, domain, metadata, ao_colour=True, light=None):
     return extras
 
 
+def export_rgb_codec(frame_rgb, metadata, light):
+    """The RGB codec of glTF-frame (n, k, 3) RGB transfer, designed as the bake's was: its codec name
+    (metadata 'rgb_codec') with the direct codec's settings (the channels' methods follow from them,
+    core/codec/rgb_codecs.py)."""
+    settings = settings_from_codec_data(metadata["codec"])
+    frame_light = gltf_frame_light(light)
+    design_light = None if frame_light is None else light_rows(frame_light, frame_rgb.shape[1])
+    return design_rgb_codec(frame_rgb, str(metadata["rgb_codec"]["rgb_codec"]), settings, design_light), frame_light
+
+
+def _add_rgb_code_helpers(mesh, domain, frame_rgb, metadata, light):
+    """_SHPRT_QR0.. (or _SHPRT_QM0..) for glTF-frame RGB transfer; returns extras.shprt.rgb_codes: the
+    codec's layout (RGBCodec.as_metadata) and the written codes' shaded error under the light."""
+    codec, frame_light = export_rgb_codec(frame_rgb, metadata, light)
+    streams = codec.encode(frame_rgb)
+    for stream, packed in streams.items():
+        _add_code_helpers(mesh, domain, packed, f"Q{stream}")
+    data = codec.as_metadata()
+    if frame_light is not None:
+        errors = rgb_shaded_errors(frame_rgb, codec.decode(streams), light_rows(frame_light, frame_rgb.shape[1]))
+        data["errors"] = {k: json_number(v) for k, v in errors.items()}
+    return data
+
+
 def _add_transfer_helpers(mesh, domain, transfer, name="T"):
     padded = np.zeros((transfer.shape[0], 3 * len(transfer_attribute_names(bands_from_n_coeffs(transfer.shape[1])))))
     padded[:, :transfer.shape[1]] = transfer
@@ -243,18 +271,24 @@ def _add_transfer_helpers(mesh, domain, transfer, name="T"):
         _add_helper(mesh, f"{name}{j}", 'FLOAT_VECTOR', domain, padded[:, 3 * j:3 * j + 3])
 
 
-def _add_code_helpers(mesh, domain, packed):
+def _add_code_helpers(mesh, domain, packed, name="Q"):
     padded_bytes = np.zeros((packed.shape[0], 4 * (-(-packed.shape[1] // 4))), dtype=np.float32)
     padded_bytes[:, :packed.shape[1]] = packed
     for j in range(padded_bytes.shape[1] // 4):
-        _add_helper(mesh, f"Q{j}", 'QUATERNION', domain, padded_bytes[:, 4 * j:4 * j + 4])
+        _add_helper(mesh, f"{name}{j}", 'QUATERNION', domain, padded_bytes[:, 4 * j:4 * j + 4])
 
 
 def _prepare_imported(mesh, domain, record, ao_colour):
     """Helpers of a mesh imported from a shprt file and unchanged since (gltf_import.py): the file's
     own glTF-frame numbers, so that the export writes what was imported, bit for bit."""
-    transfer, codes, ao, extras = record
+    transfer, codes, ao, extras = record[:4]
+    rgb, rgb_codes = record[4:] if len(record) > 4 else (None, None)
     _add_transfer_helpers(mesh, domain, transfer)
+    if rgb is not None:
+        for c, prefix in enumerate(RGB_PREFIXES):
+            _add_transfer_helpers(mesh, domain, rgb[:, :, c], prefix[len("SHPRT_"):])
+    for stream, packed in (rgb_codes or {}).items():
+        _add_code_helpers(mesh, domain, packed, f"Q{stream}")
     if ao_colour:
         if ao is None:
             ao = np.ones((transfer.shape[0], 4))

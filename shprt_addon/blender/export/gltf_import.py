@@ -51,7 +51,8 @@ from ...core.bake.transfer import AO_NORMALISER
 from ...core.codec.metrics import coefficient_errors, shaded_errors
 from ...core.sh.convolution import irradiance_range
 from ...core.sh.rotation import sh_rotation_matrix
-from ..scene.attributes import (METADATA_KEY, packed_attribute_names, packed_payloads, transfer_attribute_names,
+from ..scene.attributes import (METADATA_KEY, RGB_PREFIXES, packed_attribute_names, packed_payloads,
+                                read_packed_words, rgb_packed_attribute_names, transfer_attribute_names,
                                 write_bakes)
 from ..scene.light_store import light_rows, resum_light, store_light, store_light_sources, stored_light
 
@@ -147,7 +148,26 @@ def read_record(mesh, metadata):
     if RECORD_PREFIX + "AO" in mesh.attributes:
         ao = np.ones((transfer.shape[0], 4), dtype=np.float32)
         ao[:, :3] = _read_vectors(mesh, RECORD_PREFIX + "AO")
-    return transfer, codes, ao, extras
+    rgb = rgb_codes = None
+    if extras.get("rgb_transfer"):
+        channels = [_rgb_record_names(bands, prefix) for prefix in RGB_PREFIXES]
+        if not all(n in mesh.attributes for names in channels for n in names):
+            return None
+        rgb = np.stack([np.concatenate([_read_vectors(mesh, n) for n in names], axis=1)[:, :bands * bands]
+                        for names in channels], axis=2).astype(np.float64)
+    if extras.get("rgb_codes"):
+        rgb_codes = {}
+        for stream, data in extras["rgb_codes"]["streams"].items():
+            names = [RECORD_PREFIX + n[len("SHPRT_"):] for n in rgb_packed_attribute_names(stream, int(data["bytes"]))]
+            if not all(n in mesh.attributes for n in names):
+                return None
+            rgb_codes[stream] = read_packed_words(mesh, names, int(data["bytes"]))
+    return transfer, codes, ao, extras, rgb, rgb_codes
+
+
+def _rgb_record_names(bands, prefix):
+    """SHPRT_GLTF_TR0.. (prefix SHPRT_TR, ...): the file's RGB transfer of one channel, laid out as SHPRT_T*."""
+    return [RECORD_PREFIX + prefix[len("SHPRT_"):] + n[len("SHPRT_T"):] for n in transfer_attribute_names(bands)]
 
 
 def _record_names(bands):
@@ -155,7 +175,7 @@ def _record_names(bands):
     return [RECORD_PREFIX + n[len("SHPRT_"):] for n in transfer_attribute_names(bands)]
 
 
-def _write_record(mesh, transfer_gltf, codes, ao):
+def _write_record(mesh, transfer_gltf, codes, ao, rgb_gltf=None, rgb_codes=None):
     """The file's own numbers, as plain (not colour) attributes: colour attributes would become the
     mesh's active and render colour, which exporters write as COLOR_0."""
     n, k = transfer_gltf.shape
@@ -163,14 +183,22 @@ def _write_record(mesh, transfer_gltf, codes, ao):
     padded = np.zeros((n, 3 * len(names)), dtype=np.float32)
     padded[:, :k] = transfer_gltf
     columns = {name: padded[:, 3 * j:3 * j + 3] for j, name in enumerate(names)}
+    for c, prefix in enumerate(RGB_PREFIXES if rgb_gltf is not None else ()):
+        padded = np.zeros((n, 3 * len(names)), dtype=np.float32)
+        padded[:, :k] = rgb_gltf[:, :, c]
+        columns.update({name: padded[:, 3 * j:3 * j + 3]
+                        for j, name in enumerate(_rgb_record_names(bands_from_n_coeffs(k), prefix))})
     if ao is not None:
         columns[RECORD_PREFIX + "AO"] = ao[:, :3]
     for name, values in columns.items():
         attribute = mesh.attributes.new(name, 'FLOAT_VECTOR', 'POINT')
         attribute.data.foreach_set("vector", np.ascontiguousarray(values, dtype=np.float32).ravel())
-    for name, words in (_words(codes).items() if codes is not None else ()):
+    words = dict(_words(codes)) if codes is not None else {}
+    for stream, packed in (rgb_codes or {}).items():
+        words.update({f"{RECORD_PREFIX}Q{stream}{name[len(RECORD_PREFIX) + 1:]}": w for name, w in _words(packed).items()})
+    for name, values in words.items():
         attribute = mesh.attributes.new(name, 'INT', 'POINT')
-        attribute.data.foreach_set("value", words)
+        attribute.data.foreach_set("value", values)
 
 
 def _read_vectors(mesh, name):
@@ -198,6 +226,16 @@ def _blender_codec(transfer, extras, light):
     finite = {k: float(v) for k, v in errors.items()
               if isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)}
     return data, codes, decoded, finite
+
+
+def _blender_rgb_codec(rgb, extras, light):
+    """The file's RGB codec (extras.rgb_codes' name, the direct codec's settings) designed on Blender-frame
+    (n, k, 3) RGB transfer, as a bake would: (metadata, {stream: codes}, decoded)."""
+    from .gltf_export import settings_from_codec_data
+    from ...core.codec.rgb_codecs import design_rgb_codec
+    codec = design_rgb_codec(rgb, str(extras["rgb_codes"]["rgb_codec"]), settings_from_codec_data(extras), light)
+    codes = codec.encode(rgb)
+    return codec.as_metadata(), codes, codec.decode(codes)
 
 
 class glTF2ImportUserExtension:
@@ -279,6 +317,18 @@ class glTF2ImportUserExtension:
             count = int(extras["bytes_per_vertex"])
             q = [gathered(f"_SHPRT_Q{j}", 4, np.uint8) for j in range(-(-count // 4))]
             codes = np.concatenate(q, axis=1)[:, :count]
+        rgb_gltf = rgb_codes = None
+        if extras.get("rgb_transfer"):
+            rgb_gltf = np.stack([np.concatenate([gathered(f"_SHPRT_{prefix[len('SHPRT_'):]}{j}", 3, np.float32)
+                                                 for j in range(len(transfer_attribute_names(bands)))],
+                                                axis=1)[:, :k] for prefix in RGB_PREFIXES], axis=2).astype(np.float64)
+            if not np.all(np.isfinite(rgb_gltf)):
+                raise ValueError("its _SHPRT_TR/TG/TB values are not all finite")
+        if extras.get("rgb_codes") and rgb_gltf is not None:
+            rgb_codes = {stream: np.concatenate([gathered(f"_SHPRT_Q{stream}{j}", 4, np.uint8)
+                                                 for j in range(-(-int(data["bytes"]) // 4))],
+                                                axis=1)[:, :int(data["bytes"])]
+                         for stream, data in extras["rgb_codes"]["streams"].items()}
         transfer = blender_frame(transfer_gltf)
         light = stored_light(bpy.context.scene) if hasattr(bpy.context.scene, "shprt") else None
         if light is not None:
@@ -291,8 +341,14 @@ class glTF2ImportUserExtension:
         packed = decoded = None
         if codes is not None:
             metadata["codec"], packed, decoded, metadata["errors"] = _blender_codec(transfer, extras, light)
-        write_bakes([(mesh, 'POINT', transfer, metadata)], [packed], [decoded])
-        _write_record(mesh, transfer_gltf, codes, ao)
+        rgb = rgb_packed = rgb_decoded = None
+        if rgb_gltf is not None:
+            rgb = np.stack([blender_frame(rgb_gltf[:, :, c]) for c in range(3)], axis=2)
+            metadata["bounces"] = metadata["bounces_done"] = int(extras.get("bounces", 0))
+            if rgb_codes is not None and codes is not None:
+                metadata["rgb_codec"], rgb_packed, rgb_decoded = _blender_rgb_codec(rgb, extras, light)
+        write_bakes([(mesh, 'POINT', transfer, metadata)], [packed], [decoded], [rgb], [rgb_packed], [rgb_decoded])
+        _write_record(mesh, transfer_gltf, codes, ao, rgb_gltf, rgb_codes)
         self.imported_meshes.append(mesh.name)
 
     # -- the scene

@@ -80,8 +80,23 @@ export function inspect(gltf, lightOverride = null) {
     // A mesh baked with its own light centre carries its own light (not with a ?light= override).
     const own = lightOverride ? { light: null, sources: [], notices: [] } : S.meshLight(meshDef);
     notices.push(...own.notices);
+    // RGB transfer (bounces): _SHPRT_TR*/TG*/TB* as float, laid out as _SHPRT_T*; and its codes.
+    const rgb = !problem && !texels && extras.rgb_transfer === true &&
+      ['r', 'g', 'b'].every(c => t.every(j => geometry.getAttribute(`_shprt_t${c}${j}`)));
+    if (!problem && !texels && extras.rgb_transfer === true && !rgb) {
+      notices.push(`mesh '${name}': extras.shprt says RGB transfer but the primitive lacks _SHPRT_TR*/TG*/TB*; shaded grey`);
+    }
+    let rgbCodes = null;
+    if (rgb && extras.rgb_codes && extras.rgb_codes.streams) {
+      const missing = Object.entries(extras.rgb_codes.streams).flatMap(([stream, codec]) =>
+        Array.from({ length: Math.ceil(Number(codec.bytes) / 4) }, (_, j) => `_shprt_q${stream.toLowerCase()}${j}`))
+        .filter(n => !geometry.getAttribute(n));
+      if (missing.length) notices.push(`mesh '${name}': its RGB codes lack ${missing.join(', ')}; decoded mode shows the float RGB transfer`);
+      else rgbCodes = extras.rgb_codes;
+    }
     meshes.push({ object, name, extras, problem, texels, t: t.length, q: q.length, color: !!geometry.getAttribute('color'),
-      originalMaterial: object.material, decoder: null, material: null, ownLight: own.light ? own : null,
+      rgb, rgbCodes, originalMaterial: object.material, decoder: null, rgbDecoder: null, material: null,
+      ownLight: own.light ? own : null,
       lightUniform: own.light ? { value: Array.from({ length: S.COEFFICIENTS }, () => new THREE.Vector3()) } : null });
   });
   const fromFile = S.sceneLight(json);
@@ -190,9 +205,11 @@ export async function buildMaterials(info, shared, { variant = 'float', probe = 
     }
     const uniforms = { ...shared, ...decoderUniforms(m, variant, levels, maxVertexUniforms, 'vertex', notices) };
     if (m.lightUniform) uniforms.shprt_light = m.lightUniform;        // the mesh's own light
+    Object.assign(uniforms, rgbUniforms(m, geometry, variant, maxVertexUniforms, notices));
     const material = new THREE.RawShaderMaterial({
       glslVersion: THREE.GLSL3,
-      vertexShader: S.vertexShader({ decoder: m.decoder, variant, have: { t: m.t, color: m.color }, probe }),
+      vertexShader: S.vertexShader({ decoder: m.decoder, variant, have: { t: m.t, color: m.color, rgb: m.rgb }, probe,
+        rgbDecoder: m.rgbDecoder }),
       fragmentShader: S.fragmentShader({ probe }),
       uniforms,
       side: THREE.DoubleSide,
@@ -203,6 +220,51 @@ export async function buildMaterials(info, shared, { variant = 'float', probe = 
     m.object.material = material;
   }
   return notices;
+}
+
+/**
+ * The RGB transfer's attributes (shprt_tr0.., and the RGB codes' shprt_qR0.. or shprt_qM0..) and the
+ * RGB decoder's uniforms of a mesh baked with bounces; sets m.rgbDecoder (null: float RGB only, or
+ * none). Level tables stay uniform arrays here: a decoder whose tables exceed the stage's uniform
+ * vectors is left out with a notice (its decoded mode then shows the float RGB transfer).
+ */
+function rgbUniforms(m, geometry, variant, maxUniforms, notices) {
+  m.rgbDecoder = null;
+  if (!m.rgb) return {};
+  for (const c of ['r', 'g', 'b']) {
+    for (let j = 0; j < m.t; j++) geometry.setAttribute(`shprt_t${c}${j}`, plainAttribute(geometry.getAttribute(`_shprt_t${c}${j}`)));
+  }
+  if (!m.rgbCodes) return {};
+  let decoder;
+  try {
+    decoder = S.rgbDecoderFor(m.rgbCodes, variant);
+  } catch (error) {
+    notices.push(`mesh '${m.name}': its RGB codes cannot be decoded (${error.message}); decoded mode shows the float RGB transfer`);
+    return {};
+  }
+  if (decoder.levels + 3 * 18 + 6 + S.OTHER_UNIFORM_VECTORS > maxUniforms) {
+    notices.push(`mesh '${m.name}': its RGB codes' ${decoder.levels} levels exceed this GPU's ${maxUniforms} vertex ` +
+      'uniform vectors; decoded mode shows the float RGB transfer');
+    return {};
+  }
+  m.rgbInt = m.rgbInt || {};
+  for (const { stream, attributes } of decoder.streams) {
+    for (let j = 0; j < attributes; j++) {
+      const name = `shprt_q${stream}${j}`;
+      const source = plainAttribute(geometry.getAttribute(`_shprt_q${stream.toLowerCase()}${j}`));
+      let bound = source;
+      if (variant === 'int') {
+        if (!m.rgbInt[name]) {
+          m.rgbInt[name] = new THREE.BufferAttribute(source.array, source.itemSize, false);
+          m.rgbInt[name].gpuType = THREE.IntType;
+        }
+        bound = m.rgbInt[name];
+      }
+      geometry.setAttribute(name, bound);
+    }
+  }
+  m.rgbDecoder = decoder;
+  return Object.fromEntries(Object.entries(decoder.uniforms).map(([name, values]) => [name, { value: new Float32Array(values) }]));
 }
 
 /**

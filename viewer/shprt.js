@@ -425,19 +425,19 @@ function floatLiteral(value) {
   return Number.isInteger(value) ? `${text}.0` : text;
 }
 
-/** GLSL text of an expression tree. */
-export function toGlsl(tree, variant) {
+/** GLSL text of an expression tree; byte j is component j % 4 of `${attribute}${j / 4}` (q0..; qR0.. for RGB streams). */
+export function toGlsl(tree, variant, attribute = 'q') {
   const op = tree[0];
-  if (op === 'byte') return `q${Math.floor(tree[1] / 4)}.${COMPONENTS[tree[1] % 4]}`;
+  if (op === 'byte') return `${attribute}${Math.floor(tree[1] / 4)}.${COMPONENTS[tree[1] % 4]}`;
   if (op === 'zero') return variant === 'float' ? '0.0' : '0u';
-  if (op === 'mul') return `${toGlsl(tree[1], variant)} * ${floatLiteral(tree[2])}`;
-  if (op === 'floor' || op === 'fract') return `${op}(${toGlsl(tree[1], variant)})`;
-  if (op === 'add') return `${toGlsl(tree[1], variant)} + ${toGlsl(tree[2], variant)}`;
-  const operand = node => { const t = toGlsl(node, variant); return node[0] === 'byte' ? t : `(${t})`; };
+  if (op === 'mul') return `${toGlsl(tree[1], variant, attribute)} * ${floatLiteral(tree[2])}`;
+  if (op === 'floor' || op === 'fract') return `${op}(${toGlsl(tree[1], variant, attribute)})`;
+  if (op === 'add') return `${toGlsl(tree[1], variant, attribute)} + ${toGlsl(tree[2], variant, attribute)}`;
+  const operand = node => { const t = toGlsl(node, variant, attribute); return node[0] === 'byte' ? t : `(${t})`; };
   if (op === 'shr' || op === 'shl') return `${operand(tree[1])} ${op === 'shr' ? '>>' : '<<'} ${tree[2]}u`;
   if (op === 'and') return `${operand(tree[1])} & 0x${tree[2].toString(16).toUpperCase()}u`;
   if (op === 'or') {
-    const left = tree[1][0] === 'or' ? toGlsl(tree[1], variant) : operand(tree[1]);
+    const left = tree[1][0] === 'or' ? toGlsl(tree[1], variant, attribute) : operand(tree[1]);
     return `${left} | ${operand(tree[2])}`;
   }
   throw new Error(`unknown expression node ${op}`);
@@ -455,18 +455,21 @@ const segmentComment = s => {
 };
 
 /** GLSL text of the decoder of a layout (see glsl_decoders.generate_decoder; same code lines). */
-export function generateDecoder(layout, variant) {
+export function generateDecoder(layout, variant, { suffix = '', attribute = 'q', count = null } = {}) {
   if (!VARIANTS.includes(variant)) throw new Error(`variant must be float or int, got ${variant}`);
   const limit = variant === 'float' ? 24 : 32;
   if (Math.max(...layout.bits) > limit) throw new Error(`the ${variant} variant extracts fields of at most ${limit} bits`);
   const segments = fieldSegments(layout.bits);
   const offsets = [];
   layout.bits.reduce((at, b) => { offsets.push(at); return at + b; }, 0);
-  const a = layoutAttributes(layout), n = layout.bits.length, bytes = layoutBytes(layout);
+  // suffix: an RGB stream's functions and uniforms (shprt_decode_R, shprt_bias_R, ...), without the
+  // header, the include guard and shprt_irradiance (generateRgbDecoder wraps the streams).
+  const part = suffix !== '';
+  const a = count === null ? layoutAttributes(layout) : count, n = layout.bits.length, bytes = layoutBytes(layout);
   const [scalar, vector] = variant === 'float' ? ['float', 'vec4'] : ['uint', 'uvec4'];
-  const params = Array.from({ length: a }, (_, j) => `in highp ${vector} q${j}`).join(', ');
-  const args = Array.from({ length: a }, (_, j) => `q${j}`).join(', ');
-  const lo = levelOffsets(layout), count = levelCount(layout), arithmetic = !layout.table.every(Boolean);
+  const params = Array.from({ length: a }, (_, j) => `in highp ${vector} ${attribute}${j}`).join(', ');
+  const args = Array.from({ length: a }, (_, j) => `${attribute}${j}`).join(', ');
+  const lo = levelOffsets(layout), levels = levelCount(layout), arithmetic = !layout.table.every(Boolean);
 
   const header = [
     `// shprt PRT transfer decoder for method ${layout.name}, ${variant} variant,`,
@@ -475,35 +478,36 @@ export function generateDecoder(layout, variant) {
     `// Fields: ${layout.bits.map((b, k) => `p${k} ${b} bits ${UNIFORM_KINDS.includes(layout.kinds[k]) ? 'uniform' : layout.kinds[k]}`).join(', ')};`,
     `// ${bytes} bytes in ${a === 1 ? "_SHPRT_Q0" : `_SHPRT_Q0.._SHPRT_Q${a - 1}`}.`,
   ];
-  if (count) header.push(`// shprt_levels offsets: ${lo.map((o, k) => (o === null ? null : `p${k} at ${o}`)).filter(Boolean).join(', ')}.`);
+  if (levels) header.push(`// shprt_levels offsets: ${lo.map((o, k) => (o === null ? null : `p${k} at ${o}`)).filter(Boolean).join(', ')}.`);
   if (n < COEFFICIENTS) header.push(`// Coefficients ${n}..${COEFFICIENTS - 1} are not stored (fewer bands): they decode to 0.`);
 
-  let body = ['', '#ifndef SHPRT_DECODER', '#define SHPRT_DECODER 1', `#define SHPRT_VARIANT_${variant.toUpperCase()} 1`,
+  let body = part ? [''] : ['', '#ifndef SHPRT_DECODER', '#define SHPRT_DECODER 1', `#define SHPRT_VARIANT_${variant.toUpperCase()} 1`,
     `#define SHPRT_ATTRIBUTES ${a}`, `#define SHPRT_BYTES ${bytes}`, ''];
-  if (arithmetic) body.push('uniform highp float shprt_bias[9];', 'uniform highp float shprt_step[9];');
-  if (count) body.push(`#define SHPRT_LEVEL_COUNT ${count}`, 'uniform highp float shprt_levels[SHPRT_LEVEL_COUNT];');
+  if (arithmetic) body.push(`uniform highp float shprt_bias${suffix}[9];`, `uniform highp float shprt_step${suffix}[9];`);
+  if (levels) body.push(`#define SHPRT_LEVEL_COUNT${suffix} ${levels}`, `uniform highp float shprt_levels${suffix}[SHPRT_LEVEL_COUNT${suffix}];`);
   body.push('', `// The codes p_k of one vertex (${variant === 'float' ? 'integer-valued floats' : 'uints'} 0 .. 2^bits - 1).`,
-    `void shprt_fields(${params}, out highp ${scalar} p[9])`, '{');
+    `void shprt_fields${suffix}(${params}, out highp ${scalar} p[9])`, '{');
   let lines = [];
   for (let k = 0; k < n; k++) {
     const bits = layout.bits[k];
     const where = bits === 0 ? '0 bits: nothing stored, code 0'
       : `stream ${bitSpan(offsets[k], offsets[k] + bits - 1)} (${bits} bits) = ` + segments[k].map(segmentComment).join(' : ');
-    lines.push([`    p[${k}] = ${toGlsl(fieldExpression(segments[k], variant), variant)};`, `// ${where}`]);
+    lines.push([`    p[${k}] = ${toGlsl(fieldExpression(segments[k], variant), variant, attribute)};`, `// ${where}`]);
   }
   for (let k = n; k < COEFFICIENTS; k++) lines.push([`    p[${k}] = ${variant === 'float' ? '0.0' : '0u'};`, '// not stored']);
   body = body.concat(align(lines), ['}', '',
     '// The transfer coefficients t_k = levels[k][p_k] (docs/INTERFACE.md), layout as SHPRT_T0..T2:',
     '// (t0, t1, t2), (t3, t4, t5), (t6, t7, t8).',
-    `void shprt_decode(${params}, out highp float t[9])`, '{',
-    `    highp ${scalar} p[9];`, `    shprt_fields(${args}, p);`]);
+    `void shprt_decode${suffix}(${params}, out highp float t[9])`, '{',
+    `    highp ${scalar} p[9];`, `    shprt_fields${suffix}(${args}, p);`]);
   lines = [];
   for (let k = 0; k < COEFFICIENTS; k++) {
     const asFloat = variant === 'float' ? `p[${k}]` : `float(p[${k}])`;
     if (k >= n) lines.push([`    t[${k}] = 0.0;`, '// not stored']);
-    else if (lo[k] === null) lines.push([`    t[${k}] = shprt_bias[${k}] + shprt_step[${k}] * ${asFloat};`, '// uniform: level p = bias + step * p']);
-    else lines.push([`    t[${k}] = shprt_levels[${lo[k]} + int(p[${k}])];`, `// ${layout.kinds[k]}: table levels[${k}] at ${lo[k]}`]);
+    else if (lo[k] === null) lines.push([`    t[${k}] = shprt_bias${suffix}[${k}] + shprt_step${suffix}[${k}] * ${asFloat};`, '// uniform: level p = bias + step * p']);
+    else lines.push([`    t[${k}] = shprt_levels${suffix}[${lo[k]} + int(p[${k}])];`, `// ${layout.kinds[k]}: table levels[${k}] at ${lo[k]}`]);
   }
+  if (part) return body.concat(align(lines), ['}', '']).join('\n');
   body = body.concat(align(lines), ['}', '',
     '// Irradiance E = sum_k L_k t_k for light coefficients L (docs/INTERFACE.md; E / pi is',
     "// Cycles' diffuse direct bake), clamped at 0 per channel: a ringing light can make",
@@ -567,6 +571,74 @@ export async function decoderFor(extras, variant, fetchText) {
     uniforms: uniformValues(layout, extras), notice };
 }
 
+// ------------------------------------------------------------------ RGB codes (interreflections)
+
+/**
+ * The decoder of a mesh's RGB codes (extras.shprt.rgb_codes, docs/INTERFACE.md "RGB codes"), generated
+ * as shprt_addon/core/codec/glsl_decoders.py's generate_rgb_decoder does: each stream (R, G, B, or M
+ * for 48+565) decoded by its own codec's functions (shprt_decode_R, uniforms shprt_bias_R ...), 48+565's
+ * colour fields (5, 6, 5 bits after the mean's) as mid-rise scales, shprt_decode_rgb and
+ * shprt_irradiance_rgb. Returns {text, streams: [{stream, layout, attributes}], uniforms, levels}.
+ */
+export function rgbDecoderFor(rgbCodes, variant) {
+  if (!rgbCodes || typeof rgbCodes.streams !== 'object') throw new Error('extras.shprt.rgb_codes has no streams');
+  const [, vector] = variant === 'float' ? ['float', 'vec4'] : ['uint', 'uvec4'];
+  const streams = [], uniforms = {};
+  let text = [`// shprt RGB transfer decoder (${rgbCodes.rgb_codec}), ${variant} variant, generated in the browser by`,
+    '// viewer/shprt.js (as shprt_addon/core/codec/glsl_decoders.py generate_rgb_decoder).', '',
+    '#ifndef SHPRT_RGB_DECODER', '#define SHPRT_RGB_DECODER 1'].join('\n');
+  let levels = 0;
+  for (const [stream, codec] of Object.entries(rgbCodes.streams)) {
+    const kinds = codec.quantizers.map(kind => (UNIFORM_KINDS.includes(kind) ? kind : 'lloyd-max'));
+    const layout = makeLayout(`${rgbCodes.rgb_codec} ${stream}`, codec.bits.map(Number), kinds);
+    const attributes = Math.ceil(Number(codec.bytes) / 4);
+    streams.push({ stream, layout, attributes });
+    text += '\n' + generateDecoder(layout, variant, { suffix: `_${stream}`, attribute: `q${stream}`, count: attributes });
+    const bias = new Array(COEFFICIENTS).fill(0), step = new Array(COEFFICIENTS).fill(0), table = [];
+    layout.bits.forEach((_, k) => {
+      if (layout.table[k]) table.push(...codec.levels[k].map(Number));
+      else { bias[k] = Number(codec.bias[k]); step[k] = Number(codec.step[k]); }
+    });
+    uniforms[`shprt_bias_${stream}`] = bias;
+    uniforms[`shprt_step_${stream}`] = step;
+    if (table.length) uniforms[`shprt_levels_${stream}`] = table;
+    levels += table.length;
+  }
+  const colour = rgbCodes.colour;
+  if (colour) {
+    const bits = rgbCodes.streams.M.stream_bits.map(Number);
+    const pieces = fieldSegments(bits).slice(bits.length - 3);
+    const count = streams[0].attributes;
+    const params = Array.from({ length: count }, (_, j) => `in highp ${vector} qM${j}`).join(', ');
+    const lines = pieces.map((segments, c) => {
+      const code = toGlsl(fieldExpression(segments, variant), variant, 'qM');
+      return `    s.${'rgb'[c]} = shprt_colour_bias[${c}] + shprt_colour_step[${c}] * ${variant === 'float' ? `(${code})` : `float(${code})`};`;
+    });
+    text += ['', 'uniform highp float shprt_colour_bias[3];', 'uniform highp float shprt_colour_step[3];',
+      `vec3 shprt_colour_M(${params})`, '{', '    highp vec3 s;', ...lines, '    return s;', '}'].join('\n');
+    uniforms.shprt_colour_bias = colour.bias.map(Number);
+    uniforms.shprt_colour_step = colour.step.map(Number);
+  }
+  const params = streams.map(({ stream, attributes }) =>
+    Array.from({ length: attributes }, (_, j) => `in highp ${vector} q${stream}${j}`).join(', ')).join(', ');
+  const argsOf = ({ stream, attributes }) => Array.from({ length: attributes }, (_, j) => `q${stream}${j}`).join(', ');
+  const body = ['', `void shprt_decode_rgb(${params}, out highp float tr[9], out highp float tg[9], out highp float tb[9])`, '{'];
+  if (colour) {
+    body.push('    highp float t[9];', `    shprt_decode_M(${argsOf(streams[0])}, t);`,
+      `    highp vec3 s = shprt_colour_M(${argsOf(streams[0])});`,
+      '    for (int k = 0; k < 9; k++) { tr[k] = t[k] * s.r; tg[k] = t[k] * s.g; tb[k] = t[k] * s.b; }');
+  } else {
+    const outs = { R: 'tr', G: 'tg', B: 'tb' };
+    for (const s of streams) body.push(`    shprt_decode_${s.stream}(${argsOf(s)}, ${outs[s.stream]});`);
+  }
+  body.push('}', '', '// E_c = sum_k L_k,c t_k,c, clamped at 0 per channel',
+    'vec3 shprt_irradiance_rgb(in vec3 L[9], in highp float tr[9], in highp float tg[9], in highp float tb[9])', '{',
+    '    highp vec3 e = vec3(0.0);', '    for (int k = 0; k < 9; k++) e += L[k] * vec3(tr[k], tg[k], tb[k]);',
+    '    return max(e, vec3(0.0));', '}', '', '#endif // SHPRT_RGB_DECODER', '');
+  text += body.join('\n');
+  return { text, streams, uniforms, levels };
+}
+
 // ------------------------------------------------------------------ level tables in a texture
 
 /** Width of the R32F texture that holds a decoder's level table when it is too big for uniforms. */
@@ -607,15 +679,31 @@ export const ALBEDO = 0.8;
  * or null (float transfer only). probe: write E / pi of vertex gl_VertexID to pixel
  * (gl_VertexID % width, gl_VertexID / width) of a float target instead of drawing the mesh.
  */
-export function vertexShader({ decoder, variant, have, probe = false }) {
+export function vertexShader({ decoder, variant, have, probe = false, rgbDecoder = null, maxAttributes = 16 }) {
+  // RGB transfer (have.rgb: _SHPRT_TR*/TG*/TB* float; rgbDecoder: the RGB codes' decoder) shades each
+  // channel with its own transfer, E_c = sum_k L_k,c T_k,c; the direct (grey) codes are then not used,
+  // and with RGB codes the direct float transfer neither (WebGL2 guarantees 16 vertex attributes:
+  // position, 9 RGB float, up to 6 codes): the AO mode then shows COLOR_0 if it still fits, else
+  // the channels' mean T_0 / 0.886227 (the total's, bounces included).
+  if (rgbDecoder) decoder = null;
+  const rgbCodeInputs = rgbDecoder ? rgbDecoder.streams.reduce((n, s) => n + s.attributes, 0) : 0;
+  const directT = rgbDecoder ? 0 : have.t;
+  const useColor = have.color && 1 + directT + (have.rgb ? 3 * have.t : 0) + rgbCodeInputs + 1 <= maxAttributes;
+  have = { ...have, color: useColor };
   const q = decoder ? layoutAttributes(decoder.layout) : 0;
   const qType = variant === 'int' ? 'uvec4' : 'vec4';
   const out = ['precision highp float;', 'precision highp int;', ''];
   if (decoder) out.push('// ---- decoder: ' + (decoder.file ? `shprt_addon/shaders/${decoder.file}` : 'generated from the extras'),
     decoder.text, '// ---- end of decoder', '');
+  if (rgbDecoder) out.push('// ---- RGB decoder', rgbDecoder.text, '// ---- end of RGB decoder', '');
   out.push('in vec3 position;');
-  for (let j = 0; j < have.t; j++) out.push(`in vec3 shprt_t${j};`);
+  for (let j = 0; j < directT; j++) out.push(`in vec3 shprt_t${j};`);
   for (let j = 0; j < q; j++) out.push(`in ${qType} shprt_q${j};`);
+  if (have.rgb) for (const c of ['r', 'g', 'b']) for (let j = 0; j < have.t; j++) out.push(`in vec3 shprt_t${c}${j};`);
+  const rgbInputs = [];
+  for (const { stream, attributes } of rgbDecoder ? rgbDecoder.streams : []) {
+    for (let j = 0; j < attributes; j++) { out.push(`in ${qType} shprt_q${stream}${j};`); rgbInputs.push(`shprt_q${stream}${j}`); }
+  }
   if (have.color) out.push('in vec4 color;');
   out.push('uniform mat4 modelViewMatrix;', 'uniform mat4 projectionMatrix;', 'uniform vec3 shprt_light[9];',
     'uniform int shprt_mode;', 'uniform vec2 shprt_probe_size;');
@@ -626,10 +714,26 @@ export function vertexShader({ decoder, variant, have, probe = false }) {
     'void main()', '{', '    highp float tf[9];');
   for (let k = 0; k < COEFFICIENTS; k++) {
     const j = Math.floor(k / 3);
-    out.push(`    tf[${k}] = ${j < have.t ? `shprt_t${j}.${COMPONENTS[k % 3]}` : '0.0'};`);
+    const c = COMPONENTS[k % 3];
+    const value = j >= have.t ? '0.0' : directT ? `shprt_t${j}.${c}` : `(shprt_tr${j}.${c} + shprt_tg${j}.${c} + shprt_tb${j}.${c}) / 3.0`;
+    out.push(`    tf[${k}] = ${value};`);
   }
   out.push('    vec3 e_float = max(shprt_sum(shprt_light, tf), vec3(0.0));   // as shprt_irradiance: no negative colour');
-  if (decoder) {
+  if (have.rgb) {
+    out.push('    // RGB transfer: each channel its own coefficients', '    vec3 e_rgb = vec3(0.0);');
+    for (let k = 0; k < COEFFICIENTS; k++) {
+      const j = Math.floor(k / 3), comp = COMPONENTS[k % 3];
+      if (j < have.t) out.push(`    e_rgb += shprt_light[${k}] * vec3(shprt_tr${j}.${comp}, shprt_tg${j}.${comp}, shprt_tb${j}.${comp});`);
+    }
+    out.push('    e_float = max(e_rgb, vec3(0.0));');
+  }
+  if (rgbDecoder) {
+    out.push('    highp float tdr[9];', '    highp float tdg[9];', '    highp float tdb[9];',
+      `    shprt_decode_rgb(${rgbInputs.join(', ')}, tdr, tdg, tdb);`,
+      '    vec3 e_decoded = shprt_irradiance_rgb(shprt_light, tdr, tdg, tdb);');
+  } else if (have.rgb) {
+    out.push('    vec3 e_decoded = e_float;   // RGB transfer without RGB codes: the float is what there is');
+  } else if (decoder) {
     out.push('    highp float td[9];',
       `    shprt_decode(${Array.from({ length: q }, (_, j) => `shprt_q${j}`).join(', ')}, td);`,
       '    vec3 e_decoded = shprt_irradiance(shprt_light, td);');

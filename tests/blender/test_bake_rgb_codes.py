@@ -97,3 +97,49 @@ def test_cli_packs_the_rgb_transfer_with_the_chosen_codec(saved_scene, tmp_path,
     assert data["rgb_codec"] == "48+565" and entry["rgb_codec"] == "48+565" and entry["rgb_bytes_per_vertex"] == 8
     assert entry["bytes_per_vertex"] == 4                  # the direct codes: M4
     assert entry["rgb_shaded_rms_percent"] is None or entry["rgb_shaded_rms_percent"] >= 0
+
+
+def test_preview_decoded_and_difference_modes_show_the_rgb_codes(scene, tmp_path):
+    """A ground baked with bounces beside a red block, M4 and 3x32: DECODED shows E_c / pi * base of the
+    decoded RGB transfer (SHPRT_DR/DG/DB), not of the direct decoded SHPRT_D*; DIFFERENCE shows
+    |decoded RGB - float RGB| x 10."""
+    import math
+    from test_preview import BASE, PIXEL_TOLERANCE, interior, render_top_view, vertex_pixels, sky_image
+    from bake_scenes import cube, vertex_positions_world
+    from shprt_addon.blender.scene.attributes import read_transfer
+    from world_scenes import environment_world
+    from shprt_addon.blender.preview.material import preview_material, set_preview_mode, update_preview_light
+    from shprt_addon.blender.scene.light_store import store_light
+    from shprt_addon.blender.scene.world_reader import project_world
+    ground = grid(scene, segments=8)
+    block = cube(scene, size=0.6, location=(0.3, -0.2, 0.5))
+    block.data.materials.append(diffuse_material("red", (0.9, 0.05, 0.05)))
+    environment_world(scene, sky_image(), interpolation='Closest')
+    light = project_world(scene, 3).coefficients
+    store_light(scene, light)
+    bake([ground], rays=64, bounces=BounceSettings(1), light=light,
+         compression=CompressionSettings("M4", rgb_codec="3x32"))
+    update_preview_light(light)
+    ground.data.materials.append(preview_material())
+    block.hide_render = True
+    positions = vertex_positions_world(ground)
+    inner = interior(positions)
+
+    def pixels(rgb):
+        return np.maximum(np.einsum("ekc,kc->ec", rgb, light), 0)[inner] / math.pi * BASE
+
+    floated = pixels(read_rgb_transfer(ground.data, 3))
+    decoded = pixels(read_decoded_rgb_transfer(ground.data, 3))
+    direct = read_transfer(ground.data, 3, prefix="SHPRT_D")
+    grey = pixels(np.repeat(direct[:, :, None], 3, axis=2))
+    assert np.abs(decoded - floated).max() > 1e-3                        # 3x32 really loses something
+    assert np.abs(decoded - grey).max() > 20 * PIXEL_TOLERANCE * decoded.max()   # and is not the direct decode
+    try:
+        set_preview_mode('DECODED')
+        got = vertex_pixels(render_top_view(scene, tmp_path), positions)[inner]
+        np.testing.assert_allclose(got, decoded, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * decoded.max())
+        set_preview_mode('DIFFERENCE')
+        got = vertex_pixels(render_top_view(scene, tmp_path), positions)[inner]
+        np.testing.assert_allclose(got, np.abs(decoded - floated) * 10, atol=PIXEL_TOLERANCE * floated.max() * 10)
+    finally:
+        set_preview_mode('FLOAT')

@@ -25,8 +25,11 @@ its float shading is then E_c = sum_k L_k,c T_k,c with each channel's own transf
 direct light and every bounce). The group tells the two apart by T_0 of the three channels
 (the R of SHPRT_TR0, SHPRT_TG0, SHPRT_TB0): a missing attribute reads 0, and a baked T_0 is
 never negative and is 0 only where no light arrives in that channel at all, where both
-sums are 0 (Cycles reads a missing attribute's alpha as 1, so alpha cannot tell). The Decoded and
-Difference modes stay the direct transfer's (the codecs encode SHPRT_T*).
+sums are 0 (Cycles reads a missing attribute's alpha as 1, so alpha cannot tell). With a packed
+method such a mesh also has the RGB codes' decoded transfer SHPRT_DR*, SHPRT_DG*, SHPRT_DB*
+(core/codec/rgb_codecs.py), told apart the same way: the Decoded mode then shows E_c of the
+decoded RGB transfer and the Difference mode |decoded RGB - float RGB| x 10; a mesh without
+them shows the direct transfer's SHPRT_D* against SHPRT_T*, as before.
 """
 
 import math
@@ -40,9 +43,9 @@ GROUP_NAME = "SHPRT Preview"
 MATERIAL_NAME = "SHPRT Preview"
 #: Bands the group sums: every band a bake can have.
 PREVIEW_BANDS = MAX_BANDS
-#: Marks a group built by this version (all bands, clamped, RGB transfer, per-object light offsets);
-#: older groups are rebuilt.
-GROUP_VERSION_NODE = "SHPRT Version 4"
+#: Marks a group built by this version (all bands, clamped, RGB transfer, per-object light offsets,
+#: decoded RGB); older groups are rebuilt.
+GROUP_VERSION_NODE = "SHPRT Version 5"
 DIFFERENCE_GAIN = 10.0
 MODE_NODES = {"DECODED": "SHPRT Show Decoded", "DIFFERENCE": "SHPRT Show Difference"}
 
@@ -127,14 +130,15 @@ def _irradiance_sum(group, prefix, lights, x, y, colours=None):
     return _clamped_at_zero(nodes, links, total, x + 1000, y)
 
 
-def _rgb_irradiance_sum(group, lights, x, y):
-    """Nodes summing L_k,c * T_k,c per channel over SHPRT_TR*, SHPRT_TG*, SHPRT_TB*; returns
-    (node of max(sum, 0), a Math node whose Value is 1 where the mesh has them, else 0)."""
+def _rgb_irradiance_sum(group, lights, x, y, prefixes=("SHPRT_TR", "SHPRT_TG", "SHPRT_TB")):
+    """Nodes summing L_k,c * T_k,c per channel over SHPRT_TR*, SHPRT_TG*, SHPRT_TB* (or ``prefixes``:
+    SHPRT_DR.., the decoded RGB codes); returns (node of max(sum, 0), a Math node whose Value is 1
+    where the mesh has them, else 0)."""
     nodes, links = group.nodes, group.links
     total, dc = None, []
     for j, name in enumerate(transfer_attribute_names(PREVIEW_BANDS)):
         separated = []
-        for p, prefix in enumerate(("SHPRT_TR", "SHPRT_TG", "SHPRT_TB")):
+        for p, prefix in enumerate(prefixes):
             attribute = nodes.new('ShaderNodeAttribute')
             attribute.attribute_type = 'GEOMETRY'
             attribute.attribute_name = prefix + name[len("SHPRT_T"):]
@@ -214,15 +218,29 @@ def _build_group(group):
     links.new(has_rgb.outputs[0], float_shading.inputs[0])
     links.new(floated.outputs["Vector"], float_shading.inputs[4])
     links.new(rgb.outputs["Vector"], float_shading.inputs[5])
+    # The decoded shading: the RGB codes' decoded transfer where the mesh has it, else SHPRT_D*'s;
+    # and the float it is compared with in the Difference mode: the RGB float beside RGB codes.
+    decoded_rgb, has_decoded_rgb = _rgb_irradiance_sum(group, lights, -1200, -225 * PREVIEW_BANDS ** 2 - 1200,
+                                                       ("SHPRT_DR", "SHPRT_DG", "SHPRT_DB"))
+    decoded_shading = nodes.new('ShaderNodeMix')
+    decoded_shading.data_type = 'VECTOR'
+    links.new(has_decoded_rgb.outputs[0], decoded_shading.inputs[0])
+    links.new(decoded.outputs["Vector"], decoded_shading.inputs[4])
+    links.new(decoded_rgb.outputs["Vector"], decoded_shading.inputs[5])
+    compared = nodes.new('ShaderNodeMix')
+    compared.data_type = 'VECTOR'
+    links.new(has_decoded_rgb.outputs[0], compared.inputs[0])
+    links.new(floated.outputs["Vector"], compared.inputs[4])
+    links.new(rgb.outputs["Vector"], compared.inputs[5])
     # mix(E_float, E_decoded, show_decoded), then mix with |E_d - E_f| * gain by show_difference.
     pick = nodes.new('ShaderNodeMix')
     pick.data_type = 'VECTOR'
     links.new(shown[MODE_NODES["DECODED"]].outputs[0], pick.inputs[0])
     links.new(float_shading.outputs[1], pick.inputs[4])
-    links.new(decoded.outputs["Vector"], pick.inputs[5])
+    links.new(decoded_shading.outputs[1], pick.inputs[5])
     difference = _vector_math(nodes, 'SUBTRACT', -100, -400)
-    links.new(decoded.outputs["Vector"], difference.inputs[0])
-    links.new(floated.outputs["Vector"], difference.inputs[1])
+    links.new(decoded_shading.outputs[1], difference.inputs[0])
+    links.new(compared.outputs[1], difference.inputs[1])
     magnitude = _vector_math(nodes, 'ABSOLUTE', 50, -400)
     links.new(difference.outputs["Vector"], magnitude.inputs[0])
     gained = _vector_math(nodes, 'SCALE', 200, -400)

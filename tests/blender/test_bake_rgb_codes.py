@@ -143,3 +143,16 @@ def test_preview_decoded_and_difference_modes_show_the_rgb_codes(scene, tmp_path
         np.testing.assert_allclose(got, np.abs(decoded - floated) * 10, atol=PIXEL_TOLERANCE * floated.max() * 10)
     finally:
         set_preview_mode('FLOAT')
+
+
+def test_the_bake_operator_takes_the_panels_rgb_codec(scene):
+    ball, _ = small_scene(scene)
+    assert scene.shprt.rgb_codec == '3X48'                                 # the core's default
+    scene.shprt.rays, scene.shprt.bounces, scene.shprt.method = 32, 1, 'M2'
+    scene.shprt.rgb_codec = '48+565'
+    for obj in scene.objects:
+        obj.select_set(obj == ball)
+    bpy.context.view_layer.objects.active = ball
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert ball.data["shprt"]["rgb_codec"]["rgb_codec"] == "48+565"
+    assert "SHPRT_QM0" in ball.data.attributes and "SHPRT_QR0" not in ball.data.attributes

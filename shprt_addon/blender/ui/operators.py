@@ -47,7 +47,7 @@ def scene_settings(scene):
     s = scene.shprt
     transfer = TransferSettings(bands=s.bands, rays=s.rays, sampler=s.sampler.lower(), seed=s.seed)
     method = {'FLOAT': "float", 'AUTO': "auto"}.get(s.method, s.method)
-    compression = CompressionSettings(method, s.quantizer.lower(), int(s.budget))
+    compression = CompressionSettings(method, s.quantizer.lower(), int(s.budget), rgb_codec=s.rgb_codec.lower())
     compression.check_bands(s.bands)
     return transfer, compression
 

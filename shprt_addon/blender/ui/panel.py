@@ -89,6 +89,8 @@ class SHPRT_PT_main(bpy.types.Panel):
             box.prop(settings, "quantizer")
         elif settings.method == 'AUTO':
             box.prop(settings, "budget")
+        if settings.bounces and settings.method != 'FLOAT':
+            box.prop(settings, "rgb_codec")
         box.prop(settings, "cluster")
         row = box.row(align=True)
         row.operator("shprt.bake", icon='RENDER_STILL')

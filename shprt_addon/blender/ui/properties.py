@@ -5,7 +5,7 @@ import bpy
 from ...core.bands import MAX_BANDS
 from ...core.bake.bounces import MAX_BOUNCES
 from ...core.bake.transfer import MAX_RAYS
-from ...core.codec.compression import AUTO_BUDGETS, METHODS
+from ...core.codec.compression import AUTO_BUDGETS, DEFAULT_RGB_CODEC, METHODS, RGB_CODECS
 from ...core.codec.quantizers import QUANTIZER_KINDS
 from ...core.sampling.hemisphere import SAMPLERS
 from ...core.sh.convolution import WINDOWS
@@ -35,6 +35,13 @@ METHOD_DESCRIPTIONS = {
     "M3": ("M3 (6 bytes)", "M2's bits with Lloyd-Max levels on the four 4-bit terms"),
     "M4": ("M4 (4 bytes)", "5; 4,4,4; 3,3,3,3,3 bits (Ko & Ko's Method 4)"),
     "auto": ("Automatic", "Bits per coefficient chosen per mesh for the budget"),
+}
+
+RGB_CODEC_DESCRIPTIONS = {
+    "3x48": ("3 x 48 bits (18 bytes)", "Each colour channel its own 48-bit method (M2/M3, or auto at 48 bits)"),
+    "3x32": ("3 x 32 bits (12 bytes)", "Each colour channel its own 32-bit method (M4, or auto at 32 bits)"),
+    "48+565": ("48 bits + 5,6,5 colour (8 bytes)", "A 48-bit method of the channels' mean and a 5,6,5 colour "
+               "per vertex; good where the bounce has the direct light's shape, weak beside coloured surfaces"),
 }
 
 QUANTIZER_DESCRIPTIONS = {
@@ -151,6 +158,12 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         description="Bits per vertex of the automatic method",
         items=[(str(bits), f"{bits} bits", f"{bits // 8} bytes per vertex") for bits in AUTO_BUDGETS],
         default='48')
+    rgb_codec: bpy.props.EnumProperty(
+        name="RGB Codec",
+        description="With bounces and a packed method: how the RGB transfer is packed beside the direct codes "
+                    "(each channel's method is the Method at the codec's size)",
+        items=enum_items(RGB_CODECS, RGB_CODEC_DESCRIPTIONS),
+        default=DEFAULT_RGB_CODEC.upper())
     preview_mode: bpy.props.EnumProperty(
         name="Preview",
         description="What the SHPRT Preview material shows",

@@ -156,3 +156,27 @@ def test_the_bake_operator_takes_the_panels_rgb_codec(scene):
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert ball.data["shprt"]["rgb_codec"]["rgb_codec"] == "48+565"
     assert "SHPRT_QM0" in ball.data.attributes and "SHPRT_QR0" not in ball.data.attributes
+
+
+def test_a_failure_while_writing_the_rgb_codes_leaves_the_previous_bake(scene, monkeypatch):
+    """The RGB codes are written with the rest, all or none: a failure while staging the second mesh's
+    SHPRT_QR* leaves both meshes with their previous attributes and metadata, and no staging attribute."""
+    from bake_scenes import snapshot
+    import shprt_addon.blender.scene.attributes as attributes
+    ball, plane = small_scene(scene)
+    bake([ball, plane], rays=32, compression=CompressionSettings("M2"))
+    before = [snapshot(ball.data), snapshot(plane.data)]
+    real_stage = attributes._stage
+
+    def failing_stage(mesh, domain, payloads):
+        if mesh.name == plane.data.name and "SHPRT_QR0" in payloads:
+            raise MemoryError("out of memory while writing the RGB codes")
+        return real_stage(mesh, domain, payloads)
+
+    monkeypatch.setattr(attributes, "_stage", failing_stage)
+    with pytest.raises(MemoryError):
+        bake([ball, plane], rays=32, bounces=BounceSettings(1), compression=CompressionSettings("M2"))
+    assert [snapshot(ball.data), snapshot(plane.data)] == before
+    for obj in (ball, plane):
+        assert "SHPRT_QR0" not in obj.data.attributes and "rgb_codec" not in obj.data["shprt"]
+        assert not [a.name for a in obj.data.attributes if a.name.startswith(attributes.STAGING_PREFIX)]

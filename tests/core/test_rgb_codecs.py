@@ -121,3 +121,17 @@ def test_the_bake_method_maps_to_the_codecs_size(method, name, expected):
 def test_an_unknown_codec_is_refused_by_name():
     with pytest.raises(ValueError, match="3x48, 3x32, 48\\+565"):
         design_rgb_codec(transfer_rgb(), "3x16")
+
+
+@pytest.mark.parametrize("name, size", [("3x48", 12), ("3x32", 9), ("48+565", 6)])
+def test_fewer_bands_keep_the_methods_first_fields(name, size):
+    """2 bands (4 coefficients): each stream keeps its method's first 4 fields (M2: 8+6+6+6 = 26 bits,
+    4 bytes; M4: 5+4+4+4 = 17 bits, 3 bytes; M2 + colour: 42 bits, 6 bytes), and the reference agrees."""
+    t = transfer_rgb(seed=9)[:, :4]
+    codec = design_rgb_codec(t, name)
+    assert codec.bytes_per_vertex == size
+    codes = codec.encode(t)
+    assert codec.decode(codes).shape == t.shape
+    slow = encode_reference(codec, t[:50])
+    for stream, packed in codec.encode(t[:50]).items():
+        np.testing.assert_array_equal(packed, slow[stream])

@@ -214,7 +214,7 @@ export async function buildMaterials(info, shared, { variant = 'float', probe = 
       uniforms,
       side: THREE.DoubleSide,
     });
-    material.name = `shprt ${m.decoder ? m.decoder.layout.name : 'float'} (${variant})`;
+    material.name = `shprt ${m.rgbDecoder ? `RGB ${m.rgbCodes.rgb_codec}` : m.decoder ? m.decoder.layout.name : m.rgb ? 'RGB float' : 'float'} (${variant})`;
     if (m.material) m.material.dispose();
     m.material = material;
     m.object.material = material;

@@ -211,3 +211,39 @@ def test_a_mesh_with_its_own_light_follows_the_scene_toggles(node, tmp_path):
     np.testing.assert_allclose(np.array(on["toggled"]), world + 2 * lamp_own, atol=1e-12)
     assert plain["light"] is None and plain["notices"] == []
     assert bad["light"] is None and "mesh 'bad'" in bad["notices"][0]
+
+
+def stream_functions(text, stream):
+    """The lines of shprt_fields_<stream> and shprt_decode_<stream>, from their signatures to their ends."""
+    lines, out, inside = text.splitlines(), [], False
+    for line in lines:
+        if line.startswith(f"void shprt_fields_{stream}(") or line.startswith(f"void shprt_decode_{stream}("):
+            inside = True
+        if inside:
+            out.append(line)
+            if line == "}":
+                inside = False
+    return out
+
+
+def test_generated_rgb_decoders_equal_python(node, tmp_path):
+    """The viewer's RGB decoder (rgbDecoderFor) has glsl_decoders.generate_rgb_decoder's per-stream
+    functions, line for line, and rgb_uniform_values' uniforms, for every RGB codec and variant."""
+    from shprt_addon.core.codec.compression import RGB_CODECS, CompressionSettings
+    from shprt_addon.core.codec.rgb_codecs import design_rgb_codec
+    rng = np.random.default_rng(4)
+    t = rng.normal(size=(500, 9, 1)) * np.linspace(1, 0.2, 9)[None, :, None] * (1 + 0.3 * rng.uniform(size=(500, 1, 3)))
+    cases = [(name, method, variant) for name in RGB_CODECS for method in ("M2", "M3", "M4")
+             for variant in gd.VARIANTS]
+    metadata = {(n, m): design_rgb_codec(t, n, CompressionSettings(m)).as_metadata() for n, m, _ in cases}
+    request = [{"codes": metadata[(n, m)], "variant": v} for n, m, v in cases]
+    answer = run(node, tmp_path, {"rgb_decoders": request})["rgb_decoders"]
+    for (name, method, variant), js in zip(cases, answer):
+        assert "error" not in js, js
+        data = metadata[(name, method)]
+        python = gd.generate_rgb_decoder(data, variant)
+        for stream in data["streams"]:
+            assert stream_functions(js["text"], stream) == stream_functions(python, stream), (name, method, stream)
+            assert stream_functions(python, stream)
+        for key, values in gd.rgb_uniform_values(data).items():
+            assert np.allclose(js["uniforms"][key], values, rtol=0, atol=0), (name, method, key)

@@ -1,6 +1,7 @@
 // node node_checks.mjs REQUEST.json: viewer/shprt.js's pure functions (no browser, no three.js)
 // on the tests' inputs, one JSON answer on stdout (tests/core/test_viewer_js.py).
 // REQUEST: {rotations: [3x3...], lights: [{light, rotation}], layouts: [{name, bits, kinds, variant}],
+//           rgb_decoders: [{codes: extras.shprt.rgb_codes, variant}],
 //           shipped: {NAME: text}, extras: [extras...], light_files: [{...}],
 //           light_sources: [{json: a glTF json, on: [bool per source]}],
 //           mesh_lights: [{json, mesh: index, on: [bool per scene source]}]}
@@ -23,6 +24,9 @@ out.extras = (request.extras || []).map(e => S.extrasProblem(e));
 out.extras_layouts = (request.extras_layouts || []).map(e => {
   const layout = S.layoutFromExtras(e);
   return { bits: layout.bits, table: layout.table, mismatch: S.layoutMismatch(layout, e), uniforms: S.uniformValues(layout, e) };
+});
+out.rgb_decoders = (request.rgb_decoders || []).map(({ codes, variant }) => {
+  try { const d = S.rgbDecoderFor(codes, variant); return { text: d.text, uniforms: d.uniforms }; } catch (error) { return { error: error.message }; }
 });
 out.light_files = (request.light_files || []).map(d => S.lightFromJson(d));
 out.light_sources = (request.light_sources || []).map(({ json, on }) => {

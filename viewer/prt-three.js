@@ -205,7 +205,7 @@ export async function buildMaterials(info, shared, { variant = 'float', probe = 
     }
     const uniforms = { ...shared, ...decoderUniforms(m, variant, levels, maxVertexUniforms, 'vertex', notices) };
     if (m.lightUniform) uniforms.shprt_light = m.lightUniform;        // the mesh's own light
-    Object.assign(uniforms, rgbUniforms(m, geometry, variant, maxVertexUniforms, notices));
+    Object.assign(uniforms, rgbUniforms(m, geometry, variant, levels, maxVertexUniforms, notices));
     const material = new THREE.RawShaderMaterial({
       glslVersion: THREE.GLSL3,
       vertexShader: S.vertexShader({ decoder: m.decoder, variant, have: { t: m.t, color: m.color, rgb: m.rgb }, probe,
@@ -225,10 +225,10 @@ export async function buildMaterials(info, shared, { variant = 'float', probe = 
 /**
  * The RGB transfer's attributes (shprt_tr0.., and the RGB codes' shprt_qR0.. or shprt_qM0..) and the
  * RGB decoder's uniforms of a mesh baked with bounces; sets m.rgbDecoder (null: float RGB only, or
- * none). Level tables stay uniform arrays here: a decoder whose tables exceed the stage's uniform
- * vectors is left out with a notice (its decoded mode then shows the float RGB transfer).
+ * none). The level tables go into one R32F texture when they would not fit the vertex stage's
+ * uniform vectors, or when levels is 'texture' (S.rgbLevelsInTexture); m.rgbLevelTexture says so.
  */
-function rgbUniforms(m, geometry, variant, maxUniforms, notices) {
+function rgbUniforms(m, geometry, variant, levels, maxUniforms, notices) {
   m.rgbDecoder = null;
   if (!m.rgb) return {};
   for (const c of ['r', 'g', 'b']) {
@@ -242,7 +242,22 @@ function rgbUniforms(m, geometry, variant, maxUniforms, notices) {
     notices.push(`mesh '${m.name}': its RGB codes cannot be decoded (${error.message}); decoded mode shows the float RGB transfer`);
     return {};
   }
-  if (decoder.levels + 3 * 18 + 6 + S.OTHER_UNIFORM_VECTORS > maxUniforms) {
+  m.rgbLevelTexture = false;
+  let texture = null;
+  const tooMany = decoder.levels + 3 * 18 + 6 + S.OTHER_UNIFORM_VECTORS > maxUniforms;
+  if (decoder.levels && (levels === 'texture' || (levels === 'auto' && tooMany))) {
+    const moved = S.rgbLevelsInTexture(decoder);
+    const width = Math.min(moved.data.length, S.LEVEL_TEXTURE_WIDTH), height = Math.ceil(moved.data.length / S.LEVEL_TEXTURE_WIDTH);
+    const data = new Float32Array(width * height);
+    data.set(moved.data);
+    texture = new THREE.DataTexture(data, width, height, THREE.RedFormat, THREE.FloatType);
+    texture.minFilter = texture.magFilter = THREE.NearestFilter;
+    texture.generateMipmaps = false;
+    texture.needsUpdate = true;
+    const uniforms = Object.fromEntries(Object.entries(decoder.uniforms).filter(([name]) => !name.startsWith('shprt_levels_')));
+    decoder = { ...decoder, text: moved.text, uniforms };
+    m.rgbLevelTexture = true;
+  } else if (tooMany) {
     notices.push(`mesh '${m.name}': its RGB codes' ${decoder.levels} levels exceed this GPU's ${maxUniforms} vertex ` +
       'uniform vectors; decoded mode shows the float RGB transfer');
     return {};
@@ -264,7 +279,9 @@ function rgbUniforms(m, geometry, variant, maxUniforms, notices) {
     }
   }
   m.rgbDecoder = decoder;
-  return Object.fromEntries(Object.entries(decoder.uniforms).map(([name, values]) => [name, { value: new Float32Array(values) }]));
+  const uniforms = Object.fromEntries(Object.entries(decoder.uniforms).map(([name, values]) => [name, { value: new Float32Array(values) }]));
+  if (texture) uniforms.shprt_rgb_levels_texture = { value: texture };
+  return uniforms;
 }
 
 /**

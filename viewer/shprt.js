@@ -639,6 +639,37 @@ export function rgbDecoderFor(rgbCodes, variant) {
   return { text, streams, uniforms, levels };
 }
 
+/**
+ * An RGB decoder's text with every stream's level table read from one R32F texture instead of the
+ * uniform arrays shprt_levels_X (as levelsInTexture does for the direct codes): the tables are
+ * concatenated in stream order, stream X's at offsets[X]; 'shprt_levels_X[O + int(p[k])]' becomes
+ * shprt_rgb_level(offsets[X] + O + int(p[k])), a texelFetch of the same float32 values.
+ * Returns {text, data (the concatenated tables)}.
+ */
+export function rgbLevelsInTexture(decoder) {
+  let text = decoder.text, at = 0;
+  const data = [];
+  for (const { stream } of decoder.streams) {
+    const table = decoder.uniforms[`shprt_levels_${stream}`];
+    if (!table) continue;
+    const declaration = `uniform highp float shprt_levels_${stream}[SHPRT_LEVEL_COUNT_${stream}];`;
+    if (!text.includes(declaration)) throw new Error(`the RGB decoder has no shprt_levels_${stream} table`);
+    const offset = at;
+    text = text.replace(declaration, '').replace(new RegExp(`shprt_levels_${stream}\\[(\\d+) \\+ int\\(p\\[(\\d+)\\]\\)\\]`, 'g'),
+      (_, o, k) => `shprt_rgb_level(${offset + Number(o)} + int(p[${k}]))`);
+    data.push(...table);
+    at += table.length;
+  }
+  const lookup = [
+    '// The RGB codes\' level tables in an R32F texture (viewer/shprt.js rgbLevelsInTexture): level i at',
+    `// texel (i % ${LEVEL_TEXTURE_WIDTH}, i / ${LEVEL_TEXTURE_WIDTH}).`,
+    'uniform highp sampler2D shprt_rgb_levels_texture;',
+    'highp float shprt_rgb_level(in int i)', '{',
+    `    return texelFetch(shprt_rgb_levels_texture, ivec2(i % ${LEVEL_TEXTURE_WIDTH}, i / ${LEVEL_TEXTURE_WIDTH}), 0).r;`, '}', ''].join('\n');
+  text = text.replace('#define SHPRT_RGB_DECODER 1', `#define SHPRT_RGB_DECODER 1\n${lookup}`);
+  return { text, data };
+}
+
 // ------------------------------------------------------------------ level tables in a texture
 
 /** Width of the R32F texture that holds a decoder's level table when it is too big for uniforms. */

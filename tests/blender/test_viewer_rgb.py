@@ -28,9 +28,13 @@ RELATIVE_TOLERANCE = 1e-5
 WRONG_CHANNEL_FACTOR = 100.0
 LIGHT = np.array([[1.2, 0.9, 0.6], [0.3, 0.2, 0.1], [0.6, 0.6, 0.5], [-0.2, 0.1, 0.0], [0.1, 0.05, 0.0],
                   [-0.05, 0.0, 0.1], [0.08, 0.1, 0.0], [0.0, -0.05, 0.02], [0.04, 0.0, -0.03]])
-CODES = {"3x48": "M2", "3x32": "M4", "48+565": "M3"}
+#: The direct method of each codec's bake: M3 gives 3x48 Lloyd-Max tables in all three streams.
+CODES = {"3x48": "M3", "3x32": "M4", "48+565": "M2"}
+#: (codec, variant, mode): every codec decoded in both variants, its float RGB once, and 3x48's tables
+#: read from a texture (the path the viewer takes when they exceed the GPU's vertex uniforms).
 CASES = [(codec, variant, "decoded") for codec in RGB_CODECS for variant in ("float", "int")] + \
-        [(codec, "float", "float") for codec in RGB_CODECS]
+        [(codec, "float", "float") for codec in RGB_CODECS] + \
+        [("3x48", variant, "texture") for variant in ("float", "int")]
 
 
 def write_glb(path, codec):
@@ -54,7 +58,8 @@ def probes(chromium, viewer_modules, addon, gltf_hooks, tmp_path_factory):
         write_glb(files[codec], codec)
     base, server = start_server(folder)
     try:
-        tasks = [{"kind": "probe", "glb": f"/_data/{os.path.basename(files[c])}", "variant": v, "mode": mode}
+        tasks = [{"kind": "probe", "glb": f"/_data/{os.path.basename(files[c])}", "variant": v,
+                  "mode": "decoded" if mode == "texture" else mode, "levels": "texture" if mode == "texture" else "auto"}
                  for c, v, mode in CASES]
         results, seconds = run_browser(base, tasks, folder, chromium)
     finally:
@@ -96,9 +101,12 @@ def test_the_viewer_shades_each_channel_with_its_own_transfer(probes, codec, var
     assert len(balls) == 1, result["meshes"]
     mesh = balls[0]
     assert "problem" not in mesh, mesh
+    assert mesh["rgbLevelTexture"] == (mode == "texture")
+    if mode != "float":
+        assert mesh["rgbDecoder"] and ("shprt_rgb_level(" in mesh["rgbDecoder"]) == (mode == "texture")
     got, alpha = probe_values(mesh)
     assert np.all(alpha == 1.0), (result.get("console", [])[:3], result.get("notices"))
-    rgb, magnitude = ball_transfer(glb, mesh["mesh"], mesh["primitive"], mode)
+    rgb, magnitude = ball_transfer(glb, mesh["mesh"], mesh["primitive"], "float" if mode == "float" else "decoded")
     want = radiance(rgb, light)
     tolerance = RELATIVE_TOLERANCE * (np.abs(light) * magnitude).sum(axis=0) / math.pi
     error = np.abs(got.astype(np.float64) - want)

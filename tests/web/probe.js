@@ -75,7 +75,8 @@ window.shprtProbe = async (url, { variant = 'float', mode = 'decoded', width = 1
     const d = m.decoder;
     meshes.push({ name: m.name, mesh: association.meshes, primitive: association.primitives, count,
       method: m.extras.method, source: d ? d.source : 'float', file: d ? d.file : null,
-      decoder: d ? d.text : null, levelTexture: !!m.levelTexture, rgba: base64(pixels.subarray(0, count * 4)) });
+      decoder: d ? d.text : null, levelTexture: !!m.levelTexture, rgbLevelTexture: !!m.rgbLevelTexture,
+      rgbDecoder: m.rgbDecoder ? m.rgbDecoder.text : null, rgba: base64(pixels.subarray(0, count * 4)) });
   }
   return { meshes, notices, renderer: gl.getParameter(gl.VERSION) };
 };

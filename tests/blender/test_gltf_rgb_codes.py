@@ -131,3 +131,10 @@ def test_import_restores_the_rgb_codes_and_a_second_export_writes_the_same_bytes
     assert any(n.startswith("_SHPRT_QR") or n.startswith("_SHPRT_QM") for n in names)
     for name in names:
         assert again.attribute("ball", name).tobytes() == first.attribute("ball", name).tobytes(), name
+
+
+def test_the_export_summary_names_the_rgb_codes(files):
+    from shprt_addon.blender.export.gltf_export import export_summary
+    extras = Glb(files["3x32"][0]).shprt_extras("ball")
+    line = export_summary("ball", extras)
+    assert "RGB transfer 3x32 (12 bytes)" in line and "% of the mean" in line

@@ -114,6 +114,14 @@ def export_summary(mesh_name, extras):
         line += f", coefficient PSNR {errors['coefficient_psnr']:.1f} dB as written"
     if errors.get("shaded_rms_percent") is not None:
         line += f", shaded RMS {errors['shaded_rms_percent']:.2f}%"
+    rgb = extras.get("rgb_codes")
+    if rgb:
+        line += f"; RGB transfer {rgb['rgb_codec']} ({rgb['bytes_per_vertex']} bytes)"
+        rms = (rgb.get("errors") or {}).get("rgb_shaded_rms_percent")
+        if rms is not None:
+            line += f", shaded RMS {rms:.2f}% of the mean"
+    elif extras.get("rgb_transfer"):
+        line += "; RGB transfer float"
     return line
 
 

@@ -182,8 +182,10 @@ class BakeJob:
             with self.clock.stage("building"):
                 self.occluder = self._build_occluder(inputs, backend)
             with self.clock.stage("hashing"):
+                # A bake whose bounces read the materials' colours keeps their fingerprint too.
                 self.fingerprints = bake_fingerprints([t.object for t in self.targets], depsgraph, occluder_scope,
-                                                      occluder_collection)
+                                                      occluder_collection,
+                                                      albedo=self.bounce_settings.bounces > 0 and albedo is None)
                 self._occluder_parts = inputs.occluder_parts         # for record_light
                 self.group_hash = group_hash(inputs.occluder_parts,
                                              [(t.samples.positions, t.samples.normals) for t in self.targets],

@@ -14,7 +14,8 @@ A depsgraph handler watches for changes:
 - When any object's geometry or transform, a collection or the scene (its stored
   light) changes, every cached "stale" verdict is dropped: a bake depends on all that
   cast shadows on it and on its light (scene/staleness.py). The panel recomputes the
-  verdict for the active object on its next draw, cheaply.
+  verdict for the active object on its next draw, cheaply. A material, its node tree or
+  an image changing drops them too: a bake with bounces depends on the colours it read.
 """
 
 import bpy
@@ -115,6 +116,11 @@ def on_depsgraph_update(scene, depsgraph):
                 _stale_cache.clear()
             elif isinstance(target, bpy.types.Image):
                 _texture_cache.clear()
+                _stale_cache.clear()         # a bake with bounces read image colours
+            elif isinstance(target, (bpy.types.Material, bpy.types.ShaderNodeTree)):
+                _stale_cache.clear()         # ... and material colours (scene/staleness_albedo.py)
+                if trees and changes_the_world(update, world, trees):
+                    world_changed = True
             elif trees and changes_the_world(update, world, trees):
                 world_changed = True
         if scene.shprt.live_light and len(scene.shprt.light_sources):

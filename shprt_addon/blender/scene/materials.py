@@ -89,7 +89,7 @@ def material_colour_source(material):
     return ("fallback", f"its colour comes from a '{source.bl_idname}' node")
 
 
-def _corner_colours(mesh, name):
+def read_corner_colours(mesh, name):
     """(c, 3) float linear colours of a colour attribute per corner, or None."""
     colors = mesh.color_attributes
     attribute = colors.get(name) if name else (colors[colors.render_color_index]
@@ -109,7 +109,8 @@ def _corner_colours(mesh, name):
     return None
 
 
-def _corner_uvs(mesh, name):
+def read_corner_uvs(mesh, name):
+    """(c, 2) float64 UVs per corner of the named UV map (default: the active render one), or None."""
     layers = mesh.uv_layers
     layer = layers.get(name) if name else next((l for l in layers if l.active_render), layers.active)
     if layer is None:
@@ -153,7 +154,7 @@ def read_part_albedo(mesh, materials, triangle_corners, notes, override=None, im
         if source[0] == "constant":
             colour = np.asarray(source[1], dtype=np.float64)
         elif source[0] == "attribute":
-            values = _corner_colours(mesh, source[1])
+            values = read_corner_colours(mesh, source[1])
             if values is None:
                 source = ("fallback", f"its colour attribute '{source[1] or '(render color)'}' is not on mesh "
                                       f"'{mesh.name}'")
@@ -161,7 +162,7 @@ def read_part_albedo(mesh, materials, triangle_corners, notes, override=None, im
                 corner_albedo[rows] = values[triangle_corners[rows]]
         elif source[0] == "image":
             image, uv_name = source[1], source[2]
-            uvs = _corner_uvs(mesh, uv_name)
+            uvs = read_corner_uvs(mesh, uv_name)
             if image.name not in image_cache:
                 try:
                     image_cache[image.name] = read_image_pixels(image)[0][..., :3].astype(np.float64)

@@ -1,4 +1,5 @@
-"""Whether a baked object still matches what its bake saw: itself, what shadowed it, and its light.
+"""Whether a baked object still matches what its bake saw: itself, what shadowed it, its light,
+and, for a bake with bounces, the colours of what it gathered from (staleness_albedo.py).
 
 A bake stores (core/bake/staleness.py) a digest of its *inputs*: for every instance
 that cast shadows (the baked group and the occluders, chosen by the same rule as the
@@ -19,6 +20,7 @@ import numpy as np
 from ...core.bake.staleness import array_digest, combined_digest, geometry_hash, light_hash
 from .bake_inputs import GEOMETRY_TYPES, casting_instances, gather_targets, read_bulk as _read
 from .light_store import stored_light
+from .staleness_albedo import ALBEDO_HASH_KEY, albedo_inputs_hash
 
 
 def _mesh_digest(mesh, with_normals):
@@ -82,13 +84,19 @@ def scene_light(scene):
     return stored_light(scene) if hasattr(scene, "shprt") else None
 
 
-def bake_fingerprints(group, depsgraph, scope, collection):
-    """Metadata of a bake's group for each object: {name: {key: value}} (read by stale_reason)."""
-    inputs, own = group_inputs_hash(group, depsgraph, scope, collection)
+def bake_fingerprints(group, depsgraph, scope, collection, albedo=False):
+    """Metadata of a bake's group for each object: {name: {key: value}} (read by stale_reason).
+
+    albedo : the bake read the materials' colours (bounces without an --albedo override):
+    its fingerprint of them is kept too (staleness_albedo.py), so a colour edit makes it stale."""
+    cache = {}
+    inputs, own = group_inputs_hash(group, depsgraph, scope, collection, cache)
     light = scene_light(depsgraph.scene)
     shared = {"inputs_hash": inputs, "light_hash": light_hash(light),
               "occluders": {"scope": scope, "collection": collection.name if collection is not None else "",
                             "group": [obj.name for obj in group]}}
+    if albedo:
+        shared[ALBEDO_HASH_KEY] = albedo_inputs_hash(group, depsgraph, scope, collection)
     return {name: dict(shared, object_inputs_hash=digest) for name, digest in own.items()}
 
 
@@ -119,6 +127,9 @@ def stale_reason(obj, metadata, depsgraph):
     inputs, _ = group_inputs_hash(group, depsgraph, occluders.get("scope", "scene"), collection, cache)
     if inputs != metadata["inputs_hash"]:
         return f"something that casts shadows on it changed, appeared or went away after the bake of {when}"
+    recorded = metadata.get(ALBEDO_HASH_KEY)
+    if recorded and albedo_inputs_hash(group, depsgraph, occluders.get("scope", "scene"), collection) != recorded:
+        return f"a material colour its bounces read changed after the bake of {when}"
     return ""
 
 

@@ -352,15 +352,10 @@ def _bake_settings(args):
     if getattr(args, "rgb_codec", None) and (not bounces.bounces or not compression.quantized):
         raise CommandError(f"--rgb-codec {args.rgb_codec} packs the RGB transfer of --bounces 1 or more with a "
                            f"quantized --method (got --bounces {args.bounces}, --method {args.method})")
-    if bounces.bounces and args.target_error is not None:
-        raise CommandError("--target-error does not choose bounces yet; give --bounces without it")
     if bounces.bounces and (getattr(args, "export_job", None) or getattr(args, "cluster", None)):
         raise CommandError("--bounces is gathered on this machine only: --export-job and --cluster do not take it yet")
     if bounces.bounces and getattr(args, "target", "vertices") == "texels":
         raise CommandError("--bounces is gathered at vertices: --target texels does not take it yet")
-    if bounces.bounces and (args.denoise or args.fit != "point"):
-        raise CommandError("--bounces gathers at the traced points: it does not take --fit least-squares "
-                           "or --denoise yet")
     if args.denoise and args.fit != "point":
         raise CommandError("--denoise filters the point bake; --fit least-squares already fits over many samples: "
                            "give one of them")
@@ -546,6 +541,12 @@ def _bake_to_target(job, args, light, progress, scene):
         job.discard()
         raise
     bands = chosen["bands"]
+    if job.bounce_settings.bounces > 0:
+        # The gather traces the whole ray scene at one ray count: every object gets the most
+        # demanding object's rays (its bands and method stay its own); the bounces stay as given.
+        most = max((p["rays"] for p in chosen["objects"].values()), default=job.settings.rays)
+        for preset in chosen["objects"].values():
+            preset["rays"] = most
     for name, preset in chosen["objects"].items():
         job.target_settings[name] = (
             TransferSettings(bands=bands, rays=preset["rays"], sampler=args.sampler, seed=args.seed),

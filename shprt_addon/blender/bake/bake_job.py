@@ -141,9 +141,6 @@ class BakeJob:
         self.settings, self.workers = settings, workers
         self.bounce_settings = bounces or BounceSettings()
         self.albedo_override = albedo
-        if self.bounce_settings.bounces and ((fit is not None and fit.fit != "point") or denoise):
-            raise BakeInputError("bounces are gathered at the traced points only: a least-squares fit or "
-                                 "denoising does not take bounces yet")
         self.fit = fit                       # core.bake.fit_bake.FitSettings or None (point)
         self.denoise = denoise               # core/bake/denoise.py's neighbour filter, or not
         # name -> (TransferSettings, CompressionSettings) for objects that differ from the group's
@@ -294,11 +291,7 @@ class BakeJob:
             samples = target.samples
             settings, _ = self._settings_of(target)
             if bounced is not None:
-                # The gather's direct part is the shadow bake's, bit for bit (core/bake/bounces.py).
-                rows = slice(first_index, first_index + samples.positions.shape[0])
-                self._keep_bounces(target, bounced, rows)
-                traced.append((scatter_to_elements(bounced.direct[rows], samples.element_to_point),
-                               time.perf_counter() - start, {"fit": "point"}))
+                traced.append(self._fit_bounced(target, bounced, first_index, settings, should_cancel, start))
                 first_index += samples.positions.shape[0]
                 continue
             inside_before = self.occluder.seconds
@@ -319,12 +312,42 @@ class BakeJob:
             first_index += samples.positions.shape[0]
             done_before[0] += samples.positions.shape[0]
         if bounced is not None:
-            self.traced_rays = bounced.rays
+            self.traced_rays += bounced.rays
         return traced
 
-    def _keep_bounces(self, target, bounced, rows):
-        """The RGB transfer per element and the energy per bounce of one target's ``rows`` of the gather."""
-        total = bounced.total[rows]
+    def _fit_bounced(self, target, bounced, first_index, settings, should_cancel, start):
+        """(per_element direct, seconds, fit details) of one target of the gather; keeps its RGB total.
+
+        The gather's direct part is the shadow bake's, bit for bit (core/bake/bounces.py), and
+        what the bounces were gathered from. A least-squares fit replaces the direct part by the
+        fitted one (its own rays, as without bounces) and keeps the gathered bounces on top:
+        total_c = fitted + (gathered total_c - gathered direct); the fit is for the direct
+        light's sharp shadows, the bounced light is smooth. --denoise filters the direct and the
+        RGB total with one set of weights (the direct's, so its direct is the bounce-free
+        denoised bake's bit for bit)."""
+        samples = target.samples
+        count = samples.positions.shape[0]
+        rows = slice(first_index, first_index + count)
+        direct, total = bounced.direct[rows], bounced.total[rows]
+        details = {"fit": "point"}
+        if self.fit is not None and self.fit.fit != "point":
+            fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, settings, self.fit,
+                                        first_index=first_index, should_cancel=should_cancel, workers=self.workers,
+                                        trace=bake_transfer)
+            self.traced_rays += fitted.rays
+            total = total - direct[:, :, None] + fitted.per_point[:, :, None]
+            direct, details = fitted.per_point, fitted.details
+        if self.denoise:
+            k = direct.shape[1]
+            both = denoise_mesh_transfer(np.hstack([direct, total.reshape(count, -1)]), target.arrays, samples,
+                                         settings.rays)
+            direct, total = both[:, :k], both[:, k:].reshape(total.shape)
+        self._keep_bounces(target, bounced, rows, total)
+        return scatter_to_elements(direct, samples.element_to_point), time.perf_counter() - start, details
+
+    def _keep_bounces(self, target, bounced, rows, total):
+        """The RGB transfer ``total`` (p, k, 3) per element and the energy per bounce of one target's
+        ``rows`` of the gather (as gathered: before a fit or the filter)."""
         rgb = scatter_to_elements(total.reshape(total.shape[0], -1), target.samples.element_to_point)
         self.rgb.append(rgb.reshape((-1,) + total.shape[1:]))
         # Mean T_0 per channel over the object's points, direct (index 0) then each bounce.

@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv demo test test-all test-slow bench bench-slow trade sample-scene validate-manifest package clean viewer viewer-shots
+.PHONY: venv demo test test-all test-slow bench bench-slow trade trade-bounces sample-scene validate-manifest package clean viewer viewer-shots
 
 venv: $(STAMP)
 
@@ -46,6 +46,10 @@ bench: venv
 trade: venv
 	$(PY) -m pip install --quiet -r requirements-bench.txt
 	$(PY) benchmarks/trade.py
+
+# The trade's bounces axis (issue 14): Cycles' 8-bounce diffuse light, ~15 minutes on 2 cores.
+trade-bounces: venv
+	$(PY) benchmarks/trade_bounces.py
 
 bench-slow: venv
 	$(PY) benchmarks/bench_bake_vs_cycles_ao.py

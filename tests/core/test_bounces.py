@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from shprt_addon.core.bake.bounces import (BounceSettings, GatherPoints, SurfaceAlbedo, bake_with_bounces,
-                                           gather_once, sample_bilinear)
+                                           gather_once, sample_bilinear, trace_gather_direct)
 from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
 from shprt_addon.raytrace.triangle_scene import TriangleScene
@@ -184,3 +184,21 @@ def test_kept_gather_weights_give_the_same_bits_as_tracing_every_bounce(monkeypa
     traced, *_ = bake_scene(3)
     assert np.array_equal(kept.total, traced.total)
     assert traced.rays > kept.rays
+
+
+def test_a_first_pass_traced_in_ranges_elsewhere_gives_the_same_bits():
+    """trace_gather_direct over three ranges of G (as a job's workers would), merged and handed to
+    bake_with_bounces as front_direct: the same direct, totals and back twins as the whole bake, bit for bit;
+    rows of the wrong shape are refused."""
+    whole, (v, t, n, albedo, targets), settings = bake_scene(2)
+    occluder = EmbreeOccluder(TriangleScene(v, t))
+    cuts = [0, 7, v.shape[0] // 2, v.shape[0]]
+    ranges = [trace_gather_direct(v[a:b], n[a:b], occluder, settings, first_index=a) for a, b in zip(cuts, cuts[1:])]
+    rows = np.concatenate([r for r, _ in ranges])
+    back_hit = np.unique(np.concatenate([b for _, b in ranges]))
+    assert back_hit.size > 0                                     # the walls' backs are hit
+    again, *_ = bake_scene(2, front_direct=(rows, back_hit))
+    assert np.array_equal(again.direct, whole.direct) and np.array_equal(again.total, whole.total)
+    assert again.back_points == whole.back_points and again.rays == whole.rays
+    with pytest.raises(ValueError, match="front_direct rows"):
+        bake_scene(1, front_direct=(rows[1:], back_hit))

@@ -328,8 +328,30 @@ class BounceResult:
         self.rays, self.back_points = rays, back_points
 
 
+def trace_gather_direct(positions, normals, intersector, settings, first_index=0, geometry=None,
+                        rays_per_block=DEFAULT_RAYS_PER_BLOCK, workers=None, should_cancel=None):
+    """The gather's first pass over points of G: their direct transfer and the triangles their rays hit from behind.
+
+    positions, normals : (n, 3) float64, G's points [first_index, first_index + n) (a range of them:
+        a job's worker traces one range, core/job and farm/trace_range.py).
+    geometry : optional dict of their per-point arrays (GatherPoints.geometry's rows).
+    Returns ((n, bands**2) float64 direct transfer, sorted unique int64 ids of the triangles hit
+    from behind). The rows are bake_with_bounces' own for these points, bit for bit (the rays
+    hash the global index), so ranges traced anywhere merge into its ``front_direct``.
+    """
+    positions, normals = check_points_and_normals(positions, normals)
+    tracer = _RecordingTracer(intersector)
+    side = _GatherBaker(positions, normals, tracer, settings, first_index,
+                        **{k: v for k, v in (geometry or {}).items() if v is not None})
+    blocks = _run_blocks(positions.shape[0], settings.rays, rays_per_block, workers, side.direct, should_cancel)
+    rows = np.concatenate([b[0] for b in blocks]) if blocks else np.zeros((0, settings.bands ** 2))
+    back_hit = np.unique(np.concatenate([b[1] for b in blocks] + [np.zeros(0, np.int64)])).astype(np.int64)
+    return rows, back_hit
+
+
 def bake_with_bounces(gather_points, targets, intersector, settings, bounce_settings, albedo,
-                      rays_per_block=DEFAULT_RAYS_PER_BLOCK, workers=None, should_cancel=None, progress=None):
+                      rays_per_block=DEFAULT_RAYS_PER_BLOCK, workers=None, should_cancel=None, progress=None,
+                      front_direct=None):
     """Direct transfer and diffuse bounces of the first ``targets`` points of ``gather_points``.
 
     Parameters
@@ -341,6 +363,8 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
     settings : core.bake.transfer.TransferSettings; bounce_settings : BounceSettings.
     albedo : SurfaceAlbedo of the same triangles.
     progress : optional callable(stage str, done int, total int) between passes.
+    front_direct : optional (rows (g, bands**2), back-hit triangle ids): the first pass over G
+        traced elsewhere (trace_gather_direct over ranges of G, merged); it is not traced again.
     Returns
     -------
     BounceResult.
@@ -362,10 +386,20 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
     traced = 0
     sides = [(baker(gather_points.positions, gather_points.normals, gather_points.geometry, None),
               np.arange(g))]
-    direct_blocks = _run_blocks(g, rays, rays_per_block, workers, sides[0][0].direct, should_cancel)
-    direct = [np.concatenate([b[0] for b in direct_blocks])] if g else [np.zeros((0, settings.bands ** 2))]
+    if front_direct is None:
+        direct_blocks = _run_blocks(g, rays, rays_per_block, workers, sides[0][0].direct, should_cancel)
+        direct = [np.concatenate([b[0] for b in direct_blocks])] if g else [np.zeros((0, settings.bands ** 2))]
+        back_hit = np.unique(np.concatenate([b[1] for b in direct_blocks] + [np.zeros(0, np.int64)]))
+    else:
+        rows, back_hit = front_direct
+        rows = np.asarray(rows, dtype=np.float64)
+        if rows.shape != (g, settings.bands ** 2):
+            raise ValueError(f"front_direct rows of shape {rows.shape} for {g} gather points")
+        direct = [rows]
+        back_hit = np.unique(np.asarray(back_hit, dtype=np.int64))
+        if back_hit.size and not 0 <= back_hit[0] <= back_hit[-1] < gather_points.corner_points.shape[0]:
+            raise ValueError("front_direct names triangles outside the ray scene")
     traced += g * rays
-    back_hit = np.unique(np.concatenate([b[1] for b in direct_blocks] + [np.zeros(0, np.int64)]))
     twin_of = np.full(g, -1, dtype=np.int64)           # row in the stacked source of each point's back twin
     twins = 0
     report("direct", g, g)

@@ -352,11 +352,6 @@ def _bake_settings(args):
     if getattr(args, "rgb_codec", None) and (not bounces.bounces or not compression.quantized):
         raise CommandError(f"--rgb-codec {args.rgb_codec} packs the RGB transfer of --bounces 1 or more with a "
                            f"quantized --method (got --bounces {args.bounces}, --method {args.method})")
-    if bounces.bounces and (getattr(args, "export_job", None) or getattr(args, "cluster", None)):
-        # A job carries each point's direct transfer; the gather also needs the occluders' points and
-        # every ray's hit (the back faces it finds) on one machine (docs/NOTES-bounces.md).
-        raise CommandError("--bounces is gathered on this machine only: --export-job and --cluster do not take it "
-                           "yet (a job carries the direct light); bake with --bounces here, or without it there")
     if bounces.bounces and getattr(args, "target", "vertices") == "texels":
         raise CommandError("--bounces is gathered at vertices: --target texels does not take it yet")
     if args.denoise and args.fit != "point":

@@ -102,8 +102,11 @@ def run_bake_elsewhere(args, settings, compression):
 
 def _reading(args, occluder_scope, occluders, progress):
     from ..blender.bake.remote_bake import SceneReading
+    from . import _bounce_options
+    bounces, albedo = _bounce_options(args)
     return SceneReading(occluders, occluder_scope, args.make_single_user, args.apply_modifiers, window=args.window,
-                        denoise=args.denoise, stage=progress.stage, lights=args.lights, hdri=args.hdri)
+                        denoise=args.denoise, stage=progress.stage, lights=args.lights, hdri=args.hdri,
+                        bounces=bounces, albedo=albedo)
 
 
 def _export(outputs, args, settings, compression, inputs, progress):
@@ -124,10 +127,11 @@ def _export(outputs, args, settings, compression, inputs, progress):
           f"{data.occluder_triangles.shape[0]:,} triangles, {settings.rays} rays per point (hash {digest[:12]})")
 
 
-def _finish_traced(job, rows, backend, scene, progress):
-    """run_traced, the bake's light on the scene, finish (discarding the repairs on any failure)."""
+def _finish_traced(job, rows, backend, scene, progress, back_hit=None):
+    """run_traced, the bake's light on the scene, finish (discarding the repairs on any failure).
+    back_hit : a bounce job's merged back-face hits (the gather runs here, on this machine)."""
     from . import _run_job
-    return _run_job(job, progress, scene, trace=lambda: job.run_traced(rows, backend))
+    return _run_job(job, progress, scene, trace=lambda: job.run_traced(rows, backend, back_hit))
 
 
 def _keep(outputs, scene, args, job, result, compression, light_origin, light_sources):
@@ -146,7 +150,8 @@ def _bake_on_cluster(outputs, cluster, args, settings, compression, inputs, prog
     scene, objects, occluder_scope, occluders, light, light_origin, light_sources = inputs
     reading = _reading(args, occluder_scope, occluders, progress)
     try:
-        job = reading.prepare(objects, bpy.context.evaluated_depsgraph_get(), settings, compression, light)
+        job = reading.prepare(objects, bpy.context.evaluated_depsgraph_get(), settings, compression, light,
+                              trace_here=True)
     except BakeInputError as error:
         raise CommandError(str(error)) from None
     try:
@@ -159,7 +164,7 @@ def _bake_on_cluster(outputs, cluster, args, settings, compression, inputs, prog
         if isinstance(error, ClusterError):
             raise CommandError(str(error)) from None
         raise
-    result = _finish_traced(job, rows, backend, scene, progress)
+    result = _finish_traced(job, rows, backend, scene, progress, cluster.back_hit)
     _keep(outputs, scene, args, job, result, compression, light_origin, light_sources)
 
 
@@ -203,13 +208,14 @@ def run_apply_job(args):
     from ..core.bake.transfer import TransferSettings
     from ..core.codec.compression import CompressionSettings
     from ..core.job.job_file import JobFileError, read_job
-    from ..core.job.parts import merge_parts, read_part
+    from ..core.job.parts import merge_back_hits, merge_parts, read_part
     from ..blender.bake.remote_bake import apply_rows
     from . import Outputs, Progress, _bake_light, _commit, _open_blend
     try:
         data = read_job(args.job)
         parts = [read_part(path) for path in args.parts]
         rows = merge_parts(data, parts)
+        back_hit = merge_back_hits(data, parts)
     except JobFileError as error:
         raise CommandError(str(error)) from None
     settings = TransferSettings(**data.settings["transfer"])
@@ -223,7 +229,7 @@ def run_apply_job(args):
                                denoise=bool(bake.get("denoise")), lights=bake.get("lights", "all"),
                                hdri=bake.get("hdri"), scene=None, objects=None, target_error=None,
                                make_single_user=bake["make_single_user"], apply_modifiers=bake["apply_modifiers"],
-                               target="vertices", bounces=0, bounce_tolerance=0.0, albedo=None)
+                               target="vertices", **_job_bounces(data))
     with Outputs() as outputs:
         if not (args.save or args.gltf or args.report):
             raise CommandError("apply-job keeps nothing without an output: give --save, --gltf or --report")
@@ -251,7 +257,8 @@ def run_apply_job(args):
         reading = _reading(baked, bake["occluder_scope"], occluders, progress)
         light = data.light if data.light.shape[0] else None
         try:
-            job = reading.prepare(objects, bpy.context.evaluated_depsgraph_get(), settings, compression, light)
+            job = reading.prepare(objects, bpy.context.evaluated_depsgraph_get(), settings, compression, light,
+                                  trace_here=True)
         except BakeInputError as error:
             raise CommandError(str(error)) from None
         try:
@@ -261,11 +268,19 @@ def run_apply_job(args):
             progress.close()
             raise CommandError(str(error)) from None
         backend = "+".join(sorted({p.backend for p in parts}))
-        result = _finish_traced(job, rows, backend, scene, progress)
+        result = _finish_traced(job, rows, backend, scene, progress, back_hit)
         result.notes = list(data.settings.get("notes", [])) + result.notes
         _keep(outputs, scene, baked, job, result, compression, data.settings.get("light_source"), light_sources)
         _commit(outputs, progress)
     return 0
+
+
+def _job_bounces(data):
+    """The bake flags --bounces, --bounce-tolerance and --albedo as a job recorded them."""
+    bounces = data.bounces or {}
+    albedo = bounces.get("albedo")
+    return {"bounces": int(bounces.get("bounces", 0)), "bounce_tolerance": float(bounces.get("tolerance", 0.0)),
+            "albedo": None if albedo is None else ",".join(repr(float(a)) for a in albedo)}
 
 
 def _job_light_on_scene(scene, baked, objects, data, world_light):

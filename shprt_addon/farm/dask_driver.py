@@ -106,6 +106,8 @@ def trace_payload(payload, start, stop):
                               **{name: arrays[name] for name, _, _ in ARRAY_FIELDS})
             _jobs[digest] = job
     part = trace_range(job, start, stop, workers=1, job_hash=digest)
+    if part.back_hit is not None:            # a bounce job's range also says what it hit from behind
+        return start, stop, part.rows, part.backend, part.back_hit
     return start, stop, part.rows, part.backend
 
 
@@ -165,6 +167,7 @@ class DaskCluster:
         count = job.point_count
         width = job.settings["transfer"]["bands"] ** 2
         out = np.empty((count, width), dtype=np.float64)
+        self.back_hit = np.zeros(0, np.int64) if job.bounces else None
         if count == 0:
             return out, "none"
         ranges = split_ranges(count, tasks or task_count(job, self.worker_count()))
@@ -181,10 +184,11 @@ class DaskCluster:
             futures = [self.client.submit(task, shared, a, b,
                                           key=f"shprt-trace-{digest[:16]}-{a}-{b}", retries=TASK_RETRIES, pure=False)
                        for a, b in ranges]
-            done, backend = 0, None
+            done, backend, back_hits = 0, None, []
             for future in distributed.as_completed(futures):
-                start, stop, rows, backend = future.result()
+                start, stop, rows, backend, *back_hit = future.result()
                 out[start:stop] = rows
+                back_hits += back_hit
                 done += stop - start
                 future.release()
                 if progress is not None:
@@ -197,6 +201,8 @@ class DaskCluster:
             raise ClusterError(f"the Dask cluster {self.spec} failed during the bake: {reason}") from None
         except distributed.KilledWorker as error:
             raise ClusterError(f"the Dask cluster {self.spec} lost every worker that tried a range: {error}") from None
+        #: A bounce job's merged back-face hits (sorted ids), else None: read after trace().
+        self.back_hit = np.unique(np.concatenate(back_hits + [np.zeros(0, np.int64)])) if job.bounces else None
         return out, backend
 
     def close(self):

@@ -8,6 +8,7 @@ whole bake's rows bit for bit (core/bake/transfer.py).
 
 import threading
 
+from ..core.bake.bounces import trace_gather_direct
 from ..core.bake.transfer import TransferSettings, bake_transfer
 from ..core.job.parts import Part
 from ..raytrace.embree_occluder import EmbreeOccluder, embree_available
@@ -45,10 +46,20 @@ def job_settings(job):
 
 
 def trace_range(job, start, stop, workers=None, progress=None, should_cancel=None, job_hash=None):
-    """Part with the transfer rows (stop - start, bands**2) float64 of the job's points [start, stop)."""
+    """Part with the transfer rows (stop - start, bands**2) float64 of the job's points [start, stop).
+
+    A job with bounces: the gather's first pass (core/bake/bounces.py trace_gather_direct: the
+    intersect query), whose part also holds the triangles its rays hit from behind."""
     job_hash = job_hash or job.content_hash
     occluder = job_occluder(job, job_hash)
     extra = {name: array[start:stop] for name, array in job.point_arrays.items()}
+    if job.bounces:
+        rows, back_hit = trace_gather_direct(job.points[start:stop], job.normals[start:stop], occluder,
+                                             job_settings(job), first_index=start, geometry=extra, workers=workers,
+                                             should_cancel=should_cancel)
+        if progress is not None:
+            progress(stop - start, stop - start)
+        return Part(job_hash, start, stop, rows, occluder.name, back_hit=back_hit)
     rows = bake_transfer(job.points[start:stop], job.normals[start:stop], occluder, job_settings(job),
                          first_index=start, workers=workers, progress=progress, should_cancel=should_cancel,
                          **extra)

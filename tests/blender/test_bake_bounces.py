@@ -239,8 +239,6 @@ def saved_scene(scene, tmp_path):
     (["--bounces", "1", "--albedo", "0.5,0.5"], "--albedo must be three numbers"),
     (["--albedo", "0.5,0.5,0.5"], "--albedo needs --bounces"),
     (["--bounces", "1", "--bounce-tolerance", "-0.5"], "tolerance"),
-    (["--bounces", "1", "--export-job", "job.npz"], "--export-job and --cluster do not take it"),
-    (["--bounces", "1", "--cluster", "local:1"], "--export-job and --cluster do not take it"),
     (["--bounces", "1", "--target", "texels"], "--target texels does not take it"),
 ])
 def test_cli_refuses_bad_bounce_settings(saved_scene, tmp_path, cli, flags, message):

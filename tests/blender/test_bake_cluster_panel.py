@@ -136,12 +136,20 @@ def test_cluster_with_bake_into_texels_is_refused_by_name(scene):
     assert not any(_shprt_attributes(objects).values())
 
 
-def test_cluster_with_bounces_is_refused_by_name(scene):
+@pytest.mark.slow
+def test_cluster_with_bounces_equals_the_plain_panel_bake(scene):
+    """Bounces 2: the workers trace the gather's first pass, the panel's machine the rest; the RGB transfer
+    and every other SHPRT_ attribute are the plain panel bake's bytes."""
+    _needs_distributed()
     objects = _selected_scene(scene)
-    scene.shprt.cluster, scene.shprt.bounces = "local:1", 2
-    with pytest.raises(RuntimeError, match=r"Cluster 'local:1' traces direct light only: Bounces \(2\)"):
-        bpy.ops.shprt.bake()
-    assert not any(_shprt_attributes(objects).values())
+    scene.shprt.bounces = 2
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    plain = _shprt_attributes(objects)
+    assert all("SHPRT_TR0" in attributes for attributes in plain.values())
+    assert bpy.ops.shprt.clear() == {'FINISHED'}
+    scene.shprt.cluster = "local:1"
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert _shprt_attributes(objects) == plain
 
 
 def test_without_distributed_the_cluster_bake_is_one_line_and_writes_nothing(scene, monkeypatch):

@@ -222,14 +222,15 @@ class BakeJob:
         traced = getattr(self, "traced_rays", None)      # set by run(): a least-squares fit's own plan
         return self.total_points * self.settings.rays if traced is None else traced
 
-    def _bake_bounces(self, should_cancel):
-        """Direct transfer and bounces of every target in one gather over the whole ray scene."""
+    def _bake_bounces(self, should_cancel, front_direct=None):
+        """Direct transfer and bounces of every target in one gather over the whole ray scene
+        (front_direct: its first pass traced elsewhere, core bake_with_bounces)."""
         points, albedo = self.gather
         self.stage(f"gathering {self.bounce_settings.bounces} diffuse bounce(s) over "
                    f"{points.positions.shape[0]:,} points of the ray scene")
         self.bounce_result = bake_with_bounces(points, self.total_points, self.occluder, self.settings,
                                                self.bounce_settings, albedo, workers=self.workers,
-                                               should_cancel=should_cancel)
+                                               should_cancel=should_cancel, front_direct=front_direct)
         return self.bounce_result
 
     def run(self, progress=None, should_cancel=None):
@@ -240,17 +241,23 @@ class BakeJob:
         for target, vertices, (per_element, seconds, details) in zip(self.targets, self.vertex_counts, traced):
             self._compress(target, vertices, per_element, seconds, details, should_cancel)
 
-    def run_traced(self, per_point, backend):
+    def run_traced(self, per_point, backend, back_hit=None):
         """Compress transfer traced elsewhere (a job's rows: farm/, apply-job, --cluster) as run() does.
 
         per_point : (total_points, bands**2) float64, every target's points in order, as
-        bake_transfer traced them for the point fit (the only fit a job carries).
+        bake_transfer traced them for the point fit (the only fit a job carries). With
+        bounces: (gather points, bands**2), the gather's first pass over every point of the
+        ray scene (core trace_gather_direct), and ``back_hit`` the sorted ids of the triangles
+        its rays hit from behind; the rest of the gather runs here, on this job's ray scene.
         backend : the name of what traced them (the metadata's and the report's back end).
         """
-        if per_point.shape != (self.total_points, self.settings.bands ** 2):
-            raise ValueError(f"traced rows of shape {per_point.shape} for {self.total_points} points")
         if self.fit is not None and self.fit.fit != "point":
             raise ValueError(f"a job carries the point fit only, not {self.fit.fit}")
+        if self.bounce_settings.bounces > 0:
+            self._run_traced_bounces(per_point, backend, back_hit)
+            return
+        if per_point.shape != (self.total_points, self.settings.bands ** 2):
+            raise ValueError(f"traced rows of shape {per_point.shape} for {self.total_points} points")
         traced, first = [], 0
         self.traced_rays = 0
         for target in self.targets:
@@ -267,6 +274,32 @@ class BakeJob:
         self._choose_window([per_element for per_element, _, _ in traced])
         for target, vertices, (per_element, seconds, details) in zip(self.targets, self.vertex_counts, traced):
             self._compress(target, vertices, per_element, seconds, details)
+
+    def _run_traced_bounces(self, per_point, backend, back_hit):
+        """run_traced of a job with bounces: the gather from the traced first pass, then as run()."""
+        points, _ = self.gather
+        width = self.settings.bands ** 2
+        if back_hit is None or per_point.shape != (points.positions.shape[0], width):
+            raise ValueError(f"traced rows of shape {per_point.shape} (back-face hits: {back_hit is not None}) "
+                             f"for the {points.positions.shape[0]} gather points of a bake with bounces")
+        self.traced_rays = 0
+        bounced = self._bake_bounces(None, front_direct=(per_point, back_hit))
+        traced = self._bounced_targets(bounced, None)
+        self.traced_rays += bounced.rays
+        self.occluder.name = backend
+        self._choose_window([per_element for per_element, _, _ in traced])
+        for target, vertices, (per_element, seconds, details) in zip(self.targets, self.vertex_counts, traced):
+            self._compress(target, vertices, per_element, seconds, details)
+
+    def _bounced_targets(self, bounced, should_cancel):
+        """[(per_element direct, seconds, fit details)] per target from a BounceResult (_fit_bounced)."""
+        traced, first_index = [], 0
+        for target in self.targets:
+            start = time.perf_counter()
+            settings, _ = self._settings_of(target)
+            traced.append(self._fit_bounced(target, bounced, first_index, settings, should_cancel, start))
+            first_index += target.samples.positions.shape[0]
+        return traced
 
     def _trace(self, progress, should_cancel):
         """[(per_element (e, bands**2) transfer, seconds, the fit's details)] per target.
@@ -285,15 +318,15 @@ class BakeJob:
         self.stage(f"tracing {self.rays:,} rays ({self.total_points:,} points x {self.settings.rays})")
         traced, first_index = [], 0
         self.traced_rays = 0
-        bounced = self._bake_bounces(should_cancel) if self.bounce_settings.bounces > 0 else None
+        if self.bounce_settings.bounces > 0:
+            bounced = self._bake_bounces(should_cancel)
+            traced = self._bounced_targets(bounced, should_cancel)
+            self.traced_rays += bounced.rays
+            return traced
         for target in self.targets:
             start = time.perf_counter()
             samples = target.samples
             settings, _ = self._settings_of(target)
-            if bounced is not None:
-                traced.append(self._fit_bounced(target, bounced, first_index, settings, should_cancel, start))
-                first_index += samples.positions.shape[0]
-                continue
             inside_before = self.occluder.seconds
             self.occluder.threads = set()              # the threads of this target only
             fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, settings, self.fit,
@@ -311,8 +344,6 @@ class BakeJob:
                            fitted.details))
             first_index += samples.positions.shape[0]
             done_before[0] += samples.positions.shape[0]
-        if bounced is not None:
-            self.traced_rays += bounced.rays
         return traced
 
     def _fit_bounced(self, target, bounced, first_index, settings, should_cancel, start):

@@ -42,13 +42,23 @@ def job_data(job, light=None, light_source=None, bake=None):
         "created_by": f"shprt {__version__}",
     }
     light = np.zeros((0, 3)) if light is None else np.asarray(light, dtype=np.float64).reshape(-1, 3)
+    points = _concatenate([s.positions for s in samples], (0, 3))
+    normals = _concatenate([s.normals for s in samples], (0, 3))
+    point_arrays = _point_arrays(job.targets)
+    if job.gather is not None:
+        # With bounces the workers trace the gather's first pass over every point of the ray
+        # scene (core/bake/bounces.py's G: the targets' points first, then the occluders'); the
+        # rest of the gather runs where the rows come back (apply-job, the cluster's client).
+        gather = job.gather[0]
+        points, normals, point_arrays = gather.positions, gather.normals, dict(gather.geometry)
+        settings["bounces"] = {"bounces": int(job.bounce_settings.bounces),
+                               "tolerance": float(job.bounce_settings.tolerance),
+                               "albedo": None if job.albedo_override is None else [float(a) for a in job.albedo_override],
+                               "occluder_points": int(points.shape[0] - job.total_points)}
     return BakeJobData(
-        occluder_vertices=vertices, occluder_triangles=triangles,
-        points=_concatenate([s.positions for s in samples], (0, 3)),
-        normals=_concatenate([s.normals for s in samples], (0, 3)),
+        occluder_vertices=vertices, occluder_triangles=triangles, points=points, normals=normals,
         element_to_point=_concatenate([s.element_to_point for s in samples], (0,)).astype(np.int64),
-        light=light, settings=settings,
-        point_arrays=_point_arrays(job.targets))
+        light=light, settings=settings, point_arrays=point_arrays)
 
 
 def _point_arrays(targets):
@@ -72,12 +82,21 @@ def check_matches(job, data, blend):
     expected = [o["name"] for o in data.objects]
     if names != expected:
         raise BakeInputError(f"'{blend}' bakes objects {names}, the job was made for {expected}")
+    # A bounce job holds the gather's point set, whose normals are the samples' made unit length.
+    gather = job.gather[0] if data.bounces and job.gather is not None else None
     for target, (entry, first, stop, element_to_point) in zip(job.targets, data.object_ranges()):
         samples = target.samples
+        positions, normals = ((samples.positions, samples.normals) if gather is None else
+                              (gather.positions[first:stop], gather.normals[first:stop]))
         same = (samples.domain == entry["domain"]
-                and np.array_equal(samples.positions, data.points[first:stop])
-                and np.array_equal(samples.normals, data.normals[first:stop])
+                and np.array_equal(positions, data.points[first:stop])
+                and np.array_equal(normals, data.normals[first:stop])
                 and np.array_equal(samples.element_to_point, element_to_point))
         if not same:
             raise BakeInputError(f"object '{target.name}' in '{blend}' is not the one the job was made from (its "
                                  f"sample points or normals changed since the job was exported)")
+    if data.bounces:
+        if (gather is None or not np.array_equal(gather.positions, data.points)
+                or not np.array_equal(gather.normals, data.normals)):
+            raise BakeInputError(f"the occluders in '{blend}' are not the ones the bounce job was made from (their "
+                                 f"sample points changed since the job was exported)")

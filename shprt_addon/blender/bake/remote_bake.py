@@ -22,16 +22,22 @@ class SceneReading:
     """
 
     def __init__(self, occluders=None, occluder_scope="scene", make_single_user=False, apply_modifiers=False,
-                 window=None, denoise=False, stage=None, lights="all", hdri=None):
+                 window=None, denoise=False, stage=None, lights="all", hdri=None, bounces=None, albedo=None):
         self.occluders, self.occluder_scope = occluders, occluder_scope
         self.make_single_user, self.apply_modifiers = make_single_user, apply_modifiers
         self.window, self.denoise, self.stage = window, denoise, stage
         self.lights, self.hdri = lights, hdri
+        #: core BounceSettings and the --albedo override: a job with bounces (job_export.job_data).
+        self.bounces, self.albedo = bounces, albedo
 
-    def prepare(self, objects, depsgraph, settings, compression, light):
+    def prepare(self, objects, depsgraph, settings, compression, light, trace_here=False):
+        """The BakeJob. With bounces and ``trace_here`` (where the rows come back: apply-job, the
+        cluster's client) it gets a ray scene: the gather after the first pass runs on it."""
+        with_bounces = self.bounces is not None and self.bounces.bounces > 0
         return BakeJob(objects, depsgraph, settings, self.occluders, self.make_single_user, self.apply_modifiers,
-                       backend="none", compression=compression, light=light, occluder_scope=self.occluder_scope,
-                       window=self.window, stage=self.stage, denoise=self.denoise)
+                       backend="auto" if with_bounces and trace_here else "none", compression=compression,
+                       light=light, occluder_scope=self.occluder_scope, window=self.window, stage=self.stage,
+                       denoise=self.denoise, bounces=self.bounces, albedo=self.albedo)
 
     def describe(self, job, light, light_source):
         return job_data(job, light, light_source, {
@@ -69,7 +75,7 @@ class ClusterBake:
                  light_source=None, setting="--cluster"):
         parse_cluster(spec, setting)          # a malformed address is refused before the scene is read
         self.spec, self.setting = spec, setting
-        self.job = reading.prepare(objects, depsgraph, settings, compression, light)
+        self.job = reading.prepare(objects, depsgraph, settings, compression, light, trace_here=True)
         try:
             self.data = reading.describe(self.job, light, light_source)
         except BaseException:
@@ -91,7 +97,7 @@ class ClusterBake:
             rows, backend = cluster.trace(self.data, progress=progress, should_cancel=should_cancel)
         finally:
             cluster.close()
-        self.job.run_traced(rows, backend)
+        self.job.run_traced(rows, backend, cluster.back_hit)
 
     def finish(self):
         return self.job.finish()

@@ -102,15 +102,13 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
                              f"Vertices, or clear {CLUSTER_SETTING} to bake texels on this machine")
         job = texel_job(context, objects, transfer, compression, make_single_user, apply_modifiers)
     elif cluster:
-        if settings.bounces:              # as bake --bounces with --cluster: a job carries direct light only
-            raise ValueError(f"{CLUSTER_SETTING} '{cluster}' traces direct light only: Bounces "
-                             f"({settings.bounces}) are gathered on this machine; set Bounces to 0, or clear "
-                             f"{CLUSTER_SETTING}")
+        from ...core.bake.bounces import BounceSettings
         from ..bake.remote_bake import ClusterBake, SceneReading
         # The panel's bake reads the scene as a local one does: the stored light as it is (no window
         # applied after tracing), no denoising; only where the rays are traced differs.
+        # With bounces the workers trace the gather's first pass; the rest runs here (as bake --cluster).
         reading = SceneReading(settings.occluders, settings.occluder_scope.lower(), make_single_user,
-                               apply_modifiers)
+                               apply_modifiers, bounces=BounceSettings(settings.bounces, settings.bounce_tolerance))
         job = ClusterBake(cluster, reading, objects, context.evaluated_depsgraph_get(), transfer, compression,
                           stored_light(context.scene), settings.light_origin or None, setting=CLUSTER_SETTING)
     else:

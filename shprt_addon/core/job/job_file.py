@@ -28,6 +28,8 @@ JOB_FORMAT = 1
 #: shadows, merged, in world space (the worker builds its ray scene from exactly these).
 #: points (n, 3), normals (n, 3): the sample points of every baked object, object after
 #: object, so a point's row is its global index (the bake's first_index).
+#: A job with bounces (settings["bounces"]) has after them the occluders' gather points
+#: (core/bake/bounces.py's G), whose direct pass the workers trace too.
 #: element_to_point (sum of elements,): each object's element -> its own point index, or -1.
 #: light (bands**2, 3), or (0, 3) when the bake has none.
 ARRAY_FIELDS = (
@@ -89,7 +91,8 @@ class BakeJobData:
         for k, v in self.point_arrays.items():
             if v.shape[:1] != (n,):
                 raise ValueError(f"per-point array {k} has {v.shape[0] if v.ndim else 0} rows for {n} points")
-        counted = sum(o["points"] for o in self.objects)
+        # A job with bounces holds the whole gather point set: the objects' points, then the occluders'.
+        counted = sum(o["points"] for o in self.objects) + self.occluder_points
         if counted != n:
             raise ValueError(f"the objects list {counted} sample points, the job holds {n}")
         if sum(o["elements"] for o in self.objects) != self.element_to_point.shape[0]:
@@ -98,6 +101,16 @@ class BakeJobData:
     @property
     def objects(self):
         return self.settings["objects"]
+
+    @property
+    def bounces(self):
+        """The job's ``settings["bounces"]`` ({bounces, tolerance, albedo, occluder_points}), or None:
+        a job with bounces carries the gather's first pass over every point of the ray scene."""
+        return self.settings.get("bounces")
+
+    @property
+    def occluder_points(self):
+        return int(self.bounces["occluder_points"]) if self.bounces else 0
 
     @property
     def point_count(self):

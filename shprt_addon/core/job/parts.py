@@ -66,10 +66,13 @@ def split_ranges(count, pieces):
     return [chunk_bounds(k, pieces, count) for k in range(1, pieces + 1)]
 
 
-def _part_hash(job_hash, start, stop, rows):
+def _part_hash(job_hash, start, stop, rows, back_hit=None):
     digest = hashlib.sha256(f"shprt-part:{JOB_FORMAT}:{job_hash}:{start}:{stop}:{rows.dtype.str}:"
                             f"{list(rows.shape)};".encode())
     digest.update(np.ascontiguousarray(rows).tobytes())
+    if back_hit is not None:          # a bounce job's part (a part without them hashes as before)
+        digest.update(f"back_hit:{list(back_hit.shape)};".encode())
+        digest.update(np.ascontiguousarray(back_hit, dtype=np.int64).tobytes())
     return digest.hexdigest()
 
 
@@ -81,22 +84,27 @@ class Part:
     backend : str, the occlusion back end that traced them. source : where it came from (a file name).
     """
 
-    def __init__(self, job_hash, start, stop, rows, backend, source="part"):
+    def __init__(self, job_hash, start, stop, rows, backend, source="part", back_hit=None):
         self.job_hash, self.start, self.stop = job_hash, int(start), int(stop)
         self.rows = np.ascontiguousarray(rows, dtype=np.float64)
         self.backend, self.source = backend, source
+        #: A bounce job's part: (h,) int64 sorted ids of the triangles its rays hit from behind.
+        self.back_hit = None if back_hit is None else np.ascontiguousarray(back_hit, dtype=np.int64)
 
 
 def write_part(path, part):
-    write_npz_whole(path, {
+    arrays = {
         "kind": np.array("shprt-part"),
         "format": np.array(JOB_FORMAT, dtype=np.int64),
         "job_hash": np.array(part.job_hash),
         "range": np.array([part.start, part.stop], dtype=np.int64),
         "rows": part.rows,
         "backend": np.array(part.backend),
-        "part_hash": np.array(_part_hash(part.job_hash, part.start, part.stop, part.rows)),
-    })
+        "part_hash": np.array(_part_hash(part.job_hash, part.start, part.stop, part.rows, part.back_hit)),
+    }
+    if part.back_hit is not None:
+        arrays["back_hit"] = part.back_hit
+    write_npz_whole(path, arrays)
 
 
 def read_part(path):
@@ -104,11 +112,12 @@ def read_part(path):
     arrays = load_npz(path, "shprt-part", "part file")
     try:
         start, stop = (int(x) for x in arrays["range"])
-        part = Part(str(arrays["job_hash"]), start, stop, arrays["rows"], str(arrays["backend"]), path)
+        part = Part(str(arrays["job_hash"]), start, stop, arrays["rows"], str(arrays["backend"]), path,
+                    arrays.get("back_hit"))
         stored = str(arrays["part_hash"])
     except (KeyError, ValueError, TypeError) as error:
         raise JobFileError(f"part file '{path}' is incomplete: {error}") from None
-    if _part_hash(part.job_hash, start, stop, part.rows) != stored:
+    if _part_hash(part.job_hash, start, stop, part.rows, part.back_hit) != stored:
         raise JobFileError(f"part file '{path}' does not match its hash (changed or corrupt after it was written)")
     return part
 
@@ -151,3 +160,14 @@ def merge_parts(job, parts):
     if not np.all(np.isfinite(out)):
         raise JobFileError("the parts hold NaN or Inf transfer values")
     return out
+
+
+def merge_back_hits(job, parts):
+    """A bounce job's sorted int64 ids of the triangles any part's rays hit from behind (None for a
+    job without bounces); JobFileError naming a part of a bounce job that has none."""
+    if not job.bounces:
+        return None
+    missing = [p for p in parts if p.back_hit is None]
+    if missing:
+        raise JobFileError(f"part {_named(missing[0])} has no back-face hits: it was not traced for this bounce job")
+    return np.unique(np.concatenate([p.back_hit for p in parts] + [np.zeros(0, np.int64)]))

@@ -213,3 +213,40 @@ def test_a_part_of_another_job_an_overlap_and_a_gap_are_refused_by_name():
         merge_parts(job, parts[:1])
     with pytest.raises(JobFileError, match="points 0:10"):
         merge_parts(job, parts[1:])
+
+
+def _bounce_job():
+    """small_job with bounces: its box's points counted as the occluders' gather points."""
+    job = small_job()
+    settings = dict(job.settings, objects=job.settings["objects"][:1],
+                    bounces={"bounces": 2, "tolerance": 0.0, "albedo": None,
+                             "occluder_points": job.settings["objects"][1]["points"]})
+    return BakeJobData(job.occluder_vertices, job.occluder_triangles, job.points, job.normals,
+                       job.element_to_point[:job.settings["objects"][0]["elements"]], job.light, settings)
+
+
+def test_a_bounce_jobs_parts_carry_their_back_face_hits_in_their_hash(tmp_path):
+    """A bounce job counts the occluders' points; trace_range's parts hold the triangles hit from behind,
+    which write, read and merge (their union); a part without them, or with them changed, is refused."""
+    from shprt_addon.core.job.parts import merge_back_hits
+    from shprt_addon.farm.trace_range import trace_range
+    job = _bounce_job()
+    assert job.occluder_points == job.point_count - job.objects[0]["points"] > 0
+    count = job.point_count
+    parts = [trace_range(job, a, b, workers=1) for a, b in ((0, count // 2), (count // 2, count))]
+    assert all(p.back_hit is not None for p in parts)
+    for k, part in enumerate(parts):
+        write_part(tmp_path / f"p{k}.npz", part)
+    back = [read_part(str(tmp_path / f"p{k}.npz")) for k in range(2)]
+    assert np.array_equal(merge_back_hits(job, back), np.unique(np.concatenate([p.back_hit for p in parts])))
+    assert merge_back_hits(small_job(), back) is None                  # a job without bounces has none
+    plain = Part(job.content_hash, 0, count // 2, parts[0].rows, "embree", source="plain.npz")
+    with pytest.raises(JobFileError, match="'plain.npz' .* has no back-face hits"):
+        merge_back_hits(job, [plain, back[1]])
+    with np.load(tmp_path / "p0.npz") as archive:
+        arrays = {name: archive[name] for name in archive.files}
+    arrays["back_hit"] = np.r_[arrays["back_hit"], 10 ** 6]
+    with open(tmp_path / "changed.npz", "wb") as f:
+        np.savez(f, **arrays)
+    with pytest.raises(JobFileError, match="does not match its hash"):
+        read_part(str(tmp_path / "changed.npz"))

@@ -4,7 +4,7 @@ The job carries every point of the ray scene (the baked ball's and the occluders
 below, a wall that faces away, so rays hit its back); the workers trace the gather's first
 pass over ranges of them (the direct transfer and the triangles hit from behind); apply-job,
 or the cluster's client, merges them and runs the rest of the gather (back faces, bounces) on
-its own machine. Every SHPRT_ attribute (the direct T*, AO, the RGB TR*/TG*/TB*) must be the
+its own machine. Every SHPRT_ attribute (the direct T*, AO, the RGB TR*/TG*/TB*, the codes) must be the
 same bytes as `bake --bounces` on one machine; another seed must differ (the check can fail).
 """
 
@@ -22,14 +22,15 @@ from shprt_addon.core.job.job_file import read_job
 pytestmark = pytest.mark.blender
 
 RAYS = 16
-FLAGS = ["--objects", "ball", "--rays", RAYS, "--seed", 3, "--bounces", 2]
+#: M2 with bounces: the RGB codes (3x48, the default) travel through the job's settings and are compared too.
+FLAGS = ["--objects", "ball", "--rays", RAYS, "--seed", 3, "--bounces", 2, "--method", "M2"]
 
 
 def _shprt_attributes(path, name="ball"):
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
     attributes = snapshot(bpy.data.objects[name].data)["attributes"]
     out = {k: v for k, v in attributes.items() if k.startswith("SHPRT_")}
-    assert "SHPRT_TR0" in out and "SHPRT_T0" in out, sorted(out)
+    assert "SHPRT_TR0" in out and "SHPRT_T0" in out and any(k.startswith("SHPRT_QR") for k in out), sorted(out)
     return out
 
 

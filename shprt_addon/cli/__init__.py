@@ -539,6 +539,7 @@ def _bake_to_target(job, args, light, progress, scene):
         job.discard()
         raise
     bands = chosen["bands"]
+    rgb_codec = job.compression.rgb_codec     # the pilot chooses the direct codes; the RGB codec stays as given
     if job.bounce_settings.bounces > 0:
         # The gather traces the whole ray scene at one ray count: every object gets the most
         # demanding object's rays (its bands and method stay its own); the bounces stay as given.
@@ -548,14 +549,14 @@ def _bake_to_target(job, args, light, progress, scene):
     for name, preset in chosen["objects"].items():
         job.target_settings[name] = (
             TransferSettings(bands=bands, rays=preset["rays"], sampler=args.sampler, seed=args.seed),
-            CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading"))
+            CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading", rgb_codec))
         print(f"shprt: --target-error {args.target_error}%: '{name}': {bands} bands, {preset['rays']} rays, "
               f"method {preset['method']}{preset['budget'] or ''}", file=sys.stderr)
     # The group's own settings (for anything not in the presets) follow the most demanding object.
     preset = max(chosen["objects"].values(), key=lambda p: p["rays"]) if chosen["objects"] else \
         {"rays": job.settings.rays, "method": "float", "budget": None}
     job.settings = TransferSettings(bands=bands, rays=preset["rays"], sampler=args.sampler, seed=args.seed)
-    job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading")
+    job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading", rgb_codec)
     job.light = lights[bands]
     result = _run_job(job, progress, scene)
     for entry in result.objects:          # what each object got and why (the pilot's measurements)

@@ -158,3 +158,18 @@ def test_cli_least_squares_and_denoise_take_bounces(saved_pair, tmp_path, cli):
         data = json.loads(report.read_text())
         assert data["bounces_done"] == 1 and data["fit"] == ("least-squares" if "--fit" in flags else "point")
         assert data["denoise"] == ("--denoise" in flags)
+
+
+def test_cli_target_error_keeps_the_rgb_codec_given(saved_pair, tmp_path, cli):
+    """--target-error chooses each object's direct codes; --rgb-codec 3x32 stays the RGB codec of every
+    object it packs (it fell back to the default 3x48 once)."""
+    out = tmp_path / "target.blend"
+    run = cli("bake", saved_pair, "--target-error", "5", "--bounces", "1", "--rgb-codec", "3x32",
+              "--method", "M2", "--save", out)
+    assert run.returncode == 0, run.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    codecs = {name: bpy.data.objects[name].data["shprt"].get("rgb_codec") for name in ("ball", "plane")}
+    packed = {name: c for name, c in codecs.items() if c is not None}
+    assert packed, f"the pilot packed no object, so the test shows nothing: {codecs}"
+    for name, codec in packed.items():
+        assert codec["rgb_codec"] == "3x32", (name, codec.to_dict())

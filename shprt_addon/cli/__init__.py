@@ -831,10 +831,17 @@ def _set_up_texel_previews(scene, args):
     from ..blender.preview.render import prepare_preview_render
     from ..blender.preview.texel_material import texel_preview_material
     texel = _texel_baked_meshes(scene)
-    if texel and args.mode != "float":
-        raise CommandError(f"--mode {args.mode} shows vertex bakes only; '{texel[0].name}' is baked into texel maps")
+    if args.mode != "float":
+        floats = [o.name for o in texel if "codec" not in o.data["shprt_texels"]]
+        if floats:
+            raise CommandError(f"--mode {args.mode} needs a quantized bake (code maps); '{floats[0]}' holds "
+                               f"float texel maps only")
     for obj in texel:
-        prepare_preview_render(scene, [obj], texel_preview_material(obj), args.width, args.samples)
+        try:
+            material = texel_preview_material(obj)
+        except ValueError as error:
+            raise CommandError(str(error)) from None
+        prepare_preview_render(scene, [obj], material, args.width, args.samples)
     return texel
 
 
@@ -869,6 +876,7 @@ def run_render_preview(args):
         _set_up_render(scene, args, baked, file_format)
         texel = _set_up_texel_previews(scene, args)
         update_preview_light(_preview_light(scene, args, baked))     # into the texel group, now that it exists
+        set_preview_mode(args.mode.upper())                           # likewise
         baked = baked + texel
         progress.stage(f"rendering {scene.render.resolution_x} x {scene.render.resolution_y} at {args.samples} spp")
         bpy.ops.render.render()

@@ -13,7 +13,7 @@ from shprt_addon.blender.preview.material import preview_material, update_previe
 from shprt_addon.blender.preview.texel_material import assign_texel_preview
 from shprt_addon.blender.scene.light_store import store_light
 from bake_scenes import bake, cube
-from texel_scenes import smart_unwrap, texel_bake, texel_transfer, uv_grid, uv_sphere
+from texel_scenes import image_rgba, smart_unwrap, texel_bake, texel_transfer, uv_grid, uv_sphere
 
 pytestmark = pytest.mark.blender
 
@@ -99,3 +99,74 @@ def test_no_dark_seams_on_unwrapped_meshes_with_the_margin(scene, tmp_path, shap
     share, pixels = seam_share(scene, tmp_path, obj, dilate=None)
     print(f"{shape}: {share:.4f} of {pixels} pixels darker by > {SEAM_DROP} with the default margin")
     assert pixels > 500 and share <= SEAM_SHARE          # the object fills a good part of the view
+
+
+# --------------------------------------------------------------------------- decoded and difference modes
+
+def codes_decoded(object_name, codec):
+    """(MAP, MAP, 9) float64: numpy's decode (Codec.decode) of the bytes in <object>_SHPRT_Q*."""
+    from shprt_addon.core.texels.maps import codes_from_packed_maps
+    maps = [np.round(image_rgba(f"{object_name}_SHPRT_Q{j}") * 255).astype(np.uint8).reshape(-1, 4)
+            for j in range(-(-codec.bytes_per_vertex // 4))]
+    return codec.decode(codes_from_packed_maps(maps, codec.bytes_per_vertex)).reshape(MAP, MAP, 9)
+
+
+#: M4's coarse fields (3 to 5 bits) make its decoded shading differ from the float shading by
+#: at least this much (of the brightest pixel) somewhere (1.7 % on this plate): five times the
+#: pixel tolerance, so a Decoded mode that still showed the float maps would fail.
+VISIBLE_CODEC_ERROR = 5 * PIXEL_TOLERANCE
+
+
+def test_cycles_render_of_decoded_and_difference_modes_equals_numpys_decode(scene, tmp_path):
+    """One pixel per texel centre: Decoded shows sum_k L_k d_k of the texel's decoded code (d: numpy's
+    decode of the code map's bytes), Difference |decoded - float| x 10, each / pi x 0.8."""
+    from shprt_addon.blender.preview.material import DIFFERENCE_GAIN, set_preview_mode
+    from shprt_addon.core.codec.compression import CompressionSettings, codec_from_metadata
+    plane = uv_grid(scene, segments=4)
+    roof = uv_grid(scene, "roof", segments=1, size=1, location=(0.4, 0.3, 0.4))
+    light = light_coefficients()
+    store_light(scene, light)
+    texel_bake([plane], width=MAP, rays=64, compression=CompressionSettings("M4"))
+    update_preview_light(light)
+    assign_texel_preview(plane)
+    roof.hide_render = True
+    view = camera(scene, (0, 0, 5), (0, 0, 0), ortho_scale=2.0)
+    codec = codec_from_metadata(plane.data["shprt_texels"]["codec"].to_dict())
+    shade = lambda t: np.maximum(t.reshape(-1, 9) @ light, 0).reshape(MAP, MAP, 3)
+    decoded_e = shade(codes_decoded("grid", codec))
+    float_e = shade(texel_transfer("grid")[0])
+    expected = {"DECODED": decoded_e / math.pi * BASE,
+                "DIFFERENCE": np.abs(decoded_e - float_e) * DIFFERENCE_GAIN / math.pi * BASE}
+    assert np.abs(decoded_e - float_e).max() > VISIBLE_CODEC_ERROR * float_e.max()
+    for mode, want in expected.items():
+        set_preview_mode(mode)
+        got = render(scene, tmp_path, MAP, MAP, view)[..., :3]
+        np.testing.assert_allclose(got, want, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * expected["DECODED"].max(),
+                                   err_msg=mode)
+    assert tuple(bpy.data.images["grid_SHPRT_D0"].size) == (MAP, MAP)
+
+
+def test_render_preview_modes_of_texel_bakes_through_the_command_line(scene, tmp_path):
+    """render-preview --mode decoded|difference renders an M2 texel bake; a float texel bake is refused by name."""
+    from bake_scenes import run_cli, save_blend
+    uv_grid(scene, "plate", segments=2)
+    cam = camera(scene, (0, 0, 5), (0, 0, 0), ortho_scale=2.0)
+    scene.camera = cam
+    store_light(scene, light_coefficients())
+    blend = save_blend(tmp_path / "plate.blend")
+    baked = {}
+    for method in ("float", "M2"):
+        baked[method] = tmp_path / f"{method}.blend"
+        result = run_cli("bake", blend, "--target", "texels", "--resolution", "8", "--rays", "8", "--method", method,
+                         "--save", baked[method])
+        assert result.returncode == 0, result
+    for mode in ("decoded", "difference"):
+        out = tmp_path / f"{mode}.png"
+        result = run_cli("render-preview", baked["M2"], "--out", out, "--width", 8, "--samples", 1, "--mode", mode)
+        assert result.returncode == 0, result
+        assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    out = tmp_path / "refused.png"
+    result = run_cli("render-preview", baked["float"], "--out", out, "--mode", "decoded")
+    assert result.returncode == 2 and len(result.errors) == 1, result
+    assert "quantized" in result.errors[0] and "'plate'" in result.errors[0], result.errors
+    assert not out.exists()

@@ -201,14 +201,8 @@ def _build_group(group):
     nodes, links = group.nodes, group.links
     marker = nodes.new('NodeFrame')
     marker.name = marker.label = GROUP_VERSION_NODE
-    inputs, outputs = nodes.new('NodeGroupInput'), nodes.new('NodeGroupOutput')
+    inputs = nodes.new('NodeGroupInput')
     lights = light_nodes(nodes)
-    shown = {}
-    for name in MODE_NODES.values():
-        value = nodes.new('ShaderNodeValue')
-        value.name = value.label = name
-        value.outputs[0].default_value = 0.0
-        shown[name] = value
     floated = _irradiance_sum(group, "SHPRT_T", lights, -1200, 0)
     decoded = _irradiance_sum(group, "SHPRT_D", lights, -1200, -75 * PREVIEW_BANDS ** 2 - 400)
     # The float shading: the RGB transfer's where the mesh has it, else SHPRT_T*'s.
@@ -232,15 +226,32 @@ def _build_group(group):
     links.new(has_decoded_rgb.outputs[0], compared.inputs[0])
     links.new(floated.outputs["Vector"], compared.inputs[4])
     links.new(rgb.outputs["Vector"], compared.inputs[5])
+    shade_by_mode(group, inputs, float_shading.outputs[1], compared.outputs[1], decoded_shading.outputs[1])
+
+
+def shade_by_mode(group, inputs, float_shading, compared, decoded_shading):
+    """The group's outputs by the preview mode: ``float_shading``, ``decoded_shading``, or
+    |decoded_shading - compared| x DIFFERENCE_GAIN (all three Vector sockets: E of the float
+    transfer shown, of the decoded one, and the float E the decoded one is compared with), each as
+    Color (E / pi x Base Color) and Irradiance. The mode is two Value nodes (MODE_NODES) that
+    set_preview_mode sets; the vertex and the texel groups share this tail."""
+    nodes, links = group.nodes, group.links
+    outputs = nodes.new('NodeGroupOutput')
+    shown = {}
+    for name in MODE_NODES.values():
+        value = nodes.new('ShaderNodeValue')
+        value.name = value.label = name
+        value.outputs[0].default_value = 0.0
+        shown[name] = value
     # mix(E_float, E_decoded, show_decoded), then mix with |E_d - E_f| * gain by show_difference.
     pick = nodes.new('ShaderNodeMix')
     pick.data_type = 'VECTOR'
     links.new(shown[MODE_NODES["DECODED"]].outputs[0], pick.inputs[0])
-    links.new(float_shading.outputs[1], pick.inputs[4])
-    links.new(decoded_shading.outputs[1], pick.inputs[5])
+    links.new(float_shading, pick.inputs[4])
+    links.new(decoded_shading, pick.inputs[5])
     difference = _vector_math(nodes, 'SUBTRACT', -100, -400)
-    links.new(decoded_shading.outputs[1], difference.inputs[0])
-    links.new(compared.outputs[1], difference.inputs[1])
+    links.new(decoded_shading, difference.inputs[0])
+    links.new(compared, difference.inputs[1])
     magnitude = _vector_math(nodes, 'ABSOLUTE', 50, -400)
     links.new(difference.outputs["Vector"], magnitude.inputs[0])
     gained = _vector_math(nodes, 'SCALE', 200, -400)
@@ -282,14 +293,17 @@ def write_light_nodes(group, coefficients):
 
 
 def set_preview_mode(mode):
-    """'FLOAT', 'DECODED' or 'DIFFERENCE' (the scene setting's values)."""
-    group = bpy.data.node_groups.get(GROUP_NAME)
-    if group is None:
-        return
-    for key, name in MODE_NODES.items():
-        group.nodes[name].outputs[0].default_value = 1.0 if mode == key else 0.0
-    if mode == "DIFFERENCE":
-        group.nodes[MODE_NODES["DECODED"]].outputs[0].default_value = 1.0
+    """'FLOAT', 'DECODED' or 'DIFFERENCE' (the scene setting's values), in the vertex preview's
+    group and in the texel preview's (texel_material.py) where they exist."""
+    from .texel_material import TEXEL_GROUP_NAME
+    for group_name in (GROUP_NAME, TEXEL_GROUP_NAME):
+        group = bpy.data.node_groups.get(group_name)
+        if group is None or any(name not in group.nodes for name in MODE_NODES.values()):
+            continue                  # not made yet, or a texel group of an older version (rebuilt on use)
+        for key, name in MODE_NODES.items():
+            group.nodes[name].outputs[0].default_value = 1.0 if mode == key else 0.0
+        if mode == "DIFFERENCE":
+            group.nodes[MODE_NODES["DECODED"]].outputs[0].default_value = 1.0
 
 
 DEFAULT_BASE = (0.8, 0.8, 0.8)

@@ -5,55 +5,96 @@ A node group "SHPRT Texel Preview" sums E = sum_k L_k T_k like "SHPRT Preview"
 inputs T0.. instead of attributes; each baked object gets a material "SHPRT Texel
 Preview (<object>)" whose Image Texture nodes (one per float map, Linear
 interpolation, Extend at the borders, on the bake's UV map) feed the group, so the
-viewport and a Cycles render show the maps. The float maps filter correctly;
-packed-code maps (<object>_SHPRT_Q..) are not decoded here: sampled they must be
-Closest (no filtering), and their decode is the glTF viewer's job.
-"""
+viewport and a Cycles render show the maps. The float maps filter correctly.
 
-import math
+Decoded and Difference modes (the scene's ``preview_mode``, as the vertex preview's):
+a packed bake's code maps (<object>_SHPRT_Q..) are decoded when its preview material
+is made, into float images <object>_SHPRT_D0.. (the codec's own numpy decode, the
+one the vertex path's SHPRT_D attributes and the viewer's tests are held to), which
+the material samples with Closest interpolation: each fragment shows its nearest
+texel's decoded code, as the viewer's texelFetch of the code maps does. Decoding in
+shader nodes instead would be a second decoder to keep in step with every codec (bit
+fields across bytes, Lloyd-Max tables, the automatic widths); decoding at preview
+time rather than at bake time keeps those maps (16 bytes per texel each) out of the
+bake's memory and out of the .blend until a preview asks. Difference shows
+|E_decoded - E_float| x 10 with the float maps sampled as in Float mode (Linear): what
+using the code maps instead of the float maps costs, the codec's error plus the
+nearest fetch.
+"""
 
 import bpy
 
+from ...core.codec.compression import codec_from_metadata
+from ...core.texels.maps import decoded_float_maps, decoded_map_names
 from ..scene.attributes import transfer_attribute_names
-from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, _vector_math, light_nodes,
-                       emit_group_colour, write_light_nodes)
+from ..scene.texel_images import TexelMap, read_code_bytes, write_texel_images
+from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, light_nodes, emit_group_colour,
+                       set_preview_mode, shade_by_mode, write_light_nodes)
 
 TEXEL_GROUP_NAME = "SHPRT Texel Preview"
 TEXEL_MATERIAL_PREFIX = "SHPRT Texel Preview"
 MAP_INPUTS = [f"T{j}" for j in range(len(transfer_attribute_names(PREVIEW_BANDS)))]
+#: The decoded maps' inputs (Decoded and Difference modes).
+DECODED_INPUTS = [f"D{j}" for j in range(len(MAP_INPUTS))]
+#: Marks a group with the decoded inputs and the mode nodes; an older group is rebuilt in place.
+TEXEL_GROUP_VERSION_NODE = "SHPRT Texel Version 2"
 
 
 def ensure_texel_group():
-    """The group (made on first use): Base Color and T0.. in; Color (E / pi * base) and Irradiance out."""
+    """The group (made on first use): Base Color, T0.. and D0.. in; Color (E / pi * base) and Irradiance out,
+    by the preview mode (material.shade_by_mode)."""
     group = bpy.data.node_groups.get(TEXEL_GROUP_NAME)
-    if group is not None:
+    if group is not None and TEXEL_GROUP_VERSION_NODE in group.nodes:
         return group
-    group = bpy.data.node_groups.new(TEXEL_GROUP_NAME, 'ShaderNodeTree')
-    group.interface.new_socket("Base Color", in_out='INPUT', socket_type='NodeSocketColor')
-    for name in MAP_INPUTS:
-        socket = group.interface.new_socket(name, in_out='INPUT', socket_type='NodeSocketColor')
-        socket.default_value = (0.0, 0.0, 0.0, 1.0)
-    group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
-    group.interface.new_socket("Irradiance", in_out='OUTPUT', socket_type='NodeSocketColor')
-    group.interface.items_tree["Base Color"].default_value = (*DEFAULT_BASE, 1.0)
-    nodes, links = group.nodes, group.links
-    inputs, outputs = nodes.new('NodeGroupInput'), nodes.new('NodeGroupOutput')
+    if group is None:
+        group = bpy.data.node_groups.new(TEXEL_GROUP_NAME, 'ShaderNodeTree')
+        group.interface.new_socket("Base Color", in_out='INPUT', socket_type='NodeSocketColor')
+        group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
+        group.interface.new_socket("Irradiance", in_out='OUTPUT', socket_type='NodeSocketColor')
+        group.interface.items_tree["Base Color"].default_value = (*DEFAULT_BASE, 1.0)
+    for name in MAP_INPUTS + DECODED_INPUTS:
+        if name not in group.interface.items_tree:
+            socket = group.interface.new_socket(name, in_out='INPUT', socket_type='NodeSocketColor')
+            socket.default_value = (0.0, 0.0, 0.0, 1.0)
+    group.nodes.clear()
+    nodes = group.nodes
+    marker = nodes.new('NodeFrame')
+    marker.name = marker.label = TEXEL_GROUP_VERSION_NODE
+    inputs = nodes.new('NodeGroupInput')
     lights = light_nodes(nodes)
-    total = _irradiance_sum(group, None, lights, -1200, 0, colours=[inputs.outputs[n] for n in MAP_INPUTS])
-    over_pi = _vector_math(nodes, 'SCALE', 400, 0)
-    over_pi.inputs["Scale"].default_value = 1.0 / math.pi
-    links.new(total.outputs["Vector"], over_pi.inputs[0])
-    shaded = _vector_math(nodes, 'MULTIPLY', 600, 0)
-    links.new(over_pi.outputs["Vector"], shaded.inputs[0])
-    links.new(inputs.outputs["Base Color"], shaded.inputs[1])
-    links.new(shaded.outputs["Vector"], outputs.inputs["Color"])
-    links.new(total.outputs["Vector"], outputs.inputs["Irradiance"])
-    inputs.location, outputs.location = (-1700, 300), (800, 0)
+    floated = _irradiance_sum(group, None, lights, -1200, 0, colours=[inputs.outputs[n] for n in MAP_INPUTS])
+    decoded = _irradiance_sum(group, None, lights, -1200, -75 * PREVIEW_BANDS ** 2 - 400,
+                              colours=[inputs.outputs[n] for n in DECODED_INPUTS])
+    shade_by_mode(group, inputs, floated.outputs["Vector"], floated.outputs["Vector"], decoded.outputs["Vector"])
     from ..scene.light_store import stored_light
     light = stored_light(bpy.context.scene)
     if light is not None:
         write_light_nodes(group, light)
+    settings = getattr(bpy.context.scene, "shprt", None)
+    if settings is not None:
+        set_preview_mode(settings.preview_mode)
     return group
+
+
+def decoded_texel_maps(obj, metadata):
+    """The names of obj's decoded maps <object>_SHPRT_D0.., made (again) from its code maps and the
+    codec in ``metadata`` (the mesh's shprt_texels); [] for a float bake. ValueError naming the
+    object when a code map is missing or has another size."""
+    if "codec" not in metadata:
+        return []
+    codec = codec_from_metadata(metadata["codec"])
+    coefficients = len(codec.bits)
+    code_maps = [m for m in metadata["maps"] if "_SHPRT_Q" in m]
+    width, height = (int(v) for v in metadata["resolution"])
+    try:
+        packed = read_code_bytes(code_maps, width, height, codec.bytes_per_vertex)
+    except ValueError as error:
+        raise ValueError(f"object '{obj.name}': {error}; bake it again") from None
+    maps = decoded_float_maps(packed, codec, coefficients)
+    del packed
+    names = decoded_map_names(obj.name, coefficients)
+    write_texel_images([TexelMap(name, pixels, width, height) for name, pixels in zip(names, maps)])
+    return names
 
 
 def texel_preview_material(obj):
@@ -72,14 +113,17 @@ def texel_preview_material(obj):
     uv.uv_map = metadata["uv_map"]
     uv.location = (-700, 0)
     float_maps = [m for m in metadata["maps"] if "_SHPRT_T" in m]
-    for j, image_name in enumerate(float_maps):
-        texture = nodes.new('ShaderNodeTexImage')
-        texture.image = bpy.data.images.get(image_name)
-        texture.interpolation = 'Linear'
-        texture.extension = 'EXTEND'
-        texture.location = (-450, -280 * j)
-        links.new(uv.outputs["UV"], texture.inputs["Vector"])
-        links.new(texture.outputs["Color"], group.inputs[MAP_INPUTS[j]])
+    decoded_maps = decoded_texel_maps(obj, metadata)
+    for column, (names, sockets, interpolation) in enumerate(((float_maps, MAP_INPUTS, 'Linear'),
+                                                              (decoded_maps, DECODED_INPUTS, 'Closest'))):
+        for j, image_name in enumerate(names):
+            texture = nodes.new('ShaderNodeTexImage')
+            texture.image = bpy.data.images.get(image_name)
+            texture.interpolation = interpolation
+            texture.extension = 'EXTEND'
+            texture.location = (-450 - 300 * column, -280 * j)
+            links.new(uv.outputs["UV"], texture.inputs["Vector"])
+            links.new(texture.outputs["Color"], group.inputs[sockets[j]])
     emit_group_colour(nodes, links, group, x=-100)
     return material
 

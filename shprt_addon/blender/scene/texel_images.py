@@ -26,6 +26,27 @@ class TexelMap:
         self.is_float = pixels.dtype != np.uint8
 
 
+def read_code_bytes(image_names, width, height, byte_count):
+    """(width x height, byte_count) uint8 packed codes read back from the 8-bit code images
+    ``image_names`` (<object>_SHPRT_Q0..: bytes 4j .. 4j + 3 in R, G, B, A of image j; core/texels/maps.py).
+    Blender hands 8-bit pixels over as byte / 255 in float32, so rounding x 255 gives each byte back.
+    ValueError naming the image when one is missing or has another size."""
+    import bpy
+    from ...core.texels.maps import codes_from_packed_maps
+    parts = []
+    for name in image_names:
+        image = bpy.data.images.get(name)
+        if image is None:
+            raise ValueError(f"its code map '{name}' is missing")
+        if tuple(image.size) != (width, height):
+            raise ValueError(f"its code map '{name}' is {image.size[0]} x {image.size[1]}, not {width} x {height}")
+        pixels = np.empty(width * height * 4, dtype=np.float32)
+        image.pixels.foreach_get(pixels)
+        parts.append(np.rint(pixels.reshape(-1, 4) * 255.0).astype(np.uint8))
+        del pixels
+    return codes_from_packed_maps(parts, byte_count)
+
+
 def check_image_folder(folder):
     """The folder's absolute path, made if needed; ValueError when it cannot be written (checked before a bake)."""
     path = os.path.abspath(folder)

@@ -35,6 +35,32 @@ def codes_from_packed_maps(maps, byte_count):
     return np.concatenate([np.asarray(m, dtype=np.uint8) for m in maps], axis=1)[:, :byte_count]
 
 
+def decoded_map_names(object_name, coefficients):
+    """['<object>_SHPRT_D0', ...]: the preview's float maps of a packed bake's decoded transfer."""
+    return [f"{object_name}_SHPRT_D{i}" for i in range(float_map_count(coefficients))]
+
+
+#: Texels decoded at a time (decoded_float_maps): the float64 decode of one block is
+#: DECODE_BLOCK x 9 x 8 bytes (19 MB), whatever the map's size.
+DECODE_BLOCK = 1 << 18
+
+
+def decoded_float_maps(packed, codec, coefficients):
+    """List of (texels, 4) float32 RGBA maps (float_map_names' layout, alpha 1) of the decode of
+    packed (texels, bytes) uint8 codes by ``codec`` (core/codec/compression.py: Codec.decode, the
+    decoder every other decode is tested against), block by block."""
+    packed = np.asarray(packed, dtype=np.uint8)
+    maps = [np.zeros((packed.shape[0], 4), dtype=np.float32) for _ in range(float_map_count(coefficients))]
+    for rgba in maps:
+        rgba[:, 3] = 1.0
+    for start in range(0, packed.shape[0], DECODE_BLOCK):
+        block = codec.decode(packed[start:start + DECODE_BLOCK])[:, :coefficients]
+        for i, rgba in enumerate(maps):
+            part = block[:, 3 * i:3 * i + 3]
+            rgba[start:start + block.shape[0], :part.shape[1]] = part
+    return maps
+
+
 def float_map_names(object_name, coefficients):
     """['<object>_SHPRT_T0', ...]."""
     return [f"{object_name}_SHPRT_T{i}" for i in range(float_map_count(coefficients))]

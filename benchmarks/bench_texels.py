@@ -5,7 +5,10 @@ shadows), baked per vertex and then into a W x W map through the whole Blender p
 (read, trace, dilate, write the images). One resolution per run, so that the peak
 RSS is that resolution's: run it once per size.
 
-Usage: .venv/bin/python benchmarks/bench_texels.py --resolution 1024 [--rays 64] [--json OUT]
+Usage: .venv/bin/python benchmarks/bench_texels.py --resolution 1024 [--rays 64] [--method M2] [--json OUT]
+
+--method (default float): a packed method adds the code maps, their codec design (on at
+most core/texels/texel_codes.DESIGN_TEXELS texels) and the block-wise encode to the bake.
 """
 
 import argparse
@@ -21,6 +24,7 @@ import bpy  # noqa: E402
 from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
 from shprt_addon.blender.bake.texel_bake import bake_texels  # noqa: E402
 from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
+from shprt_addon.core.codec.compression import METHODS, CompressionSettings  # noqa: E402
 from shprt_addon.core.texels.texel_settings import TexelSettings  # noqa: E402
 
 BUNNY = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "meshes", "stanford-bunny_ajacobson.obj")
@@ -48,6 +52,7 @@ def main():
     parser.add_argument("--resolution", type=int, default=1024)
     parser.add_argument("--rays", type=int, default=64)
     parser.add_argument("--texel-samples", type=int, default=4)
+    parser.add_argument("--method", default="float", choices=METHODS)
     parser.add_argument("--json")
     args = parser.parse_args()
     bunny = unwrapped_bunny()
@@ -59,17 +64,18 @@ def main():
     before = rss_mb()
     start = time.perf_counter()
     texel = bake_texels([bunny], depsgraph, settings, TexelSettings(args.resolution, args.resolution,
-                                                                    samples=args.texel_samples))
+                                                                    samples=args.texel_samples),
+                        compression=CompressionSettings(args.method))
     texel_seconds = time.perf_counter() - start
     report = texel.objects[0].as_report()
-    row = {"resolution": args.resolution, "rays": args.rays, "texel_samples": args.texel_samples,
+    row = {"resolution": args.resolution, "rays": args.rays, "method": args.method, "texel_samples": args.texel_samples,
            "vertices": vertex.objects[0].points, "vertex_seconds": vertex_seconds,
            "vertices_per_second": vertex.objects[0].points / vertex_seconds,
            "covered_texels": report["covered_texels"], "samples_traced": report["sample_points"],
            "texel_seconds": texel_seconds, "texels_per_second": report["covered_texels"] / texel_seconds,
            "samples_per_second": report["sample_points"] / texel_seconds,
            "peak_rss_mb": rss_mb(), "rss_before_texels_mb": before}
-    print(f"{args.resolution}^2, {args.rays} rays: {row['vertices']:,} vertices in {vertex_seconds:.1f} s "
+    print(f"{args.resolution}^2, {args.rays} rays, {args.method}: {row['vertices']:,} vertices in {vertex_seconds:.1f} s "
           f"({row['vertices_per_second']:,.0f}/s); {row['covered_texels']:,} texels ({row['samples_traced']:,} "
           f"samples) in {texel_seconds:.1f} s ({row['texels_per_second']:,.0f} texels/s, "
           f"{row['samples_per_second']:,.0f} samples/s); peak RSS {row['peak_rss_mb']:.0f} MB "

@@ -18,8 +18,9 @@ import time
 import numpy as np
 
 from ...core.texels.coverage import UVTriangles, default_tile_rows, rasterise_tiles
-from ...core.texels.dilation import apply_sources, dilation_sources
+from ...core.texels.dilation import dilation_sources
 from ...core.texels.maps import FloatMapArrays, float_map_names, packed_map_bytes, packed_map_names
+from ...core.texels.texel_codes import design_transfer, encode_in_blocks
 from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
 from ...core.texels.texel_points import (face_normals, interpolate, sample_indices, sample_points, sample_uvs,
                                          texel_means, towards_centroid)
@@ -27,7 +28,7 @@ from ...core.bake.transfer import bake_transfer
 from ..scene.bake_inputs import BakeInputError
 from ..scene.texel_images import TexelMap, write_texel_images
 from ..scene.texel_inputs import TexelInputError, check_uv_map, read_texel_inputs
-from .bake_job import BakeJob, ObjectResult, compression_figures, run_to_the_end
+from .bake_job import BakeJob, ObjectResult, run_to_the_end
 
 #: Overlap warnings name at most this many faces.
 FACES_NAMED = 8
@@ -121,15 +122,22 @@ class TexelBakeJob(BakeJob):
                       zip(float_map_names(target.name, maps.coefficients), maps.maps)]
             codec_metadata = None
             if self.compression.quantized:
-                per_texel = maps.values(np.flatnonzero(covered))
-                codec = self.compression.design(per_texel, self.light)
-                codes, _, result.errors = compression_figures(per_texel, codec, self.light)
+                # In bounded memory (core/texels/texel_codes.py): designed on at most DESIGN_TEXELS
+                # texels, encoded block by block, the codes dilated in place (covered texels are
+                # the only sources and are never overwritten).
+                covered_index = np.flatnonzero(covered)
+                values = lambda positions: maps.values(covered_index[positions])
+                codec = self.compression.design(design_transfer(values, covered_index.size), self.light)
+                codes, result.errors = encode_in_blocks(values, covered_index.size, codec, self.light)
                 result.bytes_per_vertex = codec.bytes_per_vertex
                 all_codes = np.zeros((texel_count, codes.shape[1]), dtype=np.uint8)
-                all_codes[covered] = codes
+                all_codes[covered_index] = codes
+                del codes, covered_index
+                grown = np.flatnonzero(filled & ~covered)
+                all_codes[grown] = all_codes[source[grown]]
                 images += [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
-                           zip(packed_map_names(target.name, codes.shape[1]),
-                               packed_map_bytes(apply_sources(all_codes, source)))]
+                           zip(packed_map_names(target.name, all_codes.shape[1]), packed_map_bytes(all_codes))]
+                del all_codes
                 codec_metadata = codec.as_metadata()
             pairs = np.unique(np.concatenate(overlaps), axis=0) if overlaps else np.zeros((0, 2), np.int64)
             faces = self._overlap_faces(target, pairs)

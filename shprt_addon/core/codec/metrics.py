@@ -34,6 +34,13 @@ def coefficient_errors(original, decoded):
     d = np.asarray(decoded, dtype=np.float64)
     ranges = t.max(axis=0) - t.min(axis=0)
     mse = np.mean((d - t) ** 2, axis=0)
+    return coefficient_figures(ranges, mse, float(np.max(np.abs(d - t))))
+
+
+def coefficient_figures(ranges, mse, max_abs_error):
+    """coefficient_errors' figures from its statistics: (k,) ranges, (k,) MSE and the largest |error|
+    (so a caller that gathers them block by block, core/texels/texel_codes.py, reports the same)."""
+    ranges, mse = np.asarray(ranges, dtype=np.float64), np.asarray(mse, dtype=np.float64)
     psnr = [math.inf if m == 0 else _db(r * r / m) if r > 0 else -math.inf for r, m in zip(ranges, mse)]
     spread = ranges > 0
     normalised = float(np.mean(mse[spread] / ranges[spread] ** 2)) if np.any(spread) else 0.0
@@ -42,23 +49,31 @@ def coefficient_errors(original, decoded):
         "mse": mse.tolist(),
         "psnr_by_coefficient": psnr,
         "coefficient_psnr": math.inf if normalised == 0 else _db(1.0 / normalised),
-        "max_abs_error": float(np.max(np.abs(d - t))),
+        "max_abs_error": float(max_abs_error),
     }
 
 
 def shaded_errors(original, decoded, light):
     """Shaded RMS and max error (% of the brightest vertex) and shaded PSNR under (k, 3) light."""
     t = np.asarray(original, dtype=np.float64)
-    k = t.shape[1]
-    weights = luminance(np.asarray(light, dtype=np.float64)[:k])        # (k,) luminance of L_k
+    weights = shading_luminance(light, t.shape[1])
     e = t @ weights
     e_hat = np.asarray(decoded, dtype=np.float64) @ weights
-    peak = float(np.max(np.abs(e)))
     error = e_hat - e
-    rms = float(np.sqrt(np.mean(error * error)))
+    return shaded_figures(float(np.max(np.abs(e))), float(np.sqrt(np.mean(error * error))),
+                          float(np.max(np.abs(error))))
+
+
+def shading_luminance(light, k):
+    """(k,) luminance of the light's first k coefficients: E = T @ it is a point's shaded luminance."""
+    return luminance(np.asarray(light, dtype=np.float64)[:k])
+
+
+def shaded_figures(peak, rms, max_error):
+    """shaded_errors' figures from its statistics: the brightest |E|, the RMS and the largest |error| of E."""
     return {
         "shaded_rms_percent": 100.0 * rms / peak if peak > 0 else 0.0,
-        "shaded_max_percent": 100.0 * float(np.max(np.abs(error))) / peak if peak > 0 else 0.0,
+        "shaded_max_percent": 100.0 * max_error / peak if peak > 0 else 0.0,
         "shaded_psnr": math.inf if rms == 0 else _db((peak / rms) ** 2) if peak > 0 else -math.inf,
     }
 

@@ -24,10 +24,13 @@ def float_map_count(coefficients):
 def packed_map_bytes(codes):
     """List of (texels, 4) uint8 RGBA from codes (texels, bytes) uint8: bytes 4j .. 4j + 3 in image j."""
     codes = np.asarray(codes, dtype=np.uint8)
-    count = -(-codes.shape[1] // 4)
-    padded = np.zeros((codes.shape[0], 4 * count), dtype=np.uint8)
-    padded[:, :codes.shape[1]] = codes
-    return [np.ascontiguousarray(padded[:, 4 * j:4 * j + 4]) for j in range(count)]
+    maps = []
+    for j in range(-(-codes.shape[1] // 4)):           # one image at a time: no padded copy of all codes
+        rgba = np.zeros((codes.shape[0], 4), dtype=np.uint8)
+        part = codes[:, 4 * j:4 * j + 4]
+        rgba[:, :part.shape[1]] = part
+        maps.append(rgba)
+    return maps
 
 
 def codes_from_packed_maps(maps, byte_count):

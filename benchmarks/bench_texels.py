@@ -9,6 +9,10 @@ Usage: .venv/bin/python benchmarks/bench_texels.py --resolution 1024 [--rays 64]
 
 --method (default float): a packed method adds the code maps, their codec design (on at
 most core/texels/texel_codes.DESIGN_TEXELS texels) and the block-wise encode to the bake.
+--compare-design (after the figures, so not in the peak): the codes of a design on every
+covered texel (the vertex bake's way) against the bake's, read back from the maps: the share
+of texels whose codes differ and both designs' coefficient PSNR (this bake has no margin,
+--dilate 0, so that the maps' filled texels are the covered ones).
 """
 
 import argparse
@@ -47,12 +51,44 @@ def unwrapped_bunny():
     return bunny
 
 
+def compare_designs(obj, method):
+    """Codes of a design on every covered texel against the bake's (read from its images)."""
+    import numpy as np
+    from shprt_addon.core.codec.compression import codec_from_metadata
+    from shprt_addon.core.codec.metrics import coefficient_errors
+    from shprt_addon.core.texels.maps import codes_from_packed_maps
+    metadata = obj.data["shprt_texels"]
+    names = list(metadata["maps"])
+
+    def pixels(name):
+        image = bpy.data.images[name]
+        out = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
+        image.pixels.foreach_get(out)
+        return out.reshape(-1, 4)
+    floats = [pixels(n) for n in names if "_SHPRT_T" in n]
+    covered = np.flatnonzero(floats[0][:, 3] > 0)
+    transfer = np.concatenate([f[covered, :3] for f in floats], axis=1)[:, :9].astype(np.float64)
+    del floats
+    codec = codec_from_metadata(metadata["codec"].to_dict())
+    ours = codes_from_packed_maps([np.rint(pixels(n)[covered] * 255).astype(np.uint8) for n in names
+                                   if "_SHPRT_Q" in n], codec.bytes_per_vertex)
+    whole = CompressionSettings(method).design(transfer)
+    theirs = whole.encode(transfer)
+    differ = float(np.mean(np.any(ours != theirs, axis=1)))
+    psnr_ours = coefficient_errors(transfer, codec.decode(ours))["coefficient_psnr"]
+    psnr_whole = coefficient_errors(transfer, whole.decode(theirs))["coefficient_psnr"]
+    print(f"design on every texel vs the bake's: codes differ at {100 * differ:.3f} % of {covered.size:,} filled "
+          f"texels; coefficient PSNR {psnr_ours:.2f} dB (bake) vs {psnr_whole:.2f} dB (every texel)")
+    return {"codes_differ_share": differ, "psnr_bake": psnr_ours, "psnr_every_texel": psnr_whole}
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--resolution", type=int, default=1024)
     parser.add_argument("--rays", type=int, default=64)
     parser.add_argument("--texel-samples", type=int, default=4)
     parser.add_argument("--method", default="float", choices=METHODS)
+    parser.add_argument("--compare-design", action="store_true")
     parser.add_argument("--json")
     args = parser.parse_args()
     bunny = unwrapped_bunny()
@@ -64,7 +100,8 @@ def main():
     before = rss_mb()
     start = time.perf_counter()
     texel = bake_texels([bunny], depsgraph, settings, TexelSettings(args.resolution, args.resolution,
-                                                                    samples=args.texel_samples),
+                                                                    samples=args.texel_samples,
+                                                                    dilate=0 if args.compare_design else None),
                         compression=CompressionSettings(args.method))
     texel_seconds = time.perf_counter() - start
     report = texel.objects[0].as_report()
@@ -80,6 +117,8 @@ def main():
           f"samples) in {texel_seconds:.1f} s ({row['texels_per_second']:,.0f} texels/s, "
           f"{row['samples_per_second']:,.0f} samples/s); peak RSS {row['peak_rss_mb']:.0f} MB "
           f"(before the texel bake {before:.0f} MB)")
+    if args.compare_design and args.method != "float":
+        row.update(compare_designs(bunny, args.method))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(row, f, indent=2)

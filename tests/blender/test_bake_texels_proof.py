@@ -94,3 +94,51 @@ def test_a_tangent_space_normal_map_tilts_the_texel_normals(scene, angle):
     np.testing.assert_allclose(attribute_array(plane.data, "SHPRT_T0")[:, :3],
                                np.broadcast_to(expected_open_transfer(np.array([[0, 0, 1.0]]))[0, :3], (9, 3)),
                                atol=NORMAL_MAP_TOLERANCE)
+
+
+# --------------------------------------------------------------------------- normal maps reached other ways
+
+#: The tilt of the routed normal maps: far enough from the plane's normal that following or not
+#: following the map differs by far more than NORMAL_MAP_TOLERANCE in every coefficient of band 1.
+ROUTED_TILT = 50.0
+
+
+@pytest.mark.parametrize("route", ["reroute", "group", "bump", "vector-math"])
+def test_normal_maps_through_reroutes_groups_and_bump_nodes(scene, route):
+    """Open plane, a 50-degree tangent-space tilt: through Reroutes, a node group and under a Bump node the
+    texels hold the exact open transfer about the tilted normal; the Bump's Height and a Normalize node in
+    between are not followed, each with a note naming the material (and the plain normal for Normalize)."""
+    from bake_scenes import expected_open_transfer
+    from texel_scenes import routed_normal_map_material
+    plane = uv_grid(scene, segments=2)
+    theta = np.radians(ROUTED_TILT)
+    routed_normal_map_material(plane, (0.5 + 0.5 * np.sin(theta), 0.5, 0.5 + 0.5 * np.cos(theta)), route)
+    followed = route != "vector-math"
+    normal = np.array([np.sin(theta), 0.0, np.cos(theta)]) if followed else np.array([0.0, 0.0, 1.0])
+    result = texel_bake([plane], width=8, rays=16, dilate=0, occluder_scope="group")
+    t, _ = texel_transfer("grid")
+    np.testing.assert_allclose(t.reshape(-1, 9), np.broadcast_to(expected_open_transfer(normal[None])[0], (64, 9)),
+                               atol=NORMAL_MAP_TOLERANCE)
+    assert result.objects[0].as_report()["normal_maps"] == (["routed"] if followed else [])
+    notes = [n for n in result.notes if "material 'routed'" in n]
+    if route == "bump":
+        assert len(notes) == 1 and "Bump node" in notes[0] and "height" in notes[0], result.notes
+    elif route == "vector-math":
+        assert len(notes) == 1 and "ShaderNodeVectorMath" in notes[0] and "mesh's normal" in notes[0], result.notes
+    else:
+        assert notes == [], result.notes
+
+
+def test_a_bump_node_without_a_height_passes_its_normal_map_on_silently(scene):
+    from bake_scenes import expected_open_transfer
+    from texel_scenes import routed_normal_map_material
+    plane = uv_grid(scene, segments=2)
+    theta = np.radians(ROUTED_TILT)
+    material = routed_normal_map_material(plane, (0.5 + 0.5 * np.sin(theta), 0.5, 0.5 + 0.5 * np.cos(theta)), "bump")
+    material.node_tree.nodes.remove(next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeTexNoise"))
+    result = texel_bake([plane], width=8, rays=16, dilate=0, occluder_scope="group")
+    t, _ = texel_transfer("grid")
+    tilted = np.array([[np.sin(theta), 0.0, np.cos(theta)]])
+    np.testing.assert_allclose(t.reshape(-1, 9), np.broadcast_to(expected_open_transfer(tilted)[0], (64, 9)),
+                               atol=NORMAL_MAP_TOLERANCE)
+    assert not [n for n in result.notes if "routed" in n], result.notes

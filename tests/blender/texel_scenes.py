@@ -104,6 +104,58 @@ def normal_map_material(obj, colour, size=4, strength=1.0, name="bumpy"):
     return image
 
 
+#: The ways routed_normal_map_material puts a Normal Map node between the image and the shader.
+ROUTES = ("reroute", "group", "bump", "vector-math")
+
+
+def routed_normal_map_material(obj, colour, route, size=4, name="routed"):
+    """normal_map_material, with the Normal Map reached another way: 'reroute' (two Reroute nodes
+    between it and the shader), 'group' (the Normal Map inside a node group, its Color through the
+    group's input from the Image Texture outside, its Normal through a Reroute to the group's output),
+    'bump' (a Bump node between it and the shader, the Bump's Height from a Noise Texture), or
+    'vector-math' (a Normalize node between it and the shader: not followed). Returns the material."""
+    normal_map_material(obj, colour, size=size, name=name)
+    material = obj.data.materials[-1]
+    tree = material.node_tree
+    nodes, links = tree.nodes, tree.links
+    bsdf = next(n for n in nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    normal_map = next(n for n in nodes if n.bl_idname == "ShaderNodeNormalMap")
+    texture = next(n for n in nodes if n.bl_idname == "ShaderNodeTexImage")
+    if route == "reroute":
+        first, second = nodes.new("NodeReroute"), nodes.new("NodeReroute")
+        links.new(normal_map.outputs["Normal"], first.inputs[0])
+        links.new(first.outputs[0], second.inputs[0])
+        links.new(second.outputs[0], bsdf.inputs["Normal"])
+    elif route == "group":
+        group = bpy.data.node_groups.new(name + " normals", "ShaderNodeTree")
+        group.interface.new_socket("Colour", in_out='INPUT', socket_type='NodeSocketColor')
+        group.interface.new_socket("Normal", in_out='OUTPUT', socket_type='NodeSocketVector')
+        group_in, group_out = group.nodes.new("NodeGroupInput"), group.nodes.new("NodeGroupOutput")
+        inner = group.nodes.new("ShaderNodeNormalMap")
+        reroute = group.nodes.new("NodeReroute")
+        group.links.new(group_in.outputs["Colour"], inner.inputs["Color"])
+        group.links.new(inner.outputs["Normal"], reroute.inputs[0])
+        group.links.new(reroute.outputs[0], group_out.inputs["Normal"])
+        nodes.remove(normal_map)
+        node = nodes.new("ShaderNodeGroup")
+        node.node_tree = group
+        links.new(texture.outputs["Color"], node.inputs["Colour"])
+        links.new(node.outputs["Normal"], bsdf.inputs["Normal"])
+    elif route == "bump":
+        bump, noise = nodes.new("ShaderNodeBump"), nodes.new("ShaderNodeTexNoise")
+        links.new(noise.outputs["Fac"], bump.inputs["Height"])
+        links.new(normal_map.outputs["Normal"], bump.inputs["Normal"])
+        links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    elif route == "vector-math":
+        normalize = nodes.new("ShaderNodeVectorMath")
+        normalize.operation = 'NORMALIZE'
+        links.new(normal_map.outputs["Normal"], normalize.inputs[0])
+        links.new(normalize.outputs["Vector"], bsdf.inputs["Normal"])
+    else:
+        raise ValueError(f"route must be one of {ROUTES}, got {route!r}")
+    return material
+
+
 def cycles_ao_image(scene, obj, width, height, samples, distance=1000.0, uv="UVMap"):
     """Cycles' AO bake of obj into a new W x H float image of its UV map (IMAGE_TEXTURES, no margin).
 

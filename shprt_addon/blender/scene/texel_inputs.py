@@ -5,12 +5,20 @@ order of the bake target's loop triangles (scene/bake_inputs.py: mesh_arrays), s
 triangle j here is triangle j of the target's arrays.
 
 Normal maps (core/texels/normal_maps.py): a material counts when its output's
-Surface is a shader whose Normal input is linked from a Normal Map node in tangent
-space, whose Color is linked from an Image Texture node with an image. The image is
-sampled at the bake's UV map and the tangents are the Normal Map node's UV map's
-(the bake's when the node names none), computed by mesh.calc_tangents as Blender does
-(MikkTSpace). Anything else in between (mix nodes, bump nodes, another vector into
-the image) is not followed: the material bakes with the plain normal, and a note says so.
+Surface is a shader whose Normal input is fed by a Normal Map node in tangent space,
+whose Color is fed by an Image Texture node with an image. The image is sampled at the
+bake's UV map and the tangents are the Normal Map node's UV map's (the bake's when the
+node names none), computed by mesh.calc_tangents as Blender does (MikkTSpace).
+
+"Fed by" follows what only passes a value on (:func:`feeding_node`): Reroute nodes, node
+groups (into a group through its Group Output, out again through its Group Input) and,
+for the Normal, Bump nodes' own Normal input: a Bump node adds the derivative of its
+Height to the normal under it, which a texel bake does not follow (it would need the
+height's slope at every texel, from whatever nodes make it), so a Bump node with a
+linked Height gets a note naming the material, and the texels take the normal under it
+(the Normal Map's, or the mesh's). Anything else in between (mix nodes, a muted node or
+link, another vector into the image) is not followed: the material bakes with the
+plain normal, and a note names the material and the node.
 """
 
 import numpy as np
@@ -67,41 +75,93 @@ def check_uv_map(obj, uv):
     return name
 
 
+#: Links followed through Reroutes and node groups at most (a guard against a group that feeds itself).
+MAX_LINK_STEPS = 256
+
+
+def _group_output(tree):
+    """The active Group Output node of a node group's tree (the one Blender evaluates), or None."""
+    outputs = [n for n in tree.nodes if n.bl_idname == "NodeGroupOutput"]
+    return next((n for n in outputs if n.is_active_output), outputs[0] if outputs else None)
+
+
+def _by_identifier(sockets, identifier):
+    return next((s for s in sockets if s.identifier == identifier), None)
+
+
+def feeding_node(socket, groups=()):
+    """(node, groups) whose output feeds input ``socket``, passed through Reroute nodes and node groups,
+    or (None, groups) when nothing is linked there (the socket's own value). ``groups``: the group nodes
+    the socket lies inside, outermost first; the node found may lie deeper or shallower. A muted link
+    feeds nothing, as in Blender."""
+    for _ in range(MAX_LINK_STEPS):
+        links = [link for link in socket.links if link.is_valid and not link.is_muted] if socket.is_linked else []
+        if not links:
+            return None, groups
+        node, output = links[0].from_node, links[0].from_socket
+        if node.bl_idname == "NodeReroute" and not node.mute:
+            socket = node.inputs[0]
+        elif node.bl_idname == "ShaderNodeGroup" and node.node_tree is not None and not node.mute:
+            inner = _group_output(node.node_tree)
+            socket = _by_identifier(inner.inputs, output.identifier) if inner is not None else None
+            if socket is None:
+                return None, groups
+            groups = groups + (node,)
+        elif node.bl_idname == "NodeGroupInput" and groups:
+            socket = _by_identifier(groups[-1].inputs, output.identifier)
+            groups = groups[:-1]
+            if socket is None:
+                return None, groups
+        else:
+            return node, groups
+    return None, groups
+
+
 def _image_normal_map(material):
-    """(NormalMap fields) of a material's tangent-space normal map, or (None, why not) when it has none usable."""
+    """(NormalMap or None, notes: list of str naming the material) of a material's tangent-space normal map."""
     if material is None or material.node_tree is None:
-        return None, None
+        return None, []
     tree = material.node_tree
     output = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.is_active_output),
                   None) or next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"), None)
-    if output is None or not output.inputs["Surface"].is_linked:
-        return None, None
-    shader = output.inputs["Surface"].links[0].from_node
-    normal = shader.inputs.get("Normal")
-    if normal is None or not normal.is_linked:
-        return None, None
-    node = normal.links[0].from_node
+    if output is None:
+        return None, []
+    shader, groups = feeding_node(output.inputs["Surface"])
+    normal = shader.inputs.get("Normal") if shader is not None else None
+    if normal is None:
+        return None, []
+    node, groups = feeding_node(normal, groups)
+    named = f"material '{material.name}'"
+    notes = []
+    while node is not None and node.bl_idname == "ShaderNodeBump" and not node.mute:
+        if feeding_node(node.inputs["Height"], groups)[0] is not None:
+            notes.append(f"{named}: its Bump node '{node.name}' adds a height's slope, which the texel bake does "
+                         f"not follow: the texels take the normal under the Bump node")
+        node, groups = feeding_node(node.inputs["Normal"], groups)
+    if node is None:
+        return None, notes
+    plain = "so the texel bake uses the mesh's normal"
     if node.bl_idname != "ShaderNodeNormalMap":
-        return None, f"material '{material.name}': its Normal input comes from a {node.bl_idname} node, not a " \
-                     f"Normal Map node, so the texel bake uses the mesh's normal"
+        return None, notes + [f"{named}: its Normal input comes from a {node.bl_idname} node, not a Normal Map "
+                              f"node, {plain}"]
+    if node.mute:
+        return None, notes + [f"{named}: its Normal Map node '{node.name}' is muted, {plain}"]
     if node.space != 'TANGENT':
-        return None, f"material '{material.name}': Normal Map node in {node.space} space is not supported " \
-                     f"(tangent space only), so the texel bake uses the mesh's normal"
-    colour = node.inputs["Color"]
-    if not colour.is_linked or colour.links[0].from_node.bl_idname != "ShaderNodeTexImage" \
-            or colour.links[0].from_node.image is None:
-        return None, f"material '{material.name}': its Normal Map's Color is not an Image Texture with an " \
-                     f"image, so the texel bake uses the mesh's normal"
+        return None, notes + [f"{named}: Normal Map node in {node.space} space is not supported (tangent space "
+                              f"only), {plain}"]
+    texture, _ = feeding_node(node.inputs["Color"], groups)
+    if texture is None or texture.bl_idname != "ShaderNodeTexImage" or texture.image is None or texture.mute:
+        return None, notes + [f"{named}: its Normal Map's Color is not an Image Texture with an image, {plain}"]
     if node.inputs["Strength"].is_linked:
-        return None, f"material '{material.name}': a linked normal-map Strength is not supported"
-    image = colour.links[0].from_node.image
+        return None, notes + [f"{named}: a linked normal-map Strength is not supported, {plain}"]
+    image = texture.image
     width, height = image.size
     if width == 0 or height == 0:
-        return None, f"material '{material.name}': normal map image '{image.name}' has no pixels"
+        return None, notes + [f"{named}: normal map image '{image.name}' has no pixels, {plain}"]
     buffer = np.empty(width * height * image.channels, dtype=np.float32)
     image.pixels.foreach_get(buffer)
     pixels = buffer.reshape(height, width, image.channels)[..., :3]
-    return NormalMap(material.name, pixels, float(node.inputs["Strength"].default_value), node.uv_map or None), None
+    return NormalMap(material.name, pixels, float(node.inputs["Strength"].default_value), node.uv_map or None), notes
 
 
 def read_texel_inputs(obj, depsgraph, uv_name, triangle_count, matrix_world):
@@ -127,16 +187,13 @@ def read_texel_inputs(obj, depsgraph, uv_name, triangle_count, matrix_world):
         uv_triangles = uv.reshape(-1, 2).astype(np.float64)[tri_corners]
         normal_maps = {}
         for slot, material_slot in enumerate(obj.material_slots):
-            found, why_not = _image_normal_map(material_slot.material)
+            found, material_notes = _image_normal_map(material_slot.material)
             if found is not None:
                 normal_maps[slot] = found
-            elif why_not:
-                notes.append(f"object '{obj.name}': {why_not}")
+            notes += [f"object '{obj.name}': {note}" for note in material_notes]
         tangents = {}
         for name in {nm.uv_map or uv_name for nm in normal_maps.values()}:
             tangents[name] = _tangents(obj, mesh, name, tri_corners, matrix_world)
-        if not normal_maps and len(obj.material_slots) == 0 and obj.active_material is None:
-            pass
         return TexelInputs(uv_name, uv_triangles, material_index.astype(np.int64), normal_maps, tangents, notes)
     finally:
         evaluated.to_mesh_clear()

@@ -685,7 +685,7 @@ def _bake(args, settings, compression, inputs, progress, texels=None, image_fold
                                occluder_collection=occluders, make_single_user=args.make_single_user,
                                apply_modifiers=args.apply_modifiers, workers=args.workers, compression=compression,
                                light=light, occluder_scope=occluder_scope, window=args.window,
-                               stage=progress.stage)
+                               stage=progress.stage, surface_error=_surface_error_settings(args))
             return job, _run_job(job, progress, scene)
         except BakeInputError as error:
             raise CommandError(str(error)) from None

@@ -224,3 +224,47 @@ def test_vertex_only_flags_are_refused_for_texels(texel_blend, tmp_path, flags):
                      "--report", tmp_path / "r.json")
     one_error(result, "--target vertices only")
     assert not (tmp_path / "r.json").exists()
+
+
+# --------------------------------------------------------------------------- surface error of texel maps
+
+def test_surface_error_of_an_open_plane_is_zero(scene):
+    """Open plane: the maps and the reference are both the exact open transfer (the unoccluded-exact
+    estimator), so the filtered maps miss it nowhere."""
+    from shprt_addon.core.bake.surface_error import SurfaceErrorSettings
+    plane = uv_grid(scene, segments=2)
+    result = texel_bake([plane], width=8, rays=16, occluder_scope="group", surface_error=SurfaceErrorSettings(200, 64))
+    figures = result.objects[0].as_report()["surface_error"]
+    assert figures["points"] == 200 and figures["reference_rays"] == 64
+    assert figures["ao_rms"] < OPEN_TOLERANCE
+    assert dict(plane.data["shprt_texels"]["surface_error"])["points"] == 200
+
+
+#: The surface error of the roof's shadow on the plate, at 4^2 texels (each texel's transfer spread over
+#: an eighth of the plate), is at least this many times the error at 64^2 (measured 7.2x, float and M2).
+COARSE_MAP_FACTOR = 2.0
+
+
+@pytest.mark.parametrize("method", ["float", "M2"])
+def test_surface_error_falls_as_the_map_resolves_a_shadow(scene, method):
+    """A plate under a small roof: the shadow's edge needs texels; 4^2 misses it, 64^2 follows it. The packed
+    maps are read at the nearest texel's decoded code."""
+    from shprt_addon.core.bake.surface_error import SurfaceErrorSettings
+    from shprt_addon.core.codec.compression import CompressionSettings
+    plane = uv_grid(scene, segments=2)
+    uv_grid(scene, "roof", segments=1, size=0.8, location=(0.2, 0.1, 0.25))
+    errors = {}
+    for width in (4, 64):
+        result = texel_bake([plane], width=width, rays=64, compression=CompressionSettings(method),
+                            surface_error=SurfaceErrorSettings(400, 256))
+        errors[width] = result.objects[0].as_report()["surface_error"]["ao_rms"]
+    print(f"{method}: surface AO RMS {errors[4]:.4f} at 4^2, {errors[64]:.4f} at 64^2")
+    assert errors[4] > COARSE_MAP_FACTOR * errors[64] > 0
+
+
+def test_surface_error_through_the_command_line(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "8",
+                     "--rays", "8", "--surface-error", "50", "--surface-error-rays", "32", "--report", tmp_path / "r.json")
+    assert result.returncode == 0, result
+    figures = read_json(tmp_path / "r.json")["objects"][0]["surface_error"]
+    assert figures["points"] == 50 and figures["reference_rays"] == 32 and figures["ao_rms"] >= 0

@@ -19,12 +19,15 @@ import numpy as np
 
 from ...core.texels.coverage import UVTriangles, default_tile_rows, rasterise_tiles
 from ...core.texels.dilation import dilation_sources
-from ...core.texels.maps import FloatMapArrays, float_map_names, packed_map_bytes, packed_map_names
+from ...core.bake.surface_error import REFERENCE_SEED_OFFSET, SURFACE_ERROR_STREAM, surface_error_figures
+from ...core.sampling.surface_points import area_uniform_points
+from ...core.texels.maps import (FloatMapArrays, float_map_names, nearest_texels, packed_map_bytes, packed_map_names,
+                                 sample_maps_bilinear)
 from ...core.texels.texel_codes import design_transfer, encode_in_blocks
 from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
 from ...core.texels.texel_points import (face_normals, interpolate, sample_indices, sample_points, sample_uvs,
-                                         texel_means, towards_centroid)
-from ...core.bake.transfer import bake_transfer
+                                         texel_index_base, texel_means, towards_centroid)
+from ...core.bake.transfer import TransferSettings, bake_transfer
 from ..scene.bake_inputs import BakeInputError
 from ..scene.texel_images import TexelMap, write_texel_images
 from ..scene.texel_inputs import TexelInputError, check_uv_map, read_texel_inputs
@@ -32,6 +35,13 @@ from .bake_job import BakeJob, ObjectResult, run_to_the_end
 
 #: Overlap warnings name at most this many faces.
 FACES_NAMED = 8
+
+
+class _SurfaceSamples:
+    """Surface-error points in the shape _perturb reads a tile's samples: triangle (n,), barycentrics (n, 3)."""
+
+    def __init__(self, triangle, barycentrics):
+        self.triangle, self.barycentrics = triangle, barycentrics
 
 
 class TexelResult(ObjectResult):
@@ -120,7 +130,7 @@ class TexelBakeJob(BakeJob):
             maps.dilate(source)
             images = [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
                       zip(float_map_names(target.name, maps.coefficients), maps.maps)]
-            codec_metadata = None
+            codec_metadata = codec = all_codes = None
             if self.compression.quantized:
                 # In bounded memory (core/texels/texel_codes.py): designed on at most DESIGN_TEXELS
                 # texels, encoded block by block, the codes dilated in place (covered texels are
@@ -137,8 +147,11 @@ class TexelBakeJob(BakeJob):
                 all_codes[grown] = all_codes[source[grown]]
                 images += [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
                            zip(packed_map_names(target.name, all_codes.shape[1]), packed_map_bytes(all_codes))]
-                del all_codes
                 codec_metadata = codec.as_metadata()
+            if self.surface_error is not None:
+                result.surface_error = self._surface_error(number, target, inputs, maps, codec, all_codes,
+                                                           should_cancel)
+            del all_codes
             pairs = np.unique(np.concatenate(overlaps), axis=0) if overlaps else np.zeros((0, 2), np.int64)
             faces = self._overlap_faces(target, pairs)
             if faces:
@@ -158,8 +171,43 @@ class TexelBakeJob(BakeJob):
                         "maps": [m.name for m in images]}
             if codec_metadata is not None:
                 metadata["codec"] = codec_metadata
+            if result.surface_error is not None:      # for the panel; ID properties hold no None
+                metadata["surface_error"] = {k: v for k, v in result.surface_error.items() if v is not None}
             self.maps.append((target, images, metadata))
             self.results.append(result)
+
+    def _surface_error(self, number, target, inputs, maps, codec, codes, should_cancel):
+        """The report's surface_error of one target's maps: the transfer a renderer reads at random
+        surface points (the float maps filtered bilinearly; for a packed method the decoded code of
+        the nearest texel, as the code maps are fetched) against a reference traced there, each
+        point traced as a texel sample is (its normal perturbed by the normal map, the same ray
+        offsets) with the reference's rays and seed (core/bake/surface_error.py)."""
+        ts, arrays, se = self.texel_settings, target.arrays, self.surface_error
+        corner_positions = arrays.positions[arrays.triangles]
+        corner_normals = arrays.corner_normals[arrays.triangle_corners]
+        triangle, barycentrics = area_uniform_points(arrays.positions, arrays.triangles, se.points,
+                                                     self.settings.seed, stream=SURFACE_ERROR_STREAM)
+        positions, normals, usable = sample_points(corner_positions, corner_normals, triangle, barycentrics)
+        points = _SurfaceSamples(triangle[usable], barycentrics[usable])
+        positions, normals = positions[usable], normals[usable]
+        surface = face_normals(corner_positions, points.triangle, normals)
+        spacing = interpolate(arrays.spacing[arrays.triangles][..., None], points.triangle, points.barycentrics)[:, 0]
+        inward = towards_centroid(corner_positions, points.triangle, positions, surface)
+        normals = self._perturb(inputs, points, normals, np.ones(positions.shape[0], dtype=bool))
+        reference_settings = TransferSettings(bands=self.settings.bands, rays=se.reference_rays, sampler="fibonacci",
+                                              seed=(int(self.settings.seed) + REFERENCE_SEED_OFFSET) % 2 ** 63)
+        reference = bake_transfer(positions, normals, self.occluder, reference_settings,
+                                  indices=texel_index_base(number) + np.arange(positions.shape[0]),
+                                  surface_normals=surface, spacing=spacing, inward=inward, workers=self.workers,
+                                  should_cancel=should_cancel)
+        uv = sample_uvs(inputs.uv_triangles, points.triangle, points.barycentrics)
+        if codes is None:
+            stored = sample_maps_bilinear(maps.maps, ts.width, ts.height, uv, maps.coefficients)
+        else:
+            stored = codec.decode(codes[nearest_texels(uv, ts.width, ts.height)])
+        figures = surface_error_figures(stored, reference, self.light)
+        return {"points": figures["points"], "reference_rays": se.reference_rays, "ao_rms": figures["ao_rms"],
+                "irradiance_rms_percent": figures["irradiance_rms_percent"]}
 
     def _perturb(self, inputs, tile, normals, usable):
         if not inputs.normal_maps:

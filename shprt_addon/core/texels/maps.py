@@ -111,3 +111,32 @@ class FloatMapArrays:
         """The share of each coefficient in sum_k T_k^2 over the covered texels (metrics.energy_by_coefficient)."""
         total = self.squares.sum()
         return (self.squares / total if total > 0 else self.squares).tolist()
+
+
+def nearest_texels(uv, width, height):
+    """(n,) int64 flat index (row-major, row 0 at v = 0) of the texel under each uv (n, 2): what a
+    nearest fetch (Closest, texelFetch) reads; uv outside [0, 1] takes the edge texel."""
+    uv = np.asarray(uv, dtype=np.float64)
+    x = np.clip(np.floor(uv[:, 0] * width), 0, width - 1).astype(np.int64)
+    y = np.clip(np.floor(uv[:, 1] * height), 0, height - 1).astype(np.int64)
+    return y * width + x
+
+
+def sample_maps_bilinear(maps, width, height, uv, coefficients):
+    """(n, coefficients) float64: float maps (float_map_names' layout, each (w * h, 4)) filtered bilinearly at
+    uv (n, 2), texel centres at ((i + 0.5) / w, (j + 0.5) / h), clamped at the borders (Blender's Linear with
+    Extend, glTF's LINEAR with CLAMP_TO_EDGE)."""
+    uv = np.asarray(uv, dtype=np.float64)
+    x = np.clip(uv[:, 0] * width - 0.5, 0.0, width - 1.0)
+    y = np.clip(uv[:, 1] * height - 0.5, 0.0, height - 1.0)
+    x0 = np.minimum(np.floor(x).astype(np.int64), width - 1)
+    y0 = np.minimum(np.floor(y).astype(np.int64), height - 1)
+    x1, y1 = np.minimum(x0 + 1, width - 1), np.minimum(y0 + 1, height - 1)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    corners = [((y0 * width + x0), (1 - fx) * (1 - fy)), ((y0 * width + x1), fx * (1 - fy)),
+               ((y1 * width + x0), (1 - fx) * fy), ((y1 * width + x1), fx * fy)]
+    out = np.zeros((uv.shape[0], 3 * len(maps)))
+    for i, rgba in enumerate(maps):
+        for texel, weight in corners:
+            out[:, 3 * i:3 * i + 3] += rgba[texel, :3] * weight
+    return out[:, :coefficients]

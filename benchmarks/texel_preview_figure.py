@@ -1,10 +1,15 @@
-"""The texel preview's picture for docs/: a Smart-UV sphere and a low-poly cube with a ridged normal map
-on a floor, texel-baked and rendered through the texel preview (Cycles), beside nothing else.
+"""The texel pictures for docs/: a Smart-UV sphere and a low-poly cube with a ridged normal map on a
+floor, texel-baked and shown three ways.
 
-Builds the scene, runs ``bake --target texels`` and ``render-preview`` through the command line
-(as a user would), and writes docs/texel_preview.png.
+Builds the scene and runs the command line as a user would: ``bake --target texels`` (float) and
+``render-preview`` give docs/texel_preview.png (Cycles through the texel preview); with
+``--viewer-out``, ``bake --target texels --method M2 --gltf`` and ``render-preview --mode decoded``
+give docs/texel_preview_decoded.png (the code maps decoded, Closest), and the glb opened in the
+viewer (headless Chromium, the file's camera, texelFetch of the code maps per fragment) gives
+docs/texel_viewer.png, at the same size.
 
 Usage: .venv/bin/python benchmarks/texel_preview_figure.py [--out docs/texel_preview.png]
+           [--viewer-out docs/texel_viewer.png --decoded-out docs/texel_preview_decoded.png]
 """
 
 import argparse
@@ -52,15 +57,48 @@ def build(path):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=os.path.join(REPO, "docs", "texel_preview.png"))
+    parser.add_argument("--viewer-out", help="also bake M2 into a glb and screenshot it in the viewer here")
+    parser.add_argument("--decoded-out", help="with --viewer-out: the M2 bake's render-preview --mode decoded here")
+    parser.add_argument("--skip-float", action="store_true", help="only the M2 pictures (--out is not rewritten)")
     args = parser.parse_args()
     folder = tempfile.mkdtemp()
     scene_path, baked = os.path.join(folder, "scene.blend"), os.path.join(folder, "baked.blend")
     build(scene_path)
     run = [sys.executable, "-m", "shprt_addon"]
-    subprocess.run(run + ["bake", scene_path, "--objects", "floor,ball,box", "--target", "texels",
-                          "--resolution", "256", "--rays", "256", "--save", baked], check=True, cwd=REPO)
-    subprocess.run(run + ["render-preview", baked, "--out", os.path.abspath(args.out), "--width", "480",
-                          "--samples", "16"], check=True, cwd=REPO)
+    bake = run + ["bake", scene_path, "--objects", "floor,ball,box", "--target", "texels", "--resolution", "256",
+                  "--rays", "256"]
+    if not args.skip_float:
+        subprocess.run(bake + ["--save", baked], check=True, cwd=REPO)
+        subprocess.run(run + ["render-preview", baked, "--out", os.path.abspath(args.out), "--width", str(WIDTH),
+                              "--samples", "16"], check=True, cwd=REPO)
+    if args.viewer_out:
+        packed, glb = os.path.join(folder, "packed.blend"), os.path.join(folder, "packed.glb")
+        subprocess.run(bake + ["--method", "M2", "--save", packed, "--gltf", glb], check=True, cwd=REPO)
+        if args.decoded_out:
+            subprocess.run(run + ["render-preview", packed, "--out", os.path.abspath(args.decoded_out), "--mode",
+                                  "decoded", "--width", str(WIDTH), "--samples", "16"], check=True, cwd=REPO)
+        viewer_screenshot(folder, os.path.basename(glb), os.path.abspath(args.viewer_out))
+
+
+#: The pictures' width (the height from the scene's 16:9).
+WIDTH, HEIGHT = 480, 270
+
+
+def viewer_screenshot(folder, glb_name, out):
+    """The viewer's picture of folder/glb_name from the file's camera (decoded mode: the code maps)."""
+    from viewer_browser import CHROMIUM, ensure_node_modules, run_browser, start_server
+    ensure_node_modules()
+    url = f"/viewer/index.html?file=/_data/{glb_name}&mode=decoded&ui=0"
+    base, server = start_server(folder)
+    try:
+        results, _ = run_browser(base, [{"kind": "page", "url": url, "width": WIDTH, "height": HEIGHT,
+                                         "screenshot": out}], folder, CHROMIUM)
+    finally:
+        server.shutdown()
+    result = results[0]
+    if "error" in result or result.get("state") != "ready" or result.get("console"):
+        raise SystemExit(f"the viewer did not draw the glb: {result}")
+    print("viewer:", "; ".join(result.get("meshes", [])) if isinstance(result.get("meshes"), list) else result)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import bpy  # noqa: E402
 from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
-from shprt_addon.blender.bake.texel_bake import bake_texels  # noqa: E402
+from shprt_addon.blender.bake.texel_bake import TexelBakeJob  # noqa: E402
 from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
 from shprt_addon.core.codec.compression import METHODS, CompressionSettings  # noqa: E402
 from shprt_addon.core.texels.texel_settings import TexelSettings  # noqa: E402
@@ -99,10 +99,15 @@ def main():
     vertex_seconds = time.perf_counter() - start
     before = rss_mb()
     start = time.perf_counter()
-    texel = bake_texels([bunny], depsgraph, settings, TexelSettings(args.resolution, args.resolution,
-                                                                    samples=args.texel_samples,
-                                                                    dilate=0 if args.compare_design else None),
-                        compression=CompressionSettings(args.method))
+    # The job's two halves, so that the peak of tracing, dilating and encoding (run) is told apart
+    # from the peak of making the images (finish).
+    job = TexelBakeJob([bunny], depsgraph, settings, TexelSettings(args.resolution, args.resolution,
+                                                                   samples=args.texel_samples,
+                                                                   dilate=0 if args.compare_design else None),
+                       compression=CompressionSettings(args.method))
+    job.run()
+    after_run = rss_mb()
+    texel = job.finish()
     texel_seconds = time.perf_counter() - start
     report = texel.objects[0].as_report()
     row = {"resolution": args.resolution, "rays": args.rays, "method": args.method, "texel_samples": args.texel_samples,
@@ -111,11 +116,12 @@ def main():
            "covered_texels": report["covered_texels"], "samples_traced": report["sample_points"],
            "texel_seconds": texel_seconds, "texels_per_second": report["covered_texels"] / texel_seconds,
            "samples_per_second": report["sample_points"] / texel_seconds,
-           "peak_rss_mb": rss_mb(), "rss_before_texels_mb": before}
+           "peak_rss_mb": rss_mb(), "rss_before_texels_mb": before, "peak_rss_after_run_mb": after_run}
     print(f"{args.resolution}^2, {args.rays} rays, {args.method}: {row['vertices']:,} vertices in {vertex_seconds:.1f} s "
           f"({row['vertices_per_second']:,.0f}/s); {row['covered_texels']:,} texels ({row['samples_traced']:,} "
           f"samples) in {texel_seconds:.1f} s ({row['texels_per_second']:,.0f} texels/s, "
           f"{row['samples_per_second']:,.0f} samples/s); peak RSS {row['peak_rss_mb']:.0f} MB "
+          f"({after_run:.0f} MB by the end of tracing and encoding) "
           f"(before the texel bake {before:.0f} MB)")
     if args.compare_design and args.method != "float":
         row.update(compare_designs(bunny, args.method))

@@ -42,7 +42,9 @@ def read_code_bytes(image_names, width, height, byte_count):
             raise ValueError(f"its code map '{name}' is {image.size[0]} x {image.size[1]}, not {width} x {height}")
         pixels = np.empty(width * height * 4, dtype=np.float32)
         image.pixels.foreach_get(pixels)
-        parts.append(np.rint(pixels.reshape(-1, 4) * 255.0).astype(np.uint8))
+        np.multiply(pixels, np.float32(255.0), out=pixels)
+        np.rint(pixels, out=pixels)
+        parts.append(pixels.astype(np.uint8).reshape(-1, 4))
         del pixels
     return codes_from_packed_maps(parts, byte_count)
 
@@ -70,8 +72,15 @@ def _new_image(texel_map):
     # No material uses a map until the preview is assigned: without a fake user, saving the
     # .blend would drop the image (Blender writes no datablock with zero users).
     image.use_fake_user = True
-    values = texel_map.pixels.astype(np.float32) / 255.0 if not texel_map.is_float else texel_map.pixels
-    image.pixels.foreach_set(np.ascontiguousarray(values, dtype=np.float32).ravel())
+    if texel_map.is_float:
+        values = np.ascontiguousarray(texel_map.pixels, dtype=np.float32)
+    else:
+        # Bytes as byte / 255 (Blender turns them back into the same bytes), in one float32 array:
+        # at 4096^2 a second temporary would be 268 MB more at the bake's peak (docs/NOTES-texels.md).
+        values = np.empty(texel_map.pixels.shape, dtype=np.float32)
+        np.divide(texel_map.pixels, np.float32(255.0), out=values)
+    image.pixels.foreach_set(values.ravel())
+    del values
     image.update()
     return image
 

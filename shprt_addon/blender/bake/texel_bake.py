@@ -243,7 +243,9 @@ class TexelBakeJob(BakeJob):
         """Write every map (all or none) and the metadata; give repaired objects their meshes."""
         from ..scene.bake_inputs import commit_targets
         from .bake_job import BakeResult
-        images = [image for _, maps, _ in self.maps for image in maps]
+        # Code maps first: their byte / 255 float32 copy (268 MB at 4096^2) is then made before the
+        # float maps' packed OpenEXR data exists, not on top of it (docs/NOTES-texels.md).
+        images = sorted((image for _, maps, _ in self.maps for image in maps), key=lambda image: image.is_float)
         for image in images:
             if image.is_float and not all(np.all(np.isfinite(rows)) for rows in np.array_split(image.pixels, 64)):
                 raise FloatingPointError(f"image '{image.name}': the bake produced NaN or Inf; nothing was written")

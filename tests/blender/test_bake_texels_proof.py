@@ -103,11 +103,12 @@ def test_a_tangent_space_normal_map_tilts_the_texel_normals(scene, angle):
 ROUTED_TILT = 50.0
 
 
-@pytest.mark.parametrize("route", ["reroute", "group", "bump", "vector-math"])
+@pytest.mark.parametrize("route", ["reroute", "group", "bump", "vector-math", "mapped"])
 def test_normal_maps_through_reroutes_groups_and_bump_nodes(scene, route):
     """Open plane, a 50-degree tangent-space tilt: through Reroutes, a node group and under a Bump node the
-    texels hold the exact open transfer about the tilted normal; the Bump's Height and a Normalize node in
-    between are not followed, each with a note naming the material (and the plain normal for Normalize)."""
+    texels hold the exact open transfer about the tilted normal; the Bump's Height, a Normalize node in
+    between and a Mapping into the image are not followed, each with a note naming the material (the plain
+    normal for Normalize; the uniform image is the same without its mapping)."""
     from bake_scenes import expected_open_transfer
     from texel_scenes import routed_normal_map_material
     plane = uv_grid(scene, segments=2)
@@ -125,6 +126,8 @@ def test_normal_maps_through_reroutes_groups_and_bump_nodes(scene, route):
         assert len(notes) == 1 and "Bump node" in notes[0] and "height" in notes[0], result.notes
     elif route == "vector-math":
         assert len(notes) == 1 and "ShaderNodeVectorMath" in notes[0] and "mesh's normal" in notes[0], result.notes
+    elif route == "mapped":
+        assert len(notes) == 1 and "linked Vector" in notes[0] and "routed_normal" in notes[0], result.notes
     else:
         assert notes == [], result.notes
 

@@ -105,7 +105,7 @@ def normal_map_material(obj, colour, size=4, strength=1.0, name="bumpy"):
 
 
 #: The ways routed_normal_map_material puts a Normal Map node between the image and the shader.
-ROUTES = ("reroute", "group", "bump", "vector-math")
+ROUTES = ("reroute", "group", "bump", "vector-math", "mapped")
 
 
 def routed_normal_map_material(obj, colour, route, size=4, name="routed"):
@@ -113,7 +113,8 @@ def routed_normal_map_material(obj, colour, route, size=4, name="routed"):
     between it and the shader), 'group' (the Normal Map inside a node group, its Color through the
     group's input from the Image Texture outside, its Normal through a Reroute to the group's output),
     'bump' (a Bump node between it and the shader, the Bump's Height from a Noise Texture), or
-    'vector-math' (a Normalize node between it and the shader: not followed). Returns the material."""
+    'vector-math' (a Normalize node between it and the shader: not followed), or 'mapped' (the Normal Map
+    direct, its image's Vector from a Mapping node: sampled without the mapping). Returns the material."""
     normal_map_material(obj, colour, size=size, name=name)
     material = obj.data.materials[-1]
     tree = material.node_tree
@@ -151,6 +152,10 @@ def routed_normal_map_material(obj, colour, route, size=4, name="routed"):
         normalize.operation = 'NORMALIZE'
         links.new(normal_map.outputs["Normal"], normalize.inputs[0])
         links.new(normalize.outputs["Vector"], bsdf.inputs["Normal"])
+    elif route == "mapped":
+        mapping, coordinates = nodes.new("ShaderNodeMapping"), nodes.new("ShaderNodeTexCoord")
+        links.new(coordinates.outputs["UV"], mapping.inputs["Vector"])
+        links.new(mapping.outputs["Vector"], texture.inputs["Vector"])
     else:
         raise ValueError(f"route must be one of {ROUTES}, got {route!r}")
     return material

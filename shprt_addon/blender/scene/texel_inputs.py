@@ -154,6 +154,10 @@ def _image_normal_map(material):
         return None, notes + [f"{named}: its Normal Map's Color is not an Image Texture with an image, {plain}"]
     if node.inputs["Strength"].is_linked:
         return None, notes + [f"{named}: a linked normal-map Strength is not supported, {plain}"]
+    if feeding_node(texture.inputs["Vector"], groups)[0] is not None:
+        notes.append(f"{named}: its normal map image '{texture.image.name}' takes a linked Vector (a mapping "
+                     f"the texel bake does not follow): the image is sampled at the UV map "
+                     f"'{node.uv_map or 'of the bake'}' as it is")
     image = texture.image
     width, height = image.size
     if width == 0 or height == 0:

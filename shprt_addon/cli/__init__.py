@@ -838,7 +838,7 @@ def _set_up_texel_previews(scene, args):
                                f"float texel maps only")
     for obj in texel:
         try:
-            material = texel_preview_material(obj)
+            material = texel_preview_material(obj, need_decoded=args.mode != "float")
         except ValueError as error:
             raise CommandError(str(error)) from None
         prepare_preview_render(scene, [obj], material, args.width, args.samples)

@@ -170,3 +170,13 @@ def test_render_preview_modes_of_texel_bakes_through_the_command_line(scene, tmp
     assert result.returncode == 2 and len(result.errors) == 1, result
     assert "quantized" in result.errors[0] and "'plate'" in result.errors[0], result.errors
     assert not out.exists()
+    # A code map removed after the bake: Decoded is refused naming the object and the map; Float still renders.
+    bpy.ops.wm.open_mainfile(filepath=str(baked["M2"]))
+    bpy.data.images.remove(bpy.data.images["plate_SHPRT_Q0"])
+    broken = save_blend(tmp_path / "broken.blend")
+    result = run_cli("render-preview", broken, "--out", out, "--mode", "decoded", "--width", 8, "--samples", 1)
+    assert result.returncode == 2 and len(result.errors) == 1, result
+    assert "'plate'" in result.errors[0] and "plate_SHPRT_Q0" in result.errors[0], result.errors
+    assert not out.exists()
+    result = run_cli("render-preview", broken, "--out", out, "--width", 8, "--samples", 1)
+    assert result.returncode == 0 and out.exists(), result

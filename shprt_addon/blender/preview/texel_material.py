@@ -97,8 +97,13 @@ def decoded_texel_maps(obj, metadata):
     return names
 
 
-def texel_preview_material(obj):
-    """The object's texel preview material, (re)built from its mesh's ``shprt_texels`` metadata."""
+def texel_preview_material(obj, need_decoded=False):
+    """The object's texel preview material, (re)built from its mesh's ``shprt_texels`` metadata.
+
+    A packed bake's code maps are decoded for the Decoded and Difference modes; when they cannot
+    be (a code map removed or replaced), the material shows the float maps and the decoded
+    inputs stay 0, unless ``need_decoded`` (render-preview --mode decoded|difference): then the
+    ValueError naming the object and the map."""
     metadata = obj.data.get("shprt_texels")
     if metadata is None:
         raise ValueError(f"object '{obj.name}' has no texel bake (no shprt_texels metadata)")
@@ -113,7 +118,12 @@ def texel_preview_material(obj):
     uv.uv_map = metadata["uv_map"]
     uv.location = (-700, 0)
     float_maps = [m for m in metadata["maps"] if "_SHPRT_T" in m]
-    decoded_maps = decoded_texel_maps(obj, metadata)
+    try:
+        decoded_maps = decoded_texel_maps(obj, metadata)
+    except ValueError:
+        if need_decoded:
+            raise
+        decoded_maps = []
     for column, (names, sockets, interpolation) in enumerate(((float_maps, MAP_INPUTS, 'Linear'),
                                                               (decoded_maps, DECODED_INPUTS, 'Closest'))):
         for j, image_name in enumerate(names):

@@ -120,7 +120,7 @@ VISIBLE_CODEC_ERROR = 5 * PIXEL_TOLERANCE
 def test_cycles_render_of_decoded_and_difference_modes_equals_numpys_decode(scene, tmp_path):
     """One pixel per texel centre: Decoded shows sum_k L_k d_k of the texel's decoded code (d: numpy's
     decode of the code map's bytes), Difference |decoded - float| x 10, each / pi x 0.8."""
-    from shprt_addon.blender.preview.material import DIFFERENCE_GAIN, set_preview_mode
+    from shprt_addon.blender.preview.material import DIFFERENCE_GAIN
     from shprt_addon.core.codec.compression import CompressionSettings, codec_from_metadata
     plane = uv_grid(scene, segments=4)
     roof = uv_grid(scene, "roof", segments=1, size=1, location=(0.4, 0.3, 0.4))
@@ -139,7 +139,7 @@ def test_cycles_render_of_decoded_and_difference_modes_equals_numpys_decode(scen
                 "DIFFERENCE": np.abs(decoded_e - float_e) * DIFFERENCE_GAIN / math.pi * BASE}
     assert np.abs(decoded_e - float_e).max() > VISIBLE_CODEC_ERROR * float_e.max()
     for mode, want in expected.items():
-        set_preview_mode(mode)
+        scene.shprt.preview_mode = mode              # the panel's Preview Mode (its update sets the groups)
         got = render(scene, tmp_path, MAP, MAP, view)[..., :3]
         np.testing.assert_allclose(got, want, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * expected["DECODED"].max(),
                                    err_msg=mode)

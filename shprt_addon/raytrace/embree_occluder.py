@@ -2,10 +2,11 @@
 
 import numpy as np
 
+from .embree_buffers import attach_triangles
 from .occluder import RayHits, SceneOccluder
 
 try:
-    from embreex import rtcore_scene
+    from embreex import rtcore, rtcore_scene
     from embreex.mesh_construction import TriangleMesh
 except ImportError:     # a plain Blender without the bundled wheel
     rtcore_scene = None
@@ -19,16 +20,25 @@ class EmbreeOccluder(SceneOccluder):
     """One Embree scene of a TriangleScene (all objects together: they shadow each other).
 
     ``occluded`` is thread-safe and releases the GIL inside Embree.
+
+    copy : how the triangles went into Embree: 'buffer' (one copy per buffer,
+    raytrace/embree_buffers.py) or 'element' (embreex's TriangleMesh, element by element;
+    also what ``element_copy=True`` asks for, the slow obvious twin the tests compare with).
     """
 
     name = "embree"
 
-    def __init__(self, triangle_scene):
+    def __init__(self, triangle_scene, element_copy=False):
         if rtcore_scene is None:
             raise ImportError("embreex is not installed")
         super().__init__(triangle_scene)
-        self._scene = rtcore_scene.EmbreeScene()
-        self._mesh = TriangleMesh(self._scene, self.vertices, self.triangles)
+        self._device = rtcore.EmbreeDevice()
+        self._scene = rtcore_scene.EmbreeScene(self._device)
+        if not element_copy and attach_triangles(self._scene, self._device, self.vertices, self.triangles):
+            self.copy = "buffer"
+        else:
+            TriangleMesh(self._scene, self.vertices, self.triangles)
+            self.copy = "element"
         # embreex builds the BVH (rtcCommitScene) lazily in the first query: build it here,
         # once, where the bake times building, and not in whichever worker thread comes
         # first (two threads' first queries would each commit the scene).

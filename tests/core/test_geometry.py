@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from shprt_addon.core.bake.geometry import (DEGENERATE_AREA_FRACTION, TriangleShapes, degenerate_triangles,
-                                            drop_degenerate, towards_own_faces, triangle_areas, vertex_spacing,
+                                            drop_degenerate, towards_own_faces, triangle_areas, triangle_edge_lengths,
+                                            vertex_spacing,
                                             vertices_only_on_degenerate)
 
 
@@ -97,3 +98,65 @@ def test_towards_own_faces_points_into_the_mesh_at_its_border_and_nowhere_inside
     interior = np.flatnonzero((positions[:, 0] > 0) & (positions[:, 0] < 1) & (positions[:, 1] > 0)
                               & (positions[:, 1] < 1))
     assert np.abs(inward[interior]).max() < 1e-12
+
+
+def random_mesh_with_holes(seed):
+    """(positions (200, 3), triangles (400, 3), triangle_points (400, 3) with some -1, keep (400,) bool)."""
+    rng = np.random.default_rng(seed)
+    positions = rng.normal(size=(200, 3)) * 10.0 ** rng.uniform(-3, 3, (200, 1))    # many scales: rounding shows
+    triangles = np.array([rng.choice(200, 3, replace=False) for _ in range(400)])
+    points = rng.integers(-1, 150, triangles.shape)                                  # -1: a corner with no point
+    keep = rng.random(400) > 0.1
+    return positions, triangles, points, keep
+
+
+def test_triangle_shapes_are_the_obvious_formulas_bit_for_bit():
+    """TriangleShapes gathers the corners once; each figure must still be exactly what the slow, separate
+    formulas give (the bake's bits depend on it): areas, edge lengths, the cross product, the centroids."""
+    positions, triangles, _, _ = random_mesh_with_holes(5)
+    shapes = TriangleShapes(positions, triangles, centroids=True)
+    a, b, c = (positions[triangles[:, k]] for k in range(3))
+    np.testing.assert_array_equal(shapes.areas, triangle_areas(positions, triangles))
+    np.testing.assert_array_equal(shapes.edges, triangle_edge_lengths(positions, triangles))
+    np.testing.assert_array_equal(shapes.cross, np.cross(b - a, c - a))
+    np.testing.assert_array_equal(shapes.centroids, positions[triangles].mean(axis=1))
+    assert TriangleShapes(positions, triangles).centroids is None
+
+
+def test_sums_per_point_are_the_unbuffered_sums_bit_for_bit():
+    """_sum_per_point's one bincount per corner adds each point's values in the same order as
+    np.add.at, corner by corner (the slow, obvious twin): same bits, and -1 corners are skipped."""
+    from shprt_addon.core.bake.geometry import _sum_per_point
+    positions, triangles, points, _ = random_mesh_with_holes(6)
+    values = positions[triangles[:, 0]]
+    sums, counts = _sum_per_point(values, points, 150)
+    expected, expected_counts = np.zeros((150, 3)), np.zeros(150)
+    for corner in range(3):
+        valid = points[:, corner] >= 0
+        partial = np.zeros((150, 3))
+        np.add.at(partial, points[valid, corner], values[valid])
+        expected += partial
+        np.add.at(expected_counts, points[valid, corner], 1.0)
+    np.testing.assert_array_equal(sums, expected)
+    np.testing.assert_array_equal(counts, expected_counts)
+    assert counts.sum() == np.count_nonzero(points >= 0)
+
+
+@pytest.mark.parametrize("winding", [1.0, -1.0])
+def test_own_faces_from_shapes_are_the_gathered_ones_bit_for_bit(winding):
+    """towards_own_faces and own_face_normals given the TriangleShapes answer as when they gather the
+    triangles themselves, with some triangles not kept and some corners without a point."""
+    from shprt_addon.core.bake.geometry import own_face_normals
+    positions, triangles, points, keep = random_mesh_with_holes(7)
+    rng = np.random.default_rng(8)
+    point_positions = rng.normal(size=(150, 3))
+    normals = rng.normal(size=(150, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    shapes = TriangleShapes(positions, triangles, centroids=True)
+    for mask in (keep, np.ones(len(triangles), bool)):
+        np.testing.assert_array_equal(
+            towards_own_faces(point_positions, normals, points, triangles, positions, mask, shapes),
+            towards_own_faces(point_positions, normals, points, triangles, positions, mask))
+        np.testing.assert_array_equal(
+            own_face_normals(normals, points, triangles, positions, mask, winding, shapes),
+            own_face_normals(normals, points, triangles, positions, mask, winding))

@@ -81,14 +81,24 @@ class MeshArrays:
         self.positions, self.corner_vertices = positions, corner_vertices
         self.corner_normals, self.triangles = corner_normals, triangles
         self.triangle_corners = triangle_corners
-        self._degenerate = self._spacing = None
+        self._degenerate = self._spacing = self._shapes = None
         self.winding = 1.0          # -1 where the world matrix mirrors (mesh_arrays)
 
     def _measure(self):
-        # One TriangleShapes (areas and edge lengths) for both; only the results are kept.
-        shapes = TriangleShapes(self.positions, self.triangles)
+        # One TriangleShapes (areas, edge lengths, winding normals, centroids) for both; the
+        # results are kept, the shapes only until the sample points take them (take_shapes).
+        shapes = TriangleShapes(self.positions, self.triangles, centroids=True)
         self._degenerate = shapes.degenerate
         self._spacing = vertex_spacing(self.triangles, shapes, self.positions.shape[0])
+        self._shapes = shapes
+
+    def take_shapes(self):
+        """The TriangleShapes measured with ``degenerate`` and ``spacing`` (measured now if not yet),
+        handed over once: the arrays keep no reference (on a million triangles they are 100 MB)."""
+        if self._shapes is None:
+            self._measure()
+        shapes, self._shapes = self._shapes, None
+        return shapes
 
     @property
     def degenerate(self):
@@ -193,9 +203,10 @@ class BakeTarget:
 def sample_points_of(arrays):
     """The points a bake traces for one MeshArrays (core/bake/trace_points.py); the bounce
     gather traces an occluder's points the same way."""
+    shapes = arrays.take_shapes()
     return choose_sample_points(arrays.positions, arrays.corner_vertices, arrays.corner_normals,
                                 arrays.spacing, arrays.triangles, arrays.triangle_corners,
-                                ~arrays.degenerate, arrays.winding)
+                                ~arrays.degenerate, arrays.winding, shapes)
 
 
 class OccluderCensus:

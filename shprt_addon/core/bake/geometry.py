@@ -33,7 +33,7 @@ def triangle_edge_lengths(positions, triangles):
 
 
 class TriangleShapes:
-    """Areas, edge lengths and the degenerate mask of a triangle set, computed once.
+    """Areas, edge lengths, the degenerate mask, winding normals and centroids of a triangle set, computed once.
 
     Attributes
     ----------
@@ -41,12 +41,33 @@ class TriangleShapes:
     edges : (t, 3) float64 edge lengths (v0 v1, v1 v2, v2 v0).
     degenerate : (t,) bool, area <= DEGENERATE_AREA_FRACTION * longest edge^2
         (a triangle with all three corners on one point is degenerate too).
+    cross : (t, 3) float64, (v1 - v0) x (v2 - v0): the right-hand normal, twice the area long.
+    centroids : (t, 3) float64, (v0 + v1 + v2) / 3; None unless asked for (``centroids=True``).
+
+    The corners are gathered once and every figure is computed from them with the same
+    operations, in the same order, as triangle_areas, triangle_edge_lengths and a mean
+    over the corners (the slow, obvious twins: tests/core/test_geometry.py holds them
+    equal bit for bit), so the bake's bits do not depend on which is used.
     """
 
-    def __init__(self, positions, triangles):
+    def __init__(self, positions, triangles, centroids=False):
         triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
-        self.areas = triangle_areas(positions, triangles)
-        self.edges = triangle_edge_lengths(positions, triangles)
+        positions = np.asarray(positions, dtype=np.float64)
+        a, b, c = positions[triangles[:, 0]], positions[triangles[:, 1]], positions[triangles[:, 2]]
+        ab = b - a
+        self.cross = np.cross(ab, c - a)
+        self.areas = 0.5 * np.linalg.norm(self.cross, axis=1)
+        self.edges = np.empty((triangles.shape[0], 3))
+        self.edges[:, 0] = np.linalg.norm(ab, axis=1)
+        del ab
+        self.edges[:, 1] = np.linalg.norm(c - b, axis=1)
+        self.edges[:, 2] = np.linalg.norm(a - c, axis=1)
+        self.centroids = None
+        if centroids:
+            a += b                   # the mean over corners adds them in order, then divides
+            a += c
+            a /= 3.0
+            self.centroids = a
         longest = self.edges.max(axis=1) if triangles.shape[0] else np.zeros(0)
         self.degenerate = self.areas <= DEGENERATE_AREA_FRACTION * longest * longest
 
@@ -98,7 +119,8 @@ def drop_degenerate(vertices, triangles, known=()):
     return triangles[~degenerate], int(degenerate.sum())
 
 
-def towards_own_faces(point_positions, point_normals, triangle_points, triangles, vertex_positions, keep):
+def towards_own_faces(point_positions, point_normals, triangle_points, triangles, vertex_positions, keep,
+                      shapes=None):
     """(p, 3) float64: from each traced point towards the centre of its own faces, in its tangent plane.
 
     Cycles bakes a vertex not at the vertex but nudged towards the centre of the
@@ -114,44 +136,67 @@ def towards_own_faces(point_positions, point_normals, triangle_points, triangles
     triangle_points : (t, 3) int64, the traced point of each triangle corner (-1: none).
     triangles : (t, 3) int64 vertex indices into vertex_positions (v, 3).
     keep : (t,) bool, the triangles to use (the non-degenerate ones).
+    shapes : optional TriangleShapes of these triangles, with centroids (the same bits, not
+        gathered again).
     The vector is the mean of the point's triangles' centroids minus the point, with
     its normal component removed (a move along the normal is the lift's job); its
     length is the distance available, 0 where the faces surround the point evenly.
     """
-    vertex_positions = np.asarray(vertex_positions, dtype=np.float64)
-    tris = triangles[keep]
-    centroids = vertex_positions[tris].mean(axis=1)                     # (t', 3)
-    sums, weights = _sum_per_point(centroids, triangle_points[keep], point_positions.shape[0])
+    if shapes is None:
+        vertex_positions = np.asarray(vertex_positions, dtype=np.float64)
+        centroids = vertex_positions[triangles[keep]].mean(axis=1)              # (t', 3)
+    else:
+        centroids = _kept(shapes.centroids, keep)
+    sums, weights = _sum_per_point(centroids, _kept(triangle_points, keep), point_positions.shape[0])
     mean = np.divide(sums, weights[:, None], out=point_positions.copy(), where=weights[:, None] > 0)
     to_centre = mean - point_positions
     return to_centre - np.sum(to_centre * point_normals, axis=1, keepdims=True) * point_normals
 
 
-def own_face_normals(point_normals, triangle_points, triangles, vertex_positions, keep, winding=1.0):
+def own_face_normals(point_normals, triangle_points, triangles, vertex_positions, keep, winding=1.0, shapes=None):
     """(p, 3) float64 unit: the area-weighted mean geometric normal of each traced point's own faces.
 
     The geometric side of the surface at the point, as Cycles uses a triangle's Ng
     beside its shading normal N: the ray lift goes along it and a ray leaving below
     its plane counts as blocked (core/bake/transfer.py). A point with no usable face
-    keeps its shading normal. Same arguments as towards_own_faces; winding -1.0 turns
-    the right-hand normals round (a mirroring world matrix reverses the winding).
+    keeps its shading normal. Same arguments as towards_own_faces (shapes: its cross
+    products); winding -1.0 turns the right-hand normals round (a mirroring world matrix
+    reverses the winding).
     """
-    vertex_positions = np.asarray(vertex_positions, dtype=np.float64)
-    tris = triangles[keep]
-    a, b, c = vertex_positions[tris[:, 0]], vertex_positions[tris[:, 1]], vertex_positions[tris[:, 2]]
-    sums, _ = _sum_per_point(winding * np.cross(b - a, c - a), triangle_points[keep], point_normals.shape[0])
+    if shapes is None:
+        vertex_positions = np.asarray(vertex_positions, dtype=np.float64)
+        tris = triangles[keep]
+        a, b, c = vertex_positions[tris[:, 0]], vertex_positions[tris[:, 1]], vertex_positions[tris[:, 2]]
+        cross = np.cross(b - a, c - a)
+    else:
+        cross = _kept(shapes.cross, keep)
+    sums, _ = _sum_per_point(winding * cross, _kept(triangle_points, keep), point_normals.shape[0])
     length = np.linalg.norm(sums, axis=1, keepdims=True)
     return np.divide(sums, length, out=np.array(point_normals, dtype=np.float64), where=length > 0)
 
 
+def _kept(rows, keep):
+    """rows[keep], without the copy when every row is kept."""
+    return rows if keep.all() else rows[keep]
+
+
 def _sum_per_point(per_triangle, triangle_points, count):
-    """((p, 3) sums of a (t, 3) per-triangle value over each point's triangle corners, (p,) counts)."""
+    """((p, 3) sums of a (t, 3) per-triangle value over each point's triangle corners, (p,) counts).
+
+    Corner by corner (no (3t, 3) repeated copy), one bincount for the three components
+    (bin 3 p + k): each bin adds its values in the triangles' order, as one bincount per
+    component would, so the sums are the same bits.
+    """
     sums, counts = np.zeros((count, 3)), np.zeros(count)
-    for corner in range(3):         # corner by corner: no (3t, 3) repeated copy
+    component = np.arange(3, dtype=np.int64)
+    for corner in range(3):
         slots = triangle_points[:, corner]
         valid = slots >= 0
-        owners = slots[valid]
+        if valid.all():
+            owners, values = slots, per_triangle
+        else:
+            owners, values = slots[valid], per_triangle[valid]
         counts += np.bincount(owners, minlength=count)
-        for k in range(3):
-            sums[:, k] += np.bincount(owners, weights=per_triangle[valid, k], minlength=count)
+        bins = (owners[:, None] * 3 + component).ravel()
+        sums += np.bincount(bins, weights=values.ravel(), minlength=3 * count).reshape(count, 3)
     return sums, counts

@@ -49,7 +49,7 @@ class SamplePoints:
 
 
 def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vertex_spacing=None, triangles=None,
-                         triangle_corners=None, keep=None, winding=1.0):
+                         triangle_corners=None, keep=None, winding=1.0, shapes=None):
     """Sample points of a mesh from its vertices, corners and corner normals.
 
     Parameters
@@ -61,7 +61,8 @@ def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vert
     triangles, triangle_corners : optional (t, 3) int64 vertex and corner indices of the
         mesh's triangles, and keep (t,) bool the ones to use: with them each point gets
         its ``inward`` vector and ``face_normals``; winding -1.0 where the triangles'
-        right-hand normals point inwards (a mirroring world matrix).
+        right-hand normals point inwards (a mirroring world matrix); shapes, optional, their
+        TriangleShapes with centroids (core/bake/geometry.py), so they are not gathered again.
     Returns
     -------
     SamplePoints.
@@ -74,8 +75,8 @@ def choose_sample_points(vertex_positions, corner_vertices, corner_normals, vert
         # The traced point of each triangle corner: by corner (CORNER domain) or by vertex.
         owners = samples.element_to_point[corners if samples.domain == 'CORNER' else tris]
         vertices = np.asarray(vertex_positions, dtype=np.float64).reshape(-1, 3)
-        samples.inward = towards_own_faces(samples.positions, samples.normals, owners, tris, vertices, keep)
-        samples.face_normals = own_face_normals(samples.normals, owners, tris, vertices, keep, winding)
+        samples.inward = towards_own_faces(samples.positions, samples.normals, owners, tris, vertices, keep, shapes)
+        samples.face_normals = own_face_normals(samples.normals, owners, tris, vertices, keep, winding, shapes)
     return samples
 
 

@@ -205,20 +205,41 @@ class _GatherBaker(_BlockBaker):
         rows = np.flatnonzero(contributing)
         triangle = hits.triangle[rows].astype(np.int64)
         u, v = hits.u[rows], hits.v[rows]
-        corners = np.where(hits.back[rows, None], back[triangle], front[triangle])        # (h, 3)
-        # Per ray, corner and channel one weight: barycentric times the hit's albedo.
-        weights = (_weights(u, v)[:, :, None] * albedo.at(triangle, u, v)[:, None, :]).reshape(-1, 3)  # (3h, 3)
+        corners = front[triangle]                                                          # (h, 3)
+        behind = np.flatnonzero(hits.back[rows])
+        if behind.size:
+            corners[behind] = back[triangle[behind]]
         # A point's rays hit far fewer distinct vertices than 3 x rays: sum each point's weights
         # per source row first (scalars), then read the bands**2 x 3 values once per (point, row).
-        # np.unique sorts the keys (point-major), bincount adds in input order: per point the
-        # same bits in any block.
-        keys = ((rows // rays)[:, None] * size + corners).ravel()
-        pairs, inverse = np.unique(keys, return_inverse=True)
-        inverse = inverse.ravel()
+        # The keys sorted (point-major) name the pairs; bincount adds in input order: per point
+        # the same bits in any block.
+        keys = ((rows // rays)[:, None] * size + corners).ravel()                          # (3h,)
+        pairs, inverse = _distinct(keys)
+        # Per ray, corner and channel one weight: barycentric times the hit's albedo, made
+        # one channel at a time as a contiguous (3h,) row (no (h, 3, 3) array, no strided
+        # columns for bincount to copy); the products are the same bits.
+        barycentric = _weights(u, v)                                                       # (h, 3)
+        hit_albedo = albedo.at(triangle, u, v)                                             # (h, 3)
         summed = np.empty((pairs.size, 3))                                                  # (u, 3)
         for c in range(3):
-            summed[:, c] = np.bincount(inverse, weights=weights[:, c], minlength=pairs.size)
+            summed[:, c] = np.bincount(inverse, weights=(barycentric * hit_albedo[:, c, None]).ravel(),
+                                       minlength=pairs.size)
         return _GatherMatrix(count, rays, pairs // size, pairs % size, summed)
+
+
+def _distinct(keys):
+    """(sorted distinct keys (u,), inverse (k,) int: the position of each key among them), as
+    np.unique(keys, return_inverse=True) gives them, with one sort and no flattening copies."""
+    if keys.size == 0:
+        return keys, np.zeros(0, dtype=np.intp)
+    order = np.argsort(keys)
+    ordered = keys[order]
+    first = np.empty(keys.size, dtype=bool)
+    first[0] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+    inverse = np.empty(keys.size, dtype=np.intp)
+    inverse[order] = np.cumsum(first) - 1
+    return ordered[first], inverse
 
 
 class _GatherMatrix:

@@ -202,3 +202,17 @@ def test_a_first_pass_traced_in_ranges_elsewhere_gives_the_same_bits():
     assert again.back_points == whole.back_points and again.rays == whole.rays
     with pytest.raises(ValueError, match="front_direct rows"):
         bake_scene(1, front_direct=(rows[1:], back_hit))
+
+
+def test_distinct_pairs_are_numpys_unique():
+    """The gather's one-sort grouping (_distinct) gives np.unique's sorted keys and inverse exactly
+    (the pairs' order fixes the order of the bounce's sums, so its bits), for repeated and empty keys."""
+    from shprt_addon.core.bake.bounces import _distinct
+    rng = np.random.default_rng(9)
+    for keys in (rng.integers(0, 50, 4000), rng.integers(0, 2 ** 40, 300), np.zeros(0, dtype=np.int64),
+                 np.full(7, 3, dtype=np.int64)):
+        pairs, inverse = _distinct(keys)
+        expected, expected_inverse = np.unique(keys, return_inverse=True)
+        np.testing.assert_array_equal(pairs, expected)
+        np.testing.assert_array_equal(inverse, expected_inverse.ravel())
+        np.testing.assert_array_equal(pairs[inverse], keys)

@@ -67,3 +67,23 @@ def test_first_corners_is_the_lowest_corner_of_each_vertex():
             expected[vertex] = index
     np.testing.assert_array_equal(first_corners(corners, 50), expected)
     np.testing.assert_array_equal(first_corners(np.zeros(0, dtype=np.int64), 3), [-1, -1, -1])
+
+
+def test_smooth_shortcut_gives_the_general_paths_points_bit_for_bit():
+    """A smooth mesh (every corner of a vertex with its first corner's normal) takes the shortcut that
+    normalises only the first corners; the general corner-by-corner path must give the same points, normals
+    and mapping bit for bit, with a zero normal, a NaN-free loose vertex and unnormalised normals in it."""
+    from shprt_addon.core.bake import trace_points
+    rng = np.random.default_rng(11)
+    positions = rng.normal(size=(40, 3))
+    per_vertex = rng.normal(size=(40, 3)) * rng.uniform(0.1, 10, (40, 1))        # not unit length
+    per_vertex[5] = 0.0                                                         # a zero normal: degenerate
+    corners = np.concatenate([rng.permutation(39), rng.integers(0, 39, 80)])    # vertex 39: no corner (loose)
+    normals = per_vertex[corners]
+    first = trace_points.first_corners(corners, 40)
+    fast = trace_points._one_point_per_vertex(positions, normals, first, np.arange(40.0))
+    general = trace_points._points_by_corner_normals(positions, corners, normals, first, np.arange(40.0))
+    assert fast.domain == general.domain == 'POINT' and fast.degenerate == general.degenerate == 2
+    for name in ("positions", "normals", "element_to_point", "vertices", "spacing"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(general, name))
+    assert trace_points._choose_points(positions, corners, normals, None).positions.shape == (38, 3)

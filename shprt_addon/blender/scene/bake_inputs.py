@@ -379,7 +379,8 @@ def _gather_target(obj, depsgraph, apply_modifiers, single_user):
     applies = (eval_vertices, eval_corners) != (len(obj.data.vertices), len(obj.data.loops))
     if not applies:
         # Same counts can still hide a reordering modifier: the corners must name the same vertices.
-        original = _foreach(obj.data.loops, "vertex_index", len(obj.data.loops), 1, np.int32)
+        original = read_bulk(obj.data, ".corner_vert", "value", len(obj.data.loops), 1, np.int32,
+                             lambda out: obj.data.loops.foreach_get("vertex_index", out))
         applies = not np.array_equal(original, arrays.corner_vertices)
     if applies and not apply_modifiers:
         names = ", ".join(m.name for m in obj.modifiers if m.show_viewport) or "?"

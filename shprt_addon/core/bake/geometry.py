@@ -170,7 +170,9 @@ def own_face_normals(point_normals, triangle_points, triangles, vertex_positions
         cross = np.cross(b - a, c - a)
     else:
         cross = _kept(shapes.cross, keep)
-    sums, _ = _sum_per_point(winding * cross, _kept(triangle_points, keep), point_normals.shape[0])
+    if winding != 1.0:             # 1.0 * x is x, bit for bit: no pass for the usual winding
+        cross = winding * cross
+    sums, _ = _sum_per_point(cross, _kept(triangle_points, keep), point_normals.shape[0])
     length = np.linalg.norm(sums, axis=1, keepdims=True)
     return np.divide(sums, length, out=np.array(point_normals, dtype=np.float64), where=length > 0)
 
@@ -183,12 +185,10 @@ def _kept(rows, keep):
 def _sum_per_point(per_triangle, triangle_points, count):
     """((p, 3) sums of a (t, 3) per-triangle value over each point's triangle corners, (p,) counts).
 
-    Corner by corner (no (3t, 3) repeated copy), one bincount for the three components
-    (bin 3 p + k): each bin adds its values in the triangles' order, as one bincount per
-    component would, so the sums are the same bits.
+    Corner by corner (no (3t, 3) repeated copy), one bincount per component (each adds its
+    values in the triangles' order); with every corner owned (the usual case) no copies at all.
     """
     sums, counts = np.zeros((count, 3)), np.zeros(count)
-    component = np.arange(3, dtype=np.int64)
     for corner in range(3):
         slots = triangle_points[:, corner]
         valid = slots >= 0
@@ -197,6 +197,6 @@ def _sum_per_point(per_triangle, triangle_points, count):
         else:
             owners, values = slots[valid], per_triangle[valid]
         counts += np.bincount(owners, minlength=count)
-        bins = (owners[:, None] * 3 + component).ravel()
-        sums += np.bincount(bins, weights=values.ravel(), minlength=3 * count).reshape(count, 3)
+        for k in range(3):
+            sums[:, k] += np.bincount(owners, weights=values[:, k], minlength=count)
     return sums, counts

@@ -84,11 +84,22 @@ def _choose_points(vertex_positions, corner_vertices, corner_normals, vertex_spa
     positions = np.asarray(vertex_positions, dtype=np.float64).reshape(-1, 3)
     corners = np.asarray(corner_vertices, dtype=np.int64).ravel()
     normals = np.asarray(corner_normals, dtype=np.float64).reshape(-1, 3)
+    first_of_vertex = first_corners(corners, positions.shape[0])
+    if corners.size and np.array_equal(normals, normals[first_of_vertex[corners]]):
+        # Smooth shading gives every corner of a vertex the same normal bit for bit (before
+        # normalising, so after it too): one point per vertex, and only the first corners'
+        # normals need normalising (the same values, row by row, as normalising them all).
+        return _one_point_per_vertex(positions, normals, first_of_vertex, vertex_spacing)
+    return _points_by_corner_normals(positions, corners, normals, first_of_vertex, vertex_spacing)
+
+
+def _points_by_corner_normals(positions, corners, normals, first_of_vertex, vertex_spacing):
+    """SamplePoints of any mesh: each corner's unit normal compared with its vertex's first corner's
+    (the general path; on a smooth mesh it gives what _one_point_per_vertex gives, bit for bit)."""
     lengths = np.linalg.norm(normals, axis=1)
     usable = np.isfinite(lengths) & (lengths > 1e-12)
     unit = np.where(usable[:, None], normals / np.where(usable, lengths, 1.0)[:, None], 0.0)
     # Is any vertex split? Compare each corner with the first corner of its vertex.
-    first_of_vertex = first_corners(corners, positions.shape[0])
     reference = unit[first_of_vertex[corners]] if corners.size else unit
     # Smooth shading gives every corner of a vertex the same normal bit for bit: one
     # comparison settles it; only otherwise is each corner tested against the tolerance.
@@ -113,6 +124,22 @@ def _choose_points(vertex_positions, corner_vertices, corner_normals, vertex_spa
     vertices = corners[chosen]
     return SamplePoints('CORNER', positions[vertices], unit[chosen], corner_to_point,
                         int(corners.shape[0] - good_corners.size), vertices, _take(vertex_spacing, vertices))
+
+
+def _one_point_per_vertex(positions, normals, first_of_vertex, vertex_spacing):
+    """POINT-domain SamplePoints where every corner of a vertex has its first corner's normal."""
+    has_corner = first_of_vertex >= 0
+    first = normals[first_of_vertex[has_corner]]
+    lengths = np.linalg.norm(first, axis=1)
+    usable = np.isfinite(lengths) & (lengths > 1e-12)
+    good = has_corner.copy()
+    good[has_corner] = usable
+    unit = first[usable] / lengths[usable, None]
+    point_of_vertex = np.full(positions.shape[0], -1, dtype=np.int64)
+    point_of_vertex[good] = np.arange(int(good.sum()))
+    vertices = np.flatnonzero(good)
+    return SamplePoints('POINT', positions[good], unit, point_of_vertex, int(positions.shape[0] - good.sum()),
+                        vertices, _take(vertex_spacing, vertices))
 
 
 def _take(per_vertex, vertices):

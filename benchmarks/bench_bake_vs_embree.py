@@ -6,7 +6,8 @@ generated once beforehand, block by block, and not timed), so the ratio measures
 everything the bake adds per ray: making directions and origins, projecting onto
 SH, rotating to world space. The goal is >= 0.95; below 0.85 is a defect.
 The machine is shared and noisy: each figure is the median of several
-alternating runs.
+alternating runs, as a wall-clock ratio and as a CPU-time ratio (process_time over
+every thread of the process, which other jobs on the machine disturb less).
 
 Usage: .venv/bin/python benchmarks/bench_bake_vs_embree.py [--rays 256] [--runs 5] [--levels 3]
 """
@@ -82,24 +83,30 @@ def main():
     def bake_run():
         bake_transfer(points, normals, occluder, settings, workers=args.workers, **surface)
 
-    raw, bake = [], []
+    raw, bake, raw_cpu, bake_cpu = [], [], [], []
     raw_run(), bake_run()                      # warm-up
     for _ in range(args.runs):
-        for runner, times in ((raw_run, raw), (bake_run, bake)):
-            start = time.perf_counter()
+        for runner, times, cpu in ((raw_run, raw, raw_cpu), (bake_run, bake, bake_cpu)):
+            start, start_cpu = time.perf_counter(), time.process_time()
             runner()
             times.append(time.perf_counter() - start)
+            cpu.append(time.process_time() - start_cpu)
     raw_rate = total_rays / statistics.median(raw)
     bake_rate = total_rays / statistics.median(bake)
     # Each pair ran back to back, so the ratio of a pair sees the same machine load.
     paired = statistics.median(r / b for r, b in zip(raw, bake))
+    # The same ratio in CPU seconds (every thread of the process): what the bake adds per ray,
+    # less sensitive to other jobs on a shared machine than the wall-clock ratio.
+    cpu_paired = statistics.median(r / b for r, b in zip(raw_cpu, bake_cpu))
     row = {"triangles": int(triangles.shape[0]), "points": int(points.shape[0]), "rays_per_vertex": args.rays,
            "sampler": args.sampler, "workers": args.workers, "rays": total_rays,
            "raw_embree_rays_per_second": raw_rate, "bake_rays_per_second": bake_rate,
-           "ratio": paired, "raw_seconds": raw, "bake_seconds": bake}
+           "ratio": paired, "cpu_ratio": cpu_paired, "raw_seconds": raw, "bake_seconds": bake,
+           "raw_cpu_seconds": raw_cpu, "bake_cpu_seconds": bake_cpu, "load_average": os.getloadavg()[0]}
     print(f"{triangles.shape[0]:,} triangles, {points.shape[0]:,} points x {args.rays} rays ({args.sampler}, "
           f"{args.workers} threads): raw embreex {raw_rate / 1e6:.2f} M rays/s, bake {bake_rate / 1e6:.2f} M rays/s, "
-          f"ratio {paired:.3f} (median of {args.runs} back-to-back pairs)")
+          f"ratio {paired:.3f} (median of {args.runs} back-to-back pairs; in CPU seconds {cpu_paired:.3f}; "
+          f"load average {os.getloadavg()[0]:.1f})")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(row, f, indent=2)

@@ -8,7 +8,8 @@ the barycentric read of the hit triangle's vertex transfer, the albedo, the sums
 Two figures: ``query_ratio``, the bake's intersect query alone (its ray set-up, the
 recording wrapper, the back-face test: what replaces the shadow pass's occlusion query),
 and ``gather_ratio``, the whole bounce (the query plus the barycentric RGB gather of
-bands**2 x 3 values at three corners per ray). Goal: >= 0.85. Each figure is the median of several alternating runs (a shared machine).
+bands**2 x 3 values at three corners per ray). Goal: >= 0.85. Each figure is the median of several alternating runs (a shared machine),
+in wall-clock and in CPU seconds (``*_cpu_ratio``: process_time over all threads, paired run by run).
 
 Usage: .venv/bin/python benchmarks/bench_gather_vs_embree.py [--rays 256] [--runs 5] [--bands 3]
 """
@@ -100,18 +101,25 @@ def main():
         _run_blocks(v.shape[0], args.rays, 1 << 17, args.workers, side.hits, None)
 
     times = {"raw": [], "gather": [], "query": []}
+    cpu = {"raw": [], "gather": [], "query": []}
     for _ in range(args.runs):
         for name, run in (("raw", raw), ("query", queried), ("gather", gathered)):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             run()
             times[name].append(time.perf_counter() - start)
+            cpu[name].append(time.process_time() - start_cpu)
     raw_rate = total_rays / statistics.median(times["raw"])
     gather_rate = total_rays / statistics.median(times["gather"])
     query_rate = total_rays / statistics.median(times["query"])
     figures = {"triangles": int(t.shape[0]), "points": int(v.shape[0]), "rays_per_point": args.rays,
                "bands": args.bands, "workers": args.workers, "raw_intersect_rays_per_s": raw_rate,
                "query_rays_per_s": query_rate, "query_ratio": query_rate / raw_rate,
-               "gather_rays_per_s": gather_rate, "gather_ratio": gather_rate / raw_rate}
+               "gather_rays_per_s": gather_rate, "gather_ratio": gather_rate / raw_rate,
+               # The same ratios in CPU seconds of the process (all threads), paired run by run:
+               # less disturbed by other jobs on a shared machine.
+               "query_cpu_ratio": statistics.median(r / q for r, q in zip(cpu["raw"], cpu["query"])),
+               "gather_cpu_ratio": statistics.median(r / g for r, g in zip(cpu["raw"], cpu["gather"])),
+               "load_average": os.getloadavg()[0]}
     print(json.dumps(figures, indent=1))
     if args.json:
         with open(args.json, "w") as f:

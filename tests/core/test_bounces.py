@@ -199,7 +199,9 @@ def test_a_first_pass_traced_in_ranges_elsewhere_gives_the_same_bits():
     assert back_hit.size > 0                                     # the walls' backs are hit
     again, *_ = bake_scene(2, front_direct=(rows, back_hit))
     assert np.array_equal(again.direct, whole.direct) and np.array_equal(again.total, whole.total)
-    assert again.back_points == whole.back_points and again.rays == whole.rays
+    # The whole bake's first bounce reads its direct pass's hits; a pass traced elsewhere leaves
+    # none here, so the first bounce traces G's rays again (the same hits, so the same bits).
+    assert again.back_points == whole.back_points and again.rays == whole.rays + v.shape[0] * settings.rays
     with pytest.raises(ValueError, match="front_direct rows"):
         bake_scene(1, front_direct=(rows[1:], back_hit))
 
@@ -216,3 +218,20 @@ def test_distinct_pairs_are_numpys_unique():
         np.testing.assert_array_equal(pairs, expected)
         np.testing.assert_array_equal(inverse, expected_inverse.ravel())
         np.testing.assert_array_equal(pairs[inverse], keys)
+
+
+@pytest.mark.parametrize("bounces", [1, 2])
+def test_first_bounce_reads_the_direct_passes_hits_with_the_same_bits(monkeypatch, bounces):
+    """The first bounce reads the hits the direct passes kept instead of tracing the same rays again:
+    the same bits as tracing them (no room to keep any, or room for only some blocks before the
+    budget runs out), and the rays counted are the direct passes' only: g + twins points x rays."""
+    import shprt_addon.core.bake.bounces as module
+    kept, (v, t, n, albedo, targets), settings = bake_scene(bounces, rays_per_block=2048)
+    direct_rays = (v.shape[0] + kept.back_points) * settings.rays
+    assert kept.rays == direct_rays
+    for budget in (0, 20000):              # nothing kept; the first blocks kept, then the budget runs out
+        monkeypatch.setattr(module, "HIT_CACHE_BYTES", budget)
+        traced, *_ = bake_scene(bounces, rays_per_block=2048)
+        np.testing.assert_array_equal(kept.total, traced.total)
+        np.testing.assert_array_equal(kept.bounce_energy, traced.bounce_energy)
+        assert traced.rays > kept.rays

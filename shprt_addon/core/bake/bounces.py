@@ -51,6 +51,12 @@ MAX_BOUNCES = 16
 #: it every bounce traces again. The same bits either way.
 GATHER_CACHE_BYTES = 512 * 2 ** 20
 
+#: The direct passes keep the hits of their rays that gather light (ray, triangle, u, v, side:
+#: 17 bytes each) while they fit in this many bytes, and the first bounce reads them instead
+#: of tracing the same rays again (the same rays give the same hits: the same bits); beyond it
+#: the first bounce traces again.
+HIT_CACHE_BYTES = 512 * 2 ** 20
+
 #: The coefficient whose energy the convergence report and --bounce-tolerance measure:
 #: T_0 (the DC term) is the irradiance under a uniform white light, always >= 0.
 ENERGY_COEFFICIENT = 0
@@ -172,9 +178,13 @@ class _GatherBaker(_BlockBaker):
     they are not first_index, first_index + 1, ... (the back twins')."""
 
     def hits(self, start, stop):
-        """Trace points [start, stop): (direct transfer or None, RayHits, (n*rays,) bool contributing)."""
-        count, rays = stop - start, self.settings.rays
+        """Trace points [start, stop): (RayHits, (n*rays,) bool contributing)."""
         self.trace(start, stop)
+        return self._recorded_hits(start, stop)
+
+    def _recorded_hits(self, start, stop):
+        """(RayHits, contributing) of the rays this thread traced last, for points [start, stop)."""
+        count, rays = stop - start, self.settings.rays
         local = self.occluder.local
         hits = local.hits
         contributing = hits.triangle >= 0
@@ -184,10 +194,15 @@ class _GatherBaker(_BlockBaker):
             contributing &= ~below.ravel()
         return hits, contributing
 
-    def direct(self, start, stop):
-        """((n, k) direct transfer, sorted triangle ids hit from behind) of points [start, stop)."""
+    def direct(self, start, stop, keep_hits=None):
+        """((n, k) direct transfer, sorted triangle ids hit from behind) of points [start, stop).
+
+        keep_hits : optional _HitStore; the block's contributing hits go into it (keyed by start).
+        """
         transfer = self.bake(start, stop)
         hits = self.occluder.local.hits
+        if keep_hits is not None and keep_hits.open:
+            keep_hits.keep(start, _HitRecord(stop - start, *self._recorded_hits(start, stop)))
         return transfer, np.unique(hits.triangle[hits.back])
 
     def gather(self, start, stop, source, front, back, albedo):
@@ -198,15 +213,22 @@ class _GatherBaker(_BlockBaker):
         """
         return self.gather_matrix(start, stop, source.shape[0], front, back, albedo).apply(source)
 
-    def gather_matrix(self, start, stop, size, front, back, albedo):
-        """The _GatherMatrix of points [start, stop) over a source of ``size`` rows (see gather)."""
+    def gather_matrix(self, start, stop, size, front, back, albedo, recorded=None):
+        """The _GatherMatrix of points [start, stop) over a source of ``size`` rows (see gather).
+
+        recorded : optional _HitRecord of a block starting at ``start`` with at least these points
+        (the direct pass's): its hits are read instead of tracing the same rays again.
+        """
         count, rays = stop - start, self.settings.rays
-        hits, contributing = self.hits(start, stop)
-        rows = np.flatnonzero(contributing)
-        triangle = hits.triangle[rows].astype(np.int64)
-        u, v = hits.u[rows], hits.v[rows]
+        if recorded is None:
+            hits, contributing = self.hits(start, stop)
+            rows = np.flatnonzero(contributing)
+            triangle, u, v, back_hit = hits.triangle[rows], hits.u[rows], hits.v[rows], hits.back[rows]
+        else:
+            rows, triangle, u, v, back_hit = recorded.first_points(count)
+        triangle = triangle.astype(np.int64)
         corners = front[triangle]                                                          # (h, 3)
-        behind = np.flatnonzero(hits.back[rows])
+        behind = np.flatnonzero(back_hit)
         if behind.size:
             corners[behind] = back[triangle[behind]]
         # A point's rays hit far fewer distinct vertices than 3 x rays: sum each point's weights
@@ -225,6 +247,73 @@ class _GatherBaker(_BlockBaker):
             summed[:, c] = np.bincount(inverse, weights=(barycentric * hit_albedo[:, c, None]).ravel(),
                                        minlength=pairs.size)
         return _GatherMatrix(count, rays, pairs // size, pairs % size, summed)
+
+
+class _HitRecord:
+    """The contributing hits of one block of points, as the gather reads them.
+
+    rows (h,) int32: the ray (point * rays + ray) in the block; triangle (h,) int32; u, v (h,)
+    float32; back (h,) bool. count: the block's points.
+    """
+
+    def __init__(self, count, hits, contributing):
+        self.count = count
+        rows = np.flatnonzero(contributing)
+        self.rows = rows.astype(np.int32 if contributing.size < 2 ** 31 else np.int64)
+        self.triangle, self.u, self.v = hits.triangle[rows], hits.u[rows], hits.v[rows]
+        self.back = hits.back[rows]
+        self.rays_per_point = contributing.size // max(count, 1)
+
+    @property
+    def nbytes(self):
+        return self.rows.nbytes + self.triangle.nbytes + self.u.nbytes + self.v.nbytes + self.back.nbytes
+
+    def first_points(self, count):
+        """(rows int64, triangle, u, v, back) of the hits of the block's first ``count`` points."""
+        end = self.rows.size if count >= self.count else int(np.searchsorted(self.rows, count * self.rays_per_point))
+        return (self.rows[:end].astype(np.int64), self.triangle[:end], self.u[:end], self.v[:end],
+                self.back[:end])
+
+
+class _HitStore:
+    """Every block's _HitRecord of one direct pass, while they fit ``budget`` bytes in all (shared
+    by the passes of one bake); once over, it drops them all and keeps nothing more."""
+
+    def __init__(self, budget, shared=None):
+        self.records = {}
+        self.shared = shared if shared is not None else {"bytes": 0, "open": budget > 0, "stores": []}
+        self.budget = budget
+        self.shared["stores"].append(self)
+        self._lock = threading.Lock()
+
+    @property
+    def open(self):
+        return self.shared["open"]
+
+    def sibling(self):
+        """A store for another pass of the same bake, sharing the budget."""
+        return _HitStore(self.budget, self.shared)
+
+    def keep(self, start, record):
+        with self._lock:
+            if not self.shared["open"]:
+                return
+            self.shared["bytes"] += record.nbytes
+            if self.shared["bytes"] > self.budget:
+                self.shared["open"] = False
+                for store in self.shared["stores"]:
+                    store.records.clear()
+                return
+            self.records[start] = record
+
+    def get(self, start):
+        """The record of the block starting at ``start``, or None (not kept)."""
+        return self.records.get(start) if self.shared["open"] else None
+
+    def points_to_trace(self, count, rays, rays_per_block):
+        """How many of points [0, count) lie in blocks (as _run_blocks cuts them) with no record."""
+        per_block = max(1, rays_per_block // rays)
+        return sum(min(count, a + per_block) - a for a in range(0, count, per_block) if self.get(a) is None)
 
 
 def _distinct(keys):
@@ -407,8 +496,12 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
     traced = 0
     sides = [(baker(gather_points.positions, gather_points.normals, gather_points.geometry, None),
               np.arange(g))]
+    # The direct passes keep their hits for the first bounce (HIT_CACHE_BYTES): its rays are theirs.
+    # A first pass traced elsewhere (front_direct) leaves no hits here: the first bounce traces G.
+    stores = [_HitStore(HIT_CACHE_BYTES)]
     if front_direct is None:
-        direct_blocks = _run_blocks(g, rays, rays_per_block, workers, sides[0][0].direct, should_cancel)
+        direct_blocks = _run_blocks(g, rays, rays_per_block, workers,
+                                    lambda a, b: sides[0][0].direct(a, b, stores[0]), should_cancel)
         direct = [np.concatenate([b[0] for b in direct_blocks])] if g else [np.zeros((0, settings.bands ** 2))]
         back_hit = np.unique(np.concatenate([b[1] for b in direct_blocks] + [np.zeros(0, np.int64)]))
     else:
@@ -435,7 +528,10 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
         # A twin's random numbers hash g + its point's index: independent of the order
         # in which twins are found, so a slow reference can bake every twin and match.
         side = baker(positions, normals, geometry, g + new)
-        blocks = _run_blocks(new.size, rays, rays_per_block, workers, side.direct, should_cancel)
+        store = stores[0].sibling()
+        stores.append(store)
+        blocks = _run_blocks(new.size, rays, rays_per_block, workers,
+                             lambda a, b, s=side, kept=store: s.direct(a, b, kept), should_cancel)
         direct.append(np.concatenate([b[0] for b in blocks]))
         sides.append((side, new))
         traced += new.size * rays
@@ -463,11 +559,13 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
         current = []
         if cached is None and not last:
             matrices = []
-            for side, rows in sides:
+            for (side, rows), store in zip(sides, stores):
                 matrices.append(_run_blocks(rows.size, rays, rays_per_block, workers,
-                                            lambda a, b, s=side: s.gather_matrix(a, b, size, front, back, albedo),
+                                            lambda a, b, s=side, kept=store: s.gather_matrix(
+                                                a, b, size, front, back, albedo, kept.get(a) if bounce == 1 else None),
                                             should_cancel))
-                traced += rows.size * rays
+                traced += (store.points_to_trace(rows.size, rays, rays_per_block) if bounce == 1
+                           else rows.size) * rays
             current = [np.concatenate([m.apply(source) for m in blocks] or [np.zeros((0, k, 3))])
                        for blocks in matrices]
             if sum(m.nbytes for blocks in matrices for m in blocks) <= GATHER_CACHE_BYTES:
@@ -481,16 +579,19 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
             if last:
                 current[0] = current[0][:targets]
         else:
-            for side, rows in sides:
+            for (side, rows), store in zip(sides, stores):
                 # At the last bounce only the baked points (the first rows of the front side) gather.
                 count = targets if last and rows is sides[0][1] else (0 if last else rows.size)
                 if count == 0:
                     current.append(np.zeros((0 if last else rows.size, k, 3)))
                     continue
+                store = store if bounce == 1 else None
                 blocks = _run_blocks(count, rays, rays_per_block, workers,
-                                     lambda a, b, s=side: s.gather(a, b, source, front, back, albedo), should_cancel)
+                                     lambda a, b, s=side, kept=store: s.gather_matrix(
+                                         a, b, size, front, back, albedo, kept.get(a) if kept is not None else None
+                                     ).apply(source), should_cancel)
                 current.append(np.concatenate(blocks))
-                traced += count * rays
+                traced += (store.points_to_trace(count, rays, rays_per_block) if store is not None else count) * rays
         current = np.concatenate(current)
         total += current[:targets]
         energy.append(current[:targets, ENERGY_COEFFICIENT, :].copy())

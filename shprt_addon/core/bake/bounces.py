@@ -281,10 +281,10 @@ class _HitStore:
 
     def __init__(self, budget, shared=None):
         self.records = {}
-        self.shared = shared if shared is not None else {"bytes": 0, "open": budget > 0, "stores": []}
+        self.shared = shared if shared is not None else {"bytes": 0, "open": budget > 0, "stores": [],
+                                                         "lock": threading.Lock()}
         self.budget = budget
         self.shared["stores"].append(self)
-        self._lock = threading.Lock()
 
     @property
     def open(self):
@@ -295,7 +295,7 @@ class _HitStore:
         return _HitStore(self.budget, self.shared)
 
     def keep(self, start, record):
-        with self._lock:
+        with self.shared["lock"]:
             if not self.shared["open"]:
                 return
             self.shared["bytes"] += record.nbytes
@@ -314,6 +314,11 @@ class _HitStore:
         """How many of points [0, count) lie in blocks (as _run_blocks cuts them) with no record."""
         per_block = max(1, rays_per_block // rays)
         return sum(min(count, a + per_block) - a for a in range(0, count, per_block) if self.get(a) is None)
+
+    def release(self):
+        """Drop every pass's records (the first bounce has read them)."""
+        for store in self.shared["stores"]:
+            store.records.clear()
 
 
 def _distinct(keys):
@@ -592,6 +597,8 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
                                      ).apply(source), should_cancel)
                 current.append(np.concatenate(blocks))
                 traced += (store.points_to_trace(count, rays, rays_per_block) if store is not None else count) * rays
+        if bounce == 1:
+            stores[0].release()              # read by the first bounce: no later bounce needs them
         current = np.concatenate(current)
         total += current[:targets]
         energy.append(current[:targets, ENERGY_COEFFICIENT, :].copy())

@@ -103,3 +103,18 @@ def test_evaluate_sh_of_projected_delta_is_its_kernel():
     for bands in range(1, MAX_BANDS + 1):
         c = sh_basis(d0, bands)[0]
         assert evaluate_sh(c, d0)[0] == pytest.approx(bands**2 / (4 * math.pi), rel=1e-12)
+
+
+def test_basis_in_chunks_is_the_same_bits_at_any_length():
+    """sh_basis works in chunks of BASIS_CHUNK directions: every row must be the same bits whatever
+    its place and the array's length (across chunk boundaries, a short last chunk, one direction)."""
+    from shprt_addon.core.sh.basis import BASIS_CHUNK, normalise_directions, sh_basis
+    rng = np.random.default_rng(21)
+    d = normalise_directions(rng.normal(size=(2 * BASIS_CHUNK + 123, 3)))
+    whole = sh_basis(d, 3)
+    assert whole.shape == (d.shape[0], 9) and whole.flags.c_contiguous
+    for start, stop in ((0, 1), (BASIS_CHUNK - 5, BASIS_CHUNK + 5), (BASIS_CHUNK + 1, d.shape[0])):
+        np.testing.assert_array_equal(sh_basis(d[start:stop], 3), whole[start:stop])
+    np.testing.assert_array_equal(np.concatenate([sh_basis(d[i:i + 1], 3) for i in range(0, d.shape[0], 997)]),
+                                  whole[::997])
+    assert sh_basis(np.zeros((0, 3)), 3).shape == (0, 9)

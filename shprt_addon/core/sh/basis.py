@@ -53,11 +53,27 @@ def sh_basis(directions, bands, dtype=np.float64):
     if bands > 3:
         return sh_basis_by_recurrence(d, bands).astype(dtype, copy=False)
     # Each coefficient is computed as one contiguous row from contiguous x, y, z (the
-    # components of (n, 3) are strided), then the rows are transposed once: 2.5x faster
-    # at 350k directions (the bake's rotation to world space), the same operations in
-    # the same order, so the same bits.
+    # components of (n, 3) are strided), then the rows are transposed into the output: 2.5x
+    # faster at 350k directions (the bake's rotation to world space), the same operations in
+    # the same order, so the same bits. In chunks of BASIS_CHUNK directions, so that the rows
+    # are still in cache when they are transposed (2.9x at 90k directions against one chunk).
+    out = np.empty((d.shape[0], bands * bands), dtype=dtype)
+    rows = np.empty((bands * bands, min(d.shape[0], BASIS_CHUNK)), dtype=dtype)
+    for start in range(0, d.shape[0], BASIS_CHUNK):
+        part = d[start:start + BASIS_CHUNK]
+        chunk = rows[:, :part.shape[0]]
+        _closed_form_rows(part, bands, chunk)
+        out[start:start + part.shape[0]] = chunk.T
+    return out
+
+
+#: Directions per chunk of sh_basis: 9 rows of 4096 float64 (288 kB) stay in the core's cache.
+BASIS_CHUNK = 4096
+
+
+def _closed_form_rows(d, bands, rows):
+    """Fill rows (bands**2, n) with the closed-form basis (bands <= 3) at unit directions d (n, 3)."""
     x, y, z = (np.ascontiguousarray(d[:, j]) for j in range(3))
-    rows = np.empty((bands * bands, d.shape[0]), dtype=dtype)
     rows[0] = Y00
     if bands >= 2:
         np.multiply(Y1, y, out=rows[1])
@@ -74,7 +90,6 @@ def sh_basis(directions, bands, dtype=np.float64):
         np.multiply(x, x, out=rows[8])                        # Y22 * (x x - y y)
         rows[8] -= y * y
         rows[8] *= Y22
-    return np.ascontiguousarray(rows.T)
 
 
 def evaluate_sh(coefficients, directions):

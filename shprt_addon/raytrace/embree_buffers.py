@@ -19,7 +19,10 @@ pointer is used: the objects' sizes must be those of that layout, the public
 ``is_committed`` must read back through its place, and the scene's ``device`` field
 must be the very device object the scene was given. Anything else (another embreex
 build, another layout) and :func:`attach_triangles` returns False without touching
-Embree, and the caller copies through ``TriangleMesh`` as before.
+Embree, and the caller copies through ``TriangleMesh`` as before. The library is looked for
+only where Linux wheels keep it (``embreex.libs``, beside the package, where the extension
+module loads it from, so ctypes gets the same loaded copy); on other platforms, until
+checked there, the element copy is used.
 """
 
 import ctypes

@@ -4,7 +4,8 @@ lstsq, exact reproduction of transfer linear over each triangle, hard edges, the
 import numpy as np
 import pytest
 
-from shprt_addon.core.bake.fit_bake import (FitSettings, bake_mesh_transfer, least_squares_ray_plan)
+from shprt_addon.core.bake.fit_bake import (MIN_FIT_SAMPLES, FitSettings, bake_mesh_transfer,
+                                            least_squares_sample_plan)
 from shprt_addon.core.bake.least_squares_fit import LeastSquaresSystem, NotConverged, conjugate_gradient
 from shprt_addon.core.bake.surface_error import measure_surface_error
 from shprt_addon.core.bake.trace_points import choose_sample_points
@@ -112,12 +113,13 @@ def test_cg_refuses_to_run_forever():
         conjugate_gradient(system, np.ones((system.unknowns, 1)), max_iterations=1)
 
 
-@pytest.mark.parametrize("points,rays,per_point", [(10, 256, 8), (8, 16, 8), (5, 1, 8), (7, 100, 3)])
-def test_ray_plan_spends_at_most_the_point_bakes_rays(points, rays, per_point):
-    per_sample, samples = least_squares_ray_plan(points, rays, per_point)
-    total = (points + samples) * per_sample
-    assert total <= points * rays and total > points * rays - per_sample
-    assert per_sample >= 1
+@pytest.mark.parametrize("points,rays,per_point", [(10, 256, 8), (8, 16, 8), (5, 1, 8), (7000, 100, 3)])
+def test_sample_plan_puts_m_minus_1_samples_per_point_on_top_with_a_pilot_of_one_per_point(points, rays, per_point):
+    per_sample, pilot, total = least_squares_sample_plan(points, rays, per_point)
+    assert per_sample == max(1, rays // per_point)
+    assert total == max((per_point - 1) * points, MIN_FIT_SAMPLES)
+    assert pilot == min(total, max(points, MIN_FIT_SAMPLES))
+    assert least_squares_sample_plan(points, rays, 1)[2] == 0          # m = 1: no samples, the point bake
 
 
 def flat_cube():
@@ -132,18 +134,25 @@ def flat_cube():
 
 def test_least_squares_bake_of_a_convex_flat_cube_is_exact():
     """A convex cube's faces see the open hemisphere of their normal: the transfer is constant on each face,
-    and exact whatever the rays (transfer.py's estimator); the fit reproduces it per corner (CORNER domain)."""
+    and exact whatever the rays (transfer.py's estimator); the fit (forced: held_out=False) reproduces it per
+    corner (CORNER domain). With the held-out choice the point values tie with the fit and are kept."""
     mesh = flat_cube()
     samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
     assert samples.domain == 'CORNER'
     occluder = EmbreeOccluder(TriangleScene(mesh.positions, mesh.triangles))
     settings = TransferSettings(bands=3, rays=64)
-    result = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("least-squares"))
+    forced = FitSettings("least-squares", held_out=False)
+    result = bake_mesh_transfer(mesh, samples, occluder, settings, forced)
     expected = clamped_cosine_coefficients(samples.normals, 3)
     np.testing.assert_allclose(result.per_point, expected, rtol=0, atol=SOLVE_RTOL)
-    assert result.rays <= samples.positions.shape[0] * 64 and result.details["fit_samples"] > 0
-    again = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("least-squares"))
+    details = result.details
+    assert details["fit_choice"] == "least-squares" and details["fit_samples"] == MIN_FIT_SAMPLES
+    assert result.rays == samples.positions.shape[0] * 64 + MIN_FIT_SAMPLES * 8     # the point bake + samples
+    again = bake_mesh_transfer(mesh, samples, occluder, settings, forced)
     assert np.array_equal(again.per_point, result.per_point)
+    chosen = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("least-squares"))
+    assert chosen.details["fit_choice"] == "point"
+    np.testing.assert_allclose(chosen.per_point, expected, rtol=0, atol=SOLVE_RTOL)
 
 
 def test_least_squares_lowers_the_surface_error_under_a_roof():

@@ -64,8 +64,49 @@ APPLY_BLOCK_ROWS = 4096
 PULL_FLOOR = 1e-9
 
 
+class SparsePattern:
+    """Where one mesh's normal-equation matrix has non-zero entries: from the triangle corners alone.
+
+    Samples and the pull change the values, never the positions, so a fit that solves several
+    systems on one mesh (the held-out choice in core/bake/fit_bake.py) sorts the 9 t corner
+    pairs once (np.unique, the costly step) and each system is then bincounts and a scatter.
+
+    Parameters: unknowns U; triangle_unknowns (t, 3) int, -1 for an element with no value.
+    Attributes: corners (t, 3) int64 (-1 -> U, a padding unknown held at 0), valid (t, 3) bool,
+    rows, columns (m,) int64 sorted by row then column, and the index maps described inline.
+    """
+
+    def __init__(self, unknowns, triangle_unknowns):
+        self.unknowns = int(unknowns)
+        corners = np.asarray(triangle_unknowns, dtype=np.int64).reshape(-1, 3)
+        self.valid = corners >= 0                                    # (t, 3)
+        self.corners = np.where(self.valid, corners, self.unknowns)  # -1 -> a padding unknown held at 0
+        # Every triangle adds G_t[i, j] at (corner i's unknown, corner j's unknown), and the pull adds
+        # its weight on the diagonal. np.unique sorts the pairs; bincount sums each pair's terms in
+        # triangle order, so the matrix is the same bits every time.
+        rows = np.repeat(self.corners, 3, axis=1).ravel()                        # (t * 9,) i of (i, j)
+        columns = np.tile(self.corners, (1, 3)).ravel()                          # j
+        self.keep = (rows < self.unknowns) & (columns < self.unknowns)           # (t * 9,) bool
+        keys = np.concatenate([rows[self.keep] * self.unknowns + columns[self.keep],
+                               np.arange(self.unknowns, dtype=np.int64) * (self.unknowns + 1)])
+        unique, inverse = np.unique(keys, return_inverse=True)
+        self.inverse = inverse.ravel()                                           # (kept + U,) term -> entry
+        self.entries = unique.shape[0]
+        self.rows, self.columns = unique // max(self.unknowns, 1), unique % max(self.unknowns, 1)
+        self.diagonal_entries = np.flatnonzero(self.rows == self.columns)        # (U,) every row has one
+        # ELLPACK layout for the product: row u's first ELL_WIDTH entries in (U, width) tables (padding:
+        # column 0, value 0), the entries beyond (a vertex of very high valence) in a short tail.
+        starts = np.searchsorted(self.rows, np.arange(self.unknowns))
+        position = np.arange(self.rows.shape[0]) - starts[self.rows]
+        self.width = int(min(ELL_WIDTH, position.max() + 1)) if position.size else 1
+        self.in_table = position < self.width
+        self.table_position = position[self.in_table]
+        self.table_columns = np.zeros((self.unknowns, self.width), dtype=np.int64)
+        self.table_columns[self.rows[self.in_table], self.table_position] = self.columns[self.in_table]
+
+
 class LeastSquaresSystem:
-    """The normal equations of one mesh's fit, assembled once as a sparse matrix (rows sorted).
+    """The normal equations of one mesh's fit, assembled as a sparse matrix (rows sorted).
 
     Parameters
     ----------
@@ -75,18 +116,18 @@ class LeastSquaresSystem:
     triangle_areas : (t,) float.
     sample_triangle : (n,) int, sample_barycentric : (n, 3) float, sample_weights : (n,) float.
     pull : float, beta.
+    pattern : optional SparsePattern of (unknowns, triangle_unknowns), shared between systems.
 
     Attributes: rows, columns (m,) int64 and values (m,) float64, the matrix's non-zero
     entries sorted by row then column; pull_weights (U,) beta A_u (plus the floor); diagonal (U,).
     """
 
     def __init__(self, unknowns, triangle_unknowns, triangle_areas, sample_triangle, sample_barycentric,
-                 sample_weights, pull):
-        self.unknowns = int(unknowns)
-        corners = np.asarray(triangle_unknowns, dtype=np.int64).reshape(-1, 3)
-        count = corners.shape[0]
-        self.valid = corners >= 0                                    # (t, 3)
-        self.corners = np.where(self.valid, corners, self.unknowns)  # -1 -> a padding unknown held at 0
+                 sample_weights, pull, pattern=None):
+        self.pattern = pattern or SparsePattern(unknowns, triangle_unknowns)
+        self.unknowns = self.pattern.unknowns
+        self.valid, self.corners = self.pattern.valid, self.pattern.corners
+        count = self.corners.shape[0]
         self.sample_triangle = np.asarray(sample_triangle, dtype=np.int64)
         self.sample_barycentric = np.asarray(sample_barycentric, dtype=np.float64)
         self.sample_weights = np.asarray(sample_weights, dtype=np.float64)
@@ -99,30 +140,15 @@ class LeastSquaresSystem:
         lumped = self._scatter(np.repeat(areas[:, None] / 3.0, 3, axis=1))
         floor = PULL_FLOOR * (float(lumped.mean()) if self.unknowns else 0.0)
         self.pull_weights = float(pull) * lumped + max(floor, 1e-300)           # (U,) beta A_u
-        # Assemble: every triangle adds G_t[i, j] at (corner i's unknown, corner j's unknown), and
-        # the pull adds its weight on the diagonal. np.unique sorts the pairs; bincount sums each
-        # pair's terms in triangle order, so the matrix is the same bits every time.
-        rows = np.repeat(self.corners, 3, axis=1).ravel()                        # (t * 9,) i of (i, j)
-        columns = np.tile(self.corners, (1, 3)).ravel()                          # j
-        keep = (rows < self.unknowns) & (columns < self.unknowns)
-        keys = np.concatenate([rows[keep] * self.unknowns + columns[keep],
-                               np.arange(self.unknowns, dtype=np.int64) * (self.unknowns + 1)])
-        terms = np.concatenate([blocks.ravel()[keep], self.pull_weights])
-        unique, inverse = np.unique(keys, return_inverse=True)
-        self.values = np.bincount(inverse.ravel(), weights=terms, minlength=unique.shape[0])
-        self.rows, self.columns = unique // self.unknowns, unique % self.unknowns
-        self.diagonal = self.values[self.rows == self.columns]          # every row has its diagonal (the pull)
-        # ELLPACK layout for the product: row u's first ELL_WIDTH entries in (U, width) tables (padding:
-        # column 0, value 0), the entries beyond (a vertex of very high valence) in a short tail.
-        starts = np.searchsorted(self.rows, np.arange(self.unknowns))
-        position = np.arange(self.rows.shape[0]) - starts[self.rows]
-        width = int(min(ELL_WIDTH, position.max() + 1)) if position.size else 1
-        in_table = position < width
-        self._table_columns = np.zeros((self.unknowns, width), dtype=np.int64)
-        self._table_values = np.zeros((self.unknowns, width))
-        self._table_columns[self.rows[in_table], position[in_table]] = self.columns[in_table]
-        self._table_values[self.rows[in_table], position[in_table]] = self.values[in_table]
-        tail = ~in_table
+        pattern = self.pattern
+        terms = np.concatenate([blocks.ravel()[pattern.keep], self.pull_weights])
+        self.values = np.bincount(pattern.inverse, weights=terms, minlength=pattern.entries)
+        self.rows, self.columns = pattern.rows, pattern.columns
+        self.diagonal = self.values[pattern.diagonal_entries]
+        self._table_columns = pattern.table_columns
+        self._table_values = np.zeros((self.unknowns, pattern.width))
+        self._table_values[self.rows[pattern.in_table], pattern.table_position] = self.values[pattern.in_table]
+        tail = ~pattern.in_table
         self._tail = (self.rows[tail], self.columns[tail], self.values[tail])
         # The right-hand side's scatter: each sample's three corners.
         self._sample_unknowns = self.corners[t].ravel()                          # (n * 3,)

@@ -1,0 +1,107 @@
+"""Whether a least-squares fit pays on one mesh, and with which pull: held-out surface samples. No bpy use.
+
+A least-squares fit (core/bake/least_squares_fit.py) sees between the vertices, but its
+surface samples carry fewer rays than a vertex, so its data are noisier: on a low-poly
+mesh whose shadows fall between the vertices it wins, on a dense mesh whose transfer is
+nearly linear across each triangle it loses (docs/NOTES-surface.md). Which of the two a
+mesh is cannot be read from its geometry alone (it depends on where its shadows fall), so
+it is measured: 2-fold cross-validation on a pilot set of surface samples.
+
+The pilot's samples are split by index parity (they are stratified along the cumulative
+area, so each half covers the surface evenly). For each half h and each candidate pull
+kappa, the fit is solved from the traced vertex values and the *other* half's samples,
+and scored on h's samples: r_s = sum over the first HELD_OUT_COEFFICIENTS coefficients of
+(interpolated fit at s - sample value at s)^2. The point bake (the traced vertex values,
+interpolated) is scored on the same samples. A held-out sample's noise is independent of
+both candidates, so its variance adds the same amount to both scores: the difference of
+the mean scores estimates the difference of the surface errors (the integrated squared
+error of the interpolated transfer, in the SH L2 norm). The fit is kept only when its
+mean score beats the point bake's by more than HELD_OUT_MARGIN standard errors of the
+paired differences; otherwise the mesh keeps its point values, so in expectation the
+result is never worse than the point bake. The final fit uses twice as many samples or more
+(the whole pilot and the rest) as each fold's, so the estimate is, if anything, pessimistic.
+
+The pull kappa is in samples' worth: the traced value of an unknown with the mean lumped
+area weighs as much as kappa surface samples (LeastSquaresSystem's beta = kappa U / n for U
+unknowns and n samples), so a kappa chosen on a fold's n / 2 samples means the same
+balance on the final fit's n.
+"""
+
+import numpy as np
+
+from ..sampling.surface_points import interpolate_on_triangles
+from .least_squares_fit import LeastSquaresSystem, conjugate_gradient
+
+#: The coefficients scored: bands 0 and 1 (AO and the directional part a light's irradiance
+#: mostly reads). Their noise and misfit follow the same geometry as band 2's, and solving 4
+#: columns instead of 9 keeps the folds' solves cheap.
+HELD_OUT_COEFFICIENTS = 4
+
+#: The folds' solves stop at this relative residual: the scores need a few digits, not the
+#: final fit's float32 precision (CG starts at the traced values, already close).
+HELD_OUT_RELATIVE_RESIDUAL = 1e-4
+
+#: The fit must beat the point bake by this many standard errors of the paired score
+#: differences, so that a fit no better than the point bake is not taken on the folds' noise
+#: (one standard error: a fit that truly ties is taken about 16 % of the time, and then costs
+#: nothing in expectation).
+HELD_OUT_MARGIN = 1.0
+
+
+def pull_for(kappa, unknowns, samples):
+    """LeastSquaresSystem's beta for a pull of kappa samples' worth per unknown, with n samples."""
+    return float(kappa) * int(unknowns) / max(int(samples), 1)
+
+
+class HeldOutChoice:
+    """The outcome: pull (kappa chosen, or None: keep the point values), scores {label: mean}, margin."""
+
+    def __init__(self, pull, scores, standard_error):
+        self.pull, self.scores, self.standard_error = pull, scores, standard_error
+
+    def figures(self):
+        """A JSON-ready summary: the mean held-out scores, relative to the point bake's."""
+        base = self.scores["point"]
+        return {label: (score / base if base > 0 else None) for label, score in self.scores.items()}
+
+
+def choose_fit(pattern, triangle_areas, triangle_unknowns, sample_triangle, sample_barycentric, sample_values,
+               traced, pulls):
+    """HeldOutChoice from a pilot of surface samples.
+
+    pattern : least_squares_fit.SparsePattern of the mesh's unknowns.
+    triangle_areas : (t,) float; triangle_unknowns : (t, 3) int (-1: no value).
+    sample_triangle (n,) int, sample_barycentric (n, 3), sample_values (n, k): the pilot.
+    traced : (U, k) the unknowns' traced values.
+    pulls : candidate kappas (samples' worth), > 0.
+    """
+    columns = min(HELD_OUT_COEFFICIENTS, traced.shape[1])
+    f = np.asarray(sample_values, dtype=np.float64)[:, :columns]
+    fv = np.asarray(traced, dtype=np.float64)[:, :columns]
+    count = f.shape[0]
+    areas = np.asarray(triangle_areas, dtype=np.float64)
+    held_out = np.arange(count) % 2
+    point_scores = np.sum((interpolate_on_triangles(fv, triangle_unknowns, sample_triangle, sample_barycentric)
+                           - f) ** 2, axis=1)                                            # (n,)
+    fit_scores = {kappa: np.empty(count) for kappa in pulls}
+    for half in (0, 1):
+        train, test = held_out != half, held_out == half
+        if not np.any(train) or not np.any(test):
+            return HeldOutChoice(None, {"point": float(point_scores.mean())}, 0.0)
+        weights = np.full(int(train.sum()), float(areas.sum()) / int(train.sum()))
+        for kappa in pulls:
+            system = LeastSquaresSystem(pattern.unknowns, triangle_unknowns, areas, sample_triangle[train],
+                                        sample_barycentric[train], weights,
+                                        pull_for(kappa, pattern.unknowns, train.sum()), pattern=pattern)
+            x, _ = conjugate_gradient(system, system.right_hand_side(f[train], fv), start=fv,
+                                      tolerance=HELD_OUT_RELATIVE_RESIDUAL)
+            predicted = interpolate_on_triangles(x, triangle_unknowns, sample_triangle[test],
+                                                 sample_barycentric[test])
+            fit_scores[kappa][test] = np.sum((predicted - f[test]) ** 2, axis=1)
+    scores = {"point": float(point_scores.mean())}
+    scores.update({f"kappa {kappa:g}": float(s.mean()) for kappa, s in fit_scores.items()})
+    best = min(pulls, key=lambda kappa: (fit_scores[kappa].mean(), kappa))     # ties: the weaker pull's order
+    difference = fit_scores[best] - point_scores
+    standard_error = float(difference.std() / np.sqrt(count)) if count > 1 else float("inf")
+    chosen = best if difference.mean() + HELD_OUT_MARGIN * standard_error < 0 else None
+    return HeldOutChoice(chosen, scores, standard_error)

@@ -32,7 +32,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 DATA = os.path.join(REPO, "benchmarks", "data")
 SAMPLE_SCENE = os.path.join(REPO, "sample_scenes", "shprt_sample.blend")
-LOW_POLY_SWEEP = [(pull, per_point) for pull in (0.01, 0.1, 1.0) for per_point in (4, 8, 16)]
+LOW_POLY_SWEEP = (64.0, 4.0, 0.25, 1 / 64)         # --sweep: each pull forced, no held-out choice
 
 
 # --------------------------------------------------------------------------- scenes (bpy)
@@ -140,25 +140,42 @@ def measure_scene(name, build, rays_list, points, reference_rays, sweep, out):
             print(f"# {name}/{target.name}: {len(mesh.positions)} vertices, {len(mesh.triangles)} triangles, "
                   f"{samples.positions.shape[0]} traced points ({samples.domain}); reference "
                   f"{surface.positions.shape[0]} x {reference_rays} rays in {reference_seconds:.1f} s", flush=True)
-            configs = [("point", FitSettings())]
-            configs += [(f"least-squares b={p:g} m={m}", FitSettings("least-squares", p, m))
-                        for p, m in (sweep or [])]
-            if not sweep:
-                configs.append(("least-squares", FitSettings("least-squares")))
-            for rays in rays_list:
+            configs = [("point", FitSettings()), ("least-squares", FitSettings("least-squares"))]
+            configs += [(f"forced beta={k:g}", FitSettings("least-squares", (k,), held_out=False))
+                        for k in (sweep or [])]
+            points_traced = samples.positions.shape[0]
+
+            def bake(label, fit, rays):
                 settings = TransferSettings(bands=3, rays=rays, seed=0)
+                start = time.perf_counter()
+                result = bake_mesh_transfer(mesh, samples, job.occluder, settings, fit)
+                seconds = time.perf_counter() - start
+                stored = scatter_to_elements(result.per_point, samples.element_to_point)
+                figures = surface_error_figures(surface.interpolate(stored, samples.domain, mesh),
+                                                surface.reference, light)
+                details = result.details
+                choice = details.get("fit_choice", "point")
+                if choice == "least-squares":
+                    pull = details["fit_pull"]
+                    ratio = (details["fit_held_out"] or {}).get(f"beta {pull:g}")
+                    ratio = "forced" if ratio is None else f"held-out {ratio:.3f}"
+                    choice += f" (beta {pull:g}, {details['fit_samples']} samples, {ratio})"
+                elif details.get("fit_held_out"):
+                    choice += f" (held-out best {min(details['fit_held_out'].values()):.3f})"
+                row = (name, target.name, len(mesh.triangles), rays_list_rays[0], label, result.rays,
+                       figures["ao_rms"], figures["irradiance_rms_percent"], choice,
+                       details.get("fit_solve_cpu_seconds", 0.0), seconds)
+                out.append(row)
+                print("| " + " | ".join(_cell(x) for x in row) + " |", flush=True)
+                return result
+
+            for rays in rays_list:
+                rays_list_rays = [rays]
                 for label, fit in configs:
-                    start = time.perf_counter()
-                    result = bake_mesh_transfer(mesh, samples, job.occluder, settings, fit)
-                    seconds = time.perf_counter() - start
-                    stored = scatter_to_elements(result.per_point, samples.element_to_point)
-                    figures = surface_error_figures(surface.interpolate(stored, samples.domain, mesh),
-                                                    surface.reference, light)
-                    row = (name, target.name, len(mesh.triangles), rays, label, result.rays,
-                           figures["ao_rms"], figures["irradiance_rms_percent"], seconds,
-                           result.details.get("fit_solve_seconds", 0.0))
-                    out.append(row)
-                    print("| " + " | ".join(_cell(x) for x in row) + " |", flush=True)
+                    result = bake(label, fit, rays)
+                    if label == "least-squares" and result.rays > points_traced * rays:
+                        # The point bake at the fit's total rays (rounded down to whole rays per point).
+                        bake("point, equal total rays", FitSettings(), result.rays // points_traced)
     finally:
         job.discard()
 
@@ -170,19 +187,22 @@ def _cell(x):
 
 
 def summary(rows):
-    """Per (mesh, rays): the least-squares default's error as a share of the point bake's."""
-    print("\n| mesh | rays | point AO RMS | least-squares AO RMS | change | point irradiance % | "
-          "least-squares irradiance % | change |")
-    print("|---|---|---|---|---|---|---|---|")
+    """Per (mesh, rays): least squares (held-out choice) against the point bake at the same rays per traced
+    point and at the fit's total rays."""
+    print("\n| mesh | rays | point AO RMS | least-squares AO RMS | chosen | rays traced / point bake's | change | "
+          "change against the point bake at equal total rays | irradiance change |")
+    print("|---|---|---|---|---|---|---|---|---|")
     keyed = {(r[1], r[3], r[4]): r for r in rows}
     for (obj, rays, label), row in keyed.items():
         if label != "point":
             continue
-        ls = keyed.get((obj, rays, "least-squares")) or keyed.get((obj, rays, "least-squares b=0.1 m=8"))
+        ls = keyed.get((obj, rays, "least-squares"))
         if ls is None:
             continue
-        print(f"| {obj} | {rays} | {row[6]:.4f} | {ls[6]:.4f} | {100 * (ls[6] / row[6] - 1):+.0f} % | "
-              f"{row[7]:.2f} | {ls[7]:.2f} | {100 * (ls[7] / row[7] - 1):+.0f} % |")
+        equal = keyed.get((obj, rays, "point, equal total rays"), row)
+        print(f"| {obj} | {rays} | {row[6]:.4f} | {ls[6]:.4f} | {ls[8]} | {ls[5] / row[5]:.2f} | "
+              f"{100 * (ls[6] / row[6] - 1):+.0f} % | {100 * (ls[6] / equal[6] - 1):+.0f} % ({equal[6]:.4f}) | "
+              f"{100 * (ls[7] / row[7] - 1):+.0f} % |")
 
 
 # --------------------------------------------------------------------------- solve cost (no bpy)
@@ -276,6 +296,7 @@ def main():
     parser.add_argument("--points", type=int, default=3000, help="surface-error points per mesh (default 3000)")
     parser.add_argument("--reference-rays", type=int, default=4096, help="reference rays per point (default 4096)")
     parser.add_argument("--only", help="comma-separated scene names")
+    parser.add_argument("--sweep", action="store_true", help="also each candidate pull forced, on the low-poly meshes")
     parser.add_argument("--solve-cost", action="store_true", help="time the solve against the bake instead")
     args = parser.parse_args()
     if args.solve_cost:
@@ -286,11 +307,12 @@ def main():
     scenes = dict(LOW_POLY) if args.quick else {**LOW_POLY, **DENSE}
     if args.only:
         scenes = {k: v for k, v in scenes.items() if k in args.only.split(",")}
-    print("| scene | object | triangles | rays | fit | rays traced | AO RMS | irradiance RMS % | seconds | solve s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| scene | object | triangles | rays | fit | rays traced | AO RMS | irradiance RMS % | chosen | "
+          "solve CPU s | seconds |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     rows = []
     for name, build in scenes.items():
-        sweep = LOW_POLY_SWEEP if (name in LOW_POLY and not args.quick) else None
+        sweep = LOW_POLY_SWEEP if (args.sweep and name in LOW_POLY) else None
         measure_scene(name, build, rays, args.points, args.reference_rays, sweep, rows)
     summary(rows)
 

@@ -16,10 +16,21 @@ armadillo from benchmarks/data, each under an HDRI world) over rays per vertex
 - ``coefficient_psnr`` and ``shaded_psnr`` of the quantized methods against the
   same bake's float transfer.
 
-Writes docs/trade.csv and the plots docs/trade_error_vs_time.png and
-docs/trade_error_vs_bytes.png (Pareto fronts marked). A benchmark, not a test.
+The surface error (issue 16) has rows of its own (``fit`` is ``point``,
+``least-squares`` or ``denoised``; 3 bands, float, rays 16, 64, 256, 1024): the
+interpolated transfer against a 4096-ray reference at SURFACE_POINTS area-uniform
+points per scene (core/bake/surface_error.py), split between the measured objects by
+area and pooled: ``surface_ao_rms``, ``surface_irradiance_rms_percent`` (under the
+scene's world), with ``seconds`` the fit's bake (tracing, projecting and the solve)
+and ``rays_traced`` what it traced (least squares traces more than the point bake).
+The other rows have ``fit`` ``point`` and no surface figures.
 
-Usage: .venv/bin/python benchmarks/trade.py [--quick]
+Writes docs/trade.csv and the plots docs/trade_error_vs_time.png (with a third row:
+the surface AO error of the three fits) and docs/trade_error_vs_bytes.png (Pareto
+fronts marked). A benchmark, not a test.
+
+Usage: .venv/bin/python benchmarks/trade.py [--quick] [--surface-only]
+  --surface-only: measure only the surface rows and replace them in OUT/trade.csv.
 """
 
 import argparse
@@ -56,6 +67,13 @@ METHODS = [("M1", "midrise", 48), ("M2", "midrise", 48), ("M3", "midrise", 48), 
            ("auto", "midrise", 32), ("auto", "midrise", 48), ("auto", "midrise", 64)]
 REFERENCE_RAYS = 4096
 CYCLES_SAMPLES = 128
+SURFACE_RAYS = [16, 64, 256, 1024]
+SURFACE_POINTS = 3000           # per scene, split by area; at least SURFACE_MIN_POINTS per object
+SURFACE_MIN_POINTS = 300
+FITS = ("point", "least-squares", "denoised")
+COLUMNS = ["scene", "rays", "bands", "method", "fit", "seconds", "fixed_seconds", "rays_per_second",
+           "bytes_per_vertex", "ao_rmse", "irradiance_rms_percent", "irradiance_bias_percent", "coefficient_psnr",
+           "shaded_psnr", "rays_traced", "surface_ao_rms", "surface_irradiance_rms_percent"]
 
 
 def hdri_world(name):
@@ -196,12 +214,70 @@ def measure_scene(scene_name, measured, objects, rays_list):
     return rows
 
 
+def measure_surface(scene_name, measured, objects, rays_list):
+    """The surface-error rows of one scene: the point, least-squares and denoised bakes at each ray count."""
+    from shprt_addon.core.bake.denoise import denoise_mesh_transfer
+    from shprt_addon.core.bake.fit_bake import FitSettings, bake_mesh_transfer
+    from shprt_addon.core.bake.surface_error import SurfacePoints, surface_error_figures
+    from shprt_addon.core.sampling.surface_points import point_trace_options, triangle_areas
+    job = BakeJob(objects, bpy.context.evaluated_depsgraph_get(), TransferSettings(rays=16))
+    try:
+        targets = {t.name: t for t in job.targets}
+        chosen = [targets[o.name] for o in measured]
+        areas = [float(triangle_areas(t.arrays.positions, t.arrays.triangles).sum()) for t in chosen]
+        light = project_world(bpy.context.scene, 3).coefficients
+        surfaces = []
+        for target, area in zip(chosen, areas):
+            count = max(SURFACE_MIN_POINTS, round(SURFACE_POINTS * area / sum(areas)))
+            surface = SurfacePoints(target.arrays, count, seed=1)
+            surface.trace_reference(job.occluder, 3, REFERENCE_RAYS, seed=1,
+                                    local_geometry=bool(point_trace_options(target.samples)))
+            surfaces.append(surface)
+        rows = []
+        for rays in rays_list:
+            settings = TransferSettings(bands=3, rays=rays, seed=0)
+            for fit in FITS:
+                squares = {"ao_rms": 0.0, "irradiance_rms_percent": 0.0}
+                seconds, traced, points = 0.0, 0, 0
+                for target, surface in zip(chosen, surfaces):
+                    start = time.perf_counter()
+                    result = bake_mesh_transfer(target.arrays, target.samples, job.occluder, settings,
+                                                FitSettings("least-squares" if fit == "least-squares" else "point"))
+                    per_point = result.per_point
+                    if fit == "denoised":
+                        per_point = denoise_mesh_transfer(per_point, target.arrays, target.samples, rays)
+                    seconds += time.perf_counter() - start
+                    traced += result.rays
+                    stored_values = scatter_to_elements(per_point, target.samples.element_to_point)
+                    figures = surface_error_figures(surface.interpolate(stored_values, target.samples.domain,
+                                                                        target.arrays), surface.reference, light)
+                    n = surface.reference.shape[0]
+                    for key in squares:        # pooled over every object's points (they are spread by area)
+                        squares[key] += n * (figures[key] or 0.0) ** 2
+                    points += n
+                r = {"scene": scene_name, "rays": rays, "bands": 3, "method": "float", "fit": fit, "seconds": seconds,
+                     "rays_per_second": traced / seconds, "bytes_per_vertex": 36, "rays_traced": traced,
+                     "surface_ao_rms": math.sqrt(squares["ao_rms"] / points),
+                     "surface_irradiance_rms_percent": math.sqrt(squares["irradiance_rms_percent"] / points)}
+                rows.append(r)
+                print(f"  surface {rays:>5} rays {fit:>13}: {seconds:6.2f} s, {traced:,} rays, "
+                      f"surface AO RMS {r['surface_ao_rms']:.4f}, irradiance {r['surface_irradiance_rms_percent']:.2f}%")
+        return rows
+    finally:
+        job.discard()
+
+
 def write_csv(rows, path):
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        writer = csv.DictWriter(f, fieldnames=COLUMNS, restval="")
         writer.writeheader()
         writer.writerows(rows)
+
+
+def read_csv(path):
+    with open(path) as f:
+        return [dict(r, bands=int(r["bands"]), fit=r.get("fit") or "point") for r in csv.DictReader(f)]
 
 
 def main():
@@ -209,15 +285,24 @@ def main():
     parser.add_argument("--quick", action="store_true", help="fewer ray counts (a smoke run)")
     parser.add_argument("--out", default=os.path.join(REPO, "docs"))
     parser.add_argument("--plot-only", action="store_true", help="redraw the plots from OUT/trade.csv")
+    parser.add_argument("--surface-only", action="store_true",
+                        help="measure only the surface-error rows and replace them in OUT/trade.csv")
     args = parser.parse_args()
+    path = os.path.join(args.out, "trade.csv")
     if args.plot_only:
-        plot_from_csv(os.path.join(args.out, "trade.csv"), args.out)
+        plot(read_csv(path), args.out)
         return
     rays_list = [16, 64, 256] if args.quick else RAYS
-    rows = []
+    surface_rays = [16, 64, 256] if args.quick else SURFACE_RAYS
+    rows = [r for r in read_csv(path) if not r.get("surface_ao_rms")] if args.surface_only else []
     for scene_name, measured, objects in scenes():
-        rows += measure_scene(scene_name, measured, objects, rays_list)
-    write_csv(rows, os.path.join(args.out, "trade.csv"))
+        if not args.surface_only:
+            rows += [dict(r, fit="point") for r in measure_scene(scene_name, measured, objects, rays_list)]
+        # The surface rows measure every mesh of the sample scene, the 12-triangle pillar too (the low-poly
+        # case least squares is for); the grounds under the bunny and the armadillo are occluders only.
+        surface_measured = [o for o in objects if o.type == 'MESH'] if scene_name == "sample" else measured
+        rows += measure_surface(scene_name, surface_measured, objects, surface_rays)
+    write_csv(rows, path)
     plot(rows, args.out)
 
 
@@ -233,16 +318,21 @@ def plot(rows, out):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     errors = (("ao_rmse", "AO RMSE vs 4096-ray bake"), ("irradiance_rms_percent", "irradiance RMS % vs Cycles"))
-    for x_key, x_label, name in (("seconds", "bake seconds (tracing and projecting)", "trade_error_vs_time.png"),
-                                 ("bytes_per_vertex", "bytes per vertex", "trade_error_vs_bytes.png")):
+    surface_error = (("surface_ao_rms", "surface AO RMS (interpolated) vs 4096-ray reference"),)
+    for x_key, x_label, name, y_axes in (
+            ("seconds", "bake seconds (tracing, projecting, solve)", "trade_error_vs_time.png", errors + surface_error),
+            ("bytes_per_vertex", "bytes per vertex", "trade_error_vs_bytes.png", errors)):
         scenes = sorted({r["scene"] for r in rows})
-        figure, axes = plt.subplots(2, len(scenes), figsize=(5 * len(scenes), 8), squeeze=False)
+        figure, axes = plt.subplots(len(y_axes), len(scenes), figsize=(5 * len(scenes), 4 * len(y_axes)),
+                                    squeeze=False)
         for column, scene in enumerate(scenes):
-            mine = [r for r in rows if r["scene"] == scene]
-            for row_index, (y_key, y_label) in enumerate(errors):
+            for row_index, (y_key, y_label) in enumerate(y_axes):
+                surface = y_key.startswith("surface")
+                mine = [r for r in rows if r["scene"] == scene and bool(r.get("surface_ao_rms")) == surface]
+                label_of = (lambda r: r["fit"]) if surface else _label
                 axis = axes[row_index][column]
-                for i, label in enumerate(sorted({_label(r) for r in mine})):
-                    pts = [(float(r[x_key]), float(r[y_key])) for r in mine if _label(r) == label]
+                for i, label in enumerate(sorted({label_of(r) for r in mine})):
+                    pts = [(float(r[x_key]), float(r[y_key])) for r in mine if label_of(r) == label]
                     axis.scatter([p[0] for p in pts], [p[1] for p in pts], s=12, label=label,
                                  color=plt.cm.tab20(i / 20), marker="os^vD"[i % 5])
                 everything = [(float(r[x_key]), float(r[y_key])) for r in mine]
@@ -254,17 +344,11 @@ def plot(rows, out):
                 axis.set_title(f"{scene}: {y_label}")
                 axis.set_xlabel(x_label)
                 axis.set_ylabel(y_label)
-                if row_index == 0 and column == 0:
+                if column == 0 and (row_index == 0 or surface):
                     axis.legend(fontsize=7, ncol=2)
         figure.tight_layout()
         figure.savefig(os.path.join(out, name), dpi=100)
         plt.close(figure)
-
-
-def plot_from_csv(path, out):
-    with open(path) as f:
-        rows = [dict(r, bands=int(r["bands"])) for r in csv.DictReader(f)]
-    plot(rows, out)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ lstsq, exact reproduction of transfer linear over each triangle, hard edges, the
 import numpy as np
 import pytest
 
-from shprt_addon.core.bake.fit_bake import (MIN_FIT_SAMPLES, FitSettings, bake_mesh_transfer,
+from shprt_addon.core.bake.fit_bake import (DEFAULT_PULLS, MIN_FIT_SAMPLES, FitSettings, bake_mesh_transfer,
                                             least_squares_sample_plan)
 from shprt_addon.core.bake.least_squares_fit import LeastSquaresSystem, NotConverged, conjugate_gradient
 from shprt_addon.core.bake.surface_error import measure_surface_error
@@ -118,7 +118,7 @@ def test_sample_plan_puts_m_minus_1_samples_per_point_on_top_with_a_pilot_of_one
     per_sample, pilot, total = least_squares_sample_plan(points, rays, per_point)
     assert per_sample == max(1, rays // per_point)
     assert total == max((per_point - 1) * points, MIN_FIT_SAMPLES)
-    assert pilot == min(total, max(points, MIN_FIT_SAMPLES))
+    assert pilot == min(total, max(-(-points // 8), MIN_FIT_SAMPLES))
     assert least_squares_sample_plan(points, rays, 1)[2] == 0          # m = 1: no samples, the point bake
 
 
@@ -171,7 +171,9 @@ def test_least_squares_lowers_the_surface_error_under_a_roof():
     settings = TransferSettings(bands=3, rays=256)
     errors = {}
     for fit in ("point", "least-squares"):
-        values = bake_mesh_transfer(plane, samples, occluder, settings, FitSettings(fit)).per_point
+        result = bake_mesh_transfer(plane, samples, occluder, settings, FitSettings(fit))
+        assert result.details.get("fit_choice", "point") == ("point" if fit == "point" else "least-squares")
+        values = result.per_point
         errors[fit] = measure_surface_error(plane, samples.domain, values[samples.element_to_point], occluder,
                                             3, 0, 2000, 1024)["ao_rms"]
     assert errors["least-squares"] < LEAST_SQUARES_GAIN_UNDER_ROOF * errors["point"], errors
@@ -204,3 +206,68 @@ def test_a_vertex_of_high_valence_uses_the_tables_tail_and_agrees_with_dense():
     x, _ = conjugate_gradient(system, system.right_hand_side(f, fv))
     dense = dense_least_squares(system.unknowns, t, triangle_areas(v, t), tri, bary, w, 0.1, f, fv)
     np.testing.assert_allclose(x, dense, rtol=0, atol=SOLVE_RTOL * np.abs(dense).max())
+
+
+# --------------------------------------------------------------------------- the held-out choice
+
+#: Noise on the synthetic samples below (the vertices are exact): the fit can only add it.
+SAMPLE_NOISE = 0.05
+
+#: The strongest candidate pull (256) holds the fit to the traced values within ~1e-4 of their
+#: held-out score: a score ratio within this of 1 is a tie, not a gain.
+HELD_OUT_TIE = 1e-3
+
+
+def test_held_out_choice_keeps_the_point_values_where_the_samples_add_only_noise():
+    """Transfer linear over each triangle, the vertices traced exactly, the samples noisy: interpolating the
+    vertices is already exact, so any fit is worse on held-out samples and the point values must be kept."""
+    from shprt_addon.core.bake.held_out_choice import choose_fit
+    from shprt_addon.core.bake.least_squares_fit import SparsePattern
+    v, t = jittered_grid(12, 2, tiny=False)
+    truth = np.random.default_rng(2).normal(size=(v.shape[0], 9))
+    tri, bary = area_uniform_points(v, t, 2000, 5)
+    noisy = interpolate_on_triangles(truth, t, tri, bary) + SAMPLE_NOISE * np.random.default_rng(9).normal(
+        size=(2000, 9))
+    choice = choose_fit(SparsePattern(v.shape[0], t), triangle_areas(v, t), t, tri, bary, noisy, truth,
+                        DEFAULT_PULLS)
+    assert choice.pull is None, choice.scores
+    fits = [value for label, value in choice.figures().items() if label != "point"]
+    # The strongest pull is the point values to within 1e-3; the walk stops at the first that is worse.
+    assert min(fits) > 1 - HELD_OUT_TIE and max(fits) > 1.0, choice.scores
+
+
+def test_held_out_choice_takes_the_fit_where_the_vertices_miss_a_shadow():
+    """A coarse square whose four corners are traced unshadowed (1) while a disc inside it is dark (0): the
+    samples see the disc, the vertices do not, so the fit wins on held-out samples by far."""
+    from shprt_addon.core.bake.held_out_choice import choose_fit
+    from shprt_addon.core.bake.least_squares_fit import SparsePattern
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.]])
+    t = np.array([[0, 1, 3], [0, 3, 2]])
+    tri, bary = area_uniform_points(v, t, 600, 1)
+    points = np.einsum("nc,ncd->nd", bary, v[t[tri]])
+    dark = np.linalg.norm(points[:, :2] - 0.5, axis=1) < 0.35
+    values = np.where(dark, 0.0, 1.0)[:, None] * np.ones((1, 4))
+    choice = choose_fit(SparsePattern(4, t), triangle_areas(v, t), t, tri, bary, values, np.ones((4, 4)),
+                        DEFAULT_PULLS)
+    assert choice.pull is not None and choice.figures()[f"beta {choice.pull:g}"] < 0.9, choice.scores
+
+
+def test_least_squares_that_does_not_pay_returns_the_point_bake_bit_for_bit():
+    """A convex cube (exact at any rays: nothing to gain) through the bake: the held-out choice keeps the
+    point values, identical to --fit point's, and the extra rays are the pilot's only."""
+    mesh = flat_cube()
+    samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
+    occluder = EmbreeOccluder(TriangleScene(mesh.positions, mesh.triangles))
+    settings = TransferSettings(bands=3, rays=32, seed=3)
+    point = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("point"))
+    fitted = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("least-squares"))
+    assert fitted.details["fit_choice"] == "point" and fitted.details["fit_pull"] is None
+    assert np.array_equal(point.per_point, fitted.per_point)
+    assert fitted.rays == point.rays + MIN_FIT_SAMPLES * (32 // 8)
+
+
+@pytest.mark.parametrize("pulls,per_point", [((), 8), ((0.0,), 8), ((float("nan"),), 8), ((1.0,), 0),
+                                             ((1.0,), 2000)])
+def test_bad_fit_settings_are_refused(pulls, per_point):
+    with pytest.raises(ValueError):
+        FitSettings("least-squares", pulls, per_point)

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..sampling.surface_points import (area_uniform_points, interpolated_normals, point_positions, point_trace_options,
                                       surface_trace_options, triangle_areas)
-from .held_out_choice import choose_fit, pull_for
+from .held_out_choice import choose_fit
 from .least_squares_fit import LeastSquaresSystem, SparsePattern, conjugate_gradient
 from .surface_error import triangle_elements
 from .transfer import bake_transfer
@@ -32,9 +32,11 @@ from .transfer import bake_transfer
 #: The fits a bake can use, in the order the interface lists them.
 FITS = ("point", "least-squares")
 
-#: The candidate pulls kappa (samples' worth per unknown, core/bake/held_out_choice.py):
-#: the held-out choice takes the best of these, or none.
-DEFAULT_PULLS = (1.0, 4.0, 16.0)
+#: The candidate pulls beta (core/bake/held_out_choice.py), strongest first, a factor of 4
+#: apart: the held-out choice takes the best of these, or none. The range spans what the
+#: meshes of docs/NOTES-surface.md chose, 1/64 (a 2-triangle ground under a cube's shadow)
+#: to 64 (dense meshes at few rays), and one step beyond at each end.
+DEFAULT_PULLS = (256.0, 64.0, 16.0, 4.0, 1.0, 0.25, 1 / 16, 1 / 64, 1 / 256)
 
 #: Surface samples per traced point, m: (m - 1) samples per traced point on top of the
 #: point bake, each at rays / m (docs/NOTES-surface.md).
@@ -42,6 +44,10 @@ DEFAULT_SAMPLES_PER_POINT = 8
 
 #: At most this many samples per traced point (the hash index stride below).
 MAX_SAMPLES_PER_POINT = 1024
+
+#: The pilot has one surface sample per this many traced points (at least MIN_FIT_SAMPLES):
+#: on a dense mesh, where the fit seldom pays, it costs 1 / (8 m) of the point bake's rays.
+PILOT_POINTS_PER_SAMPLE = 8
 
 #: At least this many surface samples per mesh, pilot and all: the held-out choice needs a few
 #: hundred to tell the fits apart, and on a mesh of a few vertices they cost little.
@@ -71,7 +77,7 @@ def check_fit(name):
 class FitSettings:
     """How vertex values are found.
 
-    fit : one of FITS; pulls : candidate kappas > 0 (samples' worth per unknown);
+    fit : one of FITS; pulls : candidate betas > 0, strongest first (core/bake/held_out_choice.py);
     samples_per_point : m, 1 <= m <= MAX_SAMPLES_PER_POINT; held_out : choose by held-out
     samples (False: always fit with pulls[0], for measurement only).
     """
@@ -80,6 +86,7 @@ class FitSettings:
     pulls: tuple = DEFAULT_PULLS
     samples_per_point: int = DEFAULT_SAMPLES_PER_POINT
     held_out: bool = True
+    rest_min_gain: float = 0.0
 
     def __post_init__(self):
         check_fit(self.fit)
@@ -95,13 +102,13 @@ class FitSettings:
 def least_squares_sample_plan(points, rays, samples_per_point):
     """(rays per surface sample, pilot samples, all samples) for P traced points at R rays.
 
-    All: (m - 1) P samples, at least MIN_FIT_SAMPLES (none when m = 1); the pilot: P of them, at
-    least MIN_FIT_SAMPLES, at most all. Each at max(1, R // m) rays.
+    All: (m - 1) P samples, at least MIN_FIT_SAMPLES (none when m = 1); the pilot: P /
+    PILOT_POINTS_PER_SAMPLE of them, at least MIN_FIT_SAMPLES, at most all. Each at max(1, R // m) rays.
     """
     m = int(samples_per_point)
     per_sample = max(1, int(rays) // m)
     total = max((m - 1) * int(points), MIN_FIT_SAMPLES) if m > 1 and points > 0 else 0
-    pilot = min(total, max(int(points), MIN_FIT_SAMPLES))
+    pilot = min(total, max(-(-int(points) // PILOT_POINTS_PER_SAMPLE), MIN_FIT_SAMPLES))
     return per_sample, pilot, total
 
 
@@ -192,16 +199,18 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     pattern = SparsePattern(count, unknowns)
     if fit.held_out:
         choice = choose_fit(pattern, areas, unknowns, pilot[0], pilot[1], pilot_values, traced, fit.pulls)
-        pull, held_out = choice.pull, choice.figures()
+        pull, held_out, gain = choice.pull, choice.figures(), choice.gain
     else:
-        pull, held_out = fit.pulls[0], None
+        pull, held_out, gain = fit.pulls[0], None, 1.0
     details = {"fit": "least-squares", "fit_rays_per_sample": per_sample, "fit_held_out": held_out}
     if pull is None:
         details.update(fit_choice="point", fit_samples=int(pilot[0].shape[0]), fit_pull=None, fit_iterations=0,
                        **clock.stop())
         return FitResult(traced, rays, details)
     clock.pause()
-    rest_count = sample_count - pilot_count
+    # The rest costs (m - 1 - P / pilot) / m of the point bake's rays: only for a clear gain (REST_MIN_GAIN);
+    # a smaller one is taken from the pilot alone, which is already traced.
+    rest_count = sample_count - pilot_count if gain >= fit.rest_min_gain else 0
     rest = _surface_samples(mesh, rest_count, settings.seed, FIT_REST_STREAM, index + pilot_count, bool(options))
     rest_values = trace(rest[2], rest[3], occluder, sample_settings,
                         first_index=FIT_SAMPLE_INDEX_BASE + index + pilot_count, workers=workers,
@@ -212,9 +221,8 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     barycentric = np.concatenate([pilot[1], rest[1]])
     values = np.concatenate([pilot_values, rest_values])
     # Both sets are stratified area-uniform, so together they are area-uniform at sample_count per total area.
-    weights = np.full(triangle.shape[0], float(areas.sum()) / sample_count)
-    system = LeastSquaresSystem(count, unknowns, areas, triangle, barycentric, weights,
-                                pull_for(pull, count, sample_count), pattern=pattern)
+    weights = np.full(triangle.shape[0], float(areas.sum()) / (pilot_count + rest_count))
+    system = LeastSquaresSystem(count, unknowns, areas, triangle, barycentric, weights, pull, pattern=pattern)
     per_point, iterations = conjugate_gradient(system, system.right_hand_side(values, traced), start=traced)
     if not np.all(np.isfinite(per_point)):
         raise FloatingPointError("the least-squares solve produced NaN or Inf transfer values")

@@ -9,7 +9,7 @@ it is measured: 2-fold cross-validation on a pilot set of surface samples.
 
 The pilot's samples are split by index parity (they are stratified along the cumulative
 area, so each half covers the surface evenly). For each half h and each candidate pull
-kappa, the fit is solved from the traced vertex values and the *other* half's samples,
+beta, the fit is solved from the traced vertex values and the *other* half's samples,
 and scored on h's samples: r_s = sum over the first HELD_OUT_COEFFICIENTS coefficients of
 (interpolated fit at s - sample value at s)^2. The point bake (the traced vertex values,
 interpolated) is scored on the same samples. A held-out sample's noise is independent of
@@ -21,10 +21,14 @@ paired differences; otherwise the mesh keeps its point values, so in expectation
 result is never worse than the point bake. The final fit uses twice as many samples or more
 (the whole pilot and the rest) as each fold's, so the estimate is, if anything, pessimistic.
 
-The pull kappa is in samples' worth: the traced value of an unknown with the mean lumped
-area weighs as much as kappa surface samples (LeastSquaresSystem's beta = kappa U / n for U
-unknowns and n samples), so a kappa chosen on a fold's n / 2 samples means the same
-balance on the final fit's n.
+The candidate pulls are LeastSquaresSystem's beta (the pull of an unknown towards its
+traced value, relative to the weight of the surface samples over its lumped area), the
+same number in the folds and in the final fit. With beta fixed, the samples' weights w_s =
+area / n estimate one integral however many there are, so the final fit, with more samples
+than a fold's, minimises the same objective with less noise: it does at least as well as
+the folds measured, in expectation. They are tried from the strongest pull down (a dense
+mesh stops after two or three, a coarse one walks further), stopping at the first that
+scores worse than the best so far.
 """
 
 import numpy as np
@@ -48,16 +52,12 @@ HELD_OUT_RELATIVE_RESIDUAL = 1e-4
 HELD_OUT_MARGIN = 1.0
 
 
-def pull_for(kappa, unknowns, samples):
-    """LeastSquaresSystem's beta for a pull of kappa samples' worth per unknown, with n samples."""
-    return float(kappa) * int(unknowns) / max(int(samples), 1)
-
-
 class HeldOutChoice:
-    """The outcome: pull (kappa chosen, or None: keep the point values), scores {label: mean}, margin."""
+    """The outcome: pull (beta chosen, or None: keep the point values), scores {label: mean}, the standard
+    error of the best fit's paired score differences, and gain: 1 - (best fit's score) / (point's score)."""
 
-    def __init__(self, pull, scores, standard_error):
-        self.pull, self.scores, self.standard_error = pull, scores, standard_error
+    def __init__(self, pull, scores, standard_error, gain=0.0):
+        self.pull, self.scores, self.standard_error, self.gain = pull, scores, standard_error, gain
 
     def figures(self):
         """A JSON-ready summary: the mean held-out scores, relative to the point bake's."""
@@ -73,7 +73,7 @@ def choose_fit(pattern, triangle_areas, triangle_unknowns, sample_triangle, samp
     triangle_areas : (t,) float; triangle_unknowns : (t, 3) int (-1: no value).
     sample_triangle (n,) int, sample_barycentric (n, 3), sample_values (n, k): the pilot.
     traced : (U, k) the unknowns' traced values.
-    pulls : candidate kappas (samples' worth), > 0.
+    pulls : candidate betas > 0, tried in this order (strongest first) until one scores worse than the best.
     """
     columns = min(HELD_OUT_COEFFICIENTS, traced.shape[1])
     f = np.asarray(sample_values, dtype=np.float64)[:, :columns]
@@ -83,25 +83,30 @@ def choose_fit(pattern, triangle_areas, triangle_unknowns, sample_triangle, samp
     held_out = np.arange(count) % 2
     point_scores = np.sum((interpolate_on_triangles(fv, triangle_unknowns, sample_triangle, sample_barycentric)
                            - f) ** 2, axis=1)                                            # (n,)
-    fit_scores = {kappa: np.empty(count) for kappa in pulls}
-    for half in (0, 1):
-        train, test = held_out != half, held_out == half
-        if not np.any(train) or not np.any(test):
-            return HeldOutChoice(None, {"point": float(point_scores.mean())}, 0.0)
-        weights = np.full(int(train.sum()), float(areas.sum()) / int(train.sum()))
-        for kappa in pulls:
+    halves = [(held_out != half, held_out == half) for half in (0, 1)]
+    if count < 2:
+        return HeldOutChoice(None, {"point": float(point_scores.mean()) if count else 0.0}, 0.0)
+    fit_scores = {}
+    for pull in pulls:
+        scores_of_pull = np.empty(count)
+        for train, test in halves:
+            weights = np.full(int(train.sum()), float(areas.sum()) / int(train.sum()))
             system = LeastSquaresSystem(pattern.unknowns, triangle_unknowns, areas, sample_triangle[train],
-                                        sample_barycentric[train], weights,
-                                        pull_for(kappa, pattern.unknowns, train.sum()), pattern=pattern)
+                                        sample_barycentric[train], weights, pull, pattern=pattern)
             x, _ = conjugate_gradient(system, system.right_hand_side(f[train], fv), start=fv,
                                       tolerance=HELD_OUT_RELATIVE_RESIDUAL)
             predicted = interpolate_on_triangles(x, triangle_unknowns, sample_triangle[test],
                                                  sample_barycentric[test])
-            fit_scores[kappa][test] = np.sum((predicted - f[test]) ** 2, axis=1)
+            scores_of_pull[test] = np.sum((predicted - f[test]) ** 2, axis=1)
+        if fit_scores and scores_of_pull.mean() > min(s.mean() for s in fit_scores.values()):
+            fit_scores[pull] = scores_of_pull
+            break                                          # past the best: weaker pulls only get worse
+        fit_scores[pull] = scores_of_pull
     scores = {"point": float(point_scores.mean())}
-    scores.update({f"kappa {kappa:g}": float(s.mean()) for kappa, s in fit_scores.items()})
-    best = min(pulls, key=lambda kappa: (fit_scores[kappa].mean(), kappa))     # ties: the weaker pull's order
+    scores.update({f"beta {pull:g}": float(s.mean()) for pull, s in fit_scores.items()})
+    best = min(fit_scores, key=lambda pull: fit_scores[pull].mean())
     difference = fit_scores[best] - point_scores
-    standard_error = float(difference.std() / np.sqrt(count)) if count > 1 else float("inf")
+    standard_error = float(difference.std() / np.sqrt(count))
     chosen = best if difference.mean() + HELD_OUT_MARGIN * standard_error < 0 else None
-    return HeldOutChoice(chosen, scores, standard_error)
+    gain = 1.0 - fit_scores[best].mean() / scores["point"] if scores["point"] > 0 else 0.0
+    return HeldOutChoice(chosen, scores, standard_error, float(gain))

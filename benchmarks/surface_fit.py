@@ -3,19 +3,19 @@
 For each mesh (the sample scene's pillar, a low-poly cube on a plane, a ~500-triangle
 decimated Suzanne, Suzanne subdivided twice and the Stanford bunny, each lit by an
 HDRI world, the sample scene by its own), at each ray count, it bakes the point and
-the least-squares fits (core/bake/fit_bake.py) with the same total rays and measures
+the least-squares fit (core/bake/fit_bake.py) at the same rays per traced point and measures
 the surface error (core/bake/surface_error.py: the interpolated transfer against a
 reference at stratified random surface points, the same points and reference for
-every bake of a mesh). The low-poly meshes also sweep the least-squares settings:
-the pull beta and the samples per traced point.
+every bake of a mesh). The low-poly meshes can also sweep the least-squares settings:
+each candidate pull beta forced (--sweep).
 
-``--solve-cost`` instead times the least-squares solve (CG, no tracing) on synthetic
-grids of growing size and the 256-ray point bake's tracing on a smaller grid, and
-extrapolates both to 1M triangles.
+Least squares traces the point bake and its surface samples on top, so each row also
+has the point bake at the fit's total rays ("point, equal total rays"), and a fit with
+one sample per traced point ("least-squares, 1 sample per point": 1/8 more rays) shows
+what more samples buy. The solve's cost at 1M triangles: benchmarks/bench_fit_million.py.
 
 A benchmark, not a test. Usage:
   .venv/bin/python benchmarks/surface_fit.py [--quick] [--rays 64,256] [--points 3000] [--reference-rays 4096]
-  .venv/bin/python benchmarks/surface_fit.py --solve-cost
 """
 
 import argparse
@@ -140,7 +140,8 @@ def measure_scene(name, build, rays_list, points, reference_rays, sweep, out):
             print(f"# {name}/{target.name}: {len(mesh.positions)} vertices, {len(mesh.triangles)} triangles, "
                   f"{samples.positions.shape[0]} traced points ({samples.domain}); reference "
                   f"{surface.positions.shape[0]} x {reference_rays} rays in {reference_seconds:.1f} s", flush=True)
-            configs = [("point", FitSettings()), ("least-squares", FitSettings("least-squares"))]
+            configs = [("point", FitSettings()), ("least-squares", FitSettings("least-squares")),
+                       ("least-squares, 1 sample per point", FitSettings("least-squares", points_per_sample=1))]
             configs += [(f"forced beta={k:g}", FitSettings("least-squares", (k,), held_out=False))
                         for k in (sweep or [])]
             points_traced = samples.positions.shape[0]
@@ -205,90 +206,6 @@ def summary(rows):
               f"{100 * (ls[7] / row[7] - 1):+.0f} % |")
 
 
-# --------------------------------------------------------------------------- solve cost (no bpy)
-
-def _grid_mesh(n):
-    """A bumpy n x n grid of quads (2 n^2 triangles), smooth: arrays as MeshArrays names them."""
-    class Mesh:
-        pass
-    xs = np.linspace(-1, 1, n + 1)
-    x, y = np.meshgrid(xs, xs)
-    z = 0.1 * np.sin(6 * x) * np.cos(5 * y)
-    v = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
-    i = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
-    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
-    t = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
-    mesh = Mesh()
-    mesh.positions, mesh.triangles = v, t
-    mesh.triangle_corners = np.arange(t.size).reshape(-1, 3)
-    mesh.corner_vertices = t.ravel()
-    mesh.corner_normals = np.tile([0, 0, 1.0], (t.size, 1))
-    return mesh
-
-
-def solve_cost():
-    from shprt_addon.core.bake.fit_bake import DEFAULT_PULL, FIT_STREAM, least_squares_ray_plan
-    from shprt_addon.core.bake.least_squares_fit import LeastSquaresSystem, conjugate_gradient
-    from shprt_addon.core.bake.surface_error import triangle_elements
-    from shprt_addon.core.bake.trace_points import choose_sample_points
-    from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer
-    from shprt_addon.core.sampling.surface_points import area_uniform_points, interpolated_normals, \
-        point_positions, triangle_areas
-    from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
-    from shprt_addon.raytrace.triangle_scene import TriangleScene
-
-    print("| triangles | unknowns | samples | placing samples CPU s | system CPU s | CG CPU s | iterations |")
-    print("|---|---|---|---|---|---|---|")
-    measured = []
-    for n in (100, 224, 400):
-        mesh = _grid_mesh(n)
-        samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
-        count = samples.positions.shape[0]
-        _, sample_count = least_squares_ray_plan(count, 256, 8)
-        unknowns = samples.element_to_point[triangle_elements('POINT', mesh.triangles, mesh.triangle_corners)]
-        rng = np.random.default_rng(0)
-        truth = rng.normal(size=(count, 9))
-        start = time.process_time()            # what bake_mesh_transfer does besides tracing, from here
-        tri, bary = area_uniform_points(mesh.positions, mesh.triangles, sample_count, 0, stream=FIT_STREAM)
-        normals, usable = interpolated_normals(mesh.corner_normals, mesh.triangle_corners, tri, bary)
-        positions = point_positions(mesh.positions, mesh.triangles, tri, bary)
-        placing = time.process_time() - start    # the samples' positions and normals (what tracing needs)
-        start = time.process_time()
-        areas = triangle_areas(mesh.positions, mesh.triangles)
-        weights = np.full(sample_count, areas.sum() / sample_count)
-        system = LeastSquaresSystem(count, unknowns, areas, tri, bary, weights, DEFAULT_PULL)
-        setup = time.process_time() - start
-        values = np.einsum("nc,nck->nk", bary, truth[unknowns[tri]]) + 0.05 * rng.normal(size=(sample_count, 9))
-        traced = truth + 0.05 * rng.normal(size=truth.shape)
-        start = time.process_time()
-        rhs = system.right_hand_side(values, traced)
-        setup += time.process_time() - start
-        start = time.process_time()
-        _, iterations = conjugate_gradient(system, rhs, start=traced)
-        cg = time.process_time() - start
-        measured.append((len(mesh.triangles), placing + setup + cg, setup + cg))
-        print(f"| {len(mesh.triangles)} | {count} | {sample_count} | {placing:.2f} | {setup:.2f} | {cg:.2f} | "
-              f"{iterations} |", flush=True)
-    # The 256-ray point bake of a grid, timed; tracing is linear in the rays.
-    mesh = _grid_mesh(100)
-    samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
-    occluder = EmbreeOccluder(TriangleScene(mesh.positions, mesh.triangles))
-    start = time.process_time()
-    bake_transfer(samples.positions, samples.normals, occluder, TransferSettings(rays=256))
-    bake = time.process_time() - start
-    per_triangle_bake = bake / len(mesh.triangles)
-    def at_1m(column):
-        slope = (measured[-1][column] - measured[0][column]) / (measured[-1][0] - measured[0][0])
-        return measured[-1][column] + slope * (1_000_000 - measured[-1][0])
-    solve_1m, system_1m = at_1m(1), at_1m(2)
-    bake_1m = per_triangle_bake * 1_000_000
-    print(f"\nCPU seconds (process time: the machine is shared, so wall time says little; the bake runs on every "
-          f"core, the solve on one). 256-ray point bake of {len(mesh.triangles)} triangles: {bake:.2f} s; "
-          f"extrapolated to 1M triangles (~500k vertices): {bake_1m:.0f} s. Solve extrapolated linearly to 1M "
-          f"triangles: {solve_1m:.1f} s = {100 * solve_1m / bake_1m:.1f} % of the bake; without placing the samples "
-          f"(the system and CG alone) {system_1m:.1f} s = {100 * system_1m / bake_1m:.1f} %.")
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="low-poly meshes only, 256 rays, no sweep")
@@ -297,11 +214,7 @@ def main():
     parser.add_argument("--reference-rays", type=int, default=4096, help="reference rays per point (default 4096)")
     parser.add_argument("--only", help="comma-separated scene names")
     parser.add_argument("--sweep", action="store_true", help="also each candidate pull forced, on the low-poly meshes")
-    parser.add_argument("--solve-cost", action="store_true", help="time the solve against the bake instead")
     args = parser.parse_args()
-    if args.solve_cost:
-        solve_cost()
-        return
     import bpy  # noqa: F401  (bpy before the Blender layer)
     rays = [256] if args.quick else [int(r) for r in args.rays.split(",")]
     scenes = dict(LOW_POLY) if args.quick else {**LOW_POLY, **DENSE}

@@ -113,13 +113,15 @@ def test_cg_refuses_to_run_forever():
         conjugate_gradient(system, np.ones((system.unknowns, 1)), max_iterations=1)
 
 
-@pytest.mark.parametrize("points,rays,per_point", [(10, 256, 8), (8, 16, 8), (5, 1, 8), (7000, 100, 3)])
-def test_sample_plan_puts_m_minus_1_samples_per_point_on_top_with_a_pilot_of_one_per_point(points, rays, per_point):
-    per_sample, pilot, total = least_squares_sample_plan(points, rays, per_point)
-    assert per_sample == max(1, rays // per_point)
-    assert total == max((per_point - 1) * points, MIN_FIT_SAMPLES)
-    assert pilot == min(total, max(-(-points // 8), MIN_FIT_SAMPLES))
-    assert least_squares_sample_plan(points, rays, 1)[2] == 0          # m = 1: no samples, the point bake
+@pytest.mark.parametrize("points,rays,divisor,per_sample", [(10, 256, 8, 8), (8, 16, 8, 8), (5, 1, 8, 8),
+                                                          (70001, 100, 3, 8), (5000, 64, 8, 0.5)])
+def test_sample_plan_is_one_sample_per_8_points_at_a_rays_eighth_and_at_least_512(points, rays, divisor,
+                                                                                    per_sample):
+    fit = FitSettings("least-squares", ray_divisor=divisor, points_per_sample=per_sample)
+    rays_each, samples = least_squares_sample_plan(points, rays, fit)
+    assert rays_each == max(1, rays // divisor)
+    assert samples == max(MIN_FIT_SAMPLES, -(-points // per_sample) if per_sample >= 1 else points * 2)
+    assert least_squares_sample_plan(0, rays, fit)[1] == 0
 
 
 def flat_cube():
@@ -266,8 +268,9 @@ def test_least_squares_that_does_not_pay_returns_the_point_bake_bit_for_bit():
     assert fitted.rays == point.rays + MIN_FIT_SAMPLES * (32 // 8)
 
 
-@pytest.mark.parametrize("pulls,per_point", [((), 8), ((0.0,), 8), ((float("nan"),), 8), ((1.0,), 0),
-                                             ((1.0,), 2000)])
-def test_bad_fit_settings_are_refused(pulls, per_point):
+@pytest.mark.parametrize("settings", [dict(pulls=()), dict(pulls=(0.0,)), dict(pulls=(float("nan"),)),
+                                      dict(ray_divisor=0), dict(ray_divisor=1.5), dict(points_per_sample=0),
+                                      dict(points_per_sample=1e-3), dict(fit="cubic")])
+def test_bad_fit_settings_are_refused(settings):
     with pytest.raises(ValueError):
-        FitSettings("least-squares", pulls, per_point)
+        FitSettings(**{"fit": "least-squares", **settings})

@@ -6,15 +6,15 @@ panel and the docs.
 - 'point': each traced point (core/bake/trace_points.py) gets its own transfer,
   ``rays`` rays each: today's bake.
 - 'least-squares' (core/bake/least_squares_fit.py): the point bake first, unchanged
-  (each traced point its full ``rays``), then surface samples on top at
-  ``rays / samples_per_point`` rays each: a pilot (core/bake/held_out_choice.py
-  decides from it whether the fit pays on this mesh, and with which pull), and only
-  if it pays, the rest. Where it does not pay (dense meshes) the mesh keeps its point
-  values, bit for bit, at the pilot's extra cost (1 / samples_per_point of the point
-  bake's rays); where it pays, (samples_per_point - 1) samples per traced point in all,
-  so the bake traces up to about twice the point bake's rays. The vertices keep all
-  their rays because one R-ray Fibonacci estimate is far less noisy than R / m
-  samples' worth of (R / m)-ray ones (docs/NOTES-surface.md).
+  (each traced point its full ``rays``), then surface samples on top: one per
+  ``points_per_sample`` traced points (at least MIN_FIT_SAMPLES), ``rays / ray_divisor``
+  rays each (defaults 8 and 8: 1/64 of the point bake's rays on a large mesh, and
+  512 samples on a small one). core/bake/held_out_choice.py decides from them whether
+  the fit pays on this mesh, and with which pull; where it does not (most dense
+  meshes) the mesh keeps its point values, bit for bit. The vertices keep all their
+  rays because one R-ray Fibonacci estimate is far less noisy than the same rays
+  spread over R / 8-ray samples: a fit that takes rays from the vertices loses on
+  dense meshes (docs/NOTES-surface.md).
 """
 import math
 import time
@@ -38,24 +38,23 @@ FITS = ("point", "least-squares")
 #: to 64 (dense meshes at few rays), and one step beyond at each end.
 DEFAULT_PULLS = (256.0, 64.0, 16.0, 4.0, 1.0, 0.25, 1 / 16, 1 / 64, 1 / 256)
 
-#: Surface samples per traced point, m: (m - 1) samples per traced point on top of the
-#: point bake, each at rays / m (docs/NOTES-surface.md).
-DEFAULT_SAMPLES_PER_POINT = 8
+#: The surface samples get rays / RAY_DIVISOR rays each (at least 1): many cheap samples spread
+#: over the triangles see more of a shadow between the vertices than a few exact ones.
+DEFAULT_RAY_DIVISOR = 8
 
-#: At most this many samples per traced point (the hash index stride below).
-MAX_SAMPLES_PER_POINT = 1024
+#: One surface sample per this many traced points: on a dense mesh, where the fit seldom pays,
+#: the samples then cost 1 / (8 x 8) of the point bake's rays.
+DEFAULT_POINTS_PER_SAMPLE = 8
 
-#: The pilot has one surface sample per this many traced points (at least MIN_FIT_SAMPLES):
-#: on a dense mesh, where the fit seldom pays, it costs 1 / (8 m) of the point bake's rays.
-PILOT_POINTS_PER_SAMPLE = 8
-
-#: At least this many surface samples per mesh, pilot and all: the held-out choice needs a few
-#: hundred to tell the fits apart, and on a mesh of a few vertices they cost little.
+#: At least this many surface samples per mesh: the held-out choice needs a few hundred to tell
+#: the fits apart (its standard error), and on a mesh of a few vertices they cost little.
 MIN_FIT_SAMPLES = 512
 
-#: The hash stream of the pilot's surface samples (three streams from here), and of the rest's.
+#: At most this many surface samples per traced point (points_per_sample >= 1 / this).
+MAX_SAMPLES_PER_POINT = 64
+
+#: The hash stream of the fit's surface samples (three streams from here).
 FIT_STREAM = 32
-FIT_REST_STREAM = FIT_STREAM + 3
 
 #: The fit's surface samples draw their ray azimuths from hash indices at and above
 #: this, apart from the traced points' indices (a bake's points stay below 2^40).
@@ -63,7 +62,7 @@ FIT_SAMPLE_INDEX_BASE = 1 << 40
 
 #: A mesh's samples use the hash indices from FIT_SAMPLE_INDEX_BASE + FIT_INDEX_STRIDE x
 #: (its first traced point's global index): at least as many as any mesh's samples
-#: (max(MIN_FIT_SAMPLES, (m - 1) P) <= stride x P), so meshes never share an index.
+#: (max(MIN_FIT_SAMPLES, MAX_SAMPLES_PER_POINT x P) <= stride x P), so meshes never share an index.
 FIT_INDEX_STRIDE = 1 << 12
 
 
@@ -78,15 +77,16 @@ class FitSettings:
     """How vertex values are found.
 
     fit : one of FITS; pulls : candidate betas > 0, strongest first (core/bake/held_out_choice.py);
-    samples_per_point : m, 1 <= m <= MAX_SAMPLES_PER_POINT; held_out : choose by held-out
-    samples (False: always fit with pulls[0], for measurement only).
+    held_out : choose by held-out samples (False: always fit with pulls[0], for measurement only);
+    ray_divisor : >= 1, the samples' rays are rays // ray_divisor (at least 1);
+    points_per_sample : > 0, one surface sample per this many traced points (at least MIN_FIT_SAMPLES).
     """
 
     fit: str = "point"
     pulls: tuple = DEFAULT_PULLS
-    samples_per_point: int = DEFAULT_SAMPLES_PER_POINT
     held_out: bool = True
-    rest_min_gain: float = 0.0
+    ray_divisor: int = DEFAULT_RAY_DIVISOR
+    points_per_sample: float = DEFAULT_POINTS_PER_SAMPLE
 
     def __post_init__(self):
         check_fit(self.fit)
@@ -94,22 +94,19 @@ class FitSettings:
         if not pulls or not all(isinstance(p, (int, float)) and math.isfinite(p) and p > 0 for p in pulls):
             raise ValueError(f"least-squares pulls must be finite and > 0, got {self.pulls!r}")
         object.__setattr__(self, "pulls", tuple(float(p) for p in pulls))
-        m = self.samples_per_point
-        if int(m) != m or not 1 <= m <= MAX_SAMPLES_PER_POINT:
-            raise ValueError(f"samples per point must be a whole number from 1 to {MAX_SAMPLES_PER_POINT}, got {m!r}")
+        if int(self.ray_divisor) != self.ray_divisor or self.ray_divisor < 1:
+            raise ValueError(f"the samples' ray divisor must be a whole number >= 1, got {self.ray_divisor!r}")
+        p = self.points_per_sample
+        if not (isinstance(p, (int, float)) and math.isfinite(p) and p >= 1 / MAX_SAMPLES_PER_POINT):
+            raise ValueError(f"points per sample must be at least 1/{MAX_SAMPLES_PER_POINT}, got {p!r}")
 
 
-def least_squares_sample_plan(points, rays, samples_per_point):
-    """(rays per surface sample, pilot samples, all samples) for P traced points at R rays.
-
-    All: (m - 1) P samples, at least MIN_FIT_SAMPLES (none when m = 1); the pilot: P /
-    PILOT_POINTS_PER_SAMPLE of them, at least MIN_FIT_SAMPLES, at most all. Each at max(1, R // m) rays.
-    """
-    m = int(samples_per_point)
-    per_sample = max(1, int(rays) // m)
-    total = max((m - 1) * int(points), MIN_FIT_SAMPLES) if m > 1 and points > 0 else 0
-    pilot = min(total, max(-(-int(points) // PILOT_POINTS_PER_SAMPLE), MIN_FIT_SAMPLES))
-    return per_sample, pilot, total
+def least_squares_sample_plan(points, rays, fit):
+    """(rays per surface sample, surface samples) for P traced points at R rays with FitSettings fit:
+    max(MIN_FIT_SAMPLES, ceil(P / points_per_sample)) samples (none without points), max(1, R // ray_divisor) rays."""
+    per_sample = max(1, int(rays) // int(fit.ray_divisor))
+    samples = max(MIN_FIT_SAMPLES, math.ceil(int(points) / fit.points_per_sample)) if points > 0 else 0
+    return per_sample, samples
 
 
 class FitResult:
@@ -170,11 +167,11 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     count = samples.positions.shape[0]
     options = point_trace_options(samples)
     areas = triangle_areas(mesh.positions, mesh.triangles) if count else np.zeros(0)
-    per_sample, pilot_count, sample_count = least_squares_sample_plan(count, settings.rays, fit.samples_per_point)
+    per_sample, sample_count = least_squares_sample_plan(count, settings.rays, fit)
     if fit.fit == "least-squares" and not float(areas.sum()) > 0:
         sample_count = 0                                           # no surface to sample: the point bake
     fitting = fit.fit == "least-squares" and sample_count > 0
-    # Progress in traced points' worth of rays: the point bake, then the pilot, then the rest.
+    # Progress in traced points' worth of rays: the point bake, then the surface samples.
     budget = count * settings.rays + (sample_count * per_sample if fitting else 0)
 
     def part_progress(offset, rays_each):
@@ -187,45 +184,32 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     if not fitting:
         return FitResult(traced, count * settings.rays, {"fit": fit.fit if count else "point"} if fit.fit == "point"
                          else {"fit": "least-squares", "fit_choice": "point", "fit_samples": 0})
-    sample_settings = replace(settings, rays=per_sample)
     index = first_index * FIT_INDEX_STRIDE
-    pilot = _surface_samples(mesh, pilot_count, settings.seed, FIT_STREAM, index, bool(options))
-    pilot_values = trace(pilot[2], pilot[3], occluder, sample_settings, first_index=FIT_SAMPLE_INDEX_BASE + index,
-                         workers=workers, progress=part_progress(count * settings.rays, per_sample),
-                         should_cancel=should_cancel, **pilot[4])
-    rays = count * settings.rays + pilot[0].shape[0] * per_sample          # what was traced
+    triangle, barycentric, positions, normals, sample_options = _surface_samples(
+        mesh, sample_count, settings.seed, FIT_STREAM, index, bool(options))
+    values = trace(positions, normals, occluder, replace(settings, rays=per_sample),
+                   first_index=FIT_SAMPLE_INDEX_BASE + index, workers=workers,
+                   progress=part_progress(count * settings.rays, per_sample), should_cancel=should_cancel,
+                   **sample_options)
+    rays = count * settings.rays + triangle.shape[0] * per_sample          # what was traced
     clock = _SolveClock()
     unknowns = samples.element_to_point[triangle_elements(samples.domain, mesh.triangles, mesh.triangle_corners)]
     pattern = SparsePattern(count, unknowns)
     if fit.held_out:
-        choice = choose_fit(pattern, areas, unknowns, pilot[0], pilot[1], pilot_values, traced, fit.pulls)
-        pull, held_out, gain = choice.pull, choice.figures(), choice.gain
+        choice = choose_fit(pattern, areas, unknowns, triangle, barycentric, values, traced, fit.pulls)
+        pull, held_out = choice.pull, choice.figures()
     else:
-        pull, held_out, gain = fit.pulls[0], None, 1.0
-    details = {"fit": "least-squares", "fit_rays_per_sample": per_sample, "fit_held_out": held_out}
+        pull, held_out = fit.pulls[0], None
+    details = {"fit": "least-squares", "fit_samples": int(triangle.shape[0]), "fit_rays_per_sample": per_sample,
+               "fit_held_out": held_out, "fit_pull": pull}
     if pull is None:
-        details.update(fit_choice="point", fit_samples=int(pilot[0].shape[0]), fit_pull=None, fit_iterations=0,
-                       **clock.stop())
+        details.update(fit_choice="point", fit_iterations=0, **clock.stop())
         return FitResult(traced, rays, details)
-    clock.pause()
-    # The rest costs (m - 1 - P / pilot) / m of the point bake's rays: only for a clear gain (REST_MIN_GAIN);
-    # a smaller one is taken from the pilot alone, which is already traced.
-    rest_count = sample_count - pilot_count if gain >= fit.rest_min_gain else 0
-    rest = _surface_samples(mesh, rest_count, settings.seed, FIT_REST_STREAM, index + pilot_count, bool(options))
-    rest_values = trace(rest[2], rest[3], occluder, sample_settings,
-                        first_index=FIT_SAMPLE_INDEX_BASE + index + pilot_count, workers=workers,
-                        progress=part_progress(rays, per_sample), should_cancel=should_cancel, **rest[4])
-    rays += rest[0].shape[0] * per_sample
-    clock.resume()
-    triangle = np.concatenate([pilot[0], rest[0]])
-    barycentric = np.concatenate([pilot[1], rest[1]])
-    values = np.concatenate([pilot_values, rest_values])
-    # Both sets are stratified area-uniform, so together they are area-uniform at sample_count per total area.
-    weights = np.full(triangle.shape[0], float(areas.sum()) / (pilot_count + rest_count))
+    # The samples are stratified area-uniform: each stands for the same share of the area.
+    weights = np.full(triangle.shape[0], float(areas.sum()) / sample_count)
     system = LeastSquaresSystem(count, unknowns, areas, triangle, barycentric, weights, pull, pattern=pattern)
     per_point, iterations = conjugate_gradient(system, system.right_hand_side(values, traced), start=traced)
     if not np.all(np.isfinite(per_point)):
         raise FloatingPointError("the least-squares solve produced NaN or Inf transfer values")
-    details.update(fit_choice="least-squares", fit_samples=int(triangle.shape[0]), fit_pull=pull,
-                   fit_iterations=int(iterations), **clock.stop())
+    details.update(fit_choice="least-squares", fit_iterations=int(iterations), **clock.stop())
     return FitResult(per_point, rays, details)

@@ -5,9 +5,9 @@ surface samples carry fewer rays than a vertex, so its data are noisier: on a lo
 mesh whose shadows fall between the vertices it wins, on a dense mesh whose transfer is
 nearly linear across each triangle it loses (docs/NOTES-surface.md). Which of the two a
 mesh is cannot be read from its geometry alone (it depends on where its shadows fall), so
-it is measured: 2-fold cross-validation on a pilot set of surface samples.
+it is measured: 2-fold cross-validation on the fit's own surface samples.
 
-The pilot's samples are split by index parity (they are stratified along the cumulative
+The samples are split by index parity (they are stratified along the cumulative
 area, so each half covers the surface evenly). For each half h and each candidate pull
 beta, the fit is solved from the traced vertex values and the *other* half's samples,
 and scored on h's samples: r_s = sum over the first HELD_OUT_COEFFICIENTS coefficients of
@@ -18,8 +18,8 @@ the mean scores estimates the difference of the surface errors (the integrated s
 error of the interpolated transfer, in the SH L2 norm). The fit is kept only when its
 mean score beats the point bake's by more than HELD_OUT_MARGIN standard errors of the
 paired differences; otherwise the mesh keeps its point values, so in expectation the
-result is never worse than the point bake. The final fit uses twice as many samples or more
-(the whole pilot and the rest) as each fold's, so the estimate is, if anything, pessimistic.
+result is never worse than the point bake. The final fit uses twice as many samples as each
+fold's, so the estimate is, if anything, pessimistic.
 
 The candidate pulls are LeastSquaresSystem's beta (the pull of an unknown towards its
 traced value, relative to the weight of the surface samples over its lumped area), the
@@ -67,11 +67,11 @@ class HeldOutChoice:
 
 def choose_fit(pattern, triangle_areas, triangle_unknowns, sample_triangle, sample_barycentric, sample_values,
                traced, pulls):
-    """HeldOutChoice from a pilot of surface samples.
+    """HeldOutChoice from the fit's surface samples.
 
     pattern : least_squares_fit.SparsePattern of the mesh's unknowns.
     triangle_areas : (t,) float; triangle_unknowns : (t, 3) int (-1: no value).
-    sample_triangle (n,) int, sample_barycentric (n, 3), sample_values (n, k): the pilot.
+    sample_triangle (n,) int, sample_barycentric (n, 3), sample_values (n, k): the samples.
     traced : (U, k) the unknowns' traced values.
     pulls : candidate betas > 0, tried in this order (strongest first) until one scores worse than the best.
     """

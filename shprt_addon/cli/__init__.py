@@ -149,8 +149,10 @@ def _add_bake(commands):
                            "per object, stored on its mesh and exported per glTF mesh)")
     bake.add_argument("--fit", default="point", choices=list(FITS),
                       help="how vertex values are found: point (traced at each vertex, default) or least-squares "
-                           "(fitted to samples over the triangles so the interpolated transfer matches the surface; "
-                           "Kavan, Bargteil and Sloan 2011; the same total rays)")
+                           "(the point bake plus surface samples over the triangles; the vertex values are fitted so "
+                           "the interpolated transfer matches the surface, Kavan, Bargteil and Sloan 2011, where "
+                           "held-out samples show it pays, else the point values are kept; 1/64 more rays on a "
+                           "large mesh, 512 samples at least)")
     bake.add_argument("--denoise", action="store_true",
                       help="filter each vertex's transfer with its mesh neighbours (distance, normal and value "
                            "weights, so creases and contact shadows survive); off by default: it pays only on "

@@ -11,6 +11,9 @@ pytestmark = pytest.mark.blender
 RAYS = 32
 SURFACE_POINTS = 300
 REFERENCE_RAYS = 256
+#: Two 256-ray references at the same 300 points differ by about this much AO RMS (the notes' 4096-ray figure,
+#: 0.0007, scaled by sqrt(16)): below it a change in the surface error is the reference's noise.
+REFERENCE_NOISE_AO = 0.003
 
 
 def _cube_on_plane(path):
@@ -49,10 +52,14 @@ def test_bad_surface_error_settings_exit_2_with_one_line(scene, tmp_path, flags)
     assert not (tmp_path / "r.json").exists()
 
 
-def test_least_squares_fit_spends_no_more_rays_and_lowers_the_coarse_grounds_surface_error(scene, tmp_path):
-    """--fit least-squares: each object reports its fit, samples and rays per sample; the bake's rays do not
-    exceed the point bake's; the coarse ground's contact shadow, missed by its 9 vertices, is followed better.
-    The saved mesh holds the fitted values (finite) in the usual attributes."""
+def test_least_squares_fit_adds_its_samples_rays_reports_its_choice_and_lowers_the_coarse_grounds_error(
+        scene, tmp_path):
+    """--fit least-squares: the point bake plus each object's surface samples (the report's rays are the point
+    bake's plus fit_samples x fit_rays_per_sample); each object says what the held-out choice took; the coarse
+    ground's contact shadow, missed by its 9 vertices, is seen by the samples, so the fit is chosen there and its
+    surface error falls. The convex box gains nothing from a fit (its faces see open sky and the contact hides
+    under it): whatever it got, its error must not rise beyond the reference's noise. The saved mesh holds the
+    fitted values (finite) in the usual attributes."""
     blend = _cube_on_plane(tmp_path / "scene.blend")
     reports = {}
     for fit in ("point", "least-squares"):
@@ -64,12 +71,15 @@ def test_least_squares_fit_spends_no_more_rays_and_lowers_the_coarse_grounds_sur
         reports[fit] = read_json(path)
     point, fitted = reports["point"], reports["least-squares"]
     assert point["fit"] == "point" and fitted["fit"] == "least-squares"
-    assert fitted["rays"] <= point["rays"]
     by_name = {o["name"]: o for o in fitted["objects"]}
-    assert by_name["ground"]["fit"] == "least-squares" and by_name["ground"]["fit_samples"] > 0
-    ground_error = {fit: {o["name"]: o for o in r["objects"]}["ground"]["surface_error"]["ao_rms"]
-                    for fit, r in reports.items()}
-    assert ground_error["least-squares"] < ground_error["point"], ground_error
+    extra = sum(o["fit_samples"] * o["fit_rays_per_sample"] for o in by_name.values())
+    assert fitted["rays"] == point["rays"] + extra and all(o["fit_rays_per_sample"] == 16 for o in by_name.values())
+    ground = by_name["ground"]
+    assert ground["fit_choice"] == "least-squares" and ground["fit_samples"] == 512 and ground["fit_pull"] > 0
+    assert set(ground["fit_held_out"]) >= {"point"} and ground["fit_held_out"]["point"] == 1.0
+    errors = {fit: {o["name"]: o["surface_error"]["ao_rms"] for o in r["objects"]} for fit, r in reports.items()}
+    assert errors["least-squares"]["ground"] < errors["point"]["ground"], errors
+    assert errors["least-squares"]["box"] <= errors["point"]["box"] + REFERENCE_NOISE_AO, errors
     bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "least-squares.blend"), load_ui=False)
     from bake_scenes import transfer_of
     import numpy as np

@@ -98,7 +98,19 @@ def test_panel_shows_the_surface_error_and_the_fit_of_a_bake_that_measured_them(
     assert ground.data["shprt"]["surface_error"]["points"] == 50
     labels = draw(bpy.context).labels
     assert any(text.startswith("Surface AO RMS") and "(50 points)" in text for text in labels), labels
-    assert "Vertex values: least-squares fit over the triangles" in labels
+    kept = {"least-squares": "Vertex values: least-squares fit over the triangles",
+            "point": "Vertex values: traced (least squares did not pay on held-out samples)"}
+    assert kept[ground.data["shprt"]["fit_choice"]] in labels, labels
+
+
+def test_panel_says_when_least_squares_kept_the_traced_values(scene):
+    """A lone open plane is exact at any rays: the held-out choice keeps the traced values, and the panel says so."""
+    from shprt_addon.core.bake.fit_bake import FitSettings
+    ground = grid(scene, segments=4)
+    bpy.context.view_layer.objects.active = ground
+    bake([ground], rays=16, fit=FitSettings("least-squares"))
+    assert ground.data["shprt"]["fit_choice"] == "point"
+    assert "Vertex values: traced (least squares did not pay on held-out samples)" in draw(bpy.context).labels
 
 
 def test_panel_draws_the_texel_settings_for_bake_into_texels(scene):

@@ -423,6 +423,8 @@ class BakeJob:
             metadata["negative_irradiance_share"] = result.negative_irradiance_share
         result.fit = details
         metadata["fit"] = details["fit"]
+        if "fit_choice" in details:
+            metadata["fit_choice"] = details["fit_choice"]     # least squares: what the held-out choice kept
         if target.name in self.bounce_energy:
             result.energy_per_bounce = self.bounce_energy[target.name]
             metadata.update(bounces=int(self.bounce_settings.bounces),

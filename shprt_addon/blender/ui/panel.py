@@ -137,7 +137,10 @@ class SHPRT_PT_main(bpy.types.Panel):
                            + (f", irradiance {irradiance:.1f}%" if irradiance is not None else "")
                            + f" ({surface['points']} points)")
         if metadata.get("fit") == "least-squares":
-            col.label(text="Vertex values: least-squares fit over the triangles")
+            if metadata.get("fit_choice", "least-squares") == "least-squares":
+                col.label(text="Vertex values: least-squares fit over the triangles")
+            else:
+                col.label(text="Vertex values: traced (least squares did not pay on held-out samples)")
         share = metadata.get("negative_irradiance_share")
         if share:
             col.label(text=f"Negative irradiance at {100 * share:.1f}% of the elements (shown as 0): "

@@ -115,13 +115,14 @@ def test_cg_refuses_to_run_forever():
 
 @pytest.mark.parametrize("points,rays,divisor,per_sample", [(10, 256, 8, 8), (8, 16, 8, 8), (5, 1, 8, 8),
                                                           (70001, 100, 3, 8), (5000, 64, 8, 0.5)])
-def test_sample_plan_is_one_sample_per_8_points_at_a_rays_eighth_and_at_least_512(points, rays, divisor,
+def test_sample_plan_is_one_sample_per_8_points_at_a_rays_eighth_and_at_least_512_then_7_per_point(points, rays, divisor,
                                                                                     per_sample):
     fit = FitSettings("least-squares", ray_divisor=divisor, points_per_sample=per_sample)
-    rays_each, samples = least_squares_sample_plan(points, rays, fit)
+    rays_each, first, most = least_squares_sample_plan(points, rays, fit)
     assert rays_each == max(1, rays // divisor)
-    assert samples == max(MIN_FIT_SAMPLES, -(-points // per_sample) if per_sample >= 1 else points * 2)
-    assert least_squares_sample_plan(0, rays, fit)[1] == 0
+    assert first == max(MIN_FIT_SAMPLES, -(-points // per_sample) if per_sample >= 1 else points * 2)
+    assert most == max(first, 7 * points)                         # stage 2: 7 per traced point in all
+    assert least_squares_sample_plan(0, rays, fit)[1:] == (0, 0)
 
 
 def flat_cube():
@@ -270,7 +271,37 @@ def test_least_squares_that_does_not_pay_returns_the_point_bake_bit_for_bit():
 
 @pytest.mark.parametrize("settings", [dict(pulls=()), dict(pulls=(0.0,)), dict(pulls=(float("nan"),)),
                                       dict(ray_divisor=0), dict(ray_divisor=1.5), dict(points_per_sample=0),
-                                      dict(points_per_sample=1e-3), dict(fit="cubic")])
+                                      dict(points_per_sample=1e-3), dict(samples_per_point=0),
+                                      dict(samples_per_point=100), dict(more_min_gain=float("nan")),
+                                      dict(fit="cubic")])
 def test_bad_fit_settings_are_refused(settings):
     with pytest.raises(ValueError):
         FitSettings(**{"fit": "least-squares", **settings})
+
+
+def test_a_clear_gain_takes_the_second_stage_of_samples_and_lowers_the_surface_error():
+    """A 12 x 12 grid (169 vertices) under a small roof whose shadow edges cross its triangles: the first 512
+    samples show the fit gaining, so the fit traces up to 7 samples per vertex in all, chooses again, and its
+    surface error at the same rays per vertex falls below the point bake's."""
+    n = 12
+    xs = np.linspace(-2, 2, n + 1)
+    x, y = np.meshgrid(xs, xs)
+    plane_v = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    i = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
+    plane_t = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    plane = Mesh(plane_v, plane_t, np.tile([0, 0, 1.0], (plane_t.size, 1)))
+    roof = np.array([[-0.55, -0.45, 0.1], [0.45, -0.55, 0.1], [0.55, 0.45, 0.1], [-0.45, 0.55, 0.1]])
+    count = plane_v.shape[0]
+    occluder = EmbreeOccluder(TriangleScene(np.vstack([plane_v, roof]),
+                                            np.vstack([plane_t, [[count, count + 1, count + 2],
+                                                                 [count, count + 2, count + 3]]])))
+    samples = choose_sample_points(plane.positions, plane.corner_vertices, plane.corner_normals)
+    settings = TransferSettings(bands=3, rays=256)
+    point = bake_mesh_transfer(plane, samples, occluder, settings, FitSettings("point"))
+    fitted = bake_mesh_transfer(plane, samples, occluder, settings, FitSettings("least-squares"))
+    assert fitted.details["fit_choice"] == "least-squares" and fitted.details["fit_samples"] == 7 * count
+    assert fitted.rays == point.rays + 7 * count * 32
+    errors = [measure_surface_error(plane, samples.domain, r.per_point[samples.element_to_point], occluder,
+                                    3, 0, 2000, 1024)["ao_rms"] for r in (point, fitted)]
+    assert errors[1] < LEAST_SQUARES_GAIN_UNDER_ROOF * errors[0], errors

@@ -6,15 +6,21 @@ panel and the docs.
 - 'point': each traced point (core/bake/trace_points.py) gets its own transfer,
   ``rays`` rays each: today's bake.
 - 'least-squares' (core/bake/least_squares_fit.py): the point bake first, unchanged
-  (each traced point its full ``rays``), then surface samples on top: one per
-  ``points_per_sample`` traced points (at least MIN_FIT_SAMPLES), ``rays / ray_divisor``
-  rays each (defaults 8 and 8: 1/64 of the point bake's rays on a large mesh, and
-  512 samples on a small one). core/bake/held_out_choice.py decides from them whether
-  the fit pays on this mesh, and with which pull; where it does not (most dense
-  meshes) the mesh keeps its point values, bit for bit. The vertices keep all their
-  rays because one R-ray Fibonacci estimate is far less noisy than the same rays
-  spread over R / 8-ray samples: a fit that takes rays from the vertices loses on
-  dense meshes (docs/NOTES-surface.md).
+  (each traced point its full ``rays``), then surface samples on top, ``rays /
+  ray_divisor`` rays each, in up to two stages:
+
+  1. the first samples, one per ``points_per_sample`` traced points (at least
+     MIN_FIT_SAMPLES): core/bake/held_out_choice.py decides from them whether the fit
+     pays on this mesh, and with which pull. Where it does not (most dense meshes) the
+     mesh keeps its point values, bit for bit, at 1/64 more rays (the defaults 8 and 8);
+  2. where the fit's held-out score beats the point values' by at least
+     ``more_min_gain``, more samples, up to ``samples_per_point - 1`` per traced point
+     in all, the choice made again on all of them, and the fit solved on all of them.
+     The bake then traces up to about twice the point bake's rays.
+
+  The vertices keep all their rays because one R-ray Fibonacci estimate is far less
+  noisy than the same rays spread over R / 8-ray samples: a fit that takes rays from
+  the vertices loses on dense meshes (docs/NOTES-surface.md).
 """
 import math
 import time
@@ -50,11 +56,21 @@ DEFAULT_POINTS_PER_SAMPLE = 8
 #: the fits apart (its standard error), and on a mesh of a few vertices they cost little.
 MIN_FIT_SAMPLES = 512
 
-#: At most this many surface samples per traced point (points_per_sample >= 1 / this).
+#: Stage 2: up to (this - 1) surface samples per traced point in all, when the first stage's held-out
+#: score gains at least DEFAULT_MORE_MIN_GAIN. The held-out score includes the samples' own noise
+#: (at rays / 8, most of it), so a gain of 1 % in the score is a much larger one in the surface error
+#: (docs/NOTES-surface.md: 1 % score, 5 % surface error on a 483-triangle Suzanne); dense meshes whose
+#: fit gains 0.1-0.3 % stay at stage 1.
+DEFAULT_SAMPLES_PER_POINT = 8
+DEFAULT_MORE_MIN_GAIN = 0.01
+
+#: At most this many surface samples per traced point (points_per_sample >= 1 / this, samples_per_point
+#: <= this + 1).
 MAX_SAMPLES_PER_POINT = 64
 
-#: The hash stream of the fit's surface samples (three streams from here).
+#: The hash streams of the fit's first and second stage's surface samples (three streams from each).
 FIT_STREAM = 32
+FIT_MORE_STREAM = FIT_STREAM + 3
 
 #: The fit's surface samples draw their ray azimuths from hash indices at and above
 #: this, apart from the traced points' indices (a bake's points stay below 2^40).
@@ -79,7 +95,10 @@ class FitSettings:
     fit : one of FITS; pulls : candidate betas > 0, strongest first (core/bake/held_out_choice.py);
     held_out : choose by held-out samples (False: always fit with pulls[0], for measurement only);
     ray_divisor : >= 1, the samples' rays are rays // ray_divisor (at least 1);
-    points_per_sample : > 0, one surface sample per this many traced points (at least MIN_FIT_SAMPLES).
+    points_per_sample : one first-stage sample per this many traced points (at least MIN_FIT_SAMPLES);
+    samples_per_point, more_min_gain : the second stage (module docstring): up to samples_per_point - 1
+    samples per traced point in all, when the first stage's held-out gain is at least more_min_gain
+    (1 or more: never).
     """
 
     fit: str = "point"
@@ -87,6 +106,8 @@ class FitSettings:
     held_out: bool = True
     ray_divisor: int = DEFAULT_RAY_DIVISOR
     points_per_sample: float = DEFAULT_POINTS_PER_SAMPLE
+    samples_per_point: int = DEFAULT_SAMPLES_PER_POINT
+    more_min_gain: float = DEFAULT_MORE_MIN_GAIN
 
     def __post_init__(self):
         check_fit(self.fit)
@@ -99,14 +120,23 @@ class FitSettings:
         p = self.points_per_sample
         if not (isinstance(p, (int, float)) and math.isfinite(p) and p >= 1 / MAX_SAMPLES_PER_POINT):
             raise ValueError(f"points per sample must be at least 1/{MAX_SAMPLES_PER_POINT}, got {p!r}")
+        m = self.samples_per_point
+        if int(m) != m or not 1 <= m <= MAX_SAMPLES_PER_POINT + 1:
+            raise ValueError(f"samples per point must be a whole number from 1 to {MAX_SAMPLES_PER_POINT + 1}, "
+                             f"got {m!r}")
+        if not (isinstance(self.more_min_gain, (int, float)) and math.isfinite(self.more_min_gain)):
+            raise ValueError(f"the second stage's minimum gain must be a finite number, got {self.more_min_gain!r}")
 
 
 def least_squares_sample_plan(points, rays, fit):
-    """(rays per surface sample, surface samples) for P traced points at R rays with FitSettings fit:
-    max(MIN_FIT_SAMPLES, ceil(P / points_per_sample)) samples (none without points), max(1, R // ray_divisor) rays."""
+    """(rays per surface sample, first-stage samples, samples of both stages) for P traced points at R rays
+    with FitSettings fit: max(MIN_FIT_SAMPLES, ceil(P / points_per_sample)) first, at least that many and
+    (samples_per_point - 1) P in all (none without points), each at max(1, R // ray_divisor) rays."""
     per_sample = max(1, int(rays) // int(fit.ray_divisor))
-    samples = max(MIN_FIT_SAMPLES, math.ceil(int(points) / fit.points_per_sample)) if points > 0 else 0
-    return per_sample, samples
+    if points <= 0:
+        return per_sample, 0, 0
+    first = max(MIN_FIT_SAMPLES, math.ceil(int(points) / fit.points_per_sample))
+    return per_sample, first, max(first, (int(fit.samples_per_point) - 1) * int(points))
 
 
 class FitResult:
@@ -167,7 +197,7 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     count = samples.positions.shape[0]
     options = point_trace_options(samples)
     areas = triangle_areas(mesh.positions, mesh.triangles) if count else np.zeros(0)
-    per_sample, sample_count = least_squares_sample_plan(count, settings.rays, fit)
+    per_sample, sample_count, most = least_squares_sample_plan(count, settings.rays, fit)
     if fit.fit == "least-squares" and not float(areas.sum()) > 0:
         sample_count = 0                                           # no surface to sample: the point bake
     fitting = fit.fit == "least-squares" and sample_count > 0
@@ -177,7 +207,8 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     def part_progress(offset, rays_each):
         if progress is None:
             return None
-        return lambda done, _n: progress(round((offset + done * rays_each) * count / max(budget, 1)), count)
+        return lambda done, _n: progress(min(count, round((offset + done * rays_each) * count / max(budget, 1))),
+                                         count)
 
     traced = trace(samples.positions, samples.normals, occluder, settings, first_index=first_index,
                    workers=workers, progress=part_progress(0, settings.rays), should_cancel=should_cancel, **options)
@@ -185,27 +216,42 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         return FitResult(traced, count * settings.rays, {"fit": fit.fit if count else "point"} if fit.fit == "point"
                          else {"fit": "least-squares", "fit_choice": "point", "fit_samples": 0})
     index = first_index * FIT_INDEX_STRIDE
-    triangle, barycentric, positions, normals, sample_options = _surface_samples(
-        mesh, sample_count, settings.seed, FIT_STREAM, index, bool(options))
-    values = trace(positions, normals, occluder, replace(settings, rays=per_sample),
-                   first_index=FIT_SAMPLE_INDEX_BASE + index, workers=workers,
-                   progress=part_progress(count * settings.rays, per_sample), should_cancel=should_cancel,
-                   **sample_options)
+    sample_settings = replace(settings, rays=per_sample)
+
+    def traced_samples(number, stream, offset, done):
+        """(triangle (n,), barycentric (n, 3), values (n, k)) of ``number`` samples, hash indices from offset."""
+        triangle, barycentric, positions, normals, sample_options = _surface_samples(
+            mesh, number, settings.seed, stream, index + offset, bool(options))
+        values = trace(positions, normals, occluder, sample_settings,
+                       first_index=FIT_SAMPLE_INDEX_BASE + index + offset, workers=workers,
+                       progress=part_progress(done, per_sample), should_cancel=should_cancel, **sample_options)
+        return triangle, barycentric, values
+
+    triangle, barycentric, values = traced_samples(sample_count, FIT_STREAM, 0, count * settings.rays)
     rays = count * settings.rays + triangle.shape[0] * per_sample          # what was traced
     clock = _SolveClock()
     unknowns = samples.element_to_point[triangle_elements(samples.domain, mesh.triangles, mesh.triangle_corners)]
     pattern = SparsePattern(count, unknowns)
-    if fit.held_out:
-        choice = choose_fit(pattern, areas, unknowns, triangle, barycentric, values, traced, fit.pulls)
-        pull, held_out = choice.pull, choice.figures()
-    else:
-        pull, held_out = fit.pulls[0], None
+    choose = (lambda t, b, v: choose_fit(pattern, areas, unknowns, t, b, v, traced, fit.pulls)) if fit.held_out \
+        else None
+    choice = choose(triangle, barycentric, values) if choose else None
+    if choice is not None and choice.pull is not None and choice.gain >= fit.more_min_gain and most > sample_count:
+        clock.pause()                                              # stage 2: more samples, chosen again
+        budget += (most - sample_count) * per_sample
+        more = traced_samples(most - sample_count, FIT_MORE_STREAM, sample_count, rays)
+        rays += more[0].shape[0] * per_sample
+        clock.resume()
+        triangle, barycentric = np.concatenate([triangle, more[0]]), np.concatenate([barycentric, more[1]])
+        values = np.concatenate([values, more[2]])
+        sample_count = most
+        choice = choose(triangle, barycentric, values)
+    pull = choice.pull if choice is not None else fit.pulls[0]
     details = {"fit": "least-squares", "fit_samples": int(triangle.shape[0]), "fit_rays_per_sample": per_sample,
-               "fit_held_out": held_out, "fit_pull": pull}
+               "fit_held_out": choice.figures() if choice is not None else None, "fit_pull": pull}
     if pull is None:
         details.update(fit_choice="point", fit_iterations=0, **clock.stop())
         return FitResult(traced, rays, details)
-    # The samples are stratified area-uniform: each stands for the same share of the area.
+    # Both stages' samples are stratified area-uniform, so together each stands for the same share of the area.
     weights = np.full(triangle.shape[0], float(areas.sum()) / sample_count)
     system = LeastSquaresSystem(count, unknowns, areas, triangle, barycentric, weights, pull, pattern=pattern)
     per_point, iterations = conjugate_gradient(system, system.right_hand_side(values, traced), start=traced)

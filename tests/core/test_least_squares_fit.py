@@ -305,3 +305,25 @@ def test_a_clear_gain_takes_the_second_stage_of_samples_and_lowers_the_surface_e
     errors = [measure_surface_error(plane, samples.domain, r.per_point[samples.element_to_point], occluder,
                                     3, 0, 2000, 1024)["ao_rms"] for r in (point, fitted)]
     assert errors[1] < LEAST_SQUARES_GAIN_UNDER_ROOF * errors[0], errors
+
+
+def test_a_pattern_of_the_sampled_triangles_only_gives_the_same_matrix_and_solve():
+    """Few samples on a fine grid: a pattern of only the triangles holding samples (the fit's, for speed) has the
+    same matrix as the pattern of every triangle (the others add nothing but the pull), and the same solution."""
+    from shprt_addon.core.bake.least_squares_fit import SparsePattern
+    v, t = jittered_grid(10, 4, tiny=False)
+    tri, bary = area_uniform_points(v, t, 30, 2)
+    areas = triangle_areas(v, t)
+    weights = np.full(30, areas.sum() / 30)
+    sampled = np.zeros(len(t), bool)
+    sampled[tri] = True
+    small = SparsePattern(v.shape[0], np.where(sampled[:, None], t, -1))
+    full = LeastSquaresSystem(v.shape[0], t, areas, tri, bary, weights, 0.5)
+    sparse = LeastSquaresSystem(v.shape[0], t, areas, tri, bary, weights, 0.5, pattern=small)
+    assert small.entries < full.pattern.entries
+    np.testing.assert_array_equal(sparse.dense(), full.dense())
+    rng = np.random.default_rng(1)
+    f, fv = rng.normal(size=(30, 4)), rng.normal(size=(v.shape[0], 4))
+    x, _ = conjugate_gradient(full, full.right_hand_side(f, fv), start=fv)
+    y, _ = conjugate_gradient(sparse, sparse.right_hand_side(f, fv), start=fv)
+    np.testing.assert_allclose(y, x, rtol=0, atol=SOLVE_RTOL * np.abs(x).max())

@@ -165,6 +165,13 @@ class _SolveClock:
         return {"fit_solve_seconds": self.wall, "fit_solve_cpu_seconds": self.cpu}
 
 
+def _sampled_pattern(count, unknowns, sample_triangle):
+    """The SparsePattern of the triangles that hold samples (the others add nothing to the matrix)."""
+    sampled = np.zeros(unknowns.shape[0], dtype=bool)
+    sampled[sample_triangle] = True
+    return SparsePattern(count, np.where(sampled[:, None], unknowns, -1))
+
+
 def _surface_samples(mesh, count, seed, stream, first_index, with_options):
     """(triangle (n,), barycentric (n, 3), positions (n, 3), normals (n, 3), trace options) of count samples;
     samples whose blended normal vanishes are dropped (n <= count)."""
@@ -231,10 +238,9 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     rays = count * settings.rays + triangle.shape[0] * per_sample          # what was traced
     clock = _SolveClock()
     unknowns = samples.element_to_point[triangle_elements(samples.domain, mesh.triangles, mesh.triangle_corners)]
-    pattern = SparsePattern(count, unknowns)
-    choose = (lambda t, b, v: choose_fit(pattern, areas, unknowns, t, b, v, traced, fit.pulls)) if fit.held_out \
-        else None
-    choice = choose(triangle, barycentric, values) if choose else None
+    pattern = _sampled_pattern(count, unknowns, triangle)
+    choice = choose_fit(pattern, areas, unknowns, triangle, barycentric, values, traced, fit.pulls) \
+        if fit.held_out else None
     if choice is not None and choice.pull is not None and choice.gain >= fit.more_min_gain and most > sample_count:
         clock.pause()                                              # stage 2: more samples, chosen again
         budget += (most - sample_count) * per_sample
@@ -244,7 +250,8 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         triangle, barycentric = np.concatenate([triangle, more[0]]), np.concatenate([barycentric, more[1]])
         values = np.concatenate([values, more[2]])
         sample_count = most
-        choice = choose(triangle, barycentric, values)
+        pattern = _sampled_pattern(count, unknowns, triangle)
+        choice = choose_fit(pattern, areas, unknowns, triangle, barycentric, values, traced, fit.pulls)
     pull = choice.pull if choice is not None else fit.pulls[0]
     details = {"fit": "least-squares", "fit_samples": int(triangle.shape[0]), "fit_rays_per_sample": per_sample,
                "fit_held_out": choice.figures() if choice is not None else None, "fit_pull": pull}

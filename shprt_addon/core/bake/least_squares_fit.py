@@ -116,7 +116,10 @@ class LeastSquaresSystem:
     triangle_areas : (t,) float.
     sample_triangle : (n,) int, sample_barycentric : (n, 3) float, sample_weights : (n,) float.
     pull : float, beta.
-    pattern : optional SparsePattern of (unknowns, triangle_unknowns), shared between systems.
+    pattern : optional SparsePattern of (unknowns, triangle_unknowns), shared between systems; or of the
+        triangles that hold samples only (the others' corners -1): a triangle without samples adds nothing
+        to the matrix, so on a dense mesh with few samples the pattern is small. The pull's lumped areas
+        always come from triangle_unknowns, every triangle.
 
     Attributes: rows, columns (m,) int64 and values (m,) float64, the matrix's non-zero
     entries sorted by row then column; pull_weights (U,) beta A_u (plus the floor); diagonal (U,).
@@ -126,7 +129,9 @@ class LeastSquaresSystem:
                  sample_weights, pull, pattern=None):
         self.pattern = pattern or SparsePattern(unknowns, triangle_unknowns)
         self.unknowns = self.pattern.unknowns
-        self.valid, self.corners = self.pattern.valid, self.pattern.corners
+        corners = np.asarray(triangle_unknowns, dtype=np.int64).reshape(-1, 3)
+        self.valid = corners >= 0                                    # (t, 3)
+        self.corners = np.where(self.valid, corners, self.unknowns)  # -1 -> a padding unknown held at 0
         count = self.corners.shape[0]
         self.sample_triangle = np.asarray(sample_triangle, dtype=np.int64)
         self.sample_barycentric = np.asarray(sample_barycentric, dtype=np.float64)

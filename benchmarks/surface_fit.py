@@ -159,10 +159,13 @@ def measure_scene(name, build, rays_list, points, reference_rays, sweep, out):
                 if choice == "least-squares":
                     pull = details["fit_pull"]
                     ratio = (details["fit_held_out"] or {}).get(f"beta {pull:g}")
-                    ratio = "forced" if ratio is None else f"held-out {ratio:.3f}"
+                    se = (details["fit_held_out"] or {}).get("standard_error")
+                    ratio = "forced" if ratio is None else f"held-out {ratio:.4f} +- {se:.4f}"
                     choice += f" (beta {pull:g}, {details['fit_samples']} samples, {ratio})"
                 elif details.get("fit_held_out"):
-                    choice += f" (held-out best {min(details['fit_held_out'].values()):.3f})"
+                    held = details["fit_held_out"]
+                    best = min(v for k, v in held.items() if k.startswith("beta"))
+                    choice += f" (held-out best {best:.4f} +- {held['standard_error']:.4f})"
                 row = (name, target.name, len(mesh.triangles), rays_list_rays[0], label, result.rays,
                        figures["ao_rms"], figures["irradiance_rms_percent"], choice,
                        details.get("fit_solve_cpu_seconds", 0.0), seconds)

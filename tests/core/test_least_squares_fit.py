@@ -234,7 +234,7 @@ def test_held_out_choice_keeps_the_point_values_where_the_samples_add_only_noise
     choice = choose_fit(SparsePattern(v.shape[0], t), triangle_areas(v, t), t, tri, bary, noisy, truth,
                         DEFAULT_PULLS)
     assert choice.pull is None, choice.scores
-    fits = [value for label, value in choice.figures().items() if label != "point"]
+    fits = [value for label, value in choice.figures().items() if label.startswith("beta")]
     # The strongest pull is the point values to within 1e-3; the walk stops at the first that is worse.
     assert min(fits) > 1 - HELD_OUT_TIE and max(fits) > 1.0, choice.scores
 
@@ -280,10 +280,10 @@ def test_bad_fit_settings_are_refused(settings):
 
 
 def test_a_clear_gain_takes_the_second_stage_of_samples_and_lowers_the_surface_error():
-    """A 12 x 12 grid (169 vertices) under a small roof whose shadow edges cross its triangles: the first 512
+    """A 10 x 10 grid (121 vertices) under a low roof whose shadow edges cross its triangles: the first 512
     samples show the fit gaining, so the fit traces up to 7 samples per vertex in all, chooses again, and its
-    surface error at the same rays per vertex falls below the point bake's."""
-    n = 12
+    surface error at the same rays per vertex falls below the point bake's (0.085 against 0.102 here)."""
+    n = 10
     xs = np.linspace(-2, 2, n + 1)
     x, y = np.meshgrid(xs, xs)
     plane_v = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
@@ -291,7 +291,7 @@ def test_a_clear_gain_takes_the_second_stage_of_samples_and_lowers_the_surface_e
     a, b, c, d = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
     plane_t = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
     plane = Mesh(plane_v, plane_t, np.tile([0, 0, 1.0], (plane_t.size, 1)))
-    roof = np.array([[-0.55, -0.45, 0.1], [0.45, -0.55, 0.1], [0.55, 0.45, 0.1], [-0.45, 0.55, 0.1]])
+    roof = np.array([[-0.75, -0.65, 0.05], [0.65, -0.75, 0.05], [0.75, 0.65, 0.05], [-0.65, 0.75, 0.05]])
     count = plane_v.shape[0]
     occluder = EmbreeOccluder(TriangleScene(np.vstack([plane_v, roof]),
                                             np.vstack([plane_t, [[count, count + 1, count + 2],

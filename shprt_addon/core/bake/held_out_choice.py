@@ -46,10 +46,11 @@ HELD_OUT_COEFFICIENTS = 4
 HELD_OUT_RELATIVE_RESIDUAL = 1e-4
 
 #: The fit must beat the point bake by this many standard errors of the paired score
-#: differences, so that a fit no better than the point bake is not taken on the folds' noise
-#: (one standard error: a fit that truly ties is taken about 16 % of the time, and then costs
-#: nothing in expectation).
-HELD_OUT_MARGIN = 1.0
+#: differences. Not 1: the best of up to 9 pulls is picked on the same samples, and the scores
+#: are means of squares of few-ray estimates (heavy-tailed), so a gain of 1-2 standard errors is
+#: often the folds' noise (docs/NOTES-surface.md: Suzanne subdivided twice at 16 rays, a 1.3-SE
+#: "gain" that raised the surface error 5 %); the low-poly meshes' real gains are 3.5-6 SE.
+HELD_OUT_MARGIN = 3.0
 
 
 class HeldOutChoice:
@@ -60,9 +61,11 @@ class HeldOutChoice:
         self.pull, self.scores, self.standard_error, self.gain = pull, scores, standard_error, gain
 
     def figures(self):
-        """A JSON-ready summary: the mean held-out scores, relative to the point bake's."""
+        """A JSON-ready summary: the mean held-out scores and the standard error, relative to the point bake's."""
         base = self.scores["point"]
-        return {label: (score / base if base > 0 else None) for label, score in self.scores.items()}
+        figures = {label: (score / base if base > 0 else None) for label, score in self.scores.items()}
+        figures["standard_error"] = self.standard_error / base if base > 0 else None
+        return figures
 
 
 def choose_fit(pattern, triangle_areas, triangle_unknowns, sample_triangle, sample_barycentric, sample_values,

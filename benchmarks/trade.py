@@ -68,8 +68,8 @@ METHODS = [("M1", "midrise", 48), ("M2", "midrise", 48), ("M3", "midrise", 48), 
 REFERENCE_RAYS = 4096
 CYCLES_SAMPLES = 128
 SURFACE_RAYS = [16, 64, 256, 1024]
-SURFACE_POINTS = 3000           # per scene, split by area; at least SURFACE_MIN_POINTS per object
-SURFACE_MIN_POINTS = 300
+SURFACE_POINTS = 2000           # per scene, split by area; at least SURFACE_MIN_POINTS per object
+SURFACE_MIN_POINTS = 200
 FITS = ("point", "least-squares", "denoised")
 COLUMNS = ["scene", "rays", "bands", "method", "fit", "seconds", "fixed_seconds", "rays_per_second",
            "bytes_per_vertex", "ao_rmse", "irradiance_rms_percent", "irradiance_bias_percent", "coefficient_psnr",
@@ -236,32 +236,36 @@ def measure_surface(scene_name, measured, objects, rays_list):
         rows = []
         for rays in rays_list:
             settings = TransferSettings(bands=3, rays=rays, seed=0)
-            for fit in FITS:
-                squares = {"ao_rms": 0.0, "irradiance_rms_percent": 0.0}
-                seconds, traced, points = 0.0, 0, 0
-                for target, surface in zip(chosen, surfaces):
+            figures = {fit: [] for fit in FITS}         # per fit: (points, ao_rms, irradiance %, seconds, rays)
+            for target, surface in zip(chosen, surfaces):
+                for fit in ("point", "least-squares"):
                     start = time.perf_counter()
                     result = bake_mesh_transfer(target.arrays, target.samples, job.occluder, settings,
-                                                FitSettings("least-squares" if fit == "least-squares" else "point"))
-                    per_point = result.per_point
-                    if fit == "denoised":
-                        per_point = denoise_mesh_transfer(per_point, target.arrays, target.samples, rays)
-                    seconds += time.perf_counter() - start
-                    traced += result.rays
-                    stored_values = scatter_to_elements(per_point, target.samples.element_to_point)
-                    figures = surface_error_figures(surface.interpolate(stored_values, target.samples.domain,
-                                                                        target.arrays), surface.reference, light)
-                    n = surface.reference.shape[0]
-                    for key in squares:        # pooled over every object's points (they are spread by area)
-                        squares[key] += n * (figures[key] or 0.0) ** 2
-                    points += n
+                                                FitSettings(fit))
+                    seconds = time.perf_counter() - start
+                    versions = [(fit, result.per_point, seconds)]
+                    if fit == "point":                  # the denoised bake filters this same point bake
+                        start = time.perf_counter()
+                        filtered = denoise_mesh_transfer(result.per_point, target.arrays, target.samples, rays)
+                        versions.append(("denoised", filtered, seconds + time.perf_counter() - start))
+                    for name, per_point, spent in versions:
+                        stored_values = scatter_to_elements(per_point, target.samples.element_to_point)
+                        error = surface_error_figures(surface.interpolate(stored_values, target.samples.domain,
+                                                                          target.arrays), surface.reference, light)
+                        figures[name].append((surface.reference.shape[0], error["ao_rms"],
+                                              error["irradiance_rms_percent"] or 0.0, spent, result.rays))
+            for fit in FITS:
+                n = np.array([f[0] for f in figures[fit]], dtype=float)
+                pooled = [math.sqrt(float(np.sum(n * np.array([f[i] for f in figures[fit]]) ** 2) / n.sum()))
+                          for i in (1, 2)]       # pooled over every object's points (they are spread by area)
+                seconds, traced = sum(f[3] for f in figures[fit]), sum(f[4] for f in figures[fit])
                 r = {"scene": scene_name, "rays": rays, "bands": 3, "method": "float", "fit": fit, "seconds": seconds,
                      "rays_per_second": traced / seconds, "bytes_per_vertex": 36, "rays_traced": traced,
-                     "surface_ao_rms": math.sqrt(squares["ao_rms"] / points),
-                     "surface_irradiance_rms_percent": math.sqrt(squares["irradiance_rms_percent"] / points)}
+                     "surface_ao_rms": pooled[0], "surface_irradiance_rms_percent": pooled[1]}
                 rows.append(r)
                 print(f"  surface {rays:>5} rays {fit:>13}: {seconds:6.2f} s, {traced:,} rays, "
-                      f"surface AO RMS {r['surface_ao_rms']:.4f}, irradiance {r['surface_irradiance_rms_percent']:.2f}%")
+                      f"surface AO RMS {r['surface_ao_rms']:.4f}, irradiance {r['surface_irradiance_rms_percent']:.2f}%",
+                      flush=True)
         return rows
     finally:
         job.discard()

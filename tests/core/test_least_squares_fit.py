@@ -225,13 +225,13 @@ def test_held_out_choice_keeps_the_point_values_where_the_samples_add_only_noise
     """Transfer linear over each triangle, the vertices traced exactly, the samples noisy: interpolating the
     vertices is already exact, so any fit is worse on held-out samples and the point values must be kept."""
     from shprt_addon.core.bake.held_out_choice import choose_fit
-    from shprt_addon.core.bake.least_squares_fit import SparsePattern
+    from shprt_addon.core.bake.least_squares_fit import SampledProblem
     v, t = jittered_grid(12, 2, tiny=False)
     truth = np.random.default_rng(2).normal(size=(v.shape[0], 9))
     tri, bary = area_uniform_points(v, t, 2000, 5)
     noisy = interpolate_on_triangles(truth, t, tri, bary) + SAMPLE_NOISE * np.random.default_rng(9).normal(
         size=(2000, 9))
-    choice = choose_fit(SparsePattern(v.shape[0], t), triangle_areas(v, t), t, tri, bary, noisy, truth,
+    choice = choose_fit(SampledProblem(v.shape[0], t, triangle_areas(v, t), tri), triangle_areas(v, t), t, tri, bary, noisy, truth,
                         DEFAULT_PULLS)
     assert choice.pull is None, choice.scores
     fits = [value for label, value in choice.figures().items() if label.startswith("beta")]
@@ -243,14 +243,14 @@ def test_held_out_choice_takes_the_fit_where_the_vertices_miss_a_shadow():
     """A coarse square whose four corners are traced unshadowed (1) while a disc inside it is dark (0): the
     samples see the disc, the vertices do not, so the fit wins on held-out samples by far."""
     from shprt_addon.core.bake.held_out_choice import choose_fit
-    from shprt_addon.core.bake.least_squares_fit import SparsePattern
+    from shprt_addon.core.bake.least_squares_fit import SampledProblem
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.]])
     t = np.array([[0, 1, 3], [0, 3, 2]])
     tri, bary = area_uniform_points(v, t, 600, 1)
     points = np.einsum("nc,ncd->nd", bary, v[t[tri]])
     dark = np.linalg.norm(points[:, :2] - 0.5, axis=1) < 0.35
     values = np.where(dark, 0.0, 1.0)[:, None] * np.ones((1, 4))
-    choice = choose_fit(SparsePattern(4, t), triangle_areas(v, t), t, tri, bary, values, np.ones((4, 4)),
+    choice = choose_fit(SampledProblem(4, t, triangle_areas(v, t), tri), triangle_areas(v, t), t, tri, bary, values, np.ones((4, 4)),
                         DEFAULT_PULLS)
     assert choice.pull is not None and choice.figures()[f"beta {choice.pull:g}"] < 0.9, choice.scores
 
@@ -327,3 +327,25 @@ def test_a_pattern_of_the_sampled_triangles_only_gives_the_same_matrix_and_solve
     x, _ = conjugate_gradient(full, full.right_hand_side(f, fv), start=fv)
     y, _ = conjugate_gradient(sparse, sparse.right_hand_side(f, fv), start=fv)
     np.testing.assert_allclose(y, x, rtol=0, atol=SOLVE_RTOL * np.abs(x).max())
+
+
+def test_reduced_problem_solves_like_the_whole_mesh():
+    """Few samples on a fine grid, one corner with no value: solving only the unknowns the sampled triangles touch
+    (the others keep their traced values, which is their exact solution) agrees with the whole system's solve."""
+    from shprt_addon.core.bake.least_squares_fit import SampledProblem
+    v, t = jittered_grid(10, 6, tiny=False)
+    corners = t.copy()
+    corners[5, 2] = -1
+    tri, bary = area_uniform_points(v, t, 25, 3)
+    areas = triangle_areas(v, t)
+    weights = np.full(25, areas.sum() / 25)
+    rng = np.random.default_rng(2)
+    f, fv = rng.normal(size=(25, 9)), rng.normal(size=(v.shape[0], 9))
+    whole = LeastSquaresSystem(v.shape[0], corners, areas, tri, bary, weights, 0.3)
+    x, _ = conjugate_gradient(whole, whole.right_hand_side(f, fv), start=fv)
+    problem = SampledProblem(v.shape[0], corners, areas, tri)
+    assert problem.active.shape[0] < v.shape[0] / 2
+    y, _ = problem.solve(problem.system(tri, bary, weights, 0.3), f, fv)
+    np.testing.assert_allclose(y, x, rtol=0, atol=SOLVE_RTOL * np.abs(x).max())
+    untouched = np.setdiff1d(np.arange(v.shape[0]), problem.active)
+    assert np.array_equal(y[untouched], fv[untouched])

@@ -31,7 +31,7 @@ import numpy as np
 from ..sampling.surface_points import (area_uniform_points, interpolated_normals, point_positions, point_trace_options,
                                       surface_trace_options, triangle_areas)
 from .held_out_choice import choose_fit
-from .least_squares_fit import LeastSquaresSystem, SparsePattern, conjugate_gradient
+from .least_squares_fit import SampledProblem
 from .surface_error import triangle_elements
 from .transfer import bake_transfer
 
@@ -165,13 +165,6 @@ class _SolveClock:
         return {"fit_solve_seconds": self.wall, "fit_solve_cpu_seconds": self.cpu}
 
 
-def _sampled_pattern(count, unknowns, sample_triangle):
-    """The SparsePattern of the triangles that hold samples (the others add nothing to the matrix)."""
-    sampled = np.zeros(unknowns.shape[0], dtype=bool)
-    sampled[sample_triangle] = True
-    return SparsePattern(count, np.where(sampled[:, None], unknowns, -1))
-
-
 def _surface_samples(mesh, count, seed, stream, first_index, with_options):
     """(triangle (n,), barycentric (n, 3), positions (n, 3), normals (n, 3), trace options) of count samples;
     samples whose blended normal vanishes are dropped (n <= count)."""
@@ -238,8 +231,8 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     rays = count * settings.rays + triangle.shape[0] * per_sample          # what was traced
     clock = _SolveClock()
     unknowns = samples.element_to_point[triangle_elements(samples.domain, mesh.triangles, mesh.triangle_corners)]
-    pattern = _sampled_pattern(count, unknowns, triangle)
-    choice = choose_fit(pattern, areas, unknowns, triangle, barycentric, values, traced, fit.pulls) \
+    problem = SampledProblem(count, unknowns, areas, triangle)
+    choice = choose_fit(problem, areas, unknowns, triangle, barycentric, values, traced, fit.pulls) \
         if fit.held_out else None
     if choice is not None and choice.pull is not None and choice.gain >= fit.more_min_gain and most > sample_count:
         clock.pause()                                              # stage 2: more samples, chosen again
@@ -250,8 +243,8 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         triangle, barycentric = np.concatenate([triangle, more[0]]), np.concatenate([barycentric, more[1]])
         values = np.concatenate([values, more[2]])
         sample_count = most
-        pattern = _sampled_pattern(count, unknowns, triangle)
-        choice = choose_fit(pattern, areas, unknowns, triangle, barycentric, values, traced, fit.pulls)
+        problem = SampledProblem(count, unknowns, areas, triangle)
+        choice = choose_fit(problem, areas, unknowns, triangle, barycentric, values, traced, fit.pulls)
     pull = choice.pull if choice is not None else fit.pulls[0]
     details = {"fit": "least-squares", "fit_samples": int(triangle.shape[0]), "fit_rays_per_sample": per_sample,
                "fit_held_out": choice.figures() if choice is not None else None, "fit_pull": pull}
@@ -260,8 +253,7 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         return FitResult(traced, rays, details)
     # Both stages' samples are stratified area-uniform, so together each stands for the same share of the area.
     weights = np.full(triangle.shape[0], float(areas.sum()) / sample_count)
-    system = LeastSquaresSystem(count, unknowns, areas, triangle, barycentric, weights, pull, pattern=pattern)
-    per_point, iterations = conjugate_gradient(system, system.right_hand_side(values, traced), start=traced)
+    per_point, iterations = problem.solve(problem.system(triangle, barycentric, weights, pull), values, traced)
     if not np.all(np.isfinite(per_point)):
         raise FloatingPointError("the least-squares solve produced NaN or Inf transfer values")
     details.update(fit_choice="least-squares", fit_iterations=int(iterations), **clock.stop())

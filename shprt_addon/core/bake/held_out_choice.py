@@ -34,7 +34,7 @@ scores worse than the best so far.
 import numpy as np
 
 from ..sampling.surface_points import interpolate_on_triangles
-from .least_squares_fit import LeastSquaresSystem, conjugate_gradient
+
 
 #: The coefficients scored: bands 0 and 1 (AO and the directional part a light's irradiance
 #: mostly reads). Their noise and misfit follow the same geometry as band 2's, and solving 4
@@ -68,11 +68,11 @@ class HeldOutChoice:
         return figures
 
 
-def choose_fit(pattern, triangle_areas, triangle_unknowns, sample_triangle, sample_barycentric, sample_values,
+def choose_fit(problem, triangle_areas, triangle_unknowns, sample_triangle, sample_barycentric, sample_values,
                traced, pulls):
     """HeldOutChoice from the fit's surface samples.
 
-    pattern : least_squares_fit.SparsePattern of the mesh's unknowns.
+    problem : least_squares_fit.SampledProblem of the mesh and these samples.
     triangle_areas : (t,) float; triangle_unknowns : (t, 3) int (-1: no value).
     sample_triangle (n,) int, sample_barycentric (n, 3), sample_values (n, k): the samples.
     traced : (U, k) the unknowns' traced values.
@@ -94,10 +94,8 @@ def choose_fit(pattern, triangle_areas, triangle_unknowns, sample_triangle, samp
         scores_of_pull = np.empty(count)
         for train, test in halves:
             weights = np.full(int(train.sum()), float(areas.sum()) / int(train.sum()))
-            system = LeastSquaresSystem(pattern.unknowns, triangle_unknowns, areas, sample_triangle[train],
-                                        sample_barycentric[train], weights, pull, pattern=pattern)
-            x, _ = conjugate_gradient(system, system.right_hand_side(f[train], fv), start=fv,
-                                      tolerance=HELD_OUT_RELATIVE_RESIDUAL)
+            system = problem.system(sample_triangle[train], sample_barycentric[train], weights, pull)
+            x, _ = problem.solve(system, f[train], fv, tolerance=HELD_OUT_RELATIVE_RESIDUAL)
             predicted = interpolate_on_triangles(x, triangle_unknowns, sample_triangle[test],
                                                  sample_barycentric[test])
             scores_of_pull[test] = np.sum((predicted - f[test]) ** 2, axis=1)

@@ -86,8 +86,11 @@ class SparsePattern:
         # triangle order, so the matrix is the same bits every time.
         rows = np.repeat(self.corners, 3, axis=1).ravel()                        # (t * 9,) i of (i, j)
         columns = np.tile(self.corners, (1, 3)).ravel()                          # j
-        self.keep = (rows < self.unknowns) & (columns < self.unknowns)           # (t * 9,) bool
-        keys = np.concatenate([rows[self.keep] * self.unknowns + columns[self.keep],
+        keep = (rows < self.unknowns) & (columns < self.unknowns)                # (t * 9,) bool
+        # The triangles with a value at some corner; the matrix's terms come from their 9 pairs only.
+        self.triangles = np.flatnonzero(self.valid.any(axis=1))                 # (t',) int64
+        self.local_keep = keep.reshape(-1, 9)[self.triangles].ravel()           # (t' * 9,) bool
+        keys = np.concatenate([rows[keep] * self.unknowns + columns[keep],
                                np.arange(self.unknowns, dtype=np.int64) * (self.unknowns + 1)])
         unique, inverse = np.unique(keys, return_inverse=True)
         self.inverse = inverse.ravel()                                           # (kept + U,) term -> entry
@@ -103,6 +106,59 @@ class SparsePattern:
         self.table_position = position[self.in_table]
         self.table_columns = np.zeros((self.unknowns, self.width), dtype=np.int64)
         self.table_columns[self.rows[self.in_table], self.table_position] = self.columns[self.in_table]
+
+
+class SampledProblem:
+    """One mesh's fit reduced to the unknowns that the samples' triangles touch.
+
+    An unknown with no sampled triangle has no data term: its row of the normal equations is
+    its pull alone, coupled to no other, so its solution is its traced value exactly. Solving
+    only the touched unknowns gives the same values (`test_reduced_problem_solves_like_the_whole_mesh`)
+    and, on a dense mesh with one sample per 16 triangles, a system a third of the size.
+
+    Parameters: unknowns U; triangle_unknowns (t, 3) int (-1: no value); triangle_areas (t,) float;
+    sample_triangle (n,) int.
+    Attributes: active (a,) int64, the touched unknowns (sorted); triangle_unknowns (t, 3) int64,
+    renumbered over them (-1 for the others: their corners' areas still count towards the pull's
+    lumped areas of the active corners of the same triangle); pattern, the SparsePattern of the
+    sampled triangles over the a unknowns; lumped_areas (a,), the pull's areas (every triangle's).
+    """
+
+    def __init__(self, unknowns, triangle_unknowns, triangle_areas, sample_triangle):
+        corners = np.asarray(triangle_unknowns, dtype=np.int64).reshape(-1, 3)
+        sampled = np.zeros(corners.shape[0], dtype=bool)
+        sampled[np.asarray(sample_triangle, dtype=np.int64)] = True
+        touched = corners[sampled].ravel()
+        self.active = np.unique(touched[touched >= 0])
+        renumber = np.full(int(unknowns) + 1, -1, dtype=np.int64)          # index U: -1 stays -1
+        renumber[self.active] = np.arange(self.active.shape[0])
+        self.unknowns = int(unknowns)
+        self.triangle_unknowns = renumber[np.where(corners >= 0, corners, self.unknowns)]
+        self.pattern = SparsePattern(self.active.shape[0], np.where(sampled[:, None], self.triangle_unknowns, -1))
+        valid = self.triangle_unknowns >= 0
+        areas = np.repeat(np.asarray(triangle_areas, dtype=np.float64)[:, None] / 3.0, 3, axis=1)
+        self.triangle_areas = np.asarray(triangle_areas, dtype=np.float64)
+        self.lumped_areas = np.bincount(np.where(valid, self.triangle_unknowns, self.active.shape[0]).ravel(),
+                                        weights=np.where(valid, areas, 0.0).ravel(),
+                                        minlength=self.active.shape[0] + 1)[:-1]          # (a,)
+
+    def system(self, sample_triangle, sample_barycentric, sample_weights, pull):
+        """The LeastSquaresSystem over the active unknowns."""
+        return LeastSquaresSystem(self.active.shape[0], self.triangle_unknowns, self.triangle_areas, sample_triangle,
+                                  sample_barycentric, sample_weights, pull, pattern=self.pattern,
+                                  lumped_areas=self.lumped_areas)
+
+    def solve(self, system, sample_values, traced, tolerance=None):
+        """(U, k) fitted values: the active unknowns solved from ``traced`` (U, k), the others ``traced``;
+        and the CG iterations."""
+        traced = np.asarray(traced, dtype=np.float64)
+        start = traced[self.active]
+        options = {} if tolerance is None else {"tolerance": tolerance}
+        x, iterations = conjugate_gradient(system, system.right_hand_side(sample_values, start), start=start,
+                                           **options)
+        out = traced.copy()
+        out[self.active] = x
+        return out, iterations
 
 
 class LeastSquaresSystem:
@@ -126,7 +182,7 @@ class LeastSquaresSystem:
     """
 
     def __init__(self, unknowns, triangle_unknowns, triangle_areas, sample_triangle, sample_barycentric,
-                 sample_weights, pull, pattern=None):
+                 sample_weights, pull, pattern=None, lumped_areas=None):
         self.pattern = pattern or SparsePattern(unknowns, triangle_unknowns)
         self.unknowns = self.pattern.unknowns
         corners = np.asarray(triangle_unknowns, dtype=np.int64).reshape(-1, 3)
@@ -137,16 +193,24 @@ class LeastSquaresSystem:
         self.sample_barycentric = np.asarray(sample_barycentric, dtype=np.float64)
         self.sample_weights = np.asarray(sample_weights, dtype=np.float64)
         b, w, t = self.sample_barycentric, self.sample_weights, self.sample_triangle
-        blocks = np.empty((count, 3, 3))                             # G_t
+        pattern = self.pattern
+        # G_t for the pattern's triangles only (on a dense mesh with few samples, a small share of them).
+        local = np.full(count, -1, dtype=np.int64)
+        local[pattern.triangles] = np.arange(pattern.triangles.shape[0])
+        t_local = local[t]
+        inside = t_local >= 0                                        # a sample on a triangle of no values adds 0
+        blocks = np.empty((pattern.triangles.shape[0], 3, 3))        # G_t
         for i in range(3):
             for j in range(i, 3):
-                blocks[:, i, j] = blocks[:, j, i] = np.bincount(t, weights=w * b[:, i] * b[:, j], minlength=count)
-        areas = np.asarray(triangle_areas, dtype=np.float64)
-        lumped = self._scatter(np.repeat(areas[:, None] / 3.0, 3, axis=1))
+                blocks[:, i, j] = blocks[:, j, i] = np.bincount(
+                    t_local[inside], weights=(w * b[:, i] * b[:, j])[inside], minlength=blocks.shape[0])
+        if lumped_areas is None:
+            areas = np.asarray(triangle_areas, dtype=np.float64)
+            lumped_areas = self._scatter(np.repeat(areas[:, None] / 3.0, 3, axis=1))
+        lumped = np.asarray(lumped_areas, dtype=np.float64)
         floor = PULL_FLOOR * (float(lumped.mean()) if self.unknowns else 0.0)
         self.pull_weights = float(pull) * lumped + max(floor, 1e-300)           # (U,) beta A_u
-        pattern = self.pattern
-        terms = np.concatenate([blocks.ravel()[pattern.keep], self.pull_weights])
+        terms = np.concatenate([blocks.ravel()[pattern.local_keep], self.pull_weights])
         self.values = np.bincount(pattern.inverse, weights=terms, minlength=pattern.entries)
         self.rows, self.columns = pattern.rows, pattern.columns
         self.diagonal = self.values[pattern.diagonal_entries]

@@ -244,7 +244,10 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         values = np.concatenate([values, more[2]])
         sample_count = most
         problem = SampledProblem(count, unknowns, areas, triangle)
-        choice = choose_fit(problem, areas, unknowns, triangle, barycentric, values, traced, fit.pulls)
+        # With more samples the data term is more reliable, so the best pull is no stronger than stage 1's:
+        # the walk starts there (2-3 candidates instead of the whole list).
+        weaker = tuple(pull for pull in fit.pulls if pull <= choice.pull) or (choice.pull,)
+        choice = choose_fit(problem, areas, unknowns, triangle, barycentric, values, traced, weaker)
     pull = choice.pull if choice is not None else fit.pulls[0]
     details = {"fit": "least-squares", "fit_samples": int(triangle.shape[0]), "fit_rays_per_sample": per_sample,
                "fit_held_out": choice.figures() if choice is not None else None, "fit_pull": pull}

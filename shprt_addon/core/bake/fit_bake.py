@@ -13,9 +13,10 @@ panel and the docs.
      MIN_FIT_SAMPLES): core/bake/held_out_choice.py decides from them whether the fit
      pays on this mesh, and with which pull. Where it does not (most dense meshes) the
      mesh keeps its point values, bit for bit, at 1/64 more rays (the defaults 8 and 8);
-  2. where the fit's held-out score beats the point values' by at least
-     ``more_min_gain``, more samples, up to ``samples_per_point - 1`` per traced point
-     in all, the choice made again on all of them, and the fit solved on all of them.
+  2. where the best fit's held-out score beats the point values' by at least
+     ``more_min_gain`` (significant or not yet), more samples, up to ``samples_per_point - 1``
+     per traced point in all, the choice made again on all of them, and the fit solved on
+     all of them (or the point values kept, if the gain is not significant there either).
      The bake then traces up to about twice the point bake's rays.
 
   The vertices keep all their rays because one R-ray Fibonacci estimate is far less
@@ -234,7 +235,9 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     problem = SampledProblem(count, unknowns, areas, triangle)
     choice = choose_fit(problem, areas, unknowns, triangle, barycentric, values, traced, fit.pulls) \
         if fit.held_out else None
-    if choice is not None and choice.pull is not None and choice.gain >= fit.more_min_gain and most > sample_count:
+    # Stage 2 on a gain of 1 % or more, significant or not yet: a mid-size mesh's 512 first samples often cannot
+    # show a real gain beyond HELD_OUT_MARGIN (Suzanne-483: 1.3-1.7 standard errors), its 7 P samples can.
+    if choice is not None and choice.gain >= fit.more_min_gain and most > sample_count:
         clock.pause()                                              # stage 2: more samples, chosen again
         budget += (most - sample_count) * per_sample
         more = traced_samples(most - sample_count, FIT_MORE_STREAM, sample_count, rays)
@@ -246,7 +249,7 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         problem = SampledProblem(count, unknowns, areas, triangle)
         # With more samples the data term is more reliable, so the best pull is no stronger than stage 1's:
         # the walk starts there (2-3 candidates instead of the whole list).
-        weaker = tuple(pull for pull in fit.pulls if pull <= choice.pull) or (choice.pull,)
+        weaker = tuple(pull for pull in fit.pulls if pull <= choice.best) or (choice.best,)
         choice = choose_fit(problem, areas, unknowns, triangle, barycentric, values, traced, weaker)
     pull = choice.pull if choice is not None else fit.pulls[0]
     details = {"fit": "least-squares", "fit_samples": int(triangle.shape[0]), "fit_rays_per_sample": per_sample,

@@ -54,11 +54,13 @@ HELD_OUT_MARGIN = 3.0
 
 
 class HeldOutChoice:
-    """The outcome: pull (beta chosen, or None: keep the point values), scores {label: mean}, the standard
-    error of the best fit's paired score differences, and gain: 1 - (best fit's score) / (point's score)."""
+    """The outcome: pull (beta chosen, or None: keep the point values), best (the best-scoring beta, chosen
+    or not), scores {label: mean}, the standard error of the best fit's paired score differences, and
+    gain: 1 - (best fit's score) / (point's score)."""
 
-    def __init__(self, pull, scores, standard_error, gain=0.0):
+    def __init__(self, pull, scores, standard_error, gain=0.0, best=None):
         self.pull, self.scores, self.standard_error, self.gain = pull, scores, standard_error, gain
+        self.best = best
 
     def figures(self):
         """A JSON-ready summary: the mean held-out scores and the standard error, relative to the point bake's."""
@@ -110,4 +112,4 @@ def choose_fit(problem, triangle_areas, triangle_unknowns, sample_triangle, samp
     standard_error = float(difference.std() / np.sqrt(count))
     chosen = best if difference.mean() + HELD_OUT_MARGIN * standard_error < 0 else None
     gain = 1.0 - fit_scores[best].mean() / scores["point"] if scores["point"] > 0 else 0.0
-    return HeldOutChoice(chosen, scores, standard_error, float(gain))
+    return HeldOutChoice(chosen, scores, standard_error, float(gain), best)

@@ -21,8 +21,10 @@ The surface error (issue 16) has rows of its own (``fit`` is ``point``,
 interpolated transfer against a 4096-ray reference at SURFACE_POINTS area-uniform
 points per scene (core/bake/surface_error.py), split between the measured objects by
 area and pooled: ``surface_ao_rms``, ``surface_irradiance_rms_percent`` (under the
-scene's world), with ``seconds`` the fit's bake (tracing, projecting and the solve)
-and ``rays_traced`` what it traced (least squares traces more than the point bake).
+scene's world), with ``seconds`` the fit's bake (tracing, projecting and the solve),
+``cpu_seconds`` its CPU time (every thread: what the plot's surface row uses, as wall time
+on a shared machine says little) and ``rays_traced`` what it traced (least squares traces
+more than the point bake).
 The other rows have ``fit`` ``point`` and no surface figures.
 
 Writes docs/trade.csv and the plots docs/trade_error_vs_time.png (with a third row:
@@ -73,7 +75,7 @@ SURFACE_MIN_POINTS = 200
 FITS = ("point", "least-squares", "denoised")
 COLUMNS = ["scene", "rays", "bands", "method", "fit", "seconds", "fixed_seconds", "rays_per_second",
            "bytes_per_vertex", "ao_rmse", "irradiance_rms_percent", "irradiance_bias_percent", "coefficient_psnr",
-           "shaded_psnr", "rays_traced", "surface_ao_rms", "surface_irradiance_rms_percent"]
+           "shaded_psnr", "rays_traced", "cpu_seconds", "surface_ao_rms", "surface_irradiance_rms_percent"]
 
 
 def hdri_world(name):
@@ -239,15 +241,16 @@ def measure_surface(scene_name, measured, objects, rays_list):
             figures = {fit: [] for fit in FITS}         # per fit: (points, ao_rms, irradiance %, seconds, rays)
             for target, surface in zip(chosen, surfaces):
                 for fit in ("point", "least-squares"):
-                    start = time.perf_counter()
+                    start, cpu = time.perf_counter(), time.process_time()
                     result = bake_mesh_transfer(target.arrays, target.samples, job.occluder, settings,
                                                 FitSettings(fit))
-                    seconds = time.perf_counter() - start
-                    versions = [(fit, result.per_point, seconds)]
+                    spent = (time.perf_counter() - start, time.process_time() - cpu)
+                    versions = [(fit, result.per_point, spent)]
                     if fit == "point":                  # the denoised bake filters this same point bake
-                        start = time.perf_counter()
+                        start, cpu = time.perf_counter(), time.process_time()
                         filtered = denoise_mesh_transfer(result.per_point, target.arrays, target.samples, rays)
-                        versions.append(("denoised", filtered, seconds + time.perf_counter() - start))
+                        versions.append(("denoised", filtered, (spent[0] + time.perf_counter() - start,
+                                                                spent[1] + time.process_time() - cpu)))
                     for name, per_point, spent in versions:
                         stored_values = scatter_to_elements(per_point, target.samples.element_to_point)
                         error = surface_error_figures(surface.interpolate(stored_values, target.samples.domain,
@@ -258,12 +261,13 @@ def measure_surface(scene_name, measured, objects, rays_list):
                 n = np.array([f[0] for f in figures[fit]], dtype=float)
                 pooled = [math.sqrt(float(np.sum(n * np.array([f[i] for f in figures[fit]]) ** 2) / n.sum()))
                           for i in (1, 2)]       # pooled over every object's points (they are spread by area)
-                seconds, traced = sum(f[3] for f in figures[fit]), sum(f[4] for f in figures[fit])
+                seconds, traced = sum(f[3][0] for f in figures[fit]), sum(f[4] for f in figures[fit])
                 r = {"scene": scene_name, "rays": rays, "bands": 3, "method": "float", "fit": fit, "seconds": seconds,
+                     "cpu_seconds": sum(f[3][1] for f in figures[fit]),
                      "rays_per_second": traced / seconds, "bytes_per_vertex": 36, "rays_traced": traced,
                      "surface_ao_rms": pooled[0], "surface_irradiance_rms_percent": pooled[1]}
                 rows.append(r)
-                print(f"  surface {rays:>5} rays {fit:>13}: {seconds:6.2f} s, {traced:,} rays, "
+                print(f"  surface {rays:>5} rays {fit:>13}: {seconds:6.2f} s ({r['cpu_seconds']:.2f} CPU s), {traced:,} rays, "
                       f"surface AO RMS {r['surface_ao_rms']:.4f}, irradiance {r['surface_irradiance_rms_percent']:.2f}%",
                       flush=True)
         return rows
@@ -335,18 +339,19 @@ def plot(rows, out):
                 mine = [r for r in rows if r["scene"] == scene and bool(r.get("surface_ao_rms")) == surface]
                 label_of = (lambda r: r["fit"]) if surface else _label
                 axis = axes[row_index][column]
+                x_of = "cpu_seconds" if (surface and x_key == "seconds") else x_key
                 for i, label in enumerate(sorted({label_of(r) for r in mine})):
-                    pts = [(float(r[x_key]), float(r[y_key])) for r in mine if label_of(r) == label]
+                    pts = [(float(r[x_of]), float(r[y_key])) for r in mine if label_of(r) == label]
                     axis.scatter([p[0] for p in pts], [p[1] for p in pts], s=12, label=label,
                                  color=plt.cm.tab20(i / 20), marker="os^vD"[i % 5])
-                everything = [(float(r[x_key]), float(r[y_key])) for r in mine]
+                everything = [(float(r[x_of]), float(r[y_key])) for r in mine]
                 front = pareto(everything)
                 axis.plot([everything[i][0] for i in front], [everything[i][1] for i in front], "k--", lw=1,
                           label="Pareto front")
                 axis.set_xscale("log")
                 axis.set_yscale("log")
                 axis.set_title(f"{scene}: {y_label}")
-                axis.set_xlabel(x_label)
+                axis.set_xlabel("bake CPU seconds (every thread)" if x_of == "cpu_seconds" else x_label)
                 axis.set_ylabel(y_label)
                 if column == 0 and (row_index == 0 or surface):
                     axis.legend(fontsize=7, ncol=2)

@@ -326,7 +326,7 @@ def plot(rows, out):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     errors = (("ao_rmse", "AO RMSE vs 4096-ray bake"), ("irradiance_rms_percent", "irradiance RMS % vs Cycles"))
-    surface_error = (("surface_ao_rms", "surface AO RMS (interpolated) vs 4096-ray reference"),)
+    surface_error = (("surface_ao_rms", "surface AO RMS vs 4096-ray reference"),)
     for x_key, x_label, name, y_axes in (
             ("seconds", "bake seconds (tracing, projecting, solve)", "trade_error_vs_time.png", errors + surface_error),
             ("bytes_per_vertex", "bytes per vertex", "trade_error_vs_bytes.png", errors)):

@@ -66,20 +66,25 @@ def test_zero_albedo_gives_the_options_own_direct_transfer(scene, option):
 
 def test_least_squares_keeps_the_gathered_bounces(scene):
     """With the red plane: the least-squares bake's bounce part equals the point bake's (to float32 rounding),
-    its direct part is the bounce-free least-squares bake's bit for bit, and its rays add the fit's own."""
+    its direct part is the bounce-free least-squares bake's bit for bit, and its rays add the fit's own samples
+    (the gather's direct part is the point bake the fit starts from: not traced twice). The fit is forced
+    (held_out=False): the held-out choice would keep this smooth ball's traced values, and the test is about
+    the fitted direct part."""
     ball, plane = _ball_on_red_plane(scene)
-    fitted_alone = bake([ball], rays=RAYS, fit=FitSettings("least-squares"))
+    forced = FitSettings("least-squares", held_out=False)
+    fitted_alone = bake([ball], rays=RAYS, fit=forced)
     fitted_direct = transfer_of(ball.data).copy()
     point = bake([ball], rays=RAYS, bounces=BounceSettings(2))
     rgb, point_direct = _rgb_and_direct(ball)
     point_bounce = rgb - point_direct[:, :, None]
     assert point_bounce[:, 0, 0].mean() > 3 * point_bounce[:, 0, 1].mean() > 0      # red from below
-    fitted = bake([ball], rays=RAYS, bounces=BounceSettings(2), fit=FitSettings("least-squares"))
+    fitted = bake([ball], rays=RAYS, bounces=BounceSettings(2), fit=forced)
     rgb, direct = _rgb_and_direct(ball)
     assert np.array_equal(transfer_of(ball.data), fitted_direct)
     assert not np.array_equal(direct, point_direct)                  # the fit ran
     np.testing.assert_allclose(rgb - direct[:, :, None], point_bounce, rtol=0, atol=FLOAT32_ROUNDING)
-    assert fitted.rays == point.rays + fitted_alone.rays
+    samples = fitted_alone.objects[0].fit
+    assert fitted.rays == point.rays + samples["fit_samples"] * samples["fit_rays_per_sample"]
     assert ball.data["shprt"]["fit"] == "least-squares"
 
 

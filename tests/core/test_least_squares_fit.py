@@ -9,7 +9,7 @@ from shprt_addon.core.bake.fit_bake import (DEFAULT_PULLS, MIN_FIT_SAMPLES, FitS
 from shprt_addon.core.bake.least_squares_fit import LeastSquaresSystem, NotConverged, conjugate_gradient
 from shprt_addon.core.bake.surface_error import measure_surface_error
 from shprt_addon.core.bake.trace_points import choose_sample_points
-from shprt_addon.core.bake.transfer import TransferSettings
+from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer
 from shprt_addon.core.sampling.surface_points import area_uniform_points, interpolate_on_triangles, triangle_areas
 from shprt_addon.core.sh.convolution import clamped_cosine_coefficients
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder
@@ -349,3 +349,27 @@ def test_reduced_problem_solves_like_the_whole_mesh():
     np.testing.assert_allclose(y, x, rtol=0, atol=SOLVE_RTOL * np.abs(x).max())
     untouched = np.setdiff1d(np.arange(v.shape[0]), problem.active)
     assert np.array_equal(y[untouched], fv[untouched])
+
+
+def test_traced_values_given_are_not_traced_again_and_give_the_same_fit():
+    """A caller that has the point bake already (a bounce gather's direct part) passes it: the fit is the same
+    bits, and the rays are the samples' only."""
+    v, t = jittered_grid(6, 5, tiny=False)
+    v[:, 2] = 0.3 * np.sin(4 * v[:, 0]) * np.cos(3 * v[:, 1])
+    mesh = Mesh(v, t, np.tile([0, 0, 1.0], (t.size, 1)))
+    samples = choose_sample_points(mesh.positions, mesh.corner_vertices, mesh.corner_normals)
+    occluder = EmbreeOccluder(TriangleScene(v, t))
+    settings = TransferSettings(bands=3, rays=64, seed=2)
+    forced = FitSettings("least-squares", held_out=False)
+    whole = bake_mesh_transfer(mesh, samples, occluder, settings, forced)
+    point = bake_mesh_transfer(mesh, samples, occluder, settings, FitSettings("point"))
+    calls = []
+
+    def watched(positions, *args, **kwargs):
+        calls.append(positions.shape[0])
+        return bake_transfer(positions, *args, **kwargs)
+
+    given = bake_mesh_transfer(mesh, samples, occluder, settings, forced, trace=watched,
+                               traced_values=point.per_point)
+    assert np.array_equal(given.per_point, whole.per_point)
+    assert calls == [given.details["fit_samples"]] and given.rays == whole.rays - point.rays

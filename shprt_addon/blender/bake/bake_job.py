@@ -362,9 +362,10 @@ class BakeJob:
         direct, total = bounced.direct[rows], bounced.total[rows]
         details = {"fit": "point"}
         if self.fit is not None and self.fit.fit != "point":
+            # The gather's direct part is the point bake, bit for bit: the fit adds its samples only.
             fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, settings, self.fit,
                                         first_index=first_index, should_cancel=should_cancel, workers=self.workers,
-                                        trace=bake_transfer)
+                                        trace=bake_transfer, traced_values=direct)
             self.traced_rays += fitted.rays
             total = total - direct[:, :, None] + fitted.per_point[:, :, None]
             direct, details = fitted.per_point, fitted.details

@@ -181,7 +181,7 @@ def _surface_samples(mesh, count, seed, stream, first_index, with_options):
 
 
 def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=0, workers=None, progress=None,
-                       should_cancel=None, trace=bake_transfer):
+                       should_cancel=None, trace=bake_transfer, traced_values=None):
     """Transfer of one mesh's traced points by the chosen fit.
 
     mesh : world-space arrays: positions (v, 3), triangles (t, 3), triangle_corners
@@ -192,6 +192,8 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     first_index : global index of the mesh's first traced point (as bake_transfer).
     progress : optional callable(done, total) in traced points' worth of rays.
     trace : the tracer, bake_transfer's signature (the caller's, so a test can watch it).
+    traced_values : optional (p, bands**2), the point bake of these points already traced (a bounce
+        gather's direct part is, bit for bit): not traced again, and not counted in the result's rays.
     Returns FitResult.
     """
     fit = fit or FitSettings()
@@ -211,10 +213,15 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         return lambda done, _n: progress(min(count, round((offset + done * rays_each) * count / max(budget, 1))),
                                          count)
 
-    traced = trace(samples.positions, samples.normals, occluder, settings, first_index=first_index,
-                   workers=workers, progress=part_progress(0, settings.rays), should_cancel=should_cancel, **options)
+    if traced_values is None:
+        traced = trace(samples.positions, samples.normals, occluder, settings, first_index=first_index,
+                       workers=workers, progress=part_progress(0, settings.rays), should_cancel=should_cancel,
+                       **options)
+        point_rays = count * settings.rays
+    else:
+        traced, point_rays = np.asarray(traced_values, dtype=np.float64), 0
     if not fitting:
-        return FitResult(traced, count * settings.rays, {"fit": fit.fit if count else "point"} if fit.fit == "point"
+        return FitResult(traced, point_rays, {"fit": fit.fit if count else "point"} if fit.fit == "point"
                          else {"fit": "least-squares", "fit_choice": "point", "fit_samples": 0})
     index = first_index * FIT_INDEX_STRIDE
     sample_settings = replace(settings, rays=per_sample)
@@ -229,7 +236,7 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         return triangle, barycentric, values
 
     triangle, barycentric, values = traced_samples(sample_count, FIT_STREAM, 0, count * settings.rays)
-    rays = count * settings.rays + triangle.shape[0] * per_sample          # what was traced
+    rays = point_rays + triangle.shape[0] * per_sample                     # what was traced
     clock = _SolveClock()
     unknowns = samples.element_to_point[triangle_elements(samples.domain, mesh.triangles, mesh.triangle_corners)]
     problem = SampledProblem(count, unknowns, areas, triangle)

@@ -221,7 +221,8 @@ SAMPLE_NOISE = 0.05
 HELD_OUT_TIE = 1e-3
 
 
-def test_held_out_choice_keeps_the_point_values_where_the_samples_add_only_noise():
+@pytest.mark.parametrize("folds", [2, 1])
+def test_held_out_choice_keeps_the_point_values_where_the_samples_add_only_noise(folds):
     """Transfer linear over each triangle, the vertices traced exactly, the samples noisy: interpolating the
     vertices is already exact, so any fit is worse on held-out samples and the point values must be kept."""
     from shprt_addon.core.bake.held_out_choice import choose_fit
@@ -231,15 +232,16 @@ def test_held_out_choice_keeps_the_point_values_where_the_samples_add_only_noise
     tri, bary = area_uniform_points(v, t, 2000, 5)
     noisy = interpolate_on_triangles(truth, t, tri, bary) + SAMPLE_NOISE * np.random.default_rng(9).normal(
         size=(2000, 9))
-    choice = choose_fit(SampledProblem(v.shape[0], t, triangle_areas(v, t), tri), triangle_areas(v, t), t, tri, bary, noisy, truth,
-                        DEFAULT_PULLS)
+    choice = choose_fit(SampledProblem(v.shape[0], t, triangle_areas(v, t), tri), triangle_areas(v, t), t, tri, bary,
+                        noisy, truth, DEFAULT_PULLS, folds=folds)
     assert choice.pull is None, choice.scores
     fits = [value for label, value in choice.figures().items() if label.startswith("beta")]
     # The strongest pull is the point values to within 1e-3; the walk stops at the first that is worse.
     assert min(fits) > 1 - HELD_OUT_TIE and max(fits) > 1.0, choice.scores
 
 
-def test_held_out_choice_takes_the_fit_where_the_vertices_miss_a_shadow():
+@pytest.mark.parametrize("folds", [2, 1])
+def test_held_out_choice_takes_the_fit_where_the_vertices_miss_a_shadow(folds):
     """A coarse square whose four corners are traced unshadowed (1) while a disc inside it is dark (0): the
     samples see the disc, the vertices do not, so the fit wins on held-out samples by far."""
     from shprt_addon.core.bake.held_out_choice import choose_fit
@@ -250,8 +252,8 @@ def test_held_out_choice_takes_the_fit_where_the_vertices_miss_a_shadow():
     points = np.einsum("nc,ncd->nd", bary, v[t[tri]])
     dark = np.linalg.norm(points[:, :2] - 0.5, axis=1) < 0.35
     values = np.where(dark, 0.0, 1.0)[:, None] * np.ones((1, 4))
-    choice = choose_fit(SampledProblem(4, t, triangle_areas(v, t), tri), triangle_areas(v, t), t, tri, bary, values, np.ones((4, 4)),
-                        DEFAULT_PULLS)
+    choice = choose_fit(SampledProblem(4, t, triangle_areas(v, t), tri), triangle_areas(v, t), t, tri, bary, values,
+                        np.ones((4, 4)), DEFAULT_PULLS, folds=folds)
     assert choice.pull is not None and choice.figures()[f"beta {choice.pull:g}"] < 0.9, choice.scores
 
 

@@ -255,9 +255,10 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         sample_count = most
         problem = SampledProblem(count, unknowns, areas, triangle)
         # With more samples the data term is more reliable, so the best pull is no stronger than stage 1's:
-        # the walk starts there (2-3 candidates instead of the whole list).
+        # the walk starts there (2-3 candidates instead of the whole list); and 7 P samples score well with
+        # one fold (the even ones held out), at half the solves.
         weaker = tuple(pull for pull in fit.pulls if pull <= choice.best) or (choice.best,)
-        choice = choose_fit(problem, areas, unknowns, triangle, barycentric, values, traced, weaker)
+        choice = choose_fit(problem, areas, unknowns, triangle, barycentric, values, traced, weaker, folds=1)
     pull = choice.pull if choice is not None else fit.pulls[0]
     details = {"fit": "least-squares", "fit_samples": int(triangle.shape[0]), "fit_rays_per_sample": per_sample,
                "fit_held_out": choice.figures() if choice is not None else None, "fit_pull": pull}

@@ -8,7 +8,8 @@ mesh is cannot be read from its geometry alone (it depends on where its shadows 
 it is measured: 2-fold cross-validation on the fit's own surface samples.
 
 The samples are split by index parity (they are stratified along the cumulative
-area, so each half covers the surface evenly). For each half h and each candidate pull
+area, so each half covers the surface evenly); with folds=1 (a large set) only the even
+half is held out, at half the solves. For each half h and each candidate pull
 beta, the fit is solved from the traced vertex values and the *other* half's samples,
 and scored on h's samples: r_s = sum over the first HELD_OUT_COEFFICIENTS coefficients of
 (interpolated fit at s - sample value at s)^2. The point bake (the traced vertex values,
@@ -71,7 +72,7 @@ class HeldOutChoice:
 
 
 def choose_fit(problem, triangle_areas, triangle_unknowns, sample_triangle, sample_barycentric, sample_values,
-               traced, pulls):
+               traced, pulls, folds=2):
     """HeldOutChoice from the fit's surface samples.
 
     problem : least_squares_fit.SampledProblem of the mesh and these samples.
@@ -79,6 +80,8 @@ def choose_fit(problem, triangle_areas, triangle_unknowns, sample_triangle, samp
     sample_triangle (n,) int, sample_barycentric (n, 3), sample_values (n, k): the samples.
     traced : (U, k) the unknowns' traced values.
     pulls : candidate betas > 0, tried in this order (strongest first) until one scores worse than the best.
+    folds : 2 (each half held out in turn) or 1 (the even samples held out, the odd ones fitted: half
+        the solves, for a sample set large enough that half of it scores well).
     """
     columns = min(HELD_OUT_COEFFICIENTS, traced.shape[1])
     f = np.asarray(sample_values, dtype=np.float64)[:, :columns]
@@ -88,12 +91,13 @@ def choose_fit(problem, triangle_areas, triangle_unknowns, sample_triangle, samp
     held_out = np.arange(count) % 2
     point_scores = np.sum((interpolate_on_triangles(fv, triangle_unknowns, sample_triangle, sample_barycentric)
                            - f) ** 2, axis=1)                                            # (n,)
-    halves = [(held_out != half, held_out == half) for half in (0, 1)]
+    halves = [(held_out != half, held_out == half) for half in range(int(folds))]
+    scored = held_out < int(folds)                                              # (n,) the samples scored
     if count < 2:
         return HeldOutChoice(None, {"point": float(point_scores.mean()) if count else 0.0}, 0.0)
     fit_scores = {}
     for pull in pulls:
-        scores_of_pull = np.empty(count)
+        scores_of_pull = np.zeros(count)
         for train, test in halves:
             weights = np.full(int(train.sum()), float(areas.sum()) / int(train.sum()))
             system = problem.system(sample_triangle[train], sample_barycentric[train], weights, pull)
@@ -101,15 +105,17 @@ def choose_fit(problem, triangle_areas, triangle_unknowns, sample_triangle, samp
             predicted = interpolate_on_triangles(x, triangle_unknowns, sample_triangle[test],
                                                  sample_barycentric[test])
             scores_of_pull[test] = np.sum((predicted - f[test]) ** 2, axis=1)
+        scores_of_pull = scores_of_pull[scored]
         if fit_scores and scores_of_pull.mean() > min(s.mean() for s in fit_scores.values()):
             fit_scores[pull] = scores_of_pull
             break                                          # past the best: weaker pulls only get worse
         fit_scores[pull] = scores_of_pull
+    point_scores = point_scores[scored]
     scores = {"point": float(point_scores.mean())}
     scores.update({f"beta {pull:g}": float(s.mean()) for pull, s in fit_scores.items()})
     best = min(fit_scores, key=lambda pull: fit_scores[pull].mean())
     difference = fit_scores[best] - point_scores
-    standard_error = float(difference.std() / np.sqrt(count))
+    standard_error = float(difference.std() / np.sqrt(difference.shape[0]))
     chosen = best if difference.mean() + HELD_OUT_MARGIN * standard_error < 0 else None
     gain = 1.0 - fit_scores[best].mean() / scores["point"] if scores["point"] > 0 else 0.0
     return HeldOutChoice(chosen, scores, standard_error, float(gain), best)

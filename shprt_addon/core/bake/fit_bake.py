@@ -23,6 +23,7 @@ panel and the docs.
   noisy than the same rays spread over R / 8-ray samples: a fit that takes rays from
   the vertices loses on dense meshes (docs/NOTES-surface.md).
 """
+
 import math
 import time
 from dataclasses import dataclass, replace
@@ -41,8 +42,8 @@ FITS = ("point", "least-squares")
 
 #: The candidate pulls beta (core/bake/held_out_choice.py), strongest first, a factor of 4
 #: apart: the held-out choice takes the best of these, or none. The range spans what the
-#: meshes of docs/NOTES-surface.md chose, 1/64 (a 2-triangle ground under a cube's shadow)
-#: to 64 (dense meshes at few rays), and one step beyond at each end.
+#: meshes of docs/NOTES-surface.md chose, 1/256 (a 2-triangle ground under a cube's shadow,
+#: the lowest tried) to 64 (the bunny at 64 rays), and a step beyond at the strong end.
 DEFAULT_PULLS = (256.0, 64.0, 16.0, 4.0, 1.0, 0.25, 1 / 16, 1 / 64, 1 / 256)
 
 #: The surface samples get rays / RAY_DIVISOR rays each (at least 1): many cheap samples spread
@@ -60,10 +61,16 @@ MIN_FIT_SAMPLES = 512
 #: Stage 2: up to (this - 1) surface samples per traced point in all, when the first stage's held-out
 #: score gains at least DEFAULT_MORE_MIN_GAIN. The held-out score includes the samples' own noise
 #: (at rays / 8, most of it), so a gain of 1 % in the score is a much larger one in the surface error
-#: (docs/NOTES-surface.md: 1 % score, 5 % surface error on a 483-triangle Suzanne); dense meshes whose
-#: fit gains 0.1-0.3 % stay at stage 1.
+#: (docs/NOTES-surface.md: a 483-triangle Suzanne's stage-1 gains of 1-5 % went to 11-14 % lower
+#: surface errors after stage 2); the dense meshes' gains of 0.0-0.5 % stay at stage 1.
 DEFAULT_SAMPLES_PER_POINT = 8
 DEFAULT_MORE_MIN_GAIN = 0.01
+
+#: Stage 2 re-chooses on one fold from this many samples on (half the solves: what a 1M-triangle mesh's
+#: stage 2 costs), on two below: one fold's standard error is about twice two folds', and a 483-triangle
+#: Suzanne's 1834 samples at 256 rays showed a 15 % gain at 2.9 standard errors with one fold (kept the
+#: traced values) and at 7.3 with two (docs/NOTES-surface.md).
+ONE_FOLD_MIN_SAMPLES = 1 << 16
 
 #: At most this many surface samples per traced point (points_per_sample >= 1 / this, samples_per_point
 #: <= this + 1).
@@ -255,10 +262,11 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
         sample_count = most
         problem = SampledProblem(count, unknowns, areas, triangle)
         # With more samples the data term is more reliable, so the best pull is no stronger than stage 1's:
-        # the walk starts there (2-3 candidates instead of the whole list); and 7 P samples score well with
-        # one fold (the even ones held out), at half the solves.
+        # the walk starts there (2-3 candidates instead of the whole list); and a large set scores well with
+        # one fold (the even samples held out), at half the solves.
         weaker = tuple(pull for pull in fit.pulls if pull <= choice.best) or (choice.best,)
-        choice = choose_fit(problem, areas, unknowns, triangle, barycentric, values, traced, weaker, folds=1)
+        folds = 1 if triangle.shape[0] >= ONE_FOLD_MIN_SAMPLES else 2
+        choice = choose_fit(problem, areas, unknowns, triangle, barycentric, values, traced, weaker, folds=folds)
     pull = choice.pull if choice is not None else fit.pulls[0]
     details = {"fit": "least-squares", "fit_samples": int(triangle.shape[0]), "fit_rays_per_sample": per_sample,
                "fit_held_out": choice.figures() if choice is not None else None, "fit_pull": pull}

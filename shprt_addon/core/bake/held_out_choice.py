@@ -19,7 +19,7 @@ the mean scores estimates the difference of the surface errors (the integrated s
 error of the interpolated transfer, in the SH L2 norm). The fit is kept only when its
 mean score beats the point bake's by more than HELD_OUT_MARGIN standard errors of the
 paired differences; otherwise the mesh keeps its point values, so in expectation the
-result is never worse than the point bake. The final fit uses twice as many samples as each
+result is not worse than the point bake (up to the selection noise the margin is there for). The final fit uses twice as many samples as each
 fold's, so the estimate is, if anything, pessimistic.
 
 The candidate pulls are LeastSquaresSystem's beta (the pull of an unknown towards its
@@ -38,8 +38,8 @@ from ..sampling.surface_points import interpolate_on_triangles
 
 
 #: The coefficients scored: bands 0 and 1 (AO and the directional part a light's irradiance
-#: mostly reads). Their noise and misfit follow the same geometry as band 2's, and solving 4
-#: columns instead of 9 keeps the folds' solves cheap.
+#: mostly reads). Band 2's noise and misfit are assumed to follow the same geometry (not
+#: measured separately), and solving 4 columns instead of 9 keeps the folds' solves cheap.
 HELD_OUT_COEFFICIENTS = 4
 
 #: The folds' solves stop at this relative residual: the scores need a few digits, not the

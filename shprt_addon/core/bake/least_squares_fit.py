@@ -198,12 +198,15 @@ class LeastSquaresSystem:
         local = np.full(count, -1, dtype=np.int64)
         local[pattern.triangles] = np.arange(pattern.triangles.shape[0])
         t_local = local[t]
+        weighted = w[:, None] * b                                    # (n, 3) w_s b_s,i
         inside = t_local >= 0                                        # a sample on a triangle of no values adds 0
+        if not inside.all():
+            t_local, weighted, b = t_local[inside], weighted[inside], b[inside]
         blocks = np.empty((pattern.triangles.shape[0], 3, 3))        # G_t
         for i in range(3):
             for j in range(i, 3):
-                blocks[:, i, j] = blocks[:, j, i] = np.bincount(
-                    t_local[inside], weights=(w * b[:, i] * b[:, j])[inside], minlength=blocks.shape[0])
+                blocks[:, i, j] = blocks[:, j, i] = np.bincount(t_local, weights=weighted[:, i] * b[:, j],
+                                                                minlength=blocks.shape[0])
         if lumped_areas is None:
             areas = np.asarray(triangle_areas, dtype=np.float64)
             lumped_areas = self._scatter(np.repeat(areas[:, None] / 3.0, 3, axis=1))
@@ -221,7 +224,7 @@ class LeastSquaresSystem:
         self._tail = (self.rows[tail], self.columns[tail], self.values[tail])
         # The right-hand side's scatter: each sample's three corners.
         self._sample_unknowns = self.corners[t].ravel()                          # (n * 3,)
-        self._sample_factors = (w[:, None] * b).ravel()                           # w_s b_s,i
+        self._sample_factors = w[:, None] * self.sample_barycentric               # (n, 3) w_s b_s,i
 
     def _scatter(self, per_corner):
         """(U,) sums of (t, 3) per-corner values into their unknowns (invalid corners dropped)."""
@@ -248,8 +251,8 @@ class LeastSquaresSystem:
         f = np.asarray(sample_values, dtype=np.float64)
         out = self.pull_weights[:, None] * np.asarray(vertex_values, dtype=np.float64)
         for column in range(f.shape[1]):
-            out[:, column] += np.bincount(self._sample_unknowns, weights=self._sample_factors
-                                          * np.repeat(f[:, column], 3), minlength=self.unknowns + 1)[:self.unknowns]
+            out[:, column] += np.bincount(self._sample_unknowns, weights=(self._sample_factors * f[:, column, None])
+                                          .ravel(), minlength=self.unknowns + 1)[:self.unknowns]
         return out
 
     def dense(self):

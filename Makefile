@@ -54,6 +54,7 @@ trade-bounces: venv
 bench-slow: venv
 	$(PY) benchmarks/bench_bake_vs_cycles_ao.py
 	$(PY) benchmarks/bench_bake_million.py
+	$(PY) benchmarks/bench_fit_million.py
 
 sample-scene: venv
 	$(PY) sample_scenes/build_sample_scene.py

@@ -328,7 +328,7 @@ def plot(rows, out):
     errors = (("ao_rmse", "AO RMSE vs 4096-ray bake"), ("irradiance_rms_percent", "irradiance RMS % vs Cycles"))
     surface_error = (("surface_ao_rms", "surface AO RMS vs 4096-ray reference"),)
     for x_key, x_label, name, y_axes in (
-            ("seconds", "bake seconds (tracing, projecting, solve)", "trade_error_vs_time.png", errors + surface_error),
+            ("seconds", "bake seconds (tracing and projecting)", "trade_error_vs_time.png", errors + surface_error),
             ("bytes_per_vertex", "bytes per vertex", "trade_error_vs_bytes.png", errors)):
         scenes = sorted({r["scene"] for r in rows})
         figure, axes = plt.subplots(len(y_axes), len(scenes), figsize=(5 * len(scenes), 4 * len(y_axes)),

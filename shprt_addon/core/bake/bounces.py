@@ -205,6 +205,13 @@ class _GatherBaker(_BlockBaker):
             keep_hits.keep(start, _HitRecord(stop - start, *self._recorded_hits(start, stop)))
         return transfer, np.unique(hits.triangle[hits.back])
 
+    def direct_and_matrix(self, start, stop, size, front, back, albedo):
+        """((n, k) direct transfer, _GatherMatrix) of points [start, stop) from one trace: the shadow
+        pass's rays (bake's, so the direct part is bake_transfer's bit for bit) are the gather's."""
+        transfer = self.bake(start, stop)
+        recorded = _HitRecord(stop - start, *self._recorded_hits(start, stop))
+        return transfer, self.gather_matrix(start, stop, size, front, back, albedo, recorded)
+
     def gather(self, start, stop, source, front, back, albedo):
         """(n, k, 3) float64: one bounce at points [start, stop) from ``source`` (g + 1, k, 3).
 
@@ -435,12 +442,29 @@ class BounceResult:
     bounces_done : int; stopped_early : bool (the tolerance ended it before ``bounces``).
     rays : int, rays traced in all (direct passes of G and its back twins, and the gathers).
     back_points : int, back twins traced.
+    sources : with ``all_rows``, the GatherSources of every point of G and its back twins (what a
+        further gather at other points reads, core/bake/bounce_at_points.py); else None.
     """
 
-    def __init__(self, direct, total, bounce_energy, bounces_done, stopped_early, rays, back_points):
+    def __init__(self, direct, total, bounce_energy, bounces_done, stopped_early, rays, back_points, sources=None):
         self.direct, self.total, self.bounce_energy = direct, total, bounce_energy
         self.bounces_done, self.stopped_early = bounces_done, stopped_early
         self.rays, self.back_points = rays, back_points
+        self.sources = sources
+
+
+class GatherSources:
+    """What a hit on a ray-scene triangle reads, for a gather at points outside G.
+
+    total : (g + twins + 1, k, 3) float64, the total transfer (direct + every bounce done) of
+        every point of G, then of every back twin, then a zero row (corners with no point).
+    energy : (bounces_done + 1, g + twins + 1, 3) float64, T_ENERGY_COEFFICIENT of the direct
+        transfer and of each bounce, per row (the zero row last).
+    front, back : (t, 3) int64 rows of ``total`` a hit on a triangle's front or back reads at each corner.
+    """
+
+    def __init__(self, total, energy, front, back):
+        self.total, self.energy, self.front, self.back = total, energy, front, back
 
 
 def trace_gather_direct(positions, normals, intersector, settings, first_index=0, geometry=None,
@@ -466,7 +490,7 @@ def trace_gather_direct(positions, normals, intersector, settings, first_index=0
 
 def bake_with_bounces(gather_points, targets, intersector, settings, bounce_settings, albedo,
                       rays_per_block=DEFAULT_RAYS_PER_BLOCK, workers=None, should_cancel=None, progress=None,
-                      front_direct=None):
+                      front_direct=None, all_rows=False):
     """Direct transfer and diffuse bounces of the first ``targets`` points of ``gather_points``.
 
     Parameters
@@ -480,6 +504,9 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
     progress : optional callable(stage str, done int, total int) between passes.
     front_direct : optional (rows (g, bands**2), back-hit triangle ids): the first pass over G
         traced elsewhere (trace_gather_direct over ranges of G, merged); it is not traced again.
+    all_rows : every point of G and every back twin gathers every bounce (the last too), and
+        the result's ``sources`` keep their totals: the source of one more bounce gathered at
+        other points (texel samples, core/bake/bounce_at_points.py).
     Returns
     -------
     BounceResult.
@@ -557,10 +584,13 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
     energy = [previous[:targets, ENERGY_COEFFICIENT, :].copy()]
     done, stopped_early = 0, False
     size = g + twins + 1
+    running = previous.copy() if all_rows else None          # (g + twins, k, 3): every row's total
+    all_energy = [previous[:, ENERGY_COEFFICIENT, :].copy()] if all_rows else None
     cached = None            # per side, its blocks' _GatherMatrix, kept from bounce 1 within the budget
     for bounce in range(1, bounce_settings.bounces + 1):
         source = np.concatenate([previous, np.zeros((1, k, 3))])
-        last = bounce == bounce_settings.bounces
+        # At the last bounce only the baked points gather, unless every row's total is kept.
+        last = bounce == bounce_settings.bounces and not all_rows
         current = []
         if cached is None and not last:
             matrices = []
@@ -602,9 +632,12 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
         current = np.concatenate(current)
         total += current[:targets]
         energy.append(current[:targets, ENERGY_COEFFICIENT, :].copy())
+        if all_rows:
+            running += current
+            all_energy.append(current[:, ENERGY_COEFFICIENT, :].copy())
         done = bounce
         report(f"bounce {bounce}", bounce, bounce_settings.bounces)
-        if last:
+        if last or bounce == bounce_settings.bounces:
             break
         added = float(energy[-1].sum())
         before = float(sum(e.sum() for e in energy[:-1]))
@@ -616,7 +649,15 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
         previous = current
     if not np.all(np.isfinite(total)):
         raise FloatingPointError("the bounce gather produced NaN or Inf transfer values")
-    return BounceResult(stacked_direct[:targets], total, np.stack(energy), done, stopped_early, traced, twins)
+    sources = None
+    if all_rows:
+        if not np.all(np.isfinite(running)):
+            raise FloatingPointError("the bounce gather produced NaN or Inf transfer values")
+        sources = GatherSources(np.concatenate([running, np.zeros((1, k, 3))]),
+                                np.concatenate([np.stack(all_energy), np.zeros((done + 1, 1, 3))], axis=1),
+                                front, back)
+    return BounceResult(stacked_direct[:targets], total, np.stack(energy), done, stopped_early, traced, twins,
+                        sources)
 
 
 def gather_once(gather_points, intersector, settings, albedo, source, rays_per_block=DEFAULT_RAYS_PER_BLOCK,

@@ -354,8 +354,9 @@ def _bake_settings(args):
     if getattr(args, "rgb_codec", None) and (not bounces.bounces or not compression.quantized):
         raise CommandError(f"--rgb-codec {args.rgb_codec} packs the RGB transfer of --bounces 1 or more with a "
                            f"quantized --method (got --bounces {args.bounces}, --method {args.method})")
-    if bounces.bounces and getattr(args, "target", "vertices") == "texels":
-        raise CommandError("--bounces is gathered at vertices: --target texels does not take it yet")
+    if bounces.bounces and getattr(args, "target", "vertices") == "texels" and compression.quantized:
+        raise CommandError(f"--bounces with --target texels writes float RGB maps only: --method {args.method} "
+                           f"(packed codes) does not take it yet; use --method float")
     if args.denoise and args.fit != "point":
         raise CommandError("--denoise filters the point bake; --fit least-squares already fits over many samples: "
                            "give one of them")
@@ -687,7 +688,8 @@ def _bake(args, settings, compression, inputs, progress, texels=None, image_fold
                                occluder_collection=occluders, make_single_user=args.make_single_user,
                                apply_modifiers=args.apply_modifiers, workers=args.workers, compression=compression,
                                light=light, occluder_scope=occluder_scope, window=args.window,
-                               stage=progress.stage, surface_error=_surface_error_settings(args))
+                               stage=progress.stage, surface_error=_surface_error_settings(args),
+                               bounces=_bounce_options(args)[0], albedo=_bounce_options(args)[1])
             return job, _run_job(job, progress, scene)
         except BakeInputError as error:
             raise CommandError(str(error)) from None

@@ -10,6 +10,13 @@ their own (deterministic and the same in any tiling). Every island then grows
 by the margin (core/texels/dilation.py), and the maps are written as images
 (scene/texel_images.py), all of them or none.
 
+With bounces (``--bounces N``) the whole ray scene's vertices are baked first with N - 1
+bounces (core/bake/bounces.py, every point and back twin kept; none of it is written to any
+mesh), and each texel sample gathers once more from them over its own shadow-pass rays
+(core/bake/bounce_at_points.py): its direct transfer goes into the float maps
+<object>_SHPRT_T*, as without bounces, and its total with N bounces into the RGB maps
+<object>_SHPRT_TR*, _TG*, _TB*.
+
 Vertex bakes have no normal-map perturbation: a vertex has one normal.
 """
 
@@ -28,6 +35,10 @@ from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
 from ...core.texels.texel_points import (face_normals, interpolate, sample_indices, sample_points, sample_uvs,
                                          texel_index_base, texel_means, towards_centroid)
 from ...core.bake.transfer import TransferSettings, bake_transfer
+from ...core.bake.bounce_at_points import gather_at_points
+from ...core.bake.bounces import BounceSettings, bake_with_bounces
+from ...core.codec.metrics import json_number
+from ...core.texels.maps import RGB_CHANNELS, rgb_map_names
 from ..scene.bake_inputs import BakeInputError
 from ..scene.texel_images import TexelMap, write_texel_images
 from ..scene.texel_inputs import TexelInputError, check_uv_map, read_texel_inputs
@@ -59,6 +70,10 @@ class TexelBakeJob(BakeJob):
 
     def __init__(self, objects, depsgraph, settings, texels, image_folder=None, **job_options):
         self.texel_settings, self.image_folder = texels, image_folder
+        bounces, compression = job_options.get("bounces"), job_options.get("compression")
+        if bounces is not None and bounces.bounces > 0 and compression is not None and compression.quantized:
+            raise BakeInputError(f"bounces with texel maps write float RGB maps only: method {compression.method} "
+                                 f"(packed codes) does not take them yet; bake with method float")
         # Checked before the occluders are built: a missing or tiled UV map is cheap to find.
         try:
             self.uv_names = {obj.name: check_uv_map(obj, texels.uv) for obj in objects if obj.type == 'MESH'}
@@ -79,15 +94,31 @@ class TexelBakeJob(BakeJob):
         self.maps = []
         self.total_points = texels.width * texels.height * len(self.targets)   # progress counts texel rows
         self.samples_traced = 0
+        self.vertex_rays = 0                 # with bounces: the vertex gather's rays
+        self.vertex_bounces = None           # with bounces: its BounceResult
 
     @property
     def rays(self):
-        return self.samples_traced * self.settings.rays
+        return self.samples_traced * self.settings.rays + self.vertex_rays
+
+    def _vertex_sources(self, should_cancel):
+        """GatherSources of every vertex of the ray scene with N - 1 bounces: what a texel sample's
+        hits read in its gather of bounce N (nothing of it is written to a mesh)."""
+        points, albedo = self.gather
+        before = self.bounce_settings.bounces - 1
+        self.stage(f"gathering {before} diffuse bounce(s) at the {points.positions.shape[0]:,} points of the "
+                   f"ray scene, for the texels' last bounce")
+        self.vertex_bounces = bake_with_bounces(points, 0, self.occluder, self.settings,
+                                                BounceSettings(before, self.bounce_settings.tolerance), albedo,
+                                                workers=self.workers, should_cancel=should_cancel, all_rows=True)
+        self.vertex_rays = self.vertex_bounces.rays
+        return self.vertex_bounces.sources
 
     def run(self, progress=None, should_cancel=None):
         """Trace every target's texels, dilate and (for quantized methods) encode them; no bpy here."""
         ts = self.texel_settings
         texel_count = ts.width * ts.height
+        sources = self._vertex_sources(should_cancel) if self.bounce_settings.bounces > 0 else None
         for number, (target, inputs) in enumerate(zip(self.targets, self.inputs)):
             start = time.perf_counter()
             arrays = target.arrays
@@ -97,6 +128,9 @@ class TexelBakeJob(BakeJob):
             tris = UVTriangles(inputs.uv_triangles, ts.width, ts.height)
             maps = FloatMapArrays(texel_count, self.settings.bands ** 2)
             covered = np.zeros(texel_count, dtype=bool)
+            rgb = None if sources is None else [FloatMapArrays(texel_count, maps.coefficients) for _ in RGB_CHANNELS]
+            layers = 0 if sources is None else sources.energy.shape[0] + 1
+            energy_sums = np.zeros((layers, 3))
             overlaps, traced, unusable = [], 0, 0
             rows = default_tile_rows(ts.width, ts.samples)
             for tile in rasterise_tiles(tris, ts.width, ts.height, ts.samples, tile_rows=rows):
@@ -108,7 +142,25 @@ class TexelBakeJob(BakeJob):
                     inward = towards_centroid(corner_positions, tile.triangle, positions, surface)
                     normals = self._perturb(inputs, tile, normals, usable)
                     per_sample = np.zeros((positions.shape[0], maps.coefficients))
-                    if np.any(usable):
+                    if sources is not None:
+                        k = maps.coefficients
+                        rgb_sample = np.zeros((positions.shape[0], 3, k))
+                        energy_sample = np.zeros((positions.shape[0], layers, 3))
+                        if np.any(usable):
+                            bounced = gather_at_points(
+                                positions[usable], normals[usable], self.occluder, self.settings, sources,
+                                self.gather[1], sample_indices(tile, number)[usable], workers=self.workers,
+                                should_cancel=should_cancel, surface_normals=surface[usable],
+                                spacing=spacing[usable], inward=inward[usable])
+                            per_sample[usable] = bounced.direct
+                            rgb_sample[usable] = bounced.total.transpose(0, 2, 1)
+                            energy_sample[usable] = bounced.energy.transpose(1, 0, 2)
+                        means = texel_means(tile, rgb_sample.reshape(-1, 3 * k)).reshape(-1, 3, k)
+                        for c, channel in enumerate(rgb):
+                            channel.write(tile.texels, means[:, c])
+                        energy_sums += texel_means(tile, energy_sample.reshape(-1, layers * 3)).sum(
+                            axis=0).reshape(layers, 3)
+                    elif np.any(usable):
                         per_sample[usable] = bake_transfer(
                             positions[usable], normals[usable], self.occluder, self.settings,
                             indices=sample_indices(tile, number)[usable], surface_normals=surface[usable],
@@ -130,6 +182,16 @@ class TexelBakeJob(BakeJob):
             maps.dilate(source)
             images = [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
                       zip(float_map_names(target.name, maps.coefficients), maps.maps)]
+            rgb_names = []
+            if rgb is not None:
+                for names, channel in zip(rgb_map_names(target.name, maps.coefficients), rgb):
+                    channel.dilate(source)
+                    images += [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in zip(names, channel.maps)]
+                    rgb_names += names
+                del rgb
+                # Mean T_0 per channel over the covered texels, direct then each bounce (as for vertices).
+                result.energy_per_bounce = [[json_number(x) for x in row / max(1, int(covered.sum()))]
+                                            for row in energy_sums]
             codec_metadata = codec = all_codes = None
             if self.compression.quantized:
                 # In bounded memory (core/texels/texel_codes.py): designed on at most DESIGN_TEXELS
@@ -162,13 +224,18 @@ class TexelBakeJob(BakeJob):
             result.texels = {"target": "texels", "uv_map": inputs.uv_name, "resolution": [ts.width, ts.height],
                              "texel_samples": ts.samples, "dilate": ts.margin,
                              "covered_texels": int(covered.sum()), "filled_texels": int(filled.sum()),
-                             "overlapping_faces": faces, "maps": [m.name for m in images],
+                             "overlapping_faces": faces, "maps": [m.name for m in images if m.name not in rgb_names],
                              "normal_maps": sorted(nm.material for nm in inputs.normal_maps.values())}
+            if rgb_names:
+                result.texels["rgb_maps"] = rgb_names
             result.seconds = time.perf_counter() - start
             metadata = {"target": "texels", "uv_map": inputs.uv_name, "resolution": [ts.width, ts.height],
                         "texel_samples": ts.samples, "dilate": ts.margin, "bands": self.settings.bands,
                         "rays": self.settings.rays, "sampler": self.settings.sampler, "seed": self.settings.seed,
-                        "maps": [m.name for m in images]}
+                        "maps": [m.name for m in images if m.name not in rgb_names]}
+            if rgb_names:
+                metadata.update(rgb_maps=rgb_names, bounces=int(self.bounce_settings.bounces),
+                                bounces_done=int(self.vertex_bounces.bounces_done) + 1)
             if codec_metadata is not None:
                 metadata["codec"] = codec_metadata
             if result.surface_error is not None:      # for the panel; ID properties hold no None
@@ -254,7 +321,13 @@ class TexelBakeJob(BakeJob):
             target.mesh["shprt_texels"] = metadata
         commit_targets(self.targets)
         seconds = time.perf_counter() - self.start
-        return BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders)
+        result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders)
+        result.bounces = self.bounce_settings.bounces
+        if self.vertex_bounces is not None:
+            # The texels' own gather is the last bounce; the vertices' tolerance may have stopped before.
+            result.bounces_done = self.vertex_bounces.bounces_done + 1
+            result.bounces_stopped_early = self.vertex_bounces.stopped_early
+        return result
 
 
 def bake_texels(objects, depsgraph, settings, texels, image_folder=None, progress=None, should_cancel=None,

@@ -4,6 +4,9 @@ Float maps: map i holds coefficients 3i, 3i + 1, 3i + 2 in R, G, B (coefficient 
 channel k - 3i), alpha 1 where a texel has a value (covered or dilated), 0 elsewhere,
 like the vertex attributes SHPRT_T0..T2 (4 and 5 bands: T3.. as there).
 
+RGB maps (a bake with bounces): <object>_SHPRT_TR0.., _TG0.., _TB0.. hold the total
+transfer (direct + bounces) of one colour channel each, laid out as the float maps.
+
 Packed codes: image j holds bytes 4j .. 4j + 3 of each texel's code in R, G, B, A, the
 bytes of the vertex codes (SHPRT_Q0.. big-endian words: b0 is R). Bytes are not
 numbers that filter: the mean of two codes' bytes decodes to neither, so a decoder
@@ -67,6 +70,17 @@ def decoded_float_maps(packed, codec, coefficients):
 def float_map_names(object_name, coefficients):
     """['<object>_SHPRT_T0', ...]."""
     return [f"{object_name}_SHPRT_T{i}" for i in range(float_map_count(coefficients))]
+
+
+#: The colour channels of the RGB maps of a bake with bounces, in their names' order.
+RGB_CHANNELS = ("R", "G", "B")
+
+
+def rgb_map_names(object_name, coefficients):
+    """[['<object>_SHPRT_TR0', ...], ['<object>_SHPRT_TG0', ...], ['<object>_SHPRT_TB0', ...]]: per
+    colour channel, the float maps of the total transfer with bounces (each laid out as float_map_names',
+    like the vertex attributes SHPRT_TR0.. of a vertex bake with bounces)."""
+    return [[f"{object_name}_SHPRT_T{c}{i}" for i in range(float_map_count(coefficients))] for c in RGB_CHANNELS]
 
 
 def packed_map_names(object_name, byte_count):

@@ -1,0 +1,142 @@
+"""Texel bakes with bounces (bake --target texels --bounces N): RGB maps <object>_SHPRT_TR*, _TG*, _TB*."""
+
+import json
+
+import bpy
+import numpy as np
+import pytest
+
+from shprt_addon.blender.scene.attributes import read_rgb_transfer
+from shprt_addon.core.bake.bounces import BounceSettings
+from shprt_addon.core.bake.transfer import AO_NORMALISER
+from shprt_addon.core.texels.normal_maps import sample_bilinear
+from bake_scenes import bake, save_blend
+from bounce_scenes import diffuse_material
+from texel_scenes import image_rgba, texel_bake, texel_transfer, uv_grid, uv_sphere
+
+pytestmark = pytest.mark.blender
+
+RED, WHITE = (0.9, 0.1, 0.1), (0.8, 0.8, 0.8)
+
+
+def rgb_maps(name, maps=3):
+    """(h, w, 9, 3) float64: the RGB maps of object ``name`` (coefficient, channel)."""
+    return np.stack([np.concatenate([image_rgba(f"{name}_SHPRT_T{c}{i}")[..., :3] for i in range(maps)], axis=2)
+                     for c in "RGB"], axis=3).astype(np.float64)
+
+
+def ball_over_red_plane(scene, segments=16, rings=8):
+    plane = uv_grid(scene, "plane", segments=4, size=4.0, location=(0, 0, 0))
+    plane.data.materials.append(diffuse_material("red", RED))
+    ball = uv_sphere(scene, "ball", segments=segments, rings=rings, radius=0.5, location=(0, 0, 0.6))
+    ball.data.materials.append(diffuse_material("white", WHITE))
+    bpy.context.view_layer.update()
+    return ball, plane
+
+
+def test_albedo_zero_gives_rgb_maps_equal_to_the_direct_maps_and_the_bounce_free_bake(scene):
+    ball, _plane = ball_over_red_plane(scene)
+    texel_bake([ball], width=32, rays=32)
+    plain, filled = texel_transfer("ball")
+    result = texel_bake([ball], width=32, rays=32, bounces=BounceSettings(2), albedo=(0.0, 0.0, 0.0))
+    direct, filled_again = texel_transfer("ball")
+    assert np.array_equal(direct, plain) and np.array_equal(filled, filled_again)  # T*: the direct transfer
+    rgb = rgb_maps("ball")
+    for c in range(3):
+        assert np.array_equal(rgb[..., c], direct)
+        assert np.array_equal(image_rgba(f"ball_SHPRT_T{'RGB'[c]}0")[..., 3] > 0, filled)
+    assert result.bounces == 2 and result.bounces_done == 2
+    report = result.objects[0].as_report()
+    assert report["rgb_maps"] == [f"ball_SHPRT_T{c}{i}" for c in "RGB" for i in range(3)]
+    assert len(report["energy_per_bounce"]) == 3 and not any(any(e) for e in report["energy_per_bounce"][1:])
+    metadata = ball.data["shprt_texels"]
+    assert metadata["bounces"] == 2 and list(metadata["rgb_maps"]) == report["rgb_maps"]
+    assert not any("_SHPRT_TR" in m for m in metadata["maps"])      # maps: the direct and code maps only
+    assert "SHPRT_TR0" not in ball.data.attributes                   # nothing written per vertex
+
+
+def test_red_plane_bleeds_red_onto_the_balls_texels_near_it(scene):
+    ball, _plane = ball_over_red_plane(scene)
+    result = texel_bake([ball], width=32, rays=64, bounces=BounceSettings(1))
+    direct, filled = texel_transfer("ball")
+    bounce = rgb_maps("ball")[..., 0, :] - direct[..., :1]                       # (h, w, 3): T_0 per channel
+    # bmesh's sphere UVs: v = 0 at the south pole, the side facing the plane.
+    lower = filled.copy()
+    lower[lower.shape[0] // 3:] = False
+    assert np.all(bounce[filled] >= -1e-6)
+    red, green = bounce[lower][:, 0].mean(), bounce[lower][:, 1].mean()
+    print(f"bounce T_0 on the lower third: red {red:.4f}, green {green:.4f}")
+    assert red > 0.05 and red > 5 * green
+    energy = result.objects[0].as_report()["energy_per_bounce"]
+    assert energy[1][0] > 3 * energy[1][1]
+
+
+#: Rays per point in the texel-versus-vertex comparison with bounces.
+COMPARE_RAYS = 128
+
+#: RMS of the texel RGB total read at the vertices' UVs against the vertex bounce bake, in T_0 / pi
+#: (AO units): the direct part as in test_bake_texels_proof's TEXEL_VERTEX_RMS (two estimates
+#: differ by at most sqrt(0.5 / R) = 0.063 at R = 128 for Monte Carlo rays, the Fibonacci sampler
+#: much less, measured 0.0046 at 256), the bounce adding its own noise at a fraction of its
+#: size; 0.02 holds them with room, while a texel bake without the bounce (red bounce T_0 / pi
+#: ~0.1 below the ball) fails it.
+TEXEL_VERTEX_RGB_RMS = 0.02
+
+
+def test_texel_bounces_read_at_vertex_uvs_agree_with_the_vertex_bounce_bake(scene):
+    sphere = uv_sphere(scene, segments=48, rings=24)
+    floor = uv_grid(scene, "floor", segments=2, size=4, location=(0, 0, -0.55))
+    floor.data.materials.append(diffuse_material("red", RED))
+    sphere.data.materials.append(diffuse_material("white", WHITE))
+    bpy.context.view_layer.update()
+    bake([sphere], rays=COMPARE_RAYS, bounces=BounceSettings(2))
+    vertex = read_rgb_transfer(sphere.data, 3)[:, 0, :] / AO_NORMALISER          # (v, 3) T_0 / pi
+    texel_bake([sphere], width=256, rays=COMPARE_RAYS, bounces=BounceSettings(2))
+    rgb = rgb_maps("sphere")[..., 0, :] / AO_NORMALISER                            # (h, w, 3)
+    mesh = sphere.data
+    uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+    mesh.uv_layers["UVMap"].uv.foreach_get("vector", uv)
+    uv = uv.reshape(-1, 2).astype(np.float64)
+    corners = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", corners)
+    read = sample_bilinear(rgb, uv)
+    inner = (uv[:, 0] > 0.01) & (uv[:, 0] < 0.99) & (uv[:, 1] > 0.05) & (uv[:, 1] < 0.95)
+    difference = read[inner] - vertex[corners[inner]]
+    rms = np.sqrt(np.mean(difference ** 2, axis=0))
+    bounce = vertex[:, 0] - vertex[:, 1]
+    print(f"texel vs vertex RGB T_0/pi with 2 bounces: RMS R {rms[0]:.4f} G {rms[1]:.4f} B {rms[2]:.4f}, "
+          f"max {np.abs(difference).max():.4f} over {inner.sum()} corners; red-minus-green up to {bounce.max():.3f}")
+    assert bounce.max() > 0.05                      # the red floor's bounce is really there
+    assert np.all(rms < TEXEL_VERTEX_RGB_RMS)
+
+
+@pytest.fixture
+def saved_scene(scene, tmp_path):
+    ball_over_red_plane(scene, segments=12, rings=6)
+    return save_blend(tmp_path / "scene.blend")
+
+
+def test_cli_writes_rgb_maps_as_openexr_and_reports_the_bounces(saved_scene, tmp_path, cli):
+    images, report = tmp_path / "maps", tmp_path / "r.json"
+    run = cli("bake", saved_scene, "--objects", "ball", "--target", "texels", "--resolution", "16", "--rays", "16",
+              "--bounces", "2", "--save-images", images, "--report", report, "--save", tmp_path / "out.blend")
+    assert run.returncode == 0, run.stderr
+    data = json.loads(report.read_text())
+    assert data["bounces"] == 2 and data["bounces_done"] == 2 and data["target"] == "texels"
+    entry = data["objects"][0]
+    assert entry["rgb_maps"] == [f"ball_SHPRT_T{c}{i}" for c in "RGB" for i in range(3)]
+    assert len(entry["energy_per_bounce"]) == 3 and entry["energy_per_bounce"][1][0] > entry["energy_per_bounce"][1][1]
+    written = sorted(p.name for p in images.iterdir())
+    assert written == sorted([f"ball_SHPRT_T{i}.exr" for i in range(3)] + [f"{n}.exr" for n in entry["rgb_maps"]])
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--method", "M2"], "--method M2 (packed codes) does not take it yet; use --method float"),
+    (["--rgb-codec", "3x32", "--method", "M2"], "does not take it yet"),
+])
+def test_cli_refuses_bounces_with_packed_texel_maps(saved_scene, tmp_path, cli, flags, message):
+    run = cli("bake", saved_scene, "--target", "texels", "--resolution", "8", "--bounces", "1",
+              "--save-images", tmp_path / "maps", "--report", tmp_path / "r.json", *flags)
+    assert run.returncode == 2, run.stderr
+    assert message in run.stderr and run.stderr.strip().count("\n") == 0
+    assert not (tmp_path / "r.json").exists() and not (tmp_path / "maps").exists()

@@ -140,3 +140,35 @@ def test_cli_refuses_bounces_with_packed_texel_maps(saved_scene, tmp_path, cli, 
     assert run.returncode == 2, run.stderr
     assert message in run.stderr and run.stderr.strip().count("\n") == 0
     assert not (tmp_path / "r.json").exists() and not (tmp_path / "maps").exists()
+
+
+def test_the_bake_operator_gathers_the_panel_bounces_into_texel_maps(scene):
+    ball, _plane = ball_over_red_plane(scene, segments=12, rings=6)
+    for obj in scene.objects:
+        obj.select_set(obj == ball)
+    bpy.context.view_layer.objects.active = ball
+    settings = scene.shprt
+    settings.bake_target = 'TEXELS'
+    settings.texel_width = settings.texel_height = 16
+    settings.rays, settings.bounces = 16, 1
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert ball.data["shprt_texels"]["bounces_done"] == 1
+    assert bpy.data.images["ball_SHPRT_TR0"].size[:] == (16, 16) and "SHPRT_TR0" not in ball.data.attributes
+    settings.method = 'M2'
+    with pytest.raises(RuntimeError, match="method M2 \\(packed codes\\) does not take them yet"):
+        bpy.ops.shprt.bake()
+
+
+def test_a_cancelled_texel_bounce_bake_leaves_the_previous_maps(scene):
+    from shprt_addon.core.bake.transfer import BakeCancelled
+    ball, _plane = ball_over_red_plane(scene, segments=12, rings=6)
+    texel_bake([ball], width=8, rays=16, bounces=BounceSettings(1))
+    before = rgb_maps("ball").copy()
+    calls = []
+
+    def cancel_in_the_texels():
+        calls.append(1)
+        return len(calls) > 1          # past the first check
+    with pytest.raises(BakeCancelled):
+        texel_bake([ball], width=8, rays=32, bounces=BounceSettings(2), should_cancel=cancel_in_the_texels)
+    assert np.array_equal(rgb_maps("ball"), before)

@@ -72,6 +72,7 @@ def texel_job(context, objects, transfer, compression, make_single_user, apply_m
     from ..scene.light_store import stored_light
     from ..scene.texel_images import check_image_folder
     from ...core.texels.texel_settings import TexelSettings
+    from ...core.bake.bounces import BounceSettings
     s = context.scene.shprt
     texels = TexelSettings(s.texel_width, s.texel_height, s.texel_uv or None, s.texel_samples,
                            None if s.texel_dilate < 0 else s.texel_dilate)
@@ -79,7 +80,8 @@ def texel_job(context, objects, transfer, compression, make_single_user, apply_m
     return TexelBakeJob(objects, context.evaluated_depsgraph_get(), transfer, texels, folder,
                         occluder_collection=s.occluders, make_single_user=make_single_user,
                         apply_modifiers=apply_modifiers, compression=compression, light=stored_light(context.scene),
-                        occluder_scope=s.occluder_scope.lower())
+                        occluder_scope=s.occluder_scope.lower(),
+                        bounces=BounceSettings(s.bounces, s.bounce_tolerance))
 
 
 #: How errors name the panel's Cluster setting (scene.shprt.cluster).

@@ -172,3 +172,29 @@ def test_a_cancelled_texel_bounce_bake_leaves_the_previous_maps(scene):
     with pytest.raises(BakeCancelled):
         texel_bake([ball], width=8, rays=32, bounces=BounceSettings(2), should_cancel=cancel_in_the_texels)
     assert np.array_equal(rgb_maps("ball"), before)
+
+
+def test_cycles_render_of_the_texel_preview_shows_the_rgb_maps(scene, tmp_path):
+    """From straight above, one pixel per texel centre: each pixel is E_c / pi * 0.8 of its texel with
+    E_c = sum_k L_k,c T_k,c of the RGB maps (a red roof's bleed in it), not the direct maps' sum."""
+    import math
+    from shprt_addon.blender.preview.material import update_preview_light
+    from shprt_addon.blender.preview.texel_material import assign_texel_preview
+    from shprt_addon.blender.scene.light_store import store_light
+    from test_texel_preview import BASE, MAP, PIXEL_TOLERANCE, camera, light_coefficients, render
+    plane = uv_grid(scene, segments=4)
+    roof = uv_grid(scene, "roof", segments=1, size=1, location=(0.4, 0.3, 0.4))
+    roof.data.flip_normals()                          # facing down, onto the plate
+    roof.data.materials.append(diffuse_material("red", RED))
+    light = light_coefficients()
+    store_light(scene, light)
+    texel_bake([plane], width=MAP, rays=64, bounces=BounceSettings(1))
+    update_preview_light(light)
+    assign_texel_preview(plane)
+    roof.hide_render = True
+    got = render(scene, tmp_path, MAP, MAP, camera(scene, (0, 0, 5), (0, 0, 0), ortho_scale=2.0))[..., :3]
+    rgb = rgb_maps("grid").reshape(-1, 9, 3)
+    expected = np.maximum(np.einsum("tkc,kc->tc", rgb, light), 0).reshape(MAP, MAP, 3) / math.pi * BASE
+    direct = np.maximum(texel_transfer("grid")[0].reshape(-1, 9) @ light, 0).reshape(MAP, MAP, 3) / math.pi * BASE
+    assert np.abs(expected - direct).max() > 20 * PIXEL_TOLERANCE * expected.max()   # the bleed shows
+    np.testing.assert_allclose(got, expected, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * expected.max())

@@ -130,22 +130,28 @@ def _irradiance_sum(group, prefix, lights, x, y, colours=None):
     return _clamped_at_zero(nodes, links, total, x + 1000, y)
 
 
-def _rgb_irradiance_sum(group, lights, x, y, prefixes=("SHPRT_TR", "SHPRT_TG", "SHPRT_TB")):
+def _rgb_irradiance_sum(group, lights, x, y, prefixes=("SHPRT_TR", "SHPRT_TG", "SHPRT_TB"), colours=None):
     """Nodes summing L_k,c * T_k,c per channel over SHPRT_TR*, SHPRT_TG*, SHPRT_TB* (or ``prefixes``:
     SHPRT_DR.., the decoded RGB codes); returns (node of max(sum, 0), a Math node whose Value is 1
-    where the mesh has them, else 0)."""
+    where the mesh has them, else 0). ``colours``: per channel R, G, B a list of sockets to read
+    TR0.. from instead (the texel preview's RGB maps; an unlinked socket reads 0 as a missing
+    attribute does)."""
     nodes, links = group.nodes, group.links
     total, dc = None, []
     for j, name in enumerate(transfer_attribute_names(PREVIEW_BANDS)):
         separated = []
         for p, prefix in enumerate(prefixes):
-            attribute = nodes.new('ShaderNodeAttribute')
-            attribute.attribute_type = 'GEOMETRY'
-            attribute.attribute_name = prefix + name[len("SHPRT_T"):]
-            attribute.location = (x, y - 660 * j - 220 * p)
+            if colours is None:
+                attribute = nodes.new('ShaderNodeAttribute')
+                attribute.attribute_type = 'GEOMETRY'
+                attribute.attribute_name = prefix + name[len("SHPRT_T"):]
+                attribute.location = (x, y - 660 * j - 220 * p)
+                colour = attribute.outputs["Color"]
+            else:
+                colour = colours[p][j]
             separate = nodes.new('ShaderNodeSeparateColor')
             separate.location = (x + 200, y - 660 * j - 220 * p)
-            links.new(attribute.outputs["Color"], separate.inputs["Color"])
+            links.new(colour, separate.inputs["Color"])
             separated.append(separate)
             if j == 0:
                 dc.append(separate.outputs[0])

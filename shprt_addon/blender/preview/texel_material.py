@@ -20,6 +20,12 @@ bake's memory and out of the .blend until a preview asks. Difference shows
 |E_decoded - E_float| x 10 with the float maps sampled as in Float mode (Linear): what
 using the code maps instead of the float maps costs, the codec's error plus the
 nearest fetch.
+
+RGB maps (a bake with bounces: <object>_SHPRT_TR*, _TG*, _TB*) feed the group's TR0.., TG0..,
+TB0.. inputs through Image Textures like the float maps' (Linear, Extend): the float shading is
+then E_c = sum_k L_k,c T_k,c of each channel's own total transfer, told apart from a bake
+without them as the vertex preview does (material.py: T_0 of the three channels, 0 when
+unlinked).
 """
 
 import bpy
@@ -28,16 +34,18 @@ from ...core.codec.compression import codec_from_metadata
 from ...core.texels.maps import decoded_float_maps, decoded_map_names
 from ..scene.attributes import transfer_attribute_names
 from ..scene.texel_images import TexelMap, read_code_bytes, write_texel_images
-from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, light_nodes, emit_group_colour,
-                       set_preview_mode, shade_by_mode, write_light_nodes)
+from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, _rgb_irradiance_sum, light_nodes,
+                       emit_group_colour, set_preview_mode, shade_by_mode, write_light_nodes)
 
 TEXEL_GROUP_NAME = "SHPRT Texel Preview"
 TEXEL_MATERIAL_PREFIX = "SHPRT Texel Preview"
 MAP_INPUTS = [f"T{j}" for j in range(len(transfer_attribute_names(PREVIEW_BANDS)))]
 #: The decoded maps' inputs (Decoded and Difference modes).
 DECODED_INPUTS = [f"D{j}" for j in range(len(MAP_INPUTS))]
-#: Marks a group with the decoded inputs and the mode nodes; an older group is rebuilt in place.
-TEXEL_GROUP_VERSION_NODE = "SHPRT Texel Version 2"
+#: The RGB maps' inputs (a bake with bounces), per channel R, G, B.
+RGB_INPUTS = [[f"T{c}{j}" for j in range(len(MAP_INPUTS))] for c in "RGB"]
+#: Marks a group with the decoded and RGB inputs and the mode nodes; an older group is rebuilt in place.
+TEXEL_GROUP_VERSION_NODE = "SHPRT Texel Version 3"
 
 
 def ensure_texel_group():
@@ -52,7 +60,7 @@ def ensure_texel_group():
         group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
         group.interface.new_socket("Irradiance", in_out='OUTPUT', socket_type='NodeSocketColor')
         group.interface.items_tree["Base Color"].default_value = (*DEFAULT_BASE, 1.0)
-    for name in MAP_INPUTS + DECODED_INPUTS:
+    for name in MAP_INPUTS + DECODED_INPUTS + [n for channel in RGB_INPUTS for n in channel]:
         if name not in group.interface.items_tree:
             socket = group.interface.new_socket(name, in_out='INPUT', socket_type='NodeSocketColor')
             socket.default_value = (0.0, 0.0, 0.0, 1.0)
@@ -65,7 +73,15 @@ def ensure_texel_group():
     floated = _irradiance_sum(group, None, lights, -1200, 0, colours=[inputs.outputs[n] for n in MAP_INPUTS])
     decoded = _irradiance_sum(group, None, lights, -1200, -75 * PREVIEW_BANDS ** 2 - 400,
                               colours=[inputs.outputs[n] for n in DECODED_INPUTS])
-    shade_by_mode(group, inputs, floated.outputs["Vector"], floated.outputs["Vector"], decoded.outputs["Vector"])
+    # The float shading: the RGB maps' where the bake has them, else the float maps'.
+    rgb, has_rgb = _rgb_irradiance_sum(group, lights, -1200, -150 * PREVIEW_BANDS ** 2 - 800,
+                                       colours=[[inputs.outputs[n] for n in channel] for channel in RGB_INPUTS])
+    float_shading = group.nodes.new('ShaderNodeMix')
+    float_shading.data_type = 'VECTOR'
+    group.links.new(has_rgb.outputs[0], float_shading.inputs[0])
+    group.links.new(floated.outputs["Vector"], float_shading.inputs[4])
+    group.links.new(rgb.outputs["Vector"], float_shading.inputs[5])
+    shade_by_mode(group, inputs, float_shading.outputs[1], floated.outputs["Vector"], decoded.outputs["Vector"])
     from ..scene.light_store import stored_light
     light = stored_light(bpy.context.scene)
     if light is not None:
@@ -118,6 +134,7 @@ def texel_preview_material(obj, need_decoded=False):
     uv.uv_map = metadata["uv_map"]
     uv.location = (-700, 0)
     float_maps = [m for m in metadata["maps"] if "_SHPRT_T" in m]
+    rgb_maps = list(metadata.get("rgb_maps", ()))
     try:
         decoded_maps = decoded_texel_maps(obj, metadata)
     except ValueError:
@@ -134,6 +151,14 @@ def texel_preview_material(obj, need_decoded=False):
             texture.location = (-450 - 300 * column, -280 * j)
             links.new(uv.outputs["UV"], texture.inputs["Vector"])
             links.new(texture.outputs["Color"], group.inputs[sockets[j]])
+    for j, image_name in enumerate(rgb_maps):
+        texture = nodes.new('ShaderNodeTexImage')
+        texture.image = bpy.data.images.get(image_name)
+        texture.interpolation = 'Linear'
+        texture.extension = 'EXTEND'
+        texture.location = (-1050, -280 * j)
+        links.new(uv.outputs["UV"], texture.inputs["Vector"])
+        links.new(texture.outputs["Color"], group.inputs[image_name.rsplit("_SHPRT_", 1)[1]])
     emit_group_colour(nodes, links, group, x=-100)
     return material
 

@@ -198,3 +198,46 @@ def test_cycles_render_of_the_texel_preview_shows_the_rgb_maps(scene, tmp_path):
     direct = np.maximum(texel_transfer("grid")[0].reshape(-1, 9) @ light, 0).reshape(MAP, MAP, 3) / math.pi * BASE
     assert np.abs(expected - direct).max() > 20 * PIXEL_TOLERANCE * expected.max()   # the bleed shows
     np.testing.assert_allclose(got, expected, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * expected.max())
+
+
+def test_gltf_carries_the_rgb_maps_as_rgb_codes_that_decode_to_the_gltf_frame_rgb(saved_scene, tmp_path, cli,
+                                                                                  validator):
+    """bake --target texels --bounces --gltf: extras.shprt.rgb_codes and maps.rgb_textures (NEAREST PNGs in
+    the buffer) decode, by numpy's RGBCodec.decode, to the RGB maps turned into glTF's frame, within half
+    a step of each stream's uniform fields; the Khronos validator accepts the file."""
+    from gltf_files import Glb, validate
+    from test_gltf_texel_maps import BLENDER_TO_GLTF, decode_png
+    from shprt_addon.core.codec.rgb_codecs import rgb_codec_from_metadata
+    from shprt_addon.core.sh.rotation import sh_rotation_matrix
+    from shprt_addon.core.texels.maps import codes_from_packed_maps
+    glb_path, baked = tmp_path / "ball.glb", tmp_path / "out.blend"
+    run = cli("bake", saved_scene, "--objects", "ball", "--target", "texels", "--resolution", "16x8", "--rays", "32",
+              "--bounces", "1", "--gltf", glb_path, "--save", baked)
+    assert run.returncode == 0, run.stderr
+    glb = Glb(str(glb_path))
+    extras = next(m for m in glb.json["meshes"] if m["name"] == "ball")["extras"]["shprt"]
+    rgb_codec = rgb_codec_from_metadata(extras["rgb_codes"])
+    streams = {}
+    for stream, indices in extras["maps"]["rgb_textures"].items():
+        images = []
+        for index in indices:
+            texture = glb.json["textures"][index]
+            sampler = glb.json["samplers"][texture["sampler"]]
+            assert sampler["magFilter"] == sampler["minFilter"] == 9728          # NEAREST: codes
+            view = glb.json["bufferViews"][glb.json["images"][texture["source"]]["bufferView"]]
+            png = glb.bin[view.get("byteOffset", 0):view.get("byteOffset", 0) + view["byteLength"]]
+            images.append(decode_png(png)[::-1].reshape(-1, 4))
+        streams[stream] = codes_from_packed_maps(images, rgb_codec.stream_bytes(stream))
+    decoded = rgb_codec.decode(streams)                                             # (texels, 9, 3)
+    bpy.ops.wm.open_mainfile(filepath=str(baked))
+    _direct, filled = texel_transfer("ball")
+    rotation = sh_rotation_matrix(BLENDER_TO_GLTF, 3)
+    expected = np.einsum("tkc,jk->tjc", rgb_maps("ball").reshape(-1, 9, 3), rotation)
+    inside = filled.ravel()
+    for c, stream in enumerate("RGB"):
+        steps = np.array([max(x, 1e-9) for x in extras["rgb_codes"]["streams"][stream]["step"]])
+        error = np.abs(decoded[inside, :, c] - expected[inside, :, c])
+        assert np.all(error <= 0.5 * steps + 1e-6), (stream, error.max(axis=0))
+    assert np.abs(decoded[inside, 0, 0] - decoded[inside, 0, 1]).max() > 0.05     # the red bleed survives
+    report = validate(validator, [str(glb_path)], str(tmp_path))[str(glb_path)]
+    assert report["numErrors"] == 0 and report["numWarnings"] == 0, report["messages"]

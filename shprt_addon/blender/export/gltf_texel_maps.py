@@ -13,13 +13,21 @@ CLAMP_TO_EDGE. The images are PNGs in the file's binary buffer (``bufferView`` a
 (the PNG bytes as BinaryData) in the mesh's extras, and the exporter's traversal, which
 walks into extras dicts, stores each in its root list, replaces it by its index and moves
 the bytes into its buffer (a .glb's BIN chunk), before the buffer is finalised.
+
+A bake with bounces (RGB maps <object>_SHPRT_TR*, _TG*, _TB*) adds its RGB transfer as RGB
+codes (core/codec/rgb_codecs.py, DEFAULT_RGB_CODEC: each channel its own 48-bit code, the
+vertex RGB codes' layout), designed on the glTF-frame texels and laid out per stream as the
+direct codes are (texture j of stream S holds bytes 4j .. 4j + 3): ``extras.shprt.rgb_codes``
+(RGBCodec.as_metadata, as for vertices) and ``extras.shprt.maps.rgb_textures`` ({stream:
+texture indices}), NEAREST (48-bit codes do not filter).
 """
 
 import numpy as np
 
 import bpy
 
-from ...core.codec.compression import CompressionSettings
+from ...core.codec.compression import DEFAULT_RGB_CODEC, CompressionSettings
+from ...core.codec.rgb_codecs import design_rgb_codec
 from ...core.png_writer import encode_png
 from ...core.texels.maps import float_map_count, packed_map_bytes
 from ..scene.light_store import light_rows, stored_light
@@ -31,8 +39,9 @@ class TexelMapExport:
     """One mesh's maps in glTF's frame: ``name`` (the mesh's), ``extras`` (its extras.shprt, textures filled in at the end),
     ``pngs`` (PNG bytes per image), ``filter`` (the sampler's filter)."""
 
-    def __init__(self, name, extras, pngs, filter_):
+    def __init__(self, name, extras, pngs, filter_, rgb_pngs=None):
         self.name, self.extras, self.pngs, self.filter = name, extras, pngs, filter_
+        self.rgb_pngs = rgb_pngs or {}           # {stream: PNG bytes per image} of the RGB codes
 
 
 def texel_baked(mesh):
@@ -42,9 +51,28 @@ def texel_baked(mesh):
                                         if "_SHPRT_T" in name)
 
 
+def has_rgb_maps(metadata, bands):
+    """Whether a texel bake's RGB maps (a bake with bounces) go into the file: all present, 3 bands at
+    most (the RGB codes' limit, as for vertices)."""
+    names = list(metadata.get("rgb_maps", ()))
+    return bool(names) and bands <= 3 and all(name in bpy.data.images for name in names)
+
+
 def read_float_maps(metadata, bands):
     """((texels, bands**2) float64 Blender-frame transfer, (texels,) bool filled) from a mesh's float maps."""
     names = [n for n in metadata["maps"] if "_SHPRT_T" in n][:float_map_count(bands * bands)]
+    return _read_maps(names, bands)
+
+
+def read_rgb_maps(metadata, bands):
+    """(texels, bands**2, 3) float64 Blender-frame RGB transfer from a mesh's RGB maps (``rgb_maps``)."""
+    names = list(metadata["rgb_maps"])
+    per = len(names) // 3
+    return np.stack([_read_maps(names[c * per:(c + 1) * per], bands)[0] for c in range(3)], axis=2)
+
+
+def _read_maps(names, bands):
+    """((texels, bands**2) float64, (texels,) bool alpha > 0) from float maps ``names`` (float_map_names' layout)."""
     parts, filled = [], None
     for name in names:
         image = bpy.data.images[name]
@@ -81,7 +109,19 @@ def prepare_texel_maps(mesh, to_gltf_frame):
     extras["maps"] = {"texcoord": uv_names.index(metadata["uv_map"]), "width": width, "height": height,
                       "textures": [], "filter": "nearest" if method != "M1" else "linear",
                       "bytes_per_texel": codec.bytes_per_vertex}
-    return TexelMapExport(mesh.name, extras, pngs, NEAREST if method != "M1" else LINEAR)
+    rgb_pngs = {}
+    if has_rgb_maps(metadata, bands):
+        rgb = read_rgb_maps(metadata, bands)[filled]
+        frame_rgb = np.stack([to_gltf_frame(np.ascontiguousarray(rgb[:, :, c])) for c in range(3)], axis=2)
+        rgb_codec = design_rgb_codec(frame_rgb, DEFAULT_RGB_CODEC, settings if settings.quantized and
+                                     method != "M1" else None)
+        for stream, packed in rgb_codec.encode(frame_rgb).items():
+            full = np.zeros((transfer.shape[0], packed.shape[1]), dtype=np.uint8)
+            full[filled] = packed
+            rgb_pngs[stream] = [encode_png(rgba.reshape(height, width, 4)[::-1]) for rgba in packed_map_bytes(full)]
+        extras["rgb_codes"] = rgb_codec.as_metadata()
+        extras["maps"]["rgb_textures"] = {stream: [] for stream in rgb_pngs}
+    return TexelMapExport(mesh.name, extras, pngs, NEAREST if method != "M1" else LINEAR, rgb_pngs)
 
 
 def bind_texel_maps(export):
@@ -103,3 +143,13 @@ def bind_texel_maps(export):
                                name=f"{export.name}_SHPRT_Q{j}", uri=None)
         textures.append(gltf2_io.Texture(extensions=None, extras=None, name=f"{export.name}_SHPRT_Q{j}",
                                          sampler=sampler, source=image))
+    if export.rgb_pngs:
+        nearest = gltf2_io.Sampler(extensions=None, extras=None, mag_filter=NEAREST, min_filter=NEAREST,
+                                   name=f"{export.name}_SHPRT_RGB", wrap_s=CLAMP_TO_EDGE, wrap_t=CLAMP_TO_EDGE)
+        for stream, pngs in export.rgb_pngs.items():
+            for j, png in enumerate(pngs):
+                image = gltf2_io.Image(buffer_view=BinaryData(png), extensions=None, extras=None,
+                                       mime_type="image/png", name=f"{export.name}_SHPRT_Q{stream}{j}", uri=None)
+                export.extras["maps"]["rgb_textures"][stream].append(
+                    gltf2_io.Texture(extensions=None, extras=None, name=f"{export.name}_SHPRT_Q{stream}{j}",
+                                     sampler=nearest, source=image))

@@ -138,10 +138,10 @@ async function imageBytes(parser, index) {
  * one per extras.shprt.maps.textures entry. PNG row 0 (glTF's v = 0) is data row 0, so texel
  * (floor(u W), floor(v H)) is fetched at glTF texture coordinate (u, v).
  */
-export async function loadCodeMaps(parser, extras) {
+export async function loadCodeMaps(parser, extras, indices = extras.maps.textures) {
   const maps = extras.maps;
   const textures = [];
-  for (const index of maps.textures) {
+  for (const index of indices) {
     const source = (parser.json.textures || [])[index];
     if (!source || source.source === undefined) throw new Error(`textures[${index}] has no image`);
     const png = await S.decodeRgbaPng(await imageBytes(parser, source.source));
@@ -331,6 +331,23 @@ async function buildTexelMaterial(m, info, shared, { variant, probe, fetchText, 
   try {
     m.decoder = await S.decoderFor(m.extras, variant, fetchText);
     if (!m.maps) m.maps = await loadCodeMaps(info.parser, m.extras);
+    // A bake with bounces: its RGB codes' maps, decoded by the same RGB decoder as vertex RGB codes.
+    m.rgbDecoder = null;
+    const rgbTextures = m.extras.maps.rgb_textures;
+    if (m.extras.rgb_codes && rgbTextures && typeof rgbTextures === 'object') {
+      m.rgbDecoder = S.rgbDecoderFor(m.extras.rgb_codes, variant);
+      if (!m.rgbMaps) {
+        const loaded = {};
+        for (const { stream, attributes } of m.rgbDecoder.streams) {
+          const indices = rgbTextures[stream];
+          if (!Array.isArray(indices) || indices.length < attributes) {
+            throw new Error(`extras.shprt.maps.rgb_textures.${stream} should list ${attributes} texture indices`);
+          }
+          loaded[stream] = await loadCodeMaps(info.parser, m.extras, indices);
+        }
+        m.rgbMaps = loaded;
+      }
+    }
   } catch (error) {
     m.problem = `its texel maps cannot be decoded: ${error.message}`;
     notices.push(`mesh '${m.name}' is shown with plain lighting: ${m.problem}`);
@@ -340,10 +357,16 @@ async function buildTexelMaterial(m, info, shared, { variant, probe, fetchText, 
   const uniforms = { ...shared, ...decoderUniforms(m, variant, levels, maxFragmentUniforms, 'fragment', notices) };
   if (m.lightUniform) uniforms.shprt_light = m.lightUniform;
   m.maps.forEach((texture, j) => { uniforms[`shprt_map${j}`] = { value: texture }; });
+  if (m.rgbDecoder) {
+    for (const [name, values] of Object.entries(m.rgbDecoder.uniforms)) uniforms[name] = { value: new Float32Array(values) };
+    for (const [stream, textures] of Object.entries(m.rgbMaps)) {
+      textures.forEach((texture, j) => { uniforms[`shprt_rgb_map_${stream}${j}`] = { value: texture }; });
+    }
+  }
   const material = new THREE.RawShaderMaterial({
     glslVersion: THREE.GLSL3,
     vertexShader: S.texelVertexShader({ uvName: S.uvAttributeName(m.extras.maps.texcoord), probe }),
-    fragmentShader: S.texelFragmentShader({ decoder: m.decoder, variant, probe }),
+    fragmentShader: S.texelFragmentShader({ decoder: m.decoder, variant, probe, rgbDecoder: m.rgbDecoder }),
     uniforms,
     side: THREE.DoubleSide,
   });
@@ -372,7 +395,8 @@ export function describe(info) {
     const d = m.decoder;
     if (m.texels) {
       return `${m.name}: ${m.extras.method} texel maps ${m.extras.maps.width} x ${m.extras.maps.height}, ` +
-        `${S.layoutBytes(d.layout)} B/texel, decoded per fragment` + (m.levelTexture ? ', levels in a texture' : '');
+        `${S.layoutBytes(d.layout)} B/texel, decoded per fragment` + (m.levelTexture ? ', levels in a texture' : '') +
+        (m.rgbDecoder ? `, RGB ${m.extras.rgb_codes.rgb_codec} texel maps` : '');
     }
     return `${m.name}: ${m.extras.method}, ${S.layoutBytes(d.layout)} B/vertex, ` +
       (d.source === 'shipped' ? `shipped ${d.file}` : 'decoder generated from the extras') +

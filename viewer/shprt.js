@@ -824,13 +824,20 @@ export function texelVertexShader({ uvName = 'uv', probe = false } = {}) {
  * Modes: decoded and float both show the decode (the file has no float transfer for texels),
  * difference is 0, ao is t_0 / 0.886227. probe: raw E / pi (not times the albedo, no sRGB).
  */
-export function texelFragmentShader({ decoder, variant, probe = false }) {
+export function texelFragmentShader({ decoder, variant, probe = false, rgbDecoder = null }) {
   const q = layoutAttributes(decoder.layout);
   const qType = variant === 'int' ? 'uvec4' : 'vec4';
   const out = ['precision highp float;', 'precision highp int;', 'precision highp usampler2D;', '',
     '// ---- decoder: ' + (decoder.file ? `shprt_addon/shaders/${decoder.file}` : 'generated from the extras'),
     decoder.text, '// ---- end of decoder', ''];
+  // A bake with bounces: its RGB codes (extras.shprt.rgb_codes) in their own maps, one set per stream.
+  if (rgbDecoder) out.push('// ---- RGB decoder', rgbDecoder.text, '// ---- end of RGB decoder', '');
   for (let j = 0; j < q; j++) out.push(`uniform highp usampler2D shprt_map${j};`);
+  if (rgbDecoder) {
+    for (const { stream, attributes } of rgbDecoder.streams) {
+      for (let j = 0; j < attributes; j++) out.push(`uniform highp usampler2D shprt_rgb_map_${stream}${j};`);
+    }
+  }
   out.push('uniform vec3 shprt_light[9];', 'uniform int shprt_mode;', 'in vec2 v_uv;', 'out highp vec4 fragColor;', '',
     '// the sRGB transfer function (what Blender\'s "Standard" view applies)',
     'vec3 srgb(vec3 c)', '{', '    c = clamp(c, 0.0, 1.0);',
@@ -842,8 +849,20 @@ export function texelFragmentShader({ decoder, variant, probe = false }) {
   for (let j = 0; j < q; j++) out.push(`    ${qType} q${j} = ${qType}(texelFetch(shprt_map${j}, texel, 0));`);
   const pi = '3.14159265358979';
   out.push('    highp float t[9];', `    shprt_decode(${Array.from({ length: q }, (_, j) => `q${j}`).join(', ')}, t);`,
-    `    vec3 shaded = shprt_irradiance(shprt_light, t) / ${pi};`,
-    '    if (shprt_mode == 2) shaded = vec3(0.0);',
+    `    vec3 shaded = shprt_irradiance(shprt_light, t) / ${pi};`);
+  if (rgbDecoder) {
+    const args = [];
+    for (const { stream, attributes } of rgbDecoder.streams) {
+      for (let j = 0; j < attributes; j++) {
+        out.push(`    ${qType} q${stream}${j} = ${qType}(texelFetch(shprt_rgb_map_${stream}${j}, texel, 0));`);
+        args.push(`q${stream}${j}`);
+      }
+    }
+    out.push('    // each colour channel its own total transfer (direct + bounces): E_c = sum_k L_k,c t_k,c',
+      '    highp float tr[9], tg[9], tb[9];', `    shprt_decode_rgb(${args.join(', ')}, tr, tg, tb);`,
+      `    shaded = shprt_irradiance_rgb(shprt_light, tr, tg, tb) / ${pi};`);
+  }
+  out.push('    if (shprt_mode == 2) shaded = vec3(0.0);',
     '    if (shprt_mode == 3) shaded = t[0] / 0.886227 * vec3(1.0);',
     probe ? '    fragColor = vec4(shaded, 1.0);'
       : `    fragColor = vec4(srgb(shprt_mode == 3 ? shaded : shaded * ${ALBEDO.toFixed(1)}), 1.0);`, '}', '');

@@ -7,7 +7,10 @@ of the RGB total (TR/TG/TB) and of the bounce alone (total - direct). Then the t
 time with 0, 1 and 2 bounces (same process, process CPU time and wall; the vertex gather is
 counted in its rays).
 
-Usage: .venv/bin/python benchmarks/measure_texel_bounces.py [--rays 128] [--resolution 256] [--bounces 2]
+With --profile: instead, cProfile of one texel bake with 1 bounce on one worker thread (where its
+time goes), the top functions by own time.
+
+Usage: .venv/bin/python benchmarks/measure_texel_bounces.py [--rays 128] [--resolution 256] [--bounces 2] [--profile]
 """
 
 import argparse
@@ -39,6 +42,7 @@ def main():
     parser.add_argument("--rays", type=int, default=128)
     parser.add_argument("--resolution", type=int, default=256)
     parser.add_argument("--bounces", type=int, default=2)
+    parser.add_argument("--profile", action="store_true")
     args = parser.parse_args()
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
@@ -47,6 +51,15 @@ def main():
     floor.data.materials.append(diffuse_material("red", (0.9, 0.1, 0.1)))
     sphere.data.materials.append(diffuse_material("white", (0.8, 0.8, 0.8)))
     bpy.context.view_layer.update()
+    if args.profile:
+        import cProfile
+        import pstats
+        profile = cProfile.Profile()
+        profile.enable()
+        texel_bake([sphere], width=args.resolution, rays=args.rays, bounces=BounceSettings(1), workers=1)
+        profile.disable()
+        pstats.Stats(profile).sort_stats("tottime").print_stats(8)
+        return
     bake([sphere], rays=args.rays, bounces=BounceSettings(args.bounces))
     vertex_direct = attribute_array(sphere.data, "SHPRT_T0")[:, 0].astype(np.float64) / AO_NORMALISER
     vertex_total = read_rgb_transfer(sphere.data, 3)[:, 0, :] / AO_NORMALISER

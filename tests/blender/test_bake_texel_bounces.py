@@ -241,3 +241,28 @@ def test_gltf_carries_the_rgb_maps_as_rgb_codes_that_decode_to_the_gltf_frame_rg
     assert np.abs(decoded[inside, 0, 0] - decoded[inside, 0, 1]).max() > 0.05     # the red bleed survives
     report = validate(validator, [str(glb_path)], str(tmp_path))[str(glb_path)]
     assert report["numErrors"] == 0 and report["numWarnings"] == 0, report["messages"]
+
+
+def test_two_objects_baked_together_each_get_their_own_bleed(scene):
+    """Ball and red plane texel-baked together with one bounce: the ball bleeds red; the plane, lit by
+    light bounced off the white ball (its one-bounce source is the ball's direct transfer, the same in
+    every channel, times a grey albedo), gets a bounce equal in the three channels."""
+    ball, plane = ball_over_red_plane(scene, segments=12, rings=6)
+    result = texel_bake([ball, plane], width=16, rays=32, bounces=BounceSettings(1))
+    assert [o.name for o in result.objects] == ["ball", "plane"]
+    ball_direct, ball_filled = texel_transfer("ball")
+    ball_bounce = rgb_maps("ball")[..., 0, :] - ball_direct[..., :1]
+    assert ball_bounce[ball_filled][:, 0].sum() > 5 * ball_bounce[ball_filled][:, 1].sum()
+    plane_direct, plane_filled = texel_transfer("plane")
+    plane_rgb = rgb_maps("plane")[plane_filled]
+    assert np.array_equal(plane_rgb[..., 0], plane_rgb[..., 1]) and np.array_equal(plane_rgb[..., 1], plane_rgb[..., 2])
+    assert (plane_rgb[:, 0, 0] - plane_direct[plane_filled][:, 0]).max() > 0.01      # the ball's bounce is there
+
+
+def test_cli_surface_error_with_bounces_measures_the_direct_maps(saved_scene, tmp_path, cli):
+    report = tmp_path / "r.json"
+    run = cli("bake", saved_scene, "--objects", "ball", "--target", "texels", "--resolution", "16", "--rays", "16",
+              "--bounces", "1", "--surface-error", "50", "--report", report, "--save", tmp_path / "out.blend")
+    assert run.returncode == 0, run.stderr
+    entry = json.loads(report.read_text())["objects"][0]
+    assert entry["surface_error"]["points"] > 0 and entry["rgb_maps"]

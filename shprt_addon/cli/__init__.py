@@ -354,9 +354,6 @@ def _bake_settings(args):
     if getattr(args, "rgb_codec", None) and (not bounces.bounces or not compression.quantized):
         raise CommandError(f"--rgb-codec {args.rgb_codec} packs the RGB transfer of --bounces 1 or more with a "
                            f"quantized --method (got --bounces {args.bounces}, --method {args.method})")
-    if bounces.bounces and getattr(args, "target", "vertices") == "texels" and compression.quantized:
-        raise CommandError(f"--bounces with --target texels writes float RGB maps only: --method {args.method} "
-                           f"(packed codes) does not take it yet; use --method float")
     if args.denoise and args.fit != "point":
         raise CommandError("--denoise filters the point bake; --fit least-squares already fits over many samples: "
                            "give one of them")

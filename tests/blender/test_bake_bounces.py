@@ -239,7 +239,6 @@ def saved_scene(scene, tmp_path):
     (["--bounces", "1", "--albedo", "0.5,0.5"], "--albedo must be three numbers"),
     (["--albedo", "0.5,0.5,0.5"], "--albedo needs --bounces"),
     (["--bounces", "1", "--bounce-tolerance", "-0.5"], "tolerance"),
-    (["--bounces", "1", "--target", "texels", "--method", "M2"], "--method M2 (packed codes) does not take it yet"),
 ])
 def test_cli_refuses_bad_bounce_settings(saved_scene, tmp_path, cli, flags, message):
     run = cli("bake", saved_scene, "--report", tmp_path / "r.json", *flags)

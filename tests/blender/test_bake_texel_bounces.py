@@ -130,16 +130,45 @@ def test_cli_writes_rgb_maps_as_openexr_and_reports_the_bounces(saved_scene, tmp
     assert written == sorted([f"ball_SHPRT_T{i}.exr" for i in range(3)] + [f"{n}.exr" for n in entry["rgb_maps"]])
 
 
-@pytest.mark.parametrize("flags, message", [
-    (["--method", "M2"], "--method M2 (packed codes) does not take it yet; use --method float"),
-    (["--rgb-codec", "3x32", "--method", "M2"], "does not take it yet"),
-])
-def test_cli_refuses_bounces_with_packed_texel_maps(saved_scene, tmp_path, cli, flags, message):
-    run = cli("bake", saved_scene, "--target", "texels", "--resolution", "8", "--bounces", "1",
-              "--save-images", tmp_path / "maps", "--report", tmp_path / "r.json", *flags)
-    assert run.returncode == 2, run.stderr
-    assert message in run.stderr and run.stderr.strip().count("\n") == 0
-    assert not (tmp_path / "r.json").exists() and not (tmp_path / "maps").exists()
+def codes_of(names, byte_count):
+    """(texels, bytes) uint8 codes from code images ``names`` (bytes 4j .. 4j + 3 in image j)."""
+    from shprt_addon.core.texels.maps import codes_from_packed_maps
+    planes = [np.round(image_rgba(n).reshape(-1, 4) * 255).astype(np.uint8) for n in names]
+    return codes_from_packed_maps(planes, byte_count)
+
+
+@pytest.mark.parametrize("rgb_codec", ["3x48", "48+565"])
+def test_packed_method_writes_rgb_code_maps_that_decode_to_the_rgb_maps(scene, rgb_codec):
+    """With a packed method the RGB maps are also packed as RGB codes <object>_SHPRT_QR0.. (or _QM0..), the
+    vertex RGB codes' layout: numpy's RGBCodec.decode of the code maps gives the RGB maps within the codec's
+    error (half a step per uniform field for 3x48), and the report has the RGB codes' figures."""
+    from shprt_addon.core.codec.compression import CompressionSettings
+    from shprt_addon.core.codec.rgb_codecs import rgb_codec_from_metadata
+    from shprt_addon.blender.scene.light_store import store_light
+    ball, _plane = ball_over_red_plane(scene)
+    light = np.zeros((9, 3))
+    light[0] = 1.0
+    result = texel_bake([ball], width=16, rays=32, bounces=BounceSettings(1), light=light,
+                        compression=CompressionSettings("M2", rgb_codec=rgb_codec))
+    metadata = ball.data["shprt_texels"].to_dict()
+    codec = rgb_codec_from_metadata(metadata["rgb_codec"])
+    streams = {stream: codes_of(names, codec.stream_bytes(stream)) for stream, names in metadata["rgb_code_maps"].items()}
+    assert list(streams) == (["M"] if rgb_codec == "48+565" else ["R", "G", "B"])
+    assert not any("_SHPRT_QR" in m or "_SHPRT_QM" in m for m in metadata["maps"])
+    _direct, filled = texel_transfer("ball")
+    decoded = codec.decode(streams)[filled.ravel()]
+    expected = rgb_maps("ball").reshape(-1, 9, 3)[filled.ravel()]
+    if rgb_codec == "3x48":
+        for c, stream in enumerate("RGB"):
+            steps = np.array([max(x, 1e-9) for x in metadata["rgb_codec"]["streams"][stream]["step"]])
+            assert np.all(np.abs(decoded[:, :, c] - expected[:, :, c]) <= 0.5 * steps + 1e-6)
+    report = result.objects[0].as_report()
+    assert report["rgb_codec"] == rgb_codec and report["rgb_bytes_per_vertex"] == codec.bytes_per_vertex
+    # The report's shaded RMS is numpy's over the covered texels (every texel is designed on at this size).
+    e, e_hat = expected[:, 0, :], decoded[:, 0, :]
+    rms = np.sqrt(np.mean((e_hat - e) ** 2)) * 100 / np.abs(e).mean()
+    assert abs(report["rgb_shaded_rms_percent"] - rms) < 1e-6 * max(rms, 1.0)
+    print(f"{rgb_codec}: RGB shaded RMS {rms:.3f} % (ambient light, 16^2, 32 rays)")
 
 
 def test_the_bake_operator_gathers_the_panel_bounces_into_texel_maps(scene):
@@ -155,8 +184,8 @@ def test_the_bake_operator_gathers_the_panel_bounces_into_texel_maps(scene):
     assert ball.data["shprt_texels"]["bounces_done"] == 1
     assert bpy.data.images["ball_SHPRT_TR0"].size[:] == (16, 16) and "SHPRT_TR0" not in ball.data.attributes
     settings.method = 'M2'
-    with pytest.raises(RuntimeError, match="method M2 \\(packed codes\\) does not take them yet"):
-        bpy.ops.shprt.bake()
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert bpy.data.images["ball_SHPRT_QR0"].size[:] == (16, 16)
 
 
 def test_a_cancelled_texel_bounce_bake_leaves_the_previous_maps(scene):
@@ -241,6 +270,13 @@ def test_gltf_carries_the_rgb_maps_as_rgb_codes_that_decode_to_the_gltf_frame_rg
     assert np.abs(decoded[inside, 0, 0] - decoded[inside, 0, 1]).max() > 0.05     # the red bleed survives
     report = validate(validator, [str(glb_path)], str(tmp_path))[str(glb_path)]
     assert report["numErrors"] == 0 and report["numWarnings"] == 0, report["messages"]
+    # A packed bake's own RGB codec goes into the file (designed again in glTF's frame).
+    packed = tmp_path / "packed.glb"
+    run = cli("bake", saved_scene, "--objects", "ball", "--target", "texels", "--resolution", "16x8", "--rays", "32",
+              "--bounces", "1", "--method", "M2", "--rgb-codec", "48+565", "--gltf", packed)
+    assert run.returncode == 0, run.stderr
+    extras = next(m for m in Glb(str(packed)).json["meshes"] if m["name"] == "ball")["extras"]["shprt"]
+    assert extras["rgb_codes"]["rgb_codec"] == "48+565" and list(extras["maps"]["rgb_textures"]) == ["M"]
 
 
 def test_two_objects_baked_together_each_get_their_own_bleed(scene):
@@ -266,3 +302,40 @@ def test_cli_surface_error_with_bounces_measures_the_direct_maps(saved_scene, tm
     assert run.returncode == 0, run.stderr
     entry = json.loads(report.read_text())["objects"][0]
     assert entry["surface_error"]["points"] > 0 and entry["rgb_maps"]
+
+
+def test_cycles_render_of_decoded_and_difference_modes_shows_the_rgb_codes(scene, tmp_path):
+    """A packed texel bake with bounces: Decoded shows E_c of numpy's decode of the RGB code maps per texel
+    (Closest), Difference |decoded - RGB float| x 10, each / pi x 0.8 (one Cycles pixel per texel centre)."""
+    import math
+    from shprt_addon.blender.preview.material import DIFFERENCE_GAIN, update_preview_light
+    from shprt_addon.blender.preview.texel_material import assign_texel_preview
+    from shprt_addon.blender.scene.light_store import store_light
+    from shprt_addon.core.codec.compression import CompressionSettings
+    from shprt_addon.core.codec.rgb_codecs import rgb_codec_from_metadata
+    from test_texel_preview import BASE, MAP, PIXEL_TOLERANCE, camera, light_coefficients, render
+    plane = uv_grid(scene, segments=4)
+    roof = uv_grid(scene, "roof", segments=1, size=1, location=(0.4, 0.3, 0.4))
+    roof.data.flip_normals()
+    roof.data.materials.append(diffuse_material("red", RED))
+    light = light_coefficients()
+    store_light(scene, light)
+    texel_bake([plane], width=MAP, rays=64, bounces=BounceSettings(1), compression=CompressionSettings("M4", rgb_codec="3x32"))
+    update_preview_light(light)
+    assign_texel_preview(plane)
+    roof.hide_render = True
+    metadata = plane.data["shprt_texels"].to_dict()
+    codec = rgb_codec_from_metadata(metadata["rgb_codec"])
+    streams = {s: codes_of(names, codec.stream_bytes(s)) for s, names in metadata["rgb_code_maps"].items()}
+    shade = lambda t: np.maximum(np.einsum("tkc,kc->tc", t, light), 0).reshape(MAP, MAP, 3)
+    decoded_e = shade(codec.decode(streams))
+    float_e = shade(rgb_maps("grid").reshape(-1, 9, 3))
+    expected = {"DECODED": decoded_e / math.pi * BASE,
+                "DIFFERENCE": np.abs(decoded_e - float_e) * DIFFERENCE_GAIN / math.pi * BASE}
+    assert np.abs(decoded_e - float_e).max() > 0.005 * float_e.max()           # the codec's error shows
+    for mode, want in expected.items():
+        scene.shprt.preview_mode = mode
+        got = render(scene, tmp_path, MAP, MAP, camera(scene, (0, 0, 5), (0, 0, 0), ortho_scale=2.0))[..., :3]
+        np.testing.assert_allclose(got, want, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * expected["DECODED"].max(),
+                                   err_msg=mode)
+    assert tuple(bpy.data.images["grid_SHPRT_DR0"].size) == (MAP, MAP)

@@ -30,7 +30,8 @@ from ...core.bake.surface_error import REFERENCE_SEED_OFFSET, SURFACE_ERROR_STRE
 from ...core.sampling.surface_points import area_uniform_points
 from ...core.texels.maps import (FloatMapArrays, float_map_names, nearest_texels, packed_map_bytes, packed_map_names,
                                  sample_maps_bilinear)
-from ...core.texels.texel_codes import design_transfer, encode_in_blocks
+from ...core.texels.texel_codes import design_transfer, encode_in_blocks, encode_rgb_in_blocks
+from ...core.codec.rgb_codecs import design_rgb_codec
 from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
 from ...core.texels.texel_points import (face_normals, interpolate, sample_indices, sample_points, sample_uvs,
                                          texel_index_base, texel_means, towards_centroid)
@@ -38,7 +39,7 @@ from ...core.bake.transfer import TransferSettings, bake_transfer
 from ...core.bake.bounce_at_points import gather_at_points
 from ...core.bake.bounces import BounceSettings, bake_with_bounces
 from ...core.codec.metrics import json_number
-from ...core.texels.maps import RGB_CHANNELS, rgb_map_names
+from ...core.texels.maps import RGB_CHANNELS, rgb_code_map_names, rgb_map_names
 from ..scene.bake_inputs import BakeInputError
 from ..scene.texel_images import TexelMap, write_texel_images
 from ..scene.texel_inputs import TexelInputError, check_uv_map, read_texel_inputs
@@ -70,10 +71,6 @@ class TexelBakeJob(BakeJob):
 
     def __init__(self, objects, depsgraph, settings, texels, image_folder=None, **job_options):
         self.texel_settings, self.image_folder = texels, image_folder
-        bounces, compression = job_options.get("bounces"), job_options.get("compression")
-        if bounces is not None and bounces.bounces > 0 and compression is not None and compression.quantized:
-            raise BakeInputError(f"bounces with texel maps write float RGB maps only: method {compression.method} "
-                                 f"(packed codes) does not take them yet; bake with method float")
         # Checked before the occluders are built: a missing or tiled UV map is cheap to find.
         try:
             self.uv_names = {obj.name: check_uv_map(obj, texels.uv) for obj in objects if obj.type == 'MESH'}
@@ -182,12 +179,18 @@ class TexelBakeJob(BakeJob):
             maps.dilate(source)
             images = [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
                       zip(float_map_names(target.name, maps.coefficients), maps.maps)]
-            rgb_names = []
+            rgb_names, rgb_names_all, rgb_code_maps, rgb_codec_metadata = [], [], {}, None
             if rgb is not None:
+                if self.compression.quantized:
+                    rgb_code_maps, rgb_codec_metadata = self._rgb_code_maps(target, rgb, covered, source, result)
+                    images += [image for stream in rgb_code_maps.values() for image in stream]
                 for names, channel in zip(rgb_map_names(target.name, maps.coefficients), rgb):
                     channel.dilate(source)
                     images += [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in zip(names, channel.maps)]
                     rgb_names += names
+                rgb_code_maps = {stream: [image.name for image in stream_maps]
+                                 for stream, stream_maps in rgb_code_maps.items()}
+                rgb_names_all = rgb_names + [n for names in rgb_code_maps.values() for n in names]
                 del rgb
                 # Mean T_0 per channel over the covered texels, direct then each bounce (as for vertices).
                 result.energy_per_bounce = [[json_number(x) for x in row / max(1, int(covered.sum()))]
@@ -224,24 +227,57 @@ class TexelBakeJob(BakeJob):
             result.texels = {"target": "texels", "uv_map": inputs.uv_name, "resolution": [ts.width, ts.height],
                              "texel_samples": ts.samples, "dilate": ts.margin,
                              "covered_texels": int(covered.sum()), "filled_texels": int(filled.sum()),
-                             "overlapping_faces": faces, "maps": [m.name for m in images if m.name not in rgb_names],
+                             "overlapping_faces": faces, "maps": [m.name for m in images if m.name not in rgb_names_all],
                              "normal_maps": sorted(nm.material for nm in inputs.normal_maps.values())}
             if rgb_names:
                 result.texels["rgb_maps"] = rgb_names
+            if rgb_code_maps:
+                result.texels["rgb_code_maps"] = rgb_code_maps
             result.seconds = time.perf_counter() - start
             metadata = {"target": "texels", "uv_map": inputs.uv_name, "resolution": [ts.width, ts.height],
                         "texel_samples": ts.samples, "dilate": ts.margin, "bands": self.settings.bands,
                         "rays": self.settings.rays, "sampler": self.settings.sampler, "seed": self.settings.seed,
-                        "maps": [m.name for m in images if m.name not in rgb_names]}
+                        "maps": [m.name for m in images if m.name not in rgb_names_all]}
             if rgb_names:
                 metadata.update(rgb_maps=rgb_names, bounces=int(self.bounce_settings.bounces),
                                 bounces_done=int(self.vertex_bounces.bounces_done) + 1)
+            if rgb_codec_metadata is not None:
+                metadata.update(rgb_codec=rgb_codec_metadata, rgb_code_maps=rgb_code_maps)
             if codec_metadata is not None:
                 metadata["codec"] = codec_metadata
             if result.surface_error is not None:      # for the panel; ID properties hold no None
                 metadata["surface_error"] = {k: v for k, v in result.surface_error.items() if v is not None}
             self.maps.append((target, images, metadata))
             self.results.append(result)
+
+    def _rgb_code_maps(self, target, rgb, covered, source, result):
+        """({stream: [TexelMap]} code maps of one target's RGB maps, the RGB codec's metadata): the RGBCodec
+        (core/codec/rgb_codecs.py, --rgb-codec) designed on the texel design set, the covered texels encoded
+        block by block (core/texels/texel_codes.py), the codes dilated as the direct codes are."""
+        ts, k = self.texel_settings, rgb[0].coefficients
+        covered_index = np.flatnonzero(covered)
+        values = lambda positions: np.stack([channel.values(covered_index[positions]) for channel in rgb], axis=2)
+        design = design_transfer(lambda positions: values(positions).reshape(len(positions), -1),
+                                 covered_index.size).reshape(-1, k, 3)
+        codec = design_rgb_codec(design, self.compression.rgb_codec, self.compression, self.light)
+        del design
+        codes, errors = encode_rgb_in_blocks(values, covered_index.size, codec,
+                                             None if self.light is None else np.asarray(self.light))
+        metadata = codec.as_metadata()
+        result.rgb_codes = {"rgb_codec": codec.name, "rgb_bytes_per_vertex": codec.bytes_per_vertex,
+                            "rgb_shaded_rms_percent": None, "rgb_shaded_max_percent": None}
+        if errors:
+            result.rgb_codes.update({key: json_number(value) for key, value in errors.items()})
+            metadata["errors"] = {key: float(value) for key, value in errors.items() if np.isfinite(value)}
+        grown = np.flatnonzero((source >= 0) & ~covered)
+        maps = {}
+        for stream, packed in codes.items():
+            full = np.zeros((covered.size, packed.shape[1]), dtype=np.uint8)
+            full[covered_index] = packed
+            full[grown] = full[source[grown]]
+            maps[stream] = [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
+                            zip(rgb_code_map_names(target.name, stream, packed.shape[1]), packed_map_bytes(full))]
+        return maps, metadata
 
     def _surface_error(self, number, target, inputs, maps, codec, codes, should_cancel):
         """The report's surface_error of one target's maps: the transfer a renderer reads at random

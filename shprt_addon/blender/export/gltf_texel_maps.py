@@ -15,11 +15,12 @@ walks into extras dicts, stores each in its root list, replaces it by its index 
 the bytes into its buffer (a .glb's BIN chunk), before the buffer is finalised.
 
 A bake with bounces (RGB maps <object>_SHPRT_TR*, _TG*, _TB*) adds its RGB transfer as RGB
-codes (core/codec/rgb_codecs.py, DEFAULT_RGB_CODEC: each channel its own 48-bit code, the
-vertex RGB codes' layout), designed on the glTF-frame texels and laid out per stream as the
+codes (core/codec/rgb_codecs.py: a packed bake's own --rgb-codec, a float bake's
+DEFAULT_RGB_CODEC, each channel its own 48-bit M2 code; the vertex RGB codes' layout), designed
+again from the RGB float maps on the glTF-frame texels and laid out per stream as the
 direct codes are (texture j of stream S holds bytes 4j .. 4j + 3): ``extras.shprt.rgb_codes``
 (RGBCodec.as_metadata, as for vertices) and ``extras.shprt.maps.rgb_textures`` ({stream:
-texture indices}), NEAREST (48-bit codes do not filter).
+texture indices}), NEAREST (such codes do not filter).
 """
 
 import numpy as np
@@ -113,8 +114,10 @@ def prepare_texel_maps(mesh, to_gltf_frame):
     if has_rgb_maps(metadata, bands):
         rgb = read_rgb_maps(metadata, bands)[filled]
         frame_rgb = np.stack([to_gltf_frame(np.ascontiguousarray(rgb[:, :, c])) for c in range(3)], axis=2)
-        rgb_codec = design_rgb_codec(frame_rgb, DEFAULT_RGB_CODEC, settings if settings.quantized and
-                                     method != "M1" else None)
+        # A packed bake's own RGB codec (--rgb-codec) and method, designed again in glTF's frame; a float
+        # bake's as the default codec of M2 fields.
+        name = metadata.get("rgb_codec", {}).get("rgb_codec", DEFAULT_RGB_CODEC)
+        rgb_codec = design_rgb_codec(frame_rgb, name, settings if codec_data else None)
         for stream, packed in rgb_codec.encode(frame_rgb).items():
             full = np.zeros((transfer.shape[0], packed.shape[1]), dtype=np.uint8)
             full[filled] = packed

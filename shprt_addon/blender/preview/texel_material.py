@@ -31,7 +31,8 @@ unlinked).
 import bpy
 
 from ...core.codec.compression import codec_from_metadata
-from ...core.texels.maps import decoded_float_maps, decoded_map_names
+from ...core.codec.rgb_codecs import rgb_codec_from_metadata
+from ...core.texels.maps import decoded_float_maps, decoded_map_names, decoded_rgb_float_maps, rgb_decoded_map_names
 from ..scene.attributes import transfer_attribute_names
 from ..scene.texel_images import TexelMap, read_code_bytes, write_texel_images
 from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, _rgb_irradiance_sum, light_nodes,
@@ -44,8 +45,10 @@ MAP_INPUTS = [f"T{j}" for j in range(len(transfer_attribute_names(PREVIEW_BANDS)
 DECODED_INPUTS = [f"D{j}" for j in range(len(MAP_INPUTS))]
 #: The RGB maps' inputs (a bake with bounces), per channel R, G, B.
 RGB_INPUTS = [[f"T{c}{j}" for j in range(len(MAP_INPUTS))] for c in "RGB"]
+#: The RGB codes' decoded maps' inputs (a packed bake with bounces), per channel R, G, B.
+DECODED_RGB_INPUTS = [[f"D{c}{j}" for j in range(len(MAP_INPUTS))] for c in "RGB"]
 #: Marks a group with the decoded and RGB inputs and the mode nodes; an older group is rebuilt in place.
-TEXEL_GROUP_VERSION_NODE = "SHPRT Texel Version 3"
+TEXEL_GROUP_VERSION_NODE = "SHPRT Texel Version 4"
 
 
 def ensure_texel_group():
@@ -60,7 +63,8 @@ def ensure_texel_group():
         group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
         group.interface.new_socket("Irradiance", in_out='OUTPUT', socket_type='NodeSocketColor')
         group.interface.items_tree["Base Color"].default_value = (*DEFAULT_BASE, 1.0)
-    for name in MAP_INPUTS + DECODED_INPUTS + [n for channel in RGB_INPUTS for n in channel]:
+    for name in MAP_INPUTS + DECODED_INPUTS + [n for inputs in (RGB_INPUTS, DECODED_RGB_INPUTS)
+                                               for channel in inputs for n in channel]:
         if name not in group.interface.items_tree:
             socket = group.interface.new_socket(name, in_out='INPUT', socket_type='NodeSocketColor')
             socket.default_value = (0.0, 0.0, 0.0, 1.0)
@@ -81,7 +85,22 @@ def ensure_texel_group():
     group.links.new(has_rgb.outputs[0], float_shading.inputs[0])
     group.links.new(floated.outputs["Vector"], float_shading.inputs[4])
     group.links.new(rgb.outputs["Vector"], float_shading.inputs[5])
-    shade_by_mode(group, inputs, float_shading.outputs[1], floated.outputs["Vector"], decoded.outputs["Vector"])
+    # The decoded shading: the RGB codes' decode where the bake has it, else the direct codes'; and the float
+    # it is compared with in the Difference mode: the RGB maps beside RGB codes (as the vertex group).
+    decoded_rgb, has_decoded_rgb = _rgb_irradiance_sum(
+        group, lights, -1200, -225 * PREVIEW_BANDS ** 2 - 1200,
+        colours=[[inputs.outputs[n] for n in channel] for channel in DECODED_RGB_INPUTS])
+    decoded_shading = group.nodes.new('ShaderNodeMix')
+    decoded_shading.data_type = 'VECTOR'
+    group.links.new(has_decoded_rgb.outputs[0], decoded_shading.inputs[0])
+    group.links.new(decoded.outputs["Vector"], decoded_shading.inputs[4])
+    group.links.new(decoded_rgb.outputs["Vector"], decoded_shading.inputs[5])
+    compared = group.nodes.new('ShaderNodeMix')
+    compared.data_type = 'VECTOR'
+    group.links.new(has_decoded_rgb.outputs[0], compared.inputs[0])
+    group.links.new(floated.outputs["Vector"], compared.inputs[4])
+    group.links.new(rgb.outputs["Vector"], compared.inputs[5])
+    shade_by_mode(group, inputs, float_shading.outputs[1], compared.outputs[1], decoded_shading.outputs[1])
     from ..scene.light_store import stored_light
     light = stored_light(bpy.context.scene)
     if light is not None:
@@ -113,6 +132,29 @@ def decoded_texel_maps(obj, metadata):
     return names
 
 
+def decoded_rgb_texel_maps(obj, metadata):
+    """The names of obj's decoded RGB maps <object>_SHPRT_DR0.., _DG0.., _DB0.. (R's, then G's, then B's),
+    made (again) from its RGB code maps and ``rgb_codec``; [] for a bake without RGB codes. ValueError
+    naming the object when a code map is missing or has another size."""
+    if "rgb_codec" not in metadata or "rgb_code_maps" not in metadata:
+        return []
+    data = metadata["rgb_codec"]
+    codec = rgb_codec_from_metadata(data.to_dict() if hasattr(data, "to_dict") else data)
+    coefficients = len(next(iter(codec.codecs.values())).bits)
+    width, height = (int(v) for v in metadata["resolution"])
+    try:
+        streams = {stream: read_code_bytes(list(metadata["rgb_code_maps"][stream]), width, height,
+                                           codec.stream_bytes(stream)) for stream in codec.codecs}
+    except (KeyError, ValueError) as error:
+        raise ValueError(f"object '{obj.name}': {error}; bake it again") from None
+    maps = decoded_rgb_float_maps(streams, codec, coefficients)
+    del streams
+    names = rgb_decoded_map_names(obj.name, coefficients)
+    write_texel_images([TexelMap(name, pixels, width, height) for channel_names, channel in zip(names, maps)
+                        for name, pixels in zip(channel_names, channel)])
+    return [name for channel_names in names for name in channel_names]
+
+
 def texel_preview_material(obj, need_decoded=False):
     """The object's texel preview material, (re)built from its mesh's ``shprt_texels`` metadata.
 
@@ -137,10 +179,11 @@ def texel_preview_material(obj, need_decoded=False):
     rgb_maps = list(metadata.get("rgb_maps", ()))
     try:
         decoded_maps = decoded_texel_maps(obj, metadata)
+        decoded_rgb_maps = decoded_rgb_texel_maps(obj, metadata)
     except ValueError:
         if need_decoded:
             raise
-        decoded_maps = []
+        decoded_maps = decoded_rgb_maps = []
     for column, (names, sockets, interpolation) in enumerate(((float_maps, MAP_INPUTS, 'Linear'),
                                                               (decoded_maps, DECODED_INPUTS, 'Closest'))):
         for j, image_name in enumerate(names):
@@ -151,10 +194,11 @@ def texel_preview_material(obj, need_decoded=False):
             texture.location = (-450 - 300 * column, -280 * j)
             links.new(uv.outputs["UV"], texture.inputs["Vector"])
             links.new(texture.outputs["Color"], group.inputs[sockets[j]])
-    for j, image_name in enumerate(rgb_maps):
+    for j, (image_name, interpolation) in enumerate([(n, 'Linear') for n in rgb_maps] +
+                                                    [(n, 'Closest') for n in decoded_rgb_maps]):
         texture = nodes.new('ShaderNodeTexImage')
         texture.image = bpy.data.images.get(image_name)
-        texture.interpolation = 'Linear'
+        texture.interpolation = interpolation
         texture.extension = 'EXTEND'
         texture.location = (-1050, -280 * j)
         links.new(uv.outputs["UV"], texture.inputs["Vector"])

@@ -67,6 +67,24 @@ def decoded_float_maps(packed, codec, coefficients):
     return maps
 
 
+def decoded_rgb_float_maps(streams, codec, coefficients):
+    """Per channel R, G, B, a list of (texels, 4) float32 RGBA maps (float_map_names' layout, alpha 1) of the
+    decode of RGB codes {stream: (texels, bytes) uint8} by an RGBCodec (core/codec/rgb_codecs.py), block by block."""
+    count = next(iter(streams.values())).shape[0]
+    maps = [[np.zeros((count, 4), dtype=np.float32) for _ in range(float_map_count(coefficients))] for _ in range(3)]
+    for channel in maps:
+        for rgba in channel:
+            rgba[:, 3] = 1.0
+    for start in range(0, count, DECODE_BLOCK):
+        block = codec.decode({s: np.asarray(codes[start:start + DECODE_BLOCK], dtype=np.uint8)
+                              for s, codes in streams.items()})[:, :coefficients]
+        for c, channel in enumerate(maps):
+            for i, rgba in enumerate(channel):
+                part = block[:, 3 * i:3 * i + 3, c]
+                rgba[start:start + block.shape[0], :part.shape[1]] = part
+    return maps
+
+
 def float_map_names(object_name, coefficients):
     """['<object>_SHPRT_T0', ...]."""
     return [f"{object_name}_SHPRT_T{i}" for i in range(float_map_count(coefficients))]
@@ -81,6 +99,17 @@ def rgb_map_names(object_name, coefficients):
     colour channel, the float maps of the total transfer with bounces (each laid out as float_map_names',
     like the vertex attributes SHPRT_TR0.. of a vertex bake with bounces)."""
     return [[f"{object_name}_SHPRT_T{c}{i}" for i in range(float_map_count(coefficients))] for c in RGB_CHANNELS]
+
+
+def rgb_code_map_names(object_name, stream, byte_count):
+    """['<object>_SHPRT_QR0', ...]: one per 4 bytes of stream ``stream``'s RGB code (R, G, B, or M), as the
+    vertex attributes SHPRT_QR0.. of a vertex bake's RGB codes."""
+    return [f"{object_name}_SHPRT_Q{stream}{j}" for j in range(-(-int(byte_count) // 4))]
+
+
+def rgb_decoded_map_names(object_name, coefficients):
+    """Per channel R, G, B, ['<object>_SHPRT_DR0', ...]: the preview's float maps of the RGB codes' decode."""
+    return [[f"{object_name}_SHPRT_D{c}{i}" for i in range(float_map_count(coefficients))] for c in RGB_CHANNELS]
 
 
 def packed_map_names(object_name, byte_count):

@@ -101,3 +101,33 @@ def encode_in_blocks(values, count, codec, light=None, block=CODE_BLOCK):
         errors.update({"shaded_rms_percent": None, "shaded_max_percent": None, "shaded_psnr": None})
     errors["exact"] = bool(errors["max_abs_error"] == 0.0)
     return codes, errors
+
+
+def encode_rgb_in_blocks(values, count, codec, light=None, block=CODE_BLOCK):
+    """({stream: (count, bytes) uint8 codes}, RGB error figures or {}) of covered texels 0 .. count - 1
+    encoded by an RGBCodec (core/codec/rgb_codecs.py) block by block.
+
+    values : function (positions (m,) int64) -> (m, k, 3) float64 RGB transfer. The figures are the
+    vertex RGB codes' (rgb_shaded_errors: the RMS and the largest |E_c decoded - E_c float| over the
+    texels and channels, in % of the mean |E_c|) gathered as sums and extremes; {} without a light.
+    """
+    codes = {s: np.empty((count, codec.stream_bytes(s)), dtype=np.uint8) for s in codec.codecs}
+    squared = largest = magnitude = 0.0
+    for start, stop in _blocks(count, block):
+        part = values(np.arange(start, stop))
+        packed = codec.encode(part)
+        for stream, rows in packed.items():
+            codes[stream][start:stop] = rows
+        if light is not None:
+            rows = np.asarray(light, dtype=np.float64)[:part.shape[1]]
+            e = np.einsum("ekc,kc->ec", part, rows)
+            error = np.einsum("ekc,kc->ec", codec.decode(packed), rows) - e
+            squared += float(np.sum(error * error))
+            largest = max(largest, float(np.abs(error).max()))
+            magnitude += float(np.abs(e).sum())
+    if light is None or count == 0:
+        return codes, {}
+    mean = magnitude / (3 * count)
+    scale = 100.0 / mean if mean > 0 else 0.0
+    return codes, {"rgb_shaded_rms_percent": float(np.sqrt(squared / (3 * count))) * scale,
+                   "rgb_shaded_max_percent": largest * scale}

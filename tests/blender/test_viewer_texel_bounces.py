@@ -23,6 +23,11 @@ from viewer_browser import png_bytes_rgba, run_browser, start_server
 
 pytestmark = pytest.mark.blender
 
+#: The files: a float bake (its RGB maps as 3x48 codes of M2 fields) and an M2 bake with 48+565 RGB codes
+#: (one stream M: the channels' mean and a 5,6,5 colour).
+FILES = {"float": [], "565": ["--method", "M2", "--rgb-codec", "48+565"]}
+CASES = [("float", "float"), ("float", "int"), ("565", "float"), ("565", "int")]
+
 
 @pytest.fixture(scope="module")
 def rgb_probe(addon, chromium, viewer_modules, tmp_path_factory):
@@ -33,60 +38,73 @@ def rgb_probe(addon, chromium, viewer_modules, tmp_path_factory):
     roof.data.materials.append(diffuse_material("red", (0.9, 0.1, 0.1)))
     folder = str(tmp_path_factory.mktemp("viewer_texel_bounces"))
     blend = save_blend(os.path.join(folder, "scene.blend"))
-    glb = os.path.join(folder, "rgb.glb")
-    result = run_cli("bake", blend, "--objects", "plate", "--target", "texels", "--resolution", f"{WIDTH}x{HEIGHT}",
-                     "--rays", "32", "--bounces", "1", "--gltf", glb)
-    assert result.returncode == 0, result
-    tasks = [{"kind": "probe", "glb": "/_data/rgb.glb", "variant": variant, "mode": "decoded", "light": LIGHT,
-              "levels": "auto"} for variant in ("float", "int")]
+    glbs = {}
+    for name, options in FILES.items():
+        glbs[name] = os.path.join(folder, f"{name}.glb")
+        result = run_cli("bake", blend, "--objects", "plate", "--target", "texels", "--resolution",
+                         f"{WIDTH}x{HEIGHT}", "--rays", "32", "--bounces", "1", *options, "--gltf", glbs[name])
+        assert result.returncode == 0, result
+    tasks = [{"kind": "probe", "glb": f"/_data/{name}.glb", "variant": variant, "mode": "decoded", "light": LIGHT,
+              "levels": "auto"} for name, variant in CASES]
     base, server = start_server(folder)
     try:
         results, _ = run_browser(base, tasks, folder, chromium)
     finally:
         server.shutdown()
-    out = []
-    for result in results:
+    out = {}
+    for case, result in zip(CASES, results):
         assert "error" not in result, result["error"]
         assert not result["console"], result["console"]
         plate = [m for m in result["meshes"] if m["name"] == "plate"]
         assert plate and "problem" not in plate[0], result
-        out.append(plate[0])
-    return out, Glb(glb)
+        out[case] = (plate[0], Glb(glbs[case[0]]))
+    return out
+
+
+def stream_codes(glb, maps, stream, byte_count):
+    """(texels, bytes) uint8 of one RGB stream's code textures, from their bufferViews (row 0 at v = 0)."""
+    planes = []
+    for index in maps["rgb_textures"][stream]:
+        image = glb.json["images"][glb.json["textures"][index]["source"]]
+        view = glb.json["bufferViews"][image["bufferView"]]
+        start = view.get("byteOffset", 0)
+        planes.append(png_bytes_rgba(glb.bin[start:start + view["byteLength"]]))
+    return np.concatenate(planes, axis=2).reshape(-1, 4 * len(planes))[:, :byte_count]
 
 
 def expected_rgb_pixels(glb, light):
-    """((H', W', 3) E_c / pi of the RGB codes at the probe's pixels, (H', W', 3) its float32 rounding scale)."""
+    """((H', W', 3) E_c / pi of the RGB codes at the probe's pixels, (H', W', 3) its float32 rounding scale):
+    per stream the fields cut MSB first, t = levels[p]; for 48+565 the mean's nine fields then the colour's
+    three, t_c = t_mean * colour levels_c[p_c]."""
     mesh = next(m for m in glb.json["meshes"] if m["name"] == "plate")
     extras = mesh["extras"]["shprt"]
-    maps = extras["maps"]
+    maps, rgb_codes = extras["maps"], extras["rgb_codes"]
     light = np.asarray(light, dtype=np.float64)[:9]
-    radiance, rounding = [], []
-    for c, stream in enumerate("RGB"):
-        codec = extras["rgb_codes"]["streams"][stream]
-        planes = []
-        for index in maps["rgb_textures"][stream]:
-            image = glb.json["images"][glb.json["textures"][index]["source"]]
-            view = glb.json["bufferViews"][image["bufferView"]]
-            start = view.get("byteOffset", 0)
-            planes.append(png_bytes_rgba(glb.bin[start:start + view["byteLength"]]))
-        code_bytes = np.concatenate(planes, axis=2).reshape(-1, 4 * len(planes))[:, :codec["bytes"]]
-        fields = unpack_fields_msb_first(code_bytes, codec["bits"])
-        transfer = decode_by_levels(fields, codec["levels"])
-        step = np.asarray(codec["step"], dtype=np.float64)
-        magnitude = np.where(step > 0, np.abs(np.asarray(codec["bias"], dtype=np.float64)) + step * fields,
-                             np.abs(transfer))
-        radiance.append(np.maximum(transfer @ light[:, c], 0.0) / math.pi)
-        rounding.append(magnitude @ np.abs(light[:, c]) / math.pi)
+    if "colour" in rgb_codes:
+        codec = rgb_codes["streams"]["M"]
+        fields = unpack_fields_msb_first(stream_codes(glb, maps, "M", codec["bytes"]), codec["stream_bits"])
+        base = decode_by_levels(fields[:, :9], codec["levels"])
+        scales = np.stack([np.asarray(rgb_codes["colour"]["levels"][c], dtype=np.float64)[fields[:, 9 + c]]
+                           for c in range(3)], axis=1)
+        transfer = base[:, :, None] * scales[:, None, :]
+    else:
+        transfer = np.stack([decode_by_levels(unpack_fields_msb_first(
+            stream_codes(glb, maps, s, rgb_codes["streams"][s]["bytes"]), rgb_codes["streams"][s]["bits"]),
+            rgb_codes["streams"][s]["levels"]) for s in "RGB"], axis=2)
+    radiance = np.maximum(np.einsum("tkc,kc->tc", transfer, light), 0.0) / math.pi
+    # float32 rounding of each term: |t_k,c| |L_k,c| summed, plus the biases' size (the uniform fields'
+    # bias + step p form), bounded by twice |t| here.
+    rounding = 2.0 * np.einsum("tkc,kc->tc", np.abs(transfer), np.abs(light)) / math.pi + 1e-6
     rows = np.arange(OVERSAMPLING * maps["height"]) // OVERSAMPLING
     columns = np.arange(OVERSAMPLING * maps["width"]) // OVERSAMPLING
     texel = rows[:, None] * maps["width"] + columns[None, :]
-    return np.stack(radiance, axis=1)[texel], np.stack(rounding, axis=1)[texel]
+    return radiance[texel], rounding[texel]
 
 
-@pytest.mark.parametrize("variant", [0, 1], ids=["float", "int"])
-def test_per_fragment_rgb_decode_matches_numpy(rgb_probe, variant):
-    results, glb = rgb_probe
-    pixels = gpu_pixels(results[variant])
+@pytest.mark.parametrize("case", CASES, ids="-".join)
+def test_per_fragment_rgb_decode_matches_numpy(rgb_probe, case):
+    result, glb = rgb_probe[case]
+    pixels = gpu_pixels(result)
     assert (pixels[..., 3] == 1.0).all()
     expected, rounding = expected_rgb_pixels(glb, LIGHT)
     direct, _ = expected_pixels(glb, LIGHT)

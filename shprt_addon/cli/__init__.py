@@ -123,7 +123,8 @@ def _add_bake(commands):
                       help="apply topology-changing modifiers of baked objects instead of refusing")
     bake.add_argument("--bounces", type=int, default=0, metavar="N",
                       help="diffuse bounces gathered on top of the shadowed direct light (default 0); "
-                           "N > 0 also writes the RGB transfer SHPRT_TR*, SHPRT_TG*, SHPRT_TB*")
+                           "N > 0 also writes the RGB transfer SHPRT_TR*, SHPRT_TG*, SHPRT_TB* (texels: the "
+                           "maps <object>_SHPRT_TR*, _TG*, _TB*)")
     bake.add_argument("--albedo", metavar="R,G,B",
                       help="with --bounces: this diffuse albedo for every surface instead of the materials' "
                            "(each from 0 to 1)")

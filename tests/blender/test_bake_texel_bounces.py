@@ -172,9 +172,10 @@ def test_packed_method_writes_rgb_code_maps_that_decode_to_the_rgb_maps(scene, r
 
 
 def test_the_bake_operator_gathers_the_panel_bounces_into_texel_maps(scene):
-    ball, _plane = ball_over_red_plane(scene, segments=12, rings=6)
+    ball, plane = ball_over_red_plane(scene, segments=12, rings=6)
+    ball.data.materials[0] = diffuse_material("green", (0.1, 0.8, 0.1))
     for obj in scene.objects:
-        obj.select_set(obj == ball)
+        obj.select_set(True)
     bpy.context.view_layer.objects.active = ball
     settings = scene.shprt
     settings.bake_target = 'TEXELS'
@@ -183,6 +184,16 @@ def test_the_bake_operator_gathers_the_panel_bounces_into_texel_maps(scene):
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert ball.data["shprt_texels"]["bounces_done"] == 1
     assert bpy.data.images["ball_SHPRT_TR0"].size[:] == (16, 16) and "SHPRT_TR0" not in ball.data.attributes
+    # The bake showed its texel previews (linked to the objects): baking again reads the green ball's own
+    # material under its preview, not the preview's emission (no colour to read: the grey fallback), so
+    # the plane's bounce off the ball stays green and its maps the same bits.
+    assert ball.material_slots[0].material.name.startswith("SHPRT Texel Preview")
+    first = rgb_maps("plane").copy()
+    direct, filled = texel_transfer("plane")
+    bounce = first[filled][:, 0, :] - direct[filled][:, :1]
+    assert bounce[:, 1].sum() > 3 * bounce[:, 0].sum()                 # green from the ball
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert np.array_equal(rgb_maps("plane"), first)
     settings.method = 'M2'
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert bpy.data.images["ball_SHPRT_QR0"].size[:] == (16, 16)

@@ -38,6 +38,7 @@ import bpy
 
 from ...core.bands import MAX_BANDS
 from ..scene.attributes import transfer_attribute_names
+from ..scene.materials import PREVIEW_MATERIAL_TAG
 
 GROUP_NAME = "SHPRT Preview"
 MATERIAL_NAME = "SHPRT Preview"
@@ -321,6 +322,7 @@ def preview_material(base_color=DEFAULT_BASE, name=MATERIAL_NAME):
     if material is None:
         material = bpy.data.materials.new(name)
         material.use_nodes = True
+        material[PREVIEW_MATERIAL_TAG] = True        # the bounces read the mesh's own material under it
         nodes, links = material.node_tree.nodes, material.node_tree.links
         nodes.clear()
         group = nodes.new('ShaderNodeGroup')

@@ -34,6 +34,7 @@ from ...core.codec.compression import codec_from_metadata
 from ...core.codec.rgb_codecs import rgb_codec_from_metadata
 from ...core.texels.maps import decoded_float_maps, decoded_map_names, decoded_rgb_float_maps, rgb_decoded_map_names
 from ..scene.attributes import transfer_attribute_names
+from ..scene.materials import PREVIEW_MATERIAL_TAG
 from ..scene.texel_images import TexelMap, read_code_bytes, write_texel_images
 from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, _rgb_irradiance_sum, light_nodes,
                        emit_group_colour, set_preview_mode, shade_by_mode, write_light_nodes)
@@ -168,6 +169,7 @@ def texel_preview_material(obj, need_decoded=False):
     name = f"{TEXEL_MATERIAL_PREFIX} ({obj.name})"
     material = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     material.use_nodes = True
+    material[PREVIEW_MATERIAL_TAG] = True            # the bounces read the mesh's own material under it
     nodes, links = material.node_tree.nodes, material.node_tree.links
     nodes.clear()
     group = nodes.new('ShaderNodeGroup')

@@ -10,7 +10,7 @@ import numpy as np
 
 from ...core.bake.bounces import GatherPoints, SurfaceAlbedo
 from .bake_inputs import sample_points_of
-from .materials import merge_part_albedo, read_part_albedo
+from .materials import own_materials, merge_part_albedo, read_part_albedo
 
 
 class PartSurface:
@@ -41,7 +41,7 @@ def part_reader(notes, override=None):
         if samples is None:
             samples = sample_points_of(arrays)
         part_notes = []
-        albedo = read_part_albedo(mesh, [s.material for s in obj.material_slots], arrays.triangle_corners,
+        albedo = read_part_albedo(mesh, own_materials(obj), arrays.triangle_corners,
                                   part_notes, override, cache)
         for note in part_notes:
             if note not in said:

@@ -27,6 +27,23 @@ DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
 #: What a material whose colour cannot be read reflects (with a note): Blender's
 #: default Base Color, so a user who never set one sees what Cycles shows.
 FALLBACK_ALBEDO = (0.8, 0.8, 0.8)
+#: A custom property the preview materials carry (blender/preview/): a slot linked to the object
+#: showing one of them hides the mesh's own material, which a bake reads instead (own_materials).
+PREVIEW_MATERIAL_TAG = "shprt_preview"
+
+
+def own_materials(obj):
+    """The material of each of obj's slots as a bake reads it (the bounces' colour, the texels' normal
+    maps, the albedo fingerprint): the slot's, except where a preview material (PREVIEW_MATERIAL_TAG)
+    is linked to the object over the mesh's own material: then the mesh's."""
+    out = []
+    for slot in obj.material_slots:
+        material = slot.material
+        if (material is not None and material.get(PREVIEW_MATERIAL_TAG) and slot.link == 'OBJECT'
+                and slot.slot_index < len(obj.data.materials)):
+            material = obj.data.materials[slot.slot_index]
+        out.append(material)
+    return out
 
 _BSDF_COLOUR_INPUTS = {"BSDF_PRINCIPLED": "Base Color", "BSDF_DIFFUSE": "Color"}
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from ...core.bake.staleness import DIGEST_DIGITS, array_digest, combined_digest
 from .bake_inputs import casting_instances
-from .materials import material_colour_source, read_corner_colours, read_corner_uvs
+from .materials import material_colour_source, own_materials, read_corner_colours, read_corner_uvs
 
 #: The metadata key of the albedo fingerprint (absent: the bake read no material colour).
 ALBEDO_HASH_KEY = "albedo_hash"
@@ -66,7 +66,7 @@ def instance_albedo_digest(obj, cache):
     """Digest of what the gather reads of one evaluated object's colours: its slots' sources, in slot
     order, and its faces' material indices (obj.data, the evaluated mesh)."""
     mesh = obj.data
-    materials = [slot.material for slot in obj.material_slots] or [None]
+    materials = own_materials(obj) or [None]
     key = (mesh.as_pointer(), tuple(0 if m is None else m.as_pointer() for m in materials))
     if key not in cache:
         indices = np.zeros(len(mesh.polygons), dtype=np.int32)

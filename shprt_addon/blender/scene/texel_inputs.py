@@ -24,6 +24,7 @@ plain normal, and a note names the material and the node.
 import numpy as np
 
 from ...core.texels.coverage import check_uv_range
+from .materials import own_materials
 
 
 class TexelInputError(ValueError):
@@ -190,8 +191,8 @@ def read_texel_inputs(obj, depsgraph, uv_name, triangle_count, matrix_world):
         layer.uv.foreach_get("vector", uv)
         uv_triangles = uv.reshape(-1, 2).astype(np.float64)[tri_corners]
         normal_maps = {}
-        for slot, material_slot in enumerate(obj.material_slots):
-            found, material_notes = _image_normal_map(material_slot.material)
+        for slot, material in enumerate(own_materials(obj)):
+            found, material_notes = _image_normal_map(material)
             if found is not None:
                 normal_maps[slot] = found
             notes += [f"object '{obj.name}': {note}" for note in material_notes]

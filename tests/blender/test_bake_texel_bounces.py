@@ -350,3 +350,20 @@ def test_cycles_render_of_decoded_and_difference_modes_shows_the_rgb_codes(scene
         np.testing.assert_allclose(got, want, rtol=PIXEL_TOLERANCE, atol=PIXEL_TOLERANCE * expected["DECODED"].max(),
                                    err_msg=mode)
     assert tuple(bpy.data.images["grid_SHPRT_DR0"].size) == (MAP, MAP)
+
+
+def test_a_texel_bake_under_its_own_preview_still_follows_the_normal_map(scene):
+    """The texel preview linked over the mesh's material (as the panel shows it after a bake): the next
+    texel bake still finds the mesh's normal map under it (the same maps), not the preview's nodes."""
+    from shprt_addon.blender.preview.texel_material import assign_texel_preview
+    from texel_scenes import normal_map_material
+    plane = uv_grid(scene, segments=2)
+    normal_map_material(plane, (0.5 + 0.5 * np.sin(0.6), 0.5, 0.5 + 0.5 * np.cos(0.6)))
+    first_result = texel_bake([plane], width=8, rays=16, occluder_scope="group")
+    first, _ = texel_transfer("grid")
+    first = first.copy()
+    assign_texel_preview(plane)
+    assert plane.material_slots[0].material.name.startswith("SHPRT Texel Preview")
+    again = texel_bake([plane], width=8, rays=16, occluder_scope="group")
+    assert again.objects[0].as_report()["normal_maps"] == first_result.objects[0].as_report()["normal_maps"] == ["bumpy"]
+    assert np.array_equal(texel_transfer("grid")[0], first)

@@ -145,3 +145,42 @@ def test_a_bump_node_without_a_height_passes_its_normal_map_on_silently(scene):
     np.testing.assert_allclose(t.reshape(-1, 9), np.broadcast_to(expected_open_transfer(tilted)[0], (64, 9)),
                                atol=NORMAL_MAP_TOLERANCE)
     assert not [n for n in result.notes if "routed" in n], result.notes
+
+
+def test_normal_maps_behind_a_mix_shader_and_under_a_muted_bump_are_followed(scene, cli, tmp_path):
+    """Through the command line: a Principled BSDF with a normal map reached through a Mix Shader (with a
+    Transparent BSDF), and a normal map under a muted Bump node (Blender passes a muted Bump's Normal input
+    on), bake the exact open transfer about the tilted normal, with no note; they were dropped (the mesh's
+    normal: one silently, the other with a note calling the Bump 'not a Normal Map')."""
+    import json
+    from bake_scenes import expected_open_transfer, save_blend
+    from texel_scenes import normal_map_material, routed_normal_map_material
+    theta = np.radians(ROUTED_TILT)
+    colour = (0.5 + 0.5 * np.sin(theta), 0.5, 0.5 + 0.5 * np.cos(theta))
+    mixed = uv_grid(scene, "mixed", segments=2, location=(-3.0, 0.0, 0.0))
+    normal_map_material(mixed, colour, name="mixmat")
+    tree = mixed.data.materials[0].node_tree
+    bsdf = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    output = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    mix, transparent = tree.nodes.new("ShaderNodeMixShader"), tree.nodes.new("ShaderNodeBsdfTransparent")
+    tree.links.new(transparent.outputs[0], mix.inputs[1])      # the BSDF with the normal map second
+    tree.links.new(bsdf.outputs[0], mix.inputs[2])
+    tree.links.new(mix.outputs[0], output.inputs["Surface"])
+    muted = uv_grid(scene, "muted", segments=2, location=(3.0, 0.0, 0.0))
+    material = routed_normal_map_material(muted, colour, "bump", name="bumpmat")
+    next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeBump").mute = True
+    blend, report, baked = tmp_path / "in.blend", tmp_path / "r.json", tmp_path / "out.blend"
+    for image in bpy.data.images:
+        image.pack()            # generated pixels are not saved otherwise
+    save_blend(blend)
+    run = cli("bake", blend, "--target", "texels", "--resolution", "8", "--dilate", "0", "--rays", "16",
+              "--lights", "none", "--occluders", "group", "--report", report, "--save", baked, "--quiet")
+    assert run.returncode == 0, run.stderr
+    data = json.loads(report.read_text())
+    assert {o["name"]: o["normal_maps"] for o in data["objects"]} == {"mixed": ["mixmat"], "muted": ["bumpmat"]}
+    assert data["notes"] == [], data["notes"]
+    bpy.ops.wm.open_mainfile(filepath=str(baked))
+    tilted = expected_open_transfer(np.array([[np.sin(theta), 0.0, np.cos(theta)]]))[0]
+    for name in ("mixed", "muted"):
+        t, _ = texel_transfer(name)
+        np.testing.assert_allclose(t.reshape(-1, 9), np.broadcast_to(tilted, (64, 9)), atol=NORMAL_MAP_TOLERANCE)

@@ -118,6 +118,27 @@ def feeding_node(socket, groups=()):
     return None, groups
 
 
+#: Shader nodes passed through to the first shader with a Normal input (materials.py's albedo
+#: reader takes the first BSDF through the same nodes, so both read the same shader).
+_SHADER_MIXERS = {"ShaderNodeMixShader", "ShaderNodeAddShader"}
+
+
+def _shader_with_normal(node, groups, depth=0):
+    """(node, groups): ``node`` if it has a Normal input, else the first such shader feeding it through
+    Mix and Add Shader nodes (their shader inputs in order), or (None, groups)."""
+    if node is None or depth > MAX_LINK_STEPS:
+        return None, groups
+    if node.inputs.get("Normal") is not None:
+        return node, groups
+    if node.bl_idname in _SHADER_MIXERS:
+        for socket in node.inputs:
+            if socket.type == "SHADER":
+                found, inner = _shader_with_normal(*feeding_node(socket, groups), depth + 1)
+                if found is not None:
+                    return found, inner
+    return None, groups
+
+
 def _image_normal_map(material):
     """(NormalMap or None, notes: list of str naming the material) of a material's tangent-space normal map."""
     if material is None or material.node_tree is None:
@@ -127,15 +148,16 @@ def _image_normal_map(material):
                   None) or next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"), None)
     if output is None:
         return None, []
-    shader, groups = feeding_node(output.inputs["Surface"])
+    shader, groups = _shader_with_normal(*feeding_node(output.inputs["Surface"]))
     normal = shader.inputs.get("Normal") if shader is not None else None
     if normal is None:
         return None, []
     node, groups = feeding_node(normal, groups)
     named = f"material '{material.name}'"
     notes = []
-    while node is not None and node.bl_idname == "ShaderNodeBump" and not node.mute:
-        if feeding_node(node.inputs["Height"], groups)[0] is not None:
+    # A muted Bump passes its Normal input on (its internal link), as Cycles renders it.
+    while node is not None and node.bl_idname == "ShaderNodeBump":
+        if not node.mute and feeding_node(node.inputs["Height"], groups)[0] is not None:
             notes.append(f"{named}: its Bump node '{node.name}' adds a height's slope, which the texel bake does "
                          f"not follow: the texels take the normal under the Bump node")
         node, groups = feeding_node(node.inputs["Normal"], groups)

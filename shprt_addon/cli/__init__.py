@@ -370,6 +370,8 @@ def _bounce_options(args):
         bounces = BounceSettings(args.bounces, args.bounce_tolerance)
     except ValueError as error:
         raise CommandError(f"--bounces/--bounce-tolerance: {error}") from None
+    if args.bounce_tolerance and not args.bounces:
+        raise CommandError("--bounce-tolerance needs --bounces 1 or more (it stops the bounces early)")
     if args.albedo is None:
         return bounces, None
     try:

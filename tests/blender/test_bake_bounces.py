@@ -239,6 +239,7 @@ def saved_scene(scene, tmp_path):
     (["--bounces", "1", "--albedo", "0.5,0.5"], "--albedo must be three numbers"),
     (["--albedo", "0.5,0.5,0.5"], "--albedo needs --bounces"),
     (["--bounces", "1", "--bounce-tolerance", "-0.5"], "tolerance"),
+    (["--bounce-tolerance", "0.5"], "--bounce-tolerance needs --bounces"),       # was silently ignored
 ])
 def test_cli_refuses_bad_bounce_settings(saved_scene, tmp_path, cli, flags, message):
     run = cli("bake", saved_scene, "--report", tmp_path / "r.json", *flags)

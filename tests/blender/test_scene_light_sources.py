@@ -188,6 +188,20 @@ def test_bad_lights_name_is_one_line_exit_2(cli, lamp_blend, tmp_path):
     assert not (tmp_path / "r.json").exists()
 
 
+def test_a_light_named_twice_is_one_line_exit_2(cli, lamp_blend, tmp_path):
+    """--lights Sun,Sun added the sun twice (twice its light, silently)."""
+    out = tmp_path / "never.json"
+    run = cli("project-env", "--scene", lamp_blend, "--json", out, "--lights", "Sun,Lamp,Sun")
+    assert run.returncode == 2
+    errors = [line for line in run.stderr.splitlines() if line.startswith("shprt: error:")]
+    assert len(errors) == 1 and "'Sun' twice" in errors[0], run.stderr
+    assert not out.exists()
+    run = cli("bake", lamp_blend, "--objects", "ball", "--rays", "16", "--lights", "Lamp,Lamp",
+              "--report", tmp_path / "r.json")
+    assert run.returncode == 2 and "'Lamp' twice" in run.stderr, run.stderr
+    assert not (tmp_path / "r.json").exists()
+
+
 def test_bake_report_light_is_the_world_plus_its_light_sources(cli, lamp_blend, tmp_path):
     report, saved = tmp_path / "report.json", tmp_path / "baked.blend"
     run = cli("bake", lamp_blend, "--objects", "ball", "--rays", "16", "--report", report, "--save", saved,

@@ -44,6 +44,9 @@ class LightSelection:
         names = [n.strip() for n in text.split(",") if n.strip()]
         if not names:
             raise ValueError(f"--lights needs all, world, none or light names, got {text!r}")
+        twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
+        if twice is not None:       # each name would be projected and added again
+            raise ValueError(f"--lights names '{twice}' twice; name each light once")
         return cls(LIGHTS_WORLD in names, [n for n in names if n != LIGHTS_WORLD])
 
 

@@ -352,7 +352,10 @@ def _bake_settings(args):
         raise CommandError(f"--target-error must be a percentage above 0, got {args.target_error}")
     _surface_error_settings(args)          # checked here, before any file is read
     bounces, _ = _bounce_options(args)
-    if getattr(args, "rgb_codec", None) and (not bounces.bounces or not compression.quantized):
+    # --target-error chooses each object's method itself (whatever --method says): a codec given
+    # there packs the objects the pilot quantizes.
+    chosen_here = compression.quantized or args.target_error is not None
+    if getattr(args, "rgb_codec", None) and (not bounces.bounces or not chosen_here):
         raise CommandError(f"--rgb-codec {args.rgb_codec} packs the RGB transfer of --bounces 1 or more with a "
                            f"quantized --method (got --bounces {args.bounces}, --method {args.method})")
     if args.denoise and args.fit != "point":

@@ -165,6 +165,18 @@ def test_cli_least_squares_and_denoise_take_bounces(saved_pair, tmp_path, cli):
         assert data["denoise"] == ("--denoise" in flags)
 
 
+def test_cli_target_error_takes_an_rgb_codec_without_a_method(saved_pair, tmp_path, cli):
+    """--target-error picks the methods, so --rgb-codec needs no --method beside it (it was refused:
+    'got --method float', the default the pilot does not use)."""
+    out = tmp_path / "target.blend"
+    run = cli("bake", saved_pair, "--target-error", "5", "--bounces", "1", "--rgb-codec", "3x32", "--save", out)
+    assert run.returncode == 0, run.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    codecs = {name: bpy.data.objects[name].data["shprt"].get("rgb_codec") for name in ("ball", "plane")}
+    packed = {name: c["rgb_codec"] for name, c in codecs.items() if c is not None}
+    assert packed and set(packed.values()) == {"3x32"}, codecs
+
+
 def test_cli_target_error_keeps_the_rgb_codec_given(saved_pair, tmp_path, cli):
     """--target-error chooses each object's direct codes; --rgb-codec 3x32 stays the RGB codec of every
     object it packs (it fell back to the default 3x48 once)."""

@@ -110,6 +110,24 @@ def test_gltf_meshes_carry_their_own_light_in_gltf_frame(cli, spheres_blend, tmp
     assert all("shprt_light" not in m.get("extras", {}) for m in Glb(group_glb).json["meshes"])
 
 
+def test_a_stale_mesh_exports_without_its_blender_side_light(scene, gltf_hooks, cli, spheres_blend, tmp_path):
+    """Baked with object centres, then 'right' moved: both go stale and are exported without their bake;
+    its Blender-frame record and preview offsets (mesh['shprt_light'], shprt_light_offset_L*) were
+    copied into its glTF extras by export_extras all the same."""
+    from gltf_files import Glb, export_gltf
+    baked, glb_path = tmp_path / "object.blend", tmp_path / "moved.glb"
+    run = cli("bake", spheres_blend, "--objects", "left,right", "--rays", "16", "--lights", "Lamp",
+              "--light-centre", "object", "--save", baked)
+    assert run.returncode == 0, run.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(baked))
+    bpy.data.objects["right"].location.z += 1.0
+    bpy.context.view_layer.update()
+    assert export_gltf(glb_path) == {'FINISHED'}
+    extras = {m["name"]: m.get("extras", {}) for m in Glb(glb_path).json["meshes"]}
+    for name in ("right", "left"):           # 'left' too: 'right' casts shadows on it
+        assert not [k for k in extras[name] if k.startswith("shprt")], (name, sorted(extras[name]))
+
+
 def test_bad_light_centre_is_one_line_exit_2(cli, spheres_blend, tmp_path):
     run = cli("bake", spheres_blend, "--objects", "left", "--rays", "16", "--light-centre", "mesh",
               "--report", tmp_path / "r.json")

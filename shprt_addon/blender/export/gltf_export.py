@@ -406,6 +406,10 @@ class glTF2ExportUserExtension:
                 # A baked mesh left out (stale): export_extras copied its Blender-side bake
                 # metadata into extras.shprt, which would describe data the file lacks.
                 gltf_mesh.extras = {k: v for k, v in gltf_mesh.extras.items() if k != METADATA_KEY} or None
+            if gltf_mesh.extras:
+                # Nor its own light: export_extras copied the Blender-frame record and the preview
+                # offsets, which the file never carries (its light is written with a bake only).
+                self._own_light(gltf_mesh, blender_mesh, write=False)
             return
         gltf_mesh.extras = dict(gltf_mesh.extras or {}, shprt=extras)
         self._own_light(gltf_mesh, blender_mesh)
@@ -415,12 +419,13 @@ class glTF2ExportUserExtension:
             if ao is not None and self.ao_colour and "COLOR_0" not in attributes:
                 attributes["COLOR_0"] = ao
 
-    def _own_light(self, gltf_mesh, blender_mesh):
+    def _own_light(self, gltf_mesh, blender_mesh, write=True):
         """``extras.shprt_light`` and ``shprt_light_sources`` of a mesh with its own light, glTF's frame
-        (in place of the Blender-frame record and preview offsets that export_extras copies)."""
+        (in place of the Blender-frame record and preview offsets that export_extras copies);
+        ``write`` False: only those copies removed."""
         from ..scene.object_lights import OBJECT_LIGHT_KEY, OFFSET_PREFIX
         mesh = getattr(blender_mesh, "original", None) or blender_mesh
-        own = gltf_mesh_light(bpy.context.scene, mesh, BLENDER_TO_GLTF)
+        own = gltf_mesh_light(bpy.context.scene, mesh, BLENDER_TO_GLTF) if write else None
         extras = {k: v for k, v in (gltf_mesh.extras or {}).items()
                   if k not in (OBJECT_LIGHT_KEY, "shprt_light_sources") and not k.startswith(OFFSET_PREFIX)}
         gltf_mesh.extras = dict(extras, **own) if own else (extras or None)

@@ -97,3 +97,30 @@ def test_validator_accepts_texel_map_files(texel_glb, validator, tmp_path):
         codes = {message[1] for message in report["messages"]}
         assert "DATA_URI_GLB" not in codes, report["messages"]
         print(path, sorted(codes))
+
+
+def test_a_texel_bake_imported_and_exported_again_carries_no_stale_shprt_extras(scene, gltf_hooks, cli, tmp_path):
+    """A texel bake's file imported (its maps are not imported) and exported again: the meshes'
+    extras.shprt named texture indices the new file does not have (and shprt_texels its maps), and
+    the scene's extras carried the importer's own record 'shprt_gltf_light' instead of any light."""
+    import bpy
+    from gltf_files import export_gltf
+    uv_grid(scene, "plate", segments=2)
+    world = bpy.data.worlds.new("grey")
+    world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs[0].default_value = (0.5, 0.5, 0.5, 1.0)
+    scene.world = world
+    blend, glb, again = tmp_path / "scene.blend", tmp_path / "texels.glb", tmp_path / "again.glb"
+    save_blend(blend)
+    run = cli("bake", blend, "--target", "texels", "--resolution", "8", "--rays", "16", "--method", "M2",
+              "--gltf", glb)
+    assert run.returncode == 0, run.stderr
+    first = Glb(glb)
+    assert first.mesh("plate")["extras"]["shprt"]["maps"]["textures"] and "shprt_light" in first.json["scenes"][0]["extras"]
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert bpy.ops.import_scene.gltf(filepath=str(glb)) == {'FINISHED'}
+    assert export_gltf(again) == {'FINISHED'}
+    second = Glb(again)
+    assert not [k for k in second.mesh("plate").get("extras", {}) if k.startswith("shprt")], second.mesh("plate")
+    assert not [k for k in second.json["scenes"][0].get("extras", {}) if k.startswith("shprt")], \
+        second.json["scenes"][0]

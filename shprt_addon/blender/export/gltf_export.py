@@ -49,6 +49,9 @@ from ..scene.light_store import light_rows, stored_light
 from .gltf_light_sources import gltf_light_sources, gltf_mesh_light
 from ..scene.staleness import stale_reason
 
+#: A texel bake's metadata on the mesh (blender/bake/texel_bake.py), written by gltf_texel_maps.
+TEXELS_METADATA_KEY = "shprt_texels"
+
 HELPER_PREFIX = "_SHPRT_"
 #: Blender (x, y, z) -> glTF (x, z, -y): the exporter's own Y-up conversion of positions.
 BLENDER_TO_GLTF = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
@@ -402,13 +405,13 @@ class glTF2ExportUserExtension:
             return
         extras = self._extras_for(blender_mesh)
         if extras is None:
-            if METADATA_KEY in blender_mesh and "SHPRT_T0" in blender_mesh.attributes and gltf_mesh.extras:
-                # A baked mesh left out (stale): export_extras copied its Blender-side bake
-                # metadata into extras.shprt, which would describe data the file lacks.
-                gltf_mesh.extras = {k: v for k, v in gltf_mesh.extras.items() if k != METADATA_KEY} or None
             if gltf_mesh.extras:
-                # Nor its own light: export_extras copied the Blender-frame record and the preview
-                # offsets, which the file never carries (its light is written with a bake only).
+                # A mesh whose bake is not in this file (stale, or imported from a texel bake's file,
+                # whose maps are not imported): export_extras copied its Blender-side metadata
+                # (extras.shprt, shprt_texels, naming maps and textures the file lacks), its own
+                # light's Blender-frame record and preview offsets. None of them goes.
+                gltf_mesh.extras = {k: v for k, v in gltf_mesh.extras.items()
+                                    if k not in (METADATA_KEY, TEXELS_METADATA_KEY)} or None
                 self._own_light(gltf_mesh, blender_mesh, write=False)
             return
         gltf_mesh.extras = dict(gltf_mesh.extras or {}, shprt=extras)
@@ -445,6 +448,12 @@ class glTF2ExportUserExtension:
         return None
 
     def gather_scene_hook(self, gltf_scene, blender_scene, export_settings):
+        from .gltf_import import LIGHT_RECORD_KEY
+        if gltf_scene.extras:
+            # export_extras copied the import's record of the file's light (and, without a stored
+            # light, the file's shprt_light extras): the light is written below, or not at all.
+            gltf_scene.extras = {k: v for k, v in gltf_scene.extras.items()
+                                 if k not in (LIGHT_RECORD_KEY, "shprt_light", "shprt_light_sources")} or None
         if self.light is not None:
             gltf_scene.extras = dict(gltf_scene.extras or {}, shprt_light=self.light)
             if self.light_sources:

@@ -168,3 +168,22 @@ def test_a_textured_or_unlinked_node_tree_is_a_note_naming_the_light(scene):
         light.data.node_tree.links.remove(link)
     (note,) = light_source(light).notes
     assert "no Emission reaches its Light Output" in note
+
+
+def test_a_light_with_light_linking_is_a_note_naming_it(scene, cli, tmp_path):
+    """Light linking (Receivers/Blockers) is not followed: a note naming the light through the command
+    line, where a lamp linked to light one object only was baked onto every object without a word."""
+    from bake_scenes import grid, save_blend
+    grid(scene, "floor", segments=2)
+    lamp = add_light(scene, 'POINT', "Linked", location=(0, 0, 3), energy=100.0)
+    import bpy
+    receivers = bpy.data.collections.new("receivers")
+    scene.collection.children.link(receivers)          # (an unlinked collection is not saved)
+    lamp.light_linking.receiver_collection = receivers
+    add_light(scene, 'POINT', "Plain", location=(1, 0, 3), energy=100.0)
+    blend, report = tmp_path / "linked.blend", tmp_path / "r.json"
+    save_blend(blend)
+    run = cli("bake", blend, "--rays", "16", "--report", report)
+    assert run.returncode == 0, run.stderr
+    notes = [line for line in run.stderr.splitlines() if "light linking" in line]      # (as the node trees')
+    assert len(notes) == 1 and notes[0].startswith("shprt: note: light 'Linked' uses light linking"), run.stderr

@@ -87,6 +87,12 @@ def light_source(obj, matrix=None, name=None):
     source = LightSource(**settings)
     if note:
         source.notes.append(note)
+    linking = getattr(obj, "light_linking", None)
+    if linking is not None and (linking.receiver_collection is not None or linking.blocker_collection is not None):
+        # Cycles lights (and shadows) only the objects the collections choose; PRT's light is one
+        # environment for every baked object: say so instead of baking it silently.
+        source.notes.append(f"light '{name}' uses light linking (its Receivers or Blockers collection), which "
+                            f"shprt does not follow: it lights every baked object, and every object shadows it")
     return source
 
 

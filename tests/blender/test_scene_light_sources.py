@@ -456,6 +456,9 @@ def test_project_env_preview_shows_the_world_and_the_lights(tmp_path):
         top, horizon = left[int(0.1 * 256)].mean(), left[128].mean()
         ratios[lights] = top / horizon
         assert ("light 'Sun' is smaller than a pixel" in run.stderr) == (lights == "all")
+    # Without --preview there is no panel to leave the sun out of: no note about one (there was).
+    run = run_cli("project-env", "--scene", blend, "--json", tmp_path / "light.json")
+    assert run.returncode == 0 and "smaller than a pixel" not in run.stderr, run.stderr
     disk = 100.0 / (math.pi * math.pi / 4 * 8.0 ** 2)
     assert ratios["all"] == pytest.approx((0.05 + disk) / 0.05, rel=PICTURE_RATIO_TOLERANCE)
     assert ratios["world"] == pytest.approx(1.0, rel=PICTURE_RATIO_TOLERANCE)

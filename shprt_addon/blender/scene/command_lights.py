@@ -77,7 +77,8 @@ def project_env_light(scene, args, source):
         report.update(window=AUTO_WINDOW, window_width=width)
     store_light(scene, coefficients, light.origin)
     store_light_sources(scene, projected)
-    if lights:          # the preview's left panel: the world and the lights as seen from the centre
+    if lights and getattr(args, "preview", None):   # the preview's left panel: the world and the lights
+        # as seen from the centre (its notes only when there is a --preview to speak of)
         light.radiance, hidden = radiance_with_lights(light.radiance, lights, group_bounds_centre(objects),
                                                       PREVIEW_PIXEL)
         light.notes = list(light.notes) + [f"light '{name}' is smaller than a pixel of --preview's left panel "

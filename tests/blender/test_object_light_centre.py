@@ -13,8 +13,8 @@ from bake_scenes import bake, grid, render_exact_exr, save_blend, transfer_of, u
 from light_scenes import add_light
 from shprt_addon.blender.scene.light_sources import light_source
 from shprt_addon.blender.scene.light_store import store_light, stored_light
-from shprt_addon.blender.scene.object_lights import (OBJECT_LIGHT_KEY, object_light, object_light_sources,
-                                                      offset_name)
+from shprt_addon.blender.scene.object_lights import (OBJECT_LIGHT_KEY, has_object_light, object_light,
+                                                      object_light_sources, offset_name)
 from shprt_addon.core.lights.sources import project_light_source
 from shprt_addon.core.sh.basis import sh_basis
 from shprt_addon.core.sh.rotation import sh_rotation_matrix
@@ -242,3 +242,24 @@ def test_gltf_import_gives_each_mesh_its_own_light_back(scene, gltf_hooks, cli, 
         np.testing.assert_allclose(object_light(scene, mesh), entry["light"], rtol=1e-5, atol=1e-6 * scale)
         offset = np.array([mesh[offset_name(k)] for k in range(9)])
         np.testing.assert_allclose(offset, object_light(scene, mesh) - stored_light(scene), atol=1e-6 * scale)
+
+
+def test_a_mesh_light_without_a_name_is_imported_without_it_saying_so(scene, gltf_hooks, cli, spheres_blend,
+                                                                      tmp_path, capfd):
+    """A file whose mesh light source lacks its name: the mesh comes in without its own light and the
+    warning says what is missing (it said only "'name'")."""
+    gltf = tmp_path / "object.gltf"
+    run = cli("bake", spheres_blend, "--objects", "left,right", "--rays", "16", "--lights", "Lamp",
+              "--light-centre", "object", "--gltf", gltf)
+    assert run.returncode == 0, run.stderr
+    data = json.loads(gltf.read_text())
+    left = next(m for m in data["meshes"] if m["name"] == "left")
+    del left["extras"]["shprt_light_sources"][0]["name"]
+    gltf.write_text(json.dumps(data))
+    capfd.readouterr()
+    assert bpy.ops.import_scene.gltf(filepath=str(gltf)) == {'FINISHED'}
+    log = capfd.readouterr()
+    lines = [line for line in (log.out + log.err).splitlines() if "imported without its own light" in line]
+    assert lines and all("mesh 'left'" in line and "shprt_light_sources[0] has no name" in line for line in lines), \
+        log.out + log.err
+    assert not has_object_light(scene.objects["left"].data) and has_object_light(scene.objects["right"].data)

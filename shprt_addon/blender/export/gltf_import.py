@@ -450,6 +450,9 @@ def _blender_sources(sources):
         raise ValueError("shprt_light_sources is not a list")
     parts = []
     for i, entry in enumerate(sources):
+        missing = [k for k in ("name", "coefficients") if not isinstance(entry, dict) or k not in entry]
+        if missing:                 # (a KeyError would say only "'name'")
+            raise ValueError(f"shprt_light_sources[{i}] has no {' and no '.join(missing)}")
         rows = np.asarray(entry["coefficients"], dtype=np.float64)
         if rows.ndim != 2 or rows.shape[1] != 3:
             raise ValueError(f"shprt_light_sources[{i}] is not rows of [r, g, b]")

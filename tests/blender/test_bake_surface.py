@@ -140,3 +140,41 @@ def test_target_error_chooses_per_object_and_says_why(scene, tmp_path):
     bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
     for name in ("open", "shaded"):
         assert bpy.data.objects[name].data["shprt"]["rays"] == by_name[name]["preset"]["rays"]
+
+
+def _ball_floor_and_box(path):
+    """A ball above a floor beside a box, a constant world and a sun: least squares at 64 rays fits the ball (its
+    held-out choice) and gives one of its vertices a negative T_0 (AO about -0.005)."""
+    from bake_scenes import uv_sphere
+    grid(bpy.context.scene, "floor", segments=8, size=4.0)
+    uv_sphere(bpy.context.scene, "ball", segments=12, rings=6, radius=0.5, location=(0, 0, 0.6))
+    cube(bpy.context.scene, "box", size=0.5, location=(1.2, 0, 0.25))
+    constant_world(bpy.context.scene, (0.3, 0.4, 0.6))
+    from light_scenes import add_light
+    add_light(bpy.context.scene, 'SUN', "Sun", rotation=(0.4, 0.3, 0.0), energy=3.0, angle=0.2)
+    return save_blend(path)
+
+
+def test_least_squares_keeps_the_auto_window_of_the_other_vertices(scene, tmp_path):
+    """A vertex no window can shade non-negatively (T_0 < 0) shrank the automatic window of the whole
+    bake to width 1, the light's DC term only; it is left out of the window's search."""
+    blend = _ball_floor_and_box(tmp_path / "scene.blend")
+    widths = {}
+    for fit in ("point", "least-squares"):
+        run = run_cli("bake", blend, "--rays", "64", "--fit", fit, "--report", tmp_path / f"{fit}.json")
+        assert run.returncode == 0, run.stderr
+        widths[fit] = read_json(tmp_path / f"{fit}.json")["window_width"]
+    assert widths["least-squares"] > 2.0 and widths["point"] > 2.0, widths
+
+
+@pytest.mark.xfail(strict=True, reason="the least-squares fit (core/bake, being changed by another helper) gives "
+                                       "a vertex of the ball a negative T_0 (AO about -0.005); not fixed here")
+def test_least_squares_never_stores_a_negative_ao(scene, tmp_path):
+    blend = _ball_floor_and_box(tmp_path / "scene.blend")
+    out = tmp_path / "fitted.blend"
+    run = run_cli("bake", blend, "--rays", "64", "--fit", "least-squares", "--window", "none", "--save", out)
+    assert run.returncode == 0, run.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(out))
+    from bake_scenes import attribute_array
+    for name in ("floor", "ball", "box"):
+        assert attribute_array(bpy.data.objects[name].data, "SHPRT_AO")[:, 0].min() >= 0.0, name

@@ -133,6 +133,20 @@ def test_auto_window_is_the_widest_non_negative_width_and_matches_the_scan():
     assert scan_nonnegative_width(transfers, light) == pytest.approx(width, abs=0.012)
 
 
+def test_auto_window_leaves_out_points_no_window_can_help():
+    """A point with T_0 < 0 (a least-squares fit can give one) is negative under any window, the DC term
+    alone included: the search leaves it out and keeps the others' width (it fell to width 1, the DC
+    term only, for every point); the slow scan agrees."""
+    transfers, light = _sun_light_and_shadowed_transfers()
+    width = widest_nonnegative_width(transfers, light)
+    hopeless = np.zeros((1, transfers.shape[1]))
+    hopeless[0, 0] = -1e-3
+    with_it = np.concatenate([transfers, hopeless])
+    assert width > 1.5 and widest_nonnegative_width(with_it, light) == width
+    assert scan_nonnegative_width(with_it, light) == pytest.approx(width, abs=0.012)
+    assert widest_nonnegative_width(hopeless, light) is None           # nothing a window can help
+
+
 def test_auto_window_is_none_when_nothing_rings():
     """A light that shades every point non-negatively needs no window: None."""
     transfers, light = _sun_light_and_shadowed_transfers()

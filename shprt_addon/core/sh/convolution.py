@@ -159,14 +159,18 @@ def widest_nonnegative_width(transfers, light, shape=AUTO_WINDOW_SHAPE, steps=AU
     baked transfers: E = T . L at a shadowed point integrates the band-limited
     *radiance* over the visible directions only, and that rings where the unoccluded
     irradiance (a clamped-cosine average) does not. Width 1 keeps only the DC term,
-    E = T_0 L_0 >= 0 for any non-negative light, so a non-negative width always exists;
-    the bisection assumes negativity grows with width (true in every measured case,
-    docs/NOTES-window.md) and returns the narrow end of its last interval.
+    E = T_0 L_0 >= 0 for any non-negative light wherever T_0 >= 0, so a non-negative width
+    always exists; a point negative even at width 1 (T_0 < 0: a fitted or noisy transfer,
+    not ringing) no window can help, and it is left out of the search rather than
+    shrinking every point's light to its DC term. The bisection assumes negativity grows
+    with width (true in every measured case, docs/NOTES-window.md) and returns the narrow
+    end of its last interval.
     """
     t = np.asarray(transfers, dtype=np.float64)
     c = np.asarray(light, dtype=np.float64)
     bands = bands_from_n_coeffs(t.shape[1])
     c = c[:t.shape[1]]
+    t = t[~np.any(t @ apply_window(c, shape, 1.0) < 0.0, axis=1)]
 
     def negative(width):
         return negative_irradiance_share(t, apply_window(c, shape, width)) > 0.0

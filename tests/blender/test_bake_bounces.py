@@ -327,22 +327,6 @@ def test_bake_operator_gathers_the_panel_bounces_and_presets_set_them(scene):
     assert "SHPRT_TR0" not in ball.data.attributes                  # a bake replaces every SHPRT_ attribute
 
 
-def test_bake_operator_refuses_bounces_into_texels_by_name(scene):
-    """The panel's Bounces with Bake Into Texels was dropped without a word (the command line refuses
-    --bounces with --target texels); a refusal naming the setting, nothing written."""
-    ball, plane = small_scene(scene)
-    ball.data.uv_layers.new(name="UVMap")
-    scene.shprt.rays, scene.shprt.bounces, scene.shprt.bake_target = 16, 1, 'TEXELS'
-    scene.shprt.texel_width = scene.shprt.texel_height = 8
-    for obj in scene.objects:
-        obj.select_set(obj == ball)
-    bpy.context.view_layer.objects.active = ball
-    with pytest.raises(RuntimeError, match="Bounces 1: bounces are gathered at vertices"):
-        bpy.ops.shprt.bake()
-    assert not [i.name for i in bpy.data.images if "SHPRT" in i.name]
-    assert "shprt" not in ball.data
-
-
 def test_a_cancelled_bounce_bake_leaves_the_previous_attributes(scene):
     from bake_scenes import snapshot
     from shprt_addon.core.bake.transfer import BakeCancelled

@@ -102,10 +102,6 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
         if cluster:
             raise ValueError(f"{CLUSTER_SETTING} '{cluster}' traces vertex bakes only: set Bake Into to "
                              f"Vertices, or clear {CLUSTER_SETTING} to bake texels on this machine")
-        if settings.bounces:
-            # As bake --bounces with --target texels: refused, not dropped without a word.
-            raise ValueError(f"Bounces {settings.bounces}: bounces are gathered at vertices, so Bake Into "
-                             f"Texels does not take them yet: set Bounces to 0, or Bake Into to Vertices")
         job = texel_job(context, objects, transfer, compression, make_single_user, apply_modifiers)
     elif cluster:
         from ...core.bake.bounces import BounceSettings

@@ -206,18 +206,19 @@ def test_a_first_pass_traced_in_ranges_elsewhere_gives_the_same_bits():
         bake_scene(1, front_direct=(rows[1:], back_hit))
 
 
-def test_distinct_pairs_are_numpys_unique():
-    """The gather's one-sort grouping (_distinct) gives np.unique's sorted keys and inverse exactly
-    (the pairs' order fixes the order of the bounce's sums, so its bits), for repeated and empty keys."""
-    from shprt_addon.core.bake.bounces import _distinct
+def test_groups_are_a_stable_sort_of_the_keys():
+    """The gather's one-sort grouping (_groups) orders the keys as a stable argsort does (equal keys
+    in input order: the order of each group's sums, so the bounce's bits) and names each run's start
+    and key, for repeated keys, keys too large to pack beside their positions, and a single key."""
+    from shprt_addon.core.bake.bounces import _groups
     rng = np.random.default_rng(9)
-    for keys in (rng.integers(0, 50, 4000), rng.integers(0, 2 ** 40, 300), np.zeros(0, dtype=np.int64),
-                 np.full(7, 3, dtype=np.int64)):
-        pairs, inverse = _distinct(keys)
-        expected, expected_inverse = np.unique(keys, return_inverse=True)
-        np.testing.assert_array_equal(pairs, expected)
-        np.testing.assert_array_equal(inverse, expected_inverse.ravel())
-        np.testing.assert_array_equal(pairs[inverse], keys)
+    for keys in (rng.integers(0, 50, 4000), rng.integers(0, 2 ** 40, 300), rng.integers(2 ** 60, 2 ** 62, 50),
+                 np.full(7, 3, dtype=np.int64), np.array([5], dtype=np.int64)):
+        order, starts, distinct = _groups(keys)
+        np.testing.assert_array_equal(order, np.argsort(keys, kind="stable"))
+        expected, first = np.unique(keys[order], return_index=True)
+        np.testing.assert_array_equal(distinct, expected)
+        np.testing.assert_array_equal(starts, first)
 
 
 @pytest.mark.parametrize("bounces", [1, 2])
@@ -235,3 +236,29 @@ def test_first_bounce_reads_the_direct_passes_hits_with_the_same_bits(monkeypatc
         np.testing.assert_array_equal(kept.total, traced.total)
         np.testing.assert_array_equal(kept.bounce_energy, traced.bounce_energy)
         assert traced.rays > kept.rays
+
+
+#: The same bounce summed in two orders (per-triangle colour applied after the barycentric sums,
+#: or per hit before them): float64 rounding of a few hundred terms.
+SUM_ORDER_TOLERANCE = 1e-12
+
+
+def test_textured_albedo_path_matches_the_constant_one_and_keeps_its_bits_in_any_blocks():
+    """A texture of ones forces the gather's per-hit albedo path (textures, colours per corner):
+    the same bounce as the constant-colour path up to summation order, and the same bits in any
+    blocks and threads."""
+    v, t, n, albedo, targets = open_box_scene()
+    settings = TransferSettings(bands=3, rays=64)
+    points, scene = GatherPoints(v, n, t), EmbreeOccluder(TriangleScene(v, t))
+    corners = np.repeat(albedo[:, None, :], 3, axis=1)
+    constant = SurfaceAlbedo(corners)
+    textured = SurfaceAlbedo(corners, texture_index=np.zeros(t.shape[0], dtype=np.int64),
+                             corner_uvs=np.full((t.shape[0], 3, 2), 0.5), textures=[np.ones((2, 2, 3))])
+    assert constant.triangle_albedo is not None and textured.textures
+
+    def bake(surface, **kwargs):
+        return bake_with_bounces(points, targets, scene, settings, BounceSettings(2), surface, **kwargs).total
+
+    plain, whole = bake(constant), bake(textured)
+    assert np.abs(whole - plain).max() <= SUM_ORDER_TOLERANCE * np.abs(plain).max()
+    assert np.array_equal(whole, bake(textured, rays_per_block=64 * 5, workers=2))

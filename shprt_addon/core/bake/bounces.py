@@ -218,6 +218,8 @@ class _GatherBaker(_BlockBaker):
         front, back : (t, 3) int64 rows of ``source`` a hit on a triangle's front or back
         reads at each corner (the last row of ``source`` is zero: corners with no point).
         """
+        if not isinstance(source, _SourceColumns):
+            source = _SourceColumns(source)
         return self.gather_matrix(start, stop, source.shape[0], front, back, albedo).apply(source)
 
     def gather_matrix(self, start, stop, size, front, back, albedo, recorded=None):
@@ -233,26 +235,29 @@ class _GatherBaker(_BlockBaker):
             triangle, u, v, back_hit = hits.triangle[rows], hits.u[rows], hits.v[rows], hits.back[rows]
         else:
             rows, triangle, u, v, back_hit = recorded.first_points(count)
+        if rows.size == 0:
+            return _GatherMatrix(count, rays, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)))
         triangle = triangle.astype(np.int64)
-        corners = front[triangle]                                                          # (h, 3)
-        behind = np.flatnonzero(back_hit)
-        if behind.size:
-            corners[behind] = back[triangle[behind]]
-        # A point's rays hit far fewer distinct vertices than 3 x rays: sum each point's weights
-        # per source row first (scalars), then read the bands**2 x 3 values once per (point, row).
-        # The keys sorted (point-major) name the pairs; bincount adds in input order: per point
-        # the same bits in any block.
-        keys = ((rows // rays)[:, None] * size + corners).ravel()                          # (3h,)
-        pairs, inverse = _distinct(keys)
-        # Per ray, corner and channel one weight: barycentric times the hit's albedo, made
-        # one channel at a time as a contiguous (3h,) row (no (h, 3, 3) array, no strided
-        # columns for bincount to copy); the products are the same bits.
-        barycentric = _weights(u, v)                                                       # (h, 3)
-        hit_albedo = albedo.at(triangle, u, v)                                             # (h, 3)
-        summed = np.empty((pairs.size, 3))                                                  # (u, 3)
-        for c in range(3):
-            summed[:, c] = np.bincount(inverse, weights=(barycentric * hit_albedo[:, c, None]).ravel(),
-                                       minlength=pairs.size)
+        # Two groupings, each one sort of packed keys (_groups), both point-major, so every sum
+        # below runs over one point's own hits in a fixed order: per point the same bits in any
+        # block. First the hits per (point, triangle, side): a point's rays often hit the same
+        # triangle (a large face, a coarse mesh), and one sort of h keys is cheaper than of 3h.
+        sides = 2 * front.shape[0]
+        order, starts, hit_keys = _groups((rows // rays) * sides + 2 * triangle + back_hit)
+        barycentric = _weights(u[order], v[order])                                           # (h, 3)
+        hit_triangle = hit_keys % sides // 2                                                 # (q,)
+        if albedo.triangle_albedo is not None and not albedo.textures:
+            # A constant colour per triangle: sum the barycentrics first, then one product per group.
+            summed = np.add.reduceat(barycentric, starts, axis=0)                            # (q, 3)
+            weight = summed[:, :, None] * albedo.triangle_albedo[hit_triangle][:, None, :]   # (q, 3, 3)
+        else:
+            hit_albedo = albedo.at(triangle[order], u[order], v[order])                      # (h, 3)
+            weight = np.add.reduceat(barycentric[:, :, None] * hit_albedo[:, None, :], starts, axis=0)
+        # Then per (point, source row): the vertex a corner reads (front, or its back twin).
+        behind = (hit_keys % 2 == 1)[:, None]
+        corners = np.where(behind, back[hit_triangle], front[hit_triangle])                  # (q, 3)
+        order, starts, pairs = _groups(((hit_keys // sides)[:, None] * size + corners).ravel())
+        summed = np.add.reduceat(weight.reshape(-1, 3)[order], starts, axis=0)              # (u, 3)
         return _GatherMatrix(count, rays, pairs // size, pairs % size, summed)
 
 
@@ -328,19 +333,36 @@ class _HitStore:
             store.records.clear()
 
 
-def _distinct(keys):
-    """(sorted distinct keys (u,), inverse (k,) int: the position of each key among them), as
-    np.unique(keys, return_inverse=True) gives them, with one sort and no flattening copies."""
-    if keys.size == 0:
-        return keys, np.zeros(0, dtype=np.intp)
-    order = np.argsort(keys)
-    ordered = keys[order]
-    first = np.empty(keys.size, dtype=bool)
+def _groups(keys):
+    """(order (n,), starts (u,), distinct keys (u,)) of (n,) int64 keys >= 0 (n >= 1), by one sort.
+
+    keys[order] is sorted with equal keys in input order; their runs begin at ``starts``. The
+    position of each key is packed below it so that one np.sort (no argsort) orders both.
+    """
+    n = keys.size
+    bits = max(1, int(n - 1).bit_length())
+    if int(keys.max()) >= 2 ** (63 - bits):
+        order = np.argsort(keys, kind="stable")
+        ordered = keys[order]
+    else:
+        packed = np.sort((keys << bits) | np.arange(n, dtype=np.int64))
+        order = packed & ((1 << bits) - 1)
+        ordered = packed >> bits
+    first = np.empty(n, dtype=bool)
     first[0] = True
     np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
-    inverse = np.empty(keys.size, dtype=np.intp)
-    inverse[order] = np.cumsum(first) - 1
-    return ordered[first], inverse
+    starts = np.flatnonzero(first)
+    return order, starts, ordered[starts]
+
+
+class _SourceColumns:
+    """A bounce's source transfer (rows, k, 3) laid out as (k, 3, rows): each coefficient and
+    channel one contiguous row, read once per bounce and by every block's _GatherMatrix."""
+
+    def __init__(self, source):
+        source = np.asarray(source, dtype=np.float64)
+        self.shape = source.shape
+        self.columns = np.ascontiguousarray(source.transpose(1, 2, 0))
 
 
 class _GatherMatrix:
@@ -350,25 +372,34 @@ class _GatherMatrix:
 
     def __init__(self, count, rays, points, sources, summed):
         self.count, self.rays = count, rays
-        self.sources, self.summed = sources.astype(np.int32 if sources.max(initial=0) < 2 ** 31 else np.int64), summed
+        self.sources = sources.astype(np.int32 if sources.max(initial=0) < 2 ** 31 else np.int64)
+        self.weights = np.ascontiguousarray(np.asarray(summed, dtype=np.float64).T)      # (3, u)
         self.first = np.searchsorted(points, np.arange(count))
         self.has_hits = np.diff(np.r_[self.first, points.size]) > 0
 
     @property
     def nbytes(self):
-        return self.sources.nbytes + self.summed.nbytes + self.first.nbytes + self.has_hits.nbytes
+        return self.sources.nbytes + self.weights.nbytes + self.first.nbytes + self.has_hits.nbytes
 
     def apply(self, source):
-        """(count, k, 3) float64 gathered from ``source`` (rows, k, 3)."""
-        width = int(np.prod(source.shape[1:]))
-        out = np.zeros((self.count,) + source.shape[1:], dtype=np.float64)
+        """(count, k, 3) float64 gathered from ``source``: a _SourceColumns (or a (rows, k, 3) array)."""
+        if not isinstance(source, _SourceColumns):
+            source = _SourceColumns(source)
+        k = source.shape[1]
+        out = np.zeros((self.count, k, 3), dtype=np.float64)
         if self.sources.size:
-            seen = np.tile(self.summed, (1, width // 3))
-            seen *= source.reshape(source.shape[0], width)[self.sources]
-            # Sum each point's pairs in order (reduceat adds one row after another), then the weight
-            # pi / rays of a cosine-weighted ray times rho / pi: rho / rays.
-            summed = np.add.reduceat(seen, self.first[self.has_hits], axis=0)
-            out[self.has_hits] = summed.reshape((-1,) + source.shape[1:])
+            # One coefficient and channel at a time, each a contiguous row: read the pairs' source
+            # values, weight them, and sum each point's pairs in pair order (reduceat over one
+            # point's run), then the weight pi / rays of a cosine-weighted ray times rho / pi: rho / rays.
+            starts = self.first[self.has_hits]
+            gathered = np.empty((k, 3, starts.size))
+            value = np.empty(self.sources.size)
+            for j in range(k):
+                for c in range(3):
+                    np.take(source.columns[j, c], self.sources, out=value)
+                    value *= self.weights[c]
+                    gathered[j, c] = np.add.reduceat(value, starts)
+            out[self.has_hits] = gathered.transpose(2, 0, 1)
         return out / self.rays
 
 
@@ -588,7 +619,7 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
     all_energy = [previous[:, ENERGY_COEFFICIENT, :].copy()] if all_rows else None
     cached = None            # per side, its blocks' _GatherMatrix, kept from bounce 1 within the budget
     for bounce in range(1, bounce_settings.bounces + 1):
-        source = np.concatenate([previous, np.zeros((1, k, 3))])
+        source = _SourceColumns(np.concatenate([previous, np.zeros((1, k, 3))]))
         # At the last bounce only the baked points gather, unless every row's total is kept.
         last = bounce == bounce_settings.bounces and not all_rows
         current = []
@@ -671,7 +702,8 @@ def gather_once(gather_points, intersector, settings, albedo, source, rays_per_b
     rows = np.arange(gather_points.positions.shape[0]) if rows is None else np.asarray(rows)
     positions, normals, geometry = gather_points.subset(rows)
     side = _GatherBaker(positions, normals, tracer, settings, first_index, **geometry)
-    source = np.concatenate([np.asarray(source, dtype=np.float64), np.zeros((1,) + np.shape(source)[1:])])
+    source = _SourceColumns(np.concatenate([np.asarray(source, dtype=np.float64),
+                                            np.zeros((1,) + np.shape(source)[1:])]))
     zero_row = source.shape[0] - 1
     table = np.where(gather_points.corner_points >= 0, gather_points.corner_points, zero_row)
     blocks = _run_blocks(rows.size, settings.rays, rays_per_block, workers,

@@ -392,11 +392,12 @@ class _GatherMatrix:
             # values, weight them, and sum each point's pairs in pair order (reduceat over one
             # point's run), then the weight pi / rays of a cosine-weighted ray times rho / pi: rho / rays.
             starts = self.first[self.has_hits]
+            sources = self.sources.astype(np.intp)        # np.take would convert int32 once per row
             gathered = np.empty((k, 3, starts.size))
             value = np.empty(self.sources.size)
             for j in range(k):
                 for c in range(3):
-                    np.take(source.columns[j, c], self.sources, out=value)
+                    np.take(source.columns[j, c], sources, out=value)
                     value *= self.weights[c]
                     gathered[j, c] = np.add.reduceat(value, starts)
             out[self.has_hits] = gathered.transpose(2, 0, 1)

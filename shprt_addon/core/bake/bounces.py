@@ -145,6 +145,15 @@ def sample_bilinear(image, uv):
             + fy * ((1 - fx) * image[y1, x0] + fx * image[y1, x1]))
 
 
+def _weights_by_corner(u, v):
+    """(3, m) float64 barycentric weights (1 - u - v, u, v), one contiguous row per corner."""
+    weights = np.empty((3, np.size(u)))
+    weights[1], weights[2] = u, v
+    np.subtract(1.0, weights[1], out=weights[0])
+    weights[0] -= weights[2]
+    return weights
+
+
 def _weights(u, v):
     """(m, 3) float64 barycentric weights (1 - u - v, u, v) of the hit triangle's corners."""
     u = np.asarray(u, dtype=np.float64)
@@ -242,23 +251,31 @@ class _GatherBaker(_BlockBaker):
         # below runs over one point's own hits in a fixed order: per point the same bits in any
         # block. First the hits per (point, triangle, side): a point's rays often hit the same
         # triangle (a large face, a coarse mesh), and one sort of h keys is cheaper than of 3h.
-        sides = 2 * front.shape[0]
-        order, starts, hit_keys = _groups((rows // rays) * sides + 2 * triangle + back_hit)
-        barycentric = _weights(u[order], v[order])                                           # (h, 3)
-        hit_triangle = hit_keys % sides // 2                                                 # (q,)
+        # Keys are bit fields (point above triangle and side, point above source row): no divisions.
+        side_bits = (2 * front.shape[0]).bit_length()
+        order, starts, hit_keys = _groups(((rows // rays) << side_bits) | (triangle << 1) | back_hit)
+        hit_point = hit_keys >> side_bits                                                    # (q,)
+        hit_triangle = (hit_keys & ((1 << side_bits) - 1)) >> 1                              # (q,)
+        barycentric = _weights_by_corner(u[order], v[order])                                 # (3, h)
         if albedo.triangle_albedo is not None and not albedo.textures:
             # A constant colour per triangle: sum the barycentrics first, then one product per group.
-            summed = np.add.reduceat(barycentric, starts, axis=0)                            # (q, 3)
-            weight = summed[:, :, None] * albedo.triangle_albedo[hit_triangle][:, None, :]   # (q, 3, 3)
+            summed = np.stack([np.add.reduceat(b, starts) for b in barycentric])             # (3, q)
+            colour = np.take(albedo.triangle_albedo, hit_triangle, axis=0)                   # (q, 3)
+            weight = [(summed * colour[:, c]).ravel() for c in range(3)]                     # 3 x (3q,)
         else:
             hit_albedo = albedo.at(triangle[order], u[order], v[order])                      # (h, 3)
-            weight = np.add.reduceat(barycentric[:, :, None] * hit_albedo[:, None, :], starts, axis=0)
-        # Then per (point, source row): the vertex a corner reads (front, or its back twin).
-        behind = (hit_keys % 2 == 1)[:, None]
-        corners = np.where(behind, back[hit_triangle], front[hit_triangle])                  # (q, 3)
-        order, starts, pairs = _groups(((hit_keys // sides)[:, None] * size + corners).ravel())
-        summed = np.add.reduceat(weight.reshape(-1, 3)[order], starts, axis=0)              # (u, 3)
-        return _GatherMatrix(count, rays, pairs // size, pairs % size, summed)
+            weight = [np.stack([np.add.reduceat(b * hit_albedo[:, c], starts) for b in barycentric]).ravel()
+                      for c in range(3)]
+        # Then per (point, source row): the vertex each corner reads (front, or its back twin),
+        # entries corner-major (corner j of every group, then j + 1), as ``weight`` lays them out.
+        corners = np.stack([np.take(front[:, j], hit_triangle) for j in range(3)])         # (3, q)
+        behind = np.flatnonzero(hit_keys & 1)
+        if behind.size:
+            corners[:, behind] = back[hit_triangle[behind]].T
+        row_bits = int(size).bit_length()
+        order, starts, pairs = _groups(((hit_point << row_bits)[None, :] | corners).ravel())
+        summed = np.stack([np.add.reduceat(np.take(w, order), starts) for w in weight])      # (3, u)
+        return _GatherMatrix(count, rays, pairs >> row_bits, pairs & ((1 << row_bits) - 1), summed.T)
 
 
 class _HitRecord:

@@ -11,7 +11,11 @@ and ``gather_ratio``, the whole bounce (the query plus the barycentric RGB gathe
 bands**2 x 3 values at three corners per ray). Goal: >= 0.85. Each figure is the median of several alternating runs (a shared machine),
 in wall-clock and in CPU seconds (``*_cpu_ratio``: process_time over all threads, paired run by run).
 
-Usage: .venv/bin/python benchmarks/bench_gather_vs_embree.py [--rays 256] [--runs 5] [--bands 3]
+``--inside`` bakes the sphere from inside (its normals reversed): every ray hits the sphere,
+and a point's rays rarely hit the same triangle or vertex twice, so the gather's groupings
+save nothing there (its hardest case; the default scene's plane, two triangles, is its easiest).
+
+Usage: .venv/bin/python benchmarks/bench_gather_vs_embree.py [--rays 256] [--runs 5] [--bands 3] [--inside]
 """
 
 import argparse
@@ -74,9 +78,13 @@ def main():
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--bands", type=int, default=3)
     parser.add_argument("--workers", type=int, default=os.cpu_count())
+    parser.add_argument("--inside", action="store_true",
+                        help="gather inside the sphere (normals reversed): every ray hits, few share a vertex")
     parser.add_argument("--json")
     args = parser.parse_args()
     v, t, n = sphere_on_plane()
+    if args.inside:
+        n = -n
     scene = TriangleScene(v, t)
     tracer = EmbreeOccluder(scene)
     points = GatherPoints(v, n, t)
@@ -111,7 +119,7 @@ def main():
     raw_rate = total_rays / statistics.median(times["raw"])
     gather_rate = total_rays / statistics.median(times["gather"])
     query_rate = total_rays / statistics.median(times["query"])
-    figures = {"triangles": int(t.shape[0]), "points": int(v.shape[0]), "rays_per_point": args.rays,
+    figures = {"scene": "inside the sphere" if args.inside else "sphere over a plane", "triangles": int(t.shape[0]), "points": int(v.shape[0]), "rays_per_point": args.rays,
                "bands": args.bands, "workers": args.workers, "raw_intersect_rays_per_s": raw_rate,
                "query_rays_per_s": query_rate, "query_ratio": query_rate / raw_rate,
                "gather_rays_per_s": gather_rate, "gather_ratio": gather_rate / raw_rate,

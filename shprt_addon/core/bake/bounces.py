@@ -25,9 +25,11 @@ the direct pass over G records the triangles its rays hit from behind, their
 corners' twins are traced, and so on until no new triangle is hit from behind.
 
 Determinism and chunking: every per-point result is a sum over that point's own
-rays in a fixed order (numpy reduces a (points, rays, k, 3) array along rays one row
-at a time), and the ray set is the shadow pass's (hashed per global point index), so
-the same seed gives the same bits with any block size or thread count.
+hits in a fixed order (_GatherBaker.gather_matrix: the hits grouped per (point, triangle,
+side) in ray order, then per (point, source vertex) in corner and triangle order, then
+each point's pairs in source order; each group's sum depends on its own terms alone), and
+the ray set is the shadow pass's (hashed per global point index), so the same seed gives
+the same bits with any block size or thread count.
 """
 
 import math

@@ -19,7 +19,7 @@ numbers hash each sample's own index: the same bits in any tiling and thread cou
 
 import numpy as np
 
-from .bounces import _GatherBaker, _RecordingTracer, _run_blocks
+from .bounces import _GatherBaker, _RecordingTracer, _SourceColumns, _run_blocks
 from .transfer import DEFAULT_RAYS_PER_BLOCK, check_points_and_normals
 
 
@@ -58,11 +58,13 @@ def gather_at_points(positions, normals, intersector, settings, sources, albedo,
                          indices=np.asarray(indices, dtype=np.int64).reshape(count), **geometry)
     size = sources.total.shape[0]
     # (rows, layers, 3): each row's T_0 per bounce layer, gathered with the same weights as the total.
-    layer_source = np.ascontiguousarray(sources.energy.transpose(1, 0, 2))
+    # Both laid out once for every block's gather (core/bake/bounces.py _SourceColumns).
+    layer_source = _SourceColumns(sources.energy.transpose(1, 0, 2))
+    total_source = _SourceColumns(sources.total)
 
     def work(start, stop):
         direct, matrix = baker.direct_and_matrix(start, stop, size, sources.front, sources.back, albedo)
-        return direct, matrix.apply(sources.total), matrix.apply(layer_source)
+        return direct, matrix.apply(total_source), matrix.apply(layer_source)
 
     blocks = _run_blocks(count, settings.rays, rays_per_block, workers, work, should_cancel)
     direct = np.concatenate([b[0] for b in blocks])

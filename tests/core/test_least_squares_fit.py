@@ -375,3 +375,20 @@ def test_traced_values_given_are_not_traced_again_and_give_the_same_fit():
                                traced_values=point.per_point)
     assert np.array_equal(given.per_point, whole.per_point)
     assert calls == [given.details["fit_samples"]] and given.rays == whole.rays - point.rays
+
+
+def test_a_system_given_another_pull_is_the_same_bits_as_one_assembled_with_it():
+    """The held-out choice assembles each fold's samples once and changes only the pull (with_pull, data_side):
+    the matrix, its product and the right-hand side are the same bits as a system built with that pull."""
+    v, t = jittered_grid(6, 3)
+    base, tri, bary, weights = synthetic_system(v, t, t, samples=300, pull=4.0, seed=5)
+    fresh = LeastSquaresSystem(base.unknowns, t, triangle_areas(v, t), tri, bary, weights, 0.25)
+    other = base.with_pull(0.25)
+    rng = np.random.default_rng(2)
+    f, fv = rng.normal(size=(300, 4)), rng.normal(size=(base.unknowns, 4))
+    np.testing.assert_array_equal(other.dense(), fresh.dense())
+    np.testing.assert_array_equal(other.apply(fv), fresh.apply(fv))
+    np.testing.assert_array_equal(other.right_hand_side(None, fv, other.data_side(f)), fresh.right_hand_side(f, fv))
+    assert not np.array_equal(base.dense(), fresh.dense())          # the pull did change: 4 is not 0.25
+    np.testing.assert_array_equal(base.right_hand_side(f, fv), LeastSquaresSystem(
+        base.unknowns, t, triangle_areas(v, t), tri, bary, weights, 4.0).right_hand_side(f, fv))

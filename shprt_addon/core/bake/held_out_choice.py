@@ -89,28 +89,41 @@ def choose_fit(problem, triangle_areas, triangle_unknowns, sample_triangle, samp
     count = f.shape[0]
     areas = np.asarray(triangle_areas, dtype=np.float64)
     held_out = np.arange(count) % 2
-    point_scores = np.sum((interpolate_on_triangles(fv, triangle_unknowns, sample_triangle, sample_barycentric)
-                           - f) ** 2, axis=1)                                            # (n,)
     halves = [(held_out != half, held_out == half) for half in range(int(folds))]
     scored = held_out < int(folds)                                              # (n,) the samples scored
     if count < 2:
+        point_scores = np.sum((interpolate_on_triangles(fv, triangle_unknowns, sample_triangle, sample_barycentric)
+                               - f) ** 2, axis=1)
         return HeldOutChoice(None, {"point": float(point_scores.mean()) if count else 0.0}, 0.0)
+    # The point values are scored on the scored samples only (with one fold, half of them): the same numbers.
+    point_scores = np.sum((interpolate_on_triangles(fv, triangle_unknowns, sample_triangle[scored],
+                                                    sample_barycentric[scored]) - f[scored]) ** 2, axis=1)
+    # Each fold's system and right-hand side without the pull, assembled once: the pulls differ only on the
+    # matrix's diagonal and by the pull's term of the right-hand side (LeastSquaresSystem.with_pull).
+    folds_data = []
+    for train, test in halves:
+        weights = np.full(int(train.sum()), float(areas.sum()) / int(train.sum()))
+        system = problem.system(sample_triangle[train], sample_barycentric[train], weights, pulls[0])
+        # The test samples' corners and weights, gathered once (interpolate_on_triangles' sum, term for term).
+        elements = np.asarray(triangle_unknowns, dtype=np.int64)[sample_triangle[test]]           # (m, 3)
+        present = elements >= 0
+        blend = (np.where(present, elements, 0), np.where(present, sample_barycentric[test], 0.0))
+        folds_data.append((system, system.data_side(f[train]), test, blend, f[test]))
     fit_scores = {}
     for pull in pulls:
         scores_of_pull = np.zeros(count)
-        for train, test in halves:
-            weights = np.full(int(train.sum()), float(areas.sum()) / int(train.sum()))
-            system = problem.system(sample_triangle[train], sample_barycentric[train], weights, pull)
-            x, _ = problem.solve(system, f[train], fv, tolerance=HELD_OUT_RELATIVE_RESIDUAL)
-            predicted = interpolate_on_triangles(x, triangle_unknowns, sample_triangle[test],
-                                                 sample_barycentric[test])
-            scores_of_pull[test] = np.sum((predicted - f[test]) ** 2, axis=1)
+        for base, data_side, test, (elements, weights), f_test in folds_data:
+            system = base if pull == base.pull else base.with_pull(pull)
+            x, _ = problem.solve(system, None, fv, tolerance=HELD_OUT_RELATIVE_RESIDUAL, data_side=data_side)
+            predicted = np.zeros(f_test.shape)
+            for corner in range(3):                                    # b0 x0 + b1 x1 + b2 x2, in that order
+                predicted += weights[:, corner, None] * x[elements[:, corner]]
+            scores_of_pull[test] = np.sum((predicted - f_test) ** 2, axis=1)
         scores_of_pull = scores_of_pull[scored]
         if fit_scores and scores_of_pull.mean() > min(s.mean() for s in fit_scores.values()):
             fit_scores[pull] = scores_of_pull
             break                                          # past the best: weaker pulls only get worse
         fit_scores[pull] = scores_of_pull
-    point_scores = point_scores[scored]
     scores = {"point": float(point_scores.mean())}
     scores.update({f"beta {pull:g}": float(s.mean()) for pull, s in fit_scores.items()})
     best = min(fit_scores, key=lambda pull: fit_scores[pull].mean())

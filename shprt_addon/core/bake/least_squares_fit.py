@@ -38,6 +38,8 @@ discontinuity: its two sides' corners are different unknowns and no triangle
 couples them; corners of a vertex with equal normals share one unknown.
 """
 
+import copy
+
 import numpy as np
 
 #: CG stops when every column's residual is below this fraction of its right-hand
@@ -148,14 +150,14 @@ class SampledProblem:
                                   sample_barycentric, sample_weights, pull, pattern=self.pattern,
                                   lumped_areas=self.lumped_areas)
 
-    def solve(self, system, sample_values, traced, tolerance=None):
+    def solve(self, system, sample_values, traced, tolerance=None, data_side=None):
         """(U, k) fitted values: the active unknowns solved from ``traced`` (U, k), the others ``traced``;
-        and the CG iterations."""
+        and the CG iterations. data_side: optional system.data_side(sample_values), already computed."""
         traced = np.asarray(traced, dtype=np.float64)
         start = traced[self.active]
         options = {} if tolerance is None else {"tolerance": tolerance}
-        x, iterations = conjugate_gradient(system, system.right_hand_side(sample_values, start), start=start,
-                                           **options)
+        x, iterations = conjugate_gradient(system, system.right_hand_side(sample_values, start, data_side),
+                                           start=start, **options)
         out = traced.copy()
         out[self.active] = x
         return out, iterations
@@ -212,19 +214,39 @@ class LeastSquaresSystem:
             lumped_areas = self._scatter(np.repeat(areas[:, None] / 3.0, 3, axis=1))
         lumped = np.asarray(lumped_areas, dtype=np.float64)
         floor = PULL_FLOOR * (float(lumped.mean()) if self.unknowns else 0.0)
-        self.pull_weights = float(pull) * lumped + max(floor, 1e-300)           # (U,) beta A_u
-        terms = np.concatenate([blocks.ravel()[pattern.local_keep], self.pull_weights])
-        self.values = np.bincount(pattern.inverse, weights=terms, minlength=pattern.entries)
+        self._lumped, self._floor = lumped, max(floor, 1e-300)
+        # The samples' part B^T W B, without the pull: the same for every pull on these samples, so the held-out
+        # choice assembles it once per fold (with_pull). bincount sums each entry's terms in order and the pull
+        # comes last on the diagonal, so adding it afterwards gives the same bits as one bincount of both.
+        kept = int(pattern.local_keep.sum())
+        self._mass_values = np.bincount(pattern.inverse[:kept], weights=blocks.ravel()[pattern.local_keep],
+                                        minlength=pattern.entries)                 # (m,)
         self.rows, self.columns = pattern.rows, pattern.columns
-        self.diagonal = self.values[pattern.diagonal_entries]
         self._table_columns = pattern.table_columns
+        self._set_pull(pull)
+        # The right-hand side's scatter: each sample's three corners.
+        self._sample_unknowns = self.corners[t].ravel()                          # (n * 3,)
+        self._sample_factors = w[:, None] * self.sample_barycentric               # (n, 3) w_s b_s,i
+
+    def _set_pull(self, pull):
+        """The pull-dependent attributes: pull_weights, values, diagonal and the product's tables."""
+        pattern = self.pattern
+        self.pull = float(pull)
+        self.pull_weights = self.pull * self._lumped + self._floor              # (U,) beta A_u
+        self.values = self._mass_values.copy()
+        self.values[pattern.diagonal_entries] += self.pull_weights
+        self.diagonal = self.values[pattern.diagonal_entries]
         self._table_values = np.zeros((self.unknowns, pattern.width))
         self._table_values[self.rows[pattern.in_table], pattern.table_position] = self.values[pattern.in_table]
         tail = ~pattern.in_table
         self._tail = (self.rows[tail], self.columns[tail], self.values[tail])
-        # The right-hand side's scatter: each sample's three corners.
-        self._sample_unknowns = self.corners[t].ravel()                          # (n * 3,)
-        self._sample_factors = w[:, None] * self.sample_barycentric               # (n, 3) w_s b_s,i
+
+    def with_pull(self, pull):
+        """The same samples' system with another pull beta: the samples' part is shared, not assembled again
+        (the same bits as a LeastSquaresSystem built with that pull)."""
+        other = copy.copy(self)
+        other._set_pull(pull)
+        return other
 
     def _scatter(self, per_corner):
         """(U,) sums of (t, 3) per-corner values into their unknowns (invalid corners dropped)."""
@@ -246,14 +268,21 @@ class LeastSquaresSystem:
                 out[:, column] += np.bincount(rows, weights=values * x[columns, column], minlength=self.unknowns)
         return out
 
-    def right_hand_side(self, sample_values, vertex_values):
-        """(U, k) B^T W f + beta Lambda f_v from sample values (n, k) and traced unknown values (U, k)."""
+    def data_side(self, sample_values):
+        """(U, k) B^T W f from sample values (n, k): the right-hand side's part that no pull changes."""
         f = np.asarray(sample_values, dtype=np.float64)
-        out = self.pull_weights[:, None] * np.asarray(vertex_values, dtype=np.float64)
+        out = np.empty((self.unknowns, f.shape[1]))
         for column in range(f.shape[1]):
-            out[:, column] += np.bincount(self._sample_unknowns, weights=(self._sample_factors * f[:, column, None])
-                                          .ravel(), minlength=self.unknowns + 1)[:self.unknowns]
+            out[:, column] = np.bincount(self._sample_unknowns, weights=(self._sample_factors * f[:, column, None])
+                                         .ravel(), minlength=self.unknowns + 1)[:self.unknowns]
         return out
+
+    def right_hand_side(self, sample_values, vertex_values, data_side=None):
+        """(U, k) B^T W f + beta Lambda f_v from sample values (n, k) and traced unknown values (U, k);
+        data_side: optional (U, k) data_side(sample_values), already computed (the same bits)."""
+        if data_side is None:
+            data_side = self.data_side(sample_values)
+        return self.pull_weights[:, None] * np.asarray(vertex_values, dtype=np.float64) + data_side
 
     def dense(self):
         """(U, U) the matrix, for tests on small meshes."""

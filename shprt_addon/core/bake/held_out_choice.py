@@ -84,13 +84,17 @@ def choose_fit(problem, triangle_areas, triangle_unknowns, sample_triangle, samp
         the solves, for a sample set large enough that half of it scores well).
     """
     columns = min(HELD_OUT_COEFFICIENTS, traced.shape[1])
-    f = np.asarray(sample_values, dtype=np.float64)[:, :columns]
-    fv = np.asarray(traced, dtype=np.float64)[:, :columns]
+    f = np.ascontiguousarray(np.asarray(sample_values, dtype=np.float64)[:, :columns])          # (n, columns)
+    fv = np.ascontiguousarray(np.asarray(traced, dtype=np.float64)[:, :columns])
     count = f.shape[0]
     areas = np.asarray(triangle_areas, dtype=np.float64)
-    held_out = np.arange(count) % 2
-    halves = [(held_out != half, held_out == half) for half in range(int(folds))]
-    scored = held_out < int(folds)                                              # (n,) the samples scored
+    sample_triangle = np.asarray(sample_triangle, dtype=np.int64)
+    sample_barycentric = np.asarray(sample_barycentric, dtype=np.float64)
+    # Half h is the samples of index parity h (slice h::2: the same samples in the same order as a parity mask);
+    # it is held out while the other parity is fitted. The scored samples: every one with two folds, the even
+    # ones with one.
+    halves = [(slice(1 - half, None, 2), slice(half, None, 2)) for half in range(int(folds))]
+    scored = slice(None) if int(folds) == 2 else slice(0, None, 2)
     if count < 2:
         point_scores = np.sum((interpolate_on_triangles(fv, triangle_unknowns, sample_triangle, sample_barycentric)
                                - f) ** 2, axis=1)
@@ -102,23 +106,33 @@ def choose_fit(problem, triangle_areas, triangle_unknowns, sample_triangle, samp
     # matrix's diagonal and by the pull's term of the right-hand side (LeastSquaresSystem.with_pull).
     folds_data = []
     for train, test in halves:
-        weights = np.full(int(train.sum()), float(areas.sum()) / int(train.sum()))
+        trained = sample_triangle[train].shape[0]
+        weights = np.full(trained, float(areas.sum()) / trained)
         system = problem.system(sample_triangle[train], sample_barycentric[train], weights, pulls[0])
-        # The test samples' corners and weights, gathered once (interpolate_on_triangles' sum, term for term).
-        elements = np.asarray(triangle_unknowns, dtype=np.int64)[sample_triangle[test]]           # (m, 3)
+        # The test samples' corners and weights, gathered once, and the scoring done coefficient by coefficient
+        # ((columns, m) rows: numpy sums a short axis of (m, columns) slowly): interpolate_on_triangles' sum and
+        # the squares' sum over the columns, term for term, in the same order, so the same bits.
+        elements = np.asarray(triangle_unknowns, dtype=np.int64)[sample_triangle[test]].T            # (3, m)
         present = elements >= 0
-        blend = (np.where(present, elements, 0), np.where(present, sample_barycentric[test], 0.0))
-        folds_data.append((system, system.data_side(f[train]), test, blend, f[test]))
+        blend = (np.ascontiguousarray(np.where(present, elements, 0)),
+                 np.ascontiguousarray(np.where(present, sample_barycentric[test].T, 0.0)))           # (3, m)
+        folds_data.append((system, system.data_side(np.ascontiguousarray(f[train])), test, blend,
+                           np.ascontiguousarray(f[test].T)))                                          # (columns, m)
     fit_scores = {}
     for pull in pulls:
         scores_of_pull = np.zeros(count)
         for base, data_side, test, (elements, weights), f_test in folds_data:
             system = base if pull == base.pull else base.with_pull(pull)
             x, _ = problem.solve(system, None, fv, tolerance=HELD_OUT_RELATIVE_RESIDUAL, data_side=data_side)
-            predicted = np.zeros(f_test.shape)
+            x = np.ascontiguousarray(x.T)                                                              # (columns, U)
+            predicted = np.zeros(f_test.shape)                                                         # (columns, m)
             for corner in range(3):                                    # b0 x0 + b1 x1 + b2 x2, in that order
-                predicted += weights[:, corner, None] * x[elements[:, corner]]
-            scores_of_pull[test] = np.sum((predicted - f_test) ** 2, axis=1)
+                predicted += weights[corner] * x[:, elements[corner]]
+            difference = predicted - f_test
+            squares = difference[0] * difference[0]
+            for column in range(1, difference.shape[0]):
+                squares += difference[column] * difference[column]
+            scores_of_pull[test] = squares
         scores_of_pull = scores_of_pull[scored]
         if fit_scores and scores_of_pull.mean() > min(s.mean() for s in fit_scores.values()):
             fit_scores[pull] = scores_of_pull

@@ -392,3 +392,24 @@ def test_a_system_given_another_pull_is_the_same_bits_as_one_assembled_with_it()
     assert not np.array_equal(base.dense(), fresh.dense())          # the pull did change: 4 is not 0.25
     np.testing.assert_array_equal(base.right_hand_side(f, fv), LeastSquaresSystem(
         base.unknowns, t, triangle_areas(v, t), tri, bary, weights, 4.0).right_hand_side(f, fv))
+
+
+@pytest.mark.parametrize("sampled_share", [1.0, 0.3])
+def test_the_patterns_entries_are_np_unique_of_every_corner_pair(sampled_share):
+    """The pattern sorts one key per edge instead of all 9 corner pairs per triangle: its entries and each term's
+    entry are exactly np.unique's of all the pairs and the diagonal (the slow, obvious way), also with some
+    triangles unsampled (-1 corners) and a sliver vertex."""
+    from shprt_addon.core.bake.least_squares_fit import SparsePattern
+    v, t = jittered_grid(7, 6)
+    rng = np.random.default_rng(3)
+    corners = np.where((rng.uniform(size=len(t)) < sampled_share)[:, None], t, -1)
+    pattern = SparsePattern(v.shape[0], corners)
+    u = v.shape[0]
+    padded = np.where(corners >= 0, corners, u)
+    rows, columns = np.repeat(padded, 3, axis=1).ravel(), np.tile(padded, (1, 3)).ravel()
+    keep = (rows < u) & (columns < u)
+    unique, inverse = np.unique(np.concatenate([rows[keep] * u + columns[keep], np.arange(u) * (u + 1)]),
+                                return_inverse=True)
+    np.testing.assert_array_equal(pattern.rows * u + pattern.columns, unique)
+    np.testing.assert_array_equal(pattern.inverse, inverse.ravel())
+    assert pattern.entries == unique.shape[0]

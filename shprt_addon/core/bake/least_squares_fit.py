@@ -92,10 +92,7 @@ class SparsePattern:
         # The triangles with a value at some corner; the matrix's terms come from their 9 pairs only.
         self.triangles = np.flatnonzero(self.valid.any(axis=1))                 # (t',) int64
         self.local_keep = keep.reshape(-1, 9)[self.triangles].ravel()           # (t' * 9,) bool
-        keys = np.concatenate([rows[keep] * self.unknowns + columns[keep],
-                               np.arange(self.unknowns, dtype=np.int64) * (self.unknowns + 1)])
-        unique, inverse = np.unique(keys, return_inverse=True)
-        self.inverse = inverse.ravel()                                           # (kept + U,) term -> entry
+        unique, self.inverse = _entries_of_pairs(rows[keep], columns[keep], self.unknowns)   # term -> entry
         self.entries = unique.shape[0]
         self.rows, self.columns = unique // max(self.unknowns, 1), unique % max(self.unknowns, 1)
         self.diagonal_entries = np.flatnonzero(self.rows == self.columns)        # (U,) every row has one
@@ -108,6 +105,32 @@ class SparsePattern:
         self.table_position = position[self.in_table]
         self.table_columns = np.zeros((self.unknowns, self.width), dtype=np.int64)
         self.table_columns[self.rows[self.in_table], self.table_position] = self.columns[self.in_table]
+
+
+def _entries_of_pairs(rows, columns, unknowns):
+    """The sorted distinct keys row * U + column of a triangle set's corner pairs and every diagonal (u, u), and
+    each term's entry: np.unique(concatenate([rows * U + columns, arange(U) * (U + 1)]), return_inverse=True),
+    the same arrays, but sorting only one key per edge (the sort of all 9 pairs per triangle was the pattern's
+    cost).
+
+    rows, columns : (m,) int64, a triangle's 9 corner pairs each (both corners valid), so every (i, j) with
+    i != j comes with its (j, i). Returns (keys (entries,) int64, inverse (m + U,) int64).
+    """
+    size = max(int(unknowns), 1)
+    upper, lower = rows < columns, rows > columns
+    diagonal = ~(upper | lower)
+    edges, edge_of_upper = np.unique(rows[upper] * size + columns[upper], return_inverse=True)  # (E,) i < j
+    edge_of_lower = np.searchsorted(edges, columns[lower] * size + rows[lower])   # (j, i) of its (i, j)
+    first, second = edges // size, edges % size
+    keys = np.concatenate([np.arange(unknowns, dtype=np.int64) * (size + 1), edges, second * size + first])
+    order = np.argsort(keys)                                                      # distinct keys
+    rank = np.empty(keys.shape[0], dtype=np.int64)
+    rank[order] = np.arange(keys.shape[0])
+    inverse = np.empty(rows.shape[0], dtype=np.int64)
+    inverse[diagonal] = rank[rows[diagonal]]
+    inverse[upper] = rank[unknowns + edge_of_upper.ravel()]
+    inverse[lower] = rank[unknowns + edges.shape[0] + edge_of_lower]
+    return keys[order], np.concatenate([inverse, rank[:unknowns]])
 
 
 class SampledProblem:

@@ -27,7 +27,7 @@ Normal equations (sparse, symmetric positive definite since every A_u > 0):
 B (samples, unknowns) has three barycentric entries per row, so B^T W B is a sum
 of one 3 x 3 block per triangle, G_t = sum_{s in t} w_s b_s b_s^T (the sampled
 mass matrix of linear elements); it is assembled once over the triangle corners
-(np.unique of the index pairs, bincount of the terms) into sparse rows, and a
+(the index pairs sorted, one key per edge, and a bincount of the terms) into sparse rows, and a
 product with it is one gather and a short sum per row (ELLPACK layout). Conjugate gradients with
 a Jacobi preconditioner solve every coefficient (column) at once; all sums are
 sequential (bincount, fixed order), so a solve is deterministic.
@@ -71,7 +71,7 @@ class SparsePattern:
 
     Samples and the pull change the values, never the positions, so a fit that solves several
     systems on one mesh (the held-out choice in core/bake/fit_bake.py) sorts the 9 t corner
-    pairs once (np.unique, the costly step) and each system is then bincounts and a scatter.
+    pairs once (a sort, one key per edge: the costly step) and each system is then bincounts and a scatter.
 
     Parameters: unknowns U; triangle_unknowns (t, 3) int, -1 for an element with no value.
     Attributes: corners (t, 3) int64 (-1 -> U, a padding unknown held at 0), valid (t, 3) bool,
@@ -84,7 +84,7 @@ class SparsePattern:
         self.valid = corners >= 0                                    # (t, 3)
         self.corners = np.where(self.valid, corners, self.unknowns)  # -1 -> a padding unknown held at 0
         # Every triangle adds G_t[i, j] at (corner i's unknown, corner j's unknown), and the pull adds
-        # its weight on the diagonal. np.unique sorts the pairs; bincount sums each pair's terms in
+        # its weight on the diagonal. _entries_of_pairs sorts the pairs; bincount sums each pair's terms in
         # triangle order, so the matrix is the same bits every time.
         rows = np.repeat(self.corners, 3, axis=1).ravel()                        # (t * 9,) i of (i, j)
         columns = np.tile(self.corners, (1, 3)).ravel()                          # j

@@ -205,7 +205,7 @@ def ensure_preview_group():
 def _build_group(group):
     """(Re)build the group's nodes; its sockets, and the materials that use it, stay."""
     group.nodes.clear()
-    nodes, links = group.nodes, group.links
+    nodes = group.nodes
     marker = nodes.new('NodeFrame')
     marker.name = marker.label = GROUP_VERSION_NODE
     inputs = nodes.new('NodeGroupInput')
@@ -214,26 +214,35 @@ def _build_group(group):
     decoded = _irradiance_sum(group, "SHPRT_D", lights, -1200, -75 * PREVIEW_BANDS ** 2 - 400)
     # The float shading: the RGB transfer's where the mesh has it, else SHPRT_T*'s.
     rgb, has_rgb = _rgb_irradiance_sum(group, lights, -1200, -150 * PREVIEW_BANDS ** 2 - 800)
-    float_shading = nodes.new('ShaderNodeMix')
-    float_shading.data_type = 'VECTOR'
-    links.new(has_rgb.outputs[0], float_shading.inputs[0])
-    links.new(floated.outputs["Vector"], float_shading.inputs[4])
-    links.new(rgb.outputs["Vector"], float_shading.inputs[5])
     # The decoded shading: the RGB codes' decoded transfer where the mesh has it, else SHPRT_D*'s;
     # and the float it is compared with in the Difference mode: the RGB float beside RGB codes.
     decoded_rgb, has_decoded_rgb = _rgb_irradiance_sum(group, lights, -1200, -225 * PREVIEW_BANDS ** 2 - 1200,
                                                        ("SHPRT_DR", "SHPRT_DG", "SHPRT_DB"))
-    decoded_shading = nodes.new('ShaderNodeMix')
-    decoded_shading.data_type = 'VECTOR'
-    links.new(has_decoded_rgb.outputs[0], decoded_shading.inputs[0])
-    links.new(decoded.outputs["Vector"], decoded_shading.inputs[4])
-    links.new(decoded_rgb.outputs["Vector"], decoded_shading.inputs[5])
-    compared = nodes.new('ShaderNodeMix')
-    compared.data_type = 'VECTOR'
-    links.new(has_decoded_rgb.outputs[0], compared.inputs[0])
-    links.new(floated.outputs["Vector"], compared.inputs[4])
-    links.new(rgb.outputs["Vector"], compared.inputs[5])
-    shade_by_mode(group, inputs, float_shading.outputs[1], compared.outputs[1], decoded_shading.outputs[1])
+    shade_rgb_or_direct(group, inputs, (floated, rgb, has_rgb), (decoded, decoded_rgb, has_decoded_rgb))
+
+
+def vector_switch(group, factor, when_0, when_1):
+    """A Mix (Vector) node's result socket: ``when_0`` where the ``factor`` socket is 0, ``when_1`` where 1."""
+    mix = group.nodes.new('ShaderNodeMix')
+    mix.data_type = 'VECTOR'
+    group.links.new(factor, mix.inputs[0])
+    group.links.new(when_0, mix.inputs[4])
+    group.links.new(when_1, mix.inputs[5])
+    return mix.outputs[1]
+
+
+def shade_rgb_or_direct(group, inputs, floated, decoded):
+    """The vertex and texel groups' shading from their sums: ``floated`` and ``decoded`` are each
+    (direct sum, RGB sum, has-RGB node) of _irradiance_sum and _rgb_irradiance_sum. The float shading
+    is the RGB sum where the bake has RGB transfer, else the direct one; the decoded likewise; the
+    Difference mode compares the decoded RGB with the float RGB, else the decoded with the float
+    direct transfer; then shade_by_mode."""
+    (direct, rgb, has_rgb), (decoded_direct, decoded_rgb, has_decoded_rgb) = floated, decoded
+    float_shading = vector_switch(group, has_rgb.outputs[0], direct.outputs["Vector"], rgb.outputs["Vector"])
+    decoded_shading = vector_switch(group, has_decoded_rgb.outputs[0], decoded_direct.outputs["Vector"],
+                                    decoded_rgb.outputs["Vector"])
+    compared = vector_switch(group, has_decoded_rgb.outputs[0], direct.outputs["Vector"], rgb.outputs["Vector"])
+    shade_by_mode(group, inputs, float_shading, compared, decoded_shading)
 
 
 def shade_by_mode(group, inputs, float_shading, compared, decoded_shading):
@@ -251,11 +260,7 @@ def shade_by_mode(group, inputs, float_shading, compared, decoded_shading):
         value.outputs[0].default_value = 0.0
         shown[name] = value
     # mix(E_float, E_decoded, show_decoded), then mix with |E_d - E_f| * gain by show_difference.
-    pick = nodes.new('ShaderNodeMix')
-    pick.data_type = 'VECTOR'
-    links.new(shown[MODE_NODES["DECODED"]].outputs[0], pick.inputs[0])
-    links.new(float_shading, pick.inputs[4])
-    links.new(decoded_shading, pick.inputs[5])
+    pick = vector_switch(group, shown[MODE_NODES["DECODED"]].outputs[0], float_shading, decoded_shading)
     difference = _vector_math(nodes, 'SUBTRACT', -100, -400)
     links.new(decoded_shading, difference.inputs[0])
     links.new(compared, difference.inputs[1])
@@ -264,19 +269,15 @@ def shade_by_mode(group, inputs, float_shading, compared, decoded_shading):
     gained = _vector_math(nodes, 'SCALE', 200, -400)
     gained.inputs["Scale"].default_value = DIFFERENCE_GAIN
     links.new(magnitude.outputs["Vector"], gained.inputs[0])
-    choose = nodes.new('ShaderNodeMix')
-    choose.data_type = 'VECTOR'
-    links.new(shown[MODE_NODES["DIFFERENCE"]].outputs[0], choose.inputs[0])
-    links.new(pick.outputs[1], choose.inputs[4])
-    links.new(gained.outputs["Vector"], choose.inputs[5])
+    choose = vector_switch(group, shown[MODE_NODES["DIFFERENCE"]].outputs[0], pick, gained.outputs["Vector"])
     over_pi = _vector_math(nodes, 'SCALE', 400, 0)
     over_pi.inputs["Scale"].default_value = 1.0 / math.pi
-    links.new(choose.outputs[1], over_pi.inputs[0])
+    links.new(choose, over_pi.inputs[0])
     shaded = _vector_math(nodes, 'MULTIPLY', 600, 0)
     links.new(over_pi.outputs["Vector"], shaded.inputs[0])
     links.new(inputs.outputs["Base Color"], shaded.inputs[1])
     links.new(shaded.outputs["Vector"], outputs.inputs["Color"])
-    links.new(choose.outputs[1], outputs.inputs["Irradiance"])
+    links.new(choose, outputs.inputs["Irradiance"])
     inputs.location, outputs.location = (-1700, 300), (800, 0)
 
 

@@ -37,7 +37,7 @@ from ..scene.attributes import transfer_attribute_names
 from ..scene.materials import PREVIEW_MATERIAL_TAG
 from ..scene.texel_images import TexelMap, read_code_bytes, write_texel_images
 from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, _rgb_irradiance_sum, light_nodes,
-                       emit_group_colour, set_preview_mode, shade_by_mode, write_light_nodes)
+                       emit_group_colour, set_preview_mode, shade_rgb_or_direct, write_light_nodes)
 
 TEXEL_GROUP_NAME = "SHPRT Texel Preview"
 TEXEL_MATERIAL_PREFIX = "SHPRT Texel Preview"
@@ -54,7 +54,7 @@ TEXEL_GROUP_VERSION_NODE = "SHPRT Texel Version 4"
 
 def ensure_texel_group():
     """The group (made on first use): Base Color, T0.. and D0.. in; Color (E / pi * base) and Irradiance out,
-    by the preview mode (material.shade_by_mode)."""
+    by the preview mode (material.shade_rgb_or_direct, material.shade_by_mode)."""
     group = bpy.data.node_groups.get(TEXEL_GROUP_NAME)
     if group is not None and TEXEL_GROUP_VERSION_NODE in group.nodes:
         return group
@@ -81,27 +81,12 @@ def ensure_texel_group():
     # The float shading: the RGB maps' where the bake has them, else the float maps'.
     rgb, has_rgb = _rgb_irradiance_sum(group, lights, -1200, -150 * PREVIEW_BANDS ** 2 - 800,
                                        colours=[[inputs.outputs[n] for n in channel] for channel in RGB_INPUTS])
-    float_shading = group.nodes.new('ShaderNodeMix')
-    float_shading.data_type = 'VECTOR'
-    group.links.new(has_rgb.outputs[0], float_shading.inputs[0])
-    group.links.new(floated.outputs["Vector"], float_shading.inputs[4])
-    group.links.new(rgb.outputs["Vector"], float_shading.inputs[5])
     # The decoded shading: the RGB codes' decode where the bake has it, else the direct codes'; and the float
     # it is compared with in the Difference mode: the RGB maps beside RGB codes (as the vertex group).
     decoded_rgb, has_decoded_rgb = _rgb_irradiance_sum(
         group, lights, -1200, -225 * PREVIEW_BANDS ** 2 - 1200,
         colours=[[inputs.outputs[n] for n in channel] for channel in DECODED_RGB_INPUTS])
-    decoded_shading = group.nodes.new('ShaderNodeMix')
-    decoded_shading.data_type = 'VECTOR'
-    group.links.new(has_decoded_rgb.outputs[0], decoded_shading.inputs[0])
-    group.links.new(decoded.outputs["Vector"], decoded_shading.inputs[4])
-    group.links.new(decoded_rgb.outputs["Vector"], decoded_shading.inputs[5])
-    compared = group.nodes.new('ShaderNodeMix')
-    compared.data_type = 'VECTOR'
-    group.links.new(has_decoded_rgb.outputs[0], compared.inputs[0])
-    group.links.new(floated.outputs["Vector"], compared.inputs[4])
-    group.links.new(rgb.outputs["Vector"], compared.inputs[5])
-    shade_by_mode(group, inputs, float_shading.outputs[1], compared.outputs[1], decoded_shading.outputs[1])
+    shade_rgb_or_direct(group, inputs, (floated, rgb, has_rgb), (decoded, decoded_rgb, has_decoded_rgb))
     from ..scene.light_store import stored_light
     light = stored_light(bpy.context.scene)
     if light is not None:

@@ -189,16 +189,22 @@ def ensure_preview_group():
     group = bpy.data.node_groups.get(GROUP_NAME)
     if group is not None and GROUP_VERSION_NODE in group.nodes:
         return group
-    if group is None:
-        group = bpy.data.node_groups.new(GROUP_NAME, 'ShaderNodeTree')
-        group.interface.new_socket("Base Color", in_out='INPUT', socket_type='NodeSocketColor')
-        group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
-        group.interface.new_socket("Irradiance", in_out='OUTPUT', socket_type='NodeSocketColor')
-        group.interface.items_tree["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    group = group or new_shading_group(GROUP_NAME)
     _build_group(group)
     settings = getattr(bpy.context.scene, "shprt", None)
     if settings is not None:
         set_preview_mode(settings.preview_mode)
+    return group
+
+
+def new_shading_group(name):
+    """A new shader node group with the sockets every preview group has: Base Color (DEFAULT_BASE) in,
+    Color and Irradiance out (the vertex and the texel groups add their own inputs)."""
+    group = bpy.data.node_groups.new(name, 'ShaderNodeTree')
+    group.interface.new_socket("Base Color", in_out='INPUT', socket_type='NodeSocketColor')
+    group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
+    group.interface.new_socket("Irradiance", in_out='OUTPUT', socket_type='NodeSocketColor')
+    group.interface.items_tree["Base Color"].default_value = (*DEFAULT_BASE, 1.0)
     return group
 
 

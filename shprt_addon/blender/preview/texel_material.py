@@ -36,8 +36,9 @@ from ...core.texels.maps import decoded_float_maps, decoded_map_names, decoded_r
 from ..scene.attributes import transfer_attribute_names
 from ..scene.materials import PREVIEW_MATERIAL_TAG
 from ..scene.texel_images import TexelMap, read_code_bytes, write_texel_images
-from .material import (DEFAULT_BASE, PREVIEW_BANDS, _irradiance_sum, _rgb_irradiance_sum, light_nodes,
-                       emit_group_colour, set_preview_mode, shade_rgb_or_direct, write_light_nodes)
+from .material import (PREVIEW_BANDS, _irradiance_sum, _rgb_irradiance_sum, light_nodes,
+                       emit_group_colour, new_shading_group, set_preview_mode, shade_rgb_or_direct,
+                       write_light_nodes)
 
 TEXEL_GROUP_NAME = "SHPRT Texel Preview"
 TEXEL_MATERIAL_PREFIX = "SHPRT Texel Preview"
@@ -59,11 +60,7 @@ def ensure_texel_group():
     if group is not None and TEXEL_GROUP_VERSION_NODE in group.nodes:
         return group
     if group is None:
-        group = bpy.data.node_groups.new(TEXEL_GROUP_NAME, 'ShaderNodeTree')
-        group.interface.new_socket("Base Color", in_out='INPUT', socket_type='NodeSocketColor')
-        group.interface.new_socket("Color", in_out='OUTPUT', socket_type='NodeSocketColor')
-        group.interface.new_socket("Irradiance", in_out='OUTPUT', socket_type='NodeSocketColor')
-        group.interface.items_tree["Base Color"].default_value = (*DEFAULT_BASE, 1.0)
+        group = new_shading_group(TEXEL_GROUP_NAME)
     for name in MAP_INPUTS + DECODED_INPUTS + [n for inputs in (RGB_INPUTS, DECODED_RGB_INPUTS)
                                                for channel in inputs for n in channel]:
         if name not in group.interface.items_tree:

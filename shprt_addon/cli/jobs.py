@@ -109,6 +109,18 @@ def _reading(args, occluder_scope, occluders, progress):
                         bounces=bounces, albedo=albedo)
 
 
+def _prepare_here(reading, objects, settings, compression, light):
+    """The BakeJob of rows traced elsewhere (a cluster's or apply-job's parts), finished on this machine;
+    the scene's bad input as a CommandError."""
+    import bpy
+    from ..blender.scene.bake_inputs import BakeInputError
+    try:
+        return reading.prepare(objects, bpy.context.evaluated_depsgraph_get(), settings, compression, light,
+                               trace_here=True)
+    except BakeInputError as error:
+        raise CommandError(str(error)) from None
+
+
 def _export(outputs, args, settings, compression, inputs, progress):
     import bpy
     from ..blender.bake.remote_bake import export_job
@@ -144,16 +156,10 @@ def _keep(outputs, scene, args, job, result, compression, light_origin, light_so
 
 
 def _bake_on_cluster(outputs, cluster, args, settings, compression, inputs, progress):
-    import bpy
-    from ..blender.scene.bake_inputs import BakeInputError
     from ..farm.dask_driver import ClusterError
     scene, objects, occluder_scope, occluders, light, light_origin, light_sources = inputs
     reading = _reading(args, occluder_scope, occluders, progress)
-    try:
-        job = reading.prepare(objects, bpy.context.evaluated_depsgraph_get(), settings, compression, light,
-                              trace_here=True)
-    except BakeInputError as error:
-        raise CommandError(str(error)) from None
+    job = _prepare_here(reading, objects, settings, compression, light)
     try:
         data = reading.describe(job, light, light_origin)
         progress.stage(f"tracing {job.rays:,} rays on {args.cluster}")
@@ -256,11 +262,7 @@ def run_apply_job(args):
         light_sources = _job_light_on_scene(scene, baked, objects, data, _bake_light)
         reading = _reading(baked, bake["occluder_scope"], occluders, progress)
         light = data.light if data.light.shape[0] else None
-        try:
-            job = reading.prepare(objects, bpy.context.evaluated_depsgraph_get(), settings, compression, light,
-                                  trace_here=True)
-        except BakeInputError as error:
-            raise CommandError(str(error)) from None
+        job = _prepare_here(reading, objects, settings, compression, light)
         try:
             apply_rows(job, data, args.blend)
         except BakeInputError as error:

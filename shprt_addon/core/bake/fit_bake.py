@@ -206,7 +206,9 @@ def bake_mesh_transfer(mesh, samples, occluder, settings, fit=None, first_index=
     fit = fit or FitSettings()
     count = samples.positions.shape[0]
     options = point_trace_options(samples)
-    areas = triangle_areas(mesh.positions, mesh.triangles) if count else np.zeros(0)
+    # Areas only where a fit uses them: the point bake of a big mesh need not measure them again.
+    areas = triangle_areas(mesh.positions, mesh.triangles) if count and fit.fit == "least-squares" \
+        else np.zeros(0)
     per_sample, sample_count, most = least_squares_sample_plan(count, settings.rays, fit)
     if fit.fit == "least-squares" and not float(areas.sum()) > 0:
         sample_count = 0                                           # no surface to sample: the point bake

@@ -9,6 +9,7 @@ whole bake's rows bit for bit (core/bake/transfer.py).
 import threading
 
 from ..core.bake.bounces import trace_gather_direct
+from ..core.bake.huge_pages import without_huge_pages_during
 from ..core.bake.transfer import TransferSettings, bake_transfer
 from ..core.job.parts import Part
 from ..raytrace.embree_occluder import EmbreeOccluder, embree_available
@@ -45,6 +46,7 @@ def job_settings(job):
     return TransferSettings(**job.settings["transfer"])
 
 
+@without_huge_pages_during     # as a bake's phases (core/bake/huge_pages.py)
 def trace_range(job, start, stop, workers=None, progress=None, should_cancel=None, job_hash=None):
     """Part with the transfer rows (stop - start, bands**2) float64 of the job's points [start, stop).
 

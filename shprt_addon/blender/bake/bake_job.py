@@ -24,6 +24,7 @@ from ...core.bake.fit_bake import bake_mesh_transfer
 from ...core.bake.staleness import geometry_hash, group_hash, light_hash
 from ...core.bake.bounces import BounceSettings, bake_with_bounces
 from ...core.bake.transfer import bake_transfer
+from ...core.bake.huge_pages import without_huge_pages_during
 from ...core.sh.convolution import AUTO_WINDOW, AUTO_WINDOW_SHAPE, WINDOWS, apply_window, widest_nonnegative_width
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ...raytrace.timed_occluder import TimedOccluder
@@ -130,6 +131,9 @@ class BakeJob:
     ``stages`` ({stage: seconds}, stage_clock.STAGES) grows as the phases run.
     """
 
+    # Each phase runs without numpy's huge-page requests (core/bake/huge_pages.py: the first
+    # bake in a process spent most of its reading in the kernel); the phases may run in two threads.
+    @without_huge_pages_during
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,
                  occluder_scope="scene", window=None, stage=None, surface_error=None, fit=None, denoise=False,
@@ -233,6 +237,7 @@ class BakeJob:
                                                should_cancel=should_cancel, front_direct=front_direct)
         return self.bounce_result
 
+    @without_huge_pages_during
     def run(self, progress=None, should_cancel=None):
         """Trace and compress every target (no bpy here: safe in a worker thread)."""
         traced = self._trace(progress, should_cancel)
@@ -241,6 +246,7 @@ class BakeJob:
         for target, vertices, (per_element, seconds, details) in zip(self.targets, self.vertex_counts, traced):
             self._compress(target, vertices, per_element, seconds, details, should_cancel)
 
+    @without_huge_pages_during
     def run_traced(self, per_point, backend, back_hit=None):
         """Compress transfer traced elsewhere (a job's rows: farm/, apply-job, --cluster) as run() does.
 
@@ -496,6 +502,7 @@ class BakeJob:
         for _, _, _, metadata in self.writes:
             metadata["light_hash"], metadata["group_hash"] = digest, group
 
+    @without_huge_pages_during
     def finish(self):
         """Write every mesh's attributes (all or none) and give repaired objects their meshes."""
         self.stage("writing the attributes")

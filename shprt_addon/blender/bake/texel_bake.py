@@ -36,6 +36,7 @@ from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
 from ...core.texels.texel_points import (face_normals, interpolate, sample_indices, sample_points, sample_uvs,
                                          texel_index_base, texel_means, towards_centroid)
 from ...core.bake.transfer import TransferSettings, bake_transfer
+from ...core.bake.huge_pages import without_huge_pages_during
 from ...core.bake.bounce_at_points import gather_at_points
 from ...core.bake.bounces import BounceSettings, bake_with_bounces
 from ...core.codec.metrics import json_number
@@ -69,6 +70,7 @@ class TexelBakeJob(BakeJob):
     """BakeJob whose points are texels. ``texels``: core.texels.texel_settings.TexelSettings;
     ``image_folder``: where --save-images writes the maps (None: packed into the .blend)."""
 
+    @without_huge_pages_during
     def __init__(self, objects, depsgraph, settings, texels, image_folder=None, **job_options):
         self.texel_settings, self.image_folder = texels, image_folder
         # Checked before the occluders are built: a missing or tiled UV map is cheap to find.
@@ -111,6 +113,7 @@ class TexelBakeJob(BakeJob):
         self.vertex_rays = self.vertex_bounces.rays
         return self.vertex_bounces.sources
 
+    @without_huge_pages_during
     def run(self, progress=None, should_cancel=None):
         """Trace every target's texels, dilate and (for quantized methods) encode them; no bpy here."""
         ts = self.texel_settings
@@ -342,6 +345,7 @@ class TexelBakeJob(BakeJob):
         tris = tris[tris < polygon.size]
         return sorted(int(p) for p in np.unique(polygon[tris]))
 
+    @without_huge_pages_during
     def finish(self):
         """Write every map (all or none) and the metadata; give repaired objects their meshes."""
         from ..scene.bake_inputs import commit_targets

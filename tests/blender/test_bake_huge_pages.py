@@ -1,5 +1,5 @@
-"""A bake's phases run without numpy's huge-page requests (core/bake/huge_pages.py), and the
-process's setting is as before once the bake has finished or failed."""
+"""A bake's phases run without transparent huge pages (core/bake/huge_pages.py), and the
+process's settings are as before once the bake has finished or failed."""
 
 import pytest
 
@@ -8,16 +8,17 @@ from shprt_addon.blender.bake import bake_job
 from shprt_addon.core.bake import huge_pages
 from shprt_addon.core.bake.huge_pages import huge_pages_requested
 
-pytestmark = [pytest.mark.blender,
-              pytest.mark.skipif(huge_pages._switch() is None, reason="this numpy has no huge-page switch")]
+pytestmark = pytest.mark.blender
 
 
 @pytest.fixture
 def requested_before():
-    switch = huge_pages._switch()
-    previous = switch(True)
-    yield True
-    switch(previous)
+    """Both switches on before the bake (where they exist), put back after."""
+    saved = huge_pages_requested()
+    state = tuple(None if on is None else True for on in saved)
+    huge_pages._set(state)
+    yield state
+    huge_pages._set(saved)
 
 
 def _spy(monkeypatch, name, seen):
@@ -36,8 +37,9 @@ def test_reading_tracing_and_writing_run_without_huge_pages(scene, monkeypatch, 
     ground = grid(scene, "ground", segments=4)
     ball = uv_sphere(scene, "ball", location=(0, 0, 0.6))
     bake([ground, ball], rays=16)
-    assert seen == {"read_bake_inputs": False, "bake_mesh_transfer": False, "write_bakes": False}
-    assert huge_pages_requested() is requested_before
+    off = tuple(None if on is None else False for on in requested_before)
+    assert seen == {"read_bake_inputs": off, "bake_mesh_transfer": off, "write_bakes": off}
+    assert huge_pages_requested() == requested_before
 
 
 def test_a_failed_bake_restores_the_setting(scene, monkeypatch, requested_before):
@@ -47,4 +49,4 @@ def test_a_failed_bake_restores_the_setting(scene, monkeypatch, requested_before
     ground = grid(scene, "ground", segments=4)
     with pytest.raises(RuntimeError, match="tracing failed"):
         bake([ground], rays=16)
-    assert huge_pages_requested() is requested_before
+    assert huge_pages_requested() == requested_before

@@ -1,5 +1,6 @@
-"""core/bake/huge_pages.py: numpy's huge-page requests are off within a bake and restored after."""
+"""core/bake/huge_pages.py: numpy's and the process's huge pages are off within a bake and restored after."""
 
+import sys
 import threading
 
 import numpy as np
@@ -8,29 +9,43 @@ import pytest
 from shprt_addon.core.bake import huge_pages
 from shprt_addon.core.bake.huge_pages import huge_pages_requested, without_huge_pages, without_huge_pages_during
 
-pytestmark = pytest.mark.skipif(huge_pages._switch() is None, reason="this numpy has no huge-page switch")
+OFF = (False, False)
 
 
 @pytest.fixture(params=[True, False], ids=["on-before", "off-before"])
 def before(request):
-    switch = huge_pages._switch()
-    previous = switch(request.param)
-    yield request.param
-    switch(previous)
+    """Both switches set to the parameter before the test (where they exist), put back after."""
+    saved = huge_pages_requested()
+    state = tuple(None if on is None else request.param for on in saved)
+    huge_pages._set(state)
+    yield state
+    huge_pages._set(saved)
+
+
+def _off(state):
+    return tuple(None if on is None else False for on in state)
+
+
+def test_both_switches_exist_here():
+    """numpy 1.26 has its switch and Linux has prctl's: on this platform the tests below test both."""
+    numpy_on, process_on = huge_pages_requested()
+    assert numpy_on is not None
+    if sys.platform.startswith("linux"):
+        assert process_on is not None
 
 
 def test_off_inside_and_restored_after(before):
     with without_huge_pages():
-        assert huge_pages_requested() is False
-        np.ones(1 << 20)            # a 8 MB array: numpy would ask for huge pages here
-    assert huge_pages_requested() is before
+        assert huge_pages_requested() == _off(before)
+        np.ones(1 << 20)            # an 8 MB array: numpy would ask for huge pages here
+    assert huge_pages_requested() == before
 
 
 def test_restored_after_an_error(before):
     with pytest.raises(RuntimeError):
         with without_huge_pages():
             raise RuntimeError("a failed bake")
-    assert huge_pages_requested() is before
+    assert huge_pages_requested() == before
 
 
 def test_overlapping_bakes_restore_only_when_the_last_leaves(before):
@@ -47,17 +62,17 @@ def test_overlapping_bakes_restore_only_when_the_last_leaves(before):
     inside.wait(5)
     with without_huge_pages():
         pass
-    assert huge_pages_requested() is False       # the other bake is still inside
+    assert huge_pages_requested() == _off(before)       # the other bake is still inside
     leave.set()
     worker.join()
-    assert huge_pages_requested() is before
+    assert huge_pages_requested() == before
 
 
-def test_the_decorator_keeps_the_result_and_name():
+def test_the_decorator_keeps_the_result_and_name(before):
     @without_huge_pages_during
     def phase(x):
         """doc"""
         return huge_pages_requested(), x
 
-    assert phase(3) == (False, 3)
+    assert phase(3) == (_off(before), 3)
     assert phase.__name__ == "phase" and phase.__doc__ == "doc"

@@ -4,6 +4,7 @@ import numpy as np
 
 from .embree_buffers import attach_triangles
 from .occluder import RayHits, SceneOccluder
+from .traversal import DEFAULT_TRAVERSAL, check_traversal, is_watertight
 
 try:
     from embreex import rtcore, rtcore_scene
@@ -24,16 +25,20 @@ class EmbreeOccluder(SceneOccluder):
     copy : how the triangles went into Embree: 'buffer' (one copy per buffer,
     raytrace/embree_buffers.py) or 'element' (embreex's TriangleMesh, element by element;
     also what ``element_copy=True`` asks for, the slow obvious twin the tests compare with).
+
+    traversal : a name of traversal.TRAVERSALS: 'watertight' (default) sets Embree's
+    RTC_SCENE_FLAG_ROBUST, as embreex does by default; 'fast' leaves it off (raytrace/traversal.py).
     """
 
     name = "embree"
 
-    def __init__(self, triangle_scene, element_copy=False):
+    def __init__(self, triangle_scene, element_copy=False, traversal=DEFAULT_TRAVERSAL):
         if rtcore_scene is None:
             raise ImportError("embreex is not installed")
+        self.traversal = check_traversal(traversal)     # before any Embree object is made
         super().__init__(triangle_scene)
         self._device = rtcore.EmbreeDevice()
-        self._scene = rtcore_scene.EmbreeScene(self._device)
+        self._scene = rtcore_scene.EmbreeScene(self._device, robust=is_watertight(traversal))
         if not element_copy and attach_triangles(self._scene, self._device, self.vertices, self.triangles):
             self.copy = "buffer"
         else:

@@ -18,6 +18,7 @@ from ..core.codec.quantizers import QUANTIZER_KINDS
 from ..core.lights.sources import LIGHT_CENTRES
 from ..core.sampling.hemisphere import SAMPLERS
 from ..core.sh.convolution import AUTO_WINDOW, DEFAULT_WINDOW, WINDOWS
+from ..raytrace.traversal import DEFAULT_TRAVERSAL, TRAVERSAL_NAMES, TRAVERSALS
 from . import jobs
 from .errors import EXIT_BAD_INPUT, CommandError
 from .native_output import held_output, replay
@@ -37,6 +38,10 @@ LIGHTS_HELP = ("which light: all (default: the world plus every light that rende
                "NAME,NAME (those lights; add 'world' to the names for the world too)")
 #: What render-preview --mode shows (the preview material's modes).
 PREVIEW_MODES = ("float", "decoded", "difference")
+#: bake --traversal's help, from the list's descriptions (raytrace/traversal.py).
+TRAVERSAL_HELP = ("how Embree tests rays against triangles: " + "; ".join(
+    f"{name}{' (default)' if name == DEFAULT_TRAVERSAL else ''}: {description}"
+    for name, _, description in TRAVERSALS))
 
 
 def _bands(text):
@@ -117,6 +122,7 @@ def _add_bake(commands):
                       help="pick bands, rays and method automatically for this shaded RMS error (%% of the mean "
                            "irradiance; a pilot bake measures noise, truncation and quantization on this scene)")
     bake.add_argument("--sampler", default="fibonacci", choices=SAMPLERS, help="ray directions (default fibonacci)")
+    bake.add_argument("--traversal", default=DEFAULT_TRAVERSAL, choices=TRAVERSAL_NAMES, help=TRAVERSAL_HELP)
     bake.add_argument("--make-single-user", action="store_true",
                       help="give objects that share a mesh their own copy instead of refusing")
     bake.add_argument("--apply-modifiers", action="store_true",
@@ -626,6 +632,7 @@ def _bake_report(args, job, result, compression, light_origin, light_sources, ow
         "rays_per_vertex": args.rays,
         "target": args.target,
         "sampler": args.sampler,
+        "traversal": args.traversal,
         "seed": args.seed,
         "fit": args.fit,
         "denoise": bool(args.denoise),
@@ -692,7 +699,8 @@ def _bake(args, settings, compression, inputs, progress, texels=None, image_fold
                                apply_modifiers=args.apply_modifiers, workers=args.workers, compression=compression,
                                light=light, occluder_scope=occluder_scope, window=args.window,
                                stage=progress.stage, surface_error=_surface_error_settings(args),
-                               bounces=_bounce_options(args)[0], albedo=_bounce_options(args)[1])
+                               bounces=_bounce_options(args)[0], albedo=_bounce_options(args)[1],
+                               traversal=args.traversal)
             return job, _run_job(job, progress, scene)
         except BakeInputError as error:
             raise CommandError(str(error)) from None
@@ -701,7 +709,7 @@ def _bake(args, settings, compression, inputs, progress, texels=None, image_fold
                       args.apply_modifiers, workers=args.workers, compression=compression, light=light,
                       occluder_scope=occluder_scope, window=args.window, stage=progress.stage,
                       surface_error=_surface_error_settings(args), fit=FitSettings(args.fit), denoise=args.denoise,
-                      bounces=_bounce_options(args)[0], albedo=_bounce_options(args)[1])
+                      bounces=_bounce_options(args)[0], albedo=_bounce_options(args)[1], traversal=args.traversal)
         result = (_bake_to_target(job, args, light, progress, scene) if args.target_error is not None
                   else _run_job(job, progress, scene))
     except BakeInputError as error:

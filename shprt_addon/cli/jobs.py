@@ -106,7 +106,7 @@ def _reading(args, occluder_scope, occluders, progress):
     bounces, albedo = _bounce_options(args)
     return SceneReading(occluders, occluder_scope, args.make_single_user, args.apply_modifiers, window=args.window,
                         denoise=args.denoise, stage=progress.stage, lights=args.lights, hdri=args.hdri,
-                        bounces=bounces, albedo=albedo)
+                        bounces=bounces, albedo=albedo, traversal=args.traversal)
 
 
 def _prepare_here(reading, objects, settings, compression, light):
@@ -216,13 +216,15 @@ def run_apply_job(args):
     from ..core.job.job_file import JobFileError, read_job
     from ..core.job.parts import merge_back_hits, merge_parts, read_part
     from ..blender.bake.remote_bake import apply_rows
+    from ..farm.trace_range import WorkerError, job_traversal
     from . import Outputs, Progress, _bake_light, _commit, _open_blend
     try:
         data = read_job(args.job)
         parts = [read_part(path) for path in args.parts]
         rows = merge_parts(data, parts)
         back_hit = merge_back_hits(data, parts)
-    except JobFileError as error:
+        traversal = job_traversal(data)         # a bounce job's gather runs here, traced as the workers did
+    except (JobFileError, WorkerError) as error:
         raise CommandError(str(error)) from None
     settings = TransferSettings(**data.settings["transfer"])
     compression = CompressionSettings(**data.settings["compression"])
@@ -235,7 +237,7 @@ def run_apply_job(args):
                                denoise=bool(bake.get("denoise")), lights=bake.get("lights", "all"),
                                hdri=bake.get("hdri"), scene=None, objects=None, target_error=None,
                                make_single_user=bake["make_single_user"], apply_modifiers=bake["apply_modifiers"],
-                               target="vertices", **_job_bounces(data))
+                               target="vertices", traversal=traversal, **_job_bounces(data))
     with Outputs() as outputs:
         if not (args.save or args.gltf or args.report):
             raise CommandError("apply-job keeps nothing without an output: give --save, --gltf or --report")

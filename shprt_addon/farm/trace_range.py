@@ -13,11 +13,12 @@ from ..core.bake.huge_pages import without_huge_pages_during
 from ..core.bake.transfer import TransferSettings, bake_transfer
 from ..core.job.parts import Part
 from ..raytrace.embree_occluder import EmbreeOccluder, embree_available
+from ..raytrace.traversal import DEFAULT_TRAVERSAL, check_traversal
 from ..raytrace.triangle_scene import TriangleScene
 
 
 class WorkerError(RuntimeError):
-    """A worker cannot trace (no embreex); one line."""
+    """A worker cannot trace (no embreex, a job it cannot read); one line."""
 
 
 _cache_lock = threading.Lock()
@@ -37,9 +38,19 @@ def job_occluder(job, job_hash=None):
         occluder = _occluders.get(key)
         if occluder is None:
             _occluders.clear()            # one job at a time: a farm node's memory holds one scene
-            occluder = EmbreeOccluder(TriangleScene(job.occluder_vertices, job.occluder_triangles))
+            occluder = EmbreeOccluder(TriangleScene(job.occluder_vertices, job.occluder_triangles),
+                                      traversal=job_traversal(job))
             _occluders[key] = occluder
     return occluder
+
+
+def job_traversal(job):
+    """The traversal (raytrace/traversal.py) a job's rays are traced with: its settings' "traversal",
+    'watertight' for a job written before the setting existed; WorkerError for a name not in the list."""
+    try:
+        return check_traversal(job.settings.get("traversal", DEFAULT_TRAVERSAL), "the job's traversal")
+    except ValueError as error:
+        raise WorkerError(str(error)) from None
 
 
 def job_settings(job):

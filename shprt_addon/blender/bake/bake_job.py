@@ -28,6 +28,7 @@ from ...core.bake.huge_pages import without_huge_pages_during
 from ...core.sh.convolution import AUTO_WINDOW, AUTO_WINDOW_SHAPE, WINDOWS, apply_window, widest_nonnegative_width
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ...raytrace.timed_occluder import TimedOccluder
+from ...raytrace.traversal import DEFAULT_TRAVERSAL, check_traversal
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
 from ..scene.bounce_inputs import gather_inputs, kept_rows, part_reader
@@ -103,21 +104,27 @@ class BakeResult:
         self.bounces_stopped_early = False
 
 
-def make_occluder(triangle_scene, backend="auto"):
+def make_occluder(triangle_scene, backend="auto", traversal=DEFAULT_TRAVERSAL):
     """The fastest available back end (or the one named); returns (occluder, notes).
 
     backend 'none': no ray structure at all (a bake traced elsewhere: --export-job,
     --cluster, apply-job), only the scene's frame.
+    traversal : a name of raytrace/traversal.py's TRAVERSALS, for Embree; Blender's BVHTree
+    has no such choice (a note says so when 'fast' was asked).
     """
+    check_traversal(traversal)
     if backend == "none":
         from ...raytrace.untraced import UntracedScene
         return UntracedScene(triangle_scene), []
     if backend in ("auto", "embree") and embree_available():
-        return EmbreeOccluder(triangle_scene), []
+        return EmbreeOccluder(triangle_scene, traversal=traversal), []
     if backend == "embree":
         raise BakeInputError("the embree back end was asked for, but embreex cannot be imported")
     from ...raytrace.bvhtree_occluder import BVHTreeOccluder
-    return BVHTreeOccluder(triangle_scene), [SLOW_BACKEND_WARNING]
+    notes = [SLOW_BACKEND_WARNING]
+    if traversal != DEFAULT_TRAVERSAL:
+        notes.append(f"traversal '{traversal}' is Embree's: Blender's BVHTree traced this bake with its own test")
+    return BVHTreeOccluder(triangle_scene), notes
 
 
 class BakeJob:
@@ -137,9 +144,14 @@ class BakeJob:
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,
                  occluder_scope="scene", window=None, stage=None, surface_error=None, fit=None, denoise=False,
-                 bounces=None, albedo=None):
+                 bounces=None, albedo=None, traversal=DEFAULT_TRAVERSAL):
         """bounces : core BounceSettings (default none: the shadowed direct transfer only);
-        albedo : optional (3,) RGB for every surface instead of the materials' (--albedo)."""
+        albedo : optional (3,) RGB for every surface instead of the materials' (--albedo);
+        traversal : how Embree tests triangles, a name of raytrace/traversal.py's TRAVERSALS."""
+        try:                                 # checked before the scene is read
+            self.traversal = check_traversal(traversal)
+        except ValueError as error:
+            raise BakeInputError(str(error)) from None
         self.clock = StageClock()
         self.stages = self.clock.seconds
         self.settings, self.workers = settings, workers
@@ -217,7 +229,7 @@ class BakeJob:
         #: World-space (vertices (v, 3) float64, triangles (t, 3) int32) of the ray scene,
         #: what a job file carries to workers (blender/bake/job_export.py).
         self.occluder_geometry = (vertices, scene.triangles)
-        occluder, backend_notes = make_occluder(scene, backend)
+        occluder, backend_notes = make_occluder(scene, backend, self.traversal)
         self.notes += backend_notes
         return TimedOccluder(occluder)          # its time inside the back end splits tracing from projecting
 
@@ -415,7 +427,7 @@ class BakeJob:
         start = time.perf_counter()
         samples = target.samples
         settings, compression = self._settings_of(target)
-        metadata = _metadata(target, settings, self.occluder)
+        metadata = _metadata(target, settings, self.occluder, self.traversal)
         metadata.update(self.fingerprints[target.name], group_hash=self.group_hash)
         if self.window is not None:
             metadata["window"] = self.window
@@ -525,7 +537,8 @@ class BakeJob:
 def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", progress=None, should_cancel=None, workers=None,
                  compression=None, light=None, occluder_scope="scene", window=None, stage=None,
-                 surface_error=None, fit=None, denoise=False, bounces=None, albedo=None):
+                 surface_error=None, fit=None, denoise=False, bounces=None, albedo=None,
+                 traversal=DEFAULT_TRAVERSAL):
     """Bake ``objects`` as one group. Writes nothing unless every object's bake succeeded.
 
     occluder_scope : 'scene' (every visible object that renders casts shadows) or 'group'
@@ -540,12 +553,13 @@ def bake_objects(objects, depsgraph, settings, occluder_collection=None, make_si
     fit : optional core.bake.fit_bake.FitSettings (default: the point bake).
     denoise : filter each object's traced transfer with its mesh neighbours (core/bake/denoise.py).
     bounces : core BounceSettings; albedo : optional (3,) override (BakeJob).
+    traversal : 'watertight' (default) or 'fast', how Embree tests triangles (raytrace/traversal.py).
     progress : callable(points_done, points_total); should_cancel : callable() -> bool.
     Returns BakeResult. Raises BakeInputError (bad input), core.transfer.BakeCancelled.
     """
     job = BakeJob(objects, depsgraph, settings, occluder_collection, make_single_user, apply_modifiers,
                   backend, workers, compression, light, occluder_scope, window, stage, surface_error, fit, denoise,
-                  bounces, albedo)
+                  bounces, albedo, traversal)
     return run_to_the_end(job, progress, should_cancel)
 
 
@@ -559,12 +573,15 @@ def run_to_the_end(job, progress=None, should_cancel=None):
         raise
 
 
-def _metadata(target, settings, occluder):
+def _metadata(target, settings, occluder, traversal=DEFAULT_TRAVERSAL):
+    """The settings a mesh's bake records (mesh["shprt"]); a bake from before the traversal
+    setting has no "traversal": it was watertight (embreex's robust default)."""
     return {
         "format": 1,
         "bands": settings.bands,
         "rays": settings.rays,
         "sampler": settings.sampler,
+        "traversal": traversal,
         "seed": settings.seed,
         "offset_fraction": settings.offset_fraction,
         "offset_ulps": settings.offset_ulps,

@@ -33,6 +33,9 @@ def job_data(job, light=None, light_source=None, bake=None):
                for t, s, n in zip(job.targets, samples, job.vertex_counts)]
     settings = {
         "transfer": dataclasses.asdict(job.settings),
+        # How the workers' Embree tests triangles (raytrace/traversal.py); a job from before
+        # the setting has none and was traced watertight (farm/trace_range.job_traversal).
+        "traversal": job.traversal,
         "compression": dataclasses.asdict(job.compression),
         "bake": dict(bake or {}),
         "objects": objects,

@@ -9,6 +9,7 @@ mesh or none.
 
 from ...core.bake.transfer import BakeCancelled
 from ...farm.dask_driver import DaskCluster, parse_cluster
+from ...raytrace.traversal import DEFAULT_TRAVERSAL
 from .bake_job import BakeJob
 from .job_export import check_matches, job_data
 
@@ -18,17 +19,20 @@ class SceneReading:
 
     occluders : a collection or None; occluder_scope : 'scene' or 'group'; the repairs;
     window, denoise : as BakeJob; lights, hdri : the bake's light flags (recorded only);
-    stage : optional callable(text), the command line's progress.
+    stage : optional callable(text), the command line's progress; traversal : how Embree tests
+    triangles (raytrace/traversal.py), for the workers and for a bounce gather run here.
     """
 
     def __init__(self, occluders=None, occluder_scope="scene", make_single_user=False, apply_modifiers=False,
-                 window=None, denoise=False, stage=None, lights="all", hdri=None, bounces=None, albedo=None):
+                 window=None, denoise=False, stage=None, lights="all", hdri=None, bounces=None, albedo=None,
+                 traversal=DEFAULT_TRAVERSAL):
         self.occluders, self.occluder_scope = occluders, occluder_scope
         self.make_single_user, self.apply_modifiers = make_single_user, apply_modifiers
         self.window, self.denoise, self.stage = window, denoise, stage
         self.lights, self.hdri = lights, hdri
         #: core BounceSettings and the --albedo override: a job with bounces (job_export.job_data).
         self.bounces, self.albedo = bounces, albedo
+        self.traversal = traversal
 
     def prepare(self, objects, depsgraph, settings, compression, light, trace_here=False):
         """The BakeJob. With bounces and ``trace_here`` (where the rows come back: apply-job, the
@@ -37,7 +41,7 @@ class SceneReading:
         return BakeJob(objects, depsgraph, settings, self.occluders, self.make_single_user, self.apply_modifiers,
                        backend="auto" if with_bounces and trace_here else "none", compression=compression,
                        light=light, occluder_scope=self.occluder_scope, window=self.window, stage=self.stage,
-                       denoise=self.denoise, bounces=self.bounces, albedo=self.albedo)
+                       denoise=self.denoise, bounces=self.bounces, albedo=self.albedo, traversal=self.traversal)
 
     def describe(self, job, light, light_source):
         return job_data(job, light, light_source, {

@@ -239,7 +239,8 @@ class TexelBakeJob(BakeJob):
             result.seconds = time.perf_counter() - start
             metadata = {"target": "texels", "uv_map": inputs.uv_name, "resolution": [ts.width, ts.height],
                         "texel_samples": ts.samples, "dilate": ts.margin, "bands": self.settings.bands,
-                        "rays": self.settings.rays, "sampler": self.settings.sampler, "seed": self.settings.seed,
+                        "rays": self.settings.rays, "sampler": self.settings.sampler, "traversal": self.traversal,
+                        "seed": self.settings.seed,
                         "maps": [m.name for m in images if m.name not in rgb_names_all]}
             if rgb_names:
                 metadata.update(rgb_maps=rgb_names, bounces=int(self.bounce_settings.bounces),

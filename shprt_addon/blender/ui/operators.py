@@ -81,7 +81,7 @@ def texel_job(context, objects, transfer, compression, make_single_user, apply_m
                         occluder_collection=s.occluders, make_single_user=make_single_user,
                         apply_modifiers=apply_modifiers, compression=compression, light=stored_light(context.scene),
                         occluder_scope=s.occluder_scope.lower(),
-                        bounces=BounceSettings(s.bounces, s.bounce_tolerance))
+                        bounces=BounceSettings(s.bounces, s.bounce_tolerance), traversal=s.traversal.lower())
 
 
 #: How errors name the panel's Cluster setting (scene.shprt.cluster).
@@ -110,7 +110,8 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
         # applied after tracing), no denoising; only where the rays are traced differs.
         # With bounces the workers trace the gather's first pass; the rest runs here (as bake --cluster).
         reading = SceneReading(settings.occluders, settings.occluder_scope.lower(), make_single_user,
-                               apply_modifiers, bounces=BounceSettings(settings.bounces, settings.bounce_tolerance))
+                               apply_modifiers, bounces=BounceSettings(settings.bounces, settings.bounce_tolerance),
+                               traversal=settings.traversal.lower())
         job = ClusterBake(cluster, reading, objects, context.evaluated_depsgraph_get(), transfer, compression,
                           stored_light(context.scene), settings.light_origin or None, setting=CLUSTER_SETTING)
     else:
@@ -118,7 +119,8 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
         job = BakeJob(objects, context.evaluated_depsgraph_get(), transfer, settings.occluders,
                       make_single_user, apply_modifiers, compression=compression,
                       light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower(),
-                      bounces=BounceSettings(settings.bounces, settings.bounce_tolerance))
+                      bounces=BounceSettings(settings.bounces, settings.bounce_tolerance),
+                      traversal=settings.traversal.lower())
     others = [o.name for o in context.selected_objects
               if o.type != 'MESH' and (o.type != 'EMPTY' or o.instance_type != 'NONE')]
     if others:

@@ -2,6 +2,7 @@
 
 import bpy
 
+from ...raytrace.traversal import DEFAULT_TRAVERSAL
 from ..scene.attributes import METADATA_KEY
 from .light_source_list import draw_light_sources
 
@@ -64,6 +65,7 @@ class SHPRT_PT_main(bpy.types.Panel):
         box.label(text="Bake", icon='RENDER_STILL')
         box.prop(settings, "rays")
         box.prop(settings, "sampler")
+        box.prop(settings, "traversal")
         box.prop(settings, "seed")
         box.prop(settings, "bounces")
         if settings.bounces:
@@ -115,8 +117,11 @@ class SHPRT_PT_main(bpy.types.Panel):
             return
         box.label(text=f"{obj.name}: {len(obj.data.vertices):,} vertices", icon='MESH_DATA')
         col = box.column(align=True)
+        # A bake from before the traversal setting recorded none: it was watertight.
+        traversal = metadata.get("traversal", DEFAULT_TRAVERSAL)
         col.label(text=f"{metadata.get('bands')} bands, {metadata.get('rays')} rays, {metadata.get('sampler')}, "
-                       f"{metadata.get('domain', '').lower()}")
+                       f"{metadata.get('domain', '').lower()}"
+                       + ("" if traversal == DEFAULT_TRAVERSAL else f", {traversal} traversal"))
         codec = metadata.get("codec")
         if codec:
             bits = sum(codec["bits"])

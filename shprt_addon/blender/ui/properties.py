@@ -11,6 +11,7 @@ from ...core.sampling.hemisphere import SAMPLERS
 from ...core.sh.convolution import WINDOWS
 from ...core.texels.coverage import MAX_TEXEL_SAMPLES
 from ...core.texels.texel_settings import BAKE_TARGETS
+from ...raytrace.traversal import DEFAULT_TRAVERSAL, TRAVERSALS
 from ..scene.bake_inputs import OCCLUDER_SCOPES
 from ..scene.light_store import LIGHT_ROWS
 from .light_source_properties import SHPRT_PG_light_source
@@ -92,6 +93,10 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         name="Sampler", description="How ray directions are chosen",
         items=enum_items(SAMPLERS, SAMPLER_DESCRIPTIONS),
         default='FIBONACCI')
+    traversal: bpy.props.EnumProperty(
+        name="Traversal", description="How Embree tests rays against triangles (Blender's BVHTree has one test only)",
+        items=[(name.upper(), label, description) for name, label, description in TRAVERSALS],
+        default=DEFAULT_TRAVERSAL.upper())
     seed: bpy.props.IntProperty(
         name="Seed", description="Random seed: the same seed gives bit-identical bakes",
         default=0, min=0)

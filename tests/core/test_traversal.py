@@ -7,21 +7,16 @@ through. On an open scene of random rays (a plane under a sphere) the two agree 
 triangles into Embree (buffer and element, raytrace/embree_buffers.py) honour the setting.
 """
 
-import ctypes
-
 import numpy as np
 import pytest
 
 from shprt_addon.core.sh.basis import normalise_directions
-from shprt_addon.raytrace import embree_buffers
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder, embree_available
 from shprt_addon.raytrace.traversal import DEFAULT_TRAVERSAL, TRAVERSAL_NAMES, TRAVERSALS, check_traversal
 from shprt_addon.raytrace.triangle_scene import TriangleScene
+from embree_flags import is_robust
 
 pytestmark = pytest.mark.skipif(not embree_available(), reason="embreex is not installed")
-
-#: Embree 4's RTC_SCENE_FLAG_ROBUST (embree4/rtcore_scene.h: 1 << 2).
-RTC_SCENE_FLAG_ROBUST = 1 << 2
 
 #: Points per edge the edge-aimed rays go through (random along it), besides every vertex.
 POINTS_PER_EDGE = 16
@@ -86,16 +81,6 @@ def edge_aimed_rays(occluder, seed):
     return origins.astype(np.float32), normalise_directions(targets - origins, np.float32)
 
 
-def scene_flags(occluder):
-    """Embree's own scene flags of an EmbreeOccluder (rtcGetSceneFlags through embreex's pointers)."""
-    lib = embree_buffers._embree_library()
-    pointers = embree_buffers.embreex_pointers(occluder._scene, occluder._device)
-    if lib is None or pointers is None:
-        pytest.skip("embreex's scene pointer cannot be read in this build")
-    lib.rtcGetSceneFlags.argtypes, lib.rtcGetSceneFlags.restype = [ctypes.c_void_p], ctypes.c_int
-    return lib.rtcGetSceneFlags(pointers[0])
-
-
 def test_the_list_is_watertight_then_fast_and_names_are_checked():
     assert TRAVERSAL_NAMES == ("watertight", "fast") and DEFAULT_TRAVERSAL == "watertight"
     assert all(label and description for _, label, description in TRAVERSALS)
@@ -118,8 +103,7 @@ def test_the_setting_reaches_embree_as_its_robust_flag(element_copy):
     fast = EmbreeOccluder(scene, element_copy=element_copy, traversal="fast")
     assert (default.traversal, fast.traversal) == ("watertight", "fast")
     assert default.copy == fast.copy == ("element" if element_copy else "buffer")
-    assert scene_flags(default) & RTC_SCENE_FLAG_ROBUST
-    assert not scene_flags(fast) & RTC_SCENE_FLAG_ROBUST
+    assert is_robust(default) and not is_robust(fast)
 
 
 @pytest.mark.parametrize("element_copy", [False, True])

@@ -131,3 +131,17 @@ def test_bvhtree_says_it_has_no_fast_traversal(scene):
     assert result.backend == "bvhtree" and SLOW_BACKEND_WARNING in result.notes
     assert any("traversal 'fast'" in note and "BVHTree" in note for note in result.notes), result.notes
     assert not any("traversal" in note for note in bake(_ground_and_box(scene), rays=8, backend="bvhtree").notes)
+
+
+@pytest.mark.slow
+def test_a_fast_cluster_bake_equals_the_fast_bake(addon, tmp_path):
+    """bake --cluster local:1 --traversal fast: the job it sends carries fast (what a Dask task does with it:
+    tests/core/test_job_traversal.py), the attributes are the fast bake's and the report says fast."""
+    pytest.importorskip("distributed", reason="--cluster needs the optional 'distributed' package")
+    plain = run_cli("bake", SAMPLE, "--rays", RAYS, "--seed", 5, "--traversal", "fast", "--save", tmp_path / "plain.blend")
+    assert plain.returncode == 0, plain
+    cluster = run_cli("bake", SAMPLE, "--rays", RAYS, "--seed", 5, "--traversal", "fast", "--cluster", "local:1",
+                      "--save", tmp_path / "cluster.blend", "--report", tmp_path / "cluster.json")
+    assert cluster.returncode == 0, cluster
+    assert read_json(tmp_path / "cluster.json")["traversal"] == "fast"
+    assert baked_attributes(tmp_path / "cluster.blend") == baked_attributes(tmp_path / "plain.blend")

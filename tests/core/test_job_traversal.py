@@ -60,3 +60,14 @@ def test_an_unknown_traversal_in_a_job_is_refused(tmp_path):
                             timeout=120)
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and "traversal" in result.stderr, result.stderr
     assert not (tmp_path / "p.npz").exists()
+
+
+def test_a_dask_task_traces_with_the_jobs_traversal():
+    """What a Dask worker runs (dask_driver.trace_payload, the job as arrays and JSON) builds the fast scene."""
+    from shprt_addon.farm import dask_driver, trace_range as worker
+    job = with_traversal(small_job(), "fast")
+    payload = dask_driver.job_payload(job)
+    start, stop, rows, backend = dask_driver.trace_payload(payload, 0, 8)
+    occluder = worker._occluders[payload["content_hash"]]
+    assert occluder.traversal == "fast" and not is_robust(occluder)
+    assert np.array_equal(rows, trace_range(job, 0, 8, workers=1).rows) and backend == "embree"

@@ -178,15 +178,18 @@ def run_trace(args):
     """``trace``: numpy and embreex only; no bpy is imported on this path."""
     from ..core.job.job_file import JobFileError, read_job
     from ..core.job.parts import parse_chunk, parse_range, write_part
-    from ..farm.trace_range import WorkerError, trace_range
+    from ..farm.trace_range import WorkerError, job_traversal, trace_range
     from .outputs import check_output_path
     if args.workers is not None and args.workers < 1:
         raise CommandError(f"--workers must be at least 1, got {args.workers}")
     check_output_path("--out", args.out)
     try:
         job = read_job(args.job)
+        job_traversal(job)          # a name this shprt does not know: refused before any tracing
     except JobFileError as error:
         raise CommandError(str(error)) from None
+    except WorkerError as error:
+        raise CommandError(f"job file '{args.job}': {error}") from None
     try:
         start, stop = (parse_range(args.range, job.point_count) if args.range else
                        parse_chunk(args.chunk, job.point_count))
@@ -224,8 +227,10 @@ def run_apply_job(args):
         rows = merge_parts(data, parts)
         back_hit = merge_back_hits(data, parts)
         traversal = job_traversal(data)         # a bounce job's gather runs here, traced as the workers did
-    except (JobFileError, WorkerError) as error:
+    except JobFileError as error:
         raise CommandError(str(error)) from None
+    except WorkerError as error:
+        raise CommandError(f"job file '{args.job}': {error}") from None
     settings = TransferSettings(**data.settings["transfer"])
     compression = CompressionSettings(**data.settings["compression"])
     bake = data.settings["bake"]

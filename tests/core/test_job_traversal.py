@@ -58,7 +58,8 @@ def test_an_unknown_traversal_in_a_job_is_refused(tmp_path):
     result = subprocess.run([sys.executable, "-m", "shprt_addon", "trace", str(tmp_path / "job.npz"), "--chunk",
                              "1/1", "--out", str(tmp_path / "p.npz")], cwd=REPO, capture_output=True, text=True,
                             timeout=120)
-    assert result.returncode == 2 and result.stderr.count("\n") == 1 and "traversal" in result.stderr, result.stderr
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert "job.npz': the job's traversal must be one of watertight, fast" in result.stderr, result.stderr
     assert not (tmp_path / "p.npz").exists()
 
 

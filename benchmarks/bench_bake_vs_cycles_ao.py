@@ -11,9 +11,11 @@ recorded; the time each needs to reach the same RMSE is interpolated log-log, an
 the speed ratio is reported at two error levels. With ``--runs N`` the timed rows
 (not the reference) run N times in turn, and each ratio is given as the median and
 the range over the runs; every shprt row keeps its bake's stage breakdown (the
-report's ``stages``).
+report's ``stages``). ``--traversal watertight,fast`` bakes the shprt rows with each of
+Embree's traversals (raytrace/traversal.py) against the same Cycles rows, each with its ratios.
 
-Usage: .venv/bin/python benchmarks/bench_bake_vs_cycles_ao.py [--reference-samples 1024] [--runs 3] [--json OUT]
+Usage: .venv/bin/python benchmarks/bench_bake_vs_cycles_ao.py [--reference-samples 1024] [--runs 3]
+       [--traversal watertight,fast] [--json OUT]
 """
 
 import argparse
@@ -35,6 +37,7 @@ from shprt_addon.blender.scene.attributes import AO_NAME  # noqa: E402
 from shprt_addon.blender.scene.cycles_settings import bake_vertex_colors, configure_cycles  # noqa: E402
 from shprt_addon.blender.bake.bake_job import bake_objects  # noqa: E402
 from shprt_addon.core.bake.transfer import TransferSettings  # noqa: E402
+from shprt_addon.raytrace.traversal import DEFAULT_TRAVERSAL, check_traversal  # noqa: E402
 
 CYCLES_SAMPLES = [4, 16, 64, 256]
 SHPRT_RAYS = [16, 32, 64, 128, 256, 512, 1024]
@@ -49,10 +52,10 @@ def cycles_ao(obj, samples, seed=0):
     return values[:, 0].astype(np.float64), seconds
 
 
-def shprt_ao(obj, occluders, rays):
+def shprt_ao(obj, occluders, rays, traversal=DEFAULT_TRAVERSAL):
     settings = TransferSettings(bands=3, rays=rays)
     start = time.perf_counter()
-    result = bake_objects([obj], bpy.context.evaluated_depsgraph_get(), settings, occluders)
+    result = bake_objects([obj], bpy.context.evaluated_depsgraph_get(), settings, occluders, traversal=traversal)
     seconds = time.perf_counter() - start
     values = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
     obj.data.color_attributes[AO_NAME].data.foreach_get("color", values)
@@ -69,32 +72,39 @@ def time_at_error(rows, target):
     return None
 
 
-def timed_rows(suzanne, occluders, rmse, reference):
-    """Every Cycles and shprt row once, and the equal-error ratios of these rows."""
-    cycles_rows, shprt_rows = [], []
+def timed_rows(suzanne, occluders, rmse, reference, traversals=(DEFAULT_TRAVERSAL,)):
+    """Every Cycles row once and the shprt rows once per traversal, and the equal-error ratios of these rows.
+
+    ``shprt`` and ``ratios`` are the first traversal's; ``by_traversal`` holds each one's rows and ratios.
+    """
+    cycles_rows = []
     for samples in CYCLES_SAMPLES:
         ao, seconds = cycles_ao(suzanne, samples)
         err, raw = rmse(ao)
         cycles_rows.append({"samples": samples, "seconds": seconds, "rmse": err, "raw_rmse": raw})
         print(f"  Cycles {samples:>5} spp: {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f})")
-    for rays in SHPRT_RAYS:
-        ao, seconds, stages = shprt_ao(suzanne, occluders, rays)
-        err, raw = rmse(ao)
-        bias = float(np.mean(ao - reference))
-        shprt_rows.append({"rays": rays, "seconds": seconds, "rmse": err, "raw_rmse": raw, "bias": bias,
-                           "stages": stages})
-        print(f"  shprt  {rays:>5} rays: {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f}), bias {bias:+.4f}; "
-              + ", ".join(f"{k} {v * 1e3:.0f}" for k, v in stages.items()) + " ms")
-    rows = {"cycles": cycles_rows, "shprt": shprt_rows, "ratios": [], "load_average": os.getloadavg()[0]}
+    rows = {"cycles": cycles_rows, "by_traversal": {}, "load_average": os.getloadavg()[0]}
     # The two error levels: Cycles' own at 64 and 256 samples per pixel.
     levels = [r["rmse"] for r in cycles_rows if r["samples"] in (64, 256)]
-    for level in levels:
-        tc = time_at_error([(r["rmse"], r["seconds"]) for r in cycles_rows], level)
-        ts = time_at_error([(r["rmse"], r["seconds"]) for r in shprt_rows], level)
-        ratio = tc / ts if tc and ts else None
-        rows["ratios"].append({"rmse": level, "cycles_seconds": tc, "shprt_seconds": ts, "speedup": ratio})
-        print(f"  at RMSE {level:.4f}: Cycles {tc and round(tc, 2)} s, shprt {ts and round(ts, 3)} s, "
-              f"speed-up {ratio and round(ratio, 1)}x")
+    for traversal in traversals:
+        shprt_rows, ratios = [], []
+        for rays in SHPRT_RAYS:
+            ao, seconds, stages = shprt_ao(suzanne, occluders, rays, traversal)
+            err, raw = rmse(ao)
+            bias = float(np.mean(ao - reference))
+            shprt_rows.append({"rays": rays, "seconds": seconds, "rmse": err, "raw_rmse": raw, "bias": bias,
+                               "stages": stages})
+            print(f"  shprt  {rays:>5} rays ({traversal}): {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f}), "
+                  f"bias {bias:+.4f}; " + ", ".join(f"{k} {v * 1e3:.0f}" for k, v in stages.items()) + " ms")
+        for level in levels:
+            tc = time_at_error([(r["rmse"], r["seconds"]) for r in cycles_rows], level)
+            ts = time_at_error([(r["rmse"], r["seconds"]) for r in shprt_rows], level)
+            ratio = tc / ts if tc and ts else None
+            ratios.append({"rmse": level, "cycles_seconds": tc, "shprt_seconds": ts, "speedup": ratio})
+            print(f"  at RMSE {level:.4f} ({traversal}): Cycles {tc and round(tc, 2)} s, shprt {ts and round(ts, 3)} s, "
+                  f"speed-up {ratio and round(ratio, 1)}x")
+        rows["by_traversal"][traversal] = {"shprt": shprt_rows, "ratios": ratios}
+    rows.update(rows["by_traversal"][traversals[0]])
     return rows
 
 
@@ -103,8 +113,11 @@ def main():
     parser.add_argument("--reference-samples", type=int, default=1024)
     parser.add_argument("--levels", type=int, default=3)
     parser.add_argument("--runs", type=int, default=1)
+    parser.add_argument("--traversal", default=DEFAULT_TRAVERSAL,
+                        help="comma-separated traversals to bake the shprt rows with (default watertight)")
     parser.add_argument("--json")
     args = parser.parse_args()
+    traversals = [check_traversal(name.strip()) for name in args.traversal.split(",")]
 
     suzanne, ground = suzanne_on_plane(args.levels)
     bpy.context.scene.world = bpy.data.worlds.new("White")
@@ -126,18 +139,23 @@ def main():
                "reference_noise": ref_noise, "runs": []}
     for run in range(args.runs):
         print(f"  run {run + 1} of {args.runs} (load average {os.getloadavg()[0]:.1f})")
-        results["runs"].append(timed_rows(suzanne, occluders, rmse, reference))
+        results["runs"].append(timed_rows(suzanne, occluders, rmse, reference, traversals))
     if args.runs > 1:
-        results["ratios"] = []
-        for i, first in enumerate(results["runs"][0]["ratios"]):
-            speedups = [r["ratios"][i]["speedup"] for r in results["runs"] if r["ratios"][i]["speedup"]]
-            if not speedups:
-                continue
-            summary = {"rmse": first["rmse"], "median": statistics.median(speedups), "min": min(speedups),
-                       "max": max(speedups), "speedups": speedups}
-            results["ratios"].append(summary)
-            print(f"  at RMSE {first['rmse']:.4f}: speed-up median {summary['median']:.1f}x "
-                  f"(range {summary['min']:.1f}-{summary['max']:.1f}x over {len(speedups)} runs)")
+        results["ratios_by_traversal"] = {}
+        for traversal in traversals:
+            summaries = []
+            per_run = [r["by_traversal"][traversal]["ratios"] for r in results["runs"]]
+            for i, first in enumerate(per_run[0]):
+                speedups = [ratios[i]["speedup"] for ratios in per_run if ratios[i]["speedup"]]
+                if not speedups:
+                    continue
+                summary = {"rmse": first["rmse"], "median": statistics.median(speedups), "min": min(speedups),
+                           "max": max(speedups), "speedups": speedups}
+                summaries.append(summary)
+                print(f"  at RMSE {first['rmse']:.4f} ({traversal}): speed-up median {summary['median']:.1f}x "
+                      f"(range {summary['min']:.1f}-{summary['max']:.1f}x over {len(speedups)} runs)")
+            results["ratios_by_traversal"][traversal] = summaries
+        results["ratios"] = results["ratios_by_traversal"][traversals[0]]
     else:
         results.update(results["runs"][0])
     if args.json:

@@ -9,7 +9,7 @@ The machine is shared and noisy: each figure is the median of several
 alternating runs, as a wall-clock ratio and as a CPU-time ratio (process_time over
 every thread of the process, which other jobs on the machine disturb less).
 
-Usage: .venv/bin/python benchmarks/bench_bake_vs_embree.py [--rays 256] [--runs 5] [--levels 3]
+Usage: .venv/bin/python benchmarks/bench_bake_vs_embree.py [--rays 256] [--runs 5] [--levels 3] [--traversal watertight|fast]
 """
 
 import argparse
@@ -32,6 +32,7 @@ from shprt_addon.core.bake.transfer import TransferSettings, bake_transfer  # no
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder  # noqa: E402
 from shprt_addon.raytrace.occluder import SceneOccluder  # noqa: E402
 from shprt_addon.raytrace.triangle_scene import TriangleScene, merge_triangle_sets  # noqa: E402
+from shprt_addon.raytrace.traversal import DEFAULT_TRAVERSAL, TRAVERSAL_NAMES  # noqa: E402
 
 
 class _Recorder(SceneOccluder):
@@ -56,13 +57,15 @@ def main():
     parser.add_argument("--levels", type=int, default=3)
     parser.add_argument("--sampler", default="fibonacci")
     parser.add_argument("--workers", type=int, default=os.cpu_count())
+    parser.add_argument("--traversal", choices=TRAVERSAL_NAMES, default=DEFAULT_TRAVERSAL,
+                        help="Embree's traversal for both the raw and the bake's rays")
     parser.add_argument("--json")
     args = parser.parse_args()
 
     suzanne, ground = suzanne_on_plane(args.levels)
     targets = gather_targets([suzanne, ground], bpy.context.evaluated_depsgraph_get())
     vertices, triangles = merge_triangle_sets([(t.arrays.positions, t.arrays.triangles) for t in targets])
-    occluder = EmbreeOccluder(TriangleScene(vertices, triangles))
+    occluder = EmbreeOccluder(TriangleScene(vertices, triangles), traversal=args.traversal)
     points = np.concatenate([t.samples.positions for t in targets])
     normals = np.concatenate([t.samples.normals for t in targets])
     # Each point's local scale, move into its faces and face normal, as bake_job passes them.
@@ -99,12 +102,12 @@ def main():
     # less sensitive to other jobs on a shared machine than the wall-clock ratio.
     cpu_paired = statistics.median(r / b for r, b in zip(raw_cpu, bake_cpu))
     row = {"triangles": int(triangles.shape[0]), "points": int(points.shape[0]), "rays_per_vertex": args.rays,
-           "sampler": args.sampler, "workers": args.workers, "rays": total_rays,
+           "sampler": args.sampler, "traversal": args.traversal, "workers": args.workers, "rays": total_rays,
            "raw_embree_rays_per_second": raw_rate, "bake_rays_per_second": bake_rate,
            "ratio": paired, "cpu_ratio": cpu_paired, "raw_seconds": raw, "bake_seconds": bake,
            "raw_cpu_seconds": raw_cpu, "bake_cpu_seconds": bake_cpu, "load_average": os.getloadavg()[0]}
     print(f"{triangles.shape[0]:,} triangles, {points.shape[0]:,} points x {args.rays} rays ({args.sampler}, "
-          f"{args.workers} threads): raw embreex {raw_rate / 1e6:.2f} M rays/s, bake {bake_rate / 1e6:.2f} M rays/s, "
+          f"{args.traversal}, {args.workers} threads): raw embreex {raw_rate / 1e6:.2f} M rays/s, bake {bake_rate / 1e6:.2f} M rays/s, "
           f"ratio {paired:.3f} (median of {args.runs} back-to-back pairs; in CPU seconds {cpu_paired:.3f}; "
           f"load average {os.getloadavg()[0]:.1f})")
     if args.json:

@@ -3,7 +3,7 @@
 Embree's scene flag RTC_SCENE_FLAG_ROBUST (embreex's ``EmbreeScene(device, robust=True)``,
 its default, and what Cycles sets in src/bvh/embree.cpp) makes it use its watertight
 triangle test: a ray that meets the edge or the vertex two triangles share hits one of
-them. Without the flag Embree uses the Moeller-Trumbore test, about 1.3x faster on a
+them (all but about 1 in 10^5 rays aimed exactly at edges). Without the flag Embree uses the Moeller-Trumbore test, about 1.3x faster on a
 bake's rays, which lets a few rays through a shared edge (docs/NOTES-bake.md, "Watertight
 or fast traversal", has the measurements). The list is defined once here, for the
 command line, the panel and the docs; only the Embree back end reads it (Blender's
@@ -12,9 +12,9 @@ BVHTree has no such choice).
 
 #: (name, label, description) of every traversal, the default first.
 TRAVERSALS = (
-    ("watertight", "Watertight", "Embree's robust mode, as Cycles: no ray passes between two triangles that "
-                                 "share an edge"),
-    ("fast", "Fast", "About 1.3x faster tracing; a few rays in ten million can pass through a shared edge"),
+    ("watertight", "Watertight", "Embree's robust mode, as in Cycles: rays aimed exactly at shared edges hit "
+                                 "(measured: 2 in 250,000 slip through, against 8% with Fast)"),
+    ("fast", "Fast", "About 1.3x faster tracing; a few random rays in ten million pass through a shared edge"),
 )
 TRAVERSAL_NAMES = tuple(name for name, _, _ in TRAVERSALS)
 DEFAULT_TRAVERSAL = TRAVERSAL_NAMES[0]

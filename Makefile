@@ -5,9 +5,23 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: venv demo test test-all test-slow bench bench-slow trade trade-bounces sample-scene validate-manifest package clean viewer viewer-shots
+.PHONY: venv native demo test test-all test-slow bench bench-slow trade trade-bounces sample-scene validate-manifest package clean viewer viewer-shots
 
-venv: $(STAMP)
+venv: $(STAMP) native
+
+# The optional compiled packet loop of the bake's shadow rays (shprt_addon/raytrace/packet_occlusion.py).
+# Without a C compiler it is skipped with one line, and the bake uses embreex's own ray loop
+# (the same answers, bit for bit, a little slower).
+NATIVE_SOURCE := shprt_addon/raytrace/native/occlusion_packets.c
+NATIVE_LIBRARY := shprt_addon/raytrace/native/libshprt_occlusion.so
+
+native:
+	@if command -v $(CC) >/dev/null 2>&1; then $(MAKE) -s --no-print-directory $(NATIVE_LIBRARY); \
+	else echo "make: no C compiler ($(CC)), so the optional packet loop is not built: the bake uses embreex's ray loop"; fi
+
+$(NATIVE_LIBRARY): $(NATIVE_SOURCE)
+	@$(CC) -O2 -shared -fPIC -o $@.tmp $< && mv $@.tmp $@ && echo "make: built $@" \
+	|| { rm -f $@.tmp; echo "make: $(CC) could not build $@: the bake uses embreex's ray loop"; }
 
 $(STAMP): requirements.txt
 	@command -v $(PYTHON) >/dev/null || { echo "make: $(PYTHON) not found (bpy 5.0.1 needs CPython 3.11); set PYTHON=..." >&2; exit 1; }
@@ -17,7 +31,7 @@ $(STAMP): requirements.txt
 	touch $(STAMP)
 
 # The main job on the bundled sample scene; outputs go to out/.
-demo: venv
+demo: venv native
 	@mkdir -p out
 	$(PY) -m shprt_addon project-env --scene sample_scenes/shprt_sample.blend \
 	    --json out/sample_light.json --preview out/sample_light.png
@@ -29,7 +43,7 @@ demo: venv
 	@echo "      and out/sample_prt.png (Cycles render of the PRT shading E/pi x grey, through the SHPRT Preview node group)"
 
 # The fast default suite (what CI runs).
-test: venv
+test: venv native
 	$(PY) -m pytest -q -m "not slow" tests
 
 test-slow: venv
@@ -91,4 +105,4 @@ viewer-shots: venv
 	SHPRT_VIEWER_SHOTS=docs $(PY) -m pytest -q tests/blender/test_viewer_screenshot.py
 
 clean:
-	rm -rf out build dist .pytest_cache
+	rm -rf out build dist .pytest_cache $(NATIVE_LIBRARY)

@@ -3,6 +3,7 @@
 import numpy as np
 
 from .embree_buffers import attach_triangles
+from .packet_occlusion import packet_loop, scene_pointer
 from .occluder import RayHits, SceneOccluder
 from .traversal import DEFAULT_TRAVERSAL, check_traversal, is_watertight
 
@@ -28,11 +29,17 @@ class EmbreeOccluder(SceneOccluder):
 
     traversal : a name of traversal.TRAVERSALS: 'watertight' (default) sets Embree's
     RTC_SCENE_FLAG_ROBUST, as embreex does by default; 'fast' leaves it off (raytrace/traversal.py).
+
+    loop : how ``occluded`` traces: 'packets' (eight rays per rtcOccluded8 call through the
+    compiled loop of raytrace/packet_occlusion.py, where it was built and the scene's pointers
+    are confirmed) or 'embreex' (embreex's own loop of rtcOccluded1). Both answer the same bit
+    for bit. ``packets=False`` asks for embreex's loop (tests and benchmarks compare the two).
+    ``intersect`` always uses embreex's loop.
     """
 
     name = "embree"
 
-    def __init__(self, triangle_scene, element_copy=False, traversal=DEFAULT_TRAVERSAL):
+    def __init__(self, triangle_scene, element_copy=False, traversal=DEFAULT_TRAVERSAL, packets=True):
         if rtcore_scene is None:
             raise ImportError("embreex is not installed")
         self.traversal = check_traversal(traversal)     # before any Embree object is made
@@ -48,14 +55,21 @@ class EmbreeOccluder(SceneOccluder):
         # once, where the bake times building, and not in whichever worker thread comes
         # first (two threads' first queries would each commit the scene).
         self._scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32), query='OCCLUDED')
+        self._packets = packet_loop() if packets else None
+        self._scene_pointer = scene_pointer(self._scene, self._device) if self._packets else None
+        if self._scene_pointer is None:
+            self._packets = None
+        self.loop = "packets" if self._packets else "embreex"
 
     def occluded(self, origins, directions):
         """(m,) bool: True where the ray from ``origins`` along ``directions`` hits a triangle.
 
         origins, directions : (m, 3) float32 in the frame (x - centre) * to_unit (occluder.Occluder).
         """
-        # embreex reads float32 (m, 3) arrays through their strides, so a strided
+        # Both loops read float32 (m, 3) arrays through their strides, so a strided
         # view (the bake's padded origins) goes in without a copy.
+        if self._packets is not None:
+            return self._packets.occluded(self._scene_pointer, origins, directions)
         hits = self._scene.run(np.asarray(origins, dtype=np.float32),
                                np.asarray(directions, dtype=np.float32), query='OCCLUDED')
         return hits != -1

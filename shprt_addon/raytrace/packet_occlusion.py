@@ -1,0 +1,102 @@
+"""Embree's 8-wide packet occlusion (rtcOccluded8) through a small compiled loop. No bpy use.
+
+embreex answers ``query='OCCLUDED'`` one ray at a time (rtcOccluded1 in a Cython loop) and
+has no packet call. The bake's rays of one point are consecutive and share their origin, so
+eight consecutive rays are a coherent packet; native/occlusion_packets.c packs them into
+Embree's RTCRay8 and calls rtcOccluded8, which answers the same rays bit for bit in less time
+(docs/NOTES-bake.md, "A compiled packet loop", has the measurements).
+
+The C file needs no Embree header: it takes the address of rtcOccluded8 from the libembree4
+embreex loads (embree_buffers._embree_library) and the RTCScene pointer read from embreex's
+EmbreeScene with embree_buffers' layout checks. The library is built by ``make native`` (and
+into the linux-x64 zip by tools/build_extension.py); it is optional. :func:`packet_loop` returns
+None, and EmbreeOccluder keeps embreex's own loop, unless all of these hold: the platform is
+Linux, the compiled file exists beside its source and loads, Embree's library has rtcOccluded8,
+and (per scene, :func:`scene_pointer`) the scene's pointers are confirmed.
+
+ctypes.CDLL releases the GIL for the call's duration, so the bake's worker threads trace at
+the same time.
+"""
+
+import ctypes
+import os
+import sys
+
+import numpy as np
+
+from . import embree_buffers
+
+#: The compiled loop's file, beside its source in native/ (the Makefile's ``native`` target).
+LIBRARY_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "native", "libshprt_occlusion.so")
+#: Rays per packet: rtcOccluded8, and RTCRay8's lanes in the C file.
+PACKET_WIDTH = 8
+
+_loop = None           # the PacketLoop, or False once it cannot be had
+
+
+class PacketLoop:
+    """The loaded C function and rtcOccluded8's address: one per process."""
+
+    def __init__(self, function, occluded8):
+        self._function = function
+        self._occluded8 = occluded8
+
+    def occluded(self, scene_pointer, origins, directions):
+        """(m,) bool: True where the ray hits a triangle of the committed RTCScene at ``scene_pointer``.
+
+        origins : (m, 3) float32, rows at any stride (a view of (m, 4) rows goes in uncopied).
+        directions : (m, 3) float32 likewise, or (1, 3) for one direction for every ray (as embreex).
+        """
+        origins, directions = _rows(origins), _rows(directions)
+        m = origins.shape[0]
+        if directions.shape[0] not in (m, 1):
+            raise ValueError(f"{m} origins but {directions.shape[0]} directions")
+        blocked = np.zeros(m, dtype=np.uint8)
+        if m:
+            direction_stride = directions.strides[0] if directions.shape[0] == m else 0
+            self._function(self._occluded8, scene_pointer, origins.ctypes.data, origins.strides[0],
+                           directions.ctypes.data, direction_stride, m, blocked.ctypes.data)
+        return blocked.view(bool)
+
+
+def _rows(array):
+    """``array`` as (m, 3) float32 whose three floats per row are contiguous (copied only if not)."""
+    array = np.asarray(array, dtype=np.float32)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise ValueError(f"rays must be (m, 3), got shape {array.shape}")
+    if array.strides[1] != array.itemsize or array.strides[0] <= 0 or not array.flags.aligned:
+        array = np.ascontiguousarray(array)
+    return array
+
+
+def packet_loop(path=LIBRARY_PATH):
+    """The process's PacketLoop, or None where any condition of the module's docstring fails."""
+    global _loop
+    if _loop is None:
+        _loop = _load(path) or False
+    return _loop or None
+
+
+def _load(path):
+    if not sys.platform.startswith("linux") or not os.path.isfile(path):
+        return None
+    embree = embree_buffers._embree_library()
+    if embree is None:
+        return None
+    try:
+        occluded8 = ctypes.cast(embree.rtcOccluded8, ctypes.c_void_p).value
+        function = ctypes.CDLL(path).shprt_occluded8
+    except (OSError, AttributeError):
+        return None
+    if not occluded8:
+        return None
+    vp, c_long = ctypes.c_void_p, ctypes.c_long
+    function.argtypes = [vp, vp, vp, c_long, vp, c_long, c_long, vp]
+    function.restype = None
+    return PacketLoop(function, occluded8)
+
+
+def scene_pointer(scene, device):
+    """The RTCScene address of an embreex EmbreeScene made with ``device``, or None if unconfirmed."""
+    pointers = embree_buffers.embreex_pointers(scene, device)
+    return pointers[0] if pointers else None

@@ -1,0 +1,169 @@
+"""The compiled packet loop (raytrace/packet_occlusion.py) answers as embreex's own loop, bit for bit.
+
+Eight rays per rtcOccluded8 call must give exactly the answers of rtcOccluded1 ray by ray: the
+bake's bits depend on it. Random rays through a closed box (from inside: every ray is blocked, a
+known answer) and an open triangle soup, for both traversals; strided origins as the bake passes
+them; counts that are not a multiple of eight, and none or one; two threads at once; and the
+fallback to embreex's loop where the library is missing or the scene's pointers unconfirmed.
+"""
+
+import threading
+
+import numpy as np
+import pytest
+
+from bake_meshes import closed_box, soup
+from shprt_addon.core.sh.basis import normalise_directions
+from shprt_addon.raytrace import embree_occluder, packet_occlusion
+from shprt_addon.raytrace.embree_occluder import EmbreeOccluder, embree_available
+from shprt_addon.raytrace.traversal import TRAVERSAL_NAMES
+from shprt_addon.raytrace.triangle_scene import TriangleScene
+
+pytestmark = pytest.mark.skipif(not embree_available(), reason="embreex is not installed")
+
+#: Not a multiple of the packet width, so the last packet has unused lanes.
+RAYS = 20_003
+#: The bake's origins: a view of (m, 4) float32 rows (16-byte stride).
+PADDED = 4
+
+
+def needs_packets():
+    if packet_occlusion.packet_loop() is None:
+        pytest.skip(f"the packet loop is not built or cannot load here ({packet_occlusion.LIBRARY_PATH}; make native)")
+
+
+def box_scene():
+    return TriangleScene(*closed_box(1.0))
+
+
+def soup_scene():
+    return TriangleScene(*soup(300, 5))
+
+
+def strided_rays(scene, count, seed, spread):
+    """(origins (count, 3) float32 view of (count, 4) rows, directions (count, 3) float32) in the scene's frame."""
+    rng = np.random.default_rng(seed)
+    padded = np.zeros((count, PADDED), dtype=np.float32)
+    world = rng.uniform(-spread, spread, (count, 3))
+    padded[:, :3] = (world - scene.centre) * scene.to_unit
+    return padded[:, :3], normalise_directions(rng.normal(size=(count, 3)), np.float32)
+
+
+def both_loops(scene, traversal):
+    packets = EmbreeOccluder(scene, traversal=traversal)
+    embreex = EmbreeOccluder(scene, traversal=traversal, packets=False)
+    assert (packets.loop, embreex.loop) == ("packets", "embreex")
+    return packets, embreex
+
+
+def test_the_packet_loop_is_used_where_built_and_refused_on_request():
+    needs_packets()
+    assert EmbreeOccluder(box_scene()).loop == "packets"
+    assert EmbreeOccluder(box_scene(), packets=False).loop == "embreex"
+
+
+@pytest.mark.parametrize("traversal", TRAVERSAL_NAMES)
+def test_every_ray_from_inside_a_closed_box_is_blocked_in_both_loops(traversal):
+    needs_packets()
+    scene = box_scene()
+    packets, embreex = both_loops(scene, traversal)
+    origins, directions = strided_rays(scene, RAYS, 1, spread=0.9)
+    assert origins.strides[0] == 4 * PADDED
+    blocked = packets.occluded(origins, directions)
+    assert blocked.dtype == bool and blocked.shape == (RAYS,)
+    np.testing.assert_array_equal(blocked, embreex.occluded(origins, directions))
+    assert blocked.all()
+
+
+@pytest.mark.parametrize("traversal", TRAVERSAL_NAMES)
+@pytest.mark.parametrize("scene_of", [box_scene, soup_scene], ids=["closed box", "open soup"])
+def test_random_rays_answer_as_embreex_bit_for_bit(scene_of, traversal):
+    """Rays from inside and outside the box, and through the soup: some blocked, some not."""
+    needs_packets()
+    scene = scene_of()
+    packets, embreex = both_loops(scene, traversal)
+    origins, directions = strided_rays(scene, RAYS, 2, spread=2.0)
+    blocked = packets.occluded(origins, directions)
+    np.testing.assert_array_equal(blocked, embreex.occluded(origins, directions))
+    assert 0.1 < blocked.mean() < 0.9, blocked.mean()       # the test can tell a wrong answer
+    # Contiguous arrays too (the benchmark's recorded rays).
+    contiguous = np.ascontiguousarray(origins)
+    np.testing.assert_array_equal(packets.occluded(contiguous, directions), blocked)
+
+
+@pytest.mark.parametrize("count", [0, 1, 7, 8, 9, 17])
+def test_counts_around_the_packet_width(count):
+    needs_packets()
+    scene = soup_scene()
+    packets, embreex = both_loops(scene, "watertight")
+    origins, directions = strided_rays(scene, count, 3, spread=2.0)
+    blocked = packets.occluded(origins, directions)
+    assert blocked.shape == (count,) and blocked.dtype == bool
+    np.testing.assert_array_equal(blocked, embreex.occluded(origins, directions))
+
+
+def test_the_known_hits_of_a_square():
+    """Rays straight down onto the square [-1, 1]^2 hit inside it and miss outside and from below."""
+    needs_packets()
+    vertices = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], dtype=np.float64)
+    scene = TriangleScene(vertices, np.array([[0, 1, 2], [0, 2, 3]]))
+    occluder = EmbreeOccluder(scene)
+    assert occluder.loop == "packets"
+    world = np.array([[0.5, -0.5, 1.0], [-0.5, 0.5, 1.0], [1.5, 0.0, 1.0], [0.0, 0.0, -1.0]] * 3)   # 12 rays
+    origins = ((world - scene.centre) * scene.to_unit).astype(np.float32)
+    down = np.tile(np.float32([0, 0, -1]), (len(world), 1))
+    np.testing.assert_array_equal(occluder.occluded(origins, down), [True, True, False, False] * 3)
+    # One direction for every ray, as embreex's run allows.
+    np.testing.assert_array_equal(occluder.occluded(origins, down[:1]), [True, True, False, False] * 3)
+
+
+def test_two_threads_tracing_at_once_give_the_same_answers():
+    needs_packets()
+    scene = soup_scene()
+    packets, embreex = both_loops(scene, "watertight")
+    origins, directions = strided_rays(scene, 4 * RAYS, 4, spread=2.0)
+    expected = embreex.occluded(origins, directions)
+    halves = [slice(0, 2 * RAYS), slice(2 * RAYS, None)]
+    results, start = [None, None], threading.Barrier(2)
+
+    def trace(k):
+        start.wait()
+        results[k] = [packets.occluded(origins[halves[k]], directions[halves[k]]) for _ in range(3)]
+
+    threads = [threading.Thread(target=trace, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for k in range(2):
+        for answer in results[k]:
+            np.testing.assert_array_equal(answer, expected[halves[k]])
+
+
+def test_without_the_library_the_occluder_uses_embreexs_loop(monkeypatch, tmp_path):
+    """A missing library file, another platform, or an unconfirmed scene layout: embreex's loop, same answers."""
+    assert packet_occlusion._load(str(tmp_path / "absent.so")) is None
+    monkeypatch.setattr(packet_occlusion.sys, "platform", "win32")
+    assert packet_occlusion._load(packet_occlusion.LIBRARY_PATH) is None
+    monkeypatch.undo()
+    scene = soup_scene()
+    origins, directions = strided_rays(scene, RAYS, 6, spread=2.0)
+    expected = EmbreeOccluder(scene, packets=False).occluded(origins, directions)
+    monkeypatch.setattr(embree_occluder, "packet_loop", lambda: None)
+    missing = EmbreeOccluder(scene)
+    assert missing.loop == "embreex"
+    np.testing.assert_array_equal(missing.occluded(origins, directions), expected)
+    monkeypatch.undo()
+    monkeypatch.setattr(packet_occlusion.embree_buffers, "embreex_pointers", lambda scene, device: None)
+    unconfirmed = EmbreeOccluder(scene)
+    assert unconfirmed.loop == "embreex"
+    np.testing.assert_array_equal(unconfirmed.occluded(origins, directions), expected)
+
+
+def test_rays_of_the_wrong_shape_are_refused():
+    needs_packets()
+    occluder = EmbreeOccluder(soup_scene())
+    with pytest.raises(ValueError, match=r"rays must be \(m, 3\)"):
+        occluder.occluded(np.zeros((4, 2), np.float32), np.zeros((4, 3), np.float32))
+    with pytest.raises(ValueError, match="4 origins but 3 directions"):
+        occluder.occluded(np.zeros((4, 3), np.float32), np.zeros((3, 3), np.float32))

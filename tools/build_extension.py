@@ -10,9 +10,16 @@ Steps:
    into the STAGED manifest only: the repository's manifest names no wheel files, so
    the file names (whose tags pip decides) cannot drift from the files shipped,
    and staging for ``validate`` needs no download;
-4. run Blender's builder (blender_ext.py build --split-platforms) into dist/;
+4. run Blender's builder (blender_ext.py build --split-platforms) into dist/, in two
+   groups: the linux-x64 zip from its own staged folder, into which the optional packet
+   loop of the bake's shadow rays (shprt_addon/raytrace/native/occlusion_packets.c) is
+   compiled with ``cc -O2 -shared -fPIC`` where this machine is Linux x86_64 and has a C
+   compiler (else one line says so and the zip goes without it: the bake then uses embreex's
+   loop), and the other platforms' zips from a folder without it (Blender's builder splits
+   only wheels by platform, so a Linux .so in a shared folder would reach every zip);
 5. check every zip: its platform's wheel and no other, __init__.py and the manifest at
-   the root, and a size no bigger than the wheel plus the source allows.
+   the root, a size no bigger than the wheel plus the source allows, the packet loop's
+   library in the linux-x64 zip where it was compiled, and no compiled library in any other.
 
 Usage: python tools/build_extension.py [--output-dir dist] [--platform linux-x64 ...]
 Prints one line per zip: name, size, wheel. Exit status 1 on any failure.
@@ -22,6 +29,7 @@ import argparse
 import glob
 import importlib.util
 import os
+import platform as platform_module
 import re
 import shutil
 import subprocess
@@ -44,6 +52,13 @@ PIP_PLATFORMS = {
     "macos-arm64": "macosx_13_0_arm64",
     "macos-x64": "macosx_13_0_x86_64",
 }
+
+#: The platform whose zip carries the compiled packet loop (raytrace/packet_occlusion.py loads it
+#: on Linux only); its source and the library's name inside the zip.
+NATIVE_PLATFORM = "linux-x64"
+NATIVE_SOURCE = os.path.join("raytrace", "native", "occlusion_packets.c")
+NATIVE_LIBRARY = "raytrace/native/libshprt_occlusion.so"
+COMPILE_FLAGS = ["-O2", "-shared", "-fPIC"]
 
 #: What a zip may hold besides its wheel: the add-on's source (about 0.5 MB today).
 MAX_SOURCE_BYTES = 5 * 1024 * 1024
@@ -158,8 +173,37 @@ def blender_tools():
     return cli, tags
 
 
-def check_zip(path, platform, wheel, source_bytes):
-    """Problems with one built zip (empty when it is right)."""
+def compile_native(stage_dir, log=print):
+    """Compile the packet loop into a staged folder; True if built, False (with one logged line) if not.
+
+    Only on a Linux x86_64 machine (the library is for the linux-x64 zip) with a C compiler
+    ($CC or cc); a failed compile is a logged line too, never a failed build.
+    """
+    if not (sys.platform.startswith("linux") and platform_module.machine() in ("x86_64", "AMD64")):
+        log(f"native     not built: this machine is not Linux x86_64, so the {NATIVE_PLATFORM} zip "
+            "goes without the packet loop (the bake uses embreex's loop)")
+        return False
+    compiler = shutil.which(os.environ.get("CC", "cc"))
+    if compiler is None:
+        log(f"native     not built: no C compiler, so the {NATIVE_PLATFORM} zip goes without the packet loop "
+            "(the bake uses embreex's loop)")
+        return False
+    target = os.path.join(stage_dir, *NATIVE_LIBRARY.split("/"))
+    result = subprocess.run([compiler, *COMPILE_FLAGS, "-o", target, os.path.join(stage_dir, NATIVE_SOURCE)],
+                            capture_output=True, text=True)
+    if result.returncode != 0:
+        if os.path.exists(target):
+            os.remove(target)
+        first = (result.stderr.strip().splitlines() or ["(no output)"])[0]
+        log(f"native     not built: {os.path.basename(compiler)} failed ({first}); the {NATIVE_PLATFORM} zip goes "
+            "without the packet loop")
+        return False
+    log(f"native     {NATIVE_LIBRARY} compiled for {NATIVE_PLATFORM}")
+    return True
+
+
+def check_zip(path, platform, wheel, source_bytes, native=False):
+    """Problems with one built zip (empty when it is right); ``native``: it must hold the packet loop."""
     problems = []
     with zipfile.ZipFile(path) as z:
         names = z.namelist()
@@ -171,6 +215,9 @@ def check_zip(path, platform, wheel, source_bytes):
         problems.append(f"holds wheels {wheels_inside}, expected only {expected}")
     if "__init__.py" not in names:
         problems.append("has no __init__.py at its root")
+    compiled = sorted(n for n in names if n.endswith((".so", ".dylib", ".dll", ".pyd")))
+    if compiled != ([NATIVE_LIBRARY] if native else []):
+        problems.append(f"holds compiled libraries {compiled}, expected {[NATIVE_LIBRARY] if native else []}")
     if manifest is None:
         problems.append("has no blender_manifest.toml at its root")
     elif manifest.get("build", {}).get("generated", {}).get("platforms") != [platform]:
@@ -186,37 +233,48 @@ def folder_bytes(folder):
 
 
 def build(output_dir, platforms, stage_dir, cache_dir, log=print):
-    """Stage, fetch wheels, build and check; returns {platform: zip path}."""
+    """Stage, fetch wheels, build and check; returns {platform: zip path}.
+
+    The linux-x64 zip is built from stage_dir/linux-x64 (with the packet loop where it compiles),
+    the others together from stage_dir/portable (step 4 of the module's docstring).
+    """
     cli, tags = blender_tools()
     version = pinned_version("embreex")
-    stage(stage_dir)
-    source_bytes = folder_bytes(stage_dir)
     wheels = {}
     for platform in platforms:
         wheels[platform], downloaded = fetch_wheel("embreex", version, platform, cache_dir)
         log(f"{'downloaded' if downloaded else 'cached    '} {os.path.basename(wheels[platform])}")
-    staged_wheels = os.path.join(stage_dir, "wheels")
-    os.makedirs(staged_wheels)
-    unique = list(dict.fromkeys(wheels.values()))   # a universal2 wheel would serve both macOS
-    for wheel in unique:
-        shutil.copy2(wheel, staged_wheels)
-    manifest = write_manifest_lists(os.path.join(stage_dir, "blender_manifest.toml"), platforms, unique)
+    if os.path.isdir(stage_dir):
+        shutil.rmtree(stage_dir)
+    groups = [(name, group) for name, group in (
+        ("portable", [p for p in platforms if p != NATIVE_PLATFORM]),
+        (NATIVE_PLATFORM, [p for p in platforms if p == NATIVE_PLATFORM])) if group]
     os.makedirs(output_dir, exist_ok=True)
-    result = subprocess.run([sys.executable, cli, "build", "--source-dir", stage_dir, "--output-dir", output_dir,
-                             "--split-platforms", "--valid-tags", tags], capture_output=True, text=True)
-    if result.returncode != 0:
-        raise BuildError(f"Blender's builder failed:\n{result.stdout}{result.stderr}")
     zips, problems = {}, []
-    for platform in platforms:
-        path = os.path.join(output_dir, f"{manifest['id']}-{manifest['version']}-{platform.replace('-', '_')}.zip")
-        if not os.path.exists(path):
-            problems.append(f"{os.path.basename(path)}: not built")
-            continue
-        problems += [f"{os.path.basename(path)}: {p}" for p in check_zip(path, platform, wheels[platform],
-                                                                         source_bytes)]
-        zips[platform] = path
-        log(f"{os.path.basename(path)}  {os.path.getsize(path) / 1e6:.1f} MB  "
-            f"({os.path.basename(wheels[platform])})")
+    for name, group in groups:
+        folder = stage(os.path.join(stage_dir, name))
+        native = name == NATIVE_PLATFORM and compile_native(folder, log)
+        source_bytes = folder_bytes(folder)
+        staged_wheels = os.path.join(folder, "wheels")
+        os.makedirs(staged_wheels)
+        unique = list(dict.fromkeys(wheels[p] for p in group))   # a universal2 wheel would serve both macOS
+        for wheel in unique:
+            shutil.copy2(wheel, staged_wheels)
+        manifest = write_manifest_lists(os.path.join(folder, "blender_manifest.toml"), group, unique)
+        result = subprocess.run([sys.executable, cli, "build", "--source-dir", folder, "--output-dir", output_dir,
+                                 "--split-platforms", "--valid-tags", tags], capture_output=True, text=True)
+        if result.returncode != 0:
+            raise BuildError(f"Blender's builder failed:\n{result.stdout}{result.stderr}")
+        for platform in group:
+            path = os.path.join(output_dir, f"{manifest['id']}-{manifest['version']}-{platform.replace('-', '_')}.zip")
+            if not os.path.exists(path):
+                problems.append(f"{os.path.basename(path)}: not built")
+                continue
+            problems += [f"{os.path.basename(path)}: {p}" for p in check_zip(path, platform, wheels[platform],
+                                                                             source_bytes, native)]
+            zips[platform] = path
+            log(f"{os.path.basename(path)}  {os.path.getsize(path) / 1e6:.1f} MB  "
+                f"({os.path.basename(wheels[platform])}{', packet loop' if native else ''})")
     if problems:
         raise BuildError("\n".join(problems))
     return zips

@@ -3,7 +3,9 @@
 Blender's extension builder needs __init__.py beside blender_manifest.toml. Rather
 than make the repository root a Python package, this copies the add-on package and
 the manifest into one folder (default build/extension) that Blender's
-``blender_ext.py validate`` and ``build`` read.
+``blender_ext.py validate`` and ``build`` read. A compiled library of the working tree
+(``make native``'s raytrace/native/*.so) is left out: it is for this machine, and
+tools/build_extension.py compiles the one the linux-x64 zip carries.
 
 Usage: python tools/stage_extension.py [OUT_DIR]
 """
@@ -19,7 +21,7 @@ def stage(out_dir):
     if os.path.isdir(out_dir):
         shutil.rmtree(out_dir)
     shutil.copytree(os.path.join(REPO, "shprt_addon"), out_dir,
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.so.tmp"))
     for name in ("blender_manifest.toml", "LICENSE"):
         source = os.path.join(REPO, name)
         if os.path.exists(source):

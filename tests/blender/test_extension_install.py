@@ -11,6 +11,7 @@ import importlib.util
 import os
 import platform
 import sys
+import zipfile
 
 import pytest
 from script_runner import HERE, REPO, SCRIPTS, run_result
@@ -59,6 +60,13 @@ def test_the_zip_installs_enables_and_bakes(linux_zip, tmp_path):
     assert r["baked"] == {"Grid": True, "Cube": True}, "SHPRT_T0 missing after bpy.ops.shprt.bake()"
     assert r["embreex_file"] and r["embreex_file"].startswith(str(resources)), \
         f"the bake did not use the shipped embreex: {r['embreex_file']}"
+    with zipfile.ZipFile(linux_zip) as z:
+        ships_packets = load_builder().NATIVE_LIBRARY in z.namelist()
+    if ships_packets:
+        assert r["packet_library"] and r["packet_library"].startswith(str(resources)), r["packet_library"]
+        assert r["packet_loop"], "the zip's packet loop did not load in the installed extension"
+    else:
+        assert r["packet_library"] is None and not r["packet_loop"]
     assert r["cli_handle_set"]
     assert r["cli_bake"] == 0 and r["cli_baked"] == {"Grid": True, "Cube": True}
     assert r["cli_usage_error"] == 2, "a usage error must come back as status 2, not a SystemExit"

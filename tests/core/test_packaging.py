@@ -2,7 +2,9 @@
 
 import importlib.util
 import os
+import platform as platform_module
 import re
+import shutil
 import subprocess
 import sys
 
@@ -81,6 +83,14 @@ def test_build_splits_platforms_from_a_cache_without_the_network(tmp_path):
         with zipfile.ZipFile(path) as z:
             wheels = [n for n in z.namelist() if n.endswith(".whl")]
         assert wheels == [f"wheels/embreex-{version}-cp311-cp311-{FAKE_WHEEL_TAGS[platform]}.whl"], (platform, wheels)
+    # The packet loop's library: in the linux-x64 zip where this machine could compile it, in no other.
+    compiled = any(line.startswith("native     raytrace/") for line in lines)
+    assert compiled == (sys.platform.startswith("linux") and platform_module.machine() == "x86_64"
+                        and shutil.which(os.environ.get("CC", "cc")) is not None), lines
+    for platform, path in zips.items():
+        with zipfile.ZipFile(path) as z:
+            libraries = [n for n in z.namelist() if n.endswith(".so")]
+        assert libraries == ([builder.NATIVE_LIBRARY] if platform == "linux-x64" and compiled else []), (platform, libraries)
     with open(os.path.join(REPO, "blender_manifest.toml")) as f:
         assert f.read() == manifest_before
 
@@ -93,3 +103,21 @@ def test_wheel_platform_names_follow_blenders_mapping():
     assert builder.wheel_platforms("x-1-cp311-cp311-win_amd64.whl") == {"windows-x64"}
     assert builder.wheel_platforms("x-1-py3-none-any.whl") == set(builder.PIP_PLATFORMS)
     assert builder.wheel_platforms("x-1-cp311-cp311-manylinux2014_aarch64.whl") == set()
+
+
+@pytest.mark.blender
+def test_the_zip_check_refuses_a_compiled_library_where_none_belongs(tmp_path):
+    """check_zip's own negative cases: a Linux .so in another platform's zip, or none where one was built."""
+    import zipfile
+    builder = load_builder()
+    wheel = tmp_path / "embreex-1-cp311-cp311-win_amd64.whl"
+    wheel.write_bytes(b"stand-in")
+    manifest = 'id = "shprt"\n[build.generated]\nplatforms = ["windows-x64"]\n'
+    path = tmp_path / "planted.zip"
+    with zipfile.ZipFile(path, "w") as z:
+        for name, text in (("__init__.py", ""), ("blender_manifest.toml", manifest), (f"wheels/{wheel.name}", "x"),
+                           (builder.NATIVE_LIBRARY, "x")):
+            z.writestr(name, text)
+    assert any("compiled libraries" in p for p in builder.check_zip(str(path), "windows-x64", str(wheel), 0))
+    assert not any("compiled libraries" in p
+                   for p in builder.check_zip(str(path), "windows-x64", str(wheel), 0, native=True))

@@ -62,6 +62,10 @@ result["bake"] = sorted(bpy.ops.shprt.bake())
 result["baked"] = {o.name: "SHPRT_T0" in o.data.attributes for o in scene.objects}
 embreex = sys.modules.get("embreex")
 result["embreex_file"] = getattr(embreex, "__file__", None)
+# The packet loop the linux-x64 zip carries (where the build compiled it), loaded from the install.
+packets = importlib.import_module(NAME + ".raytrace.packet_occlusion")
+result["packet_library"] = packets.LIBRARY_PATH if os.path.exists(packets.LIBRARY_PATH) else None
+result["packet_loop"] = packets.packet_loop() is not None
 
 # The command line through the handler the add-on registered for `blender -c shprt`.
 scene_file = os.path.join(work, "scene.blend")

@@ -9,7 +9,14 @@ The machine is shared and noisy: each figure is the median of several
 alternating runs, as a wall-clock ratio and as a CPU-time ratio (process_time over
 every thread of the process, which other jobs on the machine disturb less).
 
-Usage: .venv/bin/python benchmarks/bench_bake_vs_embree.py [--rays 256] [--runs 5] [--levels 3] [--traversal watertight|fast]
+The bake traces through the compiled packet loop where it is built (raytrace/packet_occlusion.py,
+``make native``), so the raw runs are two: embreex's own loop (rtcOccluded1 ray by ray) and the
+packet loop (rtcOccluded8), on the same rays. ``ratio`` compares the bake with the raw run of the
+loop the bake uses (what the bake adds per ray); ``packets_speedup`` is raw embreex time over raw
+packets time (the packet loop's gain alone). ``--embreex-loop`` makes the bake use embreex's loop.
+
+Usage: .venv/bin/python benchmarks/bench_bake_vs_embree.py [--rays 256] [--runs 5] [--levels 3]
+    [--traversal watertight|fast] [--embreex-loop]
 """
 
 import argparse
@@ -59,13 +66,21 @@ def main():
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--traversal", choices=TRAVERSAL_NAMES, default=DEFAULT_TRAVERSAL,
                         help="Embree's traversal for both the raw and the bake's rays")
+    parser.add_argument("--embreex-loop", action="store_true",
+                        help="the bake traces through embreex's loop, not the compiled packet loop")
     parser.add_argument("--json")
     args = parser.parse_args()
 
     suzanne, ground = suzanne_on_plane(args.levels)
     targets = gather_targets([suzanne, ground], bpy.context.evaluated_depsgraph_get())
     vertices, triangles = merge_triangle_sets([(t.arrays.positions, t.arrays.triangles) for t in targets])
-    occluder = EmbreeOccluder(TriangleScene(vertices, triangles), traversal=args.traversal)
+    triangle_scene = TriangleScene(vertices, triangles)
+    occluder = EmbreeOccluder(triangle_scene, traversal=args.traversal, packets=not args.embreex_loop)
+    embreex = EmbreeOccluder(triangle_scene, traversal=args.traversal, packets=False)
+    packets = occluder if occluder.loop == "packets" else EmbreeOccluder(triangle_scene, traversal=args.traversal)
+    if packets.loop != "packets":
+        packets = None
+        print("the packet loop is not built (make native): its row is left out")
     points = np.concatenate([t.samples.positions for t in targets])
     normals = np.concatenate([t.samples.normals for t in targets])
     # Each point's local scale, move into its faces and face normal, as bake_job passes them.
@@ -79,37 +94,54 @@ def main():
     bake_transfer(points, normals, recorder, settings, workers=1, **surface)
     blocks = recorder.rays
 
-    def raw_run():
+    def raw_run(raw_occluder):
         with ThreadPoolExecutor(args.workers) as pool:
-            list(pool.map(lambda block: occluder.occluded(*block), blocks))
+            list(pool.map(lambda block: raw_occluder.occluded(*block), blocks))
 
     def bake_run():
         bake_transfer(points, normals, occluder, settings, workers=args.workers, **surface)
 
-    raw, bake, raw_cpu, bake_cpu = [], [], [], []
-    raw_run(), bake_run()                      # warm-up
+    runners = {"embreex": lambda: raw_run(embreex), "bake": bake_run}
+    if packets is not None:
+        runners["packets"] = lambda: raw_run(packets)
+    wall = {name: [] for name in runners}
+    cpu = {name: [] for name in runners}
+    for runner in runners.values():            # warm-up
+        runner()
     for _ in range(args.runs):
-        for runner, times, cpu in ((raw_run, raw, raw_cpu), (bake_run, bake, bake_cpu)):
+        for name, runner in runners.items():
             start, start_cpu = time.perf_counter(), time.process_time()
             runner()
-            times.append(time.perf_counter() - start)
-            cpu.append(time.process_time() - start_cpu)
-    raw_rate = total_rays / statistics.median(raw)
-    bake_rate = total_rays / statistics.median(bake)
-    # Each pair ran back to back, so the ratio of a pair sees the same machine load.
-    paired = statistics.median(r / b for r, b in zip(raw, bake))
-    # The same ratio in CPU seconds (every thread of the process): what the bake adds per ray,
-    # less sensitive to other jobs on a shared machine than the wall-clock ratio.
-    cpu_paired = statistics.median(r / b for r, b in zip(raw_cpu, bake_cpu))
+            wall[name].append(time.perf_counter() - start)
+            cpu[name].append(time.process_time() - start_cpu)
+
+    def paired(times, a, b):
+        # Each round ran back to back, so the ratio of a round sees the same machine load.
+        return statistics.median(x / y for x, y in zip(times[a], times[b]))
+
+    own = occluder.loop                        # the raw run of the loop the bake uses
+    raw_rate = total_rays / statistics.median(wall["embreex"])
+    bake_rate = total_rays / statistics.median(wall["bake"])
     row = {"triangles": int(triangles.shape[0]), "points": int(points.shape[0]), "rays_per_vertex": args.rays,
            "sampler": args.sampler, "traversal": args.traversal, "workers": args.workers, "rays": total_rays,
-           "raw_embree_rays_per_second": raw_rate, "bake_rays_per_second": bake_rate,
-           "ratio": paired, "cpu_ratio": cpu_paired, "raw_seconds": raw, "bake_seconds": bake,
-           "raw_cpu_seconds": raw_cpu, "bake_cpu_seconds": bake_cpu, "load_average": os.getloadavg()[0]}
+           "loop": own, "raw_embree_rays_per_second": raw_rate, "bake_rays_per_second": bake_rate,
+           # The CPU ratio: every thread of the process, less sensitive to other jobs on a shared machine.
+           "ratio": paired(wall, own, "bake"), "cpu_ratio": paired(cpu, own, "bake"),
+           "ratio_vs_raw_embreex": paired(wall, "embreex", "bake"),
+           "raw_seconds": wall["embreex"], "bake_seconds": wall["bake"],
+           "raw_cpu_seconds": cpu["embreex"], "bake_cpu_seconds": cpu["bake"], "load_average": os.getloadavg()[0]}
+    if packets is not None:
+        row.update({"raw_packets_rays_per_second": total_rays / statistics.median(wall["packets"]),
+                    "packets_speedup": paired(wall, "embreex", "packets"),
+                    "packets_cpu_speedup": paired(cpu, "embreex", "packets"),
+                    "raw_packets_seconds": wall["packets"], "raw_packets_cpu_seconds": cpu["packets"]})
     print(f"{triangles.shape[0]:,} triangles, {points.shape[0]:,} points x {args.rays} rays ({args.sampler}, "
-          f"{args.traversal}, {args.workers} threads): raw embreex {raw_rate / 1e6:.2f} M rays/s, bake {bake_rate / 1e6:.2f} M rays/s, "
-          f"ratio {paired:.3f} (median of {args.runs} back-to-back pairs; in CPU seconds {cpu_paired:.3f}; "
-          f"load average {os.getloadavg()[0]:.1f})")
+          f"{args.traversal}, {args.workers} threads): raw embreex {raw_rate / 1e6:.2f} M rays/s, bake {bake_rate / 1e6:.2f} M rays/s "
+          f"through the {own} loop, ratio to raw {own} {row['ratio']:.3f} (median of {args.runs} back-to-back rounds; "
+          f"in CPU seconds {row['cpu_ratio']:.3f}; load average {os.getloadavg()[0]:.1f})")
+    if packets is not None:
+        print(f"raw packets {row['raw_packets_rays_per_second'] / 1e6:.2f} M rays/s: {row['packets_speedup']:.3f}x "
+              f"raw embreex (in CPU seconds {row['packets_cpu_speedup']:.3f}x), same rays, same process")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(row, f, indent=2)

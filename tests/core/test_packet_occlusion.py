@@ -4,15 +4,21 @@ Eight rays per rtcOccluded8 call must give exactly the answers of rtcOccluded1 r
 bake's bits depend on it. Random rays through a closed box (from inside: every ray is blocked, a
 known answer) and an open triangle soup, for both traversals; strided origins as the bake passes
 them; counts that are not a multiple of eight, and none or one; two threads at once; and the
-fallback to embreex's loop where the library is missing or the scene's pointers unconfirmed.
+fallback to embreex's loop where the library is missing or the scene's pointers unconfirmed; and
+the Makefile's ``native`` target, with a compiler and without one.
 """
 
+import os
+import shutil
+import subprocess
+import sys
 import threading
 
 import numpy as np
 import pytest
 
 from bake_meshes import closed_box, soup
+from conftest import REPO
 from shprt_addon.core.sh.basis import normalise_directions
 from shprt_addon.raytrace import embree_occluder, packet_occlusion
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder, embree_available
@@ -158,6 +164,51 @@ def test_without_the_library_the_occluder_uses_embreexs_loop(monkeypatch, tmp_pa
     unconfirmed = EmbreeOccluder(scene)
     assert unconfirmed.loop == "embreex"
     np.testing.assert_array_equal(unconfirmed.occluded(origins, directions), expected)
+
+
+def test_degenerate_rays_answer_as_embreex():
+    """NaN and infinite origins, NaN and zero directions: whatever Embree says, both loops say the same."""
+    needs_packets()
+    scene = soup_scene()
+    packets, embreex = both_loops(scene, "watertight")
+    origins, directions = strided_rays(scene, 4001, 7, spread=2.0)
+    origins, directions = origins.copy(), directions.copy()
+    origins[::7, 0], origins[::13, 2] = np.nan, np.inf
+    directions[::11, 1], directions[::17] = np.nan, 0.0
+    np.testing.assert_array_equal(packets.occluded(origins, directions), embreex.occluded(origins, directions))
+
+
+def _make():
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    return shutil.which("make")
+
+
+def test_make_native_without_a_compiler_says_so_in_one_line_and_succeeds():
+    result = subprocess.run([_make(), "-s", "native", "CC=shprt-no-such-compiler"], cwd=REPO,
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert len(result.stdout.splitlines()) == 1 and "embreex's ray loop" in result.stdout, result.stdout
+
+
+def test_make_native_builds_a_library_that_loads_and_traces(tmp_path):
+    """The Makefile's rule, into a temporary file: the library it builds answers as embreex."""
+    compiler = os.environ.get("CC", "cc")
+    if shutil.which(compiler) is None:
+        pytest.skip(f"no C compiler ({compiler})")
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the packet loop loads on Linux only")
+    target = tmp_path / "libshprt_occlusion.so"
+    result = subprocess.run([_make(), "-s", "native", f"NATIVE_LIBRARY={target}"], cwd=REPO,
+                            capture_output=True, text=True)
+    assert result.returncode == 0 and target.is_file(), result.stdout + result.stderr
+    loop = packet_occlusion._load(str(target))
+    assert loop is not None
+    scene = soup_scene()
+    embreex = EmbreeOccluder(scene, packets=False)
+    origins, directions = strided_rays(scene, 999, 8, spread=2.0)
+    np.testing.assert_array_equal(loop.occluded(packet_occlusion.scene_pointer(embreex._scene, embreex._device),
+                                                origins, directions), embreex.occluded(origins, directions))
 
 
 def test_rays_of_the_wrong_shape_are_refused():

@@ -22,7 +22,8 @@ build, another layout) and :func:`attach_triangles` returns False without touchi
 Embree, and the caller copies through ``TriangleMesh`` as before. The library is looked for
 only where Linux wheels keep it (``embreex.libs``, beside the package, where the extension
 module loads it from, so ctypes gets the same loaded copy); on other platforms, until
-checked there, the element copy is used.
+checked there, the element copy is used. raytrace/packet_occlusion.py takes the same library
+(for rtcOccluded8) and the same confirmed scene pointer.
 """
 
 import ctypes

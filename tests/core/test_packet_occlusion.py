@@ -46,18 +46,18 @@ def soup_scene():
     return TriangleScene(*soup(300, 5))
 
 
-def strided_rays(scene, count, seed, spread):
+def strided_rays(triangle_scene, count, seed, spread):
     """(origins (count, 3) float32 view of (count, 4) rows, directions (count, 3) float32) in the scene's frame."""
     rng = np.random.default_rng(seed)
     padded = np.zeros((count, PADDED), dtype=np.float32)
     world = rng.uniform(-spread, spread, (count, 3))
-    padded[:, :3] = (world - scene.centre) * scene.to_unit
+    padded[:, :3] = (world - triangle_scene.centre) * triangle_scene.to_unit
     return padded[:, :3], normalise_directions(rng.normal(size=(count, 3)), np.float32)
 
 
-def both_loops(scene, traversal):
-    packets = EmbreeOccluder(scene, traversal=traversal)
-    embreex = EmbreeOccluder(scene, traversal=traversal, packets=False)
+def both_loops(triangle_scene, traversal):
+    packets = EmbreeOccluder(triangle_scene, traversal=traversal)
+    embreex = EmbreeOccluder(triangle_scene, traversal=traversal, packets=False)
     assert (packets.loop, embreex.loop) == ("packets", "embreex")
     return packets, embreex
 

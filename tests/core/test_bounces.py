@@ -262,3 +262,27 @@ def test_textured_albedo_path_matches_the_constant_one_and_keeps_its_bits_in_any
     plain, whole = bake(constant), bake(textured)
     assert np.abs(whole - plain).max() <= SUM_ORDER_TOLERANCE * np.abs(plain).max()
     assert np.array_equal(whole, bake(textured, rays_per_block=64 * 5, workers=2))
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_progress_moves_block_by_block_within_every_pass(workers):
+    """Each pass ('direct', 'back faces', 'bounce 1', ...) reports its points as its blocks finish,
+    never backwards, and ends at done == total; the bits are those of a bake without progress."""
+    calls = []
+    result, (v, t, n, albedo, targets), _ = bake_scene(3, rays_per_block=64 * 7, workers=workers,
+                                                        progress=lambda *call: calls.append(call))
+    stages = list(dict.fromkeys(stage for stage, _, _ in calls))
+    assert stages[0] == "direct" and stages[-3:] == ["bounce 1", "bounce 2", "bounce 3"]
+    assert set(stages) - {"direct", "back faces", "bounce 1", "bounce 2", "bounce 3"} == set()
+    for stage in stages:
+        done = [d for s, d, _ in calls if s == stage]
+        totals = [total for s, _, total in calls if s == stage]
+        # Back faces come in rounds, each found by the last: their total grows, round by round.
+        assert (len(set(totals)) == 1 or stage == "back faces") and totals == sorted(totals), (stage, totals)
+        assert done == sorted(done) and all(d <= t for d, t in zip(done, totals)), (stage, done, totals)
+        assert done[-1] == totals[-1], (stage, done, totals)
+    g = v.shape[0]
+    assert len([c for c in calls if c[0] == "direct"]) >= math.ceil(g / 7)     # one call per block of 7 points
+    assert [c for c in calls if c[0] == "bounce 3"][-1][1:] == (targets, targets)  # the last: the baked points
+    plain, *_ = bake_scene(3, rays_per_block=64 * 7, workers=workers)
+    assert np.array_equal(result.total, plain.total)

@@ -104,6 +104,27 @@ class BakeResult:
         self.bounces_stopped_early = False
 
 
+def gather_progress(progress, total_points, bounces):
+    """bake_with_bounces' progress(stage, done, total) as run()'s progress(points done, total points),
+    or None: the direct pass (with its back faces) and each bounce are equal shares of the total."""
+    if progress is None:
+        return None
+    passes = 1 + bounces
+    shown = [0]
+
+    def report(stage, done, total):
+        if stage.startswith("bounce "):
+            fraction = (int(stage.split()[1]) - 1 + (done / total if total else 1.0)) / passes + 1 / passes
+        elif stage == "direct":
+            fraction = (done / total if total else 1.0) / passes
+        else:                   # back faces: found as the direct pass ends, their count unknown before
+            fraction = 1 / passes
+        # Never backwards: a pass's first block may report less than the rounding of the last.
+        shown[0] = max(shown[0], min(total_points, int(round(fraction * total_points))))
+        progress(shown[0], total_points)
+    return report
+
+
 def make_occluder(triangle_scene, backend="auto", traversal=DEFAULT_TRAVERSAL):
     """The fastest available back end (or the one named); returns (occluder, notes).
 
@@ -238,15 +259,21 @@ class BakeJob:
         traced = getattr(self, "traced_rays", None)      # set by run(): a least-squares fit's own plan
         return self.total_points * self.settings.rays if traced is None else traced
 
-    def _bake_bounces(self, should_cancel, front_direct=None):
+    def _bake_bounces(self, should_cancel, front_direct=None, progress=None):
         """Direct transfer and bounces of every target in one gather over the whole ray scene
-        (front_direct: its first pass traced elsewhere, core bake_with_bounces)."""
+        (front_direct: its first pass traced elsewhere, core bake_with_bounces).
+
+        progress : optional callable(points done, total points) as run() takes it: the gather's
+        passes (the direct light with its back faces, then each bounce) are equal shares of the
+        total, each moving as its blocks finish."""
         points, albedo = self.gather
         self.stage(f"gathering {self.bounce_settings.bounces} diffuse bounce(s) over "
                    f"{points.positions.shape[0]:,} points of the ray scene")
         self.bounce_result = bake_with_bounces(points, self.total_points, self.occluder, self.settings,
                                                self.bounce_settings, albedo, workers=self.workers,
-                                               should_cancel=should_cancel, front_direct=front_direct)
+                                               should_cancel=should_cancel, front_direct=front_direct,
+                                               progress=gather_progress(progress, self.total_points,
+                                                                        self.bounce_settings.bounces))
         return self.bounce_result
 
     @without_huge_pages_during
@@ -337,7 +364,7 @@ class BakeJob:
         traced, first_index = [], 0
         self.traced_rays = 0
         if self.bounce_settings.bounces > 0:
-            bounced = self._bake_bounces(should_cancel)
+            bounced = self._bake_bounces(should_cancel, progress=progress)
             traced = self._bounced_targets(bounced, should_cancel)
             self.traced_rays += bounced.rays
             return traced

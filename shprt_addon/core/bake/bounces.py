@@ -423,8 +423,12 @@ class _GatherMatrix:
         return out / self.rays
 
 
-def _run_blocks(count, rays, rays_per_block, workers, work, should_cancel):
-    """[work(start, stop) for each block of points [0, count)], in threads, in block order."""
+def _run_blocks(count, rays, rays_per_block, workers, work, should_cancel, on_block=None):
+    """[work(start, stop) for each block of points [0, count)], in threads, in block order.
+
+    on_block : optional callable(points done so far), called in the calling thread as each
+    block's result arrives (in block order), so a progress display moves within a pass.
+    """
     per_block = max(1, rays_per_block // rays)
     blocks = [(a, min(count, a + per_block)) for a in range(0, count, per_block)]
     workers = max(1, min(workers or os.cpu_count() or 1, len(blocks)))
@@ -442,11 +446,20 @@ def _run_blocks(count, rays, rays_per_block, workers, work, should_cancel):
             stopped.set()
             raise
 
+    results = []
+
+    def collect(result, block):
+        results.append(result)
+        if on_block is not None and result is not None:
+            on_block(block[1])
+
     if workers == 1:
-        results = [run(b) for b in blocks]
+        for block in blocks:
+            collect(run(block), block)
     else:
         with single_threaded_blas(), ThreadPoolExecutor(max_workers=workers) as pool:
-            results = list(pool.map(run, blocks))
+            for result, block in zip(pool.map(run, blocks), blocks):
+                collect(result, block)
     if stopped.is_set() and any(r is None for r in results):
         raise BakeCancelled("bake cancelled")
     return results
@@ -552,7 +565,10 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
         triangles ``gather_points.corner_points`` describes.
     settings : core.bake.transfer.TransferSettings; bounce_settings : BounceSettings.
     albedo : SurfaceAlbedo of the same triangles.
-    progress : optional callable(stage str, done int, total int) between passes.
+    progress : optional callable(stage str, done int, total int): the points of the pass
+        ``stage`` done of its total ('direct', 'back faces', then 'bounce 1', 'bounce 2', ...),
+        called as each block of a pass finishes (in the calling thread) and once at its end
+        with done == total. A cancel or an error stops the calls.
     front_direct : optional (rows (g, bands**2), back-hit triangle ids): the first pass over G
         traced elsewhere (trace_gather_direct over ranges of G, merged); it is not traced again.
     all_rows : every point of G and every back twin gathers every bounce (the last too), and
@@ -575,6 +591,10 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
         if progress is not None:
             progress(stage, done, total)
 
+    def meter(stage, total, before=0):
+        """on_block for _run_blocks: the pass ``stage``'s points done (``before`` from its earlier sides)."""
+        return None if progress is None else (lambda done: progress(stage, before + done, total))
+
     # Direct passes: G's front points, then back twins until no new triangle is hit from behind.
     traced = 0
     sides = [(baker(gather_points.positions, gather_points.normals, gather_points.geometry, None),
@@ -584,7 +604,8 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
     stores = [_HitStore(HIT_CACHE_BYTES)]
     if front_direct is None:
         direct_blocks = _run_blocks(g, rays, rays_per_block, workers,
-                                    lambda a, b: sides[0][0].direct(a, b, stores[0]), should_cancel)
+                                    lambda a, b: sides[0][0].direct(a, b, stores[0]), should_cancel,
+                                    meter("direct", g))
         direct = [np.concatenate([b[0] for b in direct_blocks])] if g else [np.zeros((0, settings.bands ** 2))]
         back_hit = np.unique(np.concatenate([b[1] for b in direct_blocks] + [np.zeros(0, np.int64)]))
     else:
@@ -614,7 +635,8 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
         store = stores[0].sibling()
         stores.append(store)
         blocks = _run_blocks(new.size, rays, rays_per_block, workers,
-                             lambda a, b, s=side, kept=store: s.direct(a, b, kept), should_cancel)
+                             lambda a, b, s=side, kept=store: s.direct(a, b, kept), should_cancel,
+                             meter("back faces", twins + new.size, twins))
         direct.append(np.concatenate([b[0] for b in blocks]))
         sides.append((side, new))
         traced += new.size * rays
@@ -642,14 +664,16 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
         source = _SourceColumns(np.concatenate([previous, np.zeros((1, k, 3))]))
         # At the last bounce only the baked points gather, unless every row's total is kept.
         last = bounce == bounce_settings.bounces and not all_rows
+        stage = f"bounce {bounce}"
         current = []
         if cached is None and not last:
-            matrices = []
+            matrices, gathered, pass_total = [], 0, g + twins
             for (side, rows), store in zip(sides, stores):
                 matrices.append(_run_blocks(rows.size, rays, rays_per_block, workers,
                                             lambda a, b, s=side, kept=store: s.gather_matrix(
                                                 a, b, size, front, back, albedo, kept.get(a) if bounce == 1 else None),
-                                            should_cancel))
+                                            should_cancel, meter(stage, pass_total, gathered)))
+                gathered += rows.size
                 traced += (store.points_to_trace(rows.size, rays, rays_per_block) if bounce == 1
                            else rows.size) * rays
             current = [np.concatenate([m.apply(source) for m in blocks] or [np.zeros((0, k, 3))])
@@ -665,9 +689,10 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
             if last:
                 current[0] = current[0][:targets]
         else:
-            for (side, rows), store in zip(sides, stores):
+            counts = [targets if last and rows is sides[0][1] else (0 if last else rows.size) for _, rows in sides]
+            gathered, pass_total = 0, sum(counts)
+            for ((side, rows), store), count in zip(zip(sides, stores), counts):
                 # At the last bounce only the baked points (the first rows of the front side) gather.
-                count = targets if last and rows is sides[0][1] else (0 if last else rows.size)
                 if count == 0:
                     current.append(np.zeros((0 if last else rows.size, k, 3)))
                     continue
@@ -675,7 +700,8 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
                 blocks = _run_blocks(count, rays, rays_per_block, workers,
                                      lambda a, b, s=side, kept=store: s.gather_matrix(
                                          a, b, size, front, back, albedo, kept.get(a) if kept is not None else None
-                                     ).apply(source), should_cancel)
+                                     ).apply(source), should_cancel, meter(stage, pass_total, gathered))
+                gathered += count
                 current.append(np.concatenate(blocks))
                 traced += (store.points_to_trace(count, rays, rays_per_block) if store is not None else count) * rays
         if bounce == 1:
@@ -687,7 +713,8 @@ def bake_with_bounces(gather_points, targets, intersector, settings, bounce_sett
             running += current
             all_energy.append(current[:, ENERGY_COEFFICIENT, :].copy())
         done = bounce
-        report(f"bounce {bounce}", bounce, bounce_settings.bounces)
+        gathered_rows = current.shape[0]
+        report(stage, gathered_rows, gathered_rows)
         if last or bounce == bounce_settings.bounces:
             break
         added = float(energy[-1].sum())

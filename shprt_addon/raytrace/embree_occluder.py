@@ -30,11 +30,11 @@ class EmbreeOccluder(SceneOccluder):
     traversal : a name of traversal.TRAVERSALS: 'watertight' (default) sets Embree's
     RTC_SCENE_FLAG_ROBUST, as embreex does by default; 'fast' leaves it off (raytrace/traversal.py).
 
-    loop : how ``occluded`` traces: 'packets' (eight rays per rtcOccluded8 call through the
-    compiled loop of raytrace/packet_occlusion.py, where it was built and the scene's pointers
-    are confirmed) or 'embreex' (embreex's own loop of rtcOccluded1). Both answer the same bit
-    for bit. ``packets=False`` asks for embreex's loop (tests and benchmarks compare the two).
-    ``intersect`` always uses embreex's loop.
+    loop : how ``occluded`` and ``intersect`` trace: 'packets' (eight rays per rtcOccluded8 or
+    rtcIntersect8 call through the compiled loop of raytrace/packet_occlusion.py, where it was
+    built and the scene's pointers are confirmed) or 'embreex' (embreex's own loop of
+    rtcOccluded1 and rtcIntersect1). Both answer the same bit for bit. ``packets=False`` asks
+    for embreex's loop (tests and benchmarks compare the two).
     """
 
     name = "embree"
@@ -81,11 +81,16 @@ class EmbreeOccluder(SceneOccluder):
         length), so a back-face hit is direction . Ng > 0.
         """
         d = np.asarray(directions, dtype=np.float32)
-        out = self._scene.run(np.asarray(origins, dtype=np.float32), d, query='INTERSECT', output=True)
-        triangle = out['primID']
-        hit = triangle >= 0
-        # Embree leaves u, v and Ng of a miss undefined in principle: zero them.
-        u = np.where(hit, out['u'], np.float32(0))
-        v = np.where(hit, out['v'], np.float32(0))
-        back = hit & (np.einsum("ij,ij->i", d, out['Ng']) > 0)
+        if self._packets is not None:
+            # The packet loop writes 0 for u, v and Ng of a miss itself.
+            triangle, u, v, normal = self._packets.intersect(self._scene_pointer, origins, d)
+            hit = triangle >= 0
+        else:
+            out = self._scene.run(np.asarray(origins, dtype=np.float32), d, query='INTERSECT', output=True)
+            triangle, normal = out['primID'], out['Ng']
+            hit = triangle >= 0
+            # Embree leaves u, v and Ng of a miss undefined in principle: zero them.
+            u = np.where(hit, out['u'], np.float32(0))
+            v = np.where(hit, out['v'], np.float32(0))
+        back = hit & (np.einsum("ij,ij->i", d, normal) > 0)
         return RayHits(triangle.astype(np.int32, copy=False), u, v, back)

@@ -1,18 +1,20 @@
-"""Embree's 8-wide packet occlusion (rtcOccluded8) through a small compiled loop. No bpy use.
+"""Embree's 8-wide packet queries (rtcOccluded8, rtcIntersect8) through a small compiled loop. No bpy use.
 
-embreex answers ``query='OCCLUDED'`` one ray at a time (rtcOccluded1 in a Cython loop) and
-has no packet call. The bake's rays of one point are consecutive and share their origin, so
-eight consecutive rays are a coherent packet; native/occlusion_packets.c packs them into
-Embree's RTCRay8 and calls rtcOccluded8, which answers the same rays bit for bit in less time
-(docs/NOTES-bake.md, "A compiled packet loop", has the measurements).
+embreex answers ``query='OCCLUDED'`` and ``query='INTERSECT'`` one ray at a time (rtcOccluded1,
+rtcIntersect1 in a Cython loop) and has no packet call. The bake's rays of one point are
+consecutive and share their origin, so eight consecutive rays are a coherent packet;
+native/occlusion_packets.c packs them into Embree's RTCRay8 (RTCRayHit8) and calls rtcOccluded8
+(rtcIntersect8), which answers the same rays bit for bit in less time (docs/NOTES-bake.md,
+"A compiled packet loop", has the measurements).
 
-The C file needs no Embree header: it takes the address of rtcOccluded8 from the libembree4
-embreex loads (embree_buffers._embree_library) and the RTCScene pointer read from embreex's
-EmbreeScene with embree_buffers' layout checks. The library is built by ``make native`` (and
-into the linux-x64 zip by tools/build_extension.py); it is optional. :func:`packet_loop` returns
-None, and EmbreeOccluder keeps embreex's own loop, unless all of these hold: the platform is
-Linux, the compiled file exists beside its source and loads, Embree's library has rtcOccluded8,
-and (per scene, :func:`scene_pointer`) the scene's pointers are confirmed.
+The C file needs no Embree header: it takes the addresses of rtcOccluded8 and rtcIntersect8 from
+the libembree4 embreex loads (embree_buffers._embree_library) and the RTCScene pointer read from
+embreex's EmbreeScene with embree_buffers' layout checks. The library is built by ``make native``
+(and into the linux-x64 zip by tools/build_extension.py); it is optional. :func:`packet_loop`
+returns None, and EmbreeOccluder keeps embreex's own loop, unless all of these hold: the platform
+is Linux, the compiled file exists beside its source and loads with both its functions, Embree's
+library has rtcOccluded8 and rtcIntersect8, and (per scene, :func:`scene_pointer`) the scene's
+pointers are confirmed.
 
 ctypes.CDLL releases the GIL for the call's duration, so the bake's worker threads trace at
 the same time.
@@ -28,18 +30,20 @@ from . import embree_buffers
 
 #: The compiled loop's file, beside its source in native/ (the Makefile's ``native`` target).
 LIBRARY_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "native", "libshprt_occlusion.so")
-#: Rays per packet: rtcOccluded8, and RTCRay8's lanes in the C file.
+#: Rays per packet: rtcOccluded8 and rtcIntersect8, and RTCRay8's lanes in the C file.
 PACKET_WIDTH = 8
 
 _loop = None           # the PacketLoop, or False once it cannot be had
 
 
 class PacketLoop:
-    """The loaded C function and rtcOccluded8's address: one per process."""
+    """The loaded C functions and the addresses of rtcOccluded8 and rtcIntersect8: one per process."""
 
-    def __init__(self, function, occluded8):
+    def __init__(self, function, occluded8, intersect_function, intersect8):
         self._function = function
         self._occluded8 = occluded8
+        self._intersect_function = intersect_function
+        self._intersect8 = intersect8
 
     def occluded(self, scene_pointer, origins, directions):
         """(m,) bool: True where the ray hits a triangle of the committed RTCScene at ``scene_pointer``.
@@ -57,6 +61,28 @@ class PacketLoop:
             self._function(self._occluded8, scene_pointer, origins.ctypes.data, origins.strides[0],
                            directions.ctypes.data, direction_stride, m, blocked.ctypes.data)
         return blocked.view(bool)
+
+    def intersect(self, scene_pointer, origins, directions):
+        """The first hit of each ray, as embreex's ``run(query='INTERSECT', output=True)`` gives it.
+
+        origins, directions : as for :meth:`occluded`.
+        Returns (primitive, u, v, normal): primitive (m,) int32, the hit triangle's primID, -1
+        where the ray hit nothing; u, v (m,) float32, Embree's barycentric coordinates of the hit;
+        normal (m, 3) float32, Embree's geometric normal Ng. u, v and normal are 0 on a miss.
+        """
+        origins, directions = _rows(origins), _rows(directions)
+        m = origins.shape[0]
+        if directions.shape[0] not in (m, 1):
+            raise ValueError(f"{m} origins but {directions.shape[0]} directions")
+        primitive = np.empty(m, dtype=np.int32)
+        u, v = np.empty(m, dtype=np.float32), np.empty(m, dtype=np.float32)
+        normal = np.empty((m, 3), dtype=np.float32)
+        if m:
+            direction_stride = directions.strides[0] if directions.shape[0] == m else 0
+            self._intersect_function(self._intersect8, scene_pointer, origins.ctypes.data, origins.strides[0],
+                                     directions.ctypes.data, direction_stride, m, primitive.ctypes.data,
+                                     u.ctypes.data, v.ctypes.data, normal.ctypes.data)
+        return primitive, u, v, normal
 
 
 def _rows(array):
@@ -85,15 +111,19 @@ def _load(path):
         return None
     try:
         occluded8 = ctypes.cast(embree.rtcOccluded8, ctypes.c_void_p).value
-        function = ctypes.CDLL(path).shprt_occluded8
-    except (OSError, AttributeError):
+        intersect8 = ctypes.cast(embree.rtcIntersect8, ctypes.c_void_p).value
+        library = ctypes.CDLL(path)
+        function, intersect_function = library.shprt_occluded8, library.shprt_intersect8
+    except (OSError, AttributeError):     # no library, or one built before shprt_intersect8
         return None
-    if not occluded8:
+    if not occluded8 or not intersect8:
         return None
     vp, c_long = ctypes.c_void_p, ctypes.c_long
     function.argtypes = [vp, vp, vp, c_long, vp, c_long, c_long, vp]
     function.restype = None
-    return PacketLoop(function, occluded8)
+    intersect_function.argtypes = [vp, vp, vp, c_long, vp, c_long, c_long, vp, vp, vp, vp]
+    intersect_function.restype = None
+    return PacketLoop(function, occluded8, intersect_function, intersect8)
 
 
 def scene_pointer(scene, device):

@@ -11,11 +11,20 @@ and ``gather_ratio``, the whole bounce (the query plus the barycentric RGB gathe
 bands**2 x 3 values at three corners per ray). Goal: >= 0.85. Each figure is the median of several alternating runs (a shared machine),
 in wall-clock and in CPU seconds (``*_cpu_ratio``: process_time over all threads, paired run by run).
 
+The bake's intersect goes through the compiled packet loop (rtcIntersect8, raytrace/packet_occlusion.py)
+where it is built (``loop`` in the output says which), so the two ratios above then hold its gain as
+well as the gather's cost. Beside them: ``raw_packets_intersect_rays_per_s``, the same recorded rays
+through the packet loop alone (no RayHits, no recording wrapper), ``packets_ratio`` = that over raw
+embreex, and ``query_over_packets`` / ``gather_over_packets``, the bake's figures over raw packets:
+what the bake adds to its own loop. ``--embreex`` makes the bake trace through embreex's loop
+(``EmbreeOccluder(packets=False)``): then ``query_ratio`` and ``gather_ratio`` measure only what the
+bake adds to embreex's loop, as before the packet loop.
+
 ``--inside`` bakes the sphere from inside (its normals reversed): every ray hits the sphere,
 and a point's rays rarely hit the same triangle or vertex twice, so the gather's groupings
 save nothing there (its hardest case; the default scene's plane, two triangles, is its easiest).
 
-Usage: .venv/bin/python benchmarks/bench_gather_vs_embree.py [--rays 256] [--runs 5] [--bands 3] [--inside]
+Usage: .venv/bin/python benchmarks/bench_gather_vs_embree.py [--rays 256] [--runs 5] [--bands 3] [--inside] [--embreex]
 """
 
 import argparse
@@ -80,13 +89,17 @@ def main():
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--inside", action="store_true",
                         help="gather inside the sphere (normals reversed): every ray hits, few share a vertex")
+    parser.add_argument("--embreex", action="store_true",
+                        help="the bake traces through embreex's loop, not the compiled packet loop")
     parser.add_argument("--json")
     args = parser.parse_args()
     v, t, n = sphere_on_plane()
     if args.inside:
         n = -n
     scene = TriangleScene(v, t)
-    tracer = EmbreeOccluder(scene)
+    tracer = EmbreeOccluder(scene, packets=not args.embreex)
+    # The packet loop of the raw row: the bake's own where it uses it, else one more scene's.
+    packet_tracer = tracer if tracer.loop == "packets" else EmbreeOccluder(scene)
     points = GatherPoints(v, n, t)
     settings = TransferSettings(bands=args.bands, rays=args.rays)
     albedo = SurfaceAlbedo.uniform(t.shape[0], (0.8, 0.6, 0.4))
@@ -100,6 +113,11 @@ def main():
         with ThreadPoolExecutor(max_workers=args.workers) as pool:
             list(pool.map(lambda r: embree_scene.run(r[0], r[1], query='INTERSECT', output=True), recorder.rays))
 
+    def raw_packets():
+        loop, pointer = packet_tracer._packets, packet_tracer._scene_pointer
+        with ThreadPoolExecutor(max_workers=args.workers) as pool:
+            list(pool.map(lambda r: loop.intersect(pointer, r[0], r[1]), recorder.rays))
+
     def gathered():
         gather_once(points, tracer, settings, albedo, source, workers=args.workers)
 
@@ -108,10 +126,12 @@ def main():
     def queried():
         _run_blocks(v.shape[0], args.rays, 1 << 17, args.workers, side.hits, None)
 
-    times = {"raw": [], "gather": [], "query": []}
-    cpu = {"raw": [], "gather": [], "query": []}
+    runs = [("raw", raw), ("query", queried), ("gather", gathered)]
+    if packet_tracer.loop == "packets":
+        runs.insert(1, ("packets", raw_packets))
+    times, cpu = {name: [] for name, _ in runs}, {name: [] for name, _ in runs}
     for _ in range(args.runs):
-        for name, run in (("raw", raw), ("query", queried), ("gather", gathered)):
+        for name, run in runs:
             start, start_cpu = time.perf_counter(), time.process_time()
             run()
             times[name].append(time.perf_counter() - start)
@@ -127,7 +147,13 @@ def main():
                # less disturbed by other jobs on a shared machine.
                "query_cpu_ratio": statistics.median(r / q for r, q in zip(cpu["raw"], cpu["query"])),
                "gather_cpu_ratio": statistics.median(r / g for r, g in zip(cpu["raw"], cpu["gather"])),
-               "load_average": os.getloadavg()[0]}
+               "loop": tracer.loop, "load_average": os.getloadavg()[0]}
+    if "packets" in times:
+        packets_rate = total_rays / statistics.median(times["packets"])
+        figures.update({
+            "raw_packets_intersect_rays_per_s": packets_rate, "packets_ratio": packets_rate / raw_rate,
+            "packets_cpu_ratio": statistics.median(r / p for r, p in zip(cpu["raw"], cpu["packets"])),
+            "query_over_packets": query_rate / packets_rate, "gather_over_packets": gather_rate / packets_rate})
     print(json.dumps(figures, indent=1))
     if args.json:
         with open(args.json, "w") as f:

@@ -16,7 +16,7 @@ where it is built (``loop`` in the output says which), so the two ratios above t
 well as the gather's cost. Beside them: ``raw_packets_intersect_rays_per_s``, the same recorded rays
 through the packet loop alone (no RayHits, no recording wrapper), ``packets_ratio`` = that over raw
 embreex, and ``query_over_packets`` / ``gather_over_packets``, the bake's figures over raw packets:
-what the bake adds to its own loop. ``--embreex`` makes the bake trace through embreex's loop
+what the bake adds to its own loop. ``--embreex-loop`` makes the bake trace through embreex's loop
 (``EmbreeOccluder(packets=False)``): then ``query_ratio`` and ``gather_ratio`` measure only what the
 bake adds to embreex's loop, as before the packet loop.
 
@@ -24,7 +24,7 @@ bake adds to embreex's loop, as before the packet loop.
 and a point's rays rarely hit the same triangle or vertex twice, so the gather's groupings
 save nothing there (its hardest case; the default scene's plane, two triangles, is its easiest).
 
-Usage: .venv/bin/python benchmarks/bench_gather_vs_embree.py [--rays 256] [--runs 5] [--bands 3] [--inside] [--embreex]
+Usage: .venv/bin/python benchmarks/bench_gather_vs_embree.py [--rays 256] [--runs 5] [--bands 3] [--inside] [--embreex-loop]
 """
 
 import argparse
@@ -89,7 +89,7 @@ def main():
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--inside", action="store_true",
                         help="gather inside the sphere (normals reversed): every ray hits, few share a vertex")
-    parser.add_argument("--embreex", action="store_true",
+    parser.add_argument("--embreex-loop", action="store_true",
                         help="the bake traces through embreex's loop, not the compiled packet loop")
     parser.add_argument("--json")
     args = parser.parse_args()
@@ -97,7 +97,7 @@ def main():
     if args.inside:
         n = -n
     scene = TriangleScene(v, t)
-    tracer = EmbreeOccluder(scene, packets=not args.embreex)
+    tracer = EmbreeOccluder(scene, packets=not args.embreex_loop)
     # The packet loop of the raw row: the bake's own where it uses it, else one more scene's.
     packet_tracer = tracer if tracer.loop == "packets" else EmbreeOccluder(scene)
     points = GatherPoints(v, n, t)

@@ -12,7 +12,7 @@ Steps:
    and staging for ``validate`` needs no download;
 4. run Blender's builder (blender_ext.py build --split-platforms) into dist/, in two
    groups: the linux-x64 zip from its own staged folder, into which the optional packet
-   loop of the bake's shadow rays (shprt_addon/raytrace/native/occlusion_packets.c) is
+   loop of the bake's rays (shprt_addon/raytrace/native/occlusion_packets.c) is
    compiled with ``cc -O2 -shared -fPIC`` where this machine is Linux x86_64 and has a C
    compiler (else one line says so and the zip goes without it: the bake then uses embreex's
    loop), and the other platforms' zips from a folder without it (Blender's builder splits

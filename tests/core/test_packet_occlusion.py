@@ -207,8 +207,11 @@ def test_make_native_builds_a_library_that_loads_and_traces(tmp_path):
     scene = soup_scene()
     embreex = EmbreeOccluder(scene, packets=False)
     origins, directions = strided_rays(scene, 999, 8, spread=2.0)
-    np.testing.assert_array_equal(loop.occluded(packet_occlusion.scene_pointer(embreex._scene, embreex._device),
-                                                origins, directions), embreex.occluded(origins, directions))
+    pointer = packet_occlusion.scene_pointer(embreex._scene, embreex._device)
+    np.testing.assert_array_equal(loop.occluded(pointer, origins, directions), embreex.occluded(origins, directions))
+    # Its first-hit query too (tests/core/test_packet_intersect.py has the rest).
+    np.testing.assert_array_equal(loop.intersect(pointer, origins, directions)[0],
+                                  embreex.intersect(origins, directions).triangle)
 
 
 def test_rays_of_the_wrong_shape_are_refused():

@@ -732,6 +732,8 @@ def run_bake(args):
         _print_notes(result.notes)
         print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
               f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")
+        if result.stages:
+            progress.stage_times(result.stages)
         _write_bake_outputs(outputs, scene, args, _bake_report(args, job, result, compression, light_origin,
                                                                 light_sources, own_lights))
         _commit(outputs, progress)

@@ -146,11 +146,13 @@ def _finish_traced(job, rows, backend, scene, progress, back_hit=None):
     return _run_job(job, progress, scene, trace=lambda: job.run_traced(rows, backend, back_hit))
 
 
-def _keep(outputs, scene, args, job, result, compression, light_origin, light_sources):
+def _keep(outputs, scene, args, job, result, compression, light_origin, light_sources, progress=None):
     from . import _bake_report, _object_lights, _print_notes, _write_bake_outputs
     _print_notes(result.notes)
     print(f"shprt: baked {len(result.objects)} object(s), {result.rays:,} rays in {result.seconds:.2f} s "
           f"({result.rays / max(result.seconds, 1e-9) / 1e6:.2f} M rays/s, {result.backend})")
+    if progress is not None and result.stages:
+        progress.stage_times(result.stages)
     _write_bake_outputs(outputs, scene, args, _bake_report(args, job, result, compression, light_origin,
                                                             light_sources, _object_lights(scene, args, job, result)))
 
@@ -171,7 +173,7 @@ def _bake_on_cluster(outputs, cluster, args, settings, compression, inputs, prog
             raise CommandError(str(error)) from None
         raise
     result = _finish_traced(job, rows, backend, scene, progress, cluster.back_hit)
-    _keep(outputs, scene, args, job, result, compression, light_origin, light_sources)
+    _keep(outputs, scene, args, job, result, compression, light_origin, light_sources, progress)
 
 
 def run_trace(args):
@@ -279,7 +281,8 @@ def run_apply_job(args):
         backend = "+".join(sorted({p.backend for p in parts}))
         result = _finish_traced(job, rows, backend, scene, progress, back_hit)
         result.notes = list(data.settings.get("notes", [])) + result.notes
-        _keep(outputs, scene, baked, job, result, compression, data.settings.get("light_source"), light_sources)
+        _keep(outputs, scene, baked, job, result, compression, data.settings.get("light_source"), light_sources,
+              progress)
         _commit(outputs, progress)
     return 0
 

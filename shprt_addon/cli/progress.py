@@ -48,6 +48,11 @@ class Progress:
         self.stream.write(f"{STAGE_PREFIX}{text}\n")
         self.stream.flush()
 
+    def stage_times(self, stages):
+        """One line with the seconds of a finished bake's stages ({stage: seconds}, the report's
+        ``stages``), in milliseconds, so that a log shows where the bake's time went."""
+        self.stage("took " + ", ".join(f"{name} {seconds * 1e3:.0f} ms" for name, seconds in stages.items()))
+
     def rays(self, points_done, points_total, rays_per_point):
         """The tracing callback: points done of total; on a terminal, redraws the live line."""
         if self.quiet or not self.live:

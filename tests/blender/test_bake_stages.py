@@ -43,3 +43,24 @@ def test_cli_report_has_the_stages(scene, tmp_path):
     assert result.returncode == 0, result
     report = read_json(report_path)
     _check_stages(report["stages"], report["seconds"])
+
+
+def test_cli_progress_says_how_long_each_stage_took(scene, tmp_path):
+    """The command line's progress ends the bake with one line of every stage's milliseconds (what the
+    report's ``stages`` holds), so a log shows where the time went; --quiet prints no progress at all."""
+    import re
+    grid(bpy.context.scene, "ground", segments=4)
+    cube(bpy.context.scene, "box", size=0.5, location=(0, 0, 1))
+    blend = save_blend(tmp_path / "stage_lines.blend")
+    report_path = tmp_path / "report.json"
+    result = run_cli("bake", blend, "--rays", 16, "--report", report_path)
+    assert result.returncode == 0, result
+    took = [line for line in result.progress if line.startswith("shprt: progress: took ")]
+    assert len(took) == 1, result.progress
+    pairs = re.findall(r"(\w+) (\d+) ms", took[0])
+    assert [name for name, _ in pairs] == list(STAGES)
+    stages = read_json(report_path)["stages"]
+    for name, ms in pairs:                 # the line rounds the report's seconds to milliseconds
+        assert int(ms) == round(stages[name] * 1e3), (name, ms, stages[name])
+    quiet = run_cli("bake", blend, "--rays", 16, "--quiet", "--report", tmp_path / "quiet.json")
+    assert quiet.returncode == 0 and quiet.progress == [], quiet

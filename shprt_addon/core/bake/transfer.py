@@ -42,6 +42,7 @@ from ..bands import check_bands
 from .blas_threads import single_threaded_blas
 from ..sampling.hemisphere import (check_sampler, fibonacci_hemisphere, sobol_owen_hemisphere,
                                   stratified_hemisphere)
+from ..sampling.space_filling import hilbert_order
 from ..sh.basis import sh_basis
 from ..sh.convolution import clamped_cosine_factors
 from ..sh.quadrature import fibonacci_sphere
@@ -155,7 +156,13 @@ class FixedDirectionTable:
 
     def __init__(self, rays, bands):
         bits = _fixed_point_bits(rays)
-        self.grid_directions = round_to_direction_grid(fibonacci_hemisphere(rays)).astype(np.float32)
+        # The set in Hilbert-curve order over the disk, not in the spiral's: the packet loop
+        # traces 8 consecutive rays together and Embree answers close directions faster (1.17x
+        # on the benchmark's rays, docs/NOTES-bake.md "The order of a point's rays"). The order
+        # changes no bit of the transfer: its sums are exact (the fixed-point table).
+        spiral = fibonacci_hemisphere(rays)
+        ordered = spiral[hilbert_order(spiral[:, 0], spiral[:, 1])]
+        self.grid_directions = round_to_direction_grid(ordered).astype(np.float32)
         # The SH table is taken at the directions actually traced (in the local frame).
         self.directions = self.grid_directions / np.linalg.norm(self.grid_directions, axis=1, keepdims=True)
         self.table = np.round(sh_basis(self.directions, bands) * 2.0 ** bits)

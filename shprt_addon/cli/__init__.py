@@ -38,8 +38,16 @@ LIGHTS_HELP = ("which light: all (default: the world plus every light that rende
                "NAME,NAME (those lights; add 'world' to the names for the world too)")
 #: What render-preview --mode shows (the preview material's modes).
 PREVIEW_MODES = ("float", "decoded", "difference")
+
+
+def help_text(text):
+    """``text`` as argparse help: its ``%`` signs doubled (argparse formats help with ``%``, so a
+    description like '8% of rays' from a list would break ``--help``)."""
+    return text.replace("%", "%%")
+
+
 #: bake --traversal's help, from the list's descriptions (raytrace/traversal.py).
-TRAVERSAL_HELP = ("how Embree tests rays against triangles: " + "; ".join(
+TRAVERSAL_HELP = help_text("how Embree tests rays against triangles: " + "; ".join(
     f"{name}{' (default)' if name == DEFAULT_TRAVERSAL else ''}: {description}"
     for name, _, description in TRAVERSALS))
 

@@ -26,12 +26,20 @@ def _off(state):
     return tuple(None if on is None else False for on in state)
 
 
-def test_both_switches_exist_here():
-    """numpy 1.26 has its switch and Linux has prctl's: on this platform the tests below test both."""
-    numpy_on, process_on = huge_pages_requested()
+def test_numpy_has_its_switch():
+    """numpy 1.26 (and 2.x, as numpy._core) has the switch: the tests below test it."""
+    numpy_on, _ = huge_pages_requested()
     assert numpy_on is not None
-    if sys.platform.startswith("linux"):
-        assert process_on is not None
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="transparent huge pages are Linux's")
+def test_the_process_switch_exists_on_linux():
+    """prctl's PR_GET_THP_DISABLE exists since Linux 3.15; a sandbox that forbids prctl skips, with
+    the bake then leaving the process's huge pages alone (core/bake/huge_pages.py)."""
+    if huge_pages._prctl() is None:
+        pytest.skip("prctl(PR_GET_THP_DISABLE) is not available in this sandbox")
+    _, process_on = huge_pages_requested()
+    assert process_on in (True, False)
 
 
 def test_off_inside_and_restored_after(before):

@@ -33,15 +33,20 @@ def test_stages_are_every_stage_and_add_up_to_no_more_than_the_bake(scene):
         assert result.stages[name] > 0.0, name
 
 
-def test_cli_report_has_the_stages(scene, tmp_path):
-    """bake --report writes ``stages`` with the same rule, through the command a user runs."""
+def _cli_bake(tmp_path):
+    """A ground and a box saved and baked by the command a user runs: (its CliResult, the .blend, the report)."""
     grid(bpy.context.scene, "ground", segments=4)
     cube(bpy.context.scene, "box", size=0.5, location=(0, 0, 1))
     blend = save_blend(tmp_path / "stages.blend")
     report_path = tmp_path / "report.json"
     result = run_cli("bake", blend, "--rays", 16, "--report", report_path)
     assert result.returncode == 0, result
-    report = read_json(report_path)
+    return result, blend, read_json(report_path)
+
+
+def test_cli_report_has_the_stages(scene, tmp_path):
+    """bake --report writes ``stages`` with the same rule, through the command a user runs."""
+    _, _, report = _cli_bake(tmp_path)
     _check_stages(report["stages"], report["seconds"])
 
 
@@ -49,17 +54,12 @@ def test_cli_progress_says_how_long_each_stage_took(scene, tmp_path):
     """The command line's progress ends the bake with one line of every stage's milliseconds (what the
     report's ``stages`` holds), so a log shows where the time went; --quiet prints no progress at all."""
     import re
-    grid(bpy.context.scene, "ground", segments=4)
-    cube(bpy.context.scene, "box", size=0.5, location=(0, 0, 1))
-    blend = save_blend(tmp_path / "stage_lines.blend")
-    report_path = tmp_path / "report.json"
-    result = run_cli("bake", blend, "--rays", 16, "--report", report_path)
-    assert result.returncode == 0, result
+    result, blend, report = _cli_bake(tmp_path)
     took = [line for line in result.progress if line.startswith("shprt: progress: took ")]
     assert len(took) == 1, result.progress
     pairs = re.findall(r"(\w+) (\d+) ms", took[0])
     assert [name for name, _ in pairs] == list(STAGES)
-    stages = read_json(report_path)["stages"]
+    stages = report["stages"]
     for name, ms in pairs:                 # the line rounds the report's seconds to milliseconds
         assert int(ms) == round(stages[name] * 1e3), (name, ms, stages[name])
     quiet = run_cli("bake", blend, "--rays", 16, "--quiet", "--report", tmp_path / "quiet.json")

@@ -14,7 +14,6 @@ import os
 import shutil
 import subprocess
 import sys
-import threading
 
 import numpy as np
 import pytest
@@ -23,7 +22,8 @@ from shprt_addon.raytrace import embree_occluder, packet_occlusion
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder, embree_available
 from shprt_addon.raytrace.traversal import TRAVERSAL_NAMES
 
-from test_packet_occlusion import RAYS, PADDED, box_scene, both_loops, needs_packets, soup_scene, strided_rays
+from test_packet_occlusion import (RAYS, PADDED, box_scene, both_loops, degenerate_rays, in_two_threads, needs_packets,
+                                   soup_scene, strided_rays)
 
 pytestmark = pytest.mark.skipif(not embree_available(), reason="embreex is not installed")
 
@@ -119,10 +119,7 @@ def test_degenerate_rays_hit_as_embreex():
     needs_packets()
     scene = soup_scene()
     packets, embreex = both_loops(scene, "watertight")
-    origins, directions = strided_rays(scene, 4001, 7, spread=2.0)
-    origins, directions = origins.copy(), directions.copy()
-    origins[::7, 0], origins[::13, 2] = np.nan, np.inf
-    directions[::11, 1], directions[::17] = np.nan, 0.0
+    origins, directions = degenerate_rays(scene)
     assert_same_hits(packets.intersect(origins, directions), embreex.intersect(origins, directions))
 
 
@@ -132,24 +129,12 @@ def test_two_threads_intersecting_at_once_give_the_same_answers():
     packets, embreex = both_loops(scene, "watertight")
     origins, directions = strided_rays(scene, 4 * RAYS, 4, spread=2.0)
     expected = embreex.intersect(origins, directions)
-    halves = [slice(0, 2 * RAYS), slice(2 * RAYS, None)]
-    results, start = [None, None], threading.Barrier(2)
-
-    def trace(k):
-        start.wait()
-        results[k] = [packets.intersect(origins[halves[k]], directions[halves[k]]) for _ in range(3)]
-
-    threads = [threading.Thread(target=trace, args=(k,)) for k in range(2)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    for k in range(2):
-        for answer in results[k]:
-            np.testing.assert_array_equal(answer.triangle, expected.triangle[halves[k]])
-            np.testing.assert_array_equal(bits(answer.u), bits(expected.u[halves[k]]))
-            np.testing.assert_array_equal(bits(answer.v), bits(expected.v[halves[k]]))
-            np.testing.assert_array_equal(answer.back, expected.back[halves[k]])
+    for half, answers in in_two_threads(packets.intersect, origins, directions):
+        for answer in answers:
+            np.testing.assert_array_equal(answer.triangle, expected.triangle[half])
+            np.testing.assert_array_equal(bits(answer.u), bits(expected.u[half]))
+            np.testing.assert_array_equal(bits(answer.v), bits(expected.v[half]))
+            np.testing.assert_array_equal(answer.back, expected.back[half])
 
 
 def test_without_the_library_intersect_uses_embreexs_loop(monkeypatch):

@@ -123,27 +123,35 @@ def test_the_known_hits_of_a_square():
     np.testing.assert_array_equal(occluder.occluded(origins, down[:1]), [True, True, False, False] * 3)
 
 
-def test_two_threads_tracing_at_once_give_the_same_answers():
-    needs_packets()
-    scene = soup_scene()
-    packets, embreex = both_loops(scene, "watertight")
-    origins, directions = strided_rays(scene, 4 * RAYS, 4, spread=2.0)
-    expected = embreex.occluded(origins, directions)
-    halves = [slice(0, 2 * RAYS), slice(2 * RAYS, None)]
+def in_two_threads(query, origins, directions, repeats=3):
+    """[(half, [query's answers for that half of the rays, ``repeats`` times])] from two threads
+    started together (a barrier), each querying its own half: the loop must release the GIL and
+    share nothing between calls."""
+    half = origins.shape[0] // 2
+    halves = [slice(0, half), slice(half, None)]
     results, start = [None, None], threading.Barrier(2)
 
     def trace(k):
         start.wait()
-        results[k] = [packets.occluded(origins[halves[k]], directions[halves[k]]) for _ in range(3)]
+        results[k] = [query(origins[halves[k]], directions[halves[k]]) for _ in range(repeats)]
 
     threads = [threading.Thread(target=trace, args=(k,)) for k in range(2)]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
-    for k in range(2):
-        for answer in results[k]:
-            np.testing.assert_array_equal(answer, expected[halves[k]])
+    return list(zip(halves, results))
+
+
+def test_two_threads_tracing_at_once_give_the_same_answers():
+    needs_packets()
+    scene = soup_scene()
+    packets, embreex = both_loops(scene, "watertight")
+    origins, directions = strided_rays(scene, 4 * RAYS, 4, spread=2.0)
+    expected = embreex.occluded(origins, directions)
+    for half, answers in in_two_threads(packets.occluded, origins, directions):
+        for answer in answers:
+            np.testing.assert_array_equal(answer, expected[half])
 
 
 def test_without_the_library_the_occluder_uses_embreexs_loop(monkeypatch, tmp_path):
@@ -166,15 +174,22 @@ def test_without_the_library_the_occluder_uses_embreexs_loop(monkeypatch, tmp_pa
     np.testing.assert_array_equal(unconfirmed.occluded(origins, directions), expected)
 
 
+def degenerate_rays(triangle_scene):
+    """(origins, directions) of 4001 rays through ``triangle_scene``, some with NaN or infinite origins,
+    NaN or zero directions: rays a broken mesh could make, where both loops must answer alike."""
+    origins, directions = strided_rays(triangle_scene, 4001, 7, spread=2.0)
+    origins, directions = origins.copy(), directions.copy()
+    origins[::7, 0], origins[::13, 2] = np.nan, np.inf
+    directions[::11, 1], directions[::17] = np.nan, 0.0
+    return origins, directions
+
+
 def test_degenerate_rays_answer_as_embreex():
     """NaN and infinite origins, NaN and zero directions: whatever Embree says, both loops say the same."""
     needs_packets()
     scene = soup_scene()
     packets, embreex = both_loops(scene, "watertight")
-    origins, directions = strided_rays(scene, 4001, 7, spread=2.0)
-    origins, directions = origins.copy(), directions.copy()
-    origins[::7, 0], origins[::13, 2] = np.nan, np.inf
-    directions[::11, 1], directions[::17] = np.nan, 0.0
+    origins, directions = degenerate_rays(scene)
     np.testing.assert_array_equal(packets.occluded(origins, directions), embreex.occluded(origins, directions))
 
 

@@ -33,6 +33,26 @@ typedef void (*Occluded8)(const int *valid, void *scene, Ray8 *ray, void *args);
 #define TFAR 1e37f
 #define MASK 0xFFFFFFFFu
 
+/* Rays [base, base + 8) of n into one packet, set up as embreex sets up its one ray, and their
+ * valid mask; returns how many lanes are used. A last partial packet leaves its unused lanes invalid
+ * (valid = 0); they hold a copy of the packet's first ray so that Embree never reads uninitialised
+ * floats. Rows of origins and directions are 3 contiguous floats at byte offset i * stride. */
+static long fill_packet(Ray8 *ray, int *valid, const char *origins, long origin_stride,
+                        const char *directions, long direction_stride, long base, long n)
+{
+    long used = n - base < WIDTH ? n - base : WIDTH;
+    for (int k = 0; k < WIDTH; k++) {
+        long i = base + (k < used ? k : 0);
+        const float *o = (const float *)(origins + i * origin_stride);
+        const float *d = (const float *)(directions + i * direction_stride);
+        valid[k] = k < used ? -1 : 0;
+        ray->org_x[k] = o[0]; ray->org_y[k] = o[1]; ray->org_z[k] = o[2]; ray->tnear[k] = TNEAR;
+        ray->dir_x[k] = d[0]; ray->dir_y[k] = d[1]; ray->dir_z[k] = d[2]; ray->time[k] = 0.0f;
+        ray->tfar[k] = TFAR; ray->mask[k] = MASK; ray->id[k] = 0; ray->flags[k] = 0;
+    }
+    return used;
+}
+
 /* blocked[i] = 1 where the ray from origins[i] along directions[i] hits a triangle, else 0.
  *
  * occluded8 : the address of Embree's rtcOccluded8; scene : a committed RTCScene.
@@ -51,16 +71,7 @@ void shprt_occluded8(void *occluded8, void *scene,
     Ray8 ray;
     int valid[WIDTH] __attribute__((aligned(32)));
     for (long base = 0; base < n; base += WIDTH) {
-        long used = n - base < WIDTH ? n - base : WIDTH;
-        for (int k = 0; k < WIDTH; k++) {
-            long i = base + (k < used ? k : 0);
-            const float *o = (const float *)(origins + i * origin_stride);
-            const float *d = (const float *)(directions + i * direction_stride);
-            valid[k] = k < used ? -1 : 0;
-            ray.org_x[k] = o[0]; ray.org_y[k] = o[1]; ray.org_z[k] = o[2]; ray.tnear[k] = TNEAR;
-            ray.dir_x[k] = d[0]; ray.dir_y[k] = d[1]; ray.dir_z[k] = d[2]; ray.time[k] = 0.0f;
-            ray.tfar[k] = TFAR; ray.mask[k] = MASK; ray.id[k] = 0; ray.flags[k] = 0;
-        }
+        long used = fill_packet(&ray, valid, origins, origin_stride, directions, direction_stride, base, n);
         trace(valid, scene, &ray, 0);
         for (long k = 0; k < used; k++)
             blocked[base + k] = ray.tfar[k] < 0.0f;
@@ -115,17 +126,9 @@ void shprt_intersect8(void *intersect8, void *scene,
     RayHit8 rayhit;
     int valid[WIDTH] __attribute__((aligned(32)));
     for (long base = 0; base < n; base += WIDTH) {
-        long used = n - base < WIDTH ? n - base : WIDTH;
+        long used = fill_packet(&rayhit.ray, valid, origins, origin_stride, directions, direction_stride, base, n);
         for (int k = 0; k < WIDTH; k++) {
-            long i = base + (k < used ? k : 0);
-            const float *o = (const float *)(origins + i * origin_stride);
-            const float *d = (const float *)(directions + i * direction_stride);
-            Ray8 *ray = &rayhit.ray;
             Hit8 *hit = &rayhit.hit;
-            valid[k] = k < used ? -1 : 0;
-            ray->org_x[k] = o[0]; ray->org_y[k] = o[1]; ray->org_z[k] = o[2]; ray->tnear[k] = TNEAR;
-            ray->dir_x[k] = d[0]; ray->dir_y[k] = d[1]; ray->dir_z[k] = d[2]; ray->time[k] = 0.0f;
-            ray->tfar[k] = TFAR; ray->mask[k] = MASK; ray->id[k] = 0; ray->flags[k] = 0;
             hit->Ng_x[k] = hit->Ng_y[k] = hit->Ng_z[k] = hit->u[k] = hit->v[k] = 0.0f;
             hit->primID[k] = hit->geomID[k] = INVALID_ID;
             for (int level = 0; level < INSTANCE_LEVELS; level++)

@@ -29,8 +29,7 @@ from shprt_addon.core.bake.bounces import BounceSettings  # noqa: E402
 from shprt_addon.core.bake.transfer import AO_NORMALISER  # noqa: E402
 from shprt_addon.core.texels.normal_maps import sample_bilinear  # noqa: E402
 from bake_scenes import attribute_array, bake  # noqa: E402
-from bounce_scenes import diffuse_material  # noqa: E402
-from texel_scenes import image_rgba, texel_bake, uv_grid, uv_sphere  # noqa: E402
+from texel_scenes import image_rgba, sphere_corner_uvs, sphere_over_red_floor, texel_bake  # noqa: E402
 
 
 def channel_maps(name, suffix):
@@ -46,11 +45,7 @@ def main():
     args = parser.parse_args()
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
-    sphere = uv_sphere(scene, segments=48, rings=24)
-    floor = uv_grid(scene, "floor", segments=2, size=4, location=(0, 0, -0.55))
-    floor.data.materials.append(diffuse_material("red", (0.9, 0.1, 0.1)))
-    sphere.data.materials.append(diffuse_material("white", (0.8, 0.8, 0.8)))
-    bpy.context.view_layer.update()
+    sphere, _ = sphere_over_red_floor(scene)
     if args.profile:
         import cProfile
         import pstats
@@ -63,13 +58,7 @@ def main():
     bake([sphere], rays=args.rays, bounces=BounceSettings(args.bounces))
     vertex_direct = attribute_array(sphere.data, "SHPRT_T0")[:, 0].astype(np.float64) / AO_NORMALISER
     vertex_total = read_rgb_transfer(sphere.data, 3)[:, 0, :] / AO_NORMALISER
-    mesh = sphere.data
-    uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
-    mesh.uv_layers["UVMap"].uv.foreach_get("vector", uv)
-    uv = uv.reshape(-1, 2).astype(np.float64)
-    corners = np.empty(len(mesh.loops), dtype=np.int32)
-    mesh.loops.foreach_get("vertex_index", corners)
-    inner = (uv[:, 0] > 0.01) & (uv[:, 0] < 0.99) & (uv[:, 1] > 0.05) & (uv[:, 1] < 0.95)
+    uv, corners, inner = sphere_corner_uvs(sphere)
     timings = {}
     for bounces in sorted({0, 1, args.bounces}):
         cpu, wall = time.process_time(), time.perf_counter()

@@ -12,7 +12,8 @@ from shprt_addon.core.bake.transfer import AO_NORMALISER
 from shprt_addon.core.texels.normal_maps import sample_bilinear
 from bake_scenes import bake, save_blend
 from bounce_scenes import diffuse_material
-from texel_scenes import image_rgba, texel_bake, texel_transfer, uv_grid, uv_sphere
+from texel_scenes import (image_rgba, sphere_corner_uvs, sphere_over_red_floor, texel_bake, texel_transfer, uv_grid,
+                          uv_sphere)
 
 pytestmark = pytest.mark.blender
 
@@ -84,23 +85,13 @@ TEXEL_VERTEX_RGB_RMS = 0.02
 
 
 def test_texel_bounces_read_at_vertex_uvs_agree_with_the_vertex_bounce_bake(scene):
-    sphere = uv_sphere(scene, segments=48, rings=24)
-    floor = uv_grid(scene, "floor", segments=2, size=4, location=(0, 0, -0.55))
-    floor.data.materials.append(diffuse_material("red", RED))
-    sphere.data.materials.append(diffuse_material("white", WHITE))
-    bpy.context.view_layer.update()
+    sphere, _ = sphere_over_red_floor(scene)
     bake([sphere], rays=COMPARE_RAYS, bounces=BounceSettings(2))
     vertex = read_rgb_transfer(sphere.data, 3)[:, 0, :] / AO_NORMALISER          # (v, 3) T_0 / pi
     texel_bake([sphere], width=256, rays=COMPARE_RAYS, bounces=BounceSettings(2))
     rgb = rgb_maps("sphere")[..., 0, :] / AO_NORMALISER                            # (h, w, 3)
-    mesh = sphere.data
-    uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
-    mesh.uv_layers["UVMap"].uv.foreach_get("vector", uv)
-    uv = uv.reshape(-1, 2).astype(np.float64)
-    corners = np.empty(len(mesh.loops), dtype=np.int32)
-    mesh.loops.foreach_get("vertex_index", corners)
+    uv, corners, inner = sphere_corner_uvs(sphere)
     read = sample_bilinear(rgb, uv)
-    inner = (uv[:, 0] > 0.01) & (uv[:, 0] < 0.99) & (uv[:, 1] > 0.05) & (uv[:, 1] < 0.95)
     difference = read[inner] - vertex[corners[inner]]
     rms = np.sqrt(np.mean(difference ** 2, axis=0))
     bounce = vertex[:, 0] - vertex[:, 1]

@@ -7,7 +7,7 @@ import pytest
 from shprt_addon.core.bake.transfer import AO_NORMALISER
 from shprt_addon.core.texels.normal_maps import sample_bilinear
 from bake_scenes import bake, attribute_array
-from texel_scenes import texel_bake, texel_transfer, uv_grid, uv_sphere, uv_triangles_of
+from texel_scenes import sphere_corner_uvs, texel_bake, texel_transfer, uv_grid, uv_sphere, uv_triangles_of
 
 pytestmark = pytest.mark.blender
 
@@ -29,15 +29,9 @@ def test_texel_bake_read_at_vertex_uvs_agrees_with_the_vertex_bake(scene):
     vertex_ao = attribute_array(sphere.data, "SHPRT_AO")[:, 0]
     texel_bake([sphere], width=256, rays=COMPARE_RAYS)
     t, _ = texel_transfer("sphere")
-    mesh = sphere.data
-    uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
-    mesh.uv_layers["UVMap"].uv.foreach_get("vector", uv)
-    corners = np.empty(len(mesh.loops), dtype=np.int32)
-    mesh.loops.foreach_get("vertex_index", corners)
-    read = sample_bilinear(t[..., :1] / AO_NORMALISER, uv.reshape(-1, 2).astype(np.float64))[:, 0]
-    # Read away from the map's border columns (u = 0 and 1 wrap across the seam) and the poles.
-    inner = (uv.reshape(-1, 2)[:, 0] > 0.01) & (uv.reshape(-1, 2)[:, 0] < 0.99) & \
-            (uv.reshape(-1, 2)[:, 1] > 0.05) & (uv.reshape(-1, 2)[:, 1] < 0.95)
+    # Read away from the map's border columns and the poles (sphere_corner_uvs' inner corners).
+    uv, corners, inner = sphere_corner_uvs(sphere)
+    read = sample_bilinear(t[..., :1] / AO_NORMALISER, uv)[:, 0]
     difference = read[inner] - vertex_ao[corners[inner]]
     rms = float(np.sqrt(np.mean(difference ** 2)))
     print(f"texel vs vertex AO: RMS {rms:.4f}, max {np.abs(difference).max():.4f} over {inner.sum()} corners; "

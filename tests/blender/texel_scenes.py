@@ -71,6 +71,35 @@ def uv_triangles_of(obj, uv="UVMap"):
     return values.reshape(-1, 2).astype(np.float64)[corners.reshape(-1, 3)]
 
 
+def sphere_over_red_floor(scene):
+    """(sphere, floor): a white UV sphere (48 x 24, radius 0.5) at the origin over a red 4 m floor
+    0.55 below its centre, both with diffuse materials: the colour-bleeding scene of the texel
+    bounce test and benchmarks/measure_texel_bounces.py."""
+    from bounce_scenes import diffuse_material
+    sphere = uv_sphere(scene, segments=48, rings=24)
+    floor = uv_grid(scene, "floor", segments=2, size=4, location=(0, 0, -0.55))
+    floor.data.materials.append(diffuse_material("red", (0.9, 0.1, 0.1)))
+    sphere.data.materials.append(diffuse_material("white", (0.8, 0.8, 0.8)))
+    bpy.context.view_layer.update()
+    return sphere, floor
+
+
+def sphere_corner_uvs(obj, uv="UVMap"):
+    """(uvs (c, 2) float64, corner vertices (c,) int32, inner (c,) bool) of a UV sphere's corners.
+
+    inner keeps the corners away from the map's border columns (u = 0 and 1 wrap across the
+    seam) and the poles, where a bilinear read of a texel map mixes both sides.
+    """
+    mesh = obj.data
+    values = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+    mesh.uv_layers[uv].uv.foreach_get("vector", values)
+    uvs = values.reshape(-1, 2).astype(np.float64)
+    corners = np.empty(len(mesh.loops), dtype=np.int32)
+    mesh.loops.foreach_get("vertex_index", corners)
+    inner = (uvs[:, 0] > 0.01) & (uvs[:, 0] < 0.99) & (uvs[:, 1] > 0.05) & (uvs[:, 1] < 0.95)
+    return uvs, corners, inner
+
+
 def smart_unwrap(obj, margin=0.05):
     """Replace obj's UVs by Smart UV Project's islands (separate islands with margins between them)."""
     bpy.context.view_layer.objects.active = obj

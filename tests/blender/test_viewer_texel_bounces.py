@@ -16,10 +16,11 @@ import pytest
 
 from bake_scenes import reset_blender, run_cli, save_blend
 from bounce_scenes import diffuse_material
-from gltf_files import Glb, decode_by_levels, unpack_fields_msb_first
+from gltf_files import decode_by_levels, unpack_fields_msb_first
 from texel_scenes import uv_grid
-from test_viewer_texels import HEIGHT, LIGHT, OVERSAMPLING, RELATIVE_TOLERANCE, WIDTH, expected_pixels, gpu_pixels
-from viewer_browser import png_bytes_rgba, run_browser, start_server
+from test_viewer_texels import (HEIGHT, LIGHT, OVERSAMPLING, RELATIVE_TOLERANCE, WIDTH, expected_pixels, gpu_pixels,
+                                probe_plates)
+from viewer_browser import png_bytes_rgba
 
 pytestmark = pytest.mark.blender
 
@@ -46,19 +47,8 @@ def rgb_probe(addon, chromium, viewer_modules, tmp_path_factory):
         assert result.returncode == 0, result
     tasks = [{"kind": "probe", "glb": f"/_data/{name}.glb", "variant": variant, "mode": "decoded", "light": LIGHT,
               "levels": "auto"} for name, variant in CASES]
-    base, server = start_server(folder)
-    try:
-        results, _ = run_browser(base, tasks, folder, chromium)
-    finally:
-        server.shutdown()
-    out = {}
-    for case, result in zip(CASES, results):
-        assert "error" not in result, result["error"]
-        assert not result["console"], result["console"]
-        plate = [m for m in result["meshes"] if m["name"] == "plate"]
-        assert plate and "problem" not in plate[0], result
-        out[case] = (plate[0], Glb(glbs[case[0]]))
-    return out
+    plates, _, _ = probe_plates(folder, tasks, glbs, CASES, chromium)
+    return plates
 
 
 def stream_codes(glb, maps, stream, byte_count):

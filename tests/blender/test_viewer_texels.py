@@ -60,20 +60,30 @@ def texel_probes(addon, chromium, viewer_modules, tmp_path_factory):
     shot = os.path.join(folder, "viewer_M2.png")
     tasks.append({"kind": "page", "url": "/viewer/index.html?file=/_data/M2.glb&camera=frame&transparent=1&ui=0",
                   "width": 320, "height": 240, "screenshot": shot})
+    plates, results, seconds = probe_plates(folder, tasks, glbs, CASES, chromium)
+    print(f"\nviewer texel probe: {len(tasks)} read-backs, {seconds:.1f} s")
+    return {"page": (results[-1], shot), **plates}
+
+
+def probe_plates(folder, tasks, glbs, cases, chromium):
+    """Run ``tasks`` in one Chromium against a server over ``folder``; the first len(cases) are probes
+    of the mesh 'plate', each checked (no error, no console output, a plate without a problem).
+
+    Returns ({case: (the plate's probe result, Glb of glbs[case[0]])}, every result, seconds).
+    """
     base, server = start_server(folder)
     try:
         results, seconds = run_browser(base, tasks, folder, chromium)
     finally:
         server.shutdown()
-    print(f"\nviewer texel probe: {len(tasks)} read-backs, {seconds:.1f} s")
-    out = {"page": (results[-1], shot)}
-    for case, result in zip(CASES, results):
+    plates = {}
+    for case, result in zip(cases, results):
         assert "error" not in result, result["error"]
         assert not result["console"], result["console"]
         plate = [m for m in result["meshes"] if m["name"] == "plate"]
         assert plate and "problem" not in plate[0], result
-        out[case] = (plate[0], Glb(glbs[case[0]]))
-    return out
+        plates[case] = (plate[0], Glb(glbs[case[0]]))
+    return plates, results, seconds
 
 
 def expected_pixels(glb, light):

@@ -51,13 +51,9 @@ class PacketLoop:
         origins : (m, 3) float32, rows at any stride (a view of (m, 4) rows goes in uncopied).
         directions : (m, 3) float32 likewise, or (1, 3) for one direction for every ray (as embreex).
         """
-        origins, directions = _rows(origins), _rows(directions)
-        m = origins.shape[0]
-        if directions.shape[0] not in (m, 1):
-            raise ValueError(f"{m} origins but {directions.shape[0]} directions")
+        origins, directions, m, direction_stride = _rays(origins, directions)
         blocked = np.zeros(m, dtype=np.uint8)
         if m:
-            direction_stride = directions.strides[0] if directions.shape[0] == m else 0
             self._function(self._occluded8, scene_pointer, origins.ctypes.data, origins.strides[0],
                            directions.ctypes.data, direction_stride, m, blocked.ctypes.data)
         return blocked.view(bool)
@@ -70,19 +66,25 @@ class PacketLoop:
         where the ray hit nothing; u, v (m,) float32, Embree's barycentric coordinates of the hit;
         normal (m, 3) float32, Embree's geometric normal Ng. u, v and normal are 0 on a miss.
         """
-        origins, directions = _rows(origins), _rows(directions)
-        m = origins.shape[0]
-        if directions.shape[0] not in (m, 1):
-            raise ValueError(f"{m} origins but {directions.shape[0]} directions")
+        origins, directions, m, direction_stride = _rays(origins, directions)
         primitive = np.empty(m, dtype=np.int32)
         u, v = np.empty(m, dtype=np.float32), np.empty(m, dtype=np.float32)
         normal = np.empty((m, 3), dtype=np.float32)
         if m:
-            direction_stride = directions.strides[0] if directions.shape[0] == m else 0
             self._intersect_function(self._intersect8, scene_pointer, origins.ctypes.data, origins.strides[0],
                                      directions.ctypes.data, direction_stride, m, primitive.ctypes.data,
                                      u.ctypes.data, v.ctypes.data, normal.ctypes.data)
         return primitive, u, v, normal
+
+
+def _rays(origins, directions):
+    """(origins, directions, m, the directions' row stride in bytes: 0 for one direction for all) as
+    both C loops take them; ValueError unless there are as many directions as origins, or one."""
+    origins, directions = _rows(origins), _rows(directions)
+    m = origins.shape[0]
+    if directions.shape[0] not in (m, 1):
+        raise ValueError(f"{m} origins but {directions.shape[0]} directions")
+    return origins, directions, m, directions.strides[0] if directions.shape[0] == m else 0
 
 
 def _rows(array):

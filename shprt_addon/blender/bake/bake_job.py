@@ -113,10 +113,11 @@ def gather_progress(progress, total_points, bounces):
     shown = [0]
 
     def report(stage, done, total):
-        if stage.startswith("bounce "):
-            fraction = (int(stage.split()[1]) - 1 + (done / total if total else 1.0)) / passes + 1 / passes
+        share = done / total if total else 1.0
+        if stage.startswith("bounce "):             # pass N of 0 .. bounces
+            fraction = (int(stage.split()[1]) + share) / passes
         elif stage == "direct":
-            fraction = (done / total if total else 1.0) / passes
+            fraction = share / passes
         else:                   # back faces: found as the direct pass ends, their count unknown before
             fraction = 1 / passes
         # Never backwards: a pass's first block may report less than the rounding of the last.
@@ -159,8 +160,8 @@ class BakeJob:
     ``stages`` ({stage: seconds}, stage_clock.STAGES) grows as the phases run.
     """
 
-    # Each phase runs without numpy's huge-page requests (core/bake/huge_pages.py: the first
-    # bake in a process spent most of its reading in the kernel); the phases may run in two threads.
+    # Each phase runs without transparent huge pages (core/bake/huge_pages.py: the first bake in
+    # a process spent most of its reading and building in the kernel); the phases may run in two threads.
     @without_huge_pages_during
     def __init__(self, objects, depsgraph, settings, occluder_collection=None, make_single_user=False,
                  apply_modifiers=False, backend="auto", workers=None, compression=None, light=None,

@@ -14,8 +14,15 @@ the range over the runs; every shprt row keeps its bake's stage breakdown (the
 report's ``stages``). ``--traversal watertight,fast`` bakes the shprt rows with each of
 Embree's traversals (raytrace/traversal.py) against the same Cycles rows, each with its ratios.
 
+The shprt rows are also measured against shprt's own converged answer (the mean of two
+``--own-reference-rays`` bakes with different seeds, its noise removed the same way), as the
+issue measured its scan: each renderer's distance from its own converged answer, which is
+its noise alone. Those ratios are ``own_ratios``. The difference between the two converged
+answers (noise removed) is reported as ``converged_difference``, with the share of it that the
+worst 0.1% of vertices hold (``worst_share``): it is the floor under the first measure.
+
 Usage: .venv/bin/python benchmarks/bench_bake_vs_cycles_ao.py [--reference-samples 1024] [--runs 3]
-       [--traversal watertight,fast] [--json OUT]
+       [--traversal watertight,fast] [--own-reference-rays 4096] [--json OUT]
 """
 
 import argparse
@@ -52,8 +59,9 @@ def cycles_ao(obj, samples, seed=0):
     return values[:, 0].astype(np.float64), seconds
 
 
-def shprt_ao(obj, occluders, rays, traversal=DEFAULT_TRAVERSAL):
-    settings = TransferSettings(bands=3, rays=rays)
+def shprt_ao(obj, occluders, rays, traversal=DEFAULT_TRAVERSAL, seed=0):
+    """(v,) AO shprt bakes (T_0 / 0.886227, the AO attribute), the bake's wall time and its stages."""
+    settings = TransferSettings(bands=3, rays=rays, seed=seed)
     start = time.perf_counter()
     result = bake_objects([obj], bpy.context.evaluated_depsgraph_get(), settings, occluders, traversal=traversal)
     seconds = time.perf_counter() - start
@@ -72,10 +80,26 @@ def time_at_error(rows, target):
     return None
 
 
-def timed_rows(suzanne, occluders, rmse, reference, traversals=(DEFAULT_TRAVERSAL,)):
+def equal_error_ratios(cycles_rows, shprt_rows, levels, shprt_key, traversal, label):
+    """[{rmse, cycles_seconds, shprt_seconds, speedup}] at each level: Cycles' rows by their ``rmse``,
+    shprt's by ``shprt_key`` (``rmse`` against Cycles' reference, ``own_rmse`` against its own)."""
+    ratios = []
+    for level in levels:
+        tc = time_at_error([(r["rmse"], r["seconds"]) for r in cycles_rows], level)
+        ts = time_at_error([(r[shprt_key], r["seconds"]) for r in shprt_rows], level)
+        ratio = tc / ts if tc and ts else None
+        ratios.append({"rmse": level, "cycles_seconds": tc, "shprt_seconds": ts, "speedup": ratio})
+        print(f"  at RMSE {level:.4f} ({traversal}{label}): Cycles {tc and round(tc, 2)} s, "
+              f"shprt {ts and round(ts, 3)} s, speed-up {ratio and round(ratio, 1)}x")
+    return ratios
+
+
+def timed_rows(suzanne, occluders, rmse, reference, traversals=(DEFAULT_TRAVERSAL,), own_rmse=None):
     """Every Cycles row once and the shprt rows once per traversal, and the equal-error ratios of these rows.
 
     ``shprt`` and ``ratios`` are the first traversal's; ``by_traversal`` holds each one's rows and ratios.
+    own_rmse : optional callable(values) -> (rmse, raw) against shprt's own converged answer; each
+    shprt row then has ``own_rmse`` and each traversal ``own_ratios`` (Cycles' rows against Cycles').
     """
     cycles_rows = []
     for samples in CYCLES_SAMPLES:
@@ -87,25 +111,40 @@ def timed_rows(suzanne, occluders, rmse, reference, traversals=(DEFAULT_TRAVERSA
     # The two error levels: Cycles' own at 64 and 256 samples per pixel.
     levels = [r["rmse"] for r in cycles_rows if r["samples"] in (64, 256)]
     for traversal in traversals:
-        shprt_rows, ratios = [], []
+        shprt_rows = []
         for rays in SHPRT_RAYS:
             ao, seconds, stages = shprt_ao(suzanne, occluders, rays, traversal)
             err, raw = rmse(ao)
             bias = float(np.mean(ao - reference))
-            shprt_rows.append({"rays": rays, "seconds": seconds, "rmse": err, "raw_rmse": raw, "bias": bias,
-                               "stages": stages})
-            print(f"  shprt  {rays:>5} rays ({traversal}): {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f}), "
+            row = {"rays": rays, "seconds": seconds, "rmse": err, "raw_rmse": raw, "bias": bias, "stages": stages}
+            own = f", own {own_rmse(ao)[0]:.4f}" if own_rmse else ""
+            if own_rmse:
+                row["own_rmse"] = own_rmse(ao)[0]
+            shprt_rows.append(row)
+            print(f"  shprt  {rays:>5} rays ({traversal}): {seconds:7.2f} s, RMSE {err:.4f} (raw {raw:.4f}{own}), "
                   f"bias {bias:+.4f}; " + ", ".join(f"{k} {v * 1e3:.0f}" for k, v in stages.items()) + " ms")
-        for level in levels:
-            tc = time_at_error([(r["rmse"], r["seconds"]) for r in cycles_rows], level)
-            ts = time_at_error([(r["rmse"], r["seconds"]) for r in shprt_rows], level)
-            ratio = tc / ts if tc and ts else None
-            ratios.append({"rmse": level, "cycles_seconds": tc, "shprt_seconds": ts, "speedup": ratio})
-            print(f"  at RMSE {level:.4f} ({traversal}): Cycles {tc and round(tc, 2)} s, shprt {ts and round(ts, 3)} s, "
-                  f"speed-up {ratio and round(ratio, 1)}x")
+        ratios = equal_error_ratios(cycles_rows, shprt_rows, levels, "rmse", traversal, "")
         rows["by_traversal"][traversal] = {"shprt": shprt_rows, "ratios": ratios}
+        if own_rmse:
+            rows["by_traversal"][traversal]["own_ratios"] = equal_error_ratios(
+                cycles_rows, shprt_rows, levels, "own_rmse", traversal, ", each against its own converged answer")
     rows.update(rows["by_traversal"][traversals[0]])
     return rows
+
+
+def summarise(per_run, traversal, label):
+    """[{rmse, median, min, max, speedups}] per error level over the runs' ratio lists."""
+    summaries = []
+    for i, first in enumerate(per_run[0]):
+        speedups = [ratios[i]["speedup"] for ratios in per_run if ratios[i]["speedup"]]
+        if not speedups:
+            continue
+        summary = {"rmse": first["rmse"], "median": statistics.median(speedups), "min": min(speedups),
+                   "max": max(speedups), "speedups": speedups}
+        summaries.append(summary)
+        print(f"  at RMSE {first['rmse']:.4f} ({traversal}{label}): speed-up median {summary['median']:.1f}x "
+              f"(range {summary['min']:.1f}-{summary['max']:.1f}x over {len(speedups)} runs)")
+    return summaries
 
 
 def main():
@@ -115,6 +154,8 @@ def main():
     parser.add_argument("--runs", type=int, default=1)
     parser.add_argument("--traversal", default=DEFAULT_TRAVERSAL,
                         help="comma-separated traversals to bake the shprt rows with (default watertight)")
+    parser.add_argument("--own-reference-rays", type=int, default=4096,
+                        help="rays of the two bakes that make shprt's own converged answer (0: leave it out)")
     parser.add_argument("--json")
     args = parser.parse_args()
     traversals = [check_traversal(name.strip()) for name in args.traversal.split(",")]
@@ -137,25 +178,39 @@ def main():
 
     results = {"vertices": len(suzanne.data.vertices), "reference_samples": args.reference_samples,
                "reference_noise": ref_noise, "runs": []}
+    own_rmse = None
+    if args.own_reference_rays:
+        own_first, own_seconds, _ = shprt_ao(suzanne, occluders, args.own_reference_rays, seed=101)
+        own_second, _, _ = shprt_ao(suzanne, occluders, args.own_reference_rays, seed=202)
+        own_reference = 0.5 * (own_first + own_second)
+        own_noise = 0.5 * float(np.sqrt(np.mean((own_first - own_second) ** 2)))
+
+        def own_rmse(values):
+            raw = float(np.sqrt(np.mean((values - own_reference) ** 2)))
+            return math.sqrt(max(raw * raw - own_noise * own_noise, 0.0)), raw
+
+        # The two converged answers' difference, both noises removed, and where it lies.
+        squared = (own_reference - reference) ** 2
+        raw = float(np.sqrt(np.mean(squared)))
+        difference = math.sqrt(max(raw * raw - ref_noise ** 2 - own_noise ** 2, 0.0))
+        worst = max(1, squared.shape[0] // 1000)
+        worst_share = float(np.sort(squared)[-worst:].sum() / squared.sum()) if squared.sum() > 0 else 0.0
+        results.update({"own_reference_rays": args.own_reference_rays, "own_reference_noise": own_noise,
+                        "converged_difference": difference, "converged_difference_raw": raw,
+                        "worst_share": worst_share, "worst_vertices": worst})
+        print(f"  shprt's own reference: two {args.own_reference_rays}-ray bakes ({own_seconds:.1f} s each), own RMS "
+              f"noise {own_noise:.4f}; the converged answers differ by RMS {difference:.4f} (raw {raw:.4f}), "
+              f"{100 * worst_share:.0f}% of it in the worst {worst} vertices")
     for run in range(args.runs):
         print(f"  run {run + 1} of {args.runs} (load average {os.getloadavg()[0]:.1f})")
-        results["runs"].append(timed_rows(suzanne, occluders, rmse, reference, traversals))
+        results["runs"].append(timed_rows(suzanne, occluders, rmse, reference, traversals, own_rmse))
     if args.runs > 1:
-        results["ratios_by_traversal"] = {}
-        for traversal in traversals:
-            summaries = []
-            per_run = [r["by_traversal"][traversal]["ratios"] for r in results["runs"]]
-            for i, first in enumerate(per_run[0]):
-                speedups = [ratios[i]["speedup"] for ratios in per_run if ratios[i]["speedup"]]
-                if not speedups:
-                    continue
-                summary = {"rmse": first["rmse"], "median": statistics.median(speedups), "min": min(speedups),
-                           "max": max(speedups), "speedups": speedups}
-                summaries.append(summary)
-                print(f"  at RMSE {first['rmse']:.4f} ({traversal}): speed-up median {summary['median']:.1f}x "
-                      f"(range {summary['min']:.1f}-{summary['max']:.1f}x over {len(speedups)} runs)")
-            results["ratios_by_traversal"][traversal] = summaries
-        results["ratios"] = results["ratios_by_traversal"][traversals[0]]
+        kinds = [("ratios", "")] + ([("own_ratios", ", each against its own converged answer")] if own_rmse else [])
+        for key, label in kinds:
+            results[f"{key}_by_traversal"] = {
+                traversal: summarise([r["by_traversal"][traversal][key] for r in results["runs"]], traversal, label)
+                for traversal in traversals}
+            results[key] = results[f"{key}_by_traversal"][traversals[0]]
     else:
         results.update(results["runs"][0])
     if args.json:

@@ -50,7 +50,11 @@ def radiance_seen(light, centre, dirs):
         out = np.where(hit, value, 0.0)
         if light.type == "SPOT":
             cos_half = math.cos(0.5 * light.spot_size)
-            cos_axis = dirs @ _unit(m[:3, 2])
+            # Each direction taken into the light's own frame (solving with its transform, as
+            # Cycles applies the inverse transform) and normalised: an elliptical cone under a
+            # non-uniform scale, the round one about +Z without.
+            local = np.linalg.solve(m[:3, :3], dirs.T).T
+            cos_axis = local[:, 2] / np.linalg.norm(local, axis=1)
             if light.spot_blend > 0:
                 out = out * _smoothstep((cos_axis - cos_half) / ((1.0 - cos_half) * light.spot_blend))
             else:

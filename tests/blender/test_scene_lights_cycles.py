@@ -39,7 +39,7 @@ FIT_TOLERANCE = 0.015
 #: A deliberately wrong light must miss FIT_TOLERANCE by this factor.
 DISCRIMINATION = 3.0
 #: The default run's cases; every case runs with -m slow.
-QUICK = ("sun delta", "point large near", "area disk spread 50")
+QUICK = ("sun delta", "point large near", "area disk spread 50", "spot scaled")
 
 
 def fitted_and_ours(scene, case, change=None):
@@ -77,6 +77,17 @@ def test_the_comparison_can_fail(scene):
         source.soft_falloff = False
     fit, ours = fitted_and_ours(scene, "point large near", sphere)
     assert worst(fit, ours) > DISCRIMINATION * FIT_TOLERANCE
+
+
+def test_a_round_cone_for_the_scaled_spot_fails(scene):
+    """The spot's cone taken from its rotation alone (the scale left out, as before) misses by far:
+    Cycles' cone is elliptical under a non-uniform scale, and so is shprt's."""
+    def round_cone(source):
+        linear = source.matrix[:3, :3]
+        source.matrix[:3, :3] = linear / np.linalg.norm(linear, axis=0)
+    fit, ours = fitted_and_ours(scene, "spot scaled", round_cone)
+    # (against Cycles' DC: the round cone leaves the ball outside it, so its own DC is 0)
+    assert float(np.max(np.abs(fit - ours)) / abs(fit[0, 0])) > DISCRIMINATION * FIT_TOLERANCE
 
 
 def test_leaving_out_the_spread_fails(scene):

@@ -41,6 +41,10 @@ def light(kind, rot=np.eye(3), position=(0, 0, 0), strength=(1.0, 1.0, 1.0), **s
     return LightSource(f"test {kind}", kind, strength, matrix(rot, position), **settings)
 
 
+#: The scaled spots' object scale (x, y, z): every axis different, so the cone is elliptical
+#: and its axis stretched.
+SCALED_SPOT = np.diag([1.6, 0.7, 1.2])
+
 CASES = {
     "sun 20 deg": (light("SUN", rotation([1, 1, 0], 0.7), angle=math.radians(20)), "sun"),
     "point sphere": (light("POINT", position=(1, 2, 2), radius=0.8, soft_falloff=False), "local"),
@@ -49,6 +53,15 @@ CASES = {
                                          radius=1.2, spot_size=math.radians(40), spot_blend=0.3), "local"),
     "spot hard edge": (light("SPOT", rotation([1, 0, 0], math.radians(-72)), (0.2, 2, 0.3), radius=1.2,
                              spot_size=math.radians(40), spot_blend=0.0, soft_falloff=False), "local"),
+    # Under a non-uniform scale the cone is elliptical (the spot's own frame, as in Cycles): its
+    # edges cross the light along curves the quadrature must split at (SCALED_SPOT checks that
+    # they do cross it).
+    "spot scaled, edge across the light": (light("SPOT", rotation([1, 0, 0], math.radians(-72)) @ SCALED_SPOT,
+                                                 (0.2, 2, 0.3), radius=1.2, spot_size=math.radians(40),
+                                                 spot_blend=0.3), "local"),
+    "spot scaled, hard edge": (light("SPOT", rotation([1, 0, 0], math.radians(-72)) @ SCALED_SPOT, (0.2, 2, 0.3),
+                                     radius=1.2, spot_size=math.radians(40), spot_blend=0.0,
+                                     soft_falloff=False), "local"),
     "area rectangle": (light("AREA", rotation([1, 0.3, 0], 0.4), (0.5, 0.3, 2), shape="RECTANGLE",
                              size=2, size_y=1), "area"),
     "area ellipse, spread 60": (light("AREA", rotation([1, 0.3, 0], 0.4), (1.5, 0.3, 2), shape="ELLIPSE",
@@ -81,6 +94,12 @@ def test_each_type_matches_the_midpoint_reference(name):
 #: edge across the light is the worst case (measured 1.2e-5 at 256 azimuths against 4096);
 #: the area quadrature measured 5e-11 against four times its nodes.
 CONVERGED = 5e-5
+#: The scaled spot's hard edge crosses the light's rim nearly along the azimuth lines, where
+#: the polar integral has a square-root kink in the azimuth that the uniform azimuth rule meets
+#: at O(n^-1.4): measured 1.4e-3 of the DC at 256 azimuths (2e-4 at 1024) against 4096, with
+#: the polar splits exact (96 polar nodes change nothing). A tenth of a percent, against the
+#: 1.5% the Cycles comparison allows; a blended edge converges as the round one does.
+HARD_EDGE_CONVERGED = 2e-3
 
 
 @pytest.mark.parametrize("name", [n for n in CASES if n.startswith(("spot", "area"))])
@@ -94,7 +113,8 @@ def test_fast_quadratures_have_converged(name, monkeypatch):
     monkeypatch.setattr(area_quadrature, "PHI_NODES_PER_PANEL", 16)
     monkeypatch.setattr(area_quadrature, "MAX_PANEL", area_quadrature.MAX_PANEL / 4)
     fine = project_light_source(source, CENTRE, 5)[:, 0]
-    np.testing.assert_allclose(fast, fine, rtol=0, atol=CONVERGED * abs(fine[0]))
+    tolerance = HARD_EDGE_CONVERGED if name == "spot scaled, hard edge" else CONVERGED
+    np.testing.assert_allclose(fast, fine, rtol=0, atol=tolerance * abs(fine[0]))
 
 
 def test_cap_zonal_matches_its_closed_form_and_the_rotation_module():
@@ -207,6 +227,51 @@ def test_spot_of_size_zero_lights_nothing_and_the_centre_outside_its_cone_gets_n
     spot = project_light_source(light("SPOT", spot_size=math.radians(120), **beneath), CENTRE, 3)
     point = project_light_source(light("POINT", **beneath), CENTRE, 3)
     np.testing.assert_allclose(spot, point, rtol=1e-9, atol=1e-15)
+
+
+def test_spot_cosines_take_the_direction_into_the_spots_own_frame():
+    """Turned and uniformly scaled, the cosine is the one to the axis; scaled by 2 along x, a
+    direction at angle t from the axis in the x-z plane is at atan(tan(t) / 2) in the spot's frame."""
+    dirs = np.random.default_rng(3).normal(size=(500, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    turned = light("SPOT", rotation([1, 2, 0.5], 1.1) * 3.0)
+    np.testing.assert_allclose(turned.spot_cosines(dirs), dirs @ turned.axis(2), rtol=0, atol=ROUNDING)
+    stretched = light("SPOT", np.diag([2.0, 1.0, 1.0]))
+    t = np.linspace(0.0, 1.5, 16)
+    along_x = np.stack([np.sin(t), np.zeros_like(t), np.cos(t)], axis=1)
+    np.testing.assert_allclose(stretched.spot_cosines(along_x), np.cos(np.arctan(np.tan(t) / 2.0)), atol=ROUNDING)
+    along_y = np.stack([np.zeros_like(t), np.sin(t), np.cos(t)], axis=1)
+    np.testing.assert_allclose(stretched.spot_cosines(along_y), np.cos(t), atol=ROUNDING)
+
+
+@pytest.mark.parametrize("name", [n for n in CASES if n.startswith("spot scaled")])
+def test_scaled_spot_cases_have_their_edge_across_the_light(name):
+    """The scaled cases test the splits only if the cone's edge crosses the light's disk: over
+    the directions that meet it, the spot factor must run from (nearly) 0 to 1."""
+    from shprt_addon.core.lights.cycles_units import spot_attenuation
+    source = CASES[name][0]
+    towards = source.position - CENTRE
+    d = np.linalg.norm(towards)
+    rng = np.random.default_rng(5)
+    dirs = towards / d + rng.uniform(-1, 1, size=(20000, 3)) * source.radius / d
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    on_light = dirs[dirs @ (towards / d) >= math.cos(math.asin(source.radius / d))]
+    factor = spot_attenuation(source.spot_cosines(on_light), source.spot_size, source.spot_blend)
+    assert factor.min() < 0.01 and factor.max() > 0.99
+    # and the scale matters here: the round cone of the same rotation gives another projection
+    round_cone = LightSource(source.name, "SPOT", source.strength, source.matrix.copy(), radius=source.radius,
+                             soft_falloff=source.soft_falloff, spot_size=source.spot_size,
+                             spot_blend=source.spot_blend)
+    round_cone.matrix[:3, :3] = source.matrix[:3, :3] @ np.linalg.inv(SCALED_SPOT)
+    scaled, unscaled = project_light_source(source, CENTRE, 3), project_light_source(round_cone, CENTRE, 3)
+    assert np.max(np.abs(scaled - unscaled)) > 0.05 * abs(scaled[0, 0])
+
+
+def test_a_spot_that_cannot_be_taken_into_its_frame_is_refused_by_name():
+    flat = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, 0.0]])    # its axes in one plane
+    spot = light("SPOT", flat, (0, 0, 3), radius=0.2)
+    with pytest.raises(ValueError, match="light 'test SPOT': its transform has a zero scale"):
+        project_light_source(spot, CENTRE, 3)
 
 
 def test_area_of_size_zero_is_a_lambertian_point_and_small_areas_tend_to_it():

@@ -89,28 +89,49 @@ def frame_about(axis):
     return np.stack([e1, np.cross(a, e1), a])
 
 
-def _theta_crossings(a_cos, b_sin, cosines, limit):
-    """Polar angles in (0, limit) where A cos(theta) + B sin(theta) equals each of ``cosines``."""
-    r = math.hypot(a_cos, b_sin)
-    delta = math.atan2(b_sin, a_cos)
+def _theta_crossings(start, toward, frame, cosines, limit):
+    """Polar angles in (0, limit) where a direction on the arc meets the cone of each of ``cosines``.
+
+    The arc is w(theta) = cos(theta) start + sin(theta) toward; the cones are the directions
+    whose image u = frame @ w has u_z / |u| = c. With p = frame @ start and q = frame @ toward,
+    u_z^2 = c^2 |u|^2 is a quadratic form in (cos, sin):
+    A cos^2 + 2 B cos sin + E sin^2 = 0, with A = p_z^2 - c^2 |p|^2, B = p_z q_z - c^2 p.q,
+    E = q_z^2 - c^2 |q|^2, that is (A + E) / 2 + R cos(2 theta - delta) = 0 with
+    R = hypot((A - E) / 2, B), delta = atan2(B, (A - E) / 2). Squaring also finds the other
+    nappe, so only roots where u_z has the sign of c are kept. A round cone about an axis
+    (``frame`` a rotation) is the case A cos + B sin = c of a plane through the axis.
+    """
+    p, q = frame @ start, frame @ toward
     out = []
     for c in cosines:
-        if r > 0.0 and abs(c) < r:
-            for theta in (delta - math.acos(c / r), delta + math.acos(c / r)):
-                theta = (theta + math.pi) % (2.0 * math.pi) - math.pi
-                if 0.0 < theta < limit:
+        c2 = c * c
+        a = p[2] * p[2] - c2 * (p @ p)
+        b = p[2] * q[2] - c2 * (p @ q)
+        e = q[2] * q[2] - c2 * (q @ q)
+        mean, half_gap = 0.5 * (a + e), 0.5 * (a - e)
+        r = math.hypot(half_gap, b)
+        if not r > 0.0 or abs(mean) > r:
+            continue                        # no crossing (or the whole arc lies on the cone)
+        delta, spread = math.atan2(b, half_gap), math.acos(-mean / r)
+        for twice in (delta - spread, delta + spread):
+            for theta in (0.5 * twice + k * math.pi for k in (-2, -1, 0, 1, 2)):
+                if not 0.0 < theta < limit:
+                    continue
+                z = math.cos(theta) * p[2] + math.sin(theta) * q[2]
+                if c == 0.0 or (z > 0.0) == (c > 0.0):
                     out.append(theta)
     return out
 
 
-def weighted_cap_projection(axis, half_angle, weight, bands, split_direction=None, split_cosines=()):
+def weighted_cap_projection(axis, half_angle, weight, bands, split_frame=None, split_cosines=()):
     """(bands**2,) float64: integral over the cap of weight(w) Y_k(w) dw.
 
     axis : (3,) the cap's centre direction; half_angle in (0, pi].
     weight : callable taking (n, 3) unit directions, returning (n,) float.
-    split_direction, split_cosines : the weight may have corners where w . split_direction
-        equals one of split_cosines (a spot's cone edges); the polar angle is split there so
-        each Gauss piece integrates a smooth function.
+    split_frame, split_cosines : the weight may have corners on the cones where u = split_frame @ w
+        has u_z / |u| equal to one of split_cosines (a spot's cone edges, in the spot's own frame:
+        LightSource.spot_frame); the polar angle is split there so each Gauss piece integrates a
+        smooth function.
     """
     frame = frame_about(axis)
     nodes, node_weights = np.polynomial.legendre.leggauss(THETA_NODES)
@@ -119,9 +140,8 @@ def weighted_cap_projection(axis, half_angle, weight, bands, split_direction=Non
     for phi in phis:
         around = math.cos(phi) * frame[0] + math.sin(phi) * frame[1]
         cuts = [0.0, half_angle]
-        if split_direction is not None:
-            cuts += _theta_crossings(float(frame[2] @ split_direction), float(around @ split_direction),
-                                     split_cosines, half_angle)
+        if split_frame is not None:
+            cuts += _theta_crossings(frame[2], around, split_frame, split_cosines, half_angle)
         cuts = sorted(cuts)
         for lo, hi in zip(cuts[:-1], cuts[1:]):
             if hi <= lo:

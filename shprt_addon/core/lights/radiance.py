@@ -70,7 +70,7 @@ def _point_or_spot(light, centre, dirs):
         hit = cos_to >= math.sqrt(max(d * d - r * r, 0.0)) / d
     value = np.where(hit, point_radiance(r, light.normalize), 0.0)
     if light.type == "SPOT" and not (d <= r and not light.soft_falloff):
-        value = value * spot_attenuation(dirs @ light.axis(2), light.spot_size, light.spot_blend)
+        value = value * spot_attenuation(light.spot_cosines(dirs), light.spot_size, light.spot_blend)
     return value
 
 

@@ -37,6 +37,9 @@ AT_CENTRE_FRACTION = 1e-6
 #: relative error is of the order of the angle squared (1e-12), while the cap's radiance
 #: 1 / r^2 or 1 / sin^2 would overflow for the tiniest lights (radius 1e-200).
 DELTA_ANGLE = 1e-6
+#: A light transform whose linear part, scaled to a largest entry of 1, has a determinant at or
+#: below this cannot be inverted to the spot's frame: some axis is scaled to (nearly) zero.
+SINGULAR_TRANSFORM = 1e-12
 
 
 @dataclass
@@ -90,6 +93,28 @@ class LightSource:
             raise ValueError(f"light '{self.name}': its transform has a zero scale")
         return v / n
 
+    def spot_frame(self):
+        """(3, 3) float64: the inverse of the transform's linear part, world -> the light's own frame.
+
+        A spot's cone is round in its own frame, so under a non-uniform scale (or a shear from
+        its parents) it is elliptical in the world, as Cycles makes it (kernel/light/spot.h:
+        spot_light_to_local transforms a direction by the light's inverse transform and
+        normalises it). ValueError, naming the light, where the transform cannot be inverted."""
+        linear = self.matrix[:3, :3]
+        scale = max(float(np.abs(linear).max()), np.finfo(float).tiny)
+        if not abs(np.linalg.det(linear / scale)) > SINGULAR_TRANSFORM:
+            raise ValueError(f"light '{self.name}': its transform has a zero scale")
+        return np.linalg.inv(linear)
+
+    def spot_cosines(self, dirs):
+        """(n,) float64: for unit directions ``dirs`` (n, 3) from the lit point towards the light,
+        the cosine to the spot's axis in its own frame (``spot_frame``): the z of the normalised
+        direction there (the spot shines along its -Z, so a point straight below it has 1).
+        Without scale or shear this is dirs . axis(2)."""
+        local = np.asarray(dirs, dtype=np.float64) @ self.spot_frame().T
+        length = np.linalg.norm(local, axis=1)
+        return np.divide(local[:, 2], length, out=np.zeros_like(length), where=length > 0)
+
 
 def project_light_source(light, centre, bands, group_size=0.0):
     """(bands**2, 3) float64 SH light of ``light`` seen from ``centre`` (3,).
@@ -123,12 +148,11 @@ def _point_or_spot(light, centre, bands, near=0.0):
     offset = light.position - centre
     d = float(np.linalg.norm(offset))
     r = light.radius
-    axis = light.axis(2)               # the spot's travel is along -Z: attenuation uses w . (+Z)
 
     def spot(dirs):
         if light.type != "SPOT":
             return np.ones(dirs.shape[0])
-        return spot_attenuation(dirs @ axis, light.spot_size, light.spot_blend)
+        return spot_attenuation(light.spot_cosines(dirs), light.spot_size, light.spot_blend)
 
     if r == 0.0 and d <= near:
         raise ValueError(f"light '{light.name}': a point light of radius 0 at the centre itself has no "
@@ -149,7 +173,7 @@ def _point_or_spot(light, centre, bands, near=0.0):
     half = math.atan2(r, d) if light.soft_falloff else math.asin(r / d)
     if light.type == "POINT":
         return radiance * zonal_towards(cap_zonal(half, bands), offset)
-    return radiance * weighted_cap_projection(offset, half, spot, bands, axis,
+    return radiance * weighted_cap_projection(offset, half, spot, bands, light.spot_frame(),
                                               spot_edges(light.spot_size, light.spot_blend))
 
 

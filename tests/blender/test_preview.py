@@ -135,11 +135,13 @@ def test_live_light_follows_a_mapping_rotation_by_sh_rotation(scene):
     np.testing.assert_allclose(after, rotate_sh(before, rz.T), atol=1e-5 * np.abs(fresh).max())
 
 
-def test_presets_set_bands_rays_and_method(scene):
+def test_presets_set_bands_rays_method_and_traversal(scene):
     bpy.ops.shprt.apply_preset(preset='MOBILE')
-    assert (scene.shprt.rays, scene.shprt.method) == (256, 'M4')
+    assert (scene.shprt.rays, scene.shprt.method, scene.shprt.traversal) == (256, 'M4', 'WATERTIGHT')
     bpy.ops.shprt.apply_preset(preset='PREVIEW')
-    assert (scene.shprt.rays, scene.shprt.method) == (32, 'FLOAT')
+    assert (scene.shprt.rays, scene.shprt.method, scene.shprt.traversal) == (32, 'FLOAT', 'FAST')
+    bpy.ops.shprt.apply_preset(preset='PRODUCTION')
+    assert scene.shprt.traversal == 'WATERTIGHT'      # what ships is baked watertight again
 
 
 def test_assign_preview_material_operator_keeps_the_base_colour(scene):

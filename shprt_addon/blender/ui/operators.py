@@ -455,20 +455,22 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
         return {'FINISHED'}
 
 
-#: Presets from fast preview to final quality: (bands, rays, method, diffuse bounces). Production
-#: and Final gather bounces: shadowed direct light alone is 10-40% darker than Cycles on grey
-#: scenes (issue 14); the third bounce adds 1-5% (docs/NOTES-bounces.md).
+#: Presets from fast preview to final quality: (bands, rays, method, diffuse bounces, traversal).
+#: Production and Final gather bounces: shadowed direct light alone is 10-40% darker than Cycles
+#: on grey scenes (issue 14); the third bounce adds 1-5% (docs/NOTES-bounces.md). Preview and
+#: Draft trace with Embree's fast test (about 1.3x; a few random rays in ten million pass a
+#: shared edge, raytrace/traversal.py); what ships (Production, Final, Mobile) is watertight.
 PRESETS = {
-    'PREVIEW': (3, 32, 'FLOAT', 0),
-    'DRAFT': (3, 128, 'FLOAT', 0),
-    'PRODUCTION': (3, 256, 'M3', 2),
-    'FINAL': (3, 1024, 'M1', 3),
-    'MOBILE': (3, 256, 'M4', 0),
+    'PREVIEW': (3, 32, 'FLOAT', 0, 'FAST'),
+    'DRAFT': (3, 128, 'FLOAT', 0, 'FAST'),
+    'PRODUCTION': (3, 256, 'M3', 2, 'WATERTIGHT'),
+    'FINAL': (3, 1024, 'M1', 3, 'WATERTIGHT'),
+    'MOBILE': (3, 256, 'M4', 0, 'WATERTIGHT'),
 }
 
 
 class SHPRT_OT_apply_preset(bpy.types.Operator):
-    """Set bands, rays, method and diffuse bounces for a quality level"""
+    """Set bands, rays, method, diffuse bounces and traversal for a quality level"""
 
     bl_idname = "shprt.apply_preset"
     bl_label = "Apply Preset"
@@ -476,16 +478,16 @@ class SHPRT_OT_apply_preset(bpy.types.Operator):
 
     preset: bpy.props.EnumProperty(
         name="Preset", description="Quality level",
-        items=[('PREVIEW', "Preview", "32 rays, float: seconds, noisy"),
-               ('DRAFT', "Draft", "128 rays, float"),
-               ('PRODUCTION', "Production", "256 rays, M3 (6 bytes per vertex), 2 diffuse bounces"),
-               ('FINAL', "Final", "1024 rays, M1 (9 bytes per vertex), 3 diffuse bounces"),
-               ('MOBILE', "Mobile", "256 rays, M4 (4 bytes per vertex)")],
+        items=[('PREVIEW', "Preview", "32 rays, float, fast traversal: seconds, noisy"),
+               ('DRAFT', "Draft", "128 rays, float, fast traversal"),
+               ('PRODUCTION', "Production", "256 rays, M3 (6 bytes per vertex), 2 diffuse bounces, watertight"),
+               ('FINAL', "Final", "1024 rays, M1 (9 bytes per vertex), 3 diffuse bounces, watertight"),
+               ('MOBILE', "Mobile", "256 rays, M4 (4 bytes per vertex), watertight")],
         default='PRODUCTION')
 
     def execute(self, context):
         s = context.scene.shprt
-        s.bands, s.rays, s.method, s.bounces = PRESETS[self.preset]
+        s.bands, s.rays, s.method, s.bounces, s.traversal = PRESETS[self.preset]
         return {'FINISHED'}
 
 

@@ -5,9 +5,11 @@ depend on the triangle, the barycentrics u, v and the side of every hit. Eight r
 rtcIntersect8 call must give exactly embreex's answers ray by ray: the triangle ids, the bits of
 u, v and of Embree's geometric normal Ng (whose sign against the direction is the back-face flag),
 on random rays through a closed box (from inside every ray hits a back face: a known answer) and
-an open triangle soup, for both traversals; strided origins as the bake passes them; counts
-around the packet width; one direction for all rays; degenerate rays; two threads at once; and
-the fallback to embreex's loop where the library is missing or was built before shprt_intersect8.
+an open triangle soup, for both traversals; strided origins as the bake passes them; one
+direction for all rays; and no packet loop from a library built before shprt_intersect8. The
+checks both queries share (counts around the packet width, degenerate rays, two threads, rays of
+the wrong shape, the fallback to embreex's loop) run for this query too, in
+test_packet_occlusion.py over packet_rays.QUERIES.
 """
 
 import os
@@ -18,28 +20,13 @@ import sys
 import numpy as np
 import pytest
 
-from shprt_addon.raytrace import embree_occluder, packet_occlusion
+from shprt_addon.raytrace import packet_occlusion
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder, embree_available
 from shprt_addon.raytrace.traversal import TRAVERSAL_NAMES
 
-from test_packet_occlusion import (RAYS, PADDED, box_scene, both_loops, degenerate_rays, in_two_threads, needs_packets,
-                                   soup_scene, strided_rays)
+from packet_rays import PADDED, RAYS, assert_same_hits, bits, both_loops, box_scene, needs_packets, soup_scene, strided_rays
 
 pytestmark = pytest.mark.skipif(not embree_available(), reason="embreex is not installed")
-
-
-def bits(array):
-    """The float32 array's bit patterns, so that -0.0 and 0.0 (and NaNs) count as different."""
-    return np.ascontiguousarray(array, dtype=np.float32).view(np.uint32)
-
-
-def assert_same_hits(a, b):
-    """Two RayHits agree bit for bit."""
-    np.testing.assert_array_equal(a.triangle, b.triangle)
-    assert a.triangle.dtype == b.triangle.dtype == np.int32
-    np.testing.assert_array_equal(bits(a.u), bits(b.u))
-    np.testing.assert_array_equal(bits(a.v), bits(b.v))
-    np.testing.assert_array_equal(a.back, b.back)
 
 
 def embreex_raw(occluder, origins, directions):
@@ -86,18 +73,6 @@ def test_random_rays_hit_as_embreex_bit_for_bit(scene_of, traversal):
     assert_same_hits(packets.intersect(np.ascontiguousarray(origins), directions), hits)
 
 
-@pytest.mark.parametrize("count", [0, 1, 7, 8, 9, 17])
-def test_counts_around_the_packet_width(count):
-    needs_packets()
-    scene = soup_scene()
-    packets, embreex = both_loops(scene, "watertight")
-    origins, directions = strided_rays(scene, count, 3, spread=2.0)
-    hits = packets.intersect(origins, directions)
-    assert hits.triangle.shape == hits.u.shape == hits.v.shape == hits.back.shape == (count,)
-    assert hits.u.dtype == hits.v.dtype == np.float32 and hits.back.dtype == bool
-    assert_same_hits(hits, embreex.intersect(origins, directions))
-
-
 def test_one_direction_for_every_ray_as_embreex_allows():
     """Rays straight down onto the square [-1, 1]^2: hits inside it, misses outside and from below."""
     needs_packets()
@@ -114,39 +89,6 @@ def test_one_direction_for_every_ray_as_embreex_allows():
     assert_same_hits(hits, embreex.intersect(origins, np.tile(down, (len(world), 1))))
 
 
-def test_degenerate_rays_hit_as_embreex():
-    """NaN and infinite origins, NaN and zero directions: whatever Embree says, both loops say the same."""
-    needs_packets()
-    scene = soup_scene()
-    packets, embreex = both_loops(scene, "watertight")
-    origins, directions = degenerate_rays(scene)
-    assert_same_hits(packets.intersect(origins, directions), embreex.intersect(origins, directions))
-
-
-def test_two_threads_intersecting_at_once_give_the_same_answers():
-    needs_packets()
-    scene = soup_scene()
-    packets, embreex = both_loops(scene, "watertight")
-    origins, directions = strided_rays(scene, 4 * RAYS, 4, spread=2.0)
-    expected = embreex.intersect(origins, directions)
-    for half, answers in in_two_threads(packets.intersect, origins, directions):
-        for answer in answers:
-            np.testing.assert_array_equal(answer.triangle, expected.triangle[half])
-            np.testing.assert_array_equal(bits(answer.u), bits(expected.u[half]))
-            np.testing.assert_array_equal(bits(answer.v), bits(expected.v[half]))
-            np.testing.assert_array_equal(answer.back, expected.back[half])
-
-
-def test_without_the_library_intersect_uses_embreexs_loop(monkeypatch):
-    scene = soup_scene()
-    origins, directions = strided_rays(scene, RAYS, 6, spread=2.0)
-    expected = EmbreeOccluder(scene, packets=False).intersect(origins, directions)
-    monkeypatch.setattr(embree_occluder, "packet_loop", lambda: None)
-    missing = EmbreeOccluder(scene)
-    assert missing.loop == "embreex"
-    assert_same_hits(missing.intersect(origins, directions), expected)
-
-
 def test_a_library_built_before_shprt_intersect8_is_not_used(tmp_path):
     """A stale build with the shadow-ray function only: no packet loop at all (embreex's loop for both queries)."""
     compiler = os.environ.get("CC", "cc")
@@ -161,12 +103,3 @@ def test_a_library_built_before_shprt_intersect8_is_not_used(tmp_path):
     # The current library, for contrast, loads.
     if packet_occlusion.packet_loop() is not None:
         assert packet_occlusion._load(packet_occlusion.LIBRARY_PATH) is not None
-
-
-def test_rays_of_the_wrong_shape_are_refused():
-    needs_packets()
-    occluder = EmbreeOccluder(soup_scene())
-    with pytest.raises(ValueError, match=r"rays must be \(m, 3\)"):
-        occluder.intersect(np.zeros((4, 2), np.float32), np.zeros((4, 3), np.float32))
-    with pytest.raises(ValueError, match="4 origins but 3 directions"):
-        occluder.intersect(np.zeros((4, 3), np.float32), np.zeros((3, 3), np.float32))

@@ -3,64 +3,30 @@
 Eight rays per rtcOccluded8 call must give exactly the answers of rtcOccluded1 ray by ray: the
 bake's bits depend on it. Random rays through a closed box (from inside: every ray is blocked, a
 known answer) and an open triangle soup, for both traversals; strided origins as the bake passes
-them; counts that are not a multiple of eight, and none or one; two threads at once; and the
-fallback to embreex's loop where the library is missing or the scene's pointers unconfirmed; and
-the Makefile's ``native`` target, with a compiler and without one.
+them; and the Makefile's ``native`` target, with a compiler and without one. The checks both
+queries must pass (``occluded`` here and ``intersect``, whose own checks are in
+test_packet_intersect.py) run over packet_rays.QUERIES: counts that are not a multiple of eight,
+and none or one; degenerate rays; two threads at once; rays of the wrong shape; and the
+fallback to embreex's loop where the library is missing or the scene's pointers unconfirmed.
 """
 
 import os
 import shutil
 import subprocess
 import sys
-import threading
 
 import numpy as np
 import pytest
 
-from bake_meshes import closed_box, soup
 from conftest import REPO
-from shprt_addon.core.sh.basis import normalise_directions
+from packet_rays import (PADDED, QUERIES, RAYS, answer_count, answer_part, both_loops, box_scene, degenerate_rays,
+                         in_two_threads, needs_packets, soup_scene, strided_rays)
 from shprt_addon.raytrace import embree_occluder, packet_occlusion
 from shprt_addon.raytrace.embree_occluder import EmbreeOccluder, embree_available
 from shprt_addon.raytrace.traversal import TRAVERSAL_NAMES
 from shprt_addon.raytrace.triangle_scene import TriangleScene
 
 pytestmark = pytest.mark.skipif(not embree_available(), reason="embreex is not installed")
-
-#: Not a multiple of the packet width, so the last packet has unused lanes.
-RAYS = 20_003
-#: The bake's origins: a view of (m, 4) float32 rows (16-byte stride).
-PADDED = 4
-
-
-def needs_packets():
-    if packet_occlusion.packet_loop() is None:
-        pytest.skip(f"the packet loop is not built or cannot load here ({packet_occlusion.LIBRARY_PATH}; make native)")
-
-
-def box_scene():
-    return TriangleScene(*closed_box(1.0))
-
-
-def soup_scene():
-    return TriangleScene(*soup(300, 5))
-
-
-def strided_rays(triangle_scene, count, seed, spread):
-    """(origins (count, 3) float32 view of (count, 4) rows, directions (count, 3) float32) in the scene's frame."""
-    rng = np.random.default_rng(seed)
-    padded = np.zeros((count, PADDED), dtype=np.float32)
-    world = rng.uniform(-spread, spread, (count, 3))
-    padded[:, :3] = (world - triangle_scene.centre) * triangle_scene.to_unit
-    return padded[:, :3], normalise_directions(rng.normal(size=(count, 3)), np.float32)
-
-
-def both_loops(triangle_scene, traversal):
-    packets = EmbreeOccluder(triangle_scene, traversal=traversal)
-    embreex = EmbreeOccluder(triangle_scene, traversal=traversal, packets=False)
-    assert (packets.loop, embreex.loop) == ("packets", "embreex")
-    return packets, embreex
-
 
 def test_the_packet_loop_is_used_where_built_and_refused_on_request():
     needs_packets()
@@ -97,15 +63,16 @@ def test_random_rays_answer_as_embreex_bit_for_bit(scene_of, traversal):
     np.testing.assert_array_equal(packets.occluded(contiguous, directions), blocked)
 
 
+@pytest.mark.parametrize("query", QUERIES)
 @pytest.mark.parametrize("count", [0, 1, 7, 8, 9, 17])
-def test_counts_around_the_packet_width(count):
+def test_counts_around_the_packet_width(count, query):
     needs_packets()
     scene = soup_scene()
     packets, embreex = both_loops(scene, "watertight")
     origins, directions = strided_rays(scene, count, 3, spread=2.0)
-    blocked = packets.occluded(origins, directions)
-    assert blocked.shape == (count,) and blocked.dtype == bool
-    np.testing.assert_array_equal(blocked, embreex.occluded(origins, directions))
+    answer = getattr(packets, query)(origins, directions)
+    assert answer_count(answer) == count
+    QUERIES[query](answer, getattr(embreex, query)(origins, directions))
 
 
 def test_the_known_hits_of_a_square():
@@ -123,38 +90,20 @@ def test_the_known_hits_of_a_square():
     np.testing.assert_array_equal(occluder.occluded(origins, down[:1]), [True, True, False, False] * 3)
 
 
-def in_two_threads(query, origins, directions, repeats=3):
-    """[(half, [query's answers for that half of the rays, ``repeats`` times])] from two threads
-    started together (a barrier), each querying its own half: the loop must release the GIL and
-    share nothing between calls."""
-    half = origins.shape[0] // 2
-    halves = [slice(0, half), slice(half, None)]
-    results, start = [None, None], threading.Barrier(2)
-
-    def trace(k):
-        start.wait()
-        results[k] = [query(origins[halves[k]], directions[halves[k]]) for _ in range(repeats)]
-
-    threads = [threading.Thread(target=trace, args=(k,)) for k in range(2)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    return list(zip(halves, results))
-
-
-def test_two_threads_tracing_at_once_give_the_same_answers():
+@pytest.mark.parametrize("query", QUERIES)
+def test_two_threads_tracing_at_once_give_the_same_answers(query):
     needs_packets()
     scene = soup_scene()
     packets, embreex = both_loops(scene, "watertight")
     origins, directions = strided_rays(scene, 4 * RAYS, 4, spread=2.0)
-    expected = embreex.occluded(origins, directions)
-    for half, answers in in_two_threads(packets.occluded, origins, directions):
+    expected = getattr(embreex, query)(origins, directions)
+    for half, answers in in_two_threads(getattr(packets, query), origins, directions):
         for answer in answers:
-            np.testing.assert_array_equal(answer, expected[half])
+            QUERIES[query](answer, answer_part(expected, half))
 
 
-def test_without_the_library_the_occluder_uses_embreexs_loop(monkeypatch, tmp_path):
+@pytest.mark.parametrize("query", QUERIES)
+def test_without_the_library_the_occluder_uses_embreexs_loop(monkeypatch, tmp_path, query):
     """A missing library file, another platform, or an unconfirmed scene layout: embreex's loop, same answers."""
     assert packet_occlusion._load(str(tmp_path / "absent.so")) is None
     monkeypatch.setattr(packet_occlusion.sys, "platform", "win32")
@@ -162,35 +111,26 @@ def test_without_the_library_the_occluder_uses_embreexs_loop(monkeypatch, tmp_pa
     monkeypatch.undo()
     scene = soup_scene()
     origins, directions = strided_rays(scene, RAYS, 6, spread=2.0)
-    expected = EmbreeOccluder(scene, packets=False).occluded(origins, directions)
+    expected = getattr(EmbreeOccluder(scene, packets=False), query)(origins, directions)
     monkeypatch.setattr(embree_occluder, "packet_loop", lambda: None)
     missing = EmbreeOccluder(scene)
     assert missing.loop == "embreex"
-    np.testing.assert_array_equal(missing.occluded(origins, directions), expected)
+    QUERIES[query](getattr(missing, query)(origins, directions), expected)
     monkeypatch.undo()
     monkeypatch.setattr(packet_occlusion.embree_buffers, "embreex_pointers", lambda scene, device: None)
     unconfirmed = EmbreeOccluder(scene)
     assert unconfirmed.loop == "embreex"
-    np.testing.assert_array_equal(unconfirmed.occluded(origins, directions), expected)
+    QUERIES[query](getattr(unconfirmed, query)(origins, directions), expected)
 
 
-def degenerate_rays(triangle_scene):
-    """(origins, directions) of 4001 rays through ``triangle_scene``, some with NaN or infinite origins,
-    NaN or zero directions: rays a broken mesh could make, where both loops must answer alike."""
-    origins, directions = strided_rays(triangle_scene, 4001, 7, spread=2.0)
-    origins, directions = origins.copy(), directions.copy()
-    origins[::7, 0], origins[::13, 2] = np.nan, np.inf
-    directions[::11, 1], directions[::17] = np.nan, 0.0
-    return origins, directions
-
-
-def test_degenerate_rays_answer_as_embreex():
+@pytest.mark.parametrize("query", QUERIES)
+def test_degenerate_rays_answer_as_embreex(query):
     """NaN and infinite origins, NaN and zero directions: whatever Embree says, both loops say the same."""
     needs_packets()
     scene = soup_scene()
     packets, embreex = both_loops(scene, "watertight")
     origins, directions = degenerate_rays(scene)
-    np.testing.assert_array_equal(packets.occluded(origins, directions), embreex.occluded(origins, directions))
+    QUERIES[query](getattr(packets, query)(origins, directions), getattr(embreex, query)(origins, directions))
 
 
 def _make():
@@ -229,10 +169,11 @@ def test_make_native_builds_a_library_that_loads_and_traces(tmp_path):
                                   embreex.intersect(origins, directions).triangle)
 
 
-def test_rays_of_the_wrong_shape_are_refused():
+@pytest.mark.parametrize("query", QUERIES)
+def test_rays_of_the_wrong_shape_are_refused(query):
     needs_packets()
-    occluder = EmbreeOccluder(soup_scene())
+    trace = getattr(EmbreeOccluder(soup_scene()), query)
     with pytest.raises(ValueError, match=r"rays must be \(m, 3\)"):
-        occluder.occluded(np.zeros((4, 2), np.float32), np.zeros((4, 3), np.float32))
+        trace(np.zeros((4, 2), np.float32), np.zeros((4, 3), np.float32))
     with pytest.raises(ValueError, match="4 origins but 3 directions"):
-        occluder.occluded(np.zeros((4, 3), np.float32), np.zeros((3, 3), np.float32))
+        trace(np.zeros((4, 3), np.float32), np.zeros((3, 3), np.float32))

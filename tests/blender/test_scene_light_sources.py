@@ -368,6 +368,74 @@ def test_a_collection_instance_of_a_lamp_is_the_lamp_moved_there(scene):
     assert [s.name for s in scene_lights(scene)] == ["Lamp there"]
 
 
+def _stored_instance(scene, location=(1.0, -2.0, 3.0)):
+    """A ball at the origin, an empty instancing the lamp collection at ``location``, the lights
+    projected and stored (Project Lights): (empty, lamp)."""
+    uv_sphere(scene, "ball", radius=0.5, location=(0, 0, 0))
+    lamps, lamp = _lamp_collection()
+    empty = bpy.data.objects.new("Empty", None)
+    empty.instance_type, empty.instance_collection = 'COLLECTION', lamps
+    empty.location = location
+    scene.collection.objects.link(empty)
+    bpy.context.view_layer.update()
+    assert bpy.ops.shprt.project_lights() == {'FINISHED'}
+    assert [p["name"] for p in stored_light_sources(scene)] == ["Empty/Lamp"]
+    return empty, lamp
+
+
+def _instance_now(scene):
+    """The stored instanced lamp's fresh projection, from the stored centre, where it is instanced now."""
+    (instanced,) = scene_lights(scene)
+    return project_light_source(instanced, scene.shprt.light_sources["Empty/Lamp"].centre, 3)
+
+
+def test_a_moved_instancer_projects_its_light_again(scene):
+    """Moving the instancer moves the instanced lamp: refreshed by its stored name, the source is
+    the lamp at the instance's new matrix, and the total follows."""
+    from shprt_addon.blender.preview.live_lights import refresh_light_sources
+    empty, _ = _stored_instance(scene)
+    before = stored_light_sources(scene)[0]["coefficients"].copy()
+    empty.location, empty.rotation_euler = (-1.0, 2.0, 2.5), (0.0, 0.4, 0.0)
+    bpy.context.view_layer.update()
+    assert refresh_light_sources(scene, {"Empty/Lamp"}) == ["Empty/Lamp"]
+    after = stored_light_sources(scene)[0]["coefficients"]
+    np.testing.assert_allclose(after, _instance_now(scene), rtol=1e-6, atol=1e-9)
+    assert not np.allclose(after, before)
+    np.testing.assert_allclose(stored_light(scene), after, rtol=1e-6, atol=1e-9)
+    # an instancer that no longer instances the lamp keeps the last projection
+    empty.instance_type = 'NONE'
+    bpy.context.view_layer.update()
+    assert refresh_light_sources(scene, {"Empty/Lamp"}) == []
+    np.testing.assert_allclose(stored_light_sources(scene)[0]["coefficients"], after, atol=0)
+
+
+def test_the_depsgraph_handler_follows_an_instancer_and_the_instanced_lamp(scene):
+    """With Live Light on, moving the instancer, moving the lamp inside its collection, or changing the
+    lamp's power each re-project the instanced source; moving an unrelated object does not."""
+    from shprt_addon.blender.preview.live import on_depsgraph_update
+    if on_depsgraph_update not in bpy.app.handlers.depsgraph_update_post:
+        pytest.skip("the live handler is not registered in this session")
+    empty, lamp = _stored_instance(scene, location=(0.0, 0.0, 2.0))      # the spot above the ball, lighting it
+    assert scene.shprt.live_light
+    other = bpy.data.objects.new("Other", None)
+    scene.collection.objects.link(other)
+    bpy.context.view_layer.update()
+    stored = stored_light_sources(scene)[0]["coefficients"].copy()
+    other.location = (5.0, 5.0, 5.0)                     # not an instancer of the lamp
+    bpy.context.view_layer.update()
+    np.testing.assert_allclose(stored_light_sources(scene)[0]["coefficients"], stored, atol=0)
+    assert np.abs(stored).max() > 0
+    for change in (lambda: setattr(empty, "location", (0.3, 0.2, 2.5)),
+                   lambda: setattr(lamp, "location", (0.2, 0.0, 1.5)),
+                   lambda: setattr(lamp.data, "energy", 120.0)):
+        change()
+        bpy.context.view_layer.update()
+        now = stored_light_sources(scene)[0]["coefficients"]
+        np.testing.assert_allclose(now, _instance_now(scene), rtol=1e-6, atol=1e-9)
+        assert not np.allclose(now, stored)
+        stored = now.copy()
+
+
 def test_two_instances_of_one_lamp_have_unique_names(scene):
     """Two empties instancing one collection: "A/Lamp" and "B/Lamp", each at its own place."""
     lamps, _ = _lamp_collection()

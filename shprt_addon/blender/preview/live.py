@@ -124,7 +124,7 @@ def on_depsgraph_update(scene, depsgraph):
             elif trees and changes_the_world(update, world, trees):
                 world_changed = True
         if scene.shprt.live_light and len(scene.shprt.light_sources):
-            refresh_light_sources(scene, changed_light_names(depsgraph, scene))   # moved lights alone
+            refresh_light_sources(scene, changed_light_names(depsgraph, scene), depsgraph)   # moved lights alone
         if world_changed:
             try:
                 refresh_light(scene)

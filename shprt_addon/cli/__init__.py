@@ -241,8 +241,8 @@ def _texel_settings(args):
         raise CommandError(message) from None
     if args.target_error is not None:
         raise CommandError("--target-error works with --target vertices only")
-    if args.fit != "point" or args.denoise:
-        raise CommandError("--fit least-squares and --denoise work with --target vertices only")
+    if args.fit != "point":
+        raise CommandError("--fit least-squares works with --target vertices only")
     folder = None
     if args.save_images:
         try:

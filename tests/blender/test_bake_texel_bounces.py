@@ -56,6 +56,21 @@ def test_albedo_zero_gives_rgb_maps_equal_to_the_direct_maps_and_the_bounce_free
     assert "SHPRT_TR0" not in ball.data.attributes                   # nothing written per vertex
 
 
+def test_denoise_filters_the_rgb_maps_with_the_direct_maps_weights(scene):
+    """--denoise with bounces: with albedo 0 each RGB map is the direct map before the filter, and the filter
+    weighs every map alike (from the direct AO), so after it they are still equal bit for bit; and it did
+    filter (the direct maps differ from the plain bake's)."""
+    ball, _plane = ball_over_red_plane(scene)
+    texel_bake([ball], width=32, rays=32)
+    plain, _ = texel_transfer("ball")
+    texel_bake([ball], width=32, rays=32, bounces=BounceSettings(1), albedo=(0.0, 0.0, 0.0), denoise=True)
+    direct, _ = texel_transfer("ball")
+    assert not np.array_equal(direct, plain)
+    rgb = rgb_maps("ball")
+    for c in range(3):
+        assert np.array_equal(rgb[..., c], direct)
+
+
 def test_red_plane_bleeds_red_onto_the_balls_texels_near_it(scene):
     ball, _plane = ball_over_red_plane(scene)
     result = texel_bake([ball], width=32, rays=64, bounces=BounceSettings(1))

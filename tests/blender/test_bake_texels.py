@@ -218,7 +218,7 @@ def test_packed_maps_survive_saving_and_reopening(scene, tmp_path):
     assert np.array_equal(image_rgba("grid_SHPRT_T1"), before)
 
 
-@pytest.mark.parametrize("flags", [["--fit", "least-squares"], ["--denoise"], ["--target-error", "2"]])
+@pytest.mark.parametrize("flags", [["--fit", "least-squares"], ["--target-error", "2"]])
 def test_vertex_only_flags_are_refused_for_texels(texel_blend, tmp_path, flags):
     result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "8", *flags,
                      "--report", tmp_path / "r.json")
@@ -268,3 +268,36 @@ def test_surface_error_through_the_command_line(texel_blend, tmp_path):
     assert result.returncode == 0, result
     figures = read_json(tmp_path / "r.json")["objects"][0]["surface_error"]
     assert figures["points"] == 50 and figures["reference_rays"] == 32 and figures["ao_rms"] >= 0
+
+
+# --------------------------------------------------------------------------- --denoise on texel maps
+
+#: The denoised 16-ray maps must miss the 1024-ray reference by at most this share of the plain
+#: 16-ray maps' miss (AO RMS over the covered texels). Measured 0.82 on this scene (a plane under a
+#: roof, 48 x 48 texels: plain 0.0390, denoised 0.0321), as the vertex filter's 0.80 at 32 rays on
+#: Suzanne (docs/NOTES-bake.md); a filter that did nothing would give 1.
+DENOISED_SHARE = 0.9
+
+
+def test_denoise_brings_texel_maps_nearer_the_converged_ones(scene):
+    """A plane under a square roof, 16 rays per sample, with and without --denoise, against 1024 rays."""
+    plane = uv_grid(scene, segments=4, size=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.3, 0.2, 0.4))
+    maps = {}
+    for name, rays, denoise in (("reference", 1024, False), ("plain", 16, False), ("denoised", 16, True)):
+        result = texel_bake([plane], width=48, rays=rays, dilate=0, denoise=denoise)
+        maps[name], covered = texel_transfer("grid")
+        assert plane.data["shprt_texels"]["denoise"] is denoise
+        assert result.objects[0].as_report()["covered_texels"] == int(covered.sum()) == 48 * 48
+    ao = {name: t[covered][:, 0] / AO_NORMALISER for name, t in maps.items()}
+    plain = np.sqrt(np.mean((ao["plain"] - ao["reference"]) ** 2))
+    denoised = np.sqrt(np.mean((ao["denoised"] - ao["reference"]) ** 2))
+    print(f"texel AO RMS against 1024 rays: plain {plain:.4f}, denoised {denoised:.4f} ({denoised / plain:.2f})")
+    assert denoised < DENOISED_SHARE * plain
+
+
+def test_denoise_through_the_command_line_for_texels(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "8",
+                     "--rays", "8", "--denoise", "--report", tmp_path / "r.json")
+    assert result.returncode == 0, result
+    assert read_json(tmp_path / "r.json")["denoise"] is True

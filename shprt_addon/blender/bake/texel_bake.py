@@ -31,6 +31,7 @@ from ...core.sampling.surface_points import area_uniform_points
 from ...core.texels.maps import (FloatMapArrays, float_map_names, nearest_texels, packed_map_bytes, packed_map_names,
                                  sample_maps_bilinear)
 from ...core.texels.texel_codes import design_transfer, encode_in_blocks, encode_rgb_in_blocks
+from ...core.texels.texel_denoise import denoise_texels
 from ...core.codec.rgb_codecs import design_rgb_codec
 from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
 from ...core.texels.texel_points import (face_normals, interpolate, sample_indices, sample_points, sample_uvs,
@@ -132,6 +133,9 @@ class TexelBakeJob(BakeJob):
             layers = 0 if sources is None else sources.energy.shape[0] + 1
             energy_sums = np.zeros((layers, 3))
             overlaps, traced, unusable = [], 0, 0
+            # --denoise: each texel's mean sample position and normal (the one it was traced with),
+            # float32 to keep a large map's cost at 24 bytes a texel (core/texels/texel_denoise.py).
+            where = np.zeros((texel_count, 2, 3), dtype=np.float32) if self.denoise else None
             rows = default_tile_rows(ts.width, ts.samples)
             for tile in rasterise_tiles(tris, ts.width, ts.height, ts.samples, tile_rows=rows):
                 if tile.sample_texel.size:
@@ -168,6 +172,8 @@ class TexelBakeJob(BakeJob):
                             workers=self.workers,
                             should_cancel=should_cancel)
                     maps.write(tile.texels, texel_means(tile, per_sample))
+                    if where is not None:
+                        where[tile.texels] = texel_means(tile, np.hstack([positions, normals])).reshape(-1, 2, 3)
                     covered[tile.texels] = True
                     overlaps.append(tile.overlaps)
                     traced += int(usable.sum())
@@ -175,6 +181,9 @@ class TexelBakeJob(BakeJob):
                 if progress is not None:
                     progress(number * texel_count + tile.rows[1] * ts.width, self.total_points)
             self.samples_traced += traced
+            if where is not None:
+                self._denoise(maps, rgb, covered, where)
+                del where
             source = dilation_sources(covered.reshape(ts.height, ts.width), ts.margin).ravel()
             filled = source >= 0
             result = TexelResult(target.name, len(target.mesh.vertices), traced, "TEXEL", 0.0, unusable)
@@ -240,7 +249,7 @@ class TexelBakeJob(BakeJob):
             metadata = {"target": "texels", "uv_map": inputs.uv_name, "resolution": [ts.width, ts.height],
                         "texel_samples": ts.samples, "dilate": ts.margin, "bands": self.settings.bands,
                         "rays": self.settings.rays, "sampler": self.settings.sampler, "traversal": self.traversal,
-                        "seed": self.settings.seed,
+                        "seed": self.settings.seed, "denoise": bool(self.denoise),
                         "maps": [m.name for m in images if m.name not in rgb_names_all]}
             if rgb_names:
                 metadata.update(rgb_maps=rgb_names, bounces=int(self.bounce_settings.bounces),
@@ -253,6 +262,19 @@ class TexelBakeJob(BakeJob):
                 metadata["surface_error"] = {k: v for k, v in result.surface_error.items() if v is not None}
             self.maps.append((target, images, metadata))
             self.results.append(result)
+
+    def _denoise(self, maps, rgb, covered, where):
+        """--denoise: filter the covered texels' transfer (and with bounces the RGB totals, with the same
+        weights, as the vertex bake filters them together) over their map neighbours, in place."""
+        ts = self.texel_settings
+        index = np.flatnonzero(covered)
+        channels = [maps] + ([] if rgb is None else list(rgb))
+        values = np.hstack([channel.values(index) for channel in channels])
+        filtered = denoise_texels(values, where[index, 0], where[index, 1], index, ts.width, ts.height,
+                                  self.settings.rays)
+        k = maps.coefficients
+        for number, channel in enumerate(channels):
+            channel.write(index, filtered[:, number * k:(number + 1) * k])
 
     def _rgb_code_maps(self, target, rgb, covered, source, result):
         """({stream: [TexelMap]} code maps of one target's RGB maps, the RGB codec's metadata): the RGBCodec

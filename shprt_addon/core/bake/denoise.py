@@ -64,16 +64,33 @@ def denoise_transfer(per_point, positions, normals, triangle_points, rays, passe
     Returns (p, k) float64.
     """
     t = np.array(per_point, dtype=np.float64)
+    if t.shape[0] == 0:
+        return t
+    i, j = one_ring_pairs(triangle_points, t.shape[0])
+    return neighbour_filter(t, positions, normals, i, j, rays, passes, noise_scale)
+
+
+def neighbour_filter(per_point, positions, normals, i, j, rays, passes=PASSES, noise_scale=NOISE_SCALE, spacing=None):
+    """The filter of the module's docstring over given neighbour pairs: (p, k) float64.
+
+    per_point : (p, k) float, transfer (column 0 is T_0, whose AO sets the noise); positions,
+    normals : (p, 3) float (unit normals). i, j : (m,) int, every ordered pair of neighbours
+    (both (i, j) and (j, i)), sorted by i then j: the sums run in that order, so the result does not
+    depend on threads or chunking. spacing : (p,) float, each point's h_i; default the mean
+    distance from i to its neighbours (a mesh's one-ring). rays : rays per point of the bake (the
+    noise scale).
+    """
+    t = np.array(per_point, dtype=np.float64)
     count = t.shape[0]
     if count == 0:
         return t
-    i, j = one_ring_pairs(triangle_points, count)
     p = np.asarray(positions, dtype=np.float64)
     n = np.asarray(normals, dtype=np.float64)
     distance2 = np.sum((p[i] - p[j]) ** 2, axis=1)
-    ring = np.bincount(i, minlength=count)
-    spacing = np.bincount(i, weights=np.sqrt(distance2), minlength=count) / np.maximum(ring, 1)
-    h2 = np.maximum(spacing[i] ** 2, 1e-300)
+    if spacing is None:
+        ring = np.bincount(i, minlength=count)
+        spacing = np.bincount(i, weights=np.sqrt(distance2), minlength=count) / np.maximum(ring, 1)
+    h2 = np.maximum(np.asarray(spacing, dtype=np.float64)[i] ** 2, 1e-300)
     geometric = np.exp(-distance2 / (2.0 * h2)) * np.maximum(0.0, np.sum(n[i] * n[j], axis=1)) ** NORMAL_EXPONENT
     for _ in range(passes):
         ao = np.clip(t[:, 0] / AO_NORMALISER, 0.0, 1.0)

@@ -98,8 +98,8 @@ def _theta_crossings(start, toward, frame, cosines, limit):
     A cos^2 + 2 B cos sin + E sin^2 = 0, with A = p_z^2 - c^2 |p|^2, B = p_z q_z - c^2 p.q,
     E = q_z^2 - c^2 |q|^2, that is (A + E) / 2 + R cos(2 theta - delta) = 0 with
     R = hypot((A - E) / 2, B), delta = atan2(B, (A - E) / 2). Squaring also finds the other
-    nappe, so only roots where u_z has the sign of c are kept. A round cone about an axis
-    (``frame`` a rotation) is the case A cos + B sin = c of a plane through the axis.
+    nappe, so only roots where u_z has the sign of c are kept. With ``frame`` a rotation (a round
+    cone) |u| = 1 and the roots are those of p_z cos(theta) + q_z sin(theta) = c.
     """
     p, q = frame @ start, frame @ toward
     out = []

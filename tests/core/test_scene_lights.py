@@ -90,16 +90,11 @@ def test_each_type_matches_the_midpoint_reference(name):
     np.testing.assert_allclose(fast, slow, rtol=0, atol=MIDPOINT_TOLERANCE * abs(fast[0]))
 
 
-#: How far from converged the fast quadratures may be, as a fraction of the DC: a spot's hard
-#: edge across the light is the worst case (measured 1.2e-5 at 256 azimuths against 4096);
-#: the area quadrature measured 5e-11 against four times its nodes.
-CONVERGED = 5e-5
-#: The scaled spot's hard edge crosses the light's rim nearly along the azimuth lines, where
-#: the polar integral has a square-root kink in the azimuth that the uniform azimuth rule meets
-#: at O(n^-1.4): measured 1.4e-3 of the DC at 256 azimuths (2e-4 at 1024) against 4096, with
-#: the polar splits exact (96 polar nodes change nothing). A tenth of a percent, against the
-#: 1.5% the Cycles comparison allows; a blended edge converges as the round one does.
-HARD_EDGE_CONVERGED = 2e-3
+#: How far from converged the fast quadratures may be, as a fraction of the DC: the spots' panels
+#: (split where the edge meets the light's rim or touches a meridian, graded there) measured at
+#: most 2.4e-11 against 8 times the panels and twice the nodes (a uniform azimuth rule left
+#: 1.4e-3 on the scaled hard edge); the area quadrature 5e-11 against four times its nodes.
+CONVERGED = 1e-9
 
 
 @pytest.mark.parametrize("name", [n for n in CASES if n.startswith(("spot", "area"))])
@@ -107,14 +102,31 @@ def test_fast_quadratures_have_converged(name, monkeypatch):
     from shprt_addon.core.lights import area_quadrature, caps
     source = CASES[name][0]
     fast = project_light_source(source, CENTRE, 5)[:, 0]
-    monkeypatch.setattr(caps, "PHI_NODES", 4096)
+    monkeypatch.setattr(caps, "PHI_PANELS", 256)
+    monkeypatch.setattr(caps, "PHI_GAUSS", 16)
     monkeypatch.setattr(caps, "THETA_NODES", 48)
     monkeypatch.setattr(area_quadrature, "PSI_NODES", 64)
     monkeypatch.setattr(area_quadrature, "PHI_NODES_PER_PANEL", 16)
     monkeypatch.setattr(area_quadrature, "MAX_PANEL", area_quadrature.MAX_PANEL / 4)
     fine = project_light_source(source, CENTRE, 5)[:, 0]
-    tolerance = HARD_EDGE_CONVERGED if name == "spot scaled, hard edge" else CONVERGED
-    np.testing.assert_allclose(fast, fine, rtol=0, atol=tolerance * abs(fine[0]))
+    np.testing.assert_allclose(fast, fine, rtol=0, atol=CONVERGED * abs(fine[0]))
+
+
+def test_azimuth_panels_integrate_a_square_root_kink_exactly():
+    """The integral of sqrt(max(0, cos phi)) over the circle, with square-root kinks at +-pi/2, is
+    B(1/2, 3/4) = Gamma(1/2) Gamma(3/4) / Gamma(5/4): with breaks there the graded panels meet it to
+    rounding; with none the same nodes miss it by far more. The weights sum to 2 pi either way."""
+    from shprt_addon.core.lights.caps import azimuth_nodes
+    exact = math.gamma(0.5) * math.gamma(0.75) / math.gamma(1.25)
+    for breaks, tolerance in (([math.pi / 2, 3 * math.pi / 2], 1e-12), ([], None)):
+        phi, w = azimuth_nodes(breaks)
+        assert w.sum() == pytest.approx(2 * math.pi, rel=1e-14)
+        assert ((phi >= 0) & (phi < 2 * math.pi)).all()
+        error = abs(float(np.sqrt(np.maximum(0.0, np.cos(phi))) @ w) - exact)
+        if tolerance is None:
+            assert error > 1e-6
+        else:
+            assert error < tolerance
 
 
 def test_cap_zonal_matches_its_closed_form_and_the_rotation_module():

@@ -25,11 +25,16 @@ from ..sh.legendre import sh_normalisation
 #: is smooth on each piece (the spot's corners are split at), a polynomial of low degree in
 #: sin and cos times the spot's smoothstep, so 24 nodes integrate it to ~1e-12.
 THETA_NODES = 24
-#: Uniform azimuth nodes around a weighted cap's axis (periodic: the trapezoid rule converges
-#: fast for smooth integrands; a spot edge that cuts the cap leaves an algebraic error,
-#: measured against 4096 azimuths at 1e-7 of the DC for a blended edge and 1.2e-5 for a hard
-#: one: tests/core/test_scene_lights.py::test_fast_quadratures_have_converged).
-PHI_NODES = 256
+#: The azimuth around a weighted cap's axis: Gauss-Legendre panels between the azimuths where
+#: the polar integral has kinks (where a spot's edge meets the cap's rim, or touches a meridian:
+#: _azimuth_kinks), each cut into pieces no wider than 2 pi / PHI_PANELS of PHI_GAUSS nodes. A
+#: uniform rule of 256 azimuths across those kinks left 1.4e-3 of the DC on a scaled spot's hard
+#: edge (docs/NOTES-lights.md); the panels are smooth inside, so the error is that of the nodes.
+PHI_PANELS = 32
+PHI_GAUSS = 8
+#: Azimuths searched for the kinks' sign changes, and the bisection steps that refine each.
+KINK_SEARCH = 1024
+KINK_BISECTIONS = 48
 
 
 def legendre_polynomials(t, bands):
@@ -123,6 +128,84 @@ def _theta_crossings(start, toward, frame, cosines, limit):
     return out
 
 
+def azimuth_nodes(breaks):
+    """((n,) azimuths, (n,) weights) in [0, 2 pi): Gauss-Legendre pieces between the sorted ``breaks``
+    (radians in [0, 2 pi), cyclically; none: the whole circle), no wider than 2 pi / PHI_PANELS, of
+    PHI_GAUSS nodes each. The weights sum to 2 pi.
+
+    At a break the polar integral can have a square-root kink (where a spot's edge touches a
+    meridian the two crossings merge as sqrt(phi - phi*)), which plain Gauss nodes meet with an
+    algebraic error; so the pieces touching a break take phi = phi* + w s^2 (s in [0, 1]), which
+    makes sqrt(phi - phi*) dphi = 2 w^1.5 s^2 ds smooth."""
+    nodes, weights = np.polynomial.legendre.leggauss(PHI_GAUSS)
+    s_nodes, s_weights = 0.5 * (nodes + 1.0), 0.5 * weights          # Gauss on [0, 1]
+    widest = 2.0 * math.pi / PHI_PANELS
+    edges = sorted(set(float(b) % (2.0 * math.pi) for b in breaks))
+    phis, phi_weights = [], []
+    if not edges:
+        for piece in range(PHI_PANELS):
+            phis.append(widest * (piece + s_nodes))
+            phi_weights.append(widest * s_weights)
+        return np.concatenate(phis), np.concatenate(phi_weights)
+    for k, start in enumerate(edges):
+        stop = edges[k + 1] if k + 1 < len(edges) else edges[0] + 2.0 * math.pi
+        width = stop - start
+        pieces = max(2, math.ceil(width / widest - 1e-9))
+        step = width / pieces
+        for piece in range(pieces):
+            if piece == 0:                         # graded towards the break at its start
+                phis.append(start + step * s_nodes ** 2)
+                phi_weights.append(2.0 * step * s_nodes * s_weights)
+            elif piece == pieces - 1:              # ... and towards the one at its end
+                phis.append(stop - step * s_nodes ** 2)
+                phi_weights.append(2.0 * step * s_nodes * s_weights)
+            else:
+                phis.append(start + step * (piece + s_nodes))
+                phi_weights.append(step * s_weights)
+    return np.concatenate(phis) % (2.0 * math.pi), np.concatenate(phi_weights)
+
+
+def _azimuth_kinks(frame, half_angle, split_frame, cosines):
+    """Azimuths (radians) about the cap (``frame``: rows e1, e2, axis) where the polar integral of a
+    weight with corners on the cones of ``cosines`` (in ``split_frame``, as _theta_crossings) has a
+    kink: where a cone meets the cap's rim, and where it touches a meridian (two crossings of the
+    meridian merge: the discriminant of _theta_crossings' quadratic is zero). Sign changes of both
+    on KINK_SEARCH azimuths, refined by bisection; a touching without a sign change is not found
+    (it leaves the error of the nodes near it)."""
+    phi = 2.0 * math.pi * np.arange(KINK_SEARCH) / KINK_SEARCH
+    m0, m1, m2 = (split_frame @ frame[k] for k in range(3))       # the frame's axes in the spot's frame
+    sin_h, cos_h = math.sin(half_angle), math.cos(half_angle)
+    functions = []
+    for c in cosines:
+        c2 = c * c
+
+        def on_rim(x, c2=c2):
+            u = cos_h * m2[None, :] + sin_h * (np.cos(x)[:, None] * m0 + np.sin(x)[:, None] * m1)
+            return u[:, 2] ** 2 - c2 * np.sum(u * u, axis=1)
+
+        def touching(x, c2=c2):
+            q = np.cos(x)[:, None] * m0 + np.sin(x)[:, None] * m1
+            a = m2[2] ** 2 - c2 * (m2 @ m2)
+            b = m2[2] * q[:, 2] - c2 * (q @ m2)
+            e = q[:, 2] ** 2 - c2 * np.sum(q * q, axis=1)
+            return b * b - a * e
+        functions += [on_rim, touching]
+    kinks = []
+    for f in functions:
+        values = f(phi)
+        change = np.flatnonzero(np.sign(values) != np.sign(np.roll(values, -1)))
+        lo, hi = phi[change], phi[change] + 2.0 * math.pi / KINK_SEARCH
+        f_lo = values[change]
+        for _ in range(KINK_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            f_mid = f(mid)
+            left = np.sign(f_mid) == np.sign(f_lo)
+            lo, f_lo = np.where(left, mid, lo), np.where(left, f_mid, f_lo)
+            hi = np.where(left, hi, mid)
+        kinks += list(0.5 * (lo + hi))
+    return kinks
+
+
 def weighted_cap_projection(axis, half_angle, weight, bands, split_frame=None, split_cosines=()):
     """(bands**2,) float64: integral over the cap of weight(w) Y_k(w) dw.
 
@@ -135,9 +218,10 @@ def weighted_cap_projection(axis, half_angle, weight, bands, split_frame=None, s
     """
     frame = frame_about(axis)
     nodes, node_weights = np.polynomial.legendre.leggauss(THETA_NODES)
-    phis = 2.0 * math.pi * (np.arange(PHI_NODES) + 0.5) / PHI_NODES
+    kinks = _azimuth_kinks(frame, half_angle, split_frame, split_cosines) if split_frame is not None else []
+    phis, phi_weights = azimuth_nodes(kinks)
     dirs, wts = [], []
-    for phi in phis:
+    for phi, phi_weight in zip(phis, phi_weights):
         around = math.cos(phi) * frame[0] + math.sin(phi) * frame[1]
         cuts = [0.0, half_angle]
         if split_frame is not None:
@@ -148,7 +232,7 @@ def weighted_cap_projection(axis, half_angle, weight, bands, split_frame=None, s
                 continue
             theta = 0.5 * (lo + hi) + 0.5 * (hi - lo) * nodes
             dirs.append(np.cos(theta)[:, None] * frame[2] + np.sin(theta)[:, None] * around)
-            wts.append(0.5 * (hi - lo) * node_weights * np.sin(theta) * (2.0 * math.pi / PHI_NODES))
+            wts.append(0.5 * (hi - lo) * node_weights * np.sin(theta) * phi_weight)
     dirs, wts = np.concatenate(dirs), np.concatenate(wts)
     values = np.asarray(weight(dirs), dtype=np.float64) * wts
     return sh_basis(dirs, bands).T @ values

@@ -15,7 +15,7 @@ import pytest
 
 import world_scenes as ws
 from bake_scenes import (AO_DIVISOR, attribute_array, bake, collection, cube, expected_open_transfer, grid,
-                         mesh_object, transfer_of, uv_sphere)
+                         mesh_object, read_json, run_cli, save_blend, transfer_of, uv_sphere)
 from shprt_addon.blender.bake.bake_job import BakeJob
 from shprt_addon.blender.scene.light_projection import project_scene_light
 from shprt_addon.blender.scene.world_reader import project_world
@@ -143,6 +143,29 @@ def test_a_loose_vertex_of_a_corner_domain_mesh_has_no_element(scene):
     assert not any("no usable normal" in note for note in result.notes), result.notes
     assert len(obj.data.attributes["SHPRT_T0"].data) == 24
     assert np.all(attribute_array(obj.data, "SHPRT_AO")[:, 0] > 0.99)
+
+
+@pytest.mark.parametrize("flags", [["--bounces", "1"], ["--bounces", "1", "--method", "M1"],
+                                   ["--bounces", "1", "--denoise"]], ids=["bounces", "bounces M1", "bounces denoise"])
+def test_an_object_flattened_to_nothing_bakes_to_zero_beside_others_with_bounces(scene, tmp_path, flags):
+    """A cube scaled to 0 along z has no usable normal anywhere: it gets zero transfer and a note, also
+    when the bake gathers bounces (whose per-point arrays for it then have no rows: a reshape of them
+    crashed), and the ground beside it is baked."""
+    ground = grid(scene, "Ground", segments=2, size=4.0)
+    box = cube(scene, "Box")
+    box.scale = (1.0, 1.0, 0.0)
+    bpy.context.view_layer.update()
+    blend = save_blend(tmp_path / "flat.blend")
+    result = run_cli("bake", blend, "--rays", "8", *flags, "--save", tmp_path / "out.blend",
+                     "--report", tmp_path / "r.json")
+    assert result.returncode == 0, result
+    report = read_json(tmp_path / "r.json")
+    assert any("'Box'" in note and "no usable normal" in note for note in report["notes"]), report["notes"]
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"))
+    flat, floor = bpy.data.objects["Box"].data, bpy.data.objects["Ground"].data
+    assert np.all(transfer_of(flat) == 0.0) and np.all(attribute_array(flat, "SHPRT_TR0")[:, :3] == 0.0)
+    assert attribute_array(floor, "SHPRT_AO")[:, 0].max() > 0.5
+    del ground
 
 
 # --------------------------------------------------------------------------- a sun in a dark sky

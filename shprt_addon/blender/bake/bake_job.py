@@ -417,7 +417,7 @@ class BakeJob:
             direct, details = fitted.per_point, fitted.details
         if self.denoise:
             k = direct.shape[1]
-            both = denoise_mesh_transfer(np.hstack([direct, total.reshape(count, -1)]), target.arrays, samples,
+            both = denoise_mesh_transfer(np.hstack([direct, total.reshape(count, total[0].size if count else 0)]), target.arrays, samples,
                                          settings.rays)
             direct, total = both[:, :k], both[:, k:].reshape(total.shape)
         self._keep_bounces(target, bounced, rows, total)
@@ -426,7 +426,9 @@ class BakeJob:
     def _keep_bounces(self, target, bounced, rows, total):
         """The RGB transfer ``total`` (p, k, 3) per element and the energy per bounce of one target's
         ``rows`` of the gather (as gathered: before a fit or the filter)."""
-        rgb = scatter_to_elements(total.reshape(total.shape[0], -1), target.samples.element_to_point)
+        # (an explicit width: an object with no traced points has 0 rows, which -1 cannot infer)
+        rgb = scatter_to_elements(total.reshape(total.shape[0], int(np.prod(total.shape[1:]))),
+                                  target.samples.element_to_point)
         self.rgb.append(rgb.reshape((-1,) + total.shape[1:]))
         # Mean T_0 per channel over the object's points, direct (index 0) then each bounce.
         self.bounce_energy[target.name] = [[json_number(x) for x in e.mean(axis=0)] if e.shape[0] else [0.0] * 3

@@ -143,7 +143,7 @@ def read_record(mesh, metadata):
         words = np.empty((len(mesh.attributes[word_names[0]].data), len(word_names)), dtype=np.int32)
         for j, name in enumerate(word_names):
             mesh.attributes[name].data.foreach_get("value", words[:, j])
-        codes = np.ascontiguousarray(words.astype(">i4")).view(np.uint8).reshape(words.shape[0], -1)[:, :count]
+        codes = np.ascontiguousarray(words.astype(">i4")).view(np.uint8).reshape(words.shape[0], 4 * len(word_names))[:, :count]
     ao = None
     if RECORD_PREFIX + "AO" in mesh.attributes:
         ao = np.ones((transfer.shape[0], 4), dtype=np.float32)

@@ -132,7 +132,7 @@ def read_packed_words(mesh, names, byte_count):
     words = np.empty((len(mesh.attributes[names[0]].data), len(names)), dtype=np.int32)
     for j, name in enumerate(names):
         mesh.attributes[name].data.foreach_get("value", words[:, j])
-    return np.ascontiguousarray(words.astype(">i4")).view(np.uint8).reshape(words.shape[0], -1)[:, :byte_count]
+    return np.ascontiguousarray(words.astype(">i4")).view(np.uint8).reshape(words.shape[0], 4 * len(names))[:, :byte_count]
 
 
 def read_rgb_codes(mesh, rgb_metadata):

@@ -73,7 +73,7 @@ def pack_columns(columns, bits):
             value &= np.uint64((1 << low_bits) - 1)
             value <<= np.uint64(64 - low_bits)
             words[last] |= value
-    stream = words.T.astype(">u8", order="C").view(np.uint8).reshape(n, -1)
+    stream = words.T.astype(">u8", order="C").view(np.uint8).reshape(n, 8 * words.shape[0])   # n may be 0
     return np.ascontiguousarray(stream[:, :byte_count(bits)])
 
 

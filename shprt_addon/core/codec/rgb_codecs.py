@@ -82,7 +82,7 @@ def check_rgb_transfer(transfer_rgb):
     t = np.asarray(transfer_rgb, dtype=np.float64)
     if t.ndim != 3 or t.shape[2] != 3:
         raise ValueError(f"RGB transfer must be (n, k, 3), got {t.shape}")
-    check_transfer(t.reshape(t.shape[0], -1))
+    check_transfer(t.reshape(t.shape[0], 3 * t.shape[1]))
     return t
 
 

@@ -3,7 +3,7 @@
 import bpy
 import pytest
 
-from bake_scenes import cube, grid, read_json, run_cli, save_blend
+from bake_scenes import cube, grid, mesh_object, read_json, run_cli, save_blend
 from world_scenes import constant_world
 
 pytestmark = pytest.mark.blender
@@ -42,6 +42,25 @@ def test_surface_error_is_reported_per_object_and_off_by_default(scene, tmp_path
         assert entry["irradiance_rms_percent"] is not None        # the world lights the report
     assert by_name["ground"]["ao_rms"] > 0.05
     assert all("surface_error" not in o for o in plain["objects"])
+
+
+@pytest.mark.parametrize("target", [[], ["--target", "texels", "--resolution", "8"]], ids=["vertices", "texels"])
+def test_an_object_without_area_gets_a_note_instead_of_a_surface_error(scene, tmp_path, target):
+    """A quad whose corners lie on one line has no surface to place points on: the others are measured,
+    it gets no surface_error and a note naming it (it crashed the bake before)."""
+    blend_scene = bpy.context.scene
+    grid(blend_scene, "ground", segments=2, size=4.0).data.uv_layers.new(name="UVMap")
+    line = mesh_object(blend_scene, "line", [(0, 0, 1), (1, 0, 1), (2, 0, 1), (3, 0, 1)], [(0, 1, 2, 3)])
+    line.data.uv_layers.new(name="UVMap")
+    constant_world(blend_scene, (1.0, 1.0, 1.0))
+    blend = save_blend(tmp_path / "line.blend")
+    result = run_cli("bake", blend, "--rays", 8, *target, "--surface-error", 20, "--surface-error-rays", 8,
+                     "--report", tmp_path / "r.json")
+    assert result.returncode == 0, result
+    report = read_json(tmp_path / "r.json")
+    by_name = {o["name"]: o for o in report["objects"]}
+    assert "surface_error" in by_name["ground"] and "surface_error" not in by_name["line"]
+    assert any("'line'" in n and "no surface error measured" in n for n in report["notes"]), report["notes"]
 
 
 @pytest.mark.parametrize("flags", [("--surface-error", 0), ("--surface-error", 10, "--surface-error-rays", 0)])

@@ -20,6 +20,7 @@ from ...core.codec.metrics import (coefficient_errors, energy_by_coefficient, js
                                    negative_irradiance_share, shaded_errors)
 from ...core.bake.trace_points import scatter_to_elements
 from ...core.bake.denoise import denoise_mesh_transfer
+from ...core.sampling.surface_points import has_area
 from ...core.bake.fit_bake import bake_mesh_transfer
 from ...core.bake.staleness import geometry_hash, group_hash, light_hash
 from ...core.bake.bounces import BounceSettings, bake_with_bounces
@@ -500,7 +501,9 @@ class BakeJob:
             rgb_codes, rgb_decoded = self._compress_rgb(target, self.rgb[len(self.writes)], compression, metadata,
                                                         result)
         self.clock.add("quantizing", time.perf_counter() - start)      # all but the surface error's own rays
-        if self.surface_error is not None:
+        if self.surface_error is not None and not has_area(target.arrays.positions, target.arrays.triangles):
+            self.notes.append(f"object '{target.name}': no surface error measured: every triangle has zero area")
+        elif self.surface_error is not None:
             result.surface_error = self.surface_error.measure(
                 target.arrays, samples, per_element if decoded is None else decoded, self.occluder,
                 settings, self.light, self.workers, should_cancel)

@@ -27,7 +27,7 @@ import numpy as np
 from ...core.texels.coverage import UVTriangles, default_tile_rows, rasterise_tiles
 from ...core.texels.dilation import dilation_sources
 from ...core.bake.surface_error import REFERENCE_SEED_OFFSET, SURFACE_ERROR_STREAM, surface_error_figures
-from ...core.sampling.surface_points import area_uniform_points
+from ...core.sampling.surface_points import area_uniform_points, has_area
 from ...core.texels.maps import (FloatMapArrays, float_map_names, nearest_texels, packed_map_bytes, packed_map_names,
                                  sample_maps_bilinear)
 from ...core.texels.texel_codes import design_transfer, encode_in_blocks, encode_rgb_in_blocks
@@ -225,7 +225,9 @@ class TexelBakeJob(BakeJob):
                 images += [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
                            zip(packed_map_names(target.name, all_codes.shape[1]), packed_map_bytes(all_codes))]
                 codec_metadata = codec.as_metadata()
-            if self.surface_error is not None:
+            if self.surface_error is not None and not has_area(target.arrays.positions, target.arrays.triangles):
+                self.notes.append(f"object '{target.name}': no surface error measured: every triangle has zero area")
+            elif self.surface_error is not None:
                 result.surface_error = self._surface_error(number, target, inputs, maps, codec, all_codes,
                                                            should_cancel)
             del all_codes

@@ -26,6 +26,11 @@ def triangle_areas(positions, triangles):
     return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
 
 
+def has_area(positions, triangles):
+    """Whether points can be placed on the triangles (t, 3) of positions (v, 3): their total area is above 0."""
+    return bool(np.sum(triangle_areas(positions, triangles)) > 0)
+
+
 def area_uniform_points(positions, triangles, count, seed, stream=0, first_index=0):
     """``count`` stratified area-uniform points on the triangles.
 

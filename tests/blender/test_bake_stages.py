@@ -64,3 +64,26 @@ def test_cli_progress_says_how_long_each_stage_took(scene, tmp_path):
         assert int(ms) == round(stages[name] * 1e3), (name, ms, stages[name])
     quiet = run_cli("bake", blend, "--rays", 16, "--quiet", "--report", tmp_path / "quiet.json")
     assert quiet.returncode == 0 and quiet.progress == [], quiet
+
+
+@pytest.mark.parametrize("flags", [[], ["--method", "M2", "--bounces", "1"]], ids=["float", "M2 with bounces"])
+def test_a_texel_bake_reports_its_stages_and_says_how_long_they_took(scene, tmp_path, flags):
+    """--target texels: the report's ``stages`` by the same rule (it was null), the texels' rays counted
+    as tracing, their codes as quantizing, the maps' writing as writing; the progress names the texels'
+    tracing and ends with the one line of stage times; each object entry says its fit (point)."""
+    from texel_scenes import uv_grid
+    uv_grid(bpy.context.scene, "ground", segments=4, size=3.0)
+    uv_grid(bpy.context.scene, "roof", segments=1, size=1.0, location=(0, 0, 0.5))
+    blend = save_blend(tmp_path / "texels.blend")
+    result = run_cli("bake", blend, "--objects", "ground", "--target", "texels", "--resolution", 32, "--rays", 16,
+                     *flags, "--report", tmp_path / "r.json")
+    assert result.returncode == 0, result
+    report = read_json(tmp_path / "r.json")
+    _check_stages(report["stages"], report["seconds"])
+    for name in ("reading", "building", "tracing", "projecting", "writing"):
+        assert report["stages"][name] > 0.0, name
+    if flags:
+        assert report["stages"]["quantizing"] > 0.0
+    assert report["objects"][0]["fit"] == "point"
+    assert any(line.startswith("shprt: progress: tracing the texels of 1 object(s)") for line in result.progress)
+    assert sum(line.startswith("shprt: progress: took ") for line in result.progress) == 1, result.progress

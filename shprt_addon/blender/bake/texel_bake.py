@@ -21,6 +21,7 @@ Vertex bakes have no normal-map perturbation: a vertex has one normal.
 """
 
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -64,6 +65,7 @@ class TexelResult(ObjectResult):
     def as_report(self):
         report = super().as_report()
         report.update(self.texels)
+        report.setdefault("fit", "point")          # texels are traced where they are (no --fit)
         return report
 
 
@@ -81,8 +83,9 @@ class TexelBakeJob(BakeJob):
             raise BakeInputError(str(error)) from None
         super().__init__(objects, depsgraph, settings, **job_options)
         try:
-            self.inputs = [read_texel_inputs(t.object, depsgraph, self.uv_names[t.name], t.arrays.triangles.shape[0],
-                                             t.object.evaluated_get(depsgraph).matrix_world) for t in self.targets]
+            with self.clock.stage("reading"):
+                self.inputs = [read_texel_inputs(t.object, depsgraph, self.uv_names[t.name], t.arrays.triangles.shape[0],
+                                                 t.object.evaluated_get(depsgraph).matrix_world) for t in self.targets]
         except TexelInputError as error:
             self.discard()
             raise BakeInputError(str(error)) from None
@@ -119,7 +122,12 @@ class TexelBakeJob(BakeJob):
         """Trace every target's texels, dilate and (for quantized methods) encode them; no bpy here."""
         ts = self.texel_settings
         texel_count = ts.width * ts.height
-        sources = self._vertex_sources(should_cancel) if self.bounce_settings.bounces > 0 else None
+        sources = None
+        if self.bounce_settings.bounces > 0:
+            with self._traced():
+                sources = self._vertex_sources(should_cancel)
+        self.stage(f"tracing the texels of {len(self.targets)} object(s) ({ts.width} x {ts.height}, "
+                   f"{self.settings.rays} rays per sample)")
         for number, (target, inputs) in enumerate(zip(self.targets, self.inputs)):
             start = time.perf_counter()
             arrays = target.arrays
@@ -136,54 +144,56 @@ class TexelBakeJob(BakeJob):
             # --denoise: each texel's mean sample position and normal (the one it was traced with),
             # float32 to keep a large map's cost at 24 bytes a texel (core/texels/texel_denoise.py).
             where = np.zeros((texel_count, 2, 3), dtype=np.float32) if self.denoise else None
-            rows = default_tile_rows(ts.width, ts.samples)
-            for tile in rasterise_tiles(tris, ts.width, ts.height, ts.samples, tile_rows=rows):
-                if tile.sample_texel.size:
-                    positions, normals, usable = sample_points(corner_positions, corner_normals, tile.triangle,
-                                                               tile.barycentrics)
-                    surface = face_normals(corner_positions, tile.triangle, normals)
-                    spacing = interpolate(corner_spacing, tile.triangle, tile.barycentrics)[:, 0]
-                    inward = towards_centroid(corner_positions, tile.triangle, positions, surface)
-                    normals = self._perturb(inputs, tile, normals, usable)
-                    per_sample = np.zeros((positions.shape[0], maps.coefficients))
-                    if sources is not None:
-                        k = maps.coefficients
-                        rgb_sample = np.zeros((positions.shape[0], 3, k))
-                        energy_sample = np.zeros((positions.shape[0], layers, 3))
-                        if np.any(usable):
-                            bounced = gather_at_points(
-                                positions[usable], normals[usable], self.occluder, self.settings, sources,
-                                self.gather[1], sample_indices(tile, number)[usable], workers=self.workers,
-                                should_cancel=should_cancel, surface_normals=surface[usable],
-                                spacing=spacing[usable], inward=inward[usable])
-                            per_sample[usable] = bounced.direct
-                            rgb_sample[usable] = bounced.total.transpose(0, 2, 1)
-                            energy_sample[usable] = bounced.energy.transpose(1, 0, 2)
-                        means = texel_means(tile, rgb_sample.reshape(-1, 3 * k)).reshape(-1, 3, k)
-                        for c, channel in enumerate(rgb):
-                            channel.write(tile.texels, means[:, c])
-                        energy_sums += texel_means(tile, energy_sample.reshape(-1, layers * 3)).sum(
-                            axis=0).reshape(layers, 3)
-                    elif np.any(usable):
-                        per_sample[usable] = bake_transfer(
-                            positions[usable], normals[usable], self.occluder, self.settings,
-                            indices=sample_indices(tile, number)[usable], surface_normals=surface[usable],
-                            spacing=spacing[usable], inward=inward[usable],
-                            workers=self.workers,
-                            should_cancel=should_cancel)
-                    maps.write(tile.texels, texel_means(tile, per_sample))
-                    if where is not None:
-                        where[tile.texels] = texel_means(tile, np.hstack([positions, normals])).reshape(-1, 2, 3)
-                    covered[tile.texels] = True
-                    overlaps.append(tile.overlaps)
-                    traced += int(usable.sum())
-                    unusable += int((~usable).sum())
-                if progress is not None:
-                    progress(number * texel_count + tile.rows[1] * ts.width, self.total_points)
-            self.samples_traced += traced
-            if where is not None:
-                self._denoise(maps, rgb, covered, where)
-                del where
+            with self._traced():         # the tiles' rays and their projection
+                rows = default_tile_rows(ts.width, ts.samples)
+                for tile in rasterise_tiles(tris, ts.width, ts.height, ts.samples, tile_rows=rows):
+                    if tile.sample_texel.size:
+                        positions, normals, usable = sample_points(corner_positions, corner_normals, tile.triangle,
+                                                                   tile.barycentrics)
+                        surface = face_normals(corner_positions, tile.triangle, normals)
+                        spacing = interpolate(corner_spacing, tile.triangle, tile.barycentrics)[:, 0]
+                        inward = towards_centroid(corner_positions, tile.triangle, positions, surface)
+                        normals = self._perturb(inputs, tile, normals, usable)
+                        per_sample = np.zeros((positions.shape[0], maps.coefficients))
+                        if sources is not None:
+                            k = maps.coefficients
+                            rgb_sample = np.zeros((positions.shape[0], 3, k))
+                            energy_sample = np.zeros((positions.shape[0], layers, 3))
+                            if np.any(usable):
+                                bounced = gather_at_points(
+                                    positions[usable], normals[usable], self.occluder, self.settings, sources,
+                                    self.gather[1], sample_indices(tile, number)[usable], workers=self.workers,
+                                    should_cancel=should_cancel, surface_normals=surface[usable],
+                                    spacing=spacing[usable], inward=inward[usable])
+                                per_sample[usable] = bounced.direct
+                                rgb_sample[usable] = bounced.total.transpose(0, 2, 1)
+                                energy_sample[usable] = bounced.energy.transpose(1, 0, 2)
+                            means = texel_means(tile, rgb_sample.reshape(-1, 3 * k)).reshape(-1, 3, k)
+                            for c, channel in enumerate(rgb):
+                                channel.write(tile.texels, means[:, c])
+                            energy_sums += texel_means(tile, energy_sample.reshape(-1, layers * 3)).sum(
+                                axis=0).reshape(layers, 3)
+                        elif np.any(usable):
+                            per_sample[usable] = bake_transfer(
+                                positions[usable], normals[usable], self.occluder, self.settings,
+                                indices=sample_indices(tile, number)[usable], surface_normals=surface[usable],
+                                spacing=spacing[usable], inward=inward[usable],
+                                workers=self.workers,
+                                should_cancel=should_cancel)
+                        maps.write(tile.texels, texel_means(tile, per_sample))
+                        if where is not None:
+                            where[tile.texels] = texel_means(tile, np.hstack([positions, normals])).reshape(-1, 2, 3)
+                        covered[tile.texels] = True
+                        overlaps.append(tile.overlaps)
+                        traced += int(usable.sum())
+                        unusable += int((~usable).sum())
+                    if progress is not None:
+                        progress(number * texel_count + tile.rows[1] * ts.width, self.total_points)
+                self.samples_traced += traced
+                if where is not None:
+                    self._denoise(maps, rgb, covered, where)
+                    del where
+            after_tracing, surface_seconds = time.perf_counter(), 0.0
             source = dilation_sources(covered.reshape(ts.height, ts.width), ts.margin).ravel()
             filled = source >= 0
             result = TexelResult(target.name, len(target.mesh.vertices), traced, "TEXEL", 0.0, unusable)
@@ -228,8 +238,10 @@ class TexelBakeJob(BakeJob):
             if self.surface_error is not None and not has_area(target.arrays.positions, target.arrays.triangles):
                 self.notes.append(f"object '{target.name}': no surface error measured: every triangle has zero area")
             elif self.surface_error is not None:
+                surface_start = time.perf_counter()
                 result.surface_error = self._surface_error(number, target, inputs, maps, codec, all_codes,
                                                            should_cancel)
+                surface_seconds = time.perf_counter() - surface_start
             del all_codes
             pairs = np.unique(np.concatenate(overlaps), axis=0) if overlaps else np.zeros((0, 2), np.int64)
             faces = self._overlap_faces(target, pairs)
@@ -264,6 +276,23 @@ class TexelBakeJob(BakeJob):
                 metadata["surface_error"] = {k: v for k, v in result.surface_error.items() if v is not None}
             self.maps.append((target, images, metadata))
             self.results.append(result)
+            # Dilation, the codes and their figures, the metadata: the quantizing stage (as for vertices,
+            # without the surface error's own rays).
+            self.clock.add("quantizing", time.perf_counter() - after_tracing - surface_seconds)
+
+    @contextmanager
+    def _traced(self):
+        """Time the block as tracing and projecting: its wall time split by the share of the worker
+        threads' time spent inside the ray back end (raytrace/timed_occluder.py), as BakeJob does."""
+        start, inside_before = time.perf_counter(), self.occluder.seconds
+        self.occluder.threads = set()
+        try:
+            yield
+        finally:
+            wall = time.perf_counter() - start
+            tracing = min(wall, (self.occluder.seconds - inside_before) / max(1, len(self.occluder.threads)))
+            self.clock.add("tracing", tracing)
+            self.clock.add("projecting", wall - tracing)
 
     def _denoise(self, maps, rgb, covered, where):
         """--denoise: filter the covered texels' transfer (and with bounces the RGB totals, with the same
@@ -381,12 +410,15 @@ class TexelBakeJob(BakeJob):
         for image in images:
             if image.is_float and not all(np.all(np.isfinite(rows)) for rows in np.array_split(image.pixels, 64)):
                 raise FloatingPointError(f"image '{image.name}': the bake produced NaN or Inf; nothing was written")
-        self.written = write_texel_images(images, self.image_folder)
-        for target, _, metadata in self.maps:
-            target.mesh["shprt_texels"] = metadata
-        commit_targets(self.targets)
+        self.stage("writing the maps")
+        with self.clock.stage("writing"):
+            self.written = write_texel_images(images, self.image_folder)
+            for target, _, metadata in self.maps:
+                target.mesh["shprt_texels"] = metadata
+            commit_targets(self.targets)
         seconds = time.perf_counter() - self.start
-        result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders)
+        result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders,
+                            dict(self.stages))
         result.bounces = self.bounce_settings.bounces
         if self.vertex_bounces is not None:
             # The texels' own gather is the last bounce; the vertices' tolerance may have stopped before.

@@ -646,7 +646,7 @@ def _bake_report(args, job, result, compression, light_origin, light_sources, ow
         "denoise": bool(args.denoise),
         "backend": result.backend,
         "rays_per_second": result.rays / max(result.seconds, 1e-9),
-        "notes": result.notes,
+        "notes": list(getattr(args, "selection_notes", None) or []) + result.notes,
         "occluders": result.occluders,
         "bounces": args.bounces,
         "bounces_done": getattr(result, "bounces_done", 0),
@@ -680,7 +680,15 @@ def _read_bake_inputs(args, progress):
     scene = _open_blend(args.blend, args.scene)
     if bpy.context.mode.startswith('EDIT'):          # a file saved in Edit Mode opens in it: leave it first
         bpy.ops.object.mode_set(mode='OBJECT')
-    objects = _bake_objects_named(scene, args.objects)
+    if args.objects is None:
+        from ..blender.scene.bake_inputs import default_bake_objects
+        objects, args.selection_notes = default_bake_objects(scene, bpy.context.evaluated_depsgraph_get())
+        _print_notes(args.selection_notes)
+        if not objects:
+            raise CommandError(f"no objects to bake: scene '{scene.name}' has no visible mesh object that can hold "
+                               f"a bake" + (f" ({'; '.join(args.selection_notes)})" if args.selection_notes else ""))
+    else:
+        objects = _bake_objects_named(scene, args.objects)
     occluder_scope, occluders = _occluders(args)
     if args.target_error is not None:
         args.bands = 5        # the pilot compares 1..5 bands: project the light to all of them

@@ -378,3 +378,22 @@ def test_collection_instance_in_the_occluders_casts_shadows(scene):
     with_instance = transfer_of(ground.data)
     assert with_instance[:, 0].min() < 0.5 * T0_OPEN
     assert np.array_equal(with_instance, with_real)
+
+
+def test_without_objects_the_cli_leaves_out_what_cannot_hold_a_bake_with_a_note(scene, tmp_path):
+    """The default set (no --objects) is the visible meshes that can hold a bake: a mesh with no faces
+    (a helper edge) is left out with a note naming it instead of failing the whole bake; named with
+    --objects it is refused as before. The other objects are baked."""
+    grid(scene, "ground", segments=2)
+    edge = bpy.data.meshes.new("edge")
+    edge.from_pydata([(0, 0, 1), (1, 0, 1)], [(0, 1)], [])
+    scene.collection.objects.link(bpy.data.objects.new("helper", edge))
+    blend = save_blend(tmp_path / "helper.blend")
+    result = run_cli("bake", blend, "--rays", 8, "--report", tmp_path / "r.json")
+    assert result.returncode == 0, result
+    report = read_json(tmp_path / "r.json")
+    assert [o["name"] for o in report["objects"]] == ["ground"]
+    assert any("not baked" in n and "'helper'" in n for n in report["notes"]), report["notes"]
+    assert any("'helper'" in line for line in result.stderr.splitlines() if "note:" in line)
+    named = run_cli("bake", blend, "--objects", "helper", "--rays", 8, "--report", tmp_path / "named.json")
+    assert named.returncode == 2 and "'helper' has no faces" in named.stderr, named

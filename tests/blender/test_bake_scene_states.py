@@ -12,7 +12,7 @@ import bmesh
 import bpy
 import pytest
 
-from bake_scenes import (T0_OPEN, bake, cube, grid, run_cli, save_blend, snapshot, transfer_of,
+from bake_scenes import (T0_OPEN, bake, cube, grid, read_json, run_cli, save_blend, snapshot, transfer_of,
                          vertex_positions_world)
 from shprt_addon.blender.scene.bake_inputs import BakeInputError
 
@@ -60,6 +60,25 @@ def test_baking_a_linked_object_is_refused_naming_the_library(scene, tmp_path):
     positions = vertex_positions_world(ground)
     centre = int(((positions[:, :2]) ** 2).sum(axis=1).argmin())
     assert transfer_of(ground.data)[centre, 0] < SHADOWED_SHARE * T0_OPEN
+
+
+def test_without_objects_a_linked_object_is_left_out_with_a_note_and_still_shadows(scene, tmp_path):
+    """The CLI's default set (no --objects) leaves the linked 'shelf' out with a note naming it, instead of
+    refusing the whole bake; the ground is baked, and the shelf still shadows it."""
+    ground = grid(scene, "ground", segments=8, size=2.0)
+    _link(_library_with_a_cube(tmp_path), "shelf")
+    blend = save_blend(tmp_path / "uses_library.blend")
+    result = run_cli("bake", blend, "--rays", 64, "--save", tmp_path / "out.blend", "--report", tmp_path / "r.json")
+    assert result.returncode == 0, result
+    report = read_json(tmp_path / "r.json")
+    assert [o["name"] for o in report["objects"]] == ["ground"]
+    assert any("linked from a library" in n and "'shelf'" in n for n in report["notes"]), report["notes"]
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"))
+    baked = bpy.data.objects["ground"]
+    positions = vertex_positions_world(baked)
+    centre = int(((positions[:, :2]) ** 2).sum(axis=1).argmin())
+    assert transfer_of(baked.data)[centre, 0] < SHADOWED_SHARE * T0_OPEN
+    del ground
 
 
 def _keyed_and_subdivided(scene):

@@ -347,6 +347,31 @@ def gather_targets(objects, depsgraph, apply_modifiers=False, single_user=()):
     return targets
 
 
+def default_bake_objects(scene, depsgraph):
+    """(objects, notes): what a bake takes when it is given no objects: the scene's visible mesh
+    objects, in the scene's order, except those that cannot hold a bake, which a note names: linked
+    from a library (its attributes would vanish on save: check_bakeable; it still casts shadows) and
+    meshes with no face once evaluated (a helper edge or point mesh). Named explicitly they are
+    refused as before."""
+    objects, linked, faceless = [], [], []
+    for obj in scene.objects:
+        if obj.type != 'MESH' or not obj.visible_get():
+            continue
+        if obj.library is not None or obj.data.library is not None:
+            linked.append(obj.name)
+        elif len(obj.evaluated_get(depsgraph).data.polygons) == 0:
+            faceless.append(obj.name)
+        else:
+            objects.append(obj)
+    notes = []
+    for names, why in ((linked, "linked from a library (make them local to bake them; they still cast shadows)"),
+                       (faceless, "with no faces to hold a bake")):
+        if names:
+            shown = ", ".join(f"'{n}'" for n in names[:5]) + (" ..." if len(names) > 5 else "")
+            notes.append(f"not baked, {len(names)} object(s) {why}: {shown}")
+    return objects, notes
+
+
 def check_bakeable(obj, apply_modifiers=False, applies=False):
     """BakeInputError when an object's mesh cannot keep what a bake writes into it.
 

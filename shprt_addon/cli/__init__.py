@@ -579,6 +579,11 @@ def _bake_to_target(job, args, light, progress, scene):
     job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading", rgb_codec)
     job.light = lights[bands]
     result = _run_job(job, progress, scene)
+    for name, own in chosen["objects"].items():
+        if own["out_of_reach"]:
+            # The ladders end (4096 rays, 5 bands): the bake is the closest they come, and says so.
+            result.notes.append(f"--target-error {args.target_error}%: object '{name}' is out of reach: at the most "
+                                f"the presets give, the pilot predicts {' and '.join(own['out_of_reach'])}")
     for entry in result.objects:          # what each object got and why (the pilot's measurements)
         own = chosen["objects"].get(entry.name)
         if own is not None:
@@ -597,7 +602,8 @@ def _preset_report(preset):
             "noise_percent_at_pilot": preset["noise_percent_at_pilot"],
             "predicted_noise_percent": preset["predicted_noise_percent"],
             "truncation_percent": {str(b): v for b, v in preset["truncation_percent"].items()},
-            "quantization_percent": preset["quantization_percent"], "pilot_points": preset["pilot_points"]}
+            "quantization_percent": preset["quantization_percent"], "pilot_points": preset["pilot_points"],
+            "reached": not preset["out_of_reach"]}
 
 
 def _windowed_sources(light_sources, job):

@@ -155,7 +155,16 @@ def test_target_error_chooses_per_object_and_says_why(scene, tmp_path):
     assert by_name["shaded"]["preset"]["rays"] > RAY_LADDER[0]
     for entry in by_name.values():
         assert {"bands", "rays", "method", "noise_percent_at_pilot", "truncation_percent"} <= set(entry["preset"])
+        assert entry["preset"]["reached"] is True
+    assert not any("out of reach" in n for n in report["notes"])
     assert report["rays"] == sum(o["sample_points"] * o["preset"]["rays"] for o in report["objects"])
+    # A target no ray count of the presets meets: the most rays, reached false, and a note naming the object.
+    short = run_cli("bake", blend, "--objects", "shaded", "--target-error", 0.001, "--report", tmp_path / "s.json")
+    assert short.returncode == 0, short
+    unreached = read_json(tmp_path / "s.json")
+    assert unreached["objects"][0]["preset"]["rays"] == RAY_LADDER[-1]
+    assert unreached["objects"][0]["preset"]["reached"] is False
+    assert any("out of reach" in n and "'shaded'" in n and "noise" in n for n in unreached["notes"]), unreached["notes"]
     bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
     for name in ("open", "shaded"):
         assert bpy.data.objects[name].data["shprt"]["rays"] == by_name[name]["preset"]["rays"]

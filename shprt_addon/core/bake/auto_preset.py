@@ -93,9 +93,13 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
         if error <= other_budget:
             method = (name, budget)
             break
+    predicted = noise_at_pilot * (PILOT_RAYS / rays) ** NOISE_EXPONENT
+    # What the ladders' ends could not bring under its share: the most rays, the most bands.
+    short = ([f"noise {predicted:.3g}% at {rays} rays"] if predicted > noise_budget else []) + \
+        ([f"truncation {truncation[bands]:.3g}% at {bands} bands"] if truncation[bands] > other_budget else [])
     return {"bands": bands, "rays": rays, "method": method[0], "budget": method[1],
             "truncation_percent": truncation, "noise_percent_at_pilot": noise_at_pilot,
-            "predicted_noise_percent": noise_at_pilot * (PILOT_RAYS / rays) ** NOISE_EXPONENT,
+            "predicted_noise_percent": predicted, "out_of_reach": short,
             "quantization_percent": quantization, "pilot_points": len(p)}
 
 

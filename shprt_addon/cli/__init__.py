@@ -124,7 +124,8 @@ def _add_bake(commands):
                       help="bits per vertex of --method auto (default 48)")
     bake.add_argument("--objective", default="coefficients", choices=OBJECTIVES,
                       help="what --method auto minimises: coefficient error (default) or the shaded error "
-                           "under the bake's light (needs a light; rotation-proof)")
+                           "under the bake's light (needs a light; the codes fit that light and can miss by more "
+                           "under another)")
     bake.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     bake.add_argument("--target-error", type=float, metavar="PERCENT",
                       help="pick bands, rays and method automatically for this shaded RMS error (%% of the mean "
@@ -545,10 +546,7 @@ def _bake_to_target(job, args, light, progress, scene):
     from ..core.sampling.surface_points import point_trace_options
     from ..core.bake.transfer import TransferSettings
     from ..core.codec.compression import CompressionSettings
-    if light is None:
-        job.discard()
-        raise CommandError("--target-error needs a light to measure against: a world or --hdri")
-    lights = {b: light[:b * b] for b in range(1, 6)}
+    lights = {b: light[:b * b] for b in range(1, 6)}       # not None nor black (_read_bake_inputs)
     try:
         progress.stage("pilot bake for --target-error")
         # The pilot traces as the bake will: the same lift, nudge and horizon per point.
@@ -703,6 +701,15 @@ def _read_bake_inputs(args, progress):
     except ValueError as error:            # a bad --lights, a light that cannot be projected
         raise CommandError(str(error)) from None
     light = None if light is None else np.asarray(light, dtype=np.float64)
+    # What is measured under the bake's light needs one that is not black (all coefficients 0:
+    # a world of strength 0, --lights none): every shaded error would be 0, whatever the codes.
+    needs = [flag for flag, on in (("--target-error", args.target_error is not None),
+                                   ("--objective shading", args.objective == "shading" and args.method == "auto"))
+             if on]
+    if needs and (light is None or not np.any(light)):
+        why = "there is none" if light is None else "it is black (the world and the lights taken are all 0)"
+        raise CommandError(f"{needs[0]} needs a light to measure the shaded error under, and {why}: give a world "
+                           f"or --hdri, or other --lights")
     return scene, objects, occluder_scope, occluders, light, light_origin, light_sources
 
 

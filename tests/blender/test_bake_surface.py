@@ -193,3 +193,22 @@ def test_least_squares_keeps_the_auto_window_of_the_other_vertices(scene, tmp_pa
         assert run.returncode == 0, run.stderr
         widths[fit] = read_json(tmp_path / f"{fit}.json")["window_width"]
     assert widths["least-squares"] > 2.0 and widths["point"] > 2.0, widths
+
+
+@pytest.mark.parametrize("flags", [["--target-error", "5"], ["--method", "auto", "--objective", "shading"]],
+                         ids=["target-error", "objective shading"])
+@pytest.mark.parametrize("lights", [[], ["--lights", "none"]], ids=["black world", "no lights"])
+def test_what_is_measured_under_the_light_is_refused_when_the_light_is_black(scene, tmp_path, flags, lights):
+    """A world of strength 0 (or --lights none) is a light of nine zeros: every shaded error under it is 0,
+    whatever the bake, so --target-error and the shading objective are refused in one line naming the flag;
+    nothing is written. The same bake with the coefficient objective runs."""
+    grid(bpy.context.scene, "ground", segments=2, size=4.0)
+    cube(bpy.context.scene, "box", size=1.0, location=(0, 0, 0.5))
+    constant_world(bpy.context.scene, (1.0, 1.0, 1.0), strength=0.0)
+    blend = save_blend(tmp_path / "black.blend")
+    result = run_cli("bake", blend, "--rays", 8, *flags, *lights, "--report", tmp_path / "r.json")
+    assert result.returncode == 2 and len(result.errors) == 1, result
+    assert flags[0 if flags[0] == "--target-error" else 2] in result.errors[0] and "black" in result.errors[0]
+    assert not (tmp_path / "r.json").exists()
+    plain = run_cli("bake", blend, "--rays", 8, "--method", "auto", *lights, "--report", tmp_path / "p.json")
+    assert plain.returncode == 0, plain

@@ -317,6 +317,28 @@ def test_auto_window_keeps_every_baked_vertex_non_negative(addon, sunny_blend, t
     share, report, meshes = results["auto"]
     assert share == 0.0 and report["window"] == "auto" and report["window_width"] > 0
     assert all(m[METADATA_KEY]["window_width"] == pytest.approx(report["window_width"]) for m in meshes)
+    # A width at or below bands - 1 sets the top band(s) to 0, and a note says so (it changes the light a lot).
+    assert report["window_width"] > 2                   # (4.09 here: every band kept, so no note)
+    assert not [n for n in report["notes"] if n.startswith("window auto:")], report["notes"]
+
+
+def test_an_auto_window_that_drops_a_band_says_so(scene):
+    """A delta light at the horizon (the SH of one direction: deep negative lobes) over a box on a ground:
+    keeping every shadowed vertex nonnegative takes a Hanning width at or below 2 (1.92 measured), which
+    sets band 2 of the light to 0;
+    the bake's notes say so, with band 1's factor, and point to --window none."""
+    from bake_scenes import bake
+    from shprt_addon.core.sh.basis import sh_basis
+    ground = grid(scene, "ground", segments=8, size=4.0)
+    box = cube(scene, "box", size=1.0, location=(0, 0, 0.5))
+    towards = np.array([[1.0, 0.0, 0.0]])
+    light = np.repeat(sh_basis(towards, 3).T, 3, axis=1) * 10.0
+    result = bake([ground, box], rays=64, light=light, window="auto")
+    notes = [n for n in result.notes if n.startswith("window auto:")]
+    assert len(notes) == 1, result.notes
+    assert "band(s) 2 of the light to 0" in notes[0] and "--window none" in notes[0]
+    factor = float(notes[0].split("band 1 x ")[1].split(")")[0])
+    assert 0.0 < factor < 1.0
 
 
 def test_render_preview_window(baked_blend, tmp_path):

@@ -26,7 +26,8 @@ from ...core.bake.staleness import geometry_hash, group_hash, light_hash
 from ...core.bake.bounces import BounceSettings, bake_with_bounces
 from ...core.bake.transfer import bake_transfer
 from ...core.bake.huge_pages import without_huge_pages_during
-from ...core.sh.convolution import AUTO_WINDOW, AUTO_WINDOW_SHAPE, WINDOWS, apply_window, widest_nonnegative_width
+from ...core.sh.convolution import (AUTO_WINDOW, AUTO_WINDOW_SHAPE, WINDOWS, apply_window, widest_nonnegative_width,
+                                    window_factors)
 from ...raytrace.embree_occluder import EmbreeOccluder, embree_available
 from ...raytrace.timed_occluder import TimedOccluder
 from ...raytrace.traversal import DEFAULT_TRAVERSAL, check_traversal
@@ -444,6 +445,15 @@ class BakeJob:
             self.window_width = widest_nonnegative_width(np.concatenate(transfers), self.light)
             self.window_shape = "none" if self.window_width is None else AUTO_WINDOW_SHAPE
             self.light = apply_window(self.light, self.window_shape, self.window_width)
+            bands = self.settings.bands
+            if self.window_width is not None and self.window_width <= bands - 1:
+                # A window narrower than the bands drops the top ones: say so, it changes the light a lot.
+                factors = window_factors(bands, self.window_shape, self.window_width)
+                dropped = [l for l in range(bands) if factors[l * l] == 0.0]
+                kept = ", ".join(f"band {l} x {factors[l * l]:.2f}" for l in range(1, bands) if factors[l * l] > 0.0)
+                self.notes.append(f"window auto: {self.window_shape} of width {self.window_width:.2f} keeps the shading "
+                                  f"nonnegative by setting band(s) {', '.join(map(str, dropped))} of the light to 0"
+                                  + (f" ({kept})" if kept else "") + "; --window none keeps the light as projected")
         else:
             self.window_shape = self.window
             self.light = apply_window(self.light, self.window)

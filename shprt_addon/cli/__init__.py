@@ -239,6 +239,11 @@ def _texel_settings(args):
         elif "dilation" in message:
             message = f"--dilate: {message}"
         raise CommandError(message) from None
+    if args.gltf:
+        from ..blender.export.gltf_texel_maps import texel_gltf_refusal
+        refusal = texel_gltf_refusal(args.bands)
+        if refusal:
+            raise CommandError(f"--gltf: {refusal}")
     if args.target_error is not None:
         raise CommandError("--target-error works with --target vertices only")
     if args.fit != "point":
@@ -784,11 +789,16 @@ def export_gltf(path, flag_path=None):
     traceback when it fails) is held back: a failure is one CommandError line.
     """
     import bpy
-    from ..blender.export.gltf_export import remove_helpers
+    from ..blender.export.gltf_export import exported_objects, remove_helpers, take_export_failure
+    from ..blender.export.gltf_texel_maps import texel_gltf_refusals
     path = os.path.abspath(path)
     named = flag_path or path
     if os.path.isdir(path):
         raise CommandError(f"glTF export to '{named}' failed: it is a folder")
+    refusals = texel_gltf_refusals(exported_objects(bpy.context.scene, {}))
+    if refusals:
+        raise CommandError(f"glTF export to '{named}' refused: {refusals[0]}")
+    take_export_failure()           # nothing left over from an earlier export
     try:
         with held_output() as held:
             bpy.ops.export_scene.gltf(filepath=path,
@@ -799,6 +809,11 @@ def export_gltf(path, flag_path=None):
         raise CommandError(f"glTF export to '{named}' failed: {_last_error_line(error)}") from None
     finally:
         remove_helpers()          # also when the exporter failed before its post-export hook
+    failure = take_export_failure()
+    if failure:
+        # The exporter logged the hook's exception and wrote a file without shprt's data: the
+        # command fails instead (the file is in the staging folder, removed with it).
+        raise CommandError(f"glTF export to '{named}' failed: {failure}")
     replay(held)                   # the exporter's log and warnings of an export that worked
     from ..blender.export.gltf_export import last_export_summary
     for line in last_export_summary():      # what the file holds, with the error of its codes

@@ -34,6 +34,8 @@ post-processes files or reimplements the exporter:
   module added are removed; the user's scene is as it was.
 """
 
+import functools
+
 import numpy as np
 
 import bpy
@@ -53,6 +55,8 @@ from ..scene.staleness import stale_reason
 TEXELS_METADATA_KEY = "shprt_texels"
 
 HELPER_PREFIX = "_SHPRT_"
+#: The names of shprt's own colour attributes on a baked mesh (SHPRT_T*, SHPRT_AO, SHPRT_D*, ...).
+SHPRT_COLOUR_PREFIX = "SHPRT_"
 #: Blender (x, y, z) -> glTF (x, z, -y): the exporter's own Y-up conversion of positions.
 BLENDER_TO_GLTF = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 UNSIGNED_BYTE = 5121
@@ -64,8 +68,20 @@ FORMAT_VERSION = 1
 _helpers_on = {}
 
 
+#: {mesh name: its render colour attribute's name}, of exported meshes whose render colour was one of
+#: shprt's SHPRT_* attributes: unset for the export (the exporter writes a render colour as COLOR_0),
+#: put back with the helpers' removal.
+_render_colours_unset = {}
+
+
 def remove_helpers():
-    """Remove every helper attribute this module put on any mesh (safe to call twice)."""
+    """Remove every helper attribute this module put on any mesh, and give back the render colours the
+    export unset (safe to call twice)."""
+    for mesh_name, name in _render_colours_unset.items():
+        mesh = bpy.data.meshes.get(mesh_name)
+        if mesh is not None and name in mesh.color_attributes:
+            mesh.color_attributes.default_color_name = name
+    _render_colours_unset.clear()
     for mesh_name, names in _helpers_on.items():
         mesh = bpy.data.meshes.get(mesh_name)
         for name in names if mesh is not None else ():
@@ -126,6 +142,37 @@ def export_summary(mesh_name, extras):
     elif extras.get("rgb_transfer"):
         line += "; RGB transfer float"
     return line
+
+
+#: The first exception raised inside one of this module's hooks during the current export, as one
+#: line, or None. Blender's exporter catches a hook's exception, logs it and writes the file anyway
+#: (without the data the hook would have added); shprt's own entry points (the CLI's --gltf, the
+#: operator shprt.export_gltf) read this after the export and fail instead of keeping that file.
+_hook_failure = None
+
+
+def take_export_failure():
+    """The one-line failure of a hook in the last export (None if every hook ran), cleared."""
+    global _hook_failure
+    failure, _hook_failure = _hook_failure, None
+    return failure
+
+
+def _recorded(hook):
+    """A hook method that records its exception (the first of an export) before the exporter swallows it."""
+    @functools.wraps(hook)
+    def run(self, *args):
+        global _hook_failure
+        if hook.__name__ == "pre_export_hook":
+            _hook_failure = None                 # a new export
+        try:
+            return hook(self, *args)
+        except Exception as error:
+            if _hook_failure is None:
+                _hook_failure = f"{error} ({type(error).__name__} in shprt's {hook.__name__})"
+            remove_helpers()
+            raise
+    return run
 
 
 def _cleanup_timer():
@@ -322,6 +369,7 @@ class glTF2ExportUserExtension:
         self.changed_settings = {}
         self.texel_maps = {}           # {mesh name: TexelMapExport} (gltf_texel_maps.py)
 
+    @_recorded
     def pre_export_hook(self, export_settings):
         remove_helpers()                         # leftovers of an export that failed
         _last_summary.clear()
@@ -329,13 +377,22 @@ class glTF2ExportUserExtension:
         scene = bpy.context.scene
         self.ao_colour = getattr(getattr(scene, "shprt", None), "export_ao_colour", True)
         baked = {}
-        from .gltf_texel_maps import prepare_texel_maps, texel_baked
-        self.texel_maps = {obj.data.name: prepare_texel_maps(obj.data, gltf_frame_transfer)
-                           for obj in exported_objects(scene, export_settings)
-                           if obj.type == 'MESH' and texel_baked(obj.data)}
+        from .gltf_texel_maps import prepare_texel_maps, texel_baked, texel_gltf_refusal
+        self.texel_maps = {}
+        for obj in exported_objects(scene, export_settings):
+            if obj.type != 'MESH' or obj.data.name in self.texel_maps or not texel_baked(obj.data):
+                continue
+            refusal = texel_gltf_refusal(obj.data["shprt_texels"]["bands"])
+            if refusal:
+                # Blender's own export (File > Export) goes on without it; shprt's CLI and operator
+                # refuse such a scene before exporting (texel_gltf_refusals).
+                warn(log, f"shprt: mesh '{obj.data.name}' exported without PRT data: {refusal}")
+                continue
+            self.texel_maps[obj.data.name] = prepare_texel_maps(obj.data, gltf_frame_transfer)
         for obj in exported_objects(scene, export_settings):
             if obj.type == 'MESH' and METADATA_KEY in obj.data and "SHPRT_T0" in obj.data.attributes:
                 baked.setdefault(obj.data.name, []).append(obj)
+        self._keep_shprt_colours_out(scene, export_settings)
         if not baked:
             if self.texel_maps:
                 self._take_light(scene)          # texel maps only: the light still goes with them
@@ -361,13 +418,34 @@ class glTF2ExportUserExtension:
             return                               # every baked mesh was left out: nothing of shprt's to carry
         self._change_setting(export_settings, "gltf_attributes", True,
                              "shprt: turned on 'Attributes' for this export, so that the PRT data is exported")
-        # Otherwise every SHPRT_* color attribute is written again as a clamped COLOR_n.
-        self._change_setting(export_settings, "gltf_all_vertex_colors", False,
-                             "shprt: 'export all vertex colors' is off for this export, so that shprt's signed "
-                             "data is not written again as clamped COLOR_n; colors used by materials still export")
         self._take_light(scene)
         for mesh_name, extras in self.extras_by_mesh.items():
             _last_summary.append(export_summary(mesh_name, extras))
+
+    def _keep_shprt_colours_out(self, scene, export_settings):
+        """No SHPRT_* colour attribute becomes a COLOR_n (docs/INTERFACE.md "glTF": COLOR_0 is the AO
+        written from the glTF-frame transfer, and a stale bake has no shprt data in the file at all).
+
+        Blender's exporter writes every colour attribute of a mesh as COLOR_n with 'export all vertex
+        colors' (with a material, or without one and 'use active vertex color when no material'), and
+        the render colour of a mesh without a material as COLOR_0: shprt's signed transfer, clamped.
+        So, when an exported mesh carries SHPRT_* colour attributes (a vertex bake, up to date or stale),
+        the first is off for this export and such a mesh's render colour, if it is one of shprt's, is
+        unset until the helpers are removed. A colour a material reads by name still exports."""
+        meshes = {obj.data for obj in exported_objects(scene, export_settings) if obj.type == 'MESH'}
+        carrying = [mesh for mesh in meshes
+                    if any(a.name.startswith(SHPRT_COLOUR_PREFIX) for a in mesh.color_attributes)]
+        if not carrying:
+            return
+        self._change_setting(export_settings, "gltf_all_vertex_colors", False,
+                             "shprt: 'export all vertex colors' is off for this export, so that shprt's signed "
+                             "data is not written again as clamped COLOR_n; colors used by materials still export")
+        for mesh in carrying:
+            render = mesh.color_attributes.default_color_name
+            if render.startswith(SHPRT_COLOUR_PREFIX):
+                _render_colours_unset[mesh.name] = render
+                mesh.color_attributes.default_color_name = ""
+                bpy.app.timers.register(_cleanup_timer, first_interval=0.0)    # the UI's safety net
 
     def _take_light(self, scene):
         light = stored_light(scene)
@@ -388,12 +466,14 @@ class glTF2ExportUserExtension:
         export_settings.update(self.changed_settings)
         self.changed_settings = {}
 
+    @_recorded
     def gather_attribute_change(self, attribute, data, is_normalized, export_settings):
         if attribute.startswith(HELPER_PREFIX + "Q"):
             data["data"] = np.rint(data["data"]).astype(np.uint8)
             data["component_type"] = UNSIGNED_BYTE
             data["normalized"] = False
 
+    @_recorded
     def gather_mesh_hook(self, gltf_mesh, blender_mesh, blender_object, vertex_groups, modifiers,
                          materials, export_settings):
         texel_maps = self._texel_maps_for(blender_mesh)
@@ -447,6 +527,7 @@ class glTF2ExportUserExtension:
                 return self.texel_maps[name]
         return None
 
+    @_recorded
     def gather_scene_hook(self, gltf_scene, blender_scene, export_settings):
         from .gltf_import import LIGHT_RECORD_KEY
         if gltf_scene.extras:
@@ -459,10 +540,12 @@ class glTF2ExportUserExtension:
             if self.light_sources:
                 gltf_scene.extras["shprt_light_sources"] = self.light_sources
 
+    @_recorded
     def gather_gltf_extensions_hook(self, gltf, export_settings):
         # Everything is gathered and the buffer built: the file has not been written yet.
         remove_helpers()
 
+    @_recorded
     def post_export_hook(self, export_settings):
         remove_helpers()
         self._restore_settings(export_settings)

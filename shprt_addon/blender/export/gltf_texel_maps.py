@@ -35,6 +35,33 @@ from ..scene.light_store import light_rows, stored_light
 
 NEAREST, LINEAR, CLAMP_TO_EDGE = 9728, 9729, 33071
 
+#: The most bands a texel bake's maps carry into glTF: the maps go as 8-bit codes (a float bake as
+#: M1), and the codecs store 3 bands at most (core/codec/compression.py). A vertex bake of 4 or 5
+#: bands exports float attributes; glTF images have no float texel to do the same with.
+GLTF_MAX_TEXEL_BANDS = 3
+
+
+def texel_gltf_refusal(bands):
+    """Why a texel bake of ``bands`` cannot go into a glTF file (one line), or None when it can."""
+    if int(bands) <= GLTF_MAX_TEXEL_BANDS:
+        return None
+    return (f"a texel bake of {int(bands)} bands cannot be exported to glTF: its maps go as 8-bit codes "
+            f"(a float bake as M1), which hold {GLTF_MAX_TEXEL_BANDS} bands at most; bake texels with "
+            f"--bands {GLTF_MAX_TEXEL_BANDS} or fewer, or --target vertices (float attributes carry 4 and 5 bands)")
+
+
+def texel_gltf_refusals(objects):
+    """One line per mesh among ``objects`` whose texel bake cannot go into a glTF file (see texel_gltf_refusal)."""
+    lines, seen = [], set()
+    for obj in objects:
+        if obj.type != 'MESH' or obj.data.name in seen or not texel_baked(obj.data):
+            continue
+        seen.add(obj.data.name)
+        reason = texel_gltf_refusal(obj.data["shprt_texels"]["bands"])
+        if reason:
+            lines.append(f"mesh '{obj.data.name}': {reason}")
+    return lines
+
 
 class TexelMapExport:
     """One mesh's maps in glTF's frame: ``name`` (the mesh's), ``extras`` (its extras.shprt, textures filled in at the end),
@@ -107,6 +134,9 @@ def prepare_texel_maps(mesh, to_gltf_frame):
     extras = {"format": 1, "bands": bands, "frame": "gltf", "target": "texels", **codec.as_metadata()}
     extras["scale"] = extras["step"]            # the vertex extras' name for it (FORMAT.md "extras")
     uv_names = [layer.name for layer in mesh.uv_layers]
+    if metadata["uv_map"] not in uv_names:
+        raise ValueError(f"mesh '{mesh.name}': the UV map '{metadata['uv_map']}' its texel bake's maps are laid "
+                         f"out on is gone (renamed or removed); bake it again")
     extras["maps"] = {"texcoord": uv_names.index(metadata["uv_map"]), "width": width, "height": height,
                       "textures": [], "filter": "nearest" if method != "M1" else "linear",
                       "bytes_per_texel": codec.bytes_per_vertex}

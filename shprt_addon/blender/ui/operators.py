@@ -439,16 +439,38 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
         if ADDON_PACKAGE not in context.preferences.addons:
             self.report({'WARNING'}, f"shprt is registered but not enabled as the add-on '{ADDON_PACKAGE}': "
                                      f"the glTF exporter calls only enabled add-ons' hooks, so no PRT data is written")
-        from ..export.gltf_export import last_export_summary, remove_helpers
-        try:
-            bpy.ops.export_scene.gltf(filepath=path, export_format=self.export_format,
-                                      use_selection=self.use_selection, export_apply=self.apply_modifiers,
-                                      export_extras=self.export_extras, export_attributes=True)
-        except RuntimeError as error:
-            self.report({'ERROR'}, f"glTF export to '{path}' failed: {export_error_line(error)}")
+        from ..export.gltf_export import exported_objects, last_export_summary, remove_helpers, take_export_failure
+        from ..export.gltf_texel_maps import texel_gltf_refusals
+        refusals = texel_gltf_refusals(exported_objects(context.scene, {"gltf_selected": self.use_selection}))
+        if refusals:
+            self.report({'ERROR'}, f"glTF export to '{path}' refused: {refusals[0]}")
             return {'CANCELLED'}
+        import shutil
+        import tempfile
+        # Written into a staging folder beside the target and moved into place only when the whole
+        # export worked (a .gltf's .bin goes with it), so that a failure leaves no file, nor a half one.
+        staging = tempfile.mkdtemp(prefix=f".{os.path.basename(path)}.", suffix=".partial", dir=folder)
+        take_export_failure()           # nothing left over from an earlier export
+        try:
+            try:
+                bpy.ops.export_scene.gltf(filepath=os.path.join(staging, os.path.basename(path)),
+                                          export_format=self.export_format,
+                                          use_selection=self.use_selection, export_apply=self.apply_modifiers,
+                                          export_extras=self.export_extras, export_attributes=True)
+            except RuntimeError as error:
+                self.report({'ERROR'}, f"glTF export to '{path}' failed: {export_error_line(error)}")
+                return {'CANCELLED'}
+            finally:
+                remove_helpers()            # also when the exporter failed before its post-export hook
+            failure = take_export_failure()
+            if failure:
+                # Blender's exporter logged the hook's exception and wrote a file without shprt's data.
+                self.report({'ERROR'}, f"glTF export to '{path}' failed: {failure}")
+                return {'CANCELLED'}
+            for name in os.listdir(staging):
+                os.replace(os.path.join(staging, name), os.path.join(folder, name))
         finally:
-            remove_helpers()            # also when the exporter failed before its post-export hook
+            shutil.rmtree(staging, ignore_errors=True)
         for line in last_export_summary():
             self.report({'INFO'}, line)
         self.report({'INFO'}, f"exported {path}")

@@ -1,0 +1,184 @@
+"""glTF exports that must not end in a file missing shprt's data, and colours that must not carry it.
+
+- A texel bake of 4 or 5 bands has no glTF form (its maps go as 8-bit codes, 3 bands at most):
+  ``bake --target texels --bands 4 --gltf`` is refused before the bake, shprt.export_gltf refuses
+  a scene holding such a bake, Blender's own export leaves its data out with a warning.
+- Blender's exporter catches an exception inside an add-on's hook, logs it and writes the file
+  anyway: shprt's entry points (--gltf, shprt.export_gltf) fail instead and write no file.
+- No SHPRT_* colour attribute becomes a COLOR_n: a stale bake's file has no shprt-derived data at all,
+  an up-to-date one has the AO as COLOR_0 (docs/INTERFACE.md "glTF").
+"""
+
+import math
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+from bake_scenes import bake, cube, run_cli, save_blend
+from gltf_files import Glb, export_gltf, shprt_helpers_left
+from texel_scenes import texel_bake, uv_grid
+
+pytestmark = pytest.mark.blender
+
+#: The AO colour is T0 / (sqrt(pi) / 2) of the float32 transfer in the file, clamped to [0, 1], written
+#: as float32: both float32 roundings of values <= 1 (as test_gltf_bad_input.AO_ATOL).
+AO_ATOL = 2.5e-7
+PI_Y00 = math.sqrt(math.pi) / 2
+
+
+def _texel_bake_of(scene, bands):
+    """A UV grid 'plate' baked into 8 x 8 texel maps with ``bands`` bands (float)."""
+    from shprt_addon.blender.bake.texel_bake import bake_texels
+    from shprt_addon.core.bake.transfer import TransferSettings
+    from shprt_addon.core.texels.texel_settings import TexelSettings
+    plate = uv_grid(scene, "plate", segments=2)
+    bake_texels([plate], bpy.context.evaluated_depsgraph_get(), TransferSettings(bands=bands, rays=8),
+                TexelSettings(8, 8, None, 1, None))
+    assert plate.data["shprt_texels"]["bands"] == bands
+    return plate
+
+
+def _colour_attributes(glb):
+    return {mesh["name"]: sorted(a for p in mesh["primitives"] for a in p["attributes"] if a.startswith("COLOR_"))
+            for mesh in glb.json["meshes"]}
+
+
+# ----------------------------------------------------------------------------- 4 and 5 band texel bakes
+
+@pytest.mark.parametrize("bands", [4, 5])
+def test_cli_texel_gltf_of_4_or_5_bands_is_refused_before_the_bake(scene, tmp_path, bands):
+    """The sweep's case: it printed the hook's error, exited 0 and wrote a file with no maps. Now: exit 2,
+    one line naming the bands and the limit, nothing traced, no file."""
+    uv_grid(scene, "plate", segments=2)
+    blend = save_blend(tmp_path / "plate.blend")
+    out = tmp_path / "t.glb"
+    result = run_cli("bake", blend, "--target", "texels", "--resolution", 8, "--rays", 8, "--bands", bands,
+                     "--gltf", out)
+    assert result.returncode == 2, result
+    assert len(result.errors) == 1 and f"{bands} bands" in result.errors[0] and "3 bands at most" in result.errors[0]
+    assert not result.progress and "baked" not in result.stdout, result      # refused before reading the scene
+    assert not out.exists() and os.listdir(tmp_path) == ["plate.blend"]
+
+
+def test_cli_texel_bake_of_4_bands_without_gltf_still_bakes(scene, tmp_path):
+    """The refusal is about --gltf only: the same bake kept in a .blend goes on."""
+    uv_grid(scene, "plate", segments=2)
+    blend = save_blend(tmp_path / "plate.blend")
+    result = run_cli("bake", blend, "--target", "texels", "--resolution", 8, "--rays", 8, "--bands", 4,
+                     "--save", tmp_path / "out.blend")
+    assert result.returncode == 0, result
+    assert (tmp_path / "out.blend").exists()
+
+
+def test_export_operator_refuses_a_scene_with_a_4_band_texel_bake(scene, gltf_hooks, tmp_path):
+    """shprt.export_gltf: one error line naming the mesh and no file; Blender's own export writes the file
+    with the mesh but without any shprt data (no maps, no extras.shprt or shprt_texels) and says why."""
+    _texel_bake_of(scene, 4)
+    out = tmp_path / "t.glb"
+    with pytest.raises(RuntimeError, match=r"mesh 'plate': a texel bake of 4 bands cannot be exported") as failure:
+        bpy.ops.shprt.export_gltf(filepath=str(out))
+    assert "\n" not in str(failure.value).strip()
+    assert not out.exists() and os.listdir(tmp_path) == []
+    assert export_gltf(out) == {'FINISHED'}
+    glb = Glb(out)
+    assert "shprt" not in str(glb.mesh("plate").get("extras", {}))
+    assert not glb.json.get("images") and not glb.json.get("textures")
+    assert shprt_helpers_left() == []
+
+
+def test_a_3_band_texel_bake_still_exports_its_maps(scene, gltf_hooks, tmp_path):
+    """The other side of the limit: 3 bands go as M1 code maps through the operator."""
+    _texel_bake_of(scene, 3)
+    out = tmp_path / "t.glb"
+    assert bpy.ops.shprt.export_gltf(filepath=str(out)) == {'FINISHED'}
+    extras = Glb(out).mesh("plate")["extras"]["shprt"]
+    assert extras["bands"] == 3 and extras["method"] == "M1" and len(extras["maps"]["textures"]) == 3
+
+
+# ----------------------------------------------------------------------------- a failing hook fails the export
+
+def test_cli_gltf_fails_when_the_export_hook_fails(scene, tmp_path):
+    """``bake --objects box --gltf`` of a scene whose other mesh holds a texel bake whose UV map was renamed
+    since: the hook cannot lay the maps out. Blender's exporter would log it and write the file; the
+    command exits 2 with one line naming the mesh and the UV map, and writes nothing."""
+    plate = _texel_bake_of(scene, 3)
+    plate.data.uv_layers[0].name = "Renamed"
+    cube(scene, "box", location=(3, 0, 0))
+    blend = save_blend(tmp_path / "scene.blend")
+    out = tmp_path / "out.glb"
+    result = run_cli("bake", blend, "--objects", "box", "--rays", 4, "--gltf", out)
+    assert result.returncode == 2, result
+    assert len(result.errors) == 1, result
+    assert "mesh 'plate'" in result.errors[0] and "UV map 'UVMap'" in result.errors[0], result.errors
+    assert "Traceback" not in result.stderr
+    assert "shprt: wrote" not in result.stdout + result.stderr
+    assert sorted(os.listdir(tmp_path)) == ["scene.blend"]
+
+
+def test_export_operator_fails_whole_when_a_hook_raises(scene, gltf_hooks, tmp_path, monkeypatch):
+    """Any exception inside a hook (here the vertex bake's preparation, made to fail): the operator reports
+    one error line naming it, the file that was at the path stays as it was, no staging file or helper
+    is left, and the next export works."""
+    from shprt_addon.blender.export import gltf_export
+    box = cube(scene, "box")
+    bake([box], rays=8)
+    out = tmp_path / "out.glb"
+    out.write_bytes(b"the user's older file")
+
+    def broken(*args, **kwargs):
+        raise ArithmeticError("made to fail")
+    monkeypatch.setattr(gltf_export, "prepare_mesh", broken)
+    with pytest.raises(RuntimeError, match=r"failed: made to fail \(ArithmeticError in shprt's pre_export_hook\)"):
+        bpy.ops.shprt.export_gltf(filepath=str(out))
+    assert out.read_bytes() == b"the user's older file"
+    assert os.listdir(tmp_path) == ["out.glb"] and shprt_helpers_left() == []
+    monkeypatch.undo()
+    assert bpy.ops.shprt.export_gltf(filepath=str(out)) == {'FINISHED'}
+    assert Glb(out).shprt_extras("box")["method"] == "float"
+
+
+# ----------------------------------------------------------------------------- no SHPRT_* colour as COLOR_n
+
+@pytest.mark.parametrize("entry", ["operator", "exporter"])
+def test_a_stale_bake_exports_no_colour_from_its_attributes(scene, gltf_hooks, tmp_path, entry):
+    """The sweep's case: a mesh without a material, baked and then moved. Its SHPRT_T0 came out as COLOR_0
+    ('export all vertex colors' stayed on once the stale mesh was left out). Now neither shprt's operator
+    nor Blender's export writes any COLOR_n, _SHPRT_* attribute or shprt extras for it."""
+    box = cube(scene, "box")
+    bake([box], rays=8)
+    box.location.x += 0.3
+    bpy.context.view_layer.update()
+    out = tmp_path / "stale.glb"
+    if entry == "operator":
+        assert bpy.ops.shprt.export_gltf(filepath=str(out)) == {'FINISHED'}
+    else:
+        assert export_gltf(out) == {'FINISHED'}
+    glb = Glb(out)
+    assert _colour_attributes(glb) == {"box": []}
+    assert not [a for a in glb.primitive("box")["attributes"] if a.startswith("_SHPRT_")]
+    assert "shprt" not in str(glb.mesh("box").get("extras", {})) and "shprt" not in str(glb.json["scenes"][0])
+    assert bpy.context.scene.render.engine == 'CYCLES' and shprt_helpers_left() == []
+
+
+def test_an_up_to_date_export_writes_the_ao_as_colour_0_even_with_shprt_t0_as_render_colour(scene, gltf_hooks,
+                                                                                             tmp_path):
+    """A mesh without a material whose render colour is SHPRT_T0 (the user clicked it): Blender's exporter
+    writes a material-less mesh's render colour as COLOR_0, which would be the clamped transfer. COLOR_0 is
+    the AO (T0 / (sqrt(pi) / 2) of the file's _SHPRT_T0, clamped), the only COLOR_n, and the render colour
+    is SHPRT_T0 again after the export."""
+    box = cube(scene, "box")
+    bake([box], rays=8)
+    box.data.color_attributes.default_color_name = "SHPRT_T0"
+    out = tmp_path / "fresh.glb"
+    assert export_gltf(out) == {'FINISHED'}
+    glb = Glb(out)
+    assert _colour_attributes(glb) == {"box": ["COLOR_0"]}
+    t0 = glb.attribute("box", "_SHPRT_T0")[:, 0].astype(np.float64)
+    colour = glb.attribute("box", "COLOR_0")
+    assert colour.shape[1] == 4 and np.all(colour[:, 3] == 1.0)
+    expected = np.clip(t0 / PI_Y00, 0.0, 1.0)
+    for channel in range(3):
+        assert np.allclose(colour[:, channel], expected, rtol=0, atol=AO_ATOL)
+    assert box.data.color_attributes.default_color_name == "SHPRT_T0"

@@ -182,3 +182,57 @@ def test_an_up_to_date_export_writes_the_ao_as_colour_0_even_with_shprt_t0_as_re
     for channel in range(3):
         assert np.allclose(colour[:, channel], expected, rtol=0, atol=AO_ATOL)
     assert box.data.color_attributes.default_color_name == "SHPRT_T0"
+
+
+def _material_reading(obj, attribute, node_type='ShaderNodeAttribute'):
+    """A Principled material on ``obj`` whose Base Color is the colour attribute ``attribute``."""
+    material = bpy.data.materials.new(f"reads_{attribute}")
+    material.use_nodes = True
+    nodes = material.node_tree.nodes
+    node = nodes.new(node_type)
+    if node_type == 'ShaderNodeAttribute':
+        node.attribute_type, node.attribute_name = 'GEOMETRY', attribute
+    else:
+        node.layer_name = attribute
+    material.node_tree.links.new(node.outputs["Color"], nodes["Principled BSDF"].inputs["Base Color"])
+    obj.data.materials.append(material)
+
+
+@pytest.mark.parametrize("node_type", ["ShaderNodeAttribute", "ShaderNodeVertexColor"])
+@pytest.mark.parametrize("stale", [False, True])
+def test_a_material_reading_shprt_t0_as_base_colour_does_not_put_it_in_colour_0(scene, gltf_hooks, tmp_path,
+                                                                                   node_type, stale):
+    """A material whose Base Color reads SHPRT_T0 (by an Attribute or a Color Attribute node): Blender's
+    exporter writes the attribute as COLOR_0. Up to date, COLOR_0 is the AO (known: T0 / (sqrt(pi) / 2)
+    of the file's _SHPRT_T0); stale, there is no COLOR_n at all."""
+    box = cube(scene, "box")
+    bake([box], rays=8)
+    _material_reading(box, "SHPRT_T0", node_type)
+    if stale:
+        box.location.x += 0.3
+        bpy.context.view_layer.update()
+    out = tmp_path / "material.glb"
+    assert bpy.ops.shprt.export_gltf(filepath=str(out)) == {'FINISHED'}
+    glb = Glb(out)
+    if stale:
+        assert _colour_attributes(glb) == {"box": []} and glb.shprt_extras("box") is None
+        return
+    assert _colour_attributes(glb) == {"box": ["COLOR_0"]}
+    t0 = glb.attribute("box", "_SHPRT_T0")[:, 0].astype(np.float64)
+    colour = glb.attribute("box", "COLOR_0")
+    for channel in range(3):
+        assert np.allclose(colour[:, channel], np.clip(t0 / PI_Y00, 0.0, 1.0), rtol=0, atol=AO_ATOL)
+
+
+def test_a_users_own_colour_in_the_material_still_exports(scene, gltf_hooks, tmp_path):
+    """The guard is about shprt's attributes only: a baked mesh whose material reads the user's own colour
+    attribute 'paint' keeps it as COLOR_0 (docs: the AO is not written then)."""
+    box = cube(scene, "box")
+    paint = box.data.color_attributes.new("paint", 'FLOAT_COLOR', 'POINT')
+    paint.data.foreach_set("color", np.tile([0.25, 0.5, 0.75, 1.0], len(box.data.vertices)).astype(np.float32))
+    bake([box], rays=8)
+    _material_reading(box, "paint")
+    out = tmp_path / "paint.glb"
+    assert bpy.ops.shprt.export_gltf(filepath=str(out)) == {'FINISHED'}
+    colour = Glb(out).attribute("box", "COLOR_0")
+    assert np.allclose(colour[:, :3], [0.25, 0.5, 0.75], rtol=0, atol=AO_ATOL)

@@ -175,6 +175,45 @@ def _recorded(hook):
     return run
 
 
+#: The inputs Blender's exporter reads a material's vertex colour through (its base colour).
+BASE_COLOUR_INPUTS = {'BSDF_PRINCIPLED': "Base Color", 'BSDF_DIFFUSE': "Color"}
+
+
+def _upstream_reads_shprt_colour(socket, seen):
+    """Whether a colour attribute node named SHPRT_* feeds ``socket`` (through links and node groups)."""
+    for link in socket.links if socket.is_linked else ():
+        node = link.from_node
+        if node.as_pointer() in seen:
+            continue
+        seen.add(node.as_pointer())
+        name = (node.layer_name if node.type == 'VERTEX_COLOR' else
+                node.attribute_name if node.type == 'ATTRIBUTE' and node.attribute_type == 'GEOMETRY' else "")
+        if name.startswith(SHPRT_COLOUR_PREFIX):
+            return True
+        if node.type == 'GROUP' and node.node_tree is not None:
+            outputs = [n for n in node.node_tree.nodes if n.type == 'GROUP_OUTPUT']
+            if any(_upstream_reads_shprt_colour(i, seen) for n in outputs for i in n.inputs):
+                return True
+        if any(_upstream_reads_shprt_colour(i, seen) for i in node.inputs):
+            return True
+    return False
+
+
+def material_colour_is_shprts(materials):
+    """Whether one of ``materials`` (Materials or their names) takes its base colour from an SHPRT_*
+    colour attribute: Blender's exporter then writes that attribute (shprt's signed transfer, clamped)
+    as the mesh's COLOR_0."""
+    for material in materials or ():
+        if isinstance(material, str):
+            material = bpy.data.materials.get(material)
+        tree = getattr(material, "node_tree", None)
+        for node in tree.nodes if tree is not None else ():
+            name = BASE_COLOUR_INPUTS.get(node.type)
+            if name and name in node.inputs and _upstream_reads_shprt_colour(node.inputs[name], set()):
+                return True
+    return False
+
+
 def _cleanup_timer():
     remove_helpers()
     return None
@@ -484,7 +523,11 @@ class glTF2ExportUserExtension:
             self._own_light(gltf_mesh, blender_mesh)
             return
         extras = self._extras_for(blender_mesh)
+        shprt_colour = material_colour_is_shprts(materials)
         if extras is None:
+            if shprt_colour:
+                for primitive in gltf_mesh.primitives:         # no shprt-derived data without its bake
+                    primitive.attributes.pop("COLOR_0", None)
             if gltf_mesh.extras:
                 # A mesh whose bake is not in this file (stale, or imported from a texel bake's file,
                 # whose maps are not imported): export_extras copied its Blender-side metadata
@@ -499,6 +542,8 @@ class glTF2ExportUserExtension:
         for primitive in gltf_mesh.primitives:
             attributes = primitive.attributes
             ao = attributes.pop(HELPER_PREFIX + "AO", None)
+            if shprt_colour:
+                attributes.pop("COLOR_0", None)   # the material's SHPRT_* colour: the AO takes its place
             if ao is not None and self.ao_colour and "COLOR_0" not in attributes:
                 attributes["COLOR_0"] = ao
 

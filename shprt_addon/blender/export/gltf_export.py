@@ -32,6 +32,12 @@ post-processes files or reimplements the exporter:
   run), again in ``post_export_hook``, in a timer (the UI's safety net for a failure
   while gathering), and at the start of the next export. Only the attributes this
   module added are removed; the user's scene is as it was.
+- No SHPRT_* colour attribute becomes a COLOR_n (up to date or stale): 'export all vertex
+  colors' off, a render colour of shprt's unset for the export, a material's Base Color read
+  from one replaced by the AO (or dropped) in gather_mesh_hook.
+- Blender's exporter catches a hook's exception, logs it and writes the file anyway: every hook
+  here records the first failure of an export (take_export_failure), which shprt's own entry
+  points (the CLI's --gltf, shprt.export_gltf) turn into a failed export with no file.
 """
 
 import functools

@@ -236,3 +236,17 @@ def test_a_users_own_colour_in_the_material_still_exports(scene, gltf_hooks, tmp
     assert bpy.ops.shprt.export_gltf(filepath=str(out)) == {'FINISHED'}
     colour = Glb(out).attribute("box", "COLOR_0")
     assert np.allclose(colour[:, :3], [0.25, 0.5, 0.75], rtol=0, atol=AO_ATOL)
+
+
+def test_the_exporters_named_vertex_colour_set_to_shprt_t0_is_not_written(scene, gltf_hooks, tmp_path):
+    """Blender's export with 'Use Vertex Color: Name' = SHPRT_T0 (a material-carrying mesh): the exporter
+    writes that attribute as COLOR_0. COLOR_0 is the AO instead, and the file is otherwise as usual."""
+    box = cube(scene, "box")
+    bake([box], rays=8)
+    box.data.materials.append(bpy.data.materials.new("plain"))
+    out = tmp_path / "named.glb"
+    assert export_gltf(out, export_vertex_color='NAME', export_vertex_color_name="SHPRT_T0") == {'FINISHED'}
+    glb = Glb(out)
+    assert _colour_attributes(glb) == {"box": ["COLOR_0"]}
+    t0 = glb.attribute("box", "_SHPRT_T0")[:, 0].astype(np.float64)
+    assert np.allclose(glb.attribute("box", "COLOR_0")[:, 0], np.clip(t0 / PI_Y00, 0.0, 1.0), rtol=0, atol=AO_ATOL)

@@ -485,6 +485,10 @@ class glTF2ExportUserExtension:
         self._change_setting(export_settings, "gltf_all_vertex_colors", False,
                              "shprt: 'export all vertex colors' is off for this export, so that shprt's signed "
                              "data is not written again as clamped COLOR_n; colors used by materials still export")
+        if str(export_settings.get("gltf_vertex_color_name") or "").startswith(SHPRT_COLOUR_PREFIX):
+            self._change_setting(export_settings, "gltf_vertex_color", "MATERIAL",
+                                 f"shprt: the vertex color named '{export_settings['gltf_vertex_color_name']}' is "
+                                 f"shprt's signed data, not a colour: this export uses the materials' colors")
         for mesh in carrying:
             render = mesh.color_attributes.default_color_name
             if render.startswith(SHPRT_COLOUR_PREFIX):

@@ -193,7 +193,8 @@ def test_a_first_pass_traced_in_ranges_elsewhere_gives_the_same_bits():
     whole, (v, t, n, albedo, targets), settings = bake_scene(2)
     occluder = EmbreeOccluder(TriangleScene(v, t))
     cuts = [0, 7, v.shape[0] // 2, v.shape[0]]
-    ranges = [trace_gather_direct(v[a:b], n[a:b], occluder, settings, first_index=a) for a, b in zip(cuts, cuts[1:])]
+    unit = GatherPoints(v, n, t).normals                         # what a job carries
+    ranges = [trace_gather_direct(v[a:b], unit[a:b], occluder, settings, first_index=a) for a, b in zip(cuts, cuts[1:])]
     rows = np.concatenate([r for r, _ in ranges])
     back_hit = np.unique(np.concatenate([b for _, b in ranges]))
     assert back_hit.size > 0                                     # the walls' backs are hit
@@ -204,6 +205,35 @@ def test_a_first_pass_traced_in_ranges_elsewhere_gives_the_same_bits():
     assert again.back_points == whole.back_points and again.rays == whole.rays + v.shape[0] * settings.rays
     with pytest.raises(ValueError, match="front_direct rows"):
         bake_scene(1, front_direct=(rows[1:], back_hit))
+
+
+def test_ranges_traced_from_the_gathers_unit_normals_keep_their_bits():
+    """A job carries G's normals as GatherPoints made them unit; its workers' first pass must use them as
+    given: normalising a unit vector again moves some by an ulp, which turned a few points' frames and gave
+    rows 1e-16 off the one-machine bake's (a job with bounces was not bit-identical). Normals of random
+    lengths make sure some move; the merged ranges give the whole bake's bits; non-unit normals are refused."""
+    v, t, n, albedo, targets = open_box_scene()
+    # Turned off the axes (an axis-aligned unit normal normalises exactly), then given random lengths.
+    axis, angle = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8]), 0.77
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    turn = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+    v, n = v @ turn.T, n @ turn.T
+    scaled = n * np.random.default_rng(4).uniform(0.5, 2.0, (n.shape[0], 1))
+    points = GatherPoints(v, scaled, t)
+    again = points.normals / np.linalg.norm(points.normals, axis=1, keepdims=True)
+    assert np.any(again != points.normals)                       # the case that lost the bits
+    settings = TransferSettings(bands=3, rays=64)
+    surface = SurfaceAlbedo(np.repeat(albedo[:, None, :], 3, axis=1))
+    occluder = EmbreeOccluder(TriangleScene(v, t))
+    whole = bake_with_bounces(points, targets, occluder, settings, BounceSettings(1), surface)
+    cuts = [0, 11, v.shape[0]]
+    ranges = [trace_gather_direct(v[a:b], points.normals[a:b], occluder, settings, first_index=a)
+              for a, b in zip(cuts, cuts[1:])]
+    front = (np.concatenate([r for r, _ in ranges]), np.unique(np.concatenate([b for _, b in ranges])))
+    merged = bake_with_bounces(points, targets, occluder, settings, BounceSettings(1), surface, front_direct=front)
+    assert np.array_equal(merged.direct, whole.direct) and np.array_equal(merged.total, whole.total)
+    with pytest.raises(ValueError, match="unit length"):
+        trace_gather_direct(v, scaled, occluder, settings)
 
 
 def test_groups_are_a_stable_sort_of_the_keys():

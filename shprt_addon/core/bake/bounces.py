@@ -531,6 +531,11 @@ class GatherSources:
         self.total, self.energy, self.front, self.back = total, energy, front, back
 
 
+#: How far from unit length the gather's normals may be when trace_gather_direct is given them: a few
+#: float64 ulps, what normalising a unit vector again can move it by.
+UNIT_NORMAL_TOLERANCE = 1e-12
+
+
 def trace_gather_direct(positions, normals, intersector, settings, first_index=0, geometry=None,
                         rays_per_block=DEFAULT_RAYS_PER_BLOCK, workers=None, should_cancel=None):
     """The gather's first pass over points of G: their direct transfer and the triangles their rays hit from behind.
@@ -542,7 +547,12 @@ def trace_gather_direct(positions, normals, intersector, settings, first_index=0
     from behind). The rows are bake_with_bounces' own for these points, bit for bit (the rays
     hash the global index), so ranges traced anywhere merge into its ``front_direct``.
     """
-    positions, normals = check_points_and_normals(positions, normals)
+    # G's normals are unit already (GatherPoints made them so); normalising them again moves an ulp
+    # here and there, and the rows would not be bake_with_bounces' bit for bit: checked, used as given.
+    positions, unit = check_points_and_normals(positions, normals)
+    normals = np.asarray(normals, dtype=np.float64)
+    if not np.allclose(unit, normals, rtol=0, atol=UNIT_NORMAL_TOLERANCE):
+        raise ValueError("the gather's normals must be unit length (GatherPoints' normals)")
     tracer = _RecordingTracer(intersector)
     side = _GatherBaker(positions, normals, tracer, settings, first_index,
                         **{k: v for k, v in (geometry or {}).items() if v is not None})

@@ -168,6 +168,27 @@ def test_an_object_flattened_to_nothing_bakes_to_zero_beside_others_with_bounces
     del ground
 
 
+def test_a_closed_mesh_wound_inwards_gets_a_note_that_its_normals_may_point_inwards(scene, tmp_path):
+    """A sphere whose faces are wound inwards (its normals point in: every ray starts inside it) bakes
+    near 0 everywhere; a note names it and says what to do. The same sphere wound outwards gets no note."""
+    import bmesh
+    inward = uv_sphere(scene, "inward", location=(0, 0, 0))
+    outward = uv_sphere(scene, "outward", location=(3, 0, 0))
+    mesh = bmesh.new()
+    mesh.from_mesh(inward.data)
+    bmesh.ops.reverse_faces(mesh, faces=mesh.faces[:])
+    mesh.to_mesh(inward.data)
+    mesh.free()
+    inward.data.update()
+    blend = save_blend(tmp_path / "spheres.blend")
+    result = run_cli("bake", blend, "--rays", 16, "--report", tmp_path / "r.json")
+    assert result.returncode == 0, result
+    notes = read_json(tmp_path / "r.json")["notes"]
+    dark = [n for n in notes if "dark everywhere" in n]
+    assert len(dark) == 1 and "'inward'" in dark[0] and "Recalculate Outside" in dark[0], notes
+    del outward
+
+
 # --------------------------------------------------------------------------- a sun in a dark sky
 
 #: The world: a 128 x 64 sky of radiance 0.05 with a 2 x 2-texel sun of 1e5 (exact in float32).

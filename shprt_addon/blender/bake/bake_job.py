@@ -20,6 +20,7 @@ from ...core.codec.metrics import (coefficient_errors, energy_by_coefficient, js
                                    negative_irradiance_share, shaded_errors)
 from ...core.bake.trace_points import scatter_to_elements
 from ...core.bake.denoise import denoise_mesh_transfer
+from ...core.bake.transfer import AO_NORMALISER
 from ...core.sampling.surface_points import has_area
 from ...core.bake.fit_bake import bake_mesh_transfer
 from ...core.bake.staleness import geometry_hash, group_hash, light_hash
@@ -41,6 +42,12 @@ from ..scene.light_store import light_rows
 
 SLOW_BACKEND_WARNING = ("embreex is not available in this Python: baking with Blender's BVHTree, "
                         "which is tens of times slower; install the extension build that bundles embreex")
+
+
+#: Mean AO below which a baked object gets a note that its normals may point inwards: a closed mesh
+#: wound inwards bakes near 0 everywhere (the PLY Stanford bunny: 0.016), an open object in a scene
+#: rarely falls below a few percent on average (a floor under a box: 0.8).
+DARK_MEAN_AO = 0.05
 
 
 class ObjectResult:
@@ -477,6 +484,7 @@ class BakeJob:
         result = ObjectResult(target.name, vertices, samples.positions.shape[0], samples.domain, 0.0,
                               samples.degenerate)
         result.energy = energy_by_coefficient(per_element)
+        self._note_if_dark_everywhere(target, per_element, samples.degenerate)
         if self.light is not None:
             result.negative_irradiance_share = negative_irradiance_share(
                 per_element, light_rows(self.light, per_element.shape[1]))
@@ -529,6 +537,19 @@ class BakeJob:
         if samples.degenerate:
             self.notes.append(f"object '{target.name}': {samples.degenerate} element(s) with no usable normal "
                               f"(loose vertices or degenerate faces) got zero transfer")
+
+    def _note_if_dark_everywhere(self, target, per_element, degenerate):
+        """A note when an object's points see almost no sky at all (mean AO under DARK_MEAN_AO): inside a
+        closed room that is right, but a closed mesh whose faces are wound inwards bakes so too (every
+        ray from a point starts inside it), and nothing else would tell the user."""
+        ao = per_element[:, 0] / AO_NORMALISER
+        if ao.size <= degenerate:
+            return
+        mean = float(ao.sum() / (ao.size - degenerate))      # the degenerate elements' zeros left out
+        if mean < DARK_MEAN_AO:
+            self.notes.append(f"object '{target.name}' is dark everywhere (mean AO {mean:.3f}): if it is not "
+                              f"inside something closed, its normals may point inwards (in Edit Mode, "
+                              f"Mesh > Normals > Recalculate Outside)")
 
     def _compress_rgb(self, target, rgb, compression, metadata, result):
         """The RGB codes of one target's (e, k, 3) RGB transfer (core/codec/rgb_codecs.py) with the

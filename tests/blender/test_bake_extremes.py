@@ -185,7 +185,8 @@ def test_a_closed_mesh_wound_inwards_gets_a_note_that_its_normals_may_point_inwa
     assert result.returncode == 0, result
     notes = read_json(tmp_path / "r.json")["notes"]
     dark = [n for n in notes if "dark everywhere" in n]
-    assert len(dark) == 1 and "'inward'" in dark[0] and "Recalculate Outside" in dark[0], notes
+    assert len(dark) == 1 and "'inward'" in dark[0] and "'outward'" not in dark[0], notes
+    assert dark[0].startswith("1 object(s)") and "Recalculate Outside" in dark[0]
     del outward
 
 

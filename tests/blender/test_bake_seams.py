@@ -52,7 +52,8 @@ def test_a_room_of_six_separate_walls_is_dark_everywhere(scene):
     walls = [turned_grid(name, loc, rot) for name, (loc, rot) in ROOM_WALLS.items()]
     bpy.ops.mesh.primitive_uv_sphere_add(radius=0.8)
     result = bake(walls + [bpy.context.object], rays=256)
-    assert result.notes == []
+    # The one note: everything inside a closed room is dark everywhere (what an inward-wound mesh also is).
+    assert len(result.notes) == 1 and result.notes[0].startswith("7 object(s) dark everywhere"), result.notes
     for wall in walls:
         ao = attribute_array(wall.data, "SHPRT_AO")[:, 0]
         assert ao.max() < CLOSED_AO, f"wall '{wall.name}': AO up to {ao.max():.3f}"

@@ -241,6 +241,7 @@ class BakeJob:
         self.vertex_counts = [len(t.mesh.vertices) for t in self.targets]
         self.total_points = sum(t.samples.positions.shape[0] for t in self.targets)
         self.writes, self.packed, self.decoded, self.results = [], [], [], []
+        self.dark_objects = []               # (name, mean AO) of objects dark everywhere (_note_if_dark_everywhere)
         self.rgb_packed, self.rgb_decoded = [], []        # one per write: RGB codes and their decoding, or None
         self.rgb, self.bounce_energy, self.bounce_result, self.gather = [], {}, None, None
         if self.bounce_settings.bounces > 0:
@@ -547,9 +548,17 @@ class BakeJob:
             return
         mean = float(ao.sum() / (ao.size - degenerate))      # the degenerate elements' zeros left out
         if mean < DARK_MEAN_AO:
-            self.notes.append(f"object '{target.name}' is dark everywhere (mean AO {mean:.3f}): if it is not "
-                              f"inside something closed, its normals may point inwards (in Edit Mode, "
-                              f"Mesh > Normals > Recalculate Outside)")
+            self.dark_objects.append((target.name, mean))
+
+    def _dark_objects_note(self):
+        """One note for every object _note_if_dark_everywhere found (a closed room's walls are many)."""
+        if not self.dark_objects:
+            return
+        shown = ", ".join(f"'{name}' ({mean:.3f})" for name, mean in self.dark_objects[:5])
+        more = " ..." if len(self.dark_objects) > 5 else ""
+        self.notes.append(f"{len(self.dark_objects)} object(s) dark everywhere (mean AO): {shown}{more}; where "
+                          f"one is not inside something closed, its normals may point inwards (in Edit Mode, "
+                          f"Mesh > Normals > Recalculate Outside)")
 
     def _compress_rgb(self, target, rgb, compression, metadata, result):
         """The RGB codes of one target's (e, k, 3) RGB transfer (core/codec/rgb_codecs.py) with the
@@ -581,6 +590,7 @@ class BakeJob:
     @without_huge_pages_during
     def finish(self):
         """Write every mesh's attributes (all or none) and give repaired objects their meshes."""
+        self._dark_objects_note()
         self.stage("writing the attributes")
         with self.clock.stage("writing"):
             write_bakes(self.writes, self.packed, self.decoded, self.rgb, self.rgb_packed, self.rgb_decoded)

@@ -321,7 +321,7 @@ def run_project_env(args):
     if args.scene_name is not None and not args.scene:
         raise CommandError("--scene-name needs --scene FILE.blend")
     progress = Progress(args.quiet)
-    with Outputs() as outputs:
+    with Outputs([("--hdri", args.hdri), ("--scene", args.scene)]) as outputs:
         for flag, path in (("--json", args.json), ("--preview", args.preview)):
             if path is not None:
                 outputs.plan(flag, path)
@@ -433,7 +433,12 @@ def _plan_bake_outputs(outputs, args):
             raise CommandError(f"--gltf '{args.gltf}' must end in .glb (binary) or .gltf (with a .bin beside it)")
     for flag, path in given:
         if path and flag != "--export-job":
-            outputs.plan(flag, path)
+            outputs.plan(flag, path, may_replace=("FILE.blend",) if flag == "--save" else ())   # an in-place save
+
+
+def bake_inputs(args):
+    """The files a bake reads, for Outputs: no output may replace one (but --save its own .blend)."""
+    return [("FILE.blend", args.blend), ("--hdri", getattr(args, "hdri", None))]
 
 
 def _bake_objects_named(scene, names):
@@ -757,7 +762,7 @@ def run_bake(args):
         return jobs.run_bake_elsewhere(args, settings, compression)
     texels, image_folder = _texel_settings(args)
     progress = Progress(args.quiet)
-    with Outputs() as outputs:
+    with Outputs(bake_inputs(args)) as outputs:
         _plan_bake_outputs(outputs, args)
         inputs = _read_bake_inputs(args, progress)
         scene, light_origin, light_sources = inputs[0], inputs[-2], inputs[-1]
@@ -925,7 +930,7 @@ def run_render_preview(args):
 
     file_format = _check_preview_arguments(args)
     progress = Progress(args.quiet)
-    with Outputs() as outputs:
+    with Outputs([("FILE.blend", args.blend)]) as outputs:
         outputs.plan("--out", args.out)
         progress.stage(f"reading '{args.blend}'")
         scene = _open_blend(args.blend, args.scene)

@@ -80,11 +80,11 @@ def _check_flags(args):
 
 def run_bake_elsewhere(args, settings, compression):
     """bake --export-job / --cluster (run_bake's flow, with the tracing done by workers)."""
-    from . import Outputs, Progress, _commit, _plan_bake_outputs, _print_notes, _read_bake_inputs
+    from . import Outputs, Progress, _commit, _plan_bake_outputs, _print_notes, _read_bake_inputs, bake_inputs
     cluster = _check_flags(args)
     progress = Progress(args.quiet)
     try:
-        with Outputs() as outputs:
+        with Outputs(bake_inputs(args)) as outputs:
             _plan_bake_outputs(outputs, args)
             if args.export_job:
                 outputs.plan("--export-job", args.export_job)
@@ -181,10 +181,10 @@ def run_trace(args):
     from ..core.job.job_file import JobFileError, read_job
     from ..core.job.parts import parse_chunk, parse_range, write_part
     from ..farm.trace_range import WorkerError, job_traversal, trace_range
-    from .outputs import check_output_path
+    from .outputs import check_not_an_input, check_output_path
     if args.workers is not None and args.workers < 1:
         raise CommandError(f"--workers must be at least 1, got {args.workers}")
-    check_output_path("--out", args.out)
+    check_not_an_input("--out", args.out, check_output_path("--out", args.out), [("JOB.npz", args.job)])
     try:
         job = read_job(args.job)
         job_traversal(job)          # a name this shprt does not know: refused before any tracing
@@ -245,13 +245,15 @@ def run_apply_job(args):
                                hdri=bake.get("hdri"), scene=None, objects=None, target_error=None,
                                make_single_user=bake["make_single_user"], apply_modifiers=bake["apply_modifiers"],
                                target="vertices", traversal=traversal, **_job_bounces(data))
-    with Outputs() as outputs:
+    inputs = ([("FILE.blend", args.blend), ("JOB.npz", args.job)] + [("PART.npz", part) for part in args.parts]
+              + [("--hdri (of the job)", bake.get("hdri"))])
+    with Outputs(inputs) as outputs:
         if not (args.save or args.gltf or args.report):
             raise CommandError("apply-job keeps nothing without an output: give --save, --gltf or --report")
         for flag in ("--save", "--gltf", "--report"):
             path = getattr(baked, flag[2:])
             if path:
-                outputs.plan(flag, path)
+                outputs.plan(flag, path, may_replace=("FILE.blend",) if flag == "--save" else ())   # in place
         progress.stage(f"reading '{args.blend}'")
         scene = _open_blend(args.blend)
         if bpy.context.mode.startswith('EDIT'):          # as bake: a file saved in Edit Mode opens in it

@@ -2,7 +2,8 @@
 
 A command plans each output (flag and path) before it opens a scene or traces a ray;
 planning refuses a folder given as a file, a parent that is a file, two flags naming
-one file, a missing folder it cannot make (it makes one it can, and removes it again
+one file, a flag naming one of the run's own inputs (the .blend, the --hdri image, a
+job or part file: :class:`Outputs` is told them first), a missing folder it cannot make (it makes one it can, and removes it again
 if the run fails), and a folder it cannot write in, by making the output's staging
 folder there (``.NAME.XXXX.partial``, beside the target so that the final rename stays
 on one file system). Writers write into :meth:`Outputs.staging_path`, under the
@@ -57,6 +58,26 @@ def check_output_path(flag, path):
     return target
 
 
+def same_file(a, b):
+    """Whether paths ``a`` and ``b`` name one file: the same file on disk when both exist (a hard
+    link, a symlink, another spelling of the path), else the same real path."""
+    try:
+        if os.path.exists(a) and os.path.exists(b):
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def check_not_an_input(flag, path, target, inputs, may_replace=()):
+    """CommandError naming the flag and the file when ``target`` (``flag PATH``'s absolute path) is
+    one of ``inputs`` ((name, path) pairs) other than those named in ``may_replace``."""
+    for name, source in inputs:
+        if source and name not in may_replace and same_file(source, target):
+            raise CommandError(f"{flag} '{path}' names this command's input {name} '{source}': writing it "
+                               f"would replace it; give another file")
+
+
 def _make_folder(flag, path, folder):
     """Make ``folder`` and its missing parents; returns the top-most folder made (None: it existed)."""
     if os.path.isdir(folder):
@@ -72,20 +93,29 @@ def _make_folder(flag, path, folder):
 
 
 class Outputs:
-    """The outputs of one run; use as ``with Outputs() as outputs: ... outputs.commit()``."""
+    """The outputs of one run; use as ``with Outputs(inputs) as outputs: ... outputs.commit()``.
 
-    def __init__(self):
+    inputs : (name, path) pairs of the files the run reads (``("FILE.blend", args.blend)``,
+    ``("--hdri", args.hdri)``; a None path is skipped): no output may replace one, unless
+    :meth:`plan` is told it may (an in-place ``--save`` of the input .blend)."""
+
+    def __init__(self, inputs=()):
+        self.inputs = [(name, path) for name, path in inputs if path]
         self.planned = []
         self.written = []
         #: Folders that planning made: removed again unless the run commits.
         self.made_folders = []
 
-    def plan(self, flag, path):
-        """Check ``flag PATH`` and make its staging folder; returns the PlannedOutput."""
+    def plan(self, flag, path, may_replace=()):
+        """Check ``flag PATH`` and make its staging folder; returns the PlannedOutput.
+
+        may_replace : names of inputs this output may replace (bake's ``--save`` may name
+        ``FILE.blend``: an in-place save)."""
         target = check_output_path(flag, path)
         for other in self.planned:
-            if other.path == target:
+            if same_file(other.path, target):
                 raise CommandError(f"{flag} and {other.flag} name the same file '{path}'")
+        self._check_not_an_input(flag, path, target, may_replace)
         made = _make_folder(flag, path, os.path.dirname(target))
         if made is not None:
             self.made_folders.append(made)
@@ -107,6 +137,9 @@ class Outputs:
         self.planned.append(output)
         return output
 
+    def _check_not_an_input(self, flag, path, target, may_replace=()):
+        check_not_an_input(flag, path, target, self.inputs, may_replace)
+
     def get(self, flag):
         for output in self.planned:
             if output.flag == flag:
@@ -124,6 +157,11 @@ class Outputs:
             for output in self.planned:
                 if not os.path.exists(output.staging_path):
                     raise CommandError(f"{output.flag} '{output.path}' was not written")
+                if not output.beside:      # a companion file (a .gltf's .bin) must not replace an input either
+                    for name in os.listdir(output.staging):
+                        destination = os.path.join(os.path.dirname(output.path), name)
+                        self._check_not_an_input(output.flag, destination, destination)
+            for output in self.planned:
                 if output.beside:
                     os.replace(output.staging, output.path)
                     moved.append(output.path)

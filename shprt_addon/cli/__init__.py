@@ -19,7 +19,7 @@ from ..core.lights.sources import LIGHT_CENTRES
 from ..core.sampling.hemisphere import SAMPLERS
 from ..core.sh.convolution import AUTO_WINDOW, DEFAULT_WINDOW, WINDOWS
 from ..raytrace.traversal import DEFAULT_TRAVERSAL, TRAVERSAL_NAMES, TRAVERSALS
-from . import jobs
+from . import jobs, notes
 from .errors import EXIT_BAD_INPUT, CommandError
 from .native_output import held_output, replay
 from .outputs import Outputs, check_output_path
@@ -296,9 +296,9 @@ def _write_json(path, data):
         f.write(text)
 
 
-def _print_notes(notes):
-    for note in notes:
-        print(f"shprt: note: {note}", file=sys.stderr)
+def _print_notes(lines):
+    """Print notes on stderr and keep them for the run's report (notes.py)."""
+    notes.print_notes(lines)
 
 
 def _commit(outputs, progress):
@@ -345,7 +345,8 @@ def run_project_env(args):
         if args.json:
             _write_json(outputs.staging_path("--json"), {
                 "frame": "blender", "bands": args.bands, "coefficients": coefficients.tolist(),
-                "source": light.origin, "method": light.method, "notes": light.notes, "sources": sources, **report,
+                "source": light.origin, "method": light.method, "notes": notes.printed(), "sources": sources,
+                **report,
             })
         if args.preview:
             write_png(outputs.staging_path("--preview"), light_preview_png_pixels(light.radiance, coefficients))
@@ -487,7 +488,7 @@ def _bake_light(scene, args):
         try:
             light = project_world(scene, args.bands, scene.shprt.world_render_width)
         except WorldError as error:
-            print(f"shprt: note: no light for the report: {error}", file=sys.stderr)
+            _print_notes([f"no light for the report: {error}"])
             return None, None
     _print_notes(light.notes)
     store_light(scene, light.coefficients, light.origin)
@@ -635,6 +636,13 @@ def _object_lights(scene, args, job, result):
         raise CommandError(str(error)) from None
 
 
+def _report_notes(result_notes):
+    """Every note the run printed (the world's, the scene lights', the bake's), then any of the
+    bake's own not printed (a caller that reports before printing them)."""
+    printed = notes.printed()
+    return printed + [note for note in result_notes if note not in printed]
+
+
 def _bake_report(args, job, result, compression, light_origin, light_sources, own_lights=None):
     light = job.light.tolist() if job.light is not None else None
     objects = [dict(o.as_report(), **(own_lights or {}).get(o.name, {})) for o in result.objects]
@@ -660,7 +668,7 @@ def _bake_report(args, job, result, compression, light_origin, light_sources, ow
         "denoise": bool(args.denoise),
         "backend": result.backend,
         "rays_per_second": result.rays / max(result.seconds, 1e-9),
-        "notes": list(getattr(args, "selection_notes", None) or []) + result.notes,
+        "notes": _report_notes(result.notes),          # the selection's notes too: printed, so kept
         "occluders": result.occluders,
         "bounces": args.bounces,
         "bounces_done": getattr(result, "bounces_done", 0),
@@ -707,7 +715,8 @@ def _read_bake_inputs(args, progress):
     if args.target_error is not None:
         args.bands = 5        # the pilot compares 1..5 bands: project the light to all of them
     try:
-        light, light_origin, light_sources = bake_light(scene, args, objects, _bake_light)   # world + --lights
+        light, light_origin, light_sources = bake_light(scene, args, objects, _bake_light,   # world + --lights
+                                                        note=lambda line: _print_notes([line]))
     except ValueError as error:            # a bad --lights, a light that cannot be projected
         raise CommandError(str(error)) from None
     light = None if light is None else np.asarray(light, dtype=np.float64)
@@ -862,8 +871,8 @@ def _preview_light(scene, args, baked):
     except WorldError as error:
         raise CommandError(f"no stored light and {error}" if light is None else f"--window: {error}") from None
     if light is not None and projected.origin != scene.shprt.light_origin:
-        print(f"shprt: note: --window re-projects the world ({projected.origin}); the stored light came from "
-              f"{scene.shprt.light_origin}", file=sys.stderr)
+        _print_notes([f"--window re-projects the world ({projected.origin}); the stored light came from "
+                      f"{scene.shprt.light_origin}"])
     if args.window != AUTO_WINDOW:
         return apply_window(projected.coefficients, args.window or "none")
     if not baked:                 # texel bakes only: no vertex transfer to choose the width from
@@ -984,6 +993,7 @@ def _ensure_enabled():
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
+    notes.reset()
     try:
         if args.command not in jobs.WITHOUT_BLENDER:
             try:

@@ -282,7 +282,8 @@ def run_apply_job(args):
             raise CommandError(str(error)) from None
         backend = "+".join(sorted({p.backend for p in parts}))
         result = _finish_traced(job, rows, backend, scene, progress, back_hit)
-        result.notes = list(data.settings.get("notes", [])) + result.notes
+        exported = list(data.settings.get("notes", []))      # the scene's notes, found again here: once each
+        result.notes = exported + [note for note in result.notes if note not in exported]
         _keep(outputs, scene, baked, job, result, compression, data.settings.get("light_source"), light_sources,
               progress)
         _commit(outputs, progress)
@@ -310,7 +311,8 @@ def _job_light_on_scene(scene, baked, objects, data, world_light):
             store_light_sources(scene, [])
         return []
     try:
-        _, _, sources = bake_light(scene, baked, objects, world_light)
+        from . import _print_notes
+        _, _, sources = bake_light(scene, baked, objects, world_light, note=lambda line: _print_notes([line]))
     except ValueError as error:
         raise CommandError(str(error)) from None
     return sources

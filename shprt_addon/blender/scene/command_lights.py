@@ -19,9 +19,15 @@ def selection_of(args):
     return LightSelection.parse(getattr(args, "lights", "all"))
 
 
-def _project_sources(scene, selection, bands, objects, window=None, lights=None):
+def print_note(note):
+    """The default of ``note=`` below: print it as the command line prints its notes."""
+    print(f"shprt: note: {note}", file=sys.stderr)
+
+
+def _project_sources(scene, selection, bands, objects, window=None, lights=None, note=print_note):
     """(projected list, sources report list) for the selected lights, seen from the objects' centre.
-    ``lights``: the LightSources when the caller has read them (scene_lights)."""
+    ``lights``: the LightSources when the caller has read them (scene_lights); ``note``: called with
+    each light's note (a str), so that the command can keep it for its report."""
     from ...core.sh.convolution import apply_window
     from .light_sources import group_bounds_centre, group_points, project_lights, scene_lights
     lights = scene_lights(scene, selection) if lights is None else lights
@@ -29,8 +35,8 @@ def _project_sources(scene, selection, bands, objects, window=None, lights=None)
     for p in projected:
         if window is not None:
             p["coefficients"] = apply_window(p["coefficients"], window)
-        for note in p["notes"]:
-            print(f"shprt: note: {note}", file=sys.stderr)
+        for line in p["notes"]:
+            note(line)
         if p["warning"]:
             print(f"shprt: warning: {p['warning']}", file=sys.stderr)
     report = [{"name": p["name"], "type": p["type"], "coefficients": np.asarray(p["coefficients"]).tolist(),
@@ -57,7 +63,8 @@ def project_env_light(scene, args, source):
     auto = args.window == AUTO_WINDOW
     window = "none" if auto else WINDOW_NAMES[args.window.upper()]
     lights = scene_lights(scene, selection)
-    projected, sources = _project_sources(scene, selection, args.bands, objects, window, lights)
+    light_notes = []                 # the lights' notes go with the world's (light.notes: printed and in --json)
+    projected, sources = _project_sources(scene, selection, args.bands, objects, window, lights, light_notes.append)
     if selection.world and not (source == 'WORLD' and scene.world is None and projected):
         world_window = "none" if auto and projected else args.window
         light, coefficients, report = project_scene_light(scene, args.bands, source, args.hdri, world_window)
@@ -65,6 +72,7 @@ def project_env_light(scene, args, source):
         why = "no world (--lights)" if not selection.world else "no world"
         light = _no_world(args.bands, why)
         coefficients, report = light.coefficients, {"window": window}
+    light.notes = light_notes + list(light.notes)
     total = coefficients + sum((p["coefficients"] for p in projected), np.zeros_like(coefficients))
     unwindowed = total
     if auto and projected:
@@ -115,13 +123,14 @@ def radiance_with_lights(world_radiance, lights, centre, pixel):
     return radiance, hidden
 
 
-def bake_light(scene, args, objects, world_light):
+def bake_light(scene, args, objects, world_light, note=print_note):
     """bake's (total light as a list or None, origin, light_sources): ``world_light`` is cli's
-    _bake_light (the world or --hdri, stored on the scene), called only when the world is selected."""
+    _bake_light (the world or --hdri, stored on the scene), called only when the world is selected;
+    ``note`` is called with each scene light's note (the command line prints it and reports it)."""
     from .light_store import store_light, store_light_sources
     selection = selection_of(args)
     light, origin = world_light(scene, args) if selection.world else (None, None)
-    projected, sources = _project_sources(scene, selection, args.bands, objects)
+    projected, sources = _project_sources(scene, selection, args.bands, objects, note=note)
     if not projected:
         if not selection.world:
             store_light(scene, np.zeros((args.bands ** 2, 3)), "nothing (--lights none)")

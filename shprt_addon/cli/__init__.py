@@ -366,7 +366,9 @@ def _bake_settings(args):
         compression.check_bands(args.bands)
         settings = TransferSettings(bands=args.bands, rays=args.rays, sampler=args.sampler, seed=args.seed)
     except ValueError as error:
-        raise CommandError(str(error)) from None
+        message = str(error)          # the core's words; the flag that set the value named in front
+        flag = next((f for f in ("--rays", "--seed") if message.startswith(f[2:])), None)
+        raise CommandError(f"{flag}: {message}" if flag else message) from None
     if args.workers is not None and args.workers < 1:
         raise CommandError(f"--workers must be at least 1, got {args.workers}")
     if args.target_error is not None and args.target_error <= 0:
@@ -447,7 +449,11 @@ def _bake_objects_named(scene, names):
     if names is None:
         return [o for o in scene.objects if o.type == 'MESH' and o.visible_get()]
     objects = []
-    for name in [n.strip() for n in names.split(",") if n.strip()]:
+    names = [n.strip() for n in names.split(",") if n.strip()]
+    twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
+    if twice is not None:           # as --lights: a repeated name is a typing slip, not a request
+        raise CommandError(f"--objects names '{twice}' twice; name each object once")
+    for name in names:
         obj = bpy.data.objects.get(name)
         if obj is None or obj.name not in scene.objects:
             raise CommandError(f"object '{name}' is not in scene '{scene.name}'")
@@ -579,8 +585,9 @@ def _bake_to_target(job, args, light, progress, scene):
         job.target_settings[name] = (
             TransferSettings(bands=bands, rays=preset["rays"], sampler=args.sampler, seed=args.seed),
             CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading", rgb_codec))
+        bits = f" ({preset['budget']} bits)" if preset["budget"] else ""
         print(f"shprt: --target-error {args.target_error}%: '{name}': {bands} bands, {preset['rays']} rays, "
-              f"method {preset['method']}{preset['budget'] or ''}", file=sys.stderr)
+              f"method {_preset_method(preset)}{bits}", file=sys.stderr)
     # The group's own settings (for anything not in the presets) follow the most demanding object.
     preset = max(chosen["objects"].values(), key=lambda p: p["rays"]) if chosen["objects"] else \
         {"rays": job.settings.rays, "method": "float", "budget": None}
@@ -604,10 +611,14 @@ def _bake_to_target(job, args, light, progress, scene):
     return result
 
 
+def _preset_method(preset):
+    """A preset's method as the report names it: M1 .. M4, float, or auto with its budget (auto48)."""
+    return preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}"
+
+
 def _preset_report(preset):
     """The report's per-object ``preset``: the choice and the pilot's measurements (JSON-safe)."""
-    method = preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}"
-    return {"bands": preset["bands"], "rays": preset["rays"], "method": method,
+    return {"bands": preset["bands"], "rays": preset["rays"], "method": _preset_method(preset),
             "noise_percent_at_pilot": preset["noise_percent_at_pilot"],
             "predicted_noise_percent": preset["predicted_noise_percent"],
             "truncation_percent": {str(b): v for b, v in preset["truncation_percent"].items()},

@@ -254,7 +254,10 @@ class BakeJob:
         if dropped:
             self.notes.append(f"{dropped} zero-area triangle(s) ignored as occluders")
             if kept.shape[0] == 0:
-                raise BakeInputError("every triangle of the bake has zero area")
+                names = sorted(set(inputs.census.objects) | {t.name for t in self.targets})
+                raise BakeInputError("every triangle of the bake has zero area (objects "
+                                     + ", ".join(f"'{n}'" for n in names[:8]) + (", ..." if len(names) > 8 else "")
+                                     + "): nothing can cast a shadow")
         scene = TriangleScene(vertices, kept)
         inputs.census.triangles = int(kept.shape[0])
         self.keep = kept_rows(triangles, kept)

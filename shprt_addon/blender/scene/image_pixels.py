@@ -29,6 +29,8 @@ def working_space():
 def load_image_file(path):
     """Load an image file into bpy.data (check_existing), or raise ImageReadError naming it."""
     absolute = bpy.path.abspath(path)
+    if os.path.isdir(absolute):
+        raise ImageReadError(f"image file '{path}' is a folder, not an image")
     if not os.path.isfile(absolute):
         raise ImageReadError(f"image file '{path}' not found")
     try:

@@ -3,8 +3,9 @@
 A command plans each output (flag and path) before it opens a scene or traces a ray;
 planning refuses a folder given as a file, a parent that is a file, two flags naming
 one file, a flag naming one of the run's own inputs (the .blend, the --hdri image, a
-job or part file: :class:`Outputs` is told them first), a missing folder it cannot make (it makes one it can, and removes it again
-if the run fails), and a folder it cannot write in, by making the output's staging
+job or part file: :class:`Outputs` is told them first), a missing folder it cannot
+make (it makes one it can, and removes it again if the run fails), and a folder it
+cannot write in, by making the output's staging
 folder there (``.NAME.XXXX.partial``, beside the target so that the final rename stays
 on one file system). Writers write into :meth:`Outputs.staging_path`, under the
 target's own name, so that an exporter that writes companion files (a .gltf's .bin)

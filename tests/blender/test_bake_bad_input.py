@@ -342,20 +342,24 @@ def test_linked_duplicates_in_process(scene):
     assert any("made single-user" in n for n in result.notes)
 
 
-def test_an_object_named_twice_is_baked_once(scene, tmp_path):
-    """--objects good,good bakes 'good' once: its attributes are SHPRT_T0 ... (not SHPRT_T0.001 from a second
-    staging on the same mesh), the report lists it once, and its lone grid is unoccluded."""
-    grid(scene, "good", segments=4)
+def test_an_object_named_twice_is_refused_by_the_cli_and_baked_once_by_the_api(scene, tmp_path):
+    """--objects good,good is refused in one line naming it, as --lights Sun,Sun is (a repeated name is a
+    slip), writing nothing; the bake itself, given one object twice (a script's list), bakes it once: its
+    attributes are SHPRT_T0 ... (not SHPRT_T0.001 from a second staging on the same mesh), the result lists
+    it once, and its lone grid is unoccluded."""
+    good = grid(scene, "good", segments=4)
     blend = save_blend(tmp_path / "twice.blend")
     out, report = tmp_path / "out.blend", tmp_path / "report.json"
     result = run_cli("bake", blend, "--objects", "good,good", "--rays", 16, "--save", out, "--report", report)
-    assert result.returncode == 0, result
-    assert [o["name"] for o in read_json(report)["objects"]] == ["good"]
-    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
-    mesh = bpy.data.objects["good"].data
-    assert sorted(a.name for a in mesh.attributes if a.name.startswith("SHPRT_")) == \
+    assert result.returncode == 2 and len(result.errors) == 1 and len(result.shprt_lines) == 1, result
+    assert "--objects" in result.errors[0] and "'good' twice" in result.errors[0], result.errors
+    assert not out.exists() and not report.exists()
+    baked = bake([good, good], rays=16)
+    assert [o.name for o in baked.objects] == ["good"]
+    assert sorted(a.name for a in good.data.attributes if a.name.startswith("SHPRT_")) == \
         ["SHPRT_AO", "SHPRT_T0", "SHPRT_T1", "SHPRT_T2"]
-    np.testing.assert_allclose(transfer_of(mesh), np.broadcast_to(expected_open_transfer([[0, 0, 1]])[0], (25, 9)),
+    np.testing.assert_allclose(transfer_of(good.data),
+                               np.broadcast_to(expected_open_transfer([[0, 0, 1]])[0], (25, 9)),
                                rtol=0, atol=FLOAT32_ATOL)
 
 

@@ -3,7 +3,7 @@
 --target-error's line printed "method M432" (the budget glued to M4); "every triangle of the
 bake has zero area" named no object; ``--hdri FOLDER`` said "not found"; the --rays range
 error did not name the flag; ``--objects Box,Box`` was accepted where ``--lights Sun,Sun`` is
-refused. Each runs ``python -m shprt_addon`` as a user would.
+refused (that one is in test_bake_bad_input.py). Each runs ``python -m shprt_addon`` as a user would.
 """
 
 import os
@@ -78,7 +78,5 @@ def test_the_rays_range_error_names_the_flag(small_blend, tmp_path, rays):
     assert_refused(result, tmp_path, "--rays", str(rays))
 
 
-def test_objects_named_twice_are_refused_as_lights_are(small_blend, tmp_path):
-    result = run_cli("bake", small_blend, "--objects", "box,ground,box", "--rays", RAYS,
-                     "--report", tmp_path / "r.json")
-    assert_refused(result, tmp_path, "--objects", "'box' twice")
+# --objects with a name twice: test_bake_bad_input.py,
+# test_an_object_named_twice_is_refused_by_the_cli_and_baked_once_by_the_api

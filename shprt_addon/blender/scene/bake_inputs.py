@@ -264,8 +264,8 @@ def read_bake_inputs(objects, depsgraph, scope="scene", collection=None, make_si
     """
     if scope not in OCCLUDER_SCOPE_NAMES:
         raise BakeInputError(f"occluders must be one of {', '.join(OCCLUDER_SCOPE_NAMES)}, got {scope!r}")
-    # An object named twice (--objects A,A) is baked once: twice would stage two sets
-    # of attributes on one mesh and leave them named SHPRT_T0.001 ...
+    # An object given twice (a script's list; the command line refuses --objects A,A) is baked
+    # once: twice would stage two sets of attributes on one mesh and leave them named SHPRT_T0.001 ...
     unique = {}
     for obj in objects:
         unique.setdefault(obj.name, obj)

@@ -301,7 +301,19 @@ def _print_notes(lines):
     notes.print_notes(lines)
 
 
+def _files_the_scene_reads():
+    """(name, absolute path) of every file the open .blend reads: its libraries and its images' files
+    (not packed ones), for Outputs.add_inputs; known only once the file is open."""
+    import bpy
+    files = [(f"library '{library.name}'", bpy.path.abspath(library.filepath)) for library in bpy.data.libraries]
+    files += [(f"image '{image.name}'", bpy.path.abspath(image.filepath, library=image.library))
+              for image in bpy.data.images
+              if image.source in {'FILE', 'SEQUENCE', 'MOVIE'} and image.packed_file is None and image.filepath]
+    return files
+
+
 def _commit(outputs, progress):
+    outputs.add_inputs(_files_the_scene_reads())          # no output replaces a file the scene reads
     if outputs.planned:
         progress.stage("writing " + ", ".join(f"{o.flag} '{o.path}'" for o in outputs.planned))
     for path in outputs.commit():

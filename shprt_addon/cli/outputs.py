@@ -31,10 +31,12 @@ STAGED_BESIDE = {"--save"}
 
 class PlannedOutput:
     """One output: the flag that named it, its absolute target path, its staging folder
-    (or, for a flag of STAGED_BESIDE, its staging file in the target's own folder)."""
+    (or, for a flag of STAGED_BESIDE, its staging file in the target's own folder), and
+    the names of the inputs it may replace."""
 
-    def __init__(self, flag, path, staging, beside=False):
+    def __init__(self, flag, path, staging, beside=False, may_replace=()):
         self.flag, self.path, self.staging, self.beside = flag, path, staging, beside
+        self.may_replace = tuple(may_replace)
 
     @property
     def staging_path(self):
@@ -134,12 +136,18 @@ class Outputs:
         except OSError as error:
             raise CommandError(f"{flag} '{path}': cannot write in folder '{os.path.dirname(target)}': "
                                f"{error.strerror or error}") from None
-        output = PlannedOutput(flag, target, staging, beside)
+        output = PlannedOutput(flag, target, staging, beside, may_replace)
         self.planned.append(output)
         return output
 
     def _check_not_an_input(self, flag, path, target, may_replace=()):
         check_not_an_input(flag, path, target, self.inputs, may_replace)
+
+    def add_inputs(self, inputs):
+        """More files the run reads, known once the scene is open (its libraries, its images'
+        files): (name, path) pairs, those that exist kept; the commit checks every output
+        against them, before it renames anything."""
+        self.inputs += [(name, path) for name, path in inputs if path and os.path.isfile(path)]
 
     def get(self, flag):
         for output in self.planned:
@@ -158,10 +166,12 @@ class Outputs:
             for output in self.planned:
                 if not os.path.exists(output.staging_path):
                     raise CommandError(f"{output.flag} '{output.path}' was not written")
-                if not output.beside:      # a companion file (a .gltf's .bin) must not replace an input either
-                    for name in os.listdir(output.staging):
-                        destination = os.path.join(os.path.dirname(output.path), name)
-                        self._check_not_an_input(output.flag, destination, destination)
+                # Inputs found after planning (add_inputs), and a companion file (a .gltf's .bin): no
+                # file renamed into place may replace one.
+                destinations = [output.path] if output.beside else \
+                    [os.path.join(os.path.dirname(output.path), name) for name in os.listdir(output.staging)]
+                for destination in destinations:
+                    self._check_not_an_input(output.flag, destination, destination, output.may_replace)
             for output in self.planned:
                 if output.beside:
                     os.replace(output.staging, output.path)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from bake_scenes import cube, grid, reset_blender, run_cli, save_blend
-from world_scenes import constant_world
+from world_scenes import constant_world, environment_world
 
 pytestmark = pytest.mark.blender
 
@@ -139,3 +139,40 @@ def test_save_in_place_is_still_allowed(files, tmp_path):
     assert result.returncode == 0, result
     bpy.ops.wm.open_mainfile(filepath=str(fresh), load_ui=False)
     assert "SHPRT_T0" in bpy.data.objects["box"].data.attributes
+
+
+@pytest.fixture
+def reading_blend(scene, tmp_path):
+    """A .blend whose world reads an image file from disk (not packed) and which links a library:
+    (the .blend, the image file, the library file)."""
+    image = bpy.data.images.new("sky", 16, 8, float_buffer=True)
+    image.pixels.foreach_set(np.full(16 * 8 * 4, 0.5, dtype=np.float32))
+    image.filepath_raw, image.file_format = str(tmp_path / "sky.exr"), 'OPEN_EXR'
+    image.save()
+    environment_world(scene, bpy.data.images.load(str(tmp_path / "sky.exr")))
+    grid(scene, "ground", segments=2)
+    shelf = cube(None, "shelf", size=0.5, location=(0, 0, 0.6))
+    library = str(tmp_path / "props.blend")
+    bpy.data.libraries.write(library, {shelf, shelf.data})
+    bpy.data.objects.remove(shelf)
+    with bpy.data.libraries.load(library, link=True) as (_, target):
+        target.objects = ["shelf"]
+    scene.collection.objects.link(target.objects[0])
+    return save_blend(tmp_path / "reads.blend"), str(tmp_path / "sky.exr"), library
+
+
+@pytest.mark.parametrize("which", ["image", "library"])
+def test_an_output_onto_a_file_the_scene_reads_is_refused_and_nothing_written(reading_blend, tmp_path, which):
+    """Files the .blend reads are known only once it is open: the commit checks them before it renames
+    anything, so the image or library is left as it was and no other output is written either."""
+    blend, image, library = reading_blend
+    target, flag = (image, "--report") if which == "image" else (library, "--save")
+    before = digest(target)
+    other = tmp_path / "other.json" if flag == "--save" else tmp_path / "other.blend"
+    result = run_cli("bake", blend, "--objects", "ground", "--rays", RAYS, flag, target,
+                     "--report" if flag == "--save" else "--save", other)
+    assert result.returncode == 2, result
+    assert len(result.errors) == 1 and "Traceback" not in result.stderr, result
+    assert flag in result.errors[0] and target in result.errors[0] and which in result.errors[0], result.errors
+    assert digest(target) == before and not other.exists()
+    assert sorted(n for n in os.listdir(tmp_path) if n.startswith(".")) == []

@@ -81,6 +81,17 @@ def test_bake_refuses_the_hdri_as_its_report_even_through_a_symlink(files):
     assert_refused_keeping(result, probe, before, "--report", link, "--hdri")
 
 
+@pytest.mark.parametrize("which", ["blend", "hdri"])
+def test_bake_refuses_an_input_as_its_image_folder(files, which):
+    """--save-images names a folder: an input file there is refused (it is a file), before any work."""
+    _, blend, probe, _, _ = files
+    target = blend if which == "blend" else probe
+    before = digest(target)
+    result = run_cli("bake", blend, "--rays", RAYS, "--hdri", probe, "--target", "texels", "--resolution", 4,
+                     "--save-images", target)
+    assert_refused_keeping(result, target, before, "--save-images", target, "not a folder")
+
+
 def test_bake_refuses_a_hard_link_of_its_blend_as_the_gltf(files):
     folder, blend, _, _, _ = files
     twin = os.path.join(folder, "twin.gltf")

@@ -124,8 +124,8 @@ def _add_bake(commands):
                       help="bits per vertex of --method auto (default 48)")
     bake.add_argument("--objective", default="coefficients", choices=OBJECTIVES,
                       help="what --method auto minimises: coefficient error (default) or the shaded error "
-                           "under the bake's light (needs a light; the codes fit that light and can miss by more "
-                           "under another)")
+                           "under the bake's light (needs a light; the codes keep their error when that light "
+                           "turns, not under another light)")
     bake.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     bake.add_argument("--target-error", type=float, metavar="PERCENT",
                       help="pick bands, rays and method automatically for this shaded RMS error (%% of the mean "

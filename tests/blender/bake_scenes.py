@@ -203,6 +203,33 @@ def read_json(path):
         return json.load(f)
 
 
+def assert_one_error_line(result, *names, before_work=False):
+    """Exit 2, one 'shprt: error:' line (and no other shprt line) naming every one of ``names``, no
+    traceback; ``before_work``: and no stage had begun (no progress line)."""
+    assert result.returncode == 2, result
+    assert len(result.errors) == 1 and len(result.shprt_lines) == 1, result
+    if before_work:
+        assert result.progress == [], result.progress
+    assert "Traceback" not in result.stderr, result
+    for name in names:
+        assert str(name) in result.errors[0], (name, result.errors[0])
+
+
+def small_scene_blend(scene, path, camera=True):
+    """A 5 x 5 grid and a cube above it in a constant world (and a camera), saved to ``path``: a bake of
+    milliseconds for the command-line tests. Returns the path."""
+    from world_scenes import constant_world
+    grid(scene, "ground", segments=4)
+    cube(scene, "box", size=0.5, location=(0, 0, 0.6))
+    constant_world(scene, (0.5, 0.5, 0.5))
+    if camera:
+        view = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+        view.location, view.rotation_euler = (0, -4, 3), (0.9, 0, 0)
+        scene.collection.objects.link(view)
+        scene.camera = view
+    return save_blend(path)
+
+
 def render_exact_exr(scene, path, width, height):
     """(height, width, 4) float32 pixels (row 0 at the bottom) of a 1-sample Cycles render of the
     scene's camera into a 32-bit EXR at ``path``: a box filter too narrow to blend pixels and the

@@ -15,7 +15,7 @@ import bpy
 import numpy as np
 import pytest
 
-from bake_scenes import cube, grid, reset_blender, run_cli, save_blend
+from bake_scenes import assert_one_error_line, cube, grid, reset_blender, run_cli, save_blend
 from world_scenes import constant_world, environment_world
 
 pytestmark = pytest.mark.blender
@@ -30,12 +30,7 @@ def digest(path):
 
 def assert_refused_keeping(result, path, before, *names):
     """Exit 2, one 'shprt: error:' line naming ``names``, before any stage began; ``path`` unchanged."""
-    assert result.returncode == 2, result
-    assert len(result.errors) == 1 and len(result.shprt_lines) == 1, result
-    assert result.progress == [], result.progress
-    assert "Traceback" not in result.stderr, result
-    for name in names:
-        assert str(name) in result.errors[0], (name, result.errors[0])
+    assert_one_error_line(result, *names, before_work=True)
     assert digest(path) == before, f"{path} was changed"
 
 

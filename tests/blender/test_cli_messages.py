@@ -11,7 +11,7 @@ import re
 
 import pytest
 
-from bake_scenes import cube, grid, mesh_object, read_json, run_cli, save_blend
+from bake_scenes import assert_one_error_line, mesh_object, read_json, run_cli, save_blend, small_scene_blend
 from world_scenes import constant_world
 
 pytestmark = pytest.mark.blender
@@ -21,19 +21,12 @@ RAYS = 4
 
 @pytest.fixture
 def small_blend(scene, tmp_path):
-    grid(scene, "ground", segments=4)
-    cube(scene, "box", size=0.5, location=(0, 0, 0.6))
-    constant_world(scene, (0.5, 0.5, 0.5))
-    return save_blend(tmp_path / "small.blend")
+    return small_scene_blend(scene, tmp_path / "small.blend", camera=False)
 
 
 def assert_refused(result, folder, *names):
     """Exit 2, one 'shprt: error:' line naming ``names``, no traceback, no report written."""
-    assert result.returncode == 2, result
-    assert len(result.errors) == 1 and len(result.shprt_lines) == 1, result
-    assert "Traceback" not in result.stderr, result
-    for name in names:
-        assert name in result.errors[0], (name, result.errors[0])
+    assert_one_error_line(result, *names)
     assert not os.path.exists(os.path.join(folder, "r.json"))
 
 

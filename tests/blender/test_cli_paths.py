@@ -22,7 +22,7 @@ import bpy
 import numpy as np
 import pytest
 
-from bake_scenes import REPO, cube, grid, run_cli, save_blend
+from bake_scenes import REPO, assert_one_error_line, cube, grid, run_cli, save_blend, small_scene_blend
 from script_runner import SCRIPTS
 from world_scenes import constant_world, environment_world, equirect_cap, float_image
 
@@ -39,14 +39,7 @@ RAYS = 8
 @pytest.fixture
 def small_blend(scene, tmp_path):
     """A 5 x 5 grid and a cube above it, in a constant world, seen by a camera: a bake of milliseconds."""
-    grid(scene, "ground", segments=4)
-    cube(scene, "box", size=0.5, location=(0, 0, 0.6))
-    constant_world(scene, (0.5, 0.5, 0.5))
-    camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
-    camera.location, camera.rotation_euler = (0, -4, 3), (0.9, 0, 0)
-    scene.collection.objects.link(camera)
-    scene.camera = camera
-    return save_blend(tmp_path / "small.blend")
+    return small_scene_blend(scene, tmp_path / "small.blend")
 
 
 @pytest.fixture
@@ -63,12 +56,7 @@ def sunny_blend(scene, tmp_path):
 
 def assert_refused_before_work(result, *names):
     """Exit 2, one 'shprt: error:' line naming ``names``, and no stage had begun (no progress line)."""
-    assert result.returncode == 2, result
-    assert len(result.errors) == 1 and len(result.shprt_lines) == 1, result
-    assert result.progress == [], result.progress
-    assert "Traceback" not in result.stderr, result
-    for name in names:
-        assert str(name) in result.errors[0], (name, result.errors[0])
+    assert_one_error_line(result, *names, before_work=True)
 
 
 def stray_files(folder):

@@ -22,7 +22,7 @@ from ..raytrace.traversal import DEFAULT_TRAVERSAL, TRAVERSAL_NAMES, TRAVERSALS
 from . import jobs, notes
 from .errors import EXIT_BAD_INPUT, CommandError
 from .native_output import held_output, replay
-from .outputs import Outputs, check_output_path
+from .outputs import Outputs, check_gltf_output, check_output_path
 from .progress import Progress
 
 __all__ = ["CommandError", "EXIT_BAD_INPUT", "build_parser", "main", "blender_command", "export_gltf"]
@@ -443,9 +443,7 @@ def _plan_bake_outputs(outputs, args):
         raise CommandError("bake keeps nothing without an output: give " + ", ".join(known[:-1])
                            + f" or {known[-1]}")
     if args.gltf:
-        extension = os.path.splitext(args.gltf)[1].lower()
-        if extension not in (".glb", ".gltf"):
-            raise CommandError(f"--gltf '{args.gltf}' must end in .glb (binary) or .gltf (with a .bin beside it)")
+        check_gltf_output("--gltf", args.gltf)
     for flag, path in given:
         if path and flag != "--export-job":
             outputs.plan(flag, path, may_replace=("FILE.blend",) if flag == "--save" else ())   # an in-place save

@@ -222,7 +222,7 @@ def run_apply_job(args):
     from ..core.job.parts import merge_back_hits, merge_parts, read_part
     from ..blender.bake.remote_bake import apply_rows
     from ..farm.trace_range import WorkerError, job_traversal
-    from . import Outputs, Progress, _bake_light, _commit, _open_blend
+    from . import Outputs, Progress, _bake_light, _commit, _open_blend, check_gltf_output
     try:
         data = read_job(args.job)
         parts = [read_part(path) for path in args.parts]
@@ -250,6 +250,8 @@ def run_apply_job(args):
     with Outputs(inputs) as outputs:
         if not (args.save or args.gltf or args.report):
             raise CommandError("apply-job keeps nothing without an output: give --save, --gltf or --report")
+        if baked.gltf:
+            check_gltf_output("--gltf", baked.gltf)
         for flag in ("--save", "--gltf", "--report"):
             path = getattr(baked, flag[2:])
             if path:

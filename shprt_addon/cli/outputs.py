@@ -29,6 +29,17 @@ from .errors import CommandError
 STAGED_BESIDE = {"--save"}
 
 
+def check_gltf_output(flag, path):
+    """CommandError unless ``path`` is a glTF file name: .glb, or .gltf whose .bin (written beside it)
+    is not a folder; checked before any work, as the other outputs are."""
+    stem, extension = os.path.splitext(path)
+    if extension.lower() not in (".glb", ".gltf"):
+        raise CommandError(f"{flag} '{path}' must end in .glb (binary) or .gltf (with a .bin beside it)")
+    buffer = stem + ".bin"
+    if extension.lower() == ".gltf" and os.path.isdir(buffer):
+        raise CommandError(f"{flag} '{path}': its buffer '{buffer}', written beside it, is a folder")
+
+
 class PlannedOutput:
     """One output: the flag that named it, its absolute target path, its staging folder
     (or, for a flag of STAGED_BESIDE, its staging file in the target's own folder), and

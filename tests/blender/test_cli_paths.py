@@ -150,6 +150,22 @@ def test_gltf_extension_is_checked(small_blend, tmp_path):
     assert_refused_before_work(run_cli("bake", small_blend, "--gltf", tmp_path / "x.obj"), "--gltf", ".glb")
 
 
+def test_gltf_whose_bin_would_land_on_a_folder_is_refused_before_work(small_blend, tmp_path):
+    """A .gltf writes its buffer as NAME.bin beside it: a folder of that name is refused before any work,
+    naming the buffer (it was found only after the bake, naming the staging path); apply-job checks the
+    same, and its --gltf's extension too."""
+    (tmp_path / "scene.bin").mkdir()
+    assert_refused_before_work(run_cli("bake", small_blend, "--rays", RAYS, "--gltf", tmp_path / "scene.gltf"),
+                               "--gltf", str(tmp_path / "scene.bin"), "is a folder")
+    job = tmp_path / "job.npz"
+    assert run_cli("bake", small_blend, "--rays", RAYS, "--export-job", job).returncode == 0
+    part = tmp_path / "part.npz"
+    assert run_cli("trace", job, "--chunk", "1/1", "--out", part).returncode == 0
+    for target in (tmp_path / "scene.gltf", tmp_path / "scene.obj"):
+        refused = run_cli("apply-job", small_blend, job, part, "--gltf", target)
+        assert_refused_before_work(refused, "--gltf")
+
+
 def test_exporter_failure_prints_no_traceback(tmp_path):
     """When the glTF exporter itself fails (a file name the system refuses), its traceback, which it prints
     on the process's stderr before raising, is held back: the failure is one CommandError line and stderr

@@ -456,8 +456,6 @@ def bake_inputs(args):
 
 def _bake_objects_named(scene, names):
     import bpy
-    if names is None:
-        return [o for o in scene.objects if o.type == 'MESH' and o.visible_get()]
     objects = []
     names = [n.strip() for n in names.split(",") if n.strip()]
     twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
@@ -725,11 +723,11 @@ def _read_bake_inputs(args, progress):
         bpy.ops.object.mode_set(mode='OBJECT')
     if args.objects is None:
         from ..blender.scene.bake_inputs import default_bake_objects
-        objects, args.selection_notes = default_bake_objects(scene, bpy.context.evaluated_depsgraph_get())
-        _print_notes(args.selection_notes)
+        objects, left_out = default_bake_objects(scene, bpy.context.evaluated_depsgraph_get())
+        _print_notes(left_out)
         if not objects:
             raise CommandError(f"no objects to bake: scene '{scene.name}' has no visible mesh object that can hold "
-                               f"a bake" + (f" ({'; '.join(args.selection_notes)})" if args.selection_notes else ""))
+                               f"a bake" + (f" ({'; '.join(left_out)})" if left_out else ""))
     else:
         objects = _bake_objects_named(scene, args.objects)
     occluder_scope, occluders = _occluders(args)

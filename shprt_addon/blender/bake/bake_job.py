@@ -10,6 +10,7 @@ arrays), through the core (trace, compress) and up once (write_bakes: attributes
 
 import datetime
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -20,12 +21,11 @@ from ...core.codec.metrics import (coefficient_errors, energy_by_coefficient, js
                                    negative_irradiance_share, shaded_errors)
 from ...core.bake.trace_points import scatter_to_elements
 from ...core.bake.denoise import denoise_mesh_transfer
-from ...core.bake.transfer import AO_NORMALISER
 from ...core.sampling.surface_points import has_area
 from ...core.bake.fit_bake import bake_mesh_transfer
 from ...core.bake.staleness import geometry_hash, group_hash, light_hash
 from ...core.bake.bounces import BounceSettings, bake_with_bounces
-from ...core.bake.transfer import bake_transfer
+from ...core.bake.transfer import AO_NORMALISER, bake_transfer
 from ...core.bake.huge_pages import without_huge_pages_during
 from ...core.sh.convolution import (AUTO_WINDOW, AUTO_WINDOW_SHAPE, WINDOWS, apply_window, widest_nonnegative_width,
                                     window_factors)
@@ -386,24 +386,33 @@ class BakeJob:
             start = time.perf_counter()
             samples = target.samples
             settings, _ = self._settings_of(target)
-            inside_before = self.occluder.seconds
-            self.occluder.threads = set()              # the threads of this target only
-            fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, settings, self.fit,
-                                        first_index=first_index, progress=target_progress,
-                                        should_cancel=should_cancel, workers=self.workers, trace=bake_transfer)
-            per_point = fitted.per_point
-            self.traced_rays += fitted.rays
-            if self.denoise:
-                per_point = denoise_mesh_transfer(per_point, target.arrays, samples, settings.rays)
-            wall = time.perf_counter() - start
-            tracing = min(wall, (self.occluder.seconds - inside_before) / max(1, len(self.occluder.threads)))
-            self.clock.add("tracing", tracing)
-            self.clock.add("projecting", wall - tracing)
+            with self._traced():                       # this target's threads only
+                fitted = bake_mesh_transfer(target.arrays, samples, self.occluder, settings, self.fit,
+                                            first_index=first_index, progress=target_progress,
+                                            should_cancel=should_cancel, workers=self.workers, trace=bake_transfer)
+                per_point = fitted.per_point
+                self.traced_rays += fitted.rays
+                if self.denoise:
+                    per_point = denoise_mesh_transfer(per_point, target.arrays, samples, settings.rays)
             traced.append((scatter_to_elements(per_point, samples.element_to_point), time.perf_counter() - start,
                            fitted.details))
             first_index += samples.positions.shape[0]
             done_before[0] += samples.positions.shape[0]
         return traced
+
+    @contextmanager
+    def _traced(self):
+        """Time the block as tracing and projecting: its wall time split by the share of the worker
+        threads' time spent inside the ray back end (raytrace/timed_occluder.py)."""
+        start, inside_before = time.perf_counter(), self.occluder.seconds
+        self.occluder.threads = set()
+        try:
+            yield
+        finally:
+            wall = time.perf_counter() - start
+            tracing = min(wall, (self.occluder.seconds - inside_before) / max(1, len(self.occluder.threads)))
+            self.clock.add("tracing", tracing)
+            self.clock.add("projecting", wall - tracing)
 
     def _fit_bounced(self, target, bounced, first_index, settings, should_cancel, start):
         """(per_element direct, seconds, fit details) of one target of the gather; keeps its RGB total.
@@ -430,7 +439,8 @@ class BakeJob:
             direct, details = fitted.per_point, fitted.details
         if self.denoise:
             k = direct.shape[1]
-            both = denoise_mesh_transfer(np.hstack([direct, total.reshape(count, total[0].size if count else 0)]), target.arrays, samples,
+            width = int(np.prod(total.shape[1:]))             # explicit: 0 rows cannot infer it
+            both = denoise_mesh_transfer(np.hstack([direct, total.reshape(count, width)]), target.arrays, samples,
                                          settings.rays)
             direct, total = both[:, :k], both[:, k:].reshape(total.shape)
         self._keep_bounces(target, bounced, rows, total)
@@ -462,8 +472,8 @@ class BakeJob:
                 factors = window_factors(bands, self.window_shape, self.window_width)
                 dropped = [l for l in range(bands) if factors[l * l] == 0.0]
                 kept = ", ".join(f"band {l} x {factors[l * l]:.2f}" for l in range(1, bands) if factors[l * l] > 0.0)
-                self.notes.append(f"window auto: {self.window_shape} of width {self.window_width:.2f} keeps the shading "
-                                  f"nonnegative by setting band(s) {', '.join(map(str, dropped))} of the light to 0"
+                self.notes.append(f"window auto: {self.window_shape} of width {self.window_width:.2f} keeps the "
+                                  f"shading nonnegative by setting band(s) {', '.join(map(str, dropped))} of the light to 0"
                                   + (f" ({kept})" if kept else "") + "; --window none keeps the light as projected")
         else:
             self.window_shape = self.window
@@ -523,9 +533,7 @@ class BakeJob:
             rgb_codes, rgb_decoded = self._compress_rgb(target, self.rgb[len(self.writes)], compression, metadata,
                                                         result)
         self.clock.add("quantizing", time.perf_counter() - start)      # all but the surface error's own rays
-        if self.surface_error is not None and not has_area(target.arrays.positions, target.arrays.triangles):
-            self.notes.append(f"object '{target.name}': no surface error measured: every triangle has zero area")
-        elif self.surface_error is not None:
+        if self._measures_surface_error(target):
             result.surface_error = self.surface_error.measure(
                 target.arrays, samples, per_element if decoded is None else decoded, self.occluder,
                 settings, self.light, self.workers, should_cancel)
@@ -541,6 +549,16 @@ class BakeJob:
         if samples.degenerate:
             self.notes.append(f"object '{target.name}': {samples.degenerate} element(s) with no usable normal "
                               f"(loose vertices or degenerate faces) got zero transfer")
+
+    def _measures_surface_error(self, target):
+        """Whether the bake measures ``target``'s surface error: asked for, and the object has area to
+        place points on (if not, a note names it)."""
+        if self.surface_error is None:
+            return False
+        if not has_area(target.arrays.positions, target.arrays.triangles):
+            self.notes.append(f"object '{target.name}': no surface error measured: every triangle has zero area")
+            return False
+        return True
 
     def _note_if_dark_everywhere(self, target, per_element, degenerate):
         """A note when an object's points see almost no sky at all (mean AO under DARK_MEAN_AO): inside a

@@ -21,14 +21,13 @@ Vertex bakes have no normal-map perturbation: a vertex has one normal.
 """
 
 import time
-from contextlib import contextmanager
 
 import numpy as np
 
 from ...core.texels.coverage import UVTriangles, default_tile_rows, rasterise_tiles
 from ...core.texels.dilation import dilation_sources
 from ...core.bake.surface_error import REFERENCE_SEED_OFFSET, SURFACE_ERROR_STREAM, surface_error_figures
-from ...core.sampling.surface_points import area_uniform_points, has_area
+from ...core.sampling.surface_points import area_uniform_points
 from ...core.texels.maps import (FloatMapArrays, float_map_names, nearest_texels, packed_map_bytes, packed_map_names,
                                  sample_maps_bilinear)
 from ...core.texels.texel_codes import design_transfer, encode_in_blocks, encode_rgb_in_blocks
@@ -84,7 +83,8 @@ class TexelBakeJob(BakeJob):
         super().__init__(objects, depsgraph, settings, **job_options)
         try:
             with self.clock.stage("reading"):
-                self.inputs = [read_texel_inputs(t.object, depsgraph, self.uv_names[t.name], t.arrays.triangles.shape[0],
+                self.inputs = [read_texel_inputs(t.object, depsgraph, self.uv_names[t.name],
+                                                 t.arrays.triangles.shape[0],
                                                  t.object.evaluated_get(depsgraph).matrix_world) for t in self.targets]
         except TexelInputError as error:
             self.discard()
@@ -235,9 +235,7 @@ class TexelBakeJob(BakeJob):
                 images += [TexelMap(name, pixels, ts.width, ts.height) for name, pixels in
                            zip(packed_map_names(target.name, all_codes.shape[1]), packed_map_bytes(all_codes))]
                 codec_metadata = codec.as_metadata()
-            if self.surface_error is not None and not has_area(target.arrays.positions, target.arrays.triangles):
-                self.notes.append(f"object '{target.name}': no surface error measured: every triangle has zero area")
-            elif self.surface_error is not None:
+            if self._measures_surface_error(target):
                 surface_start = time.perf_counter()
                 result.surface_error = self._surface_error(number, target, inputs, maps, codec, all_codes,
                                                            should_cancel)
@@ -279,20 +277,6 @@ class TexelBakeJob(BakeJob):
             # Dilation, the codes and their figures, the metadata: the quantizing stage (as for vertices,
             # without the surface error's own rays).
             self.clock.add("quantizing", time.perf_counter() - after_tracing - surface_seconds)
-
-    @contextmanager
-    def _traced(self):
-        """Time the block as tracing and projecting: its wall time split by the share of the worker
-        threads' time spent inside the ray back end (raytrace/timed_occluder.py), as BakeJob does."""
-        start, inside_before = time.perf_counter(), self.occluder.seconds
-        self.occluder.threads = set()
-        try:
-            yield
-        finally:
-            wall = time.perf_counter() - start
-            tracing = min(wall, (self.occluder.seconds - inside_before) / max(1, len(self.occluder.threads)))
-            self.clock.add("tracing", tracing)
-            self.clock.add("projecting", wall - tracing)
 
     def _denoise(self, maps, rgb, covered, where):
         """--denoise: filter the covered texels' transfer (and with bounces the RGB totals, with the same

@@ -21,7 +21,7 @@ from ..core.sh.convolution import AUTO_WINDOW, DEFAULT_WINDOW, WINDOWS
 from ..raytrace.traversal import DEFAULT_TRAVERSAL, TRAVERSAL_NAMES, TRAVERSALS
 from . import jobs, notes
 from .errors import EXIT_BAD_INPUT, CommandError
-from .native_output import held_output, replay
+from .native_output import QuietOutput, held_output, replay
 from .outputs import Outputs, check_gltf_output, check_output_path
 from .progress import Progress
 
@@ -72,7 +72,8 @@ class OneLineArgumentParser(argparse.ArgumentParser):
 # --------------------------------------------------------------------------- the parser
 
 def _add_common(command):
-    command.add_argument("--quiet", action="store_true", help="print no progress on stderr")
+    command.add_argument("--quiet", action="store_true", help="print no progress on stderr, and keep Blender's own lines off stdout "
+                         "(only shprt's lines)")
 
 
 def _add_project_env(commands):
@@ -1021,7 +1022,8 @@ def main(argv=None):
                 raise CommandError(f"'{args.command}' needs Blender (the bpy module); without it only "
                                    f"{', '.join(jobs.WITHOUT_BLENDER)} runs (docs/DISTRIBUTED.md)") from None
             _ensure_enabled()
-        return COMMANDS[args.command](args)
+        with QuietOutput(getattr(args, "quiet", False)):
+            return COMMANDS[args.command](args)
     except CommandError as error:
         print(f"shprt: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -254,6 +254,26 @@ def test_quiet_prints_no_progress(small_blend, tmp_path):
     assert result.progress == [] and "\r" not in result.stderr
 
 
+def test_quiet_keeps_stdout_to_shprts_own_lines(small_blend, tmp_path):
+    """Blender's own stdout lines (Read blend, Info: Saved copy as, the glTF exporter's INFO, Cycles'
+    render lines) are kept out with --quiet; shprt's summary and wrote lines stay, the same as without."""
+    outputs = ("--save", tmp_path / "baked.blend", "--gltf", tmp_path / "baked.glb", "--report", tmp_path / "r.json")
+    loud = run_cli("bake", small_blend, "--rays", RAYS, *outputs)
+    quiet = run_cli("bake", small_blend, "--rays", RAYS, "--quiet", *outputs)
+    assert loud.returncode == 0 and quiet.returncode == 0, (loud, quiet)
+    own = [line for line in loud.stdout.splitlines() if line.startswith("shprt:")]
+    assert len(own) < len(loud.stdout.splitlines()), loud.stdout        # Blender did print its own lines
+    assert all(line.startswith("shprt:") for line in quiet.stdout.splitlines()), quiet.stdout
+    assert [line for line in quiet.stdout.splitlines() if not line.startswith("shprt: baked")] == \
+        [line for line in own if not line.startswith("shprt: baked")]
+    assert sum(line.startswith("shprt: wrote") for line in quiet.stdout.splitlines()) == 3
+    rendered = run_cli("render-preview", tmp_path / "baked.blend", "--out", tmp_path / "p.png", "--width", 32,
+                       "--samples", 1, "--quiet")
+    assert rendered.returncode == 0, rendered
+    lines = rendered.stdout.splitlines()
+    assert lines and all(line.startswith("shprt:") for line in lines), rendered.stdout
+
+
 def test_progress_on_a_terminal_is_a_live_line(small_blend, tmp_path):
     """With stderr a terminal (a pty), tracing rewrites one line: carriage returns, percent, rays/s, time left."""
     main, secondary = pty.openpty()

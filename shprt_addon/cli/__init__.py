@@ -768,7 +768,7 @@ def _bake(args, settings, compression, inputs, progress, texels=None, image_fold
                                light=light, occluder_scope=occluder_scope, window=args.window,
                                stage=progress.stage, surface_error=_surface_error_settings(args),
                                bounces=_bounce_options(args)[0], albedo=_bounce_options(args)[1],
-                               traversal=args.traversal)
+                               traversal=args.traversal, denoise=args.denoise)
             return job, _run_job(job, progress, scene)
         except BakeInputError as error:
             raise CommandError(str(error)) from None

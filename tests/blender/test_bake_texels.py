@@ -296,8 +296,22 @@ def test_denoise_brings_texel_maps_nearer_the_converged_ones(scene):
     assert denoised < DENOISED_SHARE * plain
 
 
-def test_denoise_through_the_command_line_for_texels(texel_blend, tmp_path):
-    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "8",
-                     "--rays", "8", "--denoise", "--report", tmp_path / "r.json")
-    assert result.returncode == 0, result
-    assert read_json(tmp_path / "r.json")["denoise"] is True
+def test_denoise_through_the_command_line_for_texels(scene, tmp_path):
+    """The maps are filtered (their metadata says so, and they differ from the plain bake's), not only
+    the report's flag: the command line once passed --denoise to the report but not to the texel bake.
+    A plane under a roof (an open plane's transfer is exact, which no filter changes)."""
+    uv_grid(scene, segments=4, size=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.3, 0.2, 0.4))
+    blend = save_blend(tmp_path / "roofed.blend")
+    maps = {}
+    for denoise in (False, True):
+        saved = tmp_path / f"denoise_{denoise}.blend"
+        result = run_cli("bake", blend, "--objects", "grid", "--target", "texels", "--resolution", "16",
+                         "--rays", "8", *(["--denoise"] if denoise else []), "--report", tmp_path / "r.json",
+                         "--save", saved)
+        assert result.returncode == 0, result
+        assert read_json(tmp_path / "r.json")["denoise"] is denoise
+        bpy.ops.wm.open_mainfile(filepath=str(saved))
+        assert bpy.data.objects["grid"].data["shprt_texels"]["denoise"] is denoise
+        maps[denoise], covered = texel_transfer("grid")
+    assert not np.array_equal(maps[True][covered], maps[False][covered])

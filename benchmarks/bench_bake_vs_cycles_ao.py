@@ -12,7 +12,9 @@ the speed ratio is reported at two error levels. With ``--runs N`` the timed row
 (not the reference) run N times in turn, and each ratio is given as the median and
 the range over the runs; every shprt row keeps its bake's stage breakdown (the
 report's ``stages``). ``--traversal watertight,fast`` bakes the shprt rows with each of
-Embree's traversals (raytrace/traversal.py) against the same Cycles rows, each with its ratios.
+Embree's traversals (raytrace/traversal.py) against the same Cycles rows, each with its ratios;
+``--denoise`` adds, for each traversal, the same rows baked with ``bake --denoise``
+(core/bake/denoise.py), keyed ``<traversal>+denoise``.
 
 The shprt rows are also measured against shprt's own converged answer (the mean of two
 ``--own-reference-rays`` bakes with different seeds, its noise removed the same way), as the
@@ -22,7 +24,7 @@ answers (noise removed) is reported as ``converged_difference``, with the share 
 worst 0.1% of vertices hold (``worst_share``): it is the floor under the first measure.
 
 Usage: .venv/bin/python benchmarks/bench_bake_vs_cycles_ao.py [--reference-samples 1024] [--runs 3]
-       [--traversal watertight,fast] [--own-reference-rays 4096] [--json OUT]
+       [--traversal watertight,fast] [--denoise] [--own-reference-rays 4096] [--json OUT]
 """
 
 import argparse
@@ -59,11 +61,12 @@ def cycles_ao(obj, samples, seed=0):
     return values[:, 0].astype(np.float64), seconds
 
 
-def shprt_ao(obj, occluders, rays, traversal=DEFAULT_TRAVERSAL, seed=0):
+def shprt_ao(obj, occluders, rays, traversal=DEFAULT_TRAVERSAL, seed=0, denoise=False):
     """(v,) AO shprt bakes (T_0 / 0.886227, the AO attribute), the bake's wall time and its stages."""
     settings = TransferSettings(bands=3, rays=rays, seed=seed)
     start = time.perf_counter()
-    result = bake_objects([obj], bpy.context.evaluated_depsgraph_get(), settings, occluders, traversal=traversal)
+    result = bake_objects([obj], bpy.context.evaluated_depsgraph_get(), settings, occluders, traversal=traversal,
+                          denoise=denoise)
     seconds = time.perf_counter() - start
     values = np.empty(len(obj.data.vertices) * 4, dtype=np.float32)
     obj.data.color_attributes[AO_NAME].data.foreach_get("color", values)
@@ -95,7 +98,10 @@ def equal_error_ratios(cycles_rows, shprt_rows, levels, shprt_key, traversal, la
 
 
 def timed_rows(suzanne, occluders, rmse, reference, traversals=(DEFAULT_TRAVERSAL,), own_rmse=None):
-    """Every Cycles row once and the shprt rows once per traversal, and the equal-error ratios of these rows.
+    """Every Cycles row once and the shprt rows once per variant, and the equal-error ratios of these rows.
+
+    traversals : variant names, a traversal (``watertight``) or a traversal with the denoise
+    (``fast+denoise``).
 
     ``shprt`` and ``ratios`` are the first traversal's; ``by_traversal`` holds each one's rows and ratios.
     own_rmse : optional callable(values) -> (rmse, raw) against shprt's own converged answer; each
@@ -112,8 +118,9 @@ def timed_rows(suzanne, occluders, rmse, reference, traversals=(DEFAULT_TRAVERSA
     levels = [r["rmse"] for r in cycles_rows if r["samples"] in (64, 256)]
     for traversal in traversals:
         shprt_rows = []
+        name, _, extra = traversal.partition("+")
         for rays in SHPRT_RAYS:
-            ao, seconds, stages = shprt_ao(suzanne, occluders, rays, traversal)
+            ao, seconds, stages = shprt_ao(suzanne, occluders, rays, name, denoise=extra == "denoise")
             err, raw = rmse(ao)
             bias = float(np.mean(ao - reference))
             row = {"rays": rays, "seconds": seconds, "rmse": err, "raw_rmse": raw, "bias": bias, "stages": stages}
@@ -154,11 +161,15 @@ def main():
     parser.add_argument("--runs", type=int, default=1)
     parser.add_argument("--traversal", default=DEFAULT_TRAVERSAL,
                         help="comma-separated traversals to bake the shprt rows with (default watertight)")
+    parser.add_argument("--denoise", action="store_true",
+                        help="also bake every traversal's rows with --denoise (variants '<traversal>+denoise')")
     parser.add_argument("--own-reference-rays", type=int, default=4096,
                         help="rays of the two bakes that make shprt's own converged answer (0: leave it out)")
     parser.add_argument("--json")
     args = parser.parse_args()
     traversals = [check_traversal(name.strip()) for name in args.traversal.split(",")]
+    if args.denoise:
+        traversals += [f"{name}+denoise" for name in traversals]
 
     suzanne, ground = suzanne_on_plane(args.levels)
     bpy.context.scene.world = bpy.data.worlds.new("White")

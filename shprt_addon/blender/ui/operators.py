@@ -66,6 +66,23 @@ def bake_summary(result):
     return line
 
 
+def surface_options(settings):
+    """(core FitSettings, denoise) from the panel's Fit and Denoise; ValueError naming the settings for a
+    combination the bake refuses (as the command line refuses it)."""
+    from ...core.bake.fit_bake import FitSettings
+    fit = settings.fit.lower()
+    if fit != "point":
+        if settings.bake_target == 'TEXELS':
+            raise ValueError("Fit Least Squares works with Bake Into: Vertices only (texels are traced where they are)")
+        if settings.denoise:
+            raise ValueError("Denoise filters the point fit; Fit Least Squares already fits over many samples: "
+                             "turn one of them off")
+        if settings.cluster.strip():
+            raise ValueError(f"{CLUSTER_SETTING} traces the point fit only; set Fit to Point, or clear "
+                             f"{CLUSTER_SETTING} to fit on this machine")
+    return FitSettings(fit), bool(settings.denoise)
+
+
 def texel_job(context, objects, transfer, compression, make_single_user, apply_modifiers):
     """The panel's texel bake (Bake Into: Texels) as a TexelBakeJob; ValueError for bad settings."""
     from ..bake.texel_bake import TexelBakeJob
@@ -81,7 +98,8 @@ def texel_job(context, objects, transfer, compression, make_single_user, apply_m
                         occluder_collection=s.occluders, make_single_user=make_single_user,
                         apply_modifiers=apply_modifiers, compression=compression, light=stored_light(context.scene),
                         occluder_scope=s.occluder_scope.lower(),
-                        bounces=BounceSettings(s.bounces, s.bounce_tolerance), traversal=s.traversal.lower())
+                        bounces=BounceSettings(s.bounces, s.bounce_tolerance), traversal=s.traversal.lower(),
+                        denoise=surface_options(s)[1])
 
 
 #: How errors name the panel's Cluster setting (scene.shprt.cluster).
@@ -98,6 +116,7 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
     objects = [o for o in context.selected_objects if o.type == 'MESH']
     settings = context.scene.shprt
     cluster = settings.cluster.strip()
+    fit, denoise = surface_options(settings)
     if settings.bake_target == 'TEXELS':
         if cluster:
             raise ValueError(f"{CLUSTER_SETTING} '{cluster}' traces vertex bakes only: set Bake Into to "
@@ -107,11 +126,11 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
         from ...core.bake.bounces import BounceSettings
         from ..bake.remote_bake import ClusterBake, SceneReading
         # The panel's bake reads the scene as a local one does: the stored light as it is (no window
-        # applied after tracing), no denoising; only where the rays are traced differs.
+        # applied after tracing), Denoise as set; only where the rays are traced differs.
         # With bounces the workers trace the gather's first pass; the rest runs here (as bake --cluster).
         reading = SceneReading(settings.occluders, settings.occluder_scope.lower(), make_single_user,
                                apply_modifiers, bounces=BounceSettings(settings.bounces, settings.bounce_tolerance),
-                               traversal=settings.traversal.lower())
+                               traversal=settings.traversal.lower(), denoise=denoise)
         job = ClusterBake(cluster, reading, objects, context.evaluated_depsgraph_get(), transfer, compression,
                           stored_light(context.scene), settings.light_origin or None, setting=CLUSTER_SETTING)
     else:
@@ -120,7 +139,7 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
                       make_single_user, apply_modifiers, compression=compression,
                       light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower(),
                       bounces=BounceSettings(settings.bounces, settings.bounce_tolerance),
-                      traversal=settings.traversal.lower())
+                      traversal=settings.traversal.lower(), fit=fit, denoise=denoise)
     others = [o.name for o in context.selected_objects
               if o.type != 'MESH' and (o.type != 'EMPTY' or o.instance_type != 'NONE')]
     if others:
@@ -477,22 +496,25 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
         return {'FINISHED'}
 
 
-#: Presets from fast preview to final quality: (bands, rays, method, diffuse bounces, traversal).
-#: Production and Final gather bounces: shadowed direct light alone is 10-40% darker than Cycles
-#: on grey scenes (issue 14); the third bounce adds 1-5% (docs/NOTES-bounces.md). Preview and
+#: Presets from fast preview to final quality: (bands, rays, method, diffuse bounces, traversal, fit,
+#: denoise). Production and Final gather bounces: shadowed direct light alone is 10-40% darker than
+#: Cycles on grey scenes (issue 14); the third bounce adds 1-5% (docs/NOTES-bounces.md). Preview and
 #: Draft trace with Embree's fast test (about 1.3x; a few random rays in ten million pass a
 #: shared edge, raytrace/traversal.py); what ships (Production, Final, Mobile) is watertight.
+#: Preview denoises: at 32 rays the filter reaches the error of about 1.3x the rays on vertices and
+#: 1.2x on texels; from 128 rays it gains little on vertices and loses on texels
+#: (docs/NOTES-bake.md, docs/NOTES-texels.md), so the others do not.
 PRESETS = {
-    'PREVIEW': (3, 32, 'FLOAT', 0, 'FAST'),
-    'DRAFT': (3, 128, 'FLOAT', 0, 'FAST'),
-    'PRODUCTION': (3, 256, 'M3', 2, 'WATERTIGHT'),
-    'FINAL': (3, 1024, 'M1', 3, 'WATERTIGHT'),
-    'MOBILE': (3, 256, 'M4', 0, 'WATERTIGHT'),
+    'PREVIEW': (3, 32, 'FLOAT', 0, 'FAST', 'POINT', True),
+    'DRAFT': (3, 128, 'FLOAT', 0, 'FAST', 'POINT', False),
+    'PRODUCTION': (3, 256, 'M3', 2, 'WATERTIGHT', 'POINT', False),
+    'FINAL': (3, 1024, 'M1', 3, 'WATERTIGHT', 'POINT', False),
+    'MOBILE': (3, 256, 'M4', 0, 'WATERTIGHT', 'POINT', False),
 }
 
 
 class SHPRT_OT_apply_preset(bpy.types.Operator):
-    """Set bands, rays, method, diffuse bounces and traversal for a quality level"""
+    """Set bands, rays, method, diffuse bounces, traversal, fit and denoise for a quality level"""
 
     bl_idname = "shprt.apply_preset"
     bl_label = "Apply Preset"
@@ -500,7 +522,7 @@ class SHPRT_OT_apply_preset(bpy.types.Operator):
 
     preset: bpy.props.EnumProperty(
         name="Preset", description="Quality level",
-        items=[('PREVIEW', "Preview", "32 rays, float, fast traversal: seconds, noisy"),
+        items=[('PREVIEW', "Preview", "32 rays, float, fast traversal, denoised: seconds, soft"),
                ('DRAFT', "Draft", "128 rays, float, fast traversal"),
                ('PRODUCTION', "Production", "256 rays, M3 (6 bytes per vertex), 2 diffuse bounces, watertight"),
                ('FINAL', "Final", "1024 rays, M1 (9 bytes per vertex), 3 diffuse bounces, watertight"),
@@ -509,7 +531,7 @@ class SHPRT_OT_apply_preset(bpy.types.Operator):
 
     def execute(self, context):
         s = context.scene.shprt
-        s.bands, s.rays, s.method, s.bounces, s.traversal = PRESETS[self.preset]
+        s.bands, s.rays, s.method, s.bounces, s.traversal, s.fit, s.denoise = PRESETS[self.preset]
         return {'FINISHED'}
 
 

@@ -66,6 +66,9 @@ class SHPRT_PT_main(bpy.types.Panel):
         box.prop(settings, "rays")
         box.prop(settings, "sampler")
         box.prop(settings, "traversal")
+        if settings.bake_target == 'VERTICES':
+            box.prop(settings, "fit")
+        box.prop(settings, "denoise")
         box.prop(settings, "seed")
         box.prop(settings, "bounces")
         if settings.bounces:
@@ -121,7 +124,9 @@ class SHPRT_PT_main(bpy.types.Panel):
         traversal = metadata.get("traversal", DEFAULT_TRAVERSAL)
         col.label(text=f"{metadata.get('bands')} bands, {metadata.get('rays')} rays, {metadata.get('sampler')}, "
                        f"{metadata.get('domain', '').lower()}"
-                       + ("" if traversal == DEFAULT_TRAVERSAL else f", {traversal} traversal"))
+                       + ("" if traversal == DEFAULT_TRAVERSAL else f", {traversal} traversal")
+                       + (", least squares" if metadata.get("fit") == "least-squares" else "")
+                       + (", denoised" if metadata.get("denoise") else ""))
         codec = metadata.get("codec")
         if codec:
             bits = sum(codec["bits"])

@@ -4,6 +4,7 @@ import bpy
 
 from ...core.bands import MAX_BANDS
 from ...core.bake.bounces import MAX_BOUNCES
+from ...core.bake.fit_bake import FITS
 from ...core.bake.transfer import MAX_RAYS
 from ...core.codec.compression import AUTO_BUDGETS, DEFAULT_RGB_CODEC, METHODS, RGB_CODECS
 from ...core.codec.quantizers import QUANTIZER_KINDS
@@ -27,6 +28,13 @@ WINDOW_DESCRIPTIONS = {
     "none": ("None", "Keep the coefficients as projected"),
     "hanning": ("Hanning", "(1 + cos(pi l / w)) / 2, w = bands + 1"),
     "lanczos": ("Lanczos", "sinc(pi l / w), w = bands + 1"),
+}
+
+FIT_DESCRIPTIONS = {
+    "point": ("Point", "Each vertex gets the transfer traced at it"),
+    "least-squares": ("Least Squares", "Also trace samples over the faces and fit the vertex values to them where "
+                                       "that is measured to be closer (Kavan, Bargteil and Sloan 2011); "
+                                       "vertices only"),
 }
 
 METHOD_DESCRIPTIONS = {
@@ -97,6 +105,14 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         name="Traversal", description="How Embree tests rays against triangles (Blender's BVHTree has one test only)",
         items=[(name.upper(), label, description) for name, label, description in TRAVERSALS],
         default=DEFAULT_TRAVERSAL.upper())
+    fit: bpy.props.EnumProperty(
+        name="Fit", description="How vertex values are found from the rays",
+        items=enum_items(FITS, FIT_DESCRIPTIONS), default='POINT')
+    denoise: bpy.props.BoolProperty(
+        name="Denoise",
+        description="Filter each object's transfer with its neighbours (vertices: the one-ring; texels: the 3 x 3 "
+                    "block), keeping creases and contact shadows; pays at low ray counts on smooth, dense surfaces",
+        default=False)
     seed: bpy.props.IntProperty(
         name="Seed", description="Random seed: the same seed gives bit-identical bakes",
         default=0, min=0)

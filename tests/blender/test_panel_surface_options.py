@@ -1,0 +1,100 @@
+"""The panel's Fit and Denoise (scene.shprt.fit, .denoise): offered, used by the bake operator for
+vertices and texels, refused in one line where the command line refuses them, and set by the presets."""
+
+import bpy
+import numpy as np
+import pytest
+
+from bake_scenes import cube, grid, snapshot
+from texel_scenes import texel_transfer, uv_grid
+
+from shprt_addon.blender.scene.attributes import METADATA_KEY, read_transfer
+from shprt_addon.core.bake.fit_bake import FITS
+
+pytestmark = pytest.mark.blender
+
+RAYS = 16
+
+
+def _selected(objects):
+    for obj in objects:
+        obj.select_set(True)
+    bpy.context.view_layer.objects.active = objects[0]
+    return objects
+
+
+def _ground_under_box(scene):
+    """A ground grid half under a box: a contact shadow the filter and the fit both act on."""
+    return _selected([grid(scene, "ground", segments=8, size=2.0), cube(scene, "box", size=0.5, location=(0, 0, 0.3))])
+
+
+def test_the_panel_offers_fit_and_denoise_from_the_core_vocabulary(scene):
+    from test_panel_draw import draw
+    assert [i.identifier for i in scene.shprt.bl_rna.properties["fit"].enum_items] == [f.upper() for f in FITS]
+    assert (scene.shprt.fit, scene.shprt.denoise) == ('POINT', False)
+    _ground_under_box(scene)
+    props = draw(bpy.context).props
+    assert "fit" in props and "denoise" in props
+    scene.shprt.bake_target = 'TEXELS'
+    props = draw(bpy.context).props
+    assert "fit" not in props and "denoise" in props        # texels are traced where they are
+
+
+def test_the_bake_operator_denoises_and_fits_as_set(scene):
+    """Denoise on filters the vertex transfer (the metadata says so and the values move); Fit Least
+    Squares is recorded and traces its samples on top of the point bake."""
+    ground, box = _ground_under_box(scene)
+    scene.shprt.rays = RAYS
+    values = {}
+    for fit, denoise in (('POINT', False), ('POINT', True), ('LEAST-SQUARES', False)):
+        scene.shprt.fit, scene.shprt.denoise = fit, denoise
+        assert bpy.ops.shprt.bake() == {'FINISHED'}
+        metadata = ground.data[METADATA_KEY]
+        assert metadata["fit"] == fit.lower() and bool(metadata["denoise"]) is denoise
+        values[fit, denoise] = read_transfer(ground.data, 3)
+        assert np.all(np.isfinite(values[fit, denoise]))
+    assert not np.array_equal(values['POINT', True], values['POINT', False])
+
+
+def test_the_bake_operator_denoises_texel_maps(scene):
+    plane = _selected([uv_grid(scene, segments=4, size=2), uv_grid(scene, "roof", segments=1, size=1,
+                                                                      location=(0.3, 0.2, 0.4))])[0]
+    s = scene.shprt
+    s.rays, s.bake_target, s.texel_width, s.texel_height, s.assign_preview = 8, 'TEXELS', 16, 16, False
+    maps = {}
+    for denoise in (False, True):
+        s.denoise = denoise
+        assert bpy.ops.shprt.bake() == {'FINISHED'}
+        assert plane.data["shprt_texels"]["denoise"] is denoise
+        maps[denoise], covered = texel_transfer(plane.name)
+    assert not np.array_equal(maps[True][covered], maps[False][covered])
+
+
+@pytest.mark.parametrize("settings, message", [
+    ({"fit": 'LEAST-SQUARES', "denoise": True}, "Denoise filters the point fit; Fit Least Squares"),
+    ({"fit": 'LEAST-SQUARES', "bake_target": 'TEXELS'}, "Fit Least Squares works with Bake Into: Vertices only"),
+    ({"fit": 'LEAST-SQUARES', "cluster": "local:1"}, "Cluster traces the point fit only"),
+])
+def test_a_combination_the_bake_refuses_is_one_line_and_keeps_the_previous_bake(scene, settings, message):
+    objects = _ground_under_box(scene)
+    scene.shprt.rays = RAYS
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    before = [snapshot(o.data) for o in objects]
+    for name, value in settings.items():
+        setattr(scene.shprt, name, value)
+    with pytest.raises(RuntimeError) as raised:
+        bpy.ops.shprt.bake()
+    text = str(raised.value).strip()
+    assert len(text.splitlines()) == 1 and message in text, text
+    assert [snapshot(o.data) for o in objects] == before
+
+
+def test_presets_set_fit_and_only_preview_denoises(scene):
+    s = scene.shprt
+    s.fit, s.denoise = 'LEAST-SQUARES', False
+    bpy.ops.shprt.apply_preset(preset='PREVIEW')
+    assert (s.rays, s.fit, s.denoise) == (32, 'POINT', True)
+    for preset in ('DRAFT', 'PRODUCTION', 'FINAL', 'MOBILE'):
+        s.denoise = True
+        bpy.ops.shprt.apply_preset(preset=preset)
+        assert (s.fit, s.denoise) == ('POINT', False), preset

@@ -246,8 +246,6 @@ def _texel_settings(args):
         refusal = texel_gltf_refusal(args.bands)
         if refusal:
             raise CommandError(f"--gltf: {refusal}")
-    if args.target_error is not None:
-        raise CommandError("--target-error works with --target vertices only")
     if args.fit != "point":
         raise CommandError("--fit least-squares works with --target vertices only")
     folder = None
@@ -578,7 +576,8 @@ def _bake_to_target(job, args, light, progress, scene):
         # The pilot traces as the bake will: the same lift, nudge and horizon per point.
         groups = [(t.name, t.samples.positions, t.samples.normals, point_trace_options(t.samples))
                   for t in job.targets]
-        chosen = choose_object_presets(groups, job.occluder, lights, args.target_error, seed=args.seed)
+        chosen = choose_object_presets(groups, job.occluder, lights, args.target_error, seed=args.seed,
+                                       max_bands=_most_bands_the_output_carries(args))
     except BaseException:
         job.discard()
         raise
@@ -618,6 +617,14 @@ def _bake_to_target(job, args, light, progress, scene):
     args.method = ("per-object" if len(methods) > 1 else
                    preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}")
     return result
+
+
+def _most_bands_the_output_carries(args):
+    """The most bands --target-error may choose: texel maps exported to glTF carry 3 at most."""
+    if args.target == "texels" and args.gltf:
+        from ..blender.export.gltf_texel_maps import GLTF_MAX_TEXEL_BANDS
+        return GLTF_MAX_TEXEL_BANDS
+    return MAX_BANDS
 
 
 def _preset_method(preset):
@@ -769,7 +776,8 @@ def _bake(args, settings, compression, inputs, progress, texels=None, image_fold
                                stage=progress.stage, surface_error=_surface_error_settings(args),
                                bounces=_bounce_options(args)[0], albedo=_bounce_options(args)[1],
                                traversal=args.traversal, denoise=args.denoise)
-            return job, _run_job(job, progress, scene)
+            return job, (_bake_to_target(job, args, light, progress, scene) if args.target_error is not None
+                         else _run_job(job, progress, scene))
         except BakeInputError as error:
             raise CommandError(str(error)) from None
     try:

@@ -218,12 +218,48 @@ def test_packed_maps_survive_saving_and_reopening(scene, tmp_path):
     assert np.array_equal(image_rgba("grid_SHPRT_T1"), before)
 
 
-@pytest.mark.parametrize("flags", [["--fit", "least-squares"], ["--target-error", "2"]])
-def test_vertex_only_flags_are_refused_for_texels(texel_blend, tmp_path, flags):
-    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "8", *flags,
-                     "--report", tmp_path / "r.json")
+def test_fit_least_squares_is_refused_for_texels(texel_blend, tmp_path):
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "8",
+                     "--fit", "least-squares", "--report", tmp_path / "r.json")
     one_error(result, "--target vertices only")
     assert not (tmp_path / "r.json").exists()
+
+
+def test_target_error_chooses_each_objects_rays_for_texels(scene, tmp_path):
+    """--target-error with texels, as with vertices: an open plane far from everything (its transfer is
+    exact whatever the rays) gets the fewest rays, a plane under a roof more; each map's metadata holds its
+    own rays and the report's rays are each object's samples times its own rays. With --gltf the pilot
+    keeps to the bands texel maps carry in glTF."""
+    from shprt_addon.blender.export.gltf_texel_maps import GLTF_MAX_TEXEL_BANDS
+    from shprt_addon.core.bake.auto_preset import RAY_LADDER
+    uv_grid(scene, "open", segments=2, location=(50, 0, 0))
+    uv_grid(scene, "shaded", segments=4)
+    uv_grid(scene, "roof", segments=1, size=1.2, location=(0, 0, 0.3))
+    from world_scenes import environment_world, equirect_cap, float_image
+    pixels = equirect_cap(64, 32, (0.6, 0.2, 0.77), 4.0, 20.0) + 0.05       # a small bright cap, a dim sky
+    environment_world(scene, float_image("sky", np.dstack([pixels, np.ones(pixels.shape[:2])]).astype(np.float32)))
+    blend = save_blend(tmp_path / "two.blend")
+    report_path, out = tmp_path / "r.json", tmp_path / "out.blend"
+    result = run_cli("bake", blend, "--objects", "open,shaded", "--target", "texels", "--resolution", "16",
+                     "--target-error", "1", "--report", report_path, "--save", out)
+    assert result.returncode == 0, result
+    report = read_json(report_path)
+    by_name = {o["name"]: o for o in report["objects"]}
+    assert by_name["open"]["preset"]["rays"] == RAY_LADDER[0] < by_name["shaded"]["preset"]["rays"]
+    assert report["rays"] == sum(o["sample_points"] * o["preset"]["rays"] for o in report["objects"])
+    bpy.ops.wm.open_mainfile(filepath=str(out))
+    for name in ("open", "shaded"):
+        metadata = bpy.data.objects[name].data["shprt_texels"]
+        assert metadata["rays"] == by_name[name]["preset"]["rays"]
+        assert metadata["bands"] == report["bands"]
+    # A target only more bands meet: with --gltf the choice stays at the bands glTF texel maps carry.
+    bands = {}
+    for flags in ([], ["--gltf", tmp_path / "out.glb"]):
+        run = run_cli("bake", blend, "--objects", "shaded", "--target", "texels", "--resolution", "8",
+                      "--target-error", "0.01", "--report", report_path, *flags)
+        assert run.returncode == 0, run
+        bands[bool(flags)] = read_json(report_path)["bands"]
+    assert bands == {False: 5, True: GLTF_MAX_TEXEL_BANDS}
 
 
 # --------------------------------------------------------------------------- surface error of texel maps

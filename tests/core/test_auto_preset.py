@@ -44,6 +44,23 @@ def test_a_tighter_target_never_asks_for_less():
     assert [c["bands"] for c in chosen] == sorted(c["bands"] for c in chosen)
 
 
+def test_max_bands_caps_the_choice_and_says_what_truncation_it_leaves():
+    """An open plane under a light with energy in every band: a tight target wants all five bands; held to
+    three (what a texel map carries in glTF) it takes three, and the truncation it leaves is out of reach."""
+    v, t = grid(1.0, 4)
+    points = np.random.default_rng(0).uniform(-0.9, 0.9, (200, 3))
+    points[:, 2] = 0
+    normals = np.tile([0.0, 0.0, 1.0], (200, 1))
+    light = np.random.default_rng(2).normal(size=(25, 3)) * 0.3
+    light[0] = 3.0
+    lights = {b: light[:b * b] for b in range(1, 6)}
+    occluder = EmbreeOccluder(TriangleScene(v, t))
+    free = choose_preset(points, normals, occluder, lights, 0.01)
+    held = choose_preset(points, normals, occluder, lights, 0.01, max_bands=3)
+    assert free["bands"] == 5 and held["bands"] == 3
+    assert any(reason.startswith("truncation") and "at 3 bands" in reason for reason in held["out_of_reach"])
+
+
 def test_adaptive_stop_is_exact_where_it_stops():
     """An open vertex stops after the first rays with exact transfer, the others go on; fewer rays in all.
     (Its risk, a small occluder the first rays miss, is why it is off by default: docs/NOTES-auto-preset.md.)"""

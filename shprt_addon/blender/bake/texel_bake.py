@@ -97,12 +97,13 @@ class TexelBakeJob(BakeJob):
         self.maps = []
         self.total_points = texels.width * texels.height * len(self.targets)   # progress counts texel rows
         self.samples_traced = 0
+        self.sample_rays = 0                 # the texel samples' rays (each object's own rays per sample)
         self.vertex_rays = 0                 # with bounces: the vertex gather's rays
         self.vertex_bounces = None           # with bounces: its BounceResult
 
     @property
     def rays(self):
-        return self.samples_traced * self.settings.rays + self.vertex_rays
+        return self.sample_rays + self.vertex_rays
 
     def _vertex_sources(self, should_cancel):
         """GatherSources of every vertex of the ray scene with N - 1 bounces: what a texel sample's
@@ -126,16 +127,20 @@ class TexelBakeJob(BakeJob):
         if self.bounce_settings.bounces > 0:
             with self._traced():
                 sources = self._vertex_sources(should_cancel)
+        rays = sorted({self._settings_of(target)[0].rays for target in self.targets})
         self.stage(f"tracing the texels of {len(self.targets)} object(s) ({ts.width} x {ts.height}, "
-                   f"{self.settings.rays} rays per sample)")
+                   f"{'/'.join(map(str, rays)) or self.settings.rays} rays per sample)")
         for number, (target, inputs) in enumerate(zip(self.targets, self.inputs)):
             start = time.perf_counter()
+            # The group's settings, or the object's own (--target-error's per-object preset: its rays and
+            # method; the bands are the group's).
+            settings, compression = self._settings_of(target)
             arrays = target.arrays
             corner_positions = arrays.positions[arrays.triangles]
             corner_normals = arrays.corner_normals[arrays.triangle_corners]
             corner_spacing = arrays.spacing[arrays.triangles][..., None]        # (t, 3, 1): the lift's scale
             tris = UVTriangles(inputs.uv_triangles, ts.width, ts.height)
-            maps = FloatMapArrays(texel_count, self.settings.bands ** 2)
+            maps = FloatMapArrays(texel_count, settings.bands ** 2)
             covered = np.zeros(texel_count, dtype=bool)
             rgb = None if sources is None else [FloatMapArrays(texel_count, maps.coefficients) for _ in RGB_CHANNELS]
             layers = 0 if sources is None else sources.energy.shape[0] + 1
@@ -161,7 +166,7 @@ class TexelBakeJob(BakeJob):
                             energy_sample = np.zeros((positions.shape[0], layers, 3))
                             if np.any(usable):
                                 bounced = gather_at_points(
-                                    positions[usable], normals[usable], self.occluder, self.settings, sources,
+                                    positions[usable], normals[usable], self.occluder, settings, sources,
                                     self.gather[1], sample_indices(tile, number)[usable], workers=self.workers,
                                     should_cancel=should_cancel, surface_normals=surface[usable],
                                     spacing=spacing[usable], inward=inward[usable])
@@ -175,7 +180,7 @@ class TexelBakeJob(BakeJob):
                                 axis=0).reshape(layers, 3)
                         elif np.any(usable):
                             per_sample[usable] = bake_transfer(
-                                positions[usable], normals[usable], self.occluder, self.settings,
+                                positions[usable], normals[usable], self.occluder, settings,
                                 indices=sample_indices(tile, number)[usable], surface_normals=surface[usable],
                                 spacing=spacing[usable], inward=inward[usable],
                                 workers=self.workers,
@@ -190,8 +195,9 @@ class TexelBakeJob(BakeJob):
                     if progress is not None:
                         progress(number * texel_count + tile.rows[1] * ts.width, self.total_points)
                 self.samples_traced += traced
+                self.sample_rays += traced * settings.rays
                 if where is not None:
-                    self._denoise(maps, rgb, covered, where)
+                    self._denoise(maps, rgb, covered, where, settings.rays)
                     del where
             after_tracing, surface_seconds = time.perf_counter(), 0.0
             source = dilation_sources(covered.reshape(ts.height, ts.width), ts.margin).ravel()
@@ -203,8 +209,8 @@ class TexelBakeJob(BakeJob):
                       zip(float_map_names(target.name, maps.coefficients), maps.maps)]
             rgb_names, rgb_names_all, rgb_code_maps, rgb_codec_metadata = [], [], {}, None
             if rgb is not None:
-                if self.compression.quantized:
-                    rgb_code_maps, rgb_codec_metadata = self._rgb_code_maps(target, rgb, covered, source, result)
+                if compression.quantized:
+                    rgb_code_maps, rgb_codec_metadata = self._rgb_code_maps(target, rgb, covered, source, result, compression)
                     images += [image for stream in rgb_code_maps.values() for image in stream]
                 for names, channel in zip(rgb_map_names(target.name, maps.coefficients), rgb):
                     channel.dilate(source)
@@ -218,13 +224,13 @@ class TexelBakeJob(BakeJob):
                 result.energy_per_bounce = [[json_number(x) for x in row / max(1, int(covered.sum()))]
                                             for row in energy_sums]
             codec_metadata = codec = all_codes = None
-            if self.compression.quantized:
+            if compression.quantized:
                 # In bounded memory (core/texels/texel_codes.py): designed on at most DESIGN_TEXELS
                 # texels, encoded block by block, the codes dilated in place (covered texels are
                 # the only sources and are never overwritten).
                 covered_index = np.flatnonzero(covered)
                 values = lambda positions: maps.values(covered_index[positions])
-                codec = self.compression.design(design_transfer(values, covered_index.size), self.light)
+                codec = compression.design(design_transfer(values, covered_index.size), self.light)
                 codes, result.errors = encode_in_blocks(values, covered_index.size, codec, self.light)
                 result.bytes_per_vertex = codec.bytes_per_vertex
                 all_codes = np.zeros((texel_count, codes.shape[1]), dtype=np.uint8)
@@ -238,7 +244,7 @@ class TexelBakeJob(BakeJob):
             if self._measures_surface_error(target):
                 surface_start = time.perf_counter()
                 result.surface_error = self._surface_error(number, target, inputs, maps, codec, all_codes,
-                                                           should_cancel)
+                                                           should_cancel, settings)
                 surface_seconds = time.perf_counter() - surface_start
             del all_codes
             pairs = np.unique(np.concatenate(overlaps), axis=0) if overlaps else np.zeros((0, 2), np.int64)
@@ -259,9 +265,9 @@ class TexelBakeJob(BakeJob):
                 result.texels["rgb_code_maps"] = rgb_code_maps
             result.seconds = time.perf_counter() - start
             metadata = {"target": "texels", "uv_map": inputs.uv_name, "resolution": [ts.width, ts.height],
-                        "texel_samples": ts.samples, "dilate": ts.margin, "bands": self.settings.bands,
-                        "rays": self.settings.rays, "sampler": self.settings.sampler, "traversal": self.traversal,
-                        "seed": self.settings.seed, "denoise": bool(self.denoise),
+                        "texel_samples": ts.samples, "dilate": ts.margin, "bands": settings.bands,
+                        "rays": settings.rays, "sampler": settings.sampler, "traversal": self.traversal,
+                        "seed": settings.seed, "denoise": bool(self.denoise),
                         "maps": [m.name for m in images if m.name not in rgb_names_all]}
             if rgb_names:
                 metadata.update(rgb_maps=rgb_names, bounces=int(self.bounce_settings.bounces),
@@ -278,20 +284,19 @@ class TexelBakeJob(BakeJob):
             # without the surface error's own rays).
             self.clock.add("quantizing", time.perf_counter() - after_tracing - surface_seconds)
 
-    def _denoise(self, maps, rgb, covered, where):
+    def _denoise(self, maps, rgb, covered, where, rays):
         """--denoise: filter the covered texels' transfer (and with bounces the RGB totals, with the same
         weights, as the vertex bake filters them together) over their map neighbours, in place."""
         ts = self.texel_settings
         index = np.flatnonzero(covered)
         channels = [maps] + ([] if rgb is None else list(rgb))
         values = np.hstack([channel.values(index) for channel in channels])
-        filtered = denoise_texels(values, where[index, 0], where[index, 1], index, ts.width, ts.height,
-                                  self.settings.rays)
+        filtered = denoise_texels(values, where[index, 0], where[index, 1], index, ts.width, ts.height, rays)
         k = maps.coefficients
         for number, channel in enumerate(channels):
             channel.write(index, filtered[:, number * k:(number + 1) * k])
 
-    def _rgb_code_maps(self, target, rgb, covered, source, result):
+    def _rgb_code_maps(self, target, rgb, covered, source, result, compression):
         """({stream: [TexelMap]} code maps of one target's RGB maps, the RGB codec's metadata): the RGBCodec
         (core/codec/rgb_codecs.py, --rgb-codec) designed on the texel design set, the covered texels encoded
         block by block (core/texels/texel_codes.py), the codes dilated as the direct codes are."""
@@ -300,7 +305,7 @@ class TexelBakeJob(BakeJob):
         values = lambda positions: np.stack([channel.values(covered_index[positions]) for channel in rgb], axis=2)
         design = design_transfer(lambda positions: values(positions).reshape(len(positions), -1),
                                  covered_index.size).reshape(-1, k, 3)
-        codec = design_rgb_codec(design, self.compression.rgb_codec, self.compression, self.light)
+        codec = design_rgb_codec(design, compression.rgb_codec, compression, self.light)
         del design
         codes, errors = encode_rgb_in_blocks(values, covered_index.size, codec,
                                              None if self.light is None else np.asarray(self.light))
@@ -320,7 +325,7 @@ class TexelBakeJob(BakeJob):
                             zip(rgb_code_map_names(target.name, stream, packed.shape[1]), packed_map_bytes(full))]
         return maps, metadata
 
-    def _surface_error(self, number, target, inputs, maps, codec, codes, should_cancel):
+    def _surface_error(self, number, target, inputs, maps, codec, codes, should_cancel, settings):
         """The report's surface_error of one target's maps: the transfer a renderer reads at random
         surface points (the float maps filtered bilinearly; for a packed method the decoded code of
         the nearest texel, as the code maps are fetched) against a reference traced there, each
@@ -330,7 +335,7 @@ class TexelBakeJob(BakeJob):
         corner_positions = arrays.positions[arrays.triangles]
         corner_normals = arrays.corner_normals[arrays.triangle_corners]
         triangle, barycentrics = area_uniform_points(arrays.positions, arrays.triangles, se.points,
-                                                     self.settings.seed, stream=SURFACE_ERROR_STREAM)
+                                                     settings.seed, stream=SURFACE_ERROR_STREAM)
         positions, normals, usable = sample_points(corner_positions, corner_normals, triangle, barycentrics)
         points = _SurfaceSamples(triangle[usable], barycentrics[usable])
         positions, normals = positions[usable], normals[usable]
@@ -338,8 +343,8 @@ class TexelBakeJob(BakeJob):
         spacing = interpolate(arrays.spacing[arrays.triangles][..., None], points.triangle, points.barycentrics)[:, 0]
         inward = towards_centroid(corner_positions, points.triangle, positions, surface)
         normals = self._perturb(inputs, points, normals, np.ones(positions.shape[0], dtype=bool))
-        reference_settings = TransferSettings(bands=self.settings.bands, rays=se.reference_rays, sampler="fibonacci",
-                                              seed=(int(self.settings.seed) + REFERENCE_SEED_OFFSET) % 2 ** 63)
+        reference_settings = TransferSettings(bands=settings.bands, rays=se.reference_rays, sampler="fibonacci",
+                                              seed=(int(settings.seed) + REFERENCE_SEED_OFFSET) % 2 ** 63)
         reference = bake_transfer(positions, normals, self.occluder, reference_settings,
                                   indices=texel_index_base(number) + np.arange(positions.shape[0]),
                                   surface_normals=surface, spacing=spacing, inward=inward, workers=self.workers,

@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from ..bands import MAX_BANDS
 from ..codec.compression import CompressionSettings
 from ..colour import luminance
 from .transfer import TransferSettings, bake_transfer
@@ -46,11 +47,14 @@ def _shaded_rms_percent(transfer, reference, light):
     return 100.0 * float(np.sqrt(np.mean((e - r) ** 2))) / max(float(np.mean(np.abs(r))), 1e-30)
 
 
-def choose_preset(points, normals, occluder, lights, target_percent, seed=0, bands=None, trace_options=None):
+def choose_preset(points, normals, occluder, lights, target_percent, seed=0, bands=None, trace_options=None,
+                  max_bands=MAX_BANDS):
     """Pick (bands, rays, method) for a target shaded RMS error in percent.
 
     lights : dict bands -> (bands**2, 3) light coefficients for bands 1..5.
     bands : optional, the band count to use (then only rays and method are chosen).
+    max_bands : the most bands the choice may take (the output cannot carry more: a texel bake
+        exported to glTF has 3); a target its truncation misses there is out of reach.
     trace_options : optional dict of the tracer's per-point geometry, each (p, ...) like
         points (spacing, inward, face_normals: core/sampling/surface_points.py
         point_trace_options), so that the pilot lifts and nudges its rays as the bake will.
@@ -72,7 +76,7 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
     for b in range(1, 6):
         e = luminance(mean[:, :b * b] @ lights[b])
         truncation[b] = 100.0 * float(np.sqrt(np.mean((e - full) ** 2))) / max(float(np.mean(np.abs(full))), 1e-30)
-    bands = forced_bands or next((b for b in range(1, 6) if truncation[b] <= other_budget), 5)
+    bands = forced_bands or next((b for b in range(1, max_bands + 1) if truncation[b] <= other_budget), max_bands)
     light = lights[bands]
     # Rays: one pilot bake's noise at PILOT_RAYS, then the power law.
     noise_at_pilot = _shaded_rms_percent(pilot_a[:, :bands * bands], pilot_b[:, :bands * bands], light) / math.sqrt(2)
@@ -103,7 +107,7 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
             "quantization_percent": quantization, "pilot_points": len(p)}
 
 
-def choose_object_presets(objects, occluder, lights, target_percent, seed=0):
+def choose_object_presets(objects, occluder, lights, target_percent, seed=0, max_bands=MAX_BANDS):
     """Per-object presets for one group: what each object needs, not what the hardest one needs.
 
     objects : list of (name, points (p, 3), normals (p, 3)) or (name, points, normals,
@@ -112,10 +116,12 @@ def choose_object_presets(objects, occluder, lights, target_percent, seed=0):
     object and goes into the report and the glTF): the most any object needs. Each
     object then gets the fewest rays and the cheapest method that meet the target on
     its own pilot (a ground plane's open points have no noise and quantize well).
+    max_bands : as choose_preset's.
     Returns {"bands": B, "objects": {name: choose_preset's dict, bands B}}.
     """
     objects = [tuple(entry) + (None,) * (4 - len(entry)) for entry in objects]
-    first = {name: choose_preset(p, n, occluder, lights, target_percent, seed, trace_options=options)
+    first = {name: choose_preset(p, n, occluder, lights, target_percent, seed, trace_options=options,
+                                 max_bands=max_bands)
              for name, p, n, options in objects if len(p)}
     bands = max((preset["bands"] for preset in first.values()), default=1)
     chosen = {}

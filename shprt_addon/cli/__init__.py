@@ -565,57 +565,22 @@ def _run_job(job, progress, scene, trace=None):
 
 def _bake_to_target(job, args, light, progress, scene):
     """--target-error: a pilot per object picks rays and method, and one band count for the group
-    (core/bake/auto_preset.py), for ``job``; each object's report says what it got and why."""
-    from ..core.bake.auto_preset import choose_object_presets
-    from ..core.sampling.surface_points import point_trace_options
-    from ..core.bake.transfer import TransferSettings
-    from ..core.codec.compression import CompressionSettings
-    lights = {b: light[:b * b] for b in range(1, 6)}       # not None nor black (_read_bake_inputs)
+    (blender/bake/target_error.py), for ``job``; each object's report says what it got and why."""
+    from ..blender.bake.target_error import choose_presets, group_preset, preset_line, record_presets
     try:
         progress.stage("pilot bake for --target-error")
-        # The pilot traces as the bake will: the same lift, nudge and horizon per point.
-        groups = [(t.name, t.samples.positions, t.samples.normals, point_trace_options(t.samples))
-                  for t in job.targets]
-        chosen = choose_object_presets(groups, job.occluder, lights, args.target_error, seed=args.seed,
-                                       max_bands=_most_bands_the_output_carries(args))
+        chosen = choose_presets(job, args.target_error, light, args.seed, args.sampler,
+                                max_bands=_most_bands_the_output_carries(args))
     except BaseException:
         job.discard()
         raise
-    bands = chosen["bands"]
-    rgb_codec = job.compression.rgb_codec     # the pilot chooses the direct codes; the RGB codec stays as given
-    if job.bounce_settings.bounces > 0:
-        # The gather traces the whole ray scene at one ray count: every object gets the most
-        # demanding object's rays (its bands and method stay its own); the bounces stay as given.
-        most = max((p["rays"] for p in chosen["objects"].values()), default=job.settings.rays)
-        for preset in chosen["objects"].values():
-            preset["rays"] = most
     for name, preset in chosen["objects"].items():
-        job.target_settings[name] = (
-            TransferSettings(bands=bands, rays=preset["rays"], sampler=args.sampler, seed=args.seed),
-            CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading", rgb_codec))
-        bits = f" ({preset['budget']} bits)" if preset["budget"] else ""
-        print(f"shprt: --target-error {args.target_error}%: '{name}': {bands} bands, {preset['rays']} rays, "
-              f"method {_preset_method(preset)}{bits}", file=sys.stderr)
-    # The group's own settings (for anything not in the presets) follow the most demanding object.
-    preset = max(chosen["objects"].values(), key=lambda p: p["rays"]) if chosen["objects"] else \
-        {"rays": job.settings.rays, "method": "float", "budget": None}
-    job.settings = TransferSettings(bands=bands, rays=preset["rays"], sampler=args.sampler, seed=args.seed)
-    job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading", rgb_codec)
-    job.light = lights[bands]
+        print(f"shprt: --target-error {args.target_error}%: {preset_line(name, chosen['bands'], preset)}",
+              file=sys.stderr)
     result = _run_job(job, progress, scene)
-    for name, own in chosen["objects"].items():
-        if own["out_of_reach"]:
-            # The ladders end (4096 rays, 5 bands): the bake is the closest they come, and says so.
-            result.notes.append(f"--target-error {args.target_error}%: object '{name}' is out of reach: at the most "
-                                f"the presets give, the pilot predicts {' and '.join(own['out_of_reach'])}")
-    for entry in result.objects:          # what each object got and why (the pilot's measurements)
-        own = chosen["objects"].get(entry.name)
-        if own is not None:
-            entry.preset = _preset_report(own)
-    methods = {(p["method"], p["budget"]) for p in chosen["objects"].values()}
-    args.bands, args.rays = bands, preset["rays"]
-    args.method = ("per-object" if len(methods) > 1 else
-                   preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}")
+    record_presets(result, chosen, args.target_error)
+    args.bands = chosen["bands"]
+    args.rays, args.method = group_preset(chosen, job)
     return result
 
 
@@ -625,21 +590,6 @@ def _most_bands_the_output_carries(args):
         from ..blender.export.gltf_texel_maps import GLTF_MAX_TEXEL_BANDS
         return GLTF_MAX_TEXEL_BANDS
     return MAX_BANDS
-
-
-def _preset_method(preset):
-    """A preset's method as the report names it: M1 .. M4, float, or auto with its budget (auto48)."""
-    return preset["method"] if preset["method"] != "auto" else f"auto{preset['budget']}"
-
-
-def _preset_report(preset):
-    """The report's per-object ``preset``: the choice and the pilot's measurements (JSON-safe)."""
-    return {"bands": preset["bands"], "rays": preset["rays"], "method": _preset_method(preset),
-            "noise_percent_at_pilot": preset["noise_percent_at_pilot"],
-            "predicted_noise_percent": preset["predicted_noise_percent"],
-            "truncation_percent": {str(b): v for b, v in preset["truncation_percent"].items()},
-            "quantization_percent": preset["quantization_percent"], "pilot_points": preset["pilot_points"],
-            "reached": not preset["out_of_reach"]}
 
 
 def _windowed_sources(light_sources, job):

@@ -98,3 +98,44 @@ def test_presets_set_fit_and_only_preview_denoises(scene):
         s.denoise = True
         bpy.ops.shprt.apply_preset(preset=preset)
         assert (s.fit, s.denoise) == ('POINT', False), preset
+
+
+# --------------------------------------------------------------------------- Target Error
+
+def _project_a_light(scene):
+    """A constant world projected to 5 bands (the pilot may choose any band count up to the stored light's)."""
+    from world_scenes import constant_world
+    constant_world(scene, (1.0, 1.0, 1.0))
+    scene.shprt.bands = 5
+    assert bpy.ops.shprt.project_world() == {'FINISHED'}
+    scene.shprt.bands = 3
+
+
+def test_target_error_lets_the_pilot_choose_each_objects_rays(scene):
+    """As bake --target-error: an open plane far from everything (exact at any rays) gets the fewest rays,
+    a plane under a roof more, and each mesh's metadata holds its own rays."""
+    from shprt_addon.core.bake.auto_preset import RAY_LADDER
+    open_plane = grid(scene, "open", segments=4, size=2.0, location=(50, 0, 0))
+    shaded = grid(scene, "shaded", segments=8, size=2.0)
+    grid(scene, "roof", segments=1, size=1.2, location=(0, 0, 0.3))
+    _project_a_light(scene)
+    _selected([open_plane, shaded])
+    scene.shprt.target_error, scene.shprt.rays = 1.0, 7
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert open_plane.data[METADATA_KEY]["rays"] == RAY_LADDER[0] < shaded.data[METADATA_KEY]["rays"]
+    assert scene.shprt.rays == 7                      # the panel's own setting is left as it was
+
+
+def test_target_error_without_a_light_or_with_a_cluster_is_one_line_and_changes_nothing(scene):
+    objects = _ground_under_box(scene)
+    scene.shprt.rays, scene.shprt.target_error = RAYS, 2.0
+    with pytest.raises(RuntimeError) as raised:
+        bpy.ops.shprt.bake()
+    text = str(raised.value).strip()
+    assert len(text.splitlines()) == 1 and "Target Error needs a stored light" in text, text
+    assert all(METADATA_KEY not in o.data for o in objects)
+    _project_a_light(scene)
+    scene.shprt.cluster = "local:1"
+    with pytest.raises(RuntimeError, match="Cluster traces the settings as they are; set Target Error to 0"):
+        bpy.ops.shprt.bake()
+    assert all(METADATA_KEY not in o.data for o in objects)

@@ -102,6 +102,23 @@ def texel_job(context, objects, transfer, compression, make_single_user, apply_m
                         denoise=surface_options(s)[1])
 
 
+def target_error_job(scene, job):
+    """``job`` baked to the panel's Target Error: a TargetErrorBake that runs the pilot under the stored
+    light first. ValueError (and the job discarded) when there is no stored light, or it is black."""
+    import numpy as np
+    from ..bake.target_error import SETTING, TargetErrorBake
+    from ..scene.light_store import stored_light
+    light = stored_light(scene)
+    if light is None or not np.any(light):
+        job.discard()
+        why = "there is none" if light is None else "it is black"
+        raise ValueError(f"{SETTING} needs a stored light to measure the shaded error under, and {why}: "
+                         f"Project World first")
+    s = scene.shprt
+    return TargetErrorBake(job, float(s.target_error), np.asarray(light, dtype=np.float64), int(s.seed),
+                           s.sampler.lower())
+
+
 #: How errors name the panel's Cluster setting (scene.shprt.cluster).
 CLUSTER_SETTING = "Cluster"
 
@@ -117,6 +134,11 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
     settings = context.scene.shprt
     cluster = settings.cluster.strip()
     fit, denoise = surface_options(settings)
+    if settings.target_error > 0 and cluster:
+        raise ValueError(f"{CLUSTER_SETTING} traces the settings as they are; set Target Error to 0, or clear "
+                         f"{CLUSTER_SETTING} to bake to a target error on this machine")
+    if settings.target_error > 0 and fit.fit != "point":
+        raise ValueError("Target Error chooses rays for the point fit; set Fit to Point or Target Error to 0")
     if settings.bake_target == 'TEXELS':
         if cluster:
             raise ValueError(f"{CLUSTER_SETTING} '{cluster}' traces vertex bakes only: set Bake Into to "
@@ -140,6 +162,8 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
                       light=stored_light(context.scene), occluder_scope=settings.occluder_scope.lower(),
                       bounces=BounceSettings(settings.bounces, settings.bounce_tolerance),
                       traversal=settings.traversal.lower(), fit=fit, denoise=denoise)
+    if settings.target_error > 0:
+        job = target_error_job(context.scene, job)
     others = [o.name for o in context.selected_objects
               if o.type != 'MESH' and (o.type != 'EMPTY' or o.instance_type != 'NONE')]
     if others:
@@ -194,6 +218,8 @@ class SHPRT_OT_bake(bpy.types.Operator):
         result = job.finish()
         for note in result.notes:
             self.report({'WARNING'}, note)
+        for line in getattr(result, "chosen_lines", []):
+            self.report({'INFO'}, line)
         self.report({'INFO'}, bake_summary(result))
         if bpy.context.scene.shprt.assign_preview and bpy.context.scene.shprt.bake_target == 'VERTICES':
             self._show_preview([t.name for t in job.targets])

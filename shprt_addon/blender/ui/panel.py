@@ -63,6 +63,9 @@ class SHPRT_PT_main(bpy.types.Panel):
 
         box = layout.box()
         box.label(text="Bake", icon='RENDER_STILL')
+        box.prop(settings, "target_error")
+        if settings.target_error > 0:
+            box.label(text="Bands, rays and method: chosen per object", icon='INFO')
         box.prop(settings, "rays")
         box.prop(settings, "sampler")
         box.prop(settings, "traversal")

@@ -105,6 +105,12 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         name="Traversal", description="How Embree tests rays against triangles (Blender's BVHTree has one test only)",
         items=[(name.upper(), label, description) for name, label, description in TRAVERSALS],
         default=DEFAULT_TRAVERSAL.upper())
+    target_error: bpy.props.FloatProperty(
+        name="Target Error",
+        description="Shaded RMS error to bake for, in % of the mean irradiance under the stored light: a pilot "
+                    "bake then chooses the bands (up to the stored light's), and each object's rays and method. "
+                    "0: bake with the settings as they are",
+        default=0.0, min=0.0, soft_max=20.0, precision=2)
     fit: bpy.props.EnumProperty(
         name="Fit", description="How vertex values are found from the rays",
         items=enum_items(FITS, FIT_DESCRIPTIONS), default='POINT')

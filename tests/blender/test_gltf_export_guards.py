@@ -103,9 +103,9 @@ def test_cli_gltf_fails_when_the_export_hook_fails(scene, tmp_path):
     """``bake --objects box --gltf`` of a scene whose other mesh holds a texel bake whose UV map was renamed
     since: the hook cannot lay the maps out. Blender's exporter would log it and write the file; the
     command exits 2 with one line naming the mesh and the UV map, and writes nothing."""
+    cube(scene, "box", location=(3, 0, 0))       # before the bake: a box appearing after it makes the plate stale
     plate = _texel_bake_of(scene, 3)
     plate.data.uv_layers[0].name = "Renamed"
-    cube(scene, "box", location=(3, 0, 0))
     blend = save_blend(tmp_path / "scene.blend")
     out = tmp_path / "out.glb"
     result = run_cli("bake", blend, "--objects", "box", "--rays", 4, "--gltf", out)

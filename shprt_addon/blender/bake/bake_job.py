@@ -34,6 +34,8 @@ from ...raytrace.timed_occluder import TimedOccluder
 from ...raytrace.traversal import DEFAULT_TRAVERSAL, check_traversal
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
+from ..scene.materials import release_preview_slots
+from ..scene.texel_images import previous_texel_images, remove_unnamed_images
 from ..scene.bounce_inputs import gather_inputs, kept_rows, part_reader
 from ..scene.bake_inputs import BakeInputError, commit_targets, discard_targets, drop_zero_area, read_bake_inputs
 from ..scene.staleness import bake_fingerprints, scene_light
@@ -605,8 +607,12 @@ class BakeJob:
         group = group_hash(self._occluder_parts, [(t.samples.positions, t.samples.normals) for t in self.targets],
                            light)
         self.group_hash = group
-        for _, _, _, metadata in self.writes:
+        for metadata in self.written_metadata():
             metadata["light_hash"], metadata["group_hash"] = digest, group
+
+    def written_metadata(self):
+        """The metadata dicts ``finish`` will write, one per target (the texel bake keeps its own)."""
+        return [metadata for _, _, _, metadata in self.writes]
 
     @without_huge_pages_during
     def finish(self):
@@ -614,8 +620,14 @@ class BakeJob:
         self._dark_objects_note()
         self.stage("writing the attributes")
         with self.clock.stage("writing"):
+            # A vertex bake replaces a texel bake of its meshes (scene/texel_images.py): the maps it named go
+            # once every attribute is written and repaired objects have their meshes.
+            replaced = previous_texel_images([t.mesh for t in self.targets] + [t.object.data for t in self.targets])
             write_bakes(self.writes, self.packed, self.decoded, self.rgb, self.rgb_packed, self.rgb_decoded)
             commit_targets(self.targets)
+            remove_unnamed_images(replaced)
+            for target in self.targets:
+                release_preview_slots(target.object, texels=True)
         seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
         result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders,
                             dict(self.stages))
@@ -668,6 +680,12 @@ def run_to_the_end(job, progress=None, should_cancel=None):
         raise
 
 
+def bake_record():
+    """The version that baked and when (UTC): every bake's metadata, vertex or texel, has them."""
+    return {"version": __version__,
+            "baked_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+
+
 def _metadata(target, settings, occluder, traversal=DEFAULT_TRAVERSAL):
     """The settings a mesh's bake records (mesh["shprt"]); a bake from before the traversal
     setting has no "traversal": it was watertight (embreex's robust default)."""
@@ -682,7 +700,6 @@ def _metadata(target, settings, occluder, traversal=DEFAULT_TRAVERSAL):
         "offset_ulps": settings.offset_ulps,
         "domain": target.samples.domain,
         "backend": occluder.name,
-        "version": __version__,
-        "baked_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        **bake_record(),
         "geometry_hash": geometry_hash(target.samples.positions, target.samples.normals),
     }

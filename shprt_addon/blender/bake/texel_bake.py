@@ -43,9 +43,10 @@ from ...core.bake.bounces import BounceSettings, bake_with_bounces
 from ...core.codec.metrics import json_number
 from ...core.texels.maps import RGB_CHANNELS, rgb_code_map_names, rgb_map_names
 from ..scene.bake_inputs import BakeInputError
-from ..scene.texel_images import TexelMap, write_texel_images
+from ..scene.materials import release_preview_slots
+from ..scene.texel_images import TexelMap, commit_texel_bakes, previous_texel_images, remove_unnamed_images
 from ..scene.texel_inputs import TexelInputError, check_uv_map, read_texel_inputs
-from .bake_job import BakeJob, ObjectResult, run_to_the_end
+from .bake_job import BakeJob, ObjectResult, bake_record, run_to_the_end
 
 #: Overlap warnings name at most this many faces.
 FACES_NAMED = 8
@@ -269,6 +270,9 @@ class TexelBakeJob(BakeJob):
                         "rays": settings.rays, "sampler": settings.sampler, "traversal": self.traversal,
                         "seed": settings.seed, "denoise": bool(self.denoise),
                         "maps": [m.name for m in images if m.name not in rgb_names_all]}
+            # What the staleness check reads (scene/staleness.py stale_reason), as a vertex bake records
+            # it: the object's and the group's inputs, the light, the occluders (and with bounces the colours).
+            metadata.update(bake_record(), **self.fingerprints[target.name], group_hash=self.group_hash)
             if rgb_names:
                 metadata.update(rgb_maps=rgb_names, bounces=int(self.bounce_settings.bounces),
                                 bounces_done=int(self.vertex_bounces.bounces_done) + 1)
@@ -375,6 +379,9 @@ class TexelBakeJob(BakeJob):
             out[pick] = perturbed_normals(normals[pick], tangents, np.sign(signs), colours, normal_map.strength)
         return out
 
+    def written_metadata(self):
+        return [metadata for _, _, metadata in self.maps]
+
     @staticmethod
     def _overlap_faces(target, pairs):
         """Sorted polygon indices of the triangles in overlapping pairs."""
@@ -401,10 +408,15 @@ class TexelBakeJob(BakeJob):
                 raise FloatingPointError(f"image '{image.name}': the bake produced NaN or Inf; nothing was written")
         self.stage("writing the maps")
         with self.clock.stage("writing"):
-            self.written = write_texel_images(images, self.image_folder)
-            for target, _, metadata in self.maps:
-                target.mesh["shprt_texels"] = metadata
+            # All or none: every map under a staging name first; only then does each mesh's texel bake
+            # replace its bake of either kind (scene/texel_images.py commit_texel_bakes).
+            replaced = previous_texel_images([t.mesh for t in self.targets] + [t.object.data for t in self.targets])
+            self.written = commit_texel_bakes([(target.mesh, metadata) for target, _, metadata in self.maps],
+                                              images, self.image_folder)
             commit_targets(self.targets)
+            remove_unnamed_images(replaced)          # the previous bake's maps that this one did not write again
+            for target in self.targets:
+                release_preview_slots(target.object, texels=False)
         seconds = time.perf_counter() - self.start
         result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders,
                             dict(self.stages))

@@ -55,7 +55,7 @@ from ...core.bake.transfer import AO_NORMALISER
 from ..scene.attributes import METADATA_KEY, RGB_PREFIXES, read_rgb_transfer, read_transfer, transfer_attribute_names
 from ..scene.light_store import light_rows, stored_light
 from .gltf_light_sources import gltf_light_sources, gltf_mesh_light
-from ..scene.staleness import stale_reason
+from ..scene.staleness import stale_reason, texel_stale_reason
 
 #: A texel bake's metadata on the mesh (blender/bake/texel_bake.py), written by gltf_texel_maps.
 TEXELS_METADATA_KEY = "shprt_texels"
@@ -424,14 +424,20 @@ class glTF2ExportUserExtension:
         baked = {}
         from .gltf_texel_maps import prepare_texel_maps, texel_baked, texel_gltf_refusal
         self.texel_maps = {}
+        checked = set()
         for obj in exported_objects(scene, export_settings):
-            if obj.type != 'MESH' or obj.data.name in self.texel_maps or not texel_baked(obj.data):
+            if obj.type != 'MESH' or obj.data.name in checked or not texel_baked(obj.data):
                 continue
+            checked.add(obj.data.name)
             refusal = texel_gltf_refusal(obj.data["shprt_texels"]["bands"])
             if refusal:
                 # Blender's own export (File > Export) goes on without it; shprt's CLI and operator
                 # refuse such a scene before exporting (texel_gltf_refusals).
                 warn(log, f"shprt: mesh '{obj.data.name}' exported without PRT data: {refusal}")
+                continue
+            reason = texel_stale_reason(obj, bpy.context.evaluated_depsgraph_get())
+            if reason:
+                warn(log, f"shprt: mesh '{obj.data.name}' exported without PRT data: {reason}; bake it again")
                 continue
             self.texel_maps[obj.data.name] = prepare_texel_maps(obj.data, gltf_frame_transfer)
         for obj in exported_objects(scene, export_settings):

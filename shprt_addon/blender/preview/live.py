@@ -37,10 +37,13 @@ def stale_reason_cached(obj):
     key = obj.name
     if key not in _stale_cache:
         from ..scene.attributes import METADATA_KEY
-        from ..scene.staleness import stale_reason
+        from ..scene.staleness import stale_reason, texel_stale_reason
         try:
-            _stale_cache[key] = stale_reason(obj, obj.data[METADATA_KEY].to_dict(),
-                                             bpy.context.evaluated_depsgraph_get())
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            if METADATA_KEY in obj.data:
+                _stale_cache[key] = stale_reason(obj, obj.data[METADATA_KEY].to_dict(), depsgraph)
+            else:                              # a texel bake (the mesh holds one bake, of one kind)
+                _stale_cache[key] = texel_stale_reason(obj, depsgraph)
         except Exception as error:            # the panel must draw whatever happens
             _stale_cache[key] = f"cannot check: {error}"
     return _stale_cache[key]

@@ -38,7 +38,7 @@ import bpy
 
 from ...core.bands import MAX_BANDS
 from ..scene.attributes import transfer_attribute_names
-from ..scene.materials import PREVIEW_MATERIAL_TAG
+from ..scene.materials import PREVIEW_MATERIAL_TAG, is_texel_preview
 
 GROUP_NAME = "SHPRT Preview"
 MATERIAL_NAME = "SHPRT Preview"
@@ -377,7 +377,10 @@ def assign_preview(obj):
     with materials gets, in each slot, a preview material with that material's base colour,
     linked to the object (slot.link = 'OBJECT'), so the mesh's own materials stay as they were
     and setting the slots back to 'DATA' shows them again. Returns the materials assigned."""
-    if not obj.material_slots or all(slot.material is None for slot in obj.material_slots):
+    # A texel preview's material left in a mesh's own slot counts as none: its bake was replaced (the
+    # maps it read are gone), and this bake is the mesh's now.
+    if not obj.material_slots or all(slot.material is None or is_texel_preview(slot.material)
+                                     for slot in obj.material_slots):
         material = preview_material()
         if obj.material_slots:
             for slot in obj.material_slots:

@@ -34,14 +34,14 @@ from ...core.codec.compression import codec_from_metadata
 from ...core.codec.rgb_codecs import rgb_codec_from_metadata
 from ...core.texels.maps import decoded_float_maps, decoded_map_names, decoded_rgb_float_maps, rgb_decoded_map_names
 from ..scene.attributes import transfer_attribute_names
-from ..scene.materials import PREVIEW_MATERIAL_TAG
+from ..scene.materials import PREVIEW_MATERIAL_TAG, TEXEL_PREVIEW_PREFIX
 from ..scene.texel_images import TexelMap, read_code_bytes, write_texel_images
 from .material import (PREVIEW_BANDS, _irradiance_sum, _rgb_irradiance_sum, light_nodes,
                        emit_group_colour, new_shading_group, set_preview_mode, shade_rgb_or_direct,
                        write_light_nodes)
 
 TEXEL_GROUP_NAME = "SHPRT Texel Preview"
-TEXEL_MATERIAL_PREFIX = "SHPRT Texel Preview"
+TEXEL_MATERIAL_PREFIX = TEXEL_PREVIEW_PREFIX         # the material of object X is "SHPRT Texel Preview (X)"
 MAP_INPUTS = [f"T{j}" for j in range(len(transfer_attribute_names(PREVIEW_BANDS)))]
 #: The decoded maps' inputs (Decoded and Difference modes).
 DECODED_INPUTS = [f"D{j}" for j in range(len(MAP_INPUTS))]

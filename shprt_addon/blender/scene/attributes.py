@@ -15,6 +15,7 @@ import numpy as np
 
 from ...core.bake.transfer import AO_NORMALISER
 from ...core.bands import bands_from_n_coeffs
+from .texel_images import TEXELS_METADATA_KEY, clear_texel_bake
 
 ATTRIBUTE_PREFIX = "SHPRT_"
 STAGING_PREFIX = "SHPRT_staging_"
@@ -226,6 +227,10 @@ def write_bakes(writes, packed=None, decoded=None, rgb=None, rgb_packed=None, rg
             mesh.attributes[name].name = ATTRIBUTE_PREFIX + name[len(STAGING_PREFIX):]
         _restore_active(mesh, active, default)
         mesh[METADATA_KEY] = metadata
+        if TEXELS_METADATA_KEY in mesh:
+            # The newest bake replaces the other kind (texel_images.py); the caller removes the texel
+            # bake's images once repaired objects have their meshes (remove_unnamed_images).
+            del mesh[TEXELS_METADATA_KEY]
 
 
 def _restore_active(mesh, active, default):
@@ -241,10 +246,22 @@ def _restore_active(mesh, active, default):
     colors.default_color_name = default if default and default in colors else ""
 
 
-def clear_bake(mesh):
-    """Remove this add-on's attributes and metadata from a mesh; returns how many attributes went."""
+def clear_vertex_bake(mesh):
+    """Remove a mesh's vertex bake (this add-on's attributes and their metadata), keeping the user's
+    active and render colours; returns how many attributes went."""
     names = owned_attribute_names(mesh)
-    _remove(mesh, names)
+    if names:
+        active, default = mesh.color_attributes.active_color_name, mesh.color_attributes.default_color_name
+        _remove(mesh, names)
+        _restore_active(mesh, active, default)
     if METADATA_KEY in mesh:
         del mesh[METADATA_KEY]
     return len(names)
+
+
+def clear_bake(mesh):
+    """Remove a mesh's bake of either kind: its attributes and metadata, and a texel bake's metadata and
+    the images it named (texel_images.clear_texel_bake). Returns how many attributes went."""
+    removed = clear_vertex_bake(mesh)
+    clear_texel_bake(mesh)
+    return removed

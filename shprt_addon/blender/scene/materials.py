@@ -30,6 +30,27 @@ FALLBACK_ALBEDO = (0.8, 0.8, 0.8)
 #: A custom property the preview materials carry (blender/preview/): a slot linked to the object
 #: showing one of them hides the mesh's own material, which a bake reads instead (own_materials).
 PREVIEW_MATERIAL_TAG = "shprt_preview"
+#: The texel preview's materials are named "<this> (<object>)" (blender/preview/texel_material.py).
+TEXEL_PREVIEW_PREFIX = "SHPRT Texel Preview"
+
+
+def is_texel_preview(material):
+    """Whether a material is a texel preview's (it reads a texel bake's maps)."""
+    return (material is not None and bool(material.get(PREVIEW_MATERIAL_TAG))
+            and material.name.startswith(TEXEL_PREVIEW_PREFIX + " ("))
+
+
+def release_preview_slots(obj, texels):
+    """Give back the mesh's own materials where a preview of the bake just replaced was linked to the
+    object over them (the previews' slot.link = 'OBJECT'): the texel preview's when ``texels``, else
+    the vertex preview's. A preview material in a mesh's own slot (a mesh that had none) stays: the
+    mesh's materials are what a bake with bounces read, and its fingerprint of them."""
+    for slot in obj.material_slots:
+        material = slot.material
+        if (slot.link == 'OBJECT' and material is not None and material.get(PREVIEW_MATERIAL_TAG)
+                and is_texel_preview(material) == texels):
+            slot.material = None
+            slot.link = 'DATA'
 
 
 def own_materials(obj):

@@ -133,6 +133,21 @@ def stale_reason(obj, metadata, depsgraph):
     return ""
 
 
+def texel_stale_reason(obj, depsgraph):
+    """Why the object's texel bake (its mesh's shprt_texels) no longer matches the scene, or ''.
+
+    A texel bake records the vertex bake's fingerprints (bake_fingerprints), checked the same way. One
+    from before it did (no inputs_hash) recorded nothing to check against: it counts as up to date, as
+    it exported before (it has no geometry_hash either, which a vertex bake of that age is checked by)."""
+    metadata = obj.data.get("shprt_texels")
+    if metadata is None:
+        return ""
+    metadata = metadata.to_dict() if hasattr(metadata, "to_dict") else dict(metadata)
+    if "inputs_hash" not in metadata:
+        return ""
+    return stale_reason(obj, metadata, depsgraph)
+
+
 def _own_geometry_reason(obj, metadata, depsgraph):
     try:
         target = gather_targets([obj], depsgraph)[0]

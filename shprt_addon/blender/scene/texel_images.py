@@ -9,6 +9,13 @@ byte is stored exactly; sample them with Closest interpolation (no filtering).
 Every image is made under a temporary name first; only when all are made (and
 written) are the old images of those names removed and the new ones renamed, so a
 failure leaves the previous maps as they were.
+
+A mesh holds one bake, of one kind: the newest. When a bake commits (a texel bake here,
+commit_texel_bakes; a vertex bake in attributes.write_bakes), it replaces the mesh's
+bake of the other kind, and the images its previous texel bake named that the new bake
+does not write again are removed (remove_unnamed_images): only those the metadata named
+(or the preview decoded from them), never an image that merely shares their prefix, and
+none that another mesh's texel bake still names.
 """
 
 import os
@@ -16,6 +23,8 @@ import os
 import numpy as np
 
 STAGING_SUFFIX = ".shprt_staging"
+#: A texel bake's metadata on its mesh (blender/bake/texel_bake.py; docs/INTERFACE.md "Texel maps").
+TEXELS_METADATA_KEY = "shprt_texels"
 
 
 class TexelMap:
@@ -122,4 +131,68 @@ def write_texel_images(maps, folder=None):
         if old is not None:
             bpy.data.images.remove(old)
         image.name = texel_map.name
+    return paths
+
+
+def texel_image_names(metadata):
+    """Every image a texel bake's metadata (a mesh's shprt_texels, or None) names: its maps, RGB maps and
+    RGB code maps, and the decoded maps <object>_SHPRT_D.. the texel preview makes from its code maps."""
+    if metadata is None:
+        return []
+    from ...core.texels.maps import decoded_map_names, rgb_decoded_map_names
+    names = [str(n) for n in metadata.get("maps", ())] + [str(n) for n in metadata.get("rgb_maps", ())]
+    for stream_names in dict(metadata.get("rgb_code_maps", {})).values():
+        names += [str(n) for n in stream_names]
+    float_maps = [n for n in names if "_SHPRT_T" in n]
+    if float_maps and ("codec" in metadata or "rgb_codec" in metadata):
+        prefix, coefficients = float_maps[0].rsplit("_SHPRT_T", 1)[0], int(metadata.get("bands", 3)) ** 2
+        if "codec" in metadata:
+            names += decoded_map_names(prefix, coefficients)
+        if "rgb_codec" in metadata:
+            names += [n for channel in rgb_decoded_map_names(prefix, coefficients) for n in channel]
+    return names
+
+
+def previous_texel_images(meshes):
+    """The image names the texel bakes of ``meshes`` name now (before a bake replaces them)."""
+    return [name for mesh in meshes if mesh is not None for name in texel_image_names(mesh.get(TEXELS_METADATA_KEY))]
+
+
+def remove_unnamed_images(names):
+    """Remove the images among ``names`` that no mesh's texel bake names any more; returns how many went.
+    Call once the new bake is committed (its metadata on its meshes): what it wrote again stays."""
+    import bpy
+    named = set()
+    for mesh in bpy.data.meshes:
+        named.update(texel_image_names(mesh.get(TEXELS_METADATA_KEY)))
+    removed = 0
+    for name in dict.fromkeys(names):
+        image = bpy.data.images.get(name)
+        if image is not None and name not in named:
+            bpy.data.images.remove(image)
+            removed += 1
+    return removed
+
+
+def clear_texel_bake(mesh):
+    """Remove a mesh's texel bake: its metadata, and the images it named that no other mesh's texel bake
+    names. Returns how many images went."""
+    names = texel_image_names(mesh.get(TEXELS_METADATA_KEY))
+    if TEXELS_METADATA_KEY in mesh:
+        del mesh[TEXELS_METADATA_KEY]
+    return remove_unnamed_images(names)
+
+
+def commit_texel_bakes(bakes, maps, folder=None):
+    """Write every TexelMap (write_texel_images: all or none), then give each mesh its texel bake.
+
+    bakes : list of (mesh, metadata dict): the new shprt_texels of each baked mesh. The texel bake
+    replaces the mesh's vertex bake (attributes.clear_vertex_bake) once every map is written; the
+    caller removes the previous bake's images left unnamed (remove_unnamed_images) after it gave
+    repaired objects their meshes. Returns the written paths."""
+    from .attributes import clear_vertex_bake
+    paths = write_texel_images(maps, folder)
+    for mesh, metadata in bakes:
+        clear_vertex_bake(mesh)
+        mesh[TEXELS_METADATA_KEY] = metadata
     return paths

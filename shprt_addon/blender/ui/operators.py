@@ -208,7 +208,10 @@ class SHPRT_OT_bake(bpy.types.Operator):
         """Give baked objects with no material the preview material (the setting 'Preview After Bake')."""
         from ..preview.material import assign_preview, shows_preview
         objects = [bpy.data.objects[n] for n in names if n in bpy.data.objects]
-        bare = [o for o in objects if all(slot.material is None for slot in o.material_slots)]
+        from ..scene.materials import is_texel_preview
+        # A texel preview left in a mesh's own slot: the texel bake it showed is replaced by this one.
+        bare = [o for o in objects if all(slot.material is None or is_texel_preview(slot.material)
+                                          for slot in o.material_slots)]
         for obj in bare:
             assign_preview(obj)
         refresh_preview_light(bpy.context.scene)
@@ -375,7 +378,8 @@ class SHPRT_OT_assign_preview(bpy.types.Operator):
 
 
 class SHPRT_OT_clear(bpy.types.Operator):
-    """Remove this add-on's attributes and bake metadata from the selected meshes"""
+    """Remove the bake of the selected meshes, vertex or texel: this add-on's attributes, its texel maps
+    and the bake's metadata"""
 
     bl_idname = "shprt.clear"
     bl_label = "Clear"
@@ -386,10 +390,17 @@ class SHPRT_OT_clear(bpy.types.Operator):
         return any(o.type == 'MESH' for o in context.selected_objects)
 
     def execute(self, context):
-        from ..scene.attributes import clear_bake
-        meshes = {o.data for o in context.selected_objects if o.type == 'MESH'}
-        removed = sum(clear_bake(mesh) for mesh in meshes)
-        self.report({'INFO'}, f"removed {removed} attribute(s) from {len(meshes)} mesh(es)")
+        from ..scene.attributes import clear_vertex_bake
+        from ..scene.materials import release_preview_slots
+        from ..scene.texel_images import clear_texel_bake
+        selected = [o for o in context.selected_objects if o.type == 'MESH']
+        meshes = {o.data for o in selected}
+        removed = sum(clear_vertex_bake(mesh) for mesh in meshes)
+        maps = sum(clear_texel_bake(mesh) for mesh in meshes)
+        for obj in selected:              # the previews linked over the mesh's own materials go with the bake
+            release_preview_slots(obj, texels=True)
+            release_preview_slots(obj, texels=False)
+        self.report({'INFO'}, f"removed {removed} attribute(s) and {maps} texel map(s) from {len(meshes)} mesh(es)")
         return {'FINISHED'}
 
 

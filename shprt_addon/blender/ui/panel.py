@@ -4,15 +4,20 @@ import bpy
 
 from ...raytrace.traversal import DEFAULT_TRAVERSAL
 from ..scene.attributes import METADATA_KEY
+from ..scene.texel_images import TEXELS_METADATA_KEY
 from .light_source_list import draw_light_sources
 
 
 def bake_status(obj):
-    """(metadata dict or None, stale reason or '') of an object's bake, for the panel."""
-    if obj is None or obj.type != 'MESH' or METADATA_KEY not in obj.data:
+    """(metadata dict or None, stale reason or '') of an object's bake, vertex or texel, for the panel
+    (a texel bake's metadata has "target": "texels")."""
+    if obj is None or obj.type != 'MESH':
+        return None, ""
+    key = METADATA_KEY if METADATA_KEY in obj.data else TEXELS_METADATA_KEY
+    if key not in obj.data:
         return None, ""
     from ..preview.live import stale_reason_cached
-    return obj.data[METADATA_KEY].to_dict(), stale_reason_cached(obj)
+    return obj.data[key].to_dict(), stale_reason_cached(obj)
 
 
 def objects_showing_bake(scene):
@@ -122,15 +127,19 @@ class SHPRT_PT_main(bpy.types.Panel):
         col = box.column(align=True)
         # A bake from before the traversal setting recorded none: it was watertight.
         traversal = metadata.get("traversal", DEFAULT_TRAVERSAL)
+        texels = metadata.get("target") == "texels"
+        where = (f"texels {metadata['resolution'][0]} x {metadata['resolution'][1]} on '{metadata.get('uv_map')}'"
+                 if texels else metadata.get('domain', '').lower())
         col.label(text=f"{metadata.get('bands')} bands, {metadata.get('rays')} rays, {metadata.get('sampler')}, "
-                       f"{metadata.get('domain', '').lower()}"
+                       f"{where}"
                        + ("" if traversal == DEFAULT_TRAVERSAL else f", {traversal} traversal")
                        + (", least squares" if metadata.get("fit") == "least-squares" else "")
                        + (", denoised" if metadata.get("denoise") else ""))
+        element = "texel" if texels else "vertex"
         codec = metadata.get("codec")
         if codec:
             bits = sum(codec["bits"])
-            col.label(text=f"{codec['method']}: {-(-bits // 8)} bytes per vertex ({bits} bits)")
+            col.label(text=f"{codec['method']}: {-(-bits // 8)} bytes per {element} ({bits} bits)")
             errors = metadata.get("errors", {})
             if errors:
                 psnr = errors.get("coefficient_psnr")
@@ -139,7 +148,7 @@ class SHPRT_PT_main(bpy.types.Panel):
                     col.label(text=f"Shaded RMS {errors['shaded_rms_percent']:.2f}%, "
                                    f"max {errors['shaded_max_percent']:.2f}%")
         else:
-            col.label(text=f"Float: {4 * metadata.get('bands', 3) ** 2} bytes per vertex")
+            col.label(text=f"Float: {4 * metadata.get('bands', 3) ** 2} bytes per {element}")
         surface = metadata.get("surface_error")          # bake --surface-error (docs/NOTES-surface.md)
         if surface:
             irradiance = surface.get("irradiance_rms_percent")

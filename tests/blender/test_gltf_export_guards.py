@@ -250,3 +250,109 @@ def test_the_exporters_named_vertex_colour_set_to_shprt_t0_is_not_written(scene,
     assert _colour_attributes(glb) == {"box": ["COLOR_0"]}
     t0 = glb.attribute("box", "_SHPRT_T0")[:, 0].astype(np.float64)
     assert np.allclose(glb.attribute("box", "COLOR_0")[:, 0], np.clip(t0 / PI_Y00, 0.0, 1.0), rtol=0, atol=AO_ATOL)
+
+
+# ----------------------------------------------------------------------------- stale texel bakes
+
+#: A texel bake's fingerprints (scene/staleness.py bake_fingerprints), which a bake from before them lacks.
+FINGERPRINT_KEYS = ("inputs_hash", "object_inputs_hash", "light_hash", "occluders", "group_hash")
+
+
+def _texel_baked_plate_under_roof(scene):
+    """A UV grid 'plate' under a roof, texel-baked (16 x 16, 8 rays) through the panel's operator."""
+    plate = uv_grid(scene, "plate", segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    for obj in scene.objects:
+        obj.select_set(obj is plate)
+    bpy.context.view_layer.objects.active = plate
+    settings = scene.shprt
+    settings.bake_target, settings.rays, settings.assign_preview = 'TEXELS', 8, False
+    settings.texel_width = settings.texel_height = 16
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    return plate
+
+
+def test_a_texel_bake_records_the_vertex_bakes_fingerprints(scene):
+    """The texel metadata recorded none of what the staleness check reads; now the same keys as a vertex
+    bake's, with the same values for the same group (one shared computation)."""
+    from shprt_addon.blender.scene.staleness import bake_fingerprints
+    plate = _texel_baked_plate_under_roof(scene)
+    metadata = plate.data["shprt_texels"].to_dict()
+    expected = bake_fingerprints([plate], bpy.context.evaluated_depsgraph_get(), "scene", None)["plate"]
+    assert {key: metadata[key] for key in expected} == expected
+    assert metadata["group_hash"] and metadata["baked_at"] and metadata["version"]
+
+
+def test_a_moved_texel_bake_is_left_out_of_the_cli_gltf_with_the_stale_warning(scene, tmp_path):
+    """The user's case: a plate texel-baked, then moved; ``bake --objects roof --gltf`` exported the plate's
+    maps as if they still held. Now it is left out with the vertex bake's warning, and the roof's bake goes in."""
+    uv_grid(scene, "plate", segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    blend = save_blend(tmp_path / "scene.blend")
+    result = run_cli("bake", blend, "--objects", "plate", "--target", "texels", "--resolution", 16, "--rays", 8,
+                     "--save", tmp_path / "baked.blend")
+    assert result.returncode == 0, result
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "baked.blend"))
+    bpy.data.objects["plate"].location.z -= 0.1
+    moved = save_blend(tmp_path / "moved.blend")
+    out = tmp_path / "out.glb"
+    result = run_cli("bake", moved, "--objects", "roof", "--rays", 8, "--gltf", out)
+    assert result.returncode == 0, result
+    text = result.stdout + result.stderr
+    assert "shprt: mesh 'plate' exported without PRT data: it was edited or moved after the bake of " in text, text
+    assert "; bake it again" in text.split("mesh 'plate' exported without PRT data")[1].splitlines()[0]
+    glb = Glb(out)
+    assert "shprt" not in str(glb.mesh("plate").get("extras", {}))
+    assert not glb.json.get("images") and not glb.json.get("textures")
+    assert glb.shprt_extras("roof")["method"] == "float"
+
+
+@pytest.mark.parametrize("change", ["light", "roof"])
+def test_a_texel_bake_whose_light_or_shadow_changed_is_left_out_by_the_operator(scene, gltf_hooks, tmp_path,
+                                                                                capfd, change):
+    """The other fingerprints: a new stored light, or the roof that shadows the plate moved."""
+    from shprt_addon.blender.scene.light_store import store_light
+    store_light(scene, np.ones((9, 3)), "grey")                 # the light the bake is for
+    plate = _texel_baked_plate_under_roof(scene)
+    if change == "light":
+        store_light(scene, 2 * np.ones((9, 3)), "brighter")
+        reason = "the light changed after the bake of "
+    else:
+        bpy.data.objects["roof"].location.x += 0.2
+        reason = "something that casts shadows on it changed, appeared or went away after the bake of "
+    bpy.context.view_layer.update()
+    capfd.readouterr()
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "t.glb")) == {'FINISHED'}
+    text = "".join(capfd.readouterr())
+    assert f"shprt: mesh 'plate' exported without PRT data: {reason}" in text, text[-3000:]
+    assert "shprt" not in str(Glb(tmp_path / "t.glb").mesh("plate").get("extras", {}))
+    assert plate.data["shprt_texels"]          # left out of the file, not removed from the mesh
+
+
+def test_an_up_to_date_texel_bake_and_one_from_before_fingerprints_export_their_maps(scene, gltf_hooks, tmp_path):
+    """Unchanged, the maps go into the file. A texel bake from before the fingerprints (none in its
+    metadata) recorded nothing to check: it exports as it did, even after a move."""
+    plate = _texel_baked_plate_under_roof(scene)
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "fresh.glb")) == {'FINISHED'}
+    assert Glb(tmp_path / "fresh.glb").mesh("plate")["extras"]["shprt"]["maps"]["textures"]
+    for key in FINGERPRINT_KEYS:
+        del plate.data["shprt_texels"][key]
+    plate.location.z -= 0.1
+    bpy.context.view_layer.update()
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "old.glb")) == {'FINISHED'}
+    assert Glb(tmp_path / "old.glb").mesh("plate")["extras"]["shprt"]["maps"]["textures"]
+
+
+def test_the_panel_says_when_a_texel_bake_is_stale(scene):
+    """The panel's per-object box showed 'not baked' for a texel-baked object; now its bake, and 'Stale: ...'
+    once it moved (nothing while it is up to date)."""
+    from test_panel_draw import draw
+    plate = _texel_baked_plate_under_roof(scene)
+    labels = draw(bpy.context).labels
+    assert "Active object: not baked" not in labels
+    assert any("texels 16 x 16 on 'UVMap'" in text for text in labels), labels
+    assert not any(text.startswith("Stale") for text in labels), labels
+    plate.location.z -= 0.1
+    bpy.context.view_layer.update()
+    labels = draw(bpy.context).labels
+    assert any(text.startswith("Stale: it was edited or moved after the bake of") for text in labels), labels

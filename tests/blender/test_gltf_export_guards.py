@@ -356,3 +356,31 @@ def test_the_panel_says_when_a_texel_bake_is_stale(scene):
     bpy.context.view_layer.update()
     labels = draw(bpy.context).labels
     assert any(text.startswith("Stale: it was edited or moved after the bake of") for text in labels), labels
+
+
+def test_a_texel_bake_with_bounces_is_stale_once_a_colour_it_read_changed(scene, gltf_hooks, tmp_path, capfd):
+    """With bounces the texel bake read the materials' colours, as a vertex bake with bounces does: it keeps
+    their fingerprint too, and a new colour on the roof leaves the plate out."""
+    from bounce_scenes import diffuse_material
+    plate = uv_grid(scene, "plate", segments=2)
+    roof = uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    red = diffuse_material("red", (0.8, 0.1, 0.1))
+    roof.data.materials.append(red)
+    for obj in scene.objects:
+        obj.select_set(obj is plate)
+    bpy.context.view_layer.objects.active = plate
+    settings = scene.shprt
+    settings.bake_target, settings.rays, settings.bounces, settings.assign_preview = 'TEXELS', 8, 1, False
+    settings.texel_width = settings.texel_height = 16
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert plate.data["shprt_texels"]["albedo_hash"]
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "fresh.glb")) == {'FINISHED'}
+    assert Glb(tmp_path / "fresh.glb").mesh("plate")["extras"]["shprt"]["maps"]["textures"]
+    next(n for n in red.node_tree.nodes if n.type == 'BSDF_DIFFUSE').inputs["Color"].default_value = (0.1, 0.8, 0.1, 1)
+    bpy.context.view_layer.update()
+    capfd.readouterr()
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "green.glb")) == {'FINISHED'}
+    text = "".join(capfd.readouterr())
+    assert "shprt: mesh 'plate' exported without PRT data: a material colour its bounces read changed" in text, \
+        text[-3000:]
+    assert "shprt" not in str(Glb(tmp_path / "green.glb").mesh("plate").get("extras", {}))

@@ -143,7 +143,7 @@ def test_the_panels_bakes_switch_kind_and_the_preview_follows(scene):
     """Through the operator with Preview After Bake: texels, then vertices, then texels again. Each bake
     leaves only its own kind, the object shows that kind's preview, and the panel reports that bake."""
     from shprt_addon.blender.preview.material import shows_preview
-    from shprt_addon.blender.ui.panel import bake_status
+    from shprt_addon.blender.ui.panel import bake_status, objects_showing_bake
     plate = uv_grid(scene, "plate", segments=2)
     plate.select_set(True)
     bpy.context.view_layer.objects.active = plate
@@ -153,11 +153,13 @@ def test_the_panels_bakes_switch_kind_and_the_preview_follows(scene):
     settings.bake_target = 'TEXELS'
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert shows_texel_preview(plate) and (bake_status(plate)[0] or {}).get("target") == "texels"
+    assert objects_showing_bake(scene) == ["plate"]
     settings.bake_target = 'VERTICES'
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert "shprt_texels" not in plate.data and _plate_images() == []
     assert shows_preview(plate), [slot.material for slot in plate.material_slots]
     assert bake_status(plate)[0]["domain"] and "target" not in bake_status(plate)[0]
+    assert objects_showing_bake(scene) == ["plate"]
     settings.bake_target = 'TEXELS'
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert _shprt_attributes(plate.data) == [] and "shprt" not in plate.data

@@ -21,9 +21,17 @@ def bake_status(obj):
 
 
 def objects_showing_bake(scene):
-    """Names of the scene's baked objects whose material shows the bake (the SHPRT Preview group)."""
+    """Names of the scene's baked objects whose material shows the bake (the SHPRT Preview group, or a
+    texel bake's texel preview)."""
     from ..preview.material import shows_preview
-    return [o.name for o in scene.objects if o.type == 'MESH' and METADATA_KEY in o.data and shows_preview(o)]
+    from ..scene.materials import is_texel_preview
+
+    def shows(obj):
+        if METADATA_KEY in obj.data:
+            return shows_preview(obj)
+        return (TEXELS_METADATA_KEY in obj.data and bool(obj.material_slots)
+                and is_texel_preview(obj.material_slots[0].material))
+    return [o.name for o in scene.objects if o.type == 'MESH' and shows(o)]
 
 
 def draw_shown(layout, scene):

@@ -105,6 +105,34 @@ def test_a_failed_texel_rebake_keeps_the_previous_maps_and_metadata(scene, monke
 
 # ----------------------------------------------------------------------------- one kind replaces the other
 
+@pytest.mark.parametrize("first, second", [('TEXELS', 'VERTICES'), ('VERTICES', 'TEXELS')])
+def test_a_failed_bake_of_the_other_kind_leaves_the_first_bake_whole(scene, monkeypatch, first, second):
+    """The replacement happens at commit only: a bake of the other kind that fails while writing (its
+    attributes, or its maps) leaves the mesh's bake, attributes or maps and metadata, as it was."""
+    import shprt_addon.blender.scene.attributes as attributes
+    import shprt_addon.blender.scene.texel_images as texel_images
+    plate = uv_grid(scene, "plate", segments=2)
+    plate.select_set(True)
+    bpy.context.view_layer.objects.active = plate
+    settings = scene.shprt
+    settings.bake_target, settings.method, settings.rays, settings.assign_preview = first, 'M2', 8, False
+    settings.texel_width = settings.texel_height = 16
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    keys = sorted(k for k in plate.data.keys() if k.startswith("shprt"))
+    attributes_before, images_before = _shprt_attributes(plate.data), _plate_images()
+
+    def failing(*args, **kwargs):
+        raise OSError("disk full")
+    monkeypatch.setattr(attributes, "_stage", failing)
+    monkeypatch.setattr(texel_images, "_store", failing)
+    settings.bake_target = second
+    with pytest.raises(RuntimeError, match="disk full"):
+        bpy.ops.shprt.bake()
+    assert sorted(k for k in plate.data.keys() if k.startswith("shprt")) == keys
+    assert _shprt_attributes(plate.data) == attributes_before and _plate_images() == images_before
+    assert bool(attributes_before) == (first == 'VERTICES') and bool(images_before) == (first == 'TEXELS')
+
+
 def test_a_vertex_bake_replaces_a_texel_bake(scene, tmp_path):
     """The mesh carried both bakes, and glTF export, the preview and render-preview picked either. Now
     the vertex bake's commit removes the texel bake's metadata and its maps."""

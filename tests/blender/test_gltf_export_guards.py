@@ -307,6 +307,33 @@ def test_a_moved_texel_bake_is_left_out_of_the_cli_gltf_with_the_stale_warning(s
     assert glb.shprt_extras("roof")["method"] == "float"
 
 
+@pytest.mark.parametrize("edit, reason", [("moved", "its UV map 'UVMap' was edited after the bake of "),
+                                          ("renamed", "its UV map 'UVMap' was removed or renamed after the bake of ")])
+def test_a_texel_bake_whose_uv_map_changed_is_left_out_of_the_gltf(scene, tmp_path, edit, reason):
+    """The maps are laid out by the UV map, which no other fingerprint covers: a UV edit alone (the mesh,
+    its place and its shadows unchanged) makes the bake stale; an up-to-date one exports its maps."""
+    uv_grid(scene, "plate", segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    blend = save_blend(tmp_path / "scene.blend")
+    result = run_cli("bake", blend, "--objects", "plate", "--target", "texels", "--resolution", 16, "--rays", 8,
+                     "--save", tmp_path / "baked.blend")
+    assert result.returncode == 0, result
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "baked.blend"))
+    layer = bpy.data.objects["plate"].data.uv_layers["UVMap"]
+    if edit == "moved":
+        layer.uv[0].vector = (layer.uv[0].vector[0] + 0.25, layer.uv[0].vector[1])
+    else:
+        layer.name = "Other"
+    changed = save_blend(tmp_path / "changed.blend")
+    for path, stale in ((tmp_path / "baked.blend", False), (changed, True)):
+        out = tmp_path / "out.glb"
+        result = run_cli("bake", path, "--objects", "roof", "--rays", 8, "--gltf", out)
+        assert result.returncode == 0, result
+        text = result.stdout + result.stderr
+        assert (f"shprt: mesh 'plate' exported without PRT data: {reason}" in text) is stale, text
+        assert ("shprt" in str(Glb(out).mesh("plate").get("extras", {}))) is not stale
+
+
 @pytest.mark.parametrize("change", ["light", "roof"])
 def test_a_texel_bake_whose_light_or_shadow_changed_is_left_out_by_the_operator(scene, gltf_hooks, tmp_path,
                                                                                 capfd, change):

@@ -265,7 +265,8 @@ class TexelBakeJob(BakeJob):
             if rgb_code_maps:
                 result.texels["rgb_code_maps"] = rgb_code_maps
             result.seconds = time.perf_counter() - start
-            metadata = {"target": "texels", "uv_map": inputs.uv_name, "resolution": [ts.width, ts.height],
+            metadata = {"target": "texels", "uv_map": inputs.uv_name, "uv_hash": inputs.uv_hash,
+                        "resolution": [ts.width, ts.height],
                         "texel_samples": ts.samples, "dilate": ts.margin, "bands": settings.bands,
                         "rays": settings.rays, "sampler": settings.sampler, "traversal": self.traversal,
                         "seed": settings.seed, "denoise": bool(self.denoise),

@@ -109,6 +109,14 @@ def stale_reason(obj, metadata, depsgraph):
     cache = {}
     if object_inputs_hash(obj, depsgraph, cache) != metadata.get("object_inputs_hash"):
         return f"it was edited or moved after the bake of {when}"
+    if metadata.get("uv_hash"):                 # a texel bake: its maps are laid out by the UV map
+        from .texel_inputs import uv_digest
+        uv_name = metadata.get("uv_map", "")
+        now = uv_digest(obj.evaluated_get(depsgraph).data, uv_name)
+        if now is None:
+            return f"its UV map '{uv_name}' was removed or renamed after the bake of {when}"
+        if now != metadata["uv_hash"]:
+            return f"its UV map '{uv_name}' was edited after the bake of {when}"
     recorded = metadata.get("light_hash", "")
     if recorded and light_hash(scene_light(depsgraph.scene)) != recorded:
         return f"the light changed after the bake of {when}"

@@ -46,6 +46,7 @@ class TexelInputs:
 
     def __init__(self, uv_name, uv_triangles, material_index, normal_maps, tangents, notes):
         self.uv_name, self.uv_triangles, self.material_index = uv_name, uv_triangles, material_index
+        self.uv_hash = None          # uv_digest of the UV map baked (read_texel_inputs)
         self.normal_maps, self.tangents, self.notes = normal_maps, tangents, notes
 
 
@@ -191,6 +192,19 @@ def _image_normal_map(material):
     return NormalMap(material.name, pixels, float(node.inputs["Strength"].default_value), node.uv_map or None), notes
 
 
+def uv_digest(mesh, uv_name):
+    """Digest of a mesh's UV map ``uv_name`` (its float32 corner coordinates), or None when it has none:
+    what a texel bake records to tell, at export and in the panel, that its UVs changed since."""
+    from ...core.bake.staleness import array_digest
+    layer = mesh.uv_layers.get(uv_name)
+    if layer is None:
+        return None
+    uv = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+    if len(uv):
+        layer.uv.foreach_get("vector", uv)
+    return array_digest(uv)
+
+
 def read_texel_inputs(obj, depsgraph, uv_name, triangle_count, matrix_world):
     """TexelInputs of obj's evaluated mesh (triangle_count: the target's loop triangles, to check they match)."""
     evaluated = obj.evaluated_get(depsgraph)
@@ -221,7 +235,9 @@ def read_texel_inputs(obj, depsgraph, uv_name, triangle_count, matrix_world):
         tangents = {}
         for name in {nm.uv_map or uv_name for nm in normal_maps.values()}:
             tangents[name] = _tangents(obj, mesh, name, tri_corners, matrix_world)
-        return TexelInputs(uv_name, uv_triangles, material_index.astype(np.int64), normal_maps, tangents, notes)
+        inputs = TexelInputs(uv_name, uv_triangles, material_index.astype(np.int64), normal_maps, tangents, notes)
+        inputs.uv_hash = uv_digest(mesh, uv_name)
+        return inputs
     finally:
         evaluated.to_mesh_clear()
 

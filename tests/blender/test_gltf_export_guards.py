@@ -100,11 +100,15 @@ def test_a_3_band_texel_bake_still_exports_its_maps(scene, gltf_hooks, tmp_path)
 # ----------------------------------------------------------------------------- a failing hook fails the export
 
 def test_cli_gltf_fails_when_the_export_hook_fails(scene, tmp_path):
-    """``bake --objects box --gltf`` of a scene whose other mesh holds a texel bake whose UV map was renamed
-    since: the hook cannot lay the maps out. Blender's exporter would log it and write the file; the
-    command exits 2 with one line naming the mesh and the UV map, and writes nothing."""
+    """``bake --objects box --gltf`` of a scene whose other mesh holds a texel bake from before the
+    staleness record (nothing to check it against: up to date) whose UV map was renamed since: the hook
+    cannot lay the maps out. Blender's exporter would log it and write the file; the command exits 2 with
+    one line naming the mesh and the UV map, and writes nothing. (A bake that records its UV map is stale
+    after the rename instead: left out with a warning, test_a_texel_bake_whose_uv_map_or_maps_changed_...)"""
     cube(scene, "box", location=(3, 0, 0))       # before the bake: a box appearing after it makes the plate stale
     plate = _texel_bake_of(scene, 3)
+    for key in ("inputs_hash", "uv_hash"):
+        del plate.data["shprt_texels"][key]
     plate.data.uv_layers[0].name = "Renamed"
     blend = save_blend(tmp_path / "scene.blend")
     out = tmp_path / "out.glb"
@@ -308,10 +312,13 @@ def test_a_moved_texel_bake_is_left_out_of_the_cli_gltf_with_the_stale_warning(s
 
 
 @pytest.mark.parametrize("edit, reason", [("moved", "its UV map 'UVMap' was edited after the bake of "),
-                                          ("renamed", "its UV map 'UVMap' was removed or renamed after the bake of ")])
-def test_a_texel_bake_whose_uv_map_changed_is_left_out_of_the_gltf(scene, tmp_path, edit, reason):
+                                          ("renamed", "its UV map 'UVMap' was removed or renamed after the bake of "),
+                                          ("deleted", "its texel map 'plate_SHPRT_T1' is missing (deleted since")])
+def test_a_texel_bake_whose_uv_map_or_maps_changed_is_left_out_of_the_gltf(scene, tmp_path, edit, reason):
     """The maps are laid out by the UV map, which no other fingerprint covers: a UV edit alone (the mesh,
-    its place and its shadows unchanged) makes the bake stale; an up-to-date one exports its maps."""
+    its place and its shadows unchanged) makes the bake stale; a map deleted or resized since cannot be
+    exported as baked either (a deleted one once made the mesh go out silently without its maps); each
+    is left out with a warning naming why. An up-to-date one exports its maps."""
     uv_grid(scene, "plate", segments=2)
     uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
     blend = save_blend(tmp_path / "scene.blend")
@@ -322,8 +329,10 @@ def test_a_texel_bake_whose_uv_map_changed_is_left_out_of_the_gltf(scene, tmp_pa
     layer = bpy.data.objects["plate"].data.uv_layers["UVMap"]
     if edit == "moved":
         layer.uv[0].vector = (layer.uv[0].vector[0] + 0.25, layer.uv[0].vector[1])
-    else:
+    elif edit == "renamed":
         layer.name = "Other"
+    else:
+        bpy.data.images.remove(bpy.data.images["plate_SHPRT_T1"])
     changed = save_blend(tmp_path / "changed.blend")
     for path, stale in ((tmp_path / "baked.blend", False), (changed, True)):
         out = tmp_path / "out.glb"
@@ -354,6 +363,21 @@ def test_a_texel_bake_whose_light_or_shadow_changed_is_left_out_by_the_operator(
     assert f"shprt: mesh 'plate' exported without PRT data: {reason}" in text, text[-3000:]
     assert "shprt" not in str(Glb(tmp_path / "t.glb").mesh("plate").get("extras", {}))
     assert plate.data["shprt_texels"]          # left out of the file, not removed from the mesh
+
+
+def test_a_texel_map_resized_since_the_bake_is_left_out_by_the_operator(scene, gltf_hooks, tmp_path, capfd):
+    """Image > Resize on one of the maps (in memory: a saved .blend keeps the packed original) would have
+    the maps read at two sizes; the mesh goes out without its PRT data, with the warning naming the map."""
+    plate = _texel_baked_plate_under_roof(scene)
+    name = plate.data["shprt_texels"]["maps"][1]
+    width, height = plate.data["shprt_texels"]["resolution"]
+    bpy.data.images[name].scale(4, 4)
+    capfd.readouterr()
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "t.glb")) == {'FINISHED'}
+    text = "".join(capfd.readouterr())
+    assert (f"shprt: mesh 'plate' exported without PRT data: its texel map '{name}' is 4 x 4, not the bake's "
+            f"{width} x {height}") in text, text[-3000:]
+    assert "shprt" not in str(Glb(tmp_path / "t.glb").mesh("plate").get("extras", {}))
 
 
 def test_an_up_to_date_texel_bake_and_one_from_before_fingerprints_export_their_maps(scene, gltf_hooks, tmp_path):

@@ -422,7 +422,7 @@ class glTF2ExportUserExtension:
         scene = bpy.context.scene
         self.ao_colour = getattr(getattr(scene, "shprt", None), "export_ao_colour", True)
         baked = {}
-        from .gltf_texel_maps import prepare_texel_maps, texel_baked, texel_gltf_refusal
+        from .gltf_texel_maps import damaged_maps, prepare_texel_maps, texel_baked, texel_gltf_refusal
         self.texel_maps = {}
         checked = set()
         for obj in exported_objects(scene, export_settings):
@@ -435,7 +435,7 @@ class glTF2ExportUserExtension:
                 # refuse such a scene before exporting (texel_gltf_refusals).
                 warn(log, f"shprt: mesh '{obj.data.name}' exported without PRT data: {refusal}")
                 continue
-            reason = texel_stale_reason(obj, bpy.context.evaluated_depsgraph_get())
+            reason = damaged_maps(obj.data) or texel_stale_reason(obj, bpy.context.evaluated_depsgraph_get())
             if reason:
                 warn(log, f"shprt: mesh '{obj.data.name}' exported without PRT data: {reason}; bake it again")
                 continue

@@ -73,10 +73,23 @@ class TexelMapExport:
 
 
 def texel_baked(mesh):
-    """Whether a mesh has a texel bake whose float maps are all in bpy.data.images."""
+    """Whether a mesh holds a texel bake's record (its maps may since have been deleted: damaged_maps)."""
     metadata = mesh.get("shprt_texels")
-    return metadata is not None and all(name in bpy.data.images for name in metadata["maps"]
-                                        if "_SHPRT_T" in name)
+    return hasattr(metadata, "get") and metadata.get("maps") is not None
+
+
+def damaged_maps(mesh):
+    """Why a texel-baked mesh's maps cannot be exported as baked (one clause), or '': a map named by its
+    record is gone from bpy.data.images, or no longer has the bake's size (resized since)."""
+    metadata = mesh["shprt_texels"]
+    width, height = (int(v) for v in metadata["resolution"])
+    for name in metadata["maps"]:
+        image = bpy.data.images.get(name)
+        if image is None:
+            return f"its texel map '{name}' is missing (deleted since the bake?)"
+        if tuple(image.size) != (width, height):
+            return f"its texel map '{name}' is {image.size[0]} x {image.size[1]}, not the bake's {width} x {height}"
+    return ""
 
 
 def has_rgb_maps(metadata, bands):

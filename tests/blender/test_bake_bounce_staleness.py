@@ -16,6 +16,7 @@ from bounce_scenes import diffuse_material
 from gltf_files import Glb, export_gltf
 from world_scenes import float_image
 from shprt_addon.blender.scene.light_store import store_light
+from shprt_addon.blender.scene.materials import PREVIEW_MATERIAL_TAG
 from shprt_addon.blender.ui.panel import bake_status
 from shprt_addon.core.bake.bounces import BounceSettings
 
@@ -161,3 +162,21 @@ def test_the_gltf_export_leaves_a_bake_out_after_a_colour_edit(scene, gltf_hooks
     assert "shprt: mesh 'ball' exported without PRT data" in text, text[-3000:]
     assert not [a for a in glb.primitive("ball")["attributes"] if a.startswith("_SHPRT")]
     assert [a for a in glb.primitive("plane")["attributes"] if a.startswith("_SHPRT")]
+
+
+def test_preview_after_bake_on_a_mesh_without_material_keeps_the_bounce_bake_fresh(scene, capfd):
+    """Bake Selected with bounces on meshes that have no material (Preview After Bake on, the default):
+    the grey preview material it then puts in their empty slots is not a colour the gather read, so the
+    bake is fresh at once, a second bake reads the same (same fingerprint) and names no material."""
+    ball, plane = _ball_over_plane(scene)
+    scene.shprt.bounces, scene.shprt.rays = 1, 16
+    for obj in (ball, plane):
+        obj.select_set(True)
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert ball.data.materials[0][PREVIEW_MATERIAL_TAG], "the preview is on the mesh's own slot"
+    assert (_panel_stale_line(ball), _panel_stale_line(plane)) == ("", "")
+    fingerprint = ball.data["shprt"]["albedo_hash"]
+    capfd.readouterr()
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert "albedo cannot be read" not in capfd.readouterr().out
+    assert ball.data["shprt"]["albedo_hash"] == fingerprint

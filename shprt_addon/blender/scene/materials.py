@@ -56,13 +56,17 @@ def release_preview_slots(obj, texels):
 def own_materials(obj):
     """The material of each of obj's slots as a bake reads it (the bounces' colour, the texels' normal
     maps, the albedo fingerprint): the slot's, except where a preview material (PREVIEW_MATERIAL_TAG)
-    is linked to the object over the mesh's own material: then the mesh's."""
+    is linked to the object over the mesh's own material: then the mesh's; and a preview material in
+    the mesh's own slot (what Preview After Bake gives a mesh that had no material) reads as no
+    material, so that the bake after it reads what the bake before it read."""
     out = []
     for slot in obj.material_slots:
         material = slot.material
-        if (material is not None and material.get(PREVIEW_MATERIAL_TAG) and slot.link == 'OBJECT'
-                and slot.slot_index < len(obj.data.materials)):
-            material = obj.data.materials[slot.slot_index]
+        if material is not None and material.get(PREVIEW_MATERIAL_TAG):
+            linked_over = slot.link == 'OBJECT' and slot.slot_index < len(obj.data.materials)
+            material = obj.data.materials[slot.slot_index] if linked_over else None
+            if material is not None and material.get(PREVIEW_MATERIAL_TAG):
+                material = None
         out.append(material)
     return out
 

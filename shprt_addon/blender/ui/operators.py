@@ -176,6 +176,18 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
     return job
 
 
+def out_of_memory_message(error, settings):
+    """One line for a bake that ran out of memory (numpy's MemoryError says how much it asked for),
+    naming the settings that size it: the texel map's Width and Height, or the rays and the selection."""
+    asked = str(error).strip().splitlines()[0] if str(error).strip() else "out of memory"
+    if settings.bake_target == 'TEXELS':
+        lower = (f"Bake Into Texels at {settings.texel_width} x {settings.texel_height} texels: "
+                 f"lower Width and Height")
+    else:
+        lower = f"lower Rays ({settings.rays}) or bake fewer objects at once"
+    return f"not enough memory for the bake ({asked}); {lower}; nothing was changed"
+
+
 class SHPRT_OT_bake(bpy.types.Operator):
     """Bake SH transfer of the selected mesh objects, as one group that shadows itself (ESC cancels)"""
 
@@ -273,6 +285,10 @@ class SHPRT_OT_bake(bpy.types.Operator):
             job.discard()
             self.report({'ERROR'}, str(error))
             return {'CANCELLED'}
+        except MemoryError as error:
+            job.discard()
+            self.report({'ERROR'}, out_of_memory_message(error, context.scene.shprt))
+            return {'CANCELLED'}
         except BakeCancelled:
             job.discard()
             self.report({'WARNING'}, "bake cancelled; nothing was changed")
@@ -354,6 +370,8 @@ class SHPRT_OT_bake(bpy.types.Operator):
             job.discard()
             if isinstance(self.error, BakeCancelled):
                 self.report({'WARNING'}, "bake cancelled; nothing was changed")
+            elif isinstance(self.error, MemoryError):
+                self.report({'ERROR'}, out_of_memory_message(self.error, bpy.context.scene.shprt))
             else:
                 self.report({'ERROR'}, str(self.error))
             return {'CANCELLED'}
@@ -362,6 +380,10 @@ class SHPRT_OT_bake(bpy.types.Operator):
         except (ValueError, FloatingPointError) as error:
             job.discard()
             self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        except MemoryError as error:
+            job.discard()
+            self.report({'ERROR'}, out_of_memory_message(error, bpy.context.scene.shprt))
             return {'CANCELLED'}
 
 

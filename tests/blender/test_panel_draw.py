@@ -121,3 +121,12 @@ def test_panel_draws_the_texel_settings_for_bake_into_texels(scene):
     props = draw(bpy.context).props
     assert {"bake_target", "texel_uv", "texel_width", "texel_height", "texel_samples", "texel_dilate",
             "texel_folder"} <= set(props)
+
+
+def test_panel_draws_when_a_meshs_shprt_property_is_not_a_bake(scene):
+    """A custom property 'shprt' set by hand to a string is not a bake: the panel says 'not baked' (it raised)."""
+    ground = grid(scene, segments=2)
+    ground.data["shprt"] = "notes"
+    bpy.context.view_layer.objects.active = ground
+    labels = draw(bpy.context).labels
+    assert "Active object: not baked" in labels and "No object shows the bake" in labels

@@ -8,16 +8,30 @@ from ..scene.texel_images import TEXELS_METADATA_KEY
 from .light_source_list import draw_light_sources
 
 
+def _metadata(obj, key):
+    """obj's mesh's ``key`` custom property as a dict, or None (not a mesh, absent, or not a dictionary:
+    a property of that name the user set by hand is not a bake)."""
+    if obj is None or obj.type != 'MESH':
+        return None
+    value = obj.data.get(key)
+    return value.to_dict() if hasattr(value, "to_dict") else None
+
+
+def bake_kind(obj):
+    """'vertices' when obj's mesh holds a vertex bake, else 'texels' when it holds a texel bake, else ''."""
+    if _metadata(obj, METADATA_KEY) is not None:
+        return "vertices"
+    return "texels" if _metadata(obj, TEXELS_METADATA_KEY) is not None else ""
+
+
 def bake_status(obj):
     """(metadata dict or None, stale reason or '') of an object's bake, vertex or texel, for the panel
     (a texel bake's metadata has "target": "texels")."""
-    if obj is None or obj.type != 'MESH':
-        return None, ""
-    key = METADATA_KEY if METADATA_KEY in obj.data else TEXELS_METADATA_KEY
-    if key not in obj.data:
+    kind = bake_kind(obj)
+    if not kind:
         return None, ""
     from ..preview.live import stale_reason_cached
-    return obj.data[key].to_dict(), stale_reason_cached(obj)
+    return _metadata(obj, METADATA_KEY if kind == "vertices" else TEXELS_METADATA_KEY), stale_reason_cached(obj)
 
 
 def objects_showing_bake(scene):
@@ -27,10 +41,10 @@ def objects_showing_bake(scene):
     from ..scene.materials import is_texel_preview
 
     def shows(obj):
-        if METADATA_KEY in obj.data:
+        kind = bake_kind(obj)
+        if kind == "vertices":
             return shows_preview(obj)
-        return (TEXELS_METADATA_KEY in obj.data and bool(obj.material_slots)
-                and is_texel_preview(obj.material_slots[0].material))
+        return kind == "texels" and bool(obj.material_slots) and is_texel_preview(obj.material_slots[0].material)
     return [o.name for o in scene.objects if o.type == 'MESH' and shows(o)]
 
 

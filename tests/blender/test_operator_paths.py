@@ -67,6 +67,8 @@ def test_the_modal_bake_ending_out_of_memory_reports_one_line(scene):
         def report(self, kind, text):
             self.reports.append((kind, text))
 
+        _say = SHPRT_OT_bake._say
+
     class Job:
         def discard(self):
             Ending.discarded = True
@@ -76,3 +78,75 @@ def test_the_modal_bake_ending_out_of_memory_reports_one_line(scene):
     assert Ending.discarded
     assert ending.reports == [({'ERROR'}, "not enough memory for the bake (out of memory); Bake Into Texels at "
                                           "1024 x 1024 texels: lower Width and Height; nothing was changed")]
+
+
+def _refusal(**settings):
+    """Bake Selected's error line with these scene.shprt settings (the bake must be refused)."""
+    for name, value in settings.items():
+        setattr(bpy.context.scene.shprt, name, value)
+    with pytest.raises(RuntimeError) as raised:
+        bpy.ops.shprt.bake()
+    message = str(raised.value).strip()
+    assert "Traceback" not in message and len(message.splitlines()) == 1, message
+    assert "--" not in message, f"a panel error names a command-line flag: {message}"
+    return message
+
+
+def test_a_modifier_stack_is_refused_naming_the_panels_apply_modifiers_which_then_bakes(scene):
+    """A Subdivision modifier changes the topology: the refusal points to the Bake box's Apply Modifiers (it
+    said '--apply-modifiers', which a panel user cannot give); turned on, Bake Selected applies and bakes."""
+    ground = grid(scene, "ground", segments=2)
+    ground.modifiers.new("Subdivision", 'SUBSURF').levels = 1
+    _select(ground)
+    scene.shprt.rays = 8
+    assert "(or turn on Apply Modifiers in the Bake box)" in _refusal()
+    assert not any(a.name.startswith("SHPRT_") for a in ground.data.attributes)
+    scene.shprt.apply_modifiers = True
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert not ground.modifiers and len(ground.data.vertices) == 25 and "SHPRT_T0" in ground.data.attributes
+
+
+def test_a_linked_duplicate_is_refused_naming_the_panels_make_single_user_which_then_bakes(scene):
+    """Two objects of one mesh, moved apart: the refusal points to the Bake box's Make Single User; turned
+    on, each gets its own mesh and transfer. The operator's own option, given by a script, still wins."""
+    first = grid(scene, "first", segments=2)
+    second = bpy.data.objects.new("second", first.data)
+    scene.collection.objects.link(second)
+    second.location = (0, 0, 2)
+    _select(first, second)
+    scene.shprt.rays = 8
+    assert "or turn on Make Single User in the Bake box)" in _refusal()
+    scene.shprt.make_single_user = True
+    with pytest.raises(RuntimeError, match="shares mesh"):
+        bpy.ops.shprt.bake(make_single_user=False)
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert first.data is not second.data and all("SHPRT_T0" in o.data.attributes for o in (first, second))
+
+
+def test_texel_refusals_name_the_panels_settings(scene, tmp_path):
+    """Bake Into Texels: no UV map, a UV Map setting the mesh lacks, an Image Folder that is a file, and 5
+    bands with a packed method are each one line naming the panel's setting, not a flag."""
+    ground = grid(scene, "ground", segments=2)
+    _select(ground)
+    scene.shprt.rays, scene.shprt.texel_width, scene.shprt.texel_height = 8, 4, 4
+    assert "set Bake Into to Vertices" in _refusal(bake_target='TEXELS')
+    ground.data.uv_layers.new(name="UVMap")
+    assert "no UV map 'Lightmap' (the UV Map setting); it has 'UVMap'" in _refusal(texel_uv="Lightmap")
+    a_file = tmp_path / "maps"
+    a_file.write_text("")
+    assert f"Image Folder '{a_file}' is a file" in _refusal(texel_uv="", texel_folder=str(a_file))
+    assert "5 bands need Method Float" in _refusal(texel_folder="", bands=5, method='M2')
+
+
+def test_the_export_refusal_of_a_4_band_texel_bake_names_the_panels_settings(scene, gltf_hooks, tmp_path):
+    ground = uv_grid(scene, "ground", segments=2)
+    _select(ground)
+    settings = scene.shprt
+    settings.rays, settings.bands, settings.bake_target, settings.texel_width, settings.texel_height = \
+        8, 4, 'TEXELS', 4, 4
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    with pytest.raises(RuntimeError) as raised:
+        bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "out.glb"))
+    message = str(raised.value).strip()
+    assert "bake texels with Bands 3 or fewer, or Bake Into Vertices" in message and "--" not in message, message
+    assert not (tmp_path / "out.glb").exists()

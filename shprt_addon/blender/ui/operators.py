@@ -188,6 +188,28 @@ def out_of_memory_message(error, settings):
     return f"not enough memory for the bake ({asked}); {lower}; nothing was changed"
 
 
+#: The command line's words in messages that the scene readers and the core share with it, and what the
+#: panel calls the same settings (a panel user has no flags): (pattern, replacement) for re.sub, in order.
+PANEL_TERMS = (
+    (r"\(or use --apply-modifiers\)", "(or turn on Apply Modifiers in the Bake box)"),
+    (r"or --make-single-user\)", "or turn on Make Single User in the Bake box)"),
+    (r"\bbake --target vertices\b", "set Bake Into to Vertices"),
+    (r"--target vertices\b", "Bake Into Vertices"),
+    (r"\(--uv\)", "(the UV Map setting)"),
+    (r"--save-images '", "Image Folder '"),
+    (r"need --method float\b", "need Method Float"),
+    (r"--bands (\d+) or fewer", r"Bands \1 or fewer"),
+)
+
+
+def in_panel_terms(text):
+    """A message for the panel's user: the command-line flags it names replaced by the panel's settings."""
+    import re
+    for pattern, replacement in PANEL_TERMS:
+        text = re.sub(pattern, replacement, text)
+    return text
+
+
 class SHPRT_OT_bake(bpy.types.Operator):
     """Bake SH transfer of the selected mesh objects, as one group that shadows itself (ESC cancels)"""
 
@@ -211,8 +233,18 @@ class SHPRT_OT_bake(bpy.types.Operator):
     def poll(cls, context):
         return any(o.type == 'MESH' for o in context.selected_objects)
 
+    def _option(self, context, name):
+        """The operator's option when a script (or Adjust Last Operation) gives it, else the panel's setting of
+        the same name (scene.shprt), so that the Bake box's Apply Modifiers and Make Single User reach the bake."""
+        return getattr(self, name) if self.properties.is_property_set(name) else getattr(context.scene.shprt, name)
+
     def _job(self, context):
-        return panel_bake_job(context, self.make_single_user, self.apply_modifiers)
+        return panel_bake_job(context, self._option(context, "make_single_user"),
+                              self._option(context, "apply_modifiers"))
+
+    def _say(self, kind, text):
+        """Report a line in the panel's terms (Operator.report cannot be overridden: RNA's comes first)."""
+        self.report(kind, in_panel_terms(text))
 
     def _leave_edit_mode(self, context):
         """Leave Edit Mode, as Blender's own bake does: the edits reach the meshes, and attributes
@@ -229,10 +261,10 @@ class SHPRT_OT_bake(bpy.types.Operator):
     def _finish(self, job):
         result = job.finish()
         for note in result.notes:
-            self.report({'WARNING'}, note)
+            self._say({'WARNING'}, note)
         for line in getattr(result, "chosen_lines", []):
-            self.report({'INFO'}, line)
-        self.report({'INFO'}, bake_summary(result))
+            self._say({'INFO'}, line)
+        self._say({'INFO'}, bake_summary(result))
         if bpy.context.scene.shprt.assign_preview and bpy.context.scene.shprt.bake_target == 'VERTICES':
             self._show_preview([t.name for t in job.targets])
         elif bpy.context.scene.shprt.assign_preview:
@@ -255,7 +287,7 @@ class SHPRT_OT_bake(bpy.types.Operator):
         refresh_preview_light(bpy.context.scene)
         kept = [o.name for o in objects if o not in bare and not shows_preview(o)]
         if kept:
-            self.report({'INFO'}, f"{len(kept)} baked object(s) keep their own material "
+            self._say({'INFO'}, f"{len(kept)} baked object(s) keep their own material "
                                   f"(Assign Preview Material shows the bake): {', '.join(kept[:5])}"
                                   f"{' ...' if len(kept) > 5 else ''}")
 
@@ -274,7 +306,7 @@ class SHPRT_OT_bake(bpy.types.Operator):
         try:
             job = self._job(context)
         except (BakeInputError, ValueError, ClusterError) as error:
-            self.report({'ERROR'}, str(error))
+            self._say({'ERROR'}, str(error))
             return {'CANCELLED'}
         wm = context.window_manager
         wm.progress_begin(0, 1000)
@@ -283,15 +315,15 @@ class SHPRT_OT_bake(bpy.types.Operator):
             return self._finish(job)
         except (ValueError, FloatingPointError, ClusterError) as error:
             job.discard()
-            self.report({'ERROR'}, str(error))
+            self._say({'ERROR'}, str(error))
             return {'CANCELLED'}
         except MemoryError as error:
             job.discard()
-            self.report({'ERROR'}, out_of_memory_message(error, context.scene.shprt))
+            self._say({'ERROR'}, out_of_memory_message(error, context.scene.shprt))
             return {'CANCELLED'}
         except BakeCancelled:
             job.discard()
-            self.report({'WARNING'}, "bake cancelled; nothing was changed")
+            self._say({'WARNING'}, "bake cancelled; nothing was changed")
             return {'CANCELLED'}
         finally:
             wm.progress_end()
@@ -307,7 +339,7 @@ class SHPRT_OT_bake(bpy.types.Operator):
             self.job = self._job(context)
         except (BakeInputError, ValueError, ClusterError) as error:
             self._return_to_edit_mode(context)
-            self.report({'ERROR'}, str(error))
+            self._say({'ERROR'}, str(error))
             return {'CANCELLED'}
         self.done, self.total, self.error = 0, max(self.job.total_points, 1), None
         self.cancel_requested = False
@@ -369,21 +401,21 @@ class SHPRT_OT_bake(bpy.types.Operator):
         if self.error is not None:
             job.discard()
             if isinstance(self.error, BakeCancelled):
-                self.report({'WARNING'}, "bake cancelled; nothing was changed")
+                self._say({'WARNING'}, "bake cancelled; nothing was changed")
             elif isinstance(self.error, MemoryError):
-                self.report({'ERROR'}, out_of_memory_message(self.error, bpy.context.scene.shprt))
+                self._say({'ERROR'}, out_of_memory_message(self.error, bpy.context.scene.shprt))
             else:
-                self.report({'ERROR'}, str(self.error))
+                self._say({'ERROR'}, str(self.error))
             return {'CANCELLED'}
         try:
             return self._finish(job)
         except (ValueError, FloatingPointError) as error:
             job.discard()
-            self.report({'ERROR'}, str(error))
+            self._say({'ERROR'}, str(error))
             return {'CANCELLED'}
         except MemoryError as error:
             job.discard()
-            self.report({'ERROR'}, out_of_memory_message(error, bpy.context.scene.shprt))
+            self._say({'ERROR'}, out_of_memory_message(error, bpy.context.scene.shprt))
             return {'CANCELLED'}
 
 
@@ -521,7 +553,7 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
         from ..export.gltf_texel_maps import texel_gltf_refusals
         refusals = texel_gltf_refusals(exported_objects(context.scene, {"gltf_selected": self.use_selection}))
         if refusals:
-            self.report({'ERROR'}, f"glTF export to '{path}' refused: {refusals[0]}")
+            self.report({'ERROR'}, f"glTF export to '{path}' refused: {in_panel_terms(refusals[0])}")
             return {'CANCELLED'}
         import shutil
         import tempfile

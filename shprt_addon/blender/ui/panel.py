@@ -127,6 +127,8 @@ class SHPRT_PT_main(bpy.types.Panel):
         if settings.bounces and settings.method != 'FLOAT':
             box.prop(settings, "rgb_codec")
         box.prop(settings, "cluster")
+        box.prop(settings, "apply_modifiers")
+        box.prop(settings, "make_single_user")
         row = box.row(align=True)
         row.operator("shprt.bake", icon='RENDER_STILL')
         row.operator("shprt.clear", icon='X')

@@ -141,6 +141,17 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
         description="A collection whose objects also cast shadows on the baked objects, whatever their render "
                     "settings, but are not baked themselves")
 
+    apply_modifiers: bpy.props.BoolProperty(
+        name="Apply Modifiers",
+        description="Bake Selected applies the modifiers that change the topology of baked objects first "
+                    "(as bake --apply-modifiers); off: such an object is refused by name",
+        default=False)
+    make_single_user: bpy.props.BoolProperty(
+        name="Make Single User",
+        description="Bake Selected gives baked objects that share a mesh their own copy, so that each holds "
+                    "its own transfer (as bake --make-single-user); off: they are refused by name",
+        default=False)
+
     bake_target: bpy.props.EnumProperty(
         name="Bake Into",
         description="Per vertex into mesh attributes, or per texel of a UV map into images",

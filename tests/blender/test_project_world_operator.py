@@ -83,3 +83,14 @@ def test_operator_on_a_bad_world_reports_and_keeps_the_stored_light(scene):
     with pytest.raises(RuntimeError, match="nothing is connected to the World Output's Surface"):
         bpy.ops.shprt.project_world()
     assert np.array_equal(stored_light(scene), before)
+
+
+def test_operator_with_an_empty_hdri_setting_names_it_and_keeps_the_stored_light(scene):
+    """Light = HDRI File and no file chosen: one line naming the setting (it said "image file '' not found")."""
+    sky_world(scene)
+    assert bpy.ops.shprt.project_world() == {'FINISHED'}
+    before = stored_light(scene).copy()
+    scene.shprt.light_source = 'HDRI'
+    with pytest.raises(RuntimeError, match="Light is HDRI File but the HDRI setting is empty"):
+        bpy.ops.shprt.project_world()
+    assert np.array_equal(stored_light(scene), before)

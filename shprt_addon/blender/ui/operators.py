@@ -20,6 +20,11 @@ class SHPRT_OT_project_world(bpy.types.Operator):
 
     def execute(self, context):
         scene = context.scene
+        if scene.shprt.light_source == 'HDRI' and not scene.shprt.hdri_path.strip():
+            # (the file reader would say "image file '' not found", naming neither a file nor the setting)
+            self.report({'ERROR'}, "Light is HDRI File but the HDRI setting is empty: choose an equirect image "
+                                   "file, or set Light to World")
+            return {'CANCELLED'}
         try:
             light, windowed, report = project_scene_light(scene)
         except (WorldError, ValueError) as error:

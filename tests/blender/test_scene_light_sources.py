@@ -290,6 +290,27 @@ def test_project_lights_operator_refuses_a_light_at_the_centre(scene):
     assert len(scene.shprt.light_sources) == 0
 
 
+def test_project_lights_names_the_lights_it_left_out_and_a_light_of_strength_0(scene, capfd):
+    """A user's light that does not render (disabled in renders, in an excluded collection) or has strength 0:
+    Project Lights says which and why (it said only "projected 1 light(s)"); what it stores is unchanged."""
+    uv_sphere(scene, "ball", radius=0.5, location=(0, 0, 0))
+    add_light(scene, 'SUN', "Dark", energy=0.0)
+    add_light(scene, 'SUN', "Off").hide_render = True
+    excluded = bpy.data.collections.new("excluded")
+    scene.collection.children.link(excluded)
+    lamp = add_light(scene, 'POINT', "Stored away", location=(0, 0, 3))
+    scene.collection.objects.unlink(lamp)
+    excluded.objects.link(lamp)
+    bpy.context.view_layer.layer_collection.children["excluded"].exclude = True
+    capfd.readouterr()
+    assert bpy.ops.shprt.project_lights() == {'FINISHED'}
+    said = capfd.readouterr().out
+    assert [p["name"] for p in stored_light_sources(scene)] == ["Dark"]
+    assert "light 'Dark' adds nothing to the stored light (its strength or colour is 0" in said, said
+    assert ("2 light(s) left out because they do not render: 'Off' (disabled in renders); 'Stored away' "
+            "(not in view layer 'ViewLayer' (its collection is excluded))") in said, said
+
+
 def test_a_moved_light_is_projected_again_alone(scene):
     """Moving, turning or changing a stored light re-projects that light from the stored centre;
     the other sources and the world stay as they were, the total is their sum."""

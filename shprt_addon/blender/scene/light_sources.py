@@ -52,13 +52,23 @@ class LightSelection:
 
 def light_renders(obj, view_layer):
     """True when Cycles would render ``obj`` as a light that reaches diffuse surfaces."""
-    if obj.type != 'LIGHT' or obj.hide_render or obj.name not in view_layer.objects:
-        return False
+    return obj.type == 'LIGHT' and not why_light_does_not_render(obj, view_layer)
+
+
+def why_light_does_not_render(obj, view_layer):
+    """'' when the LIGHT object ``obj`` renders (reaching diffuse surfaces), else why not, in the words of
+    Blender's UI (what Project Lights tells a user whose light was left out)."""
+    if obj.hide_render:
+        return "disabled in renders"
+    if obj.name not in view_layer.objects:
+        return f"not in view layer '{view_layer.name}' (its collection is excluded)"
     if not getattr(obj, "visible_diffuse", True):
-        return False
+        return "its Diffuse ray visibility is off"
     if obj.data.type == 'AREA' and getattr(obj.data.cycles, "is_portal", False):
-        return False
-    return not all(c.hide_render for c in obj.users_collection) if obj.users_collection else True
+        return "a portal"
+    if obj.users_collection and all(c.hide_render for c in obj.users_collection):
+        return "its collection is disabled in renders"
+    return ""
 
 
 def light_source(obj, matrix=None, name=None):

@@ -31,7 +31,9 @@ class SHPRT_OT_project_lights(bpy.types.Operator):
     bl_options = {'REGISTER', 'UNDO'}
 
     def execute(self, context):
-        from ..scene.light_sources import group_bounds_centre, group_points, project_lights, scene_lights
+        import numpy as np
+        from ..scene.light_sources import (group_bounds_centre, group_points, project_lights, scene_lights,
+                                           why_light_does_not_render)
         from ..scene.light_store import store_light_sources, stored_light
         from ..scene.object_lights import clear_object_light, project_object_lights, store_object_light
         scene = context.scene
@@ -63,6 +65,15 @@ class SHPRT_OT_project_lights(bpy.types.Operator):
             for p in parts:
                 if p["warning"]:
                     self.report({'WARNING'}, f"object '{name}': {p['warning']}")
+        for p in projected:
+            if not np.any(p["coefficients"]):
+                self.report({'WARNING'}, f"light '{p['name']}' adds nothing to the stored light (its strength "
+                                         f"or colour is 0, or it does not reach the centre it is seen from)")
+        left_out = [(o.name, why_light_does_not_render(o, context.view_layer)) for o in scene.objects
+                    if o.type == 'LIGHT' and why_light_does_not_render(o, context.view_layer)]
+        if left_out:
+            shown = "; ".join(f"'{name}' ({why})" for name, why in left_out[:3]) + ("; ..." if len(left_out) > 3 else "")
+            self.report({'WARNING'}, f"{len(left_out)} light(s) left out because they do not render: {shown}")
         self.report({'INFO'}, f"projected {len(projected)} light(s) to {scene.shprt.bands} bands")
         return {'FINISHED'}
 

@@ -150,3 +150,18 @@ def test_the_export_refusal_of_a_4_band_texel_bake_names_the_panels_settings(sce
     message = str(raised.value).strip()
     assert "bake texels with Bands 3 or fewer, or Bake Into Vertices" in message and "--" not in message, message
     assert not (tmp_path / "out.glb").exists()
+
+
+def test_a_texel_bake_that_covers_no_texel_says_so_naming_the_object_and_uv_map(scene, capfd):
+    """Every UV corner at one point (an unwrap gone wrong): the texel bake finishes, but says that its maps
+    hold nothing (it said only 'baked 1 object(s): 0 rays')."""
+    ground = uv_grid(scene, "ground", segments=2)
+    for corner in ground.data.uv_layers["UVMap"].data:
+        corner.uv = (0.5, 0.5)
+    _select(ground)
+    settings = scene.shprt
+    settings.rays, settings.bake_target, settings.texel_width, settings.texel_height = 8, 'TEXELS', 8, 8
+    capfd.readouterr()
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert ("object 'ground': no texel of UV map 'UVMap' is covered at 8 x 8 (its UV faces have no area there)"
+            in capfd.readouterr().out)

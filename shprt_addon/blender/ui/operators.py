@@ -267,6 +267,14 @@ class SHPRT_OT_bake(bpy.types.Operator):
         result = job.finish()
         for note in result.notes:
             self._say({'WARNING'}, note)
+        for entry in result.objects:
+            texels = getattr(entry, "texels", None)
+            if texels and not texels.get("covered_texels"):
+                # (the bake finished, but its maps hold nothing: say so, naming the object and its UV map)
+                width, height = texels["resolution"]
+                self._say({'WARNING'}, f"object '{entry.name}': no texel of UV map '{texels['uv_map']}' is "
+                                       f"covered at {width} x {height} (its UV faces have no area there): its "
+                                       f"maps hold no transfer; unwrap it (UV > Unwrap)")
         for line in getattr(result, "chosen_lines", []):
             self._say({'INFO'}, line)
         self._say({'INFO'}, bake_summary(result))

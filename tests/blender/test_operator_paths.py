@@ -165,3 +165,25 @@ def test_a_texel_bake_that_covers_no_texel_says_so_naming_the_object_and_uv_map(
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert ("object 'ground': no texel of UV map 'UVMap' is covered at 8 x 8 (its UV faces have no area there)"
             in capfd.readouterr().out)
+
+
+def test_paths_relative_to_an_unsaved_blend_are_refused_naming_the_setting(scene, tmp_path, monkeypatch):
+    """'//' means beside the .blend; before the first save Blender resolves it against its process's working
+    folder (wherever Blender was started), where Bake Selected wrote the maps and Export glTF the file.
+    Each of Image Folder, the export's path and HDRI is refused by name instead, and nothing is written."""
+    monkeypatch.chdir(tmp_path)
+    assert not bpy.data.filepath
+    ground = uv_grid(scene, "ground", segments=2)
+    _select(ground)
+    settings = scene.shprt
+    settings.rays, settings.bake_target, settings.texel_width, settings.texel_height = 8, 'TEXELS', 4, 4
+    settings.texel_folder = "//maps/"
+    with pytest.raises(RuntimeError, match=r"Image Folder '//maps/' is relative to the \.blend file, which is "
+                                           r"not saved yet"):
+        bpy.ops.shprt.bake()
+    with pytest.raises(RuntimeError, match=r"glTF export to '//scene.glb' is relative to the \.blend file"):
+        bpy.ops.shprt.export_gltf(filepath="//scene.glb")
+    settings.light_source, settings.hdri_path = 'HDRI', "//sky.hdr"
+    with pytest.raises(RuntimeError, match=r"HDRI '//sky.hdr' is relative to the \.blend file"):
+        bpy.ops.shprt.project_world()
+    assert list(tmp_path.iterdir()) == [] and "shprt_texels" not in ground.data

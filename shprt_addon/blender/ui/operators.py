@@ -25,6 +25,10 @@ class SHPRT_OT_project_world(bpy.types.Operator):
             self.report({'ERROR'}, "Light is HDRI File but the HDRI setting is empty: choose an equirect image "
                                    "file, or set Light to World")
             return {'CANCELLED'}
+        unsaved = scene.shprt.light_source == 'HDRI' and unsaved_relative_path_error(scene.shprt.hdri_path, "HDRI")
+        if unsaved:
+            self.report({'ERROR'}, unsaved)
+            return {'CANCELLED'}
         try:
             light, windowed, report = project_scene_light(scene)
         except (WorldError, ValueError) as error:
@@ -43,6 +47,15 @@ class SHPRT_OT_project_world(bpy.types.Operator):
         self.report({'INFO'}, f"projected {light.origin} to {scene.shprt.bands} bands")
         return {'FINISHED'}
 
+
+
+def unsaved_relative_path_error(path, setting):
+    """The error line for a path relative to the .blend ('//...') while the .blend is not saved (Blender would
+    resolve it against the working folder of its process, wherever that is), naming the setting; else ''."""
+    if path.startswith("//") and not bpy.data.filepath:
+        return (f"{setting} '{path}' is relative to the .blend file, which is not saved yet: save the file "
+                f"first, or choose an absolute path")
+    return ""
 
 
 def scene_settings(scene):
@@ -96,6 +109,9 @@ def texel_job(context, objects, transfer, compression, make_single_user, apply_m
     from ...core.texels.texel_settings import TexelSettings
     from ...core.bake.bounces import BounceSettings
     s = context.scene.shprt
+    unsaved = unsaved_relative_path_error(s.texel_folder, "Image Folder")
+    if unsaved:
+        raise ValueError(unsaved)
     texels = TexelSettings(s.texel_width, s.texel_height, s.texel_uv or None, s.texel_samples,
                            None if s.texel_dilate < 0 else s.texel_dilate)
     folder = check_image_folder(bpy.path.abspath(s.texel_folder)) if s.texel_folder else None
@@ -547,6 +563,10 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
         import os
         if not self.filepath:
             self.report({'ERROR'}, "shprt.export_gltf: no file path given (filepath=...)")
+            return {'CANCELLED'}
+        unsaved = unsaved_relative_path_error(self.filepath, "glTF export to")
+        if unsaved:
+            self.report({'ERROR'}, unsaved)
             return {'CANCELLED'}
         path = os.path.abspath(bpy.path.abspath(self.filepath))
         if os.path.isdir(path):

@@ -187,3 +187,12 @@ def test_paths_relative_to_an_unsaved_blend_are_refused_naming_the_setting(scene
     with pytest.raises(RuntimeError, match=r"HDRI '//sky.hdr' is relative to the \.blend file"):
         bpy.ops.shprt.project_world()
     assert list(tmp_path.iterdir()) == [] and "shprt_texels" not in ground.data
+
+
+def test_export_of_selected_only_with_nothing_selected_says_the_file_is_empty(scene, gltf_hooks, tmp_path, capfd):
+    """Selected Only with an empty selection: Blender's exporter writes a file with no object; the operator says
+    so (it said only 'exported ...')."""
+    grid(scene, "ground", segments=2)
+    capfd.readouterr()
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "out.glb"), use_selection=True) == {'FINISHED'}
+    assert "Selected Only is on and nothing is selected, so the file holds no object" in capfd.readouterr().out

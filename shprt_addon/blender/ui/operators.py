@@ -616,6 +616,9 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
             shutil.rmtree(staging, ignore_errors=True)
         for line in last_export_summary():
             self.report({'INFO'}, line)
+        if self.use_selection and not context.selected_objects:
+            self.report({'WARNING'}, f"glTF export to '{path}': Selected Only is on and nothing is selected, "
+                                     f"so the file holds no object")
         self.report({'INFO'}, f"exported {path}")
         return {'FINISHED'}
 

@@ -196,3 +196,17 @@ def test_export_of_selected_only_with_nothing_selected_says_the_file_is_empty(sc
     capfd.readouterr()
     assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "out.glb"), use_selection=True) == {'FINISHED'}
     assert "Selected Only is on and nothing is selected, so the file holds no object" in capfd.readouterr().out
+
+
+def test_assign_preview_material_shows_a_texel_bake(scene):
+    """A texel bake made with Preview After Bake off: Assign Preview Material gives the object its texel
+    preview (the button was greyed out: it looked for a vertex bake only)."""
+    ground = uv_grid(scene, "ground", segments=2)
+    _select(ground)
+    settings = scene.shprt
+    settings.rays, settings.bake_target, settings.texel_width, settings.texel_height = 8, 'TEXELS', 4, 4
+    settings.assign_preview = False
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert not ground.material_slots
+    assert bpy.ops.shprt.assign_preview() == {'FINISHED'}
+    assert [slot.material.name for slot in ground.material_slots] == ["SHPRT Texel Preview (ground)"]

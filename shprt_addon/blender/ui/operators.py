@@ -468,16 +468,18 @@ class SHPRT_OT_assign_preview(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        from ..scene.attributes import METADATA_KEY
-        return any(o.type == 'MESH' and METADATA_KEY in o.data for o in context.selected_objects)
+        from .panel import bake_kind
+        return any(bake_kind(o) for o in context.selected_objects)
 
     def execute(self, context):
         from ..preview.material import assign_preview
-        from ..scene.attributes import METADATA_KEY
+        from ..preview.texel_material import assign_texel_preview
+        from .panel import bake_kind
         selected = [o for o in context.selected_objects if o.type == 'MESH']
-        baked = [o for o in selected if METADATA_KEY in o.data]
+        baked = [o for o in selected if bake_kind(o)]
         for obj in baked:
-            assign_preview(obj)
+            # A vertex bake shows through SHPRT Preview; a mesh with only a texel bake through its texel preview.
+            assign_preview(obj) if bake_kind(obj) == "vertices" else assign_texel_preview(obj)
         if not refresh_preview_light(context.scene):
             self.report({'WARNING'}, "no light is stored yet: the preview is black until Project World")
         skipped = len(selected) - len(baked)

@@ -210,3 +210,15 @@ def test_assign_preview_material_shows_a_texel_bake(scene):
     assert not ground.material_slots
     assert bpy.ops.shprt.assign_preview() == {'FINISHED'}
     assert [slot.material.name for slot in ground.material_slots] == ["SHPRT Texel Preview (ground)"]
+
+
+def test_the_bake_line_says_exact_codes_where_the_psnr_is_infinite(scene, capfd):
+    """A 1-band M1 bake of an open plane is exact: the report line says so, as the panel does (it said
+    'coefficient PSNR >= inf dB')."""
+    ground = grid(scene, "ground", segments=2)
+    _select(ground)
+    scene.shprt.rays, scene.shprt.bands, scene.shprt.method = 8, 1, 'M1'
+    capfd.readouterr()
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    line = next(text for text in capfd.readouterr().out.splitlines() if "baked 1 object(s)" in text)
+    assert line.endswith("; codes exact") and "inf" not in line, line

@@ -1,5 +1,7 @@
 """Operators of the add-on: project the world, bake (modal), clear, export glTF, presets."""
 
+import math
+
 import bpy
 
 from ..scene.light_projection import project_scene_light
@@ -77,7 +79,9 @@ def bake_summary(result):
     quantized = [o for o in result.objects if o.errors]
     if quantized:
         psnr = min(o.errors["coefficient_psnr"] for o in quantized)
-        line += f"; coefficient PSNR >= {psnr:.1f} dB"
+        # An exact code (every coefficient on a level: a 1-band bake, a lone open plane) has PSNR inf;
+        # the panel says "Exact" for it, and so does this line.
+        line += f"; coefficient PSNR >= {psnr:.1f} dB" if math.isfinite(psnr) else "; codes exact"
         shaded = [o.errors["shaded_rms_percent"] for o in quantized if o.errors["shaded_rms_percent"] is not None]
         if shaded:
             line += f", shaded RMS <= {max(shaded):.2f}%"

@@ -4,6 +4,7 @@ mode; the modal path's ending through the operator's own _end, since a backgroun
 to run a modal operator in)."""
 
 import bpy
+import numpy as np
 import pytest
 
 from bake_scenes import grid, snapshot
@@ -11,6 +12,7 @@ from texel_scenes import uv_grid
 
 from shprt_addon.blender.bake.bake_job import BakeJob
 from shprt_addon.blender.bake.texel_bake import TexelBakeJob
+from shprt_addon.blender.scene.light_store import store_light
 from shprt_addon.blender.ui.operators import SHPRT_OT_bake
 
 pytestmark = pytest.mark.blender
@@ -222,3 +224,19 @@ def test_the_bake_line_says_exact_codes_where_the_psnr_is_infinite(scene, capfd)
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     line = next(text for text in capfd.readouterr().out.splitlines() if "baked 1 object(s)" in text)
     assert line.endswith("; codes exact") and "inf" not in line, line
+
+
+@pytest.mark.parametrize("target", ['VERTICES', 'TEXELS'])
+def test_a_bake_that_shows_its_preview_without_a_stored_light_says_it_is_black(scene, capfd, target):
+    """Preview After Bake on, nothing projected yet: the viewport shows the preview material black; Bake
+    Selected says why, as Assign Preview Material does (it said nothing). With a light stored it does not."""
+    ground = uv_grid(scene, "ground", segments=2)
+    _select(ground)
+    settings = scene.shprt
+    settings.rays, settings.bake_target, settings.texel_width, settings.texel_height = 8, target, 4, 4
+    capfd.readouterr()
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert "no light is stored yet: the preview is black until Project World" in capfd.readouterr().out
+    store_light(scene, np.eye(9, 3), "a light")
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert "no light is stored yet" not in capfd.readouterr().out

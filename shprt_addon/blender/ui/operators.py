@@ -299,16 +299,21 @@ class SHPRT_OT_bake(bpy.types.Operator):
             self._say({'INFO'}, line)
         self._say({'INFO'}, bake_summary(result))
         if bpy.context.scene.shprt.assign_preview and bpy.context.scene.shprt.bake_target == 'VERTICES':
-            self._show_preview([t.name for t in job.targets])
+            shown = self._show_preview([t.name for t in job.targets])
         elif bpy.context.scene.shprt.assign_preview:
             from ..preview.texel_material import assign_texel_preview
             for target in job.targets:
                 assign_texel_preview(target.object)
-            refresh_preview_light(bpy.context.scene)
+            shown = bool(job.targets)
+        else:
+            shown = False
+        if shown and not refresh_preview_light(bpy.context.scene):
+            self._say({'WARNING'}, NO_LIGHT_YET)
         return {'FINISHED'}
 
     def _show_preview(self, names):
-        """Give baked objects with no material the preview material (the setting 'Preview After Bake')."""
+        """Give baked objects with no material the preview material (the setting 'Preview After Bake');
+        whether any of them shows the preview."""
         from ..preview.material import assign_preview, shows_preview
         objects = [bpy.data.objects[n] for n in names if n in bpy.data.objects]
         from ..scene.materials import is_texel_preview
@@ -317,12 +322,12 @@ class SHPRT_OT_bake(bpy.types.Operator):
                                           for slot in o.material_slots)]
         for obj in bare:
             assign_preview(obj)
-        refresh_preview_light(bpy.context.scene)
         kept = [o.name for o in objects if o not in bare and not shows_preview(o)]
         if kept:
             self._say({'INFO'}, f"{len(kept)} baked object(s) keep their own material "
                                   f"(Assign Preview Material shows the bake): {', '.join(kept[:5])}"
                                   f"{' ...' if len(kept) > 5 else ''}")
+        return any(shows_preview(o) for o in objects)
 
     def execute(self, context):
         """Bake at once (scripts and background mode)."""
@@ -452,6 +457,10 @@ class SHPRT_OT_bake(bpy.types.Operator):
             return {'CANCELLED'}
 
 
+#: Said where a preview material is shown while no light is stored (the preview shades with nothing).
+NO_LIGHT_YET = "no light is stored yet: the preview is black until Project World (or Project Lights)"
+
+
 def refresh_preview_light(scene):
     """Write the scene's stored light into the SHPRT Preview group; False when none is stored."""
     from ..scene.light_store import stored_light
@@ -485,7 +494,7 @@ class SHPRT_OT_assign_preview(bpy.types.Operator):
             # A vertex bake shows through SHPRT Preview; a mesh with only a texel bake through its texel preview.
             assign_preview(obj) if bake_kind(obj) == "vertices" else assign_texel_preview(obj)
         if not refresh_preview_light(context.scene):
-            self.report({'WARNING'}, "no light is stored yet: the preview is black until Project World")
+            self.report({'WARNING'}, NO_LIGHT_YET)
         skipped = len(selected) - len(baked)
         self.report({'INFO'}, f"the preview material shows the bake on {len(baked)} object(s)"
                               + (f"; {skipped} selected mesh(es) are not baked" if skipped else ""))

@@ -169,6 +169,8 @@ def test_a_texel_bake_that_covers_no_texel_says_so_naming_the_object_and_uv_map(
             in capfd.readouterr().out)
 
 
+# Blender 5.0 warns that these path properties do not support the '//' prefix (it is what this test gives).
+@pytest.mark.filterwarnings("ignore:.*does not support blend relative:RuntimeWarning")
 def test_paths_relative_to_an_unsaved_blend_are_refused_naming_the_setting(scene, tmp_path, monkeypatch):
     """'//' means beside the .blend; before the first save Blender resolves it against its process's working
     folder (wherever Blender was started), where Bake Selected wrote the maps and Export glTF the file.

@@ -242,3 +242,17 @@ def test_a_bake_that_shows_its_preview_without_a_stored_light_says_it_is_black(s
     store_light(scene, np.eye(9, 3), "a light")
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert "no light is stored yet" not in capfd.readouterr().out
+
+
+@pytest.mark.parametrize("target", ['VERTICES', 'TEXELS'])
+def test_clear_leaves_a_mesh_that_had_no_material_with_none(scene, target):
+    """Bake (Preview After Bake) a plane with no material, Clear: it has no material again (the preview it
+    was given stayed in its slot and shaded black, or pink with its texel maps gone)."""
+    ground = uv_grid(scene, "ground", segments=2)
+    _select(ground)
+    settings = scene.shprt
+    settings.rays, settings.bake_target, settings.texel_width, settings.texel_height = 8, target, 4, 4
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert ground.data.materials[0].name.startswith("SHPRT ")
+    assert bpy.ops.shprt.clear() == {'FINISHED'}
+    assert len(ground.data.materials) == 0 and not ground.material_slots

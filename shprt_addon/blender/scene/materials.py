@@ -53,6 +53,17 @@ def release_preview_slots(obj, texels):
             slot.link = 'DATA'
 
 
+def drop_preview_only_materials(mesh):
+    """Empty the material list of a mesh whose only materials are preview materials (what showing a bake
+    gave a mesh that had none), for Clear: without the bake they shade black (or pink, their maps gone).
+    Returns whether it did."""
+    materials = mesh.materials
+    if len(materials) and all(m is not None and m.get(PREVIEW_MATERIAL_TAG) for m in materials):
+        materials.clear()
+        return True
+    return False
+
+
 def own_materials(obj):
     """The material of each of obj's slots as a bake reads it (the bounces' colour, the texels' normal
     maps, the albedo fingerprint): the slot's, except where a preview material (PREVIEW_MATERIAL_TAG)

@@ -515,7 +515,7 @@ class SHPRT_OT_clear(bpy.types.Operator):
 
     def execute(self, context):
         from ..scene.attributes import clear_vertex_bake
-        from ..scene.materials import release_preview_slots
+        from ..scene.materials import drop_preview_only_materials, release_preview_slots
         from ..scene.texel_images import clear_texel_bake
         selected = [o for o in context.selected_objects if o.type == 'MESH']
         meshes = {o.data for o in selected}
@@ -524,7 +524,9 @@ class SHPRT_OT_clear(bpy.types.Operator):
         for obj in selected:              # the previews linked over the mesh's own materials go with the bake
             release_preview_slots(obj, texels=True)
             release_preview_slots(obj, texels=False)
-        self.report({'INFO'}, f"removed {removed} attribute(s) and {maps} texel map(s) from {len(meshes)} mesh(es)")
+        emptied = sum(drop_preview_only_materials(mesh) for mesh in meshes)
+        self.report({'INFO'}, f"removed {removed} attribute(s) and {maps} texel map(s) from {len(meshes)} mesh(es)"
+                              + (f"; {emptied} mesh(es) that had no material have none again" if emptied else ""))
         return {'FINISHED'}
 
 

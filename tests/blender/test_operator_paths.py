@@ -256,3 +256,17 @@ def test_clear_leaves_a_mesh_that_had_no_material_with_none(scene, target):
     assert ground.data.materials[0].name.startswith("SHPRT ")
     assert bpy.ops.shprt.clear() == {'FINISHED'}
     assert len(ground.data.materials) == 0 and not ground.material_slots
+
+
+def test_target_error_under_a_light_projected_at_3_bands_chooses_up_to_3(scene):
+    """Project World at the default 3 bands, then Target Error: the pilot chooses up to the stored light's
+    bands, as the setting says (it raised KeyError: 5 from the pilot, which compared all 5 bands)."""
+    from world_scenes import constant_world
+    ground = grid(scene, "ground", segments=8, size=2.0)
+    grid(scene, "roof", segments=1, size=1.2, location=(0, 0, 0.3))
+    constant_world(scene, (1.0, 1.0, 1.0))
+    assert scene.shprt.bands == 3 and bpy.ops.shprt.project_world() == {'FINISHED'}
+    _select(ground)
+    scene.shprt.target_error = 2.0
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert 1 <= ground.data["shprt"]["bands"] <= 3

@@ -51,7 +51,7 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
                   max_bands=MAX_BANDS):
     """Pick (bands, rays, method) for a target shaded RMS error in percent.
 
-    lights : dict bands -> (bands**2, 3) light coefficients for bands 1..5.
+    lights : dict bands -> (bands**2, 3) light coefficients for bands 1..B (B = 5: every choice).
     bands : optional, the band count to use (then only rays and method are chosen).
     max_bands : the most bands the choice may take (the output cannot carry more: a texel bake
         exported to glTF has 3); a target its truncation misses there is out of reach.
@@ -70,10 +70,14 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
     mean = 0.5 * (pilot_a + pilot_b)
     noise_budget = target_percent / math.sqrt(2.0)
     other_budget = target_percent / 2.0
-    # Bands: the fewest whose truncation is under its share.
-    full = luminance(mean @ lights[5])
+    # Bands: the fewest whose truncation is under its share. A light of fewer than 5 bands (the panel's
+    # stored light as projected) shades the transfer's higher bands with zeros: its own bands are the full
+    # shading, and the choice takes no more.
+    top = max(lights)
+    max_bands = min(max_bands, top)
+    full = luminance(mean[:, :top * top] @ lights[top])
     truncation = {}
-    for b in range(1, 6):
+    for b in range(1, top + 1):
         e = luminance(mean[:, :b * b] @ lights[b])
         truncation[b] = 100.0 * float(np.sqrt(np.mean((e - full) ** 2))) / max(float(np.mean(np.abs(full))), 1e-30)
     bands = forced_bands or next((b for b in range(1, max_bands + 1) if truncation[b] <= other_budget), max_bands)

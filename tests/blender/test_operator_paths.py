@@ -270,3 +270,19 @@ def test_target_error_under_a_light_projected_at_3_bands_chooses_up_to_3(scene):
     scene.shprt.target_error = 2.0
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert 1 <= ground.data["shprt"]["bands"] <= 3
+
+
+def test_a_target_error_out_of_reach_is_named_as_typed(scene, capfd):
+    """Target Error 0.001% (out of reach): the note gives the target as the panel shows it, not the float32's
+    0.0010000000474974513."""
+    from world_scenes import constant_world
+    ground = grid(scene, "ground", segments=2)
+    grid(scene, "roof", segments=1, size=1.2, location=(0, 0, 0.3))
+    constant_world(scene, (1.0, 1.0, 1.0))
+    assert bpy.ops.shprt.project_world() == {'FINISHED'}
+    _select(ground)
+    scene.shprt.target_error = 0.001
+    capfd.readouterr()
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    out = capfd.readouterr().out
+    assert "Target Error 0.001%: object 'ground' is out of reach" in out and "0.00100000" not in out, out

@@ -140,7 +140,9 @@ def target_error_job(scene, job):
         raise ValueError(f"{SETTING} needs a stored light to measure the shaded error under, and {why}: "
                          f"Project World first")
     s = scene.shprt
-    return TargetErrorBake(job, float(s.target_error), np.asarray(light, dtype=np.float64), int(s.seed),
+    # The setting is a float32: as typed (0.001, not 0.0010000000474974513) for the pilot and its notes.
+    target = float(f"{s.target_error:.6g}")
+    return TargetErrorBake(job, target, np.asarray(light, dtype=np.float64), int(s.seed),
                            s.sampler.lower())
 
 

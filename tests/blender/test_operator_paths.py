@@ -286,3 +286,17 @@ def test_a_target_error_out_of_reach_is_named_as_typed(scene, capfd):
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     out = capfd.readouterr().out
     assert "Target Error 0.001%: object 'ground' is out of reach" in out and "0.00100000" not in out, out
+
+
+def test_the_path_settings_take_blend_relative_paths_without_a_warning(scene):
+    """HDRI and Image Folder take '//' (the bake and Project World resolve it against the .blend): Blender 5.0
+    warned 'does not support blend relative "//" prefix' on each such value, unless they say they do."""
+    import warnings
+    if "is_path_supports_blend_relative" not in bpy.types.Property.bl_rna.properties:
+        pytest.skip("this Blender has no blend-relative mark for path properties (older than 4.5)")
+    properties = type(scene.shprt).bl_rna.properties
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name in ("hdri_path", "texel_folder"):
+            assert properties[name].is_path_supports_blend_relative, name
+            setattr(scene.shprt, name, "//beside_the_blend")

@@ -59,6 +59,14 @@ QUANTIZER_DESCRIPTIONS = {
 }
 
 
+#: The path settings take '//' (relative to the .blend, as Blender's own do): Blender 4.5 and later are told
+#: so by this option (else they warn of every such value and cannot make the path relative); older ones
+#: have no such option, and take '//' anyway.
+BLEND_RELATIVE_PATH = ({'ANIMATABLE', 'PATH_SUPPORTS_BLEND_RELATIVE'}
+                       if "is_path_supports_blend_relative" in bpy.types.Property.bl_rna.properties
+                       else {'ANIMATABLE'})
+
+
 def enum_items(names, descriptions):
     """Blender enum items for a vocabulary the core defines once: identifiers are the core's names
     upper-cased; a name without a description fails at import, so a new core entry is not missed."""
@@ -81,7 +89,7 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
     hdri_path: bpy.props.StringProperty(
         name="HDRI",
         description="Equirect environment image used when the light source is an HDRI file",
-        subtype='FILE_PATH', default="")
+        subtype='FILE_PATH', default="", options=BLEND_RELATIVE_PATH)
     window: bpy.props.EnumProperty(
         name="Deringing",
         description="Window applied per band to tame the ringing of bright, small lights",
@@ -170,7 +178,8 @@ class SHPRT_PG_settings(bpy.types.PropertyGroup):
                                    "(-1: max(2, size / 256))", default=-1, min=-1, max=4096)
     texel_folder: bpy.props.StringProperty(
         name="Image Folder", description="Write the maps here (OpenEXR, PNG for codes); empty: pack them into "
-                                         "the .blend", subtype='DIR_PATH', default="")
+                                         "the .blend", subtype='DIR_PATH', default="",
+        options=BLEND_RELATIVE_PATH)
 
     cluster: bpy.props.StringProperty(
         name="Cluster",

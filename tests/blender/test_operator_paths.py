@@ -300,3 +300,19 @@ def test_the_path_settings_take_blend_relative_paths_without_a_warning(scene):
         for name in ("hdri_path", "texel_folder"):
             assert properties[name].is_path_supports_blend_relative, name
             setattr(scene.shprt, name, "//beside_the_blend")
+
+
+def test_the_panel_names_a_stored_light_whose_object_was_deleted(scene):
+    """Project Lights, then delete the lamp: it stays in the stored light (nothing re-projects a deleted
+    light), and the panel now says so by name instead of listing it as if it were there."""
+    from light_scenes import add_light
+    from test_panel_draw import draw
+    ground = grid(scene, "ground", segments=2)
+    lamp = add_light(scene, 'SUN', "Sun", energy=2.0)
+    add_light(scene, 'SUN', "Kept", energy=1.0)
+    _select(ground)
+    assert bpy.ops.shprt.project_lights() == {'FINISHED'}
+    assert not any("Not in the scene any more" in text for text in draw(bpy.context).labels)
+    bpy.data.objects.remove(lamp)
+    labels = draw(bpy.context).labels
+    assert any(text.startswith("Not in the scene any more, still in the stored light: Sun (") for text in labels), labels

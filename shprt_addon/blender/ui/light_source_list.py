@@ -90,6 +90,19 @@ def draw_light_sources(layout, settings):
     if far:
         layout.label(text=f"Near the baked objects (> {DISTANT_WARNING_DEGREES:g} degrees): {', '.join(far)}",
                      icon='ERROR')
+    gone = gone_light_sources(settings)
+    if gone:
+        layout.label(text=f"Not in the scene any more, still in the stored light: {', '.join(gone)} "
+                          f"(Project Lights again, or turn it off)", icon='ERROR')
+
+
+def gone_light_sources(settings):
+    """Names of the stored sources whose light (or, for an instanced one 'Instancer/Light', whose instancer)
+    is no longer an object of the scene: deleting a light does not take it out of the stored light."""
+    from ..scene.light_sources import INSTANCE_SEPARATOR
+    objects = settings.id_data.objects
+    return [s.name for s in settings.light_sources
+            if s.name not in objects and s.name.split(INSTANCE_SEPARATOR)[0] not in objects]
 
 
 classes = (SHPRT_UL_light_sources, SHPRT_OT_project_lights)

@@ -316,3 +316,19 @@ def test_the_panel_names_a_stored_light_whose_object_was_deleted(scene):
     bpy.data.objects.remove(lamp)
     labels = draw(bpy.context).labels
     assert any(text.startswith("Not in the scene any more, still in the stored light: Sun (") for text in labels), labels
+
+
+def test_a_gltf_whose_bin_would_land_on_a_folder_is_one_line_and_writes_nothing(scene, gltf_hooks, tmp_path):
+    """Export glTF, glTF Separate, to out.gltf beside a folder named out.bin: one line naming the buffer (it was
+    a traceback from moving the staged files into place), no file written."""
+    ground = grid(scene, "ground", segments=2)
+    _select(ground)
+    scene.shprt.rays = 8
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    (tmp_path / "out.bin").mkdir()
+    with pytest.raises(RuntimeError) as raised:
+        bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "out.gltf"), export_format='GLTF_SEPARATE')
+    message = str(raised.value).strip()
+    assert "Traceback" not in message and len(message.splitlines()) == 1, message
+    assert f"its buffer '{tmp_path / 'out.bin'}', written beside it, is a folder" in message, message
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.bin"] and not any((tmp_path / "out.bin").iterdir())

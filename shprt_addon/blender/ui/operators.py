@@ -598,6 +598,13 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
         if not os.path.isdir(folder):
             self.report({'ERROR'}, f"glTF export to '{path}': the folder '{folder}' does not exist")
             return {'CANCELLED'}
+        from ...cli.errors import CommandError
+        from ...cli.outputs import check_gltf_output
+        try:
+            check_gltf_output("glTF export to", path)     # a .gltf's .bin that would land on a folder
+        except CommandError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
         if ADDON_PACKAGE not in context.preferences.addons:
             self.report({'WARNING'}, f"shprt is registered but not enabled as the add-on '{ADDON_PACKAGE}': "
                                      f"the glTF exporter calls only enabled add-ons' hooks, so no PRT data is written")
@@ -629,8 +636,18 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
                 # Blender's exporter logged the hook's exception and wrote a file without shprt's data.
                 self.report({'ERROR'}, f"glTF export to '{path}' failed: {failure}")
                 return {'CANCELLED'}
-            for name in os.listdir(staging):
-                os.replace(os.path.join(staging, name), os.path.join(folder, name))
+            moves = [(os.path.join(staging, name), os.path.join(folder, name)) for name in sorted(os.listdir(staging))]
+            blocked = [target for _, target in moves if os.path.isdir(target)]
+            if blocked:        # (a companion file the exporter wrote, e.g. an image of a .gltf, onto a folder)
+                self.report({'ERROR'}, f"glTF export to '{path}': '{blocked[0]}', written beside it, is a folder")
+                return {'CANCELLED'}
+            try:
+                for staged, target in moves:
+                    os.replace(staged, target)
+            except OSError as error:
+                self.report({'ERROR'}, f"glTF export to '{path}' failed: cannot write '{error.filename}': "
+                                       f"{error.strerror}")
+                return {'CANCELLED'}
         finally:
             shutil.rmtree(staging, ignore_errors=True)
         for line in last_export_summary():

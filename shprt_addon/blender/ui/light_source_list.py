@@ -31,7 +31,9 @@ class SHPRT_OT_project_lights(bpy.types.Operator):
     bl_options = {'REGISTER', 'UNDO'}
 
     def execute(self, context):
-        from ..scene.light_sources import group_bounds_centre, group_points, project_lights, scene_lights
+        import numpy as np
+        from ..scene.light_sources import (group_bounds_centre, group_points, project_lights, scene_lights,
+                                           why_light_does_not_render)
         from ..scene.light_store import store_light_sources, stored_light
         from ..scene.object_lights import clear_object_light, project_object_lights, store_object_light
         scene = context.scene
@@ -63,6 +65,15 @@ class SHPRT_OT_project_lights(bpy.types.Operator):
             for p in parts:
                 if p["warning"]:
                     self.report({'WARNING'}, f"object '{name}': {p['warning']}")
+        for p in projected:
+            if not np.any(p["coefficients"]):
+                self.report({'WARNING'}, f"light '{p['name']}' adds nothing to the stored light (its strength "
+                                         f"or colour is 0, or it does not reach the centre it is seen from)")
+        left_out = [(o.name, why_light_does_not_render(o, context.view_layer)) for o in scene.objects
+                    if o.type == 'LIGHT' and why_light_does_not_render(o, context.view_layer)]
+        if left_out:
+            shown = "; ".join(f"'{name}' ({why})" for name, why in left_out[:3]) + ("; ..." if len(left_out) > 3 else "")
+            self.report({'WARNING'}, f"{len(left_out)} light(s) left out because they do not render: {shown}")
         self.report({'INFO'}, f"projected {len(projected)} light(s) to {scene.shprt.bands} bands")
         return {'FINISHED'}
 
@@ -79,6 +90,19 @@ def draw_light_sources(layout, settings):
     if far:
         layout.label(text=f"Near the baked objects (> {DISTANT_WARNING_DEGREES:g} degrees): {', '.join(far)}",
                      icon='ERROR')
+    gone = gone_light_sources(settings)
+    if gone:
+        layout.label(text=f"Not in the scene any more, still in the stored light: {', '.join(gone)} "
+                          f"(Project Lights again, or turn it off)", icon='ERROR')
+
+
+def gone_light_sources(settings):
+    """Names of the stored sources whose light (or, for an instanced one 'Instancer/Light', whose instancer)
+    is no longer an object of the scene: deleting a light does not take it out of the stored light."""
+    from ..scene.light_sources import INSTANCE_SEPARATOR
+    objects = settings.id_data.objects
+    return [s.name for s in settings.light_sources
+            if s.name not in objects and s.name.split(INSTANCE_SEPARATOR)[0] not in objects]
 
 
 classes = (SHPRT_UL_light_sources, SHPRT_OT_project_lights)

@@ -1,5 +1,7 @@
 """Operators of the add-on: project the world, bake (modal), clear, export glTF, presets."""
 
+import math
+
 import bpy
 
 from ..scene.light_projection import project_scene_light
@@ -20,6 +22,15 @@ class SHPRT_OT_project_world(bpy.types.Operator):
 
     def execute(self, context):
         scene = context.scene
+        if scene.shprt.light_source == 'HDRI' and not scene.shprt.hdri_path.strip():
+            # (the file reader would say "image file '' not found", naming neither a file nor the setting)
+            self.report({'ERROR'}, "Light is HDRI File but the HDRI setting is empty: choose an equirect image "
+                                   "file, or set Light to World")
+            return {'CANCELLED'}
+        unsaved = scene.shprt.light_source == 'HDRI' and unsaved_relative_path_error(scene.shprt.hdri_path, "HDRI")
+        if unsaved:
+            self.report({'ERROR'}, unsaved)
+            return {'CANCELLED'}
         try:
             light, windowed, report = project_scene_light(scene)
         except (WorldError, ValueError) as error:
@@ -38,6 +49,15 @@ class SHPRT_OT_project_world(bpy.types.Operator):
         self.report({'INFO'}, f"projected {light.origin} to {scene.shprt.bands} bands")
         return {'FINISHED'}
 
+
+
+def unsaved_relative_path_error(path, setting):
+    """The error line for a path relative to the .blend ('//...') while the .blend is not saved (Blender would
+    resolve it against the working folder of its process, wherever that is), naming the setting; else ''."""
+    if path.startswith("//") and not bpy.data.filepath:
+        return (f"{setting} '{path}' is relative to the .blend file, which is not saved yet: save the file "
+                f"first, or choose an absolute path")
+    return ""
 
 
 def scene_settings(scene):
@@ -59,7 +79,9 @@ def bake_summary(result):
     quantized = [o for o in result.objects if o.errors]
     if quantized:
         psnr = min(o.errors["coefficient_psnr"] for o in quantized)
-        line += f"; coefficient PSNR >= {psnr:.1f} dB"
+        # An exact code (every coefficient on a level: a 1-band bake, a lone open plane) has PSNR inf;
+        # the panel says "Exact" for it, and so does this line.
+        line += f"; coefficient PSNR >= {psnr:.1f} dB" if math.isfinite(psnr) else "; codes exact"
         shaded = [o.errors["shaded_rms_percent"] for o in quantized if o.errors["shaded_rms_percent"] is not None]
         if shaded:
             line += f", shaded RMS <= {max(shaded):.2f}%"
@@ -91,6 +113,9 @@ def texel_job(context, objects, transfer, compression, make_single_user, apply_m
     from ...core.texels.texel_settings import TexelSettings
     from ...core.bake.bounces import BounceSettings
     s = context.scene.shprt
+    unsaved = unsaved_relative_path_error(s.texel_folder, "Image Folder")
+    if unsaved:
+        raise ValueError(unsaved)
     texels = TexelSettings(s.texel_width, s.texel_height, s.texel_uv or None, s.texel_samples,
                            None if s.texel_dilate < 0 else s.texel_dilate)
     folder = check_image_folder(bpy.path.abspath(s.texel_folder)) if s.texel_folder else None
@@ -115,7 +140,9 @@ def target_error_job(scene, job):
         raise ValueError(f"{SETTING} needs a stored light to measure the shaded error under, and {why}: "
                          f"Project World first")
     s = scene.shprt
-    return TargetErrorBake(job, float(s.target_error), np.asarray(light, dtype=np.float64), int(s.seed),
+    # The setting is a float32: as typed (0.001, not 0.0010000000474974513) for the pilot and its notes.
+    target = float(f"{s.target_error:.6g}")
+    return TargetErrorBake(job, target, np.asarray(light, dtype=np.float64), int(s.seed),
                            s.sampler.lower())
 
 
@@ -176,6 +203,40 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
     return job
 
 
+def out_of_memory_message(error, settings):
+    """One line for a bake that ran out of memory (numpy's MemoryError says how much it asked for),
+    naming the settings that size it: the texel map's Width and Height, or the rays and the selection."""
+    asked = str(error).strip().splitlines()[0] if str(error).strip() else "out of memory"
+    if settings.bake_target == 'TEXELS':
+        lower = (f"Bake Into Texels at {settings.texel_width} x {settings.texel_height} texels: "
+                 f"lower Width and Height")
+    else:
+        lower = f"lower Rays ({settings.rays}) or bake fewer objects at once"
+    return f"not enough memory for the bake ({asked}); {lower}; nothing was changed"
+
+
+#: The command line's words in messages that the scene readers and the core share with it, and what the
+#: panel calls the same settings (a panel user has no flags): (pattern, replacement) for re.sub, in order.
+PANEL_TERMS = (
+    (r"\(or use --apply-modifiers\)", "(or turn on Apply Modifiers in the Bake box)"),
+    (r"or --make-single-user\)", "or turn on Make Single User in the Bake box)"),
+    (r"\bbake --target vertices\b", "set Bake Into to Vertices"),
+    (r"--target vertices\b", "Bake Into Vertices"),
+    (r"\(--uv\)", "(the UV Map setting)"),
+    (r"--save-images '", "Image Folder '"),
+    (r"need --method float\b", "need Method Float"),
+    (r"--bands (\d+) or fewer", r"Bands \1 or fewer"),
+)
+
+
+def in_panel_terms(text):
+    """A message for the panel's user: the command-line flags it names replaced by the panel's settings."""
+    import re
+    for pattern, replacement in PANEL_TERMS:
+        text = re.sub(pattern, replacement, text)
+    return text
+
+
 class SHPRT_OT_bake(bpy.types.Operator):
     """Bake SH transfer of the selected mesh objects, as one group that shadows itself (ESC cancels)"""
 
@@ -199,8 +260,18 @@ class SHPRT_OT_bake(bpy.types.Operator):
     def poll(cls, context):
         return any(o.type == 'MESH' for o in context.selected_objects)
 
+    def _option(self, context, name):
+        """The operator's option when a script (or Adjust Last Operation) gives it, else the panel's setting of
+        the same name (scene.shprt), so that the Bake box's Apply Modifiers and Make Single User reach the bake."""
+        return getattr(self, name) if self.properties.is_property_set(name) else getattr(context.scene.shprt, name)
+
     def _job(self, context):
-        return panel_bake_job(context, self.make_single_user, self.apply_modifiers)
+        return panel_bake_job(context, self._option(context, "make_single_user"),
+                              self._option(context, "apply_modifiers"))
+
+    def _say(self, kind, text):
+        """Report a line in the panel's terms (Operator.report cannot be overridden: RNA's comes first)."""
+        self.report(kind, in_panel_terms(text))
 
     def _leave_edit_mode(self, context):
         """Leave Edit Mode, as Blender's own bake does: the edits reach the meshes, and attributes
@@ -217,21 +288,34 @@ class SHPRT_OT_bake(bpy.types.Operator):
     def _finish(self, job):
         result = job.finish()
         for note in result.notes:
-            self.report({'WARNING'}, note)
+            self._say({'WARNING'}, note)
+        for entry in result.objects:
+            texels = getattr(entry, "texels", None)
+            if texels and not texels.get("covered_texels"):
+                # (the bake finished, but its maps hold nothing: say so, naming the object and its UV map)
+                width, height = texels["resolution"]
+                self._say({'WARNING'}, f"object '{entry.name}': no texel of UV map '{texels['uv_map']}' is "
+                                       f"covered at {width} x {height} (its UV faces have no area there): its "
+                                       f"maps hold no transfer; unwrap it (UV > Unwrap)")
         for line in getattr(result, "chosen_lines", []):
-            self.report({'INFO'}, line)
-        self.report({'INFO'}, bake_summary(result))
+            self._say({'INFO'}, line)
+        self._say({'INFO'}, bake_summary(result))
         if bpy.context.scene.shprt.assign_preview and bpy.context.scene.shprt.bake_target == 'VERTICES':
-            self._show_preview([t.name for t in job.targets])
+            shown = self._show_preview([t.name for t in job.targets])
         elif bpy.context.scene.shprt.assign_preview:
             from ..preview.texel_material import assign_texel_preview
             for target in job.targets:
                 assign_texel_preview(target.object)
-            refresh_preview_light(bpy.context.scene)
+            shown = bool(job.targets)
+        else:
+            shown = False
+        if shown and not refresh_preview_light(bpy.context.scene):
+            self._say({'WARNING'}, NO_LIGHT_YET)
         return {'FINISHED'}
 
     def _show_preview(self, names):
-        """Give baked objects with no material the preview material (the setting 'Preview After Bake')."""
+        """Give baked objects with no material the preview material (the setting 'Preview After Bake');
+        whether any of them shows the preview."""
         from ..preview.material import assign_preview, shows_preview
         objects = [bpy.data.objects[n] for n in names if n in bpy.data.objects]
         from ..scene.materials import is_texel_preview
@@ -240,12 +324,12 @@ class SHPRT_OT_bake(bpy.types.Operator):
                                           for slot in o.material_slots)]
         for obj in bare:
             assign_preview(obj)
-        refresh_preview_light(bpy.context.scene)
         kept = [o.name for o in objects if o not in bare and not shows_preview(o)]
         if kept:
-            self.report({'INFO'}, f"{len(kept)} baked object(s) keep their own material "
+            self._say({'INFO'}, f"{len(kept)} baked object(s) keep their own material "
                                   f"(Assign Preview Material shows the bake): {', '.join(kept[:5])}"
                                   f"{' ...' if len(kept) > 5 else ''}")
+        return any(shows_preview(o) for o in objects)
 
     def execute(self, context):
         """Bake at once (scripts and background mode)."""
@@ -262,7 +346,7 @@ class SHPRT_OT_bake(bpy.types.Operator):
         try:
             job = self._job(context)
         except (BakeInputError, ValueError, ClusterError) as error:
-            self.report({'ERROR'}, str(error))
+            self._say({'ERROR'}, str(error))
             return {'CANCELLED'}
         wm = context.window_manager
         wm.progress_begin(0, 1000)
@@ -271,11 +355,15 @@ class SHPRT_OT_bake(bpy.types.Operator):
             return self._finish(job)
         except (ValueError, FloatingPointError, ClusterError) as error:
             job.discard()
-            self.report({'ERROR'}, str(error))
+            self._say({'ERROR'}, str(error))
+            return {'CANCELLED'}
+        except MemoryError as error:
+            job.discard()
+            self._say({'ERROR'}, out_of_memory_message(error, context.scene.shprt))
             return {'CANCELLED'}
         except BakeCancelled:
             job.discard()
-            self.report({'WARNING'}, "bake cancelled; nothing was changed")
+            self._say({'WARNING'}, "bake cancelled; nothing was changed")
             return {'CANCELLED'}
         finally:
             wm.progress_end()
@@ -291,7 +379,7 @@ class SHPRT_OT_bake(bpy.types.Operator):
             self.job = self._job(context)
         except (BakeInputError, ValueError, ClusterError) as error:
             self._return_to_edit_mode(context)
-            self.report({'ERROR'}, str(error))
+            self._say({'ERROR'}, str(error))
             return {'CANCELLED'}
         self.done, self.total, self.error = 0, max(self.job.total_points, 1), None
         self.cancel_requested = False
@@ -353,16 +441,26 @@ class SHPRT_OT_bake(bpy.types.Operator):
         if self.error is not None:
             job.discard()
             if isinstance(self.error, BakeCancelled):
-                self.report({'WARNING'}, "bake cancelled; nothing was changed")
+                self._say({'WARNING'}, "bake cancelled; nothing was changed")
+            elif isinstance(self.error, MemoryError):
+                self._say({'ERROR'}, out_of_memory_message(self.error, bpy.context.scene.shprt))
             else:
-                self.report({'ERROR'}, str(self.error))
+                self._say({'ERROR'}, str(self.error))
             return {'CANCELLED'}
         try:
             return self._finish(job)
         except (ValueError, FloatingPointError) as error:
             job.discard()
-            self.report({'ERROR'}, str(error))
+            self._say({'ERROR'}, str(error))
             return {'CANCELLED'}
+        except MemoryError as error:
+            job.discard()
+            self._say({'ERROR'}, out_of_memory_message(error, bpy.context.scene.shprt))
+            return {'CANCELLED'}
+
+
+#: Said where a preview material is shown while no light is stored (the preview shades with nothing).
+NO_LIGHT_YET = "no light is stored yet: the preview is black until Project World (or Project Lights)"
 
 
 def refresh_preview_light(scene):
@@ -385,18 +483,20 @@ class SHPRT_OT_assign_preview(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        from ..scene.attributes import METADATA_KEY
-        return any(o.type == 'MESH' and METADATA_KEY in o.data for o in context.selected_objects)
+        from .panel import bake_kind
+        return any(bake_kind(o) for o in context.selected_objects)
 
     def execute(self, context):
         from ..preview.material import assign_preview
-        from ..scene.attributes import METADATA_KEY
+        from ..preview.texel_material import assign_texel_preview
+        from .panel import bake_kind
         selected = [o for o in context.selected_objects if o.type == 'MESH']
-        baked = [o for o in selected if METADATA_KEY in o.data]
+        baked = [o for o in selected if bake_kind(o)]
         for obj in baked:
-            assign_preview(obj)
+            # A vertex bake shows through SHPRT Preview; a mesh with only a texel bake through its texel preview.
+            assign_preview(obj) if bake_kind(obj) == "vertices" else assign_texel_preview(obj)
         if not refresh_preview_light(context.scene):
-            self.report({'WARNING'}, "no light is stored yet: the preview is black until Project World")
+            self.report({'WARNING'}, NO_LIGHT_YET)
         skipped = len(selected) - len(baked)
         self.report({'INFO'}, f"the preview material shows the bake on {len(baked)} object(s)"
                               + (f"; {skipped} selected mesh(es) are not baked" if skipped else ""))
@@ -417,7 +517,7 @@ class SHPRT_OT_clear(bpy.types.Operator):
 
     def execute(self, context):
         from ..scene.attributes import clear_vertex_bake
-        from ..scene.materials import release_preview_slots
+        from ..scene.materials import drop_preview_only_materials, release_preview_slots
         from ..scene.texel_images import clear_texel_bake
         selected = [o for o in context.selected_objects if o.type == 'MESH']
         meshes = {o.data for o in selected}
@@ -426,7 +526,9 @@ class SHPRT_OT_clear(bpy.types.Operator):
         for obj in selected:              # the previews linked over the mesh's own materials go with the bake
             release_preview_slots(obj, texels=True)
             release_preview_slots(obj, texels=False)
-        self.report({'INFO'}, f"removed {removed} attribute(s) and {maps} texel map(s) from {len(meshes)} mesh(es)")
+        emptied = sum(drop_preview_only_materials(mesh) for mesh in meshes)
+        self.report({'INFO'}, f"removed {removed} attribute(s) and {maps} texel map(s) from {len(meshes)} mesh(es)"
+                              + (f"; {emptied} mesh(es) that had no material have none again" if emptied else ""))
         return {'FINISHED'}
 
 
@@ -481,6 +583,10 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
         if not self.filepath:
             self.report({'ERROR'}, "shprt.export_gltf: no file path given (filepath=...)")
             return {'CANCELLED'}
+        unsaved = unsaved_relative_path_error(self.filepath, "glTF export to")
+        if unsaved:
+            self.report({'ERROR'}, unsaved)
+            return {'CANCELLED'}
         path = os.path.abspath(bpy.path.abspath(self.filepath))
         if os.path.isdir(path):
             self.report({'ERROR'}, f"glTF export to '{path}': it is a folder")
@@ -492,6 +598,13 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
         if not os.path.isdir(folder):
             self.report({'ERROR'}, f"glTF export to '{path}': the folder '{folder}' does not exist")
             return {'CANCELLED'}
+        from ...cli.errors import CommandError
+        from ...cli.outputs import check_gltf_output
+        try:
+            check_gltf_output("glTF export to", path)     # a .gltf's .bin that would land on a folder
+        except CommandError as error:
+            self.report({'ERROR'}, str(error))
+            return {'CANCELLED'}
         if ADDON_PACKAGE not in context.preferences.addons:
             self.report({'WARNING'}, f"shprt is registered but not enabled as the add-on '{ADDON_PACKAGE}': "
                                      f"the glTF exporter calls only enabled add-ons' hooks, so no PRT data is written")
@@ -499,7 +612,7 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
         from ..export.gltf_texel_maps import texel_gltf_refusals
         refusals = texel_gltf_refusals(exported_objects(context.scene, {"gltf_selected": self.use_selection}))
         if refusals:
-            self.report({'ERROR'}, f"glTF export to '{path}' refused: {refusals[0]}")
+            self.report({'ERROR'}, f"glTF export to '{path}' refused: {in_panel_terms(refusals[0])}")
             return {'CANCELLED'}
         import shutil
         import tempfile
@@ -523,12 +636,25 @@ class SHPRT_OT_export_gltf(bpy.types.Operator):
                 # Blender's exporter logged the hook's exception and wrote a file without shprt's data.
                 self.report({'ERROR'}, f"glTF export to '{path}' failed: {failure}")
                 return {'CANCELLED'}
-            for name in os.listdir(staging):
-                os.replace(os.path.join(staging, name), os.path.join(folder, name))
+            moves = [(os.path.join(staging, name), os.path.join(folder, name)) for name in sorted(os.listdir(staging))]
+            blocked = [target for _, target in moves if os.path.isdir(target)]
+            if blocked:        # (a companion file the exporter wrote, e.g. an image of a .gltf, onto a folder)
+                self.report({'ERROR'}, f"glTF export to '{path}': '{blocked[0]}', written beside it, is a folder")
+                return {'CANCELLED'}
+            try:
+                for staged, target in moves:
+                    os.replace(staged, target)
+            except OSError as error:
+                self.report({'ERROR'}, f"glTF export to '{path}' failed: cannot write '{error.filename}': "
+                                       f"{error.strerror}")
+                return {'CANCELLED'}
         finally:
             shutil.rmtree(staging, ignore_errors=True)
         for line in last_export_summary():
             self.report({'INFO'}, line)
+        if self.use_selection and not context.selected_objects:
+            self.report({'WARNING'}, f"glTF export to '{path}': Selected Only is on and nothing is selected, "
+                                     f"so the file holds no object")
         self.report({'INFO'}, f"exported {path}")
         return {'FINISHED'}
 

@@ -163,6 +163,32 @@ def test_overlapping_uvs_warn_and_name_the_faces(texel_blend, tmp_path):
     assert sorted(os.listdir(tmp_path / "maps")) == [f"folded_SHPRT_T{i}.exr" for i in range(3)]
 
 
+def test_saved_maps_stay_in_the_folder_whatever_the_objects_are_called(scene, tmp_path):
+    """Objects named '../escape' and 'a/b' (Blender allows both): their maps were written outside the
+    folder and into a subfolder. Every file is now directly in the folder, one per map, and each image
+    reads its own file back (the images keep the maps' names)."""
+    for number, name in enumerate(("../escape", "a/b", "a_b")):
+        uv_grid(scene, name, segments=2, location=(3 * number, 0, 0))
+    blend = save_blend(tmp_path / "names.blend")
+    folder, saved = tmp_path / "maps", tmp_path / "baked.blend"
+    result = run_cli("bake", blend, "--target", "texels", "--resolution", "8", "--rays", "4",
+                     "--save-images", folder, "--save", saved)
+    assert result.returncode == 0, result
+    assert sorted(os.listdir(tmp_path)) == ["baked.blend", "maps", "names.blend"]
+    files = sorted(os.listdir(folder))
+    assert len(files) == 9 and all(os.path.isfile(folder / f) for f in files), files
+    bpy.ops.wm.open_mainfile(filepath=str(saved))
+    paths = set()
+    for name in ("../escape", "a/b", "a_b"):
+        for i in range(3):
+            image = bpy.data.images[f"{name}_SHPRT_T{i}"]
+            path = os.path.realpath(bpy.path.abspath(image.filepath))
+            assert os.path.dirname(path) == os.path.realpath(folder), path
+            assert tuple(image.size) == (8, 8) and image.has_data is not False
+            paths.add(path)
+    assert len(paths) == 9                       # 'a/b' and 'a_b' did not share a file
+
+
 def test_the_bake_operator_bakes_texels_when_the_panel_says_texels(scene):
     plane = uv_grid(scene, segments=2)
     plane.select_set(True)

@@ -94,14 +94,14 @@ def _new_image(texel_map):
     return image
 
 
-def _store(image, texel_map, folder):
+def _store(image, texel_map, folder, file_name):
     image.file_format = 'OPEN_EXR' if texel_map.is_float else 'PNG'
     if texel_map.is_float and hasattr(image, "use_half_precision"):
         image.use_half_precision = False          # full float: the transfer is not rounded to 11 bits
     if folder is None:
         image.pack()
         return None
-    path = os.path.join(folder, texel_map.name + (".exr" if texel_map.is_float else ".png"))
+    path = os.path.join(folder, file_name)
     image.filepath_raw = path
     image.save()
     return path
@@ -110,13 +110,17 @@ def _store(image, texel_map, folder):
 def write_texel_images(maps, folder=None):
     """Make every TexelMap an image (saved into ``folder``, or packed); all or none. Returns the written paths."""
     import bpy
+    from ...core.texels.map_files import map_file_names
     made, paths = [], []
+    # Object names may hold "/", "../" or characters a file system refuses: the files are named safely,
+    # and uniquely, inside the folder (core/texels/map_files.py); the images keep the maps' names.
+    files = map_file_names([m.name for m in maps], [".exr" if m.is_float else ".png" for m in maps])
     try:
-        for texel_map in maps:
+        for texel_map, file_name in zip(maps, files):
             image = _new_image(texel_map)
             made.append(image)
             texel_map.pixels = None          # the image holds them now: free ours before the next is made
-            path = _store(image, texel_map, folder)
+            path = _store(image, texel_map, folder, file_name)
             if path is not None:
                 paths.append(path)
     except BaseException:

@@ -556,6 +556,13 @@ def _run_job(job, progress, scene, trace=None):
         _store_bake_light(scene, job)
         job.record_light(scene_light(scene))
         return job.finish()
+    except MemoryError as error:
+        job.discard()
+        asked = str(error).strip().splitlines()[0] if str(error).strip() else "out of memory"
+        lower = ("a smaller --resolution" if getattr(job, "texel_settings", None) is not None
+                 else "fewer --rays, or fewer objects at once")
+        raise CommandError(f"not enough memory for the bake ({asked}); bake with {lower}; "
+                           f"nothing was written") from None
     except BaseException:
         job.discard()
         raise

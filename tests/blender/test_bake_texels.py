@@ -163,6 +163,35 @@ def test_overlapping_uvs_warn_and_name_the_faces(texel_blend, tmp_path):
     assert sorted(os.listdir(tmp_path / "maps")) == [f"folded_SHPRT_T{i}.exr" for i in range(3)]
 
 
+def test_a_map_too_large_for_memory_is_refused_before_tracing(texel_blend, tmp_path):
+    """65535 x 65535 texels need 192 GiB for their float maps alone: one line naming the size, before any
+    tracing, no report (it was a numpy MemoryError traceback)."""
+    result = run_cli("bake", texel_blend, "--objects", "good", "--target", "texels", "--resolution", "65535",
+                     "--rays", "4", "--report", tmp_path / "r.json")
+    one_error(result, "65535 x 65535", "GiB")
+    assert not any("tracing" in line for line in result.progress)
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_a_bake_that_runs_out_of_memory_is_one_line_and_writes_nothing(texel_blend, tmp_path):
+    """Memory that runs out during the bake (here a 3 GiB address-space limit, under the machine's memory,
+    for 3.8 GiB of maps): one error line naming numpy's request and the setting to lower, no traceback."""
+    import resource
+    import subprocess
+    import sys
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (3 * 2 ** 30, 3 * 2 ** 30))
+    from bake_scenes import REPO, CliResult
+    completed = subprocess.run([sys.executable, "-m", "shprt_addon", "bake", str(texel_blend), "--objects", "good",
+                                "--target", "texels", "--resolution", "16000", "--rays", "4",
+                                "--report", str(tmp_path / "r.json")],
+                               cwd=REPO, capture_output=True, text=True, timeout=120, preexec_fn=limit)
+    result = CliResult(completed)
+    one_error(result, "memory", "resolution")     # (on a machine of under 4 GiB, the refusal before the bake)
+    assert not (tmp_path / "r.json").exists()
+
+
 def test_saved_maps_stay_in_the_folder_whatever_the_objects_are_called(scene, tmp_path):
     """Objects named '../escape' and 'a/b' (Blender allows both): their maps were written outside the
     folder and into a subfolder. Every file is now directly in the folder, one per map, and each image

@@ -32,6 +32,7 @@ from ...core.texels.maps import (FloatMapArrays, float_map_names, nearest_texels
                                  sample_maps_bilinear)
 from ...core.texels.texel_codes import design_transfer, encode_in_blocks, encode_rgb_in_blocks
 from ...core.texels.texel_denoise import denoise_texels
+from ...core.texels.texel_memory import memory_refusal
 from ...core.codec.rgb_codecs import design_rgb_codec
 from ...core.texels.normal_maps import perturbed_normals, sample_bilinear
 from ...core.texels.texel_points import (face_normals, interpolate, sample_indices, sample_points, sample_uvs,
@@ -81,6 +82,11 @@ class TexelBakeJob(BakeJob):
             self.uv_names = {obj.name: check_uv_map(obj, texels.uv) for obj in objects if obj.type == 'MESH'}
         except TexelInputError as error:
             raise BakeInputError(str(error)) from None
+        bounces = job_options.get("bounces")
+        refusal = memory_refusal(texels.width, texels.height, settings.bands,
+                                 bounces.bounces if bounces is not None else 0)
+        if refusal:
+            raise BakeInputError(refusal)
         super().__init__(objects, depsgraph, settings, **job_options)
         try:
             with self.clock.stage("reading"):

@@ -81,3 +81,22 @@ def test_filter_is_deterministic():
     p, n, t = flat_grid()
     values = transfer_with_ao(0.5 + np.random.default_rng(1).normal(0, 0.02, p.shape[0]))
     assert np.array_equal(denoise_transfer(values, p, n, t, RAYS), denoise_transfer(values, p, n, t, RAYS))
+
+
+def test_the_fast_filter_gives_the_references_bits():
+    """core/bake/denoise.py's component-by-component sums against reference/neighbour_filter_reference.py's
+    np.sum over (m, 3) rows: the same bits, on a bumpy, noisy grid (and with given spacing, as texels use)."""
+    from shprt_addon.core.bake.denoise import neighbour_filter
+    from shprt_addon.reference.neighbour_filter_reference import reference_neighbour_filter
+    rng = np.random.default_rng(7)
+    p, n, tris = flat_grid(24)
+    p = p + rng.normal(scale=0.1, size=p.shape)
+    n = n + rng.normal(scale=0.2, size=n.shape)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    t = transfer_with_ao(rng.uniform(0, 1, p.shape[0])) * rng.uniform(0.9, 1.1, (p.shape[0], 9))
+    i, j = one_ring_pairs(tris, p.shape[0])
+    for spacing in (None, rng.uniform(0.5, 2.0, p.shape[0])):
+        for passes in (1, 2):
+            fast = neighbour_filter(t, p, n, i, j, RAYS, passes=passes, spacing=spacing)
+            slow = reference_neighbour_filter(t, p, n, i, j, RAYS, passes=passes, spacing=spacing)
+            assert fast.tobytes() == slow.tobytes()

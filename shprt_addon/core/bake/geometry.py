@@ -8,6 +8,8 @@ scaling a scene by a power of two scales every length here exactly.
 
 import numpy as np
 
+from ..vector_rows import row_cross, row_dots, row_max, row_norms
+
 #: A triangle is degenerate (zero area: it can block no ray, and Blender gives it
 #: the arbitrary normal +Z) when its area is at most this fraction of its longest
 #: edge squared, i.e. its height is below 2e-12 of its length: far below what
@@ -55,20 +57,20 @@ class TriangleShapes:
         positions = np.asarray(positions, dtype=np.float64)
         a, b, c = positions[triangles[:, 0]], positions[triangles[:, 1]], positions[triangles[:, 2]]
         ab = b - a
-        self.cross = np.cross(ab, c - a)
-        self.areas = 0.5 * np.linalg.norm(self.cross, axis=1)
+        self.cross = row_cross(ab, c - a)
+        self.areas = 0.5 * row_norms(self.cross)
         self.edges = np.empty((triangles.shape[0], 3))
-        self.edges[:, 0] = np.linalg.norm(ab, axis=1)
+        self.edges[:, 0] = row_norms(ab)
         del ab
-        self.edges[:, 1] = np.linalg.norm(c - b, axis=1)
-        self.edges[:, 2] = np.linalg.norm(a - c, axis=1)
+        self.edges[:, 1] = row_norms(c - b)
+        self.edges[:, 2] = row_norms(a - c)
         self.centroids = None
         if centroids:
             a += b                   # the mean over corners adds them in order, then divides
             a += c
             a /= 3.0
             self.centroids = a
-        longest = self.edges.max(axis=1) if triangles.shape[0] else np.zeros(0)
+        longest = row_max(self.edges)
         self.degenerate = self.areas <= DEGENERATE_AREA_FRACTION * longest * longest
 
 
@@ -150,7 +152,7 @@ def towards_own_faces(point_positions, point_normals, triangle_points, triangles
     sums, weights = _sum_per_point(centroids, _kept(triangle_points, keep), point_positions.shape[0])
     mean = np.divide(sums, weights[:, None], out=point_positions.copy(), where=weights[:, None] > 0)
     to_centre = mean - point_positions
-    return to_centre - np.sum(to_centre * point_normals, axis=1, keepdims=True) * point_normals
+    return to_centre - row_dots(to_centre, point_normals)[:, None] * point_normals
 
 
 def own_face_normals(point_normals, triangle_points, triangles, vertex_positions, keep, winding=1.0, shapes=None):
@@ -173,7 +175,7 @@ def own_face_normals(point_normals, triangle_points, triangles, vertex_positions
     if winding != 1.0:             # 1.0 * x is x, bit for bit: no pass for the usual winding
         cross = winding * cross
     sums, _ = _sum_per_point(cross, _kept(triangle_points, keep), point_normals.shape[0])
-    length = np.linalg.norm(sums, axis=1, keepdims=True)
+    length = row_norms(sums)[:, None]
     return np.divide(sums, length, out=np.array(point_normals, dtype=np.float64), where=length > 0)
 
 

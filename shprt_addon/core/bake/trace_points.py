@@ -10,6 +10,7 @@ what the mesh requires is traced.
 
 import numpy as np
 
+from ..vector_rows import row_norms
 from .geometry import own_face_normals, towards_own_faces
 
 #: Two corner normals of a vertex count as one when their components differ by
@@ -96,7 +97,7 @@ def _choose_points(vertex_positions, corner_vertices, corner_normals, vertex_spa
 def _points_by_corner_normals(positions, corners, normals, first_of_vertex, vertex_spacing):
     """SamplePoints of any mesh: each corner's unit normal compared with its vertex's first corner's
     (the general path; on a smooth mesh it gives what _one_point_per_vertex gives, bit for bit)."""
-    lengths = np.linalg.norm(normals, axis=1)
+    lengths = row_norms(normals)
     usable = np.isfinite(lengths) & (lengths > 1e-12)
     unit = np.where(usable[:, None], normals / np.where(usable, lengths, 1.0)[:, None], 0.0)
     # Is any vertex split? Compare each corner with the first corner of its vertex.
@@ -130,7 +131,7 @@ def _one_point_per_vertex(positions, normals, first_of_vertex, vertex_spacing):
     """POINT-domain SamplePoints where every corner of a vertex has its first corner's normal."""
     has_corner = first_of_vertex >= 0
     first = normals[first_of_vertex[has_corner]]
-    lengths = np.linalg.norm(first, axis=1)
+    lengths = row_norms(first)
     usable = np.isfinite(lengths) & (lengths > 1e-12)
     good = has_corner.copy()
     good[has_corner] = usable

@@ -47,6 +47,7 @@ from ..sh.basis import sh_basis
 from ..sh.convolution import clamped_cosine_factors
 from ..sh.quadrature import fibonacci_sphere
 from ..sampling.frames import random_azimuth_frames
+from ..vector_rows import row_max, row_norms
 
 #: Ray origins are lifted off the surface along the normal by this fraction of the
 #: point's spacing (the mean edge length of its vertex's one-ring,
@@ -229,7 +230,7 @@ def check_points_and_normals(points, normals):
         raise ValueError(f"points and normals must both be (n, 3), got {p.shape} and {n.shape}")
     if not (np.all(np.isfinite(p)) and np.all(np.isfinite(n))):
         raise ValueError("points or normals contain NaN or Inf")
-    lengths = np.linalg.norm(n, axis=1)
+    lengths = row_norms(n)
     if np.any(lengths < 1e-12):
         raise ValueError(f"{int(np.count_nonzero(lengths < 1e-12))} normals have zero length")
     return p, n / lengths[:, None]
@@ -287,7 +288,7 @@ class _BlockBaker:
         the ulp floor is measured in the unit frame, so a power-of-two scale neither.
         """
         s = self.settings
-        unit_magnitude = (np.abs(centred).max(axis=1) * self.to_unit).astype(np.float32)
+        unit_magnitude = (row_max(np.abs(centred)) * self.to_unit).astype(np.float32)
         floor = s.offset_ulps * np.spacing(unit_magnitude).astype(np.float64) / self.to_unit
         return np.maximum(s.offset_fraction * self.spacing[start:stop], floor)
 
@@ -301,7 +302,7 @@ class _BlockBaker:
         towards_own_faces). Elementwise, and exact under power-of-two scales.
         """
         inward = self.inward[start:stop]
-        length = np.linalg.norm(inward, axis=1)
+        length = row_norms(inward)
         step = np.divide(np.minimum(length, lift), length, out=np.zeros_like(length), where=length > 0)
         return inward * step[:, None]
 

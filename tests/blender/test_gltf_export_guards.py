@@ -435,3 +435,35 @@ def test_a_texel_bake_with_bounces_is_stale_once_a_colour_it_read_changed(scene,
     assert "shprt: mesh 'plate' exported without PRT data: a material colour its bounces read changed" in text, \
         text[-3000:]
     assert "shprt" not in str(Glb(tmp_path / "green.glb").mesh("plate").get("extras", {}))
+
+
+@pytest.mark.parametrize("edit", ["deleted", "resized"])
+def test_a_texel_bake_whose_rgb_map_was_deleted_or_resized_is_left_out_of_the_gltf(scene, gltf_hooks, tmp_path,
+                                                                                   capfd, edit):
+    """A texel bake with bounces also names its RGB maps (``rgb_maps``): one deleted since made the mesh go
+    out silently without its bounced light (the direct maps only, as a bake without bounces), one resized
+    failed the whole export in the hook (maps read at two sizes). Either is left out with the warning naming
+    the map, as a deleted or resized direct map is."""
+    plate = uv_grid(scene, "plate", segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    for obj in scene.objects:
+        obj.select_set(obj is plate)
+    bpy.context.view_layer.objects.active = plate
+    settings = scene.shprt
+    settings.bake_target, settings.rays, settings.bounces, settings.assign_preview = 'TEXELS', 8, 1, False
+    settings.texel_width = settings.texel_height = 16
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "fresh.glb")) == {'FINISHED'}
+    assert Glb(tmp_path / "fresh.glb").mesh("plate")["extras"]["shprt"]["maps"]["rgb_textures"]
+    name = plate.data["shprt_texels"]["rgb_maps"][1]
+    if edit == "deleted":
+        bpy.data.images.remove(bpy.data.images[name])
+        reason = f"its texel map '{name}' is missing (deleted since"
+    else:
+        bpy.data.images[name].scale(4, 4)
+        reason = f"its texel map '{name}' is 4 x 4, not the bake's 16 x 16"
+    capfd.readouterr()
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "changed.glb")) == {'FINISHED'}
+    text = "".join(capfd.readouterr())
+    assert f"shprt: mesh 'plate' exported without PRT data: {reason}" in text, text[-3000:]
+    assert "shprt" not in str(Glb(tmp_path / "changed.glb").mesh("plate").get("extras", {}))

@@ -80,10 +80,11 @@ def texel_baked(mesh):
 
 def damaged_maps(mesh):
     """Why a texel-baked mesh's maps cannot be exported as baked (one clause), or '': a map named by its
-    record is gone from bpy.data.images, or no longer has the bake's size (resized since)."""
+    record (its maps, and with bounces its RGB maps, which the export reads too) is gone from
+    bpy.data.images, or no longer has the bake's size (resized since)."""
     metadata = mesh["shprt_texels"]
     width, height = (int(v) for v in metadata["resolution"])
-    for name in metadata["maps"]:
+    for name in list(metadata["maps"]) + list(metadata.get("rgb_maps", ())):
         image = bpy.data.images.get(name)
         if image is None:
             return f"its texel map '{name}' is missing (deleted since the bake?)"

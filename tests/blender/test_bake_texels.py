@@ -192,6 +192,40 @@ def test_a_bake_that_runs_out_of_memory_is_one_line_and_writes_nothing(texel_ble
     assert not (tmp_path / "r.json").exists()
 
 
+def test_target_error_that_chooses_more_bands_checks_the_maps_memory_at_those(scene, monkeypatch):
+    """The memory check ran at the bands given (3) before the pilot chose more (here 5: 9 float maps instead
+    of 3): a map that fits at 3 bands but not at 5 was traced at 5 all the same (at a real size, a numpy
+    MemoryError or the swap an hour later). Now the choice is checked before the trace: one line naming the
+    bands chosen and the size, and the mesh keeps no bake. 'The machine's memory' is set between the two."""
+    from shprt_addon.blender.scene.light_store import store_light
+    from shprt_addon.core.texels import texel_memory
+    from shprt_addon.core.texels.texel_memory import float_map_bytes
+    side = 16
+    between = (float_map_bytes(side, side, 3) + float_map_bytes(side, side, 5)) // 2
+    monkeypatch.setattr(texel_memory, "physical_memory_bytes", lambda: between)
+    plate = uv_grid(scene, "plate", segments=4)
+    uv_grid(scene, "roof", segments=1, size=1.2, location=(0, 0, 0.3))
+    light = np.full((25, 3), 0.5)
+    light[0] = 2.0                      # every band lit: the shadow's higher bands shade, 5 bands are needed
+    store_light(scene, light, "test")
+    for obj in scene.objects:
+        obj.select_set(obj is plate)
+    bpy.context.view_layer.objects.active = plate
+    settings = scene.shprt
+    settings.bake_target, settings.bands, settings.rays, settings.assign_preview = 'TEXELS', 3, 8, False
+    settings.texel_width = settings.texel_height = side
+    settings.target_error = 0.01
+    with pytest.raises(RuntimeError) as raised:
+        bpy.ops.shprt.bake()
+    text = str(raised.value).strip()
+    assert len(text.splitlines()) == 1, text
+    assert "needs 5 bands" in text and f"texel maps of {side} x {side} need" in text, text
+    assert "shprt_texels" not in plate.data
+    settings.target_error = 0.0        # at the bands given the same map fits, and bakes
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert plate.data["shprt_texels"]["bands"] == 3
+
+
 def test_saved_maps_stay_in_the_folder_whatever_the_objects_are_called(scene, tmp_path):
     """Objects named '../escape' and 'a/b' (Blender allows both): their maps were written outside the
     folder and into a subfolder. Every file is now directly in the folder, one per map, and each image

@@ -481,6 +481,10 @@ class BakeJob:
             self.window_shape = self.window
             self.light = apply_window(self.light, self.window)
 
+    def check_settings(self):
+        """Raise BakeInputError when the job cannot bake at its settings as they are now (the --target-error
+        pilot changes them after the job was made; a texel bake checks its maps' memory). Nothing here."""
+
     def _settings_of(self, target):
         """(TransferSettings, CompressionSettings): the group's, or the target's own (the per-object
         preset of --target-error)."""

@@ -49,6 +49,12 @@ def choose_presets(job, target_percent, light, seed, sampler, max_bands=MAX_BAND
     job.settings = TransferSettings(bands=bands, rays=preset["rays"], sampler=sampler, seed=seed)
     job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading", rgb_codec)
     job.light = lights[bands]
+    from ..scene.bake_inputs import BakeInputError
+    try:
+        job.check_settings()          # more bands than given: a texel bake's maps may no longer fit in memory
+    except BakeInputError as error:
+        raise BakeInputError(f"the target error {target_percent:g}% needs {bands} bands, and at those {error}, "
+                             f"or a larger target error") from None
     return chosen
 
 

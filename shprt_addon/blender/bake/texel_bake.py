@@ -60,6 +60,13 @@ class _SurfaceSamples:
         self.triangle, self.barycentrics = triangle, barycentrics
 
 
+def _check_memory(texels, bands, bounces):
+    """BakeInputError when the float maps of a bake of ``texels`` at ``bands`` exceed the machine's memory."""
+    refusal = memory_refusal(texels.width, texels.height, bands, bounces)
+    if refusal:
+        raise BakeInputError(refusal)
+
+
 class TexelResult(ObjectResult):
     """ObjectResult with the texel bake's figures (the report's objects entries gain them)."""
 
@@ -83,10 +90,7 @@ class TexelBakeJob(BakeJob):
         except TexelInputError as error:
             raise BakeInputError(str(error)) from None
         bounces = job_options.get("bounces")
-        refusal = memory_refusal(texels.width, texels.height, settings.bands,
-                                 bounces.bounces if bounces is not None else 0)
-        if refusal:
-            raise BakeInputError(refusal)
+        _check_memory(texels, settings.bands, bounces.bounces if bounces is not None else 0)
         super().__init__(objects, depsgraph, settings, **job_options)
         try:
             with self.clock.stage("reading"):
@@ -111,6 +115,11 @@ class TexelBakeJob(BakeJob):
     @property
     def rays(self):
         return self.sample_rays + self.vertex_rays
+
+    def check_settings(self):
+        """The float maps at the bands chosen since the job was made (--target-error) must fit in memory
+        too: checked before the trace, as the bands given were before the scene was read."""
+        _check_memory(self.texel_settings, self.settings.bands, self.bounce_settings.bounces)
 
     def _vertex_sources(self, should_cancel):
         """GatherSources of every vertex of the ray scene with N - 1 bounces: what a texel sample's

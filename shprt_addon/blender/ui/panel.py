@@ -8,20 +8,27 @@ from ..scene.texel_images import TEXELS_METADATA_KEY
 from .light_source_list import draw_light_sources
 
 
-def _metadata(obj, key):
-    """obj's mesh's ``key`` custom property as a dict, or None (not a mesh, absent, or not a dictionary:
-    a property of that name the user set by hand is not a bake)."""
+def _record(obj, key):
+    """obj's mesh's ``key`` custom property when it is a dictionary (an ID property group), else None (not a
+    mesh, absent, or a property of that name the user set by hand: not a bake)."""
     if obj is None or obj.type != 'MESH':
         return None
     value = obj.data.get(key)
-    return value.to_dict() if hasattr(value, "to_dict") else None
+    return value if hasattr(value, "to_dict") else None
+
+
+def _metadata(obj, key):
+    """obj's mesh's ``key`` bake record as a dict, or None (_record)."""
+    value = _record(obj, key)
+    return None if value is None else value.to_dict()
 
 
 def bake_kind(obj):
-    """'vertices' when obj's mesh holds a vertex bake, else 'texels' when it holds a texel bake, else ''."""
-    if _metadata(obj, METADATA_KEY) is not None:
+    """'vertices' when obj's mesh holds a vertex bake, else 'texels' when it holds a texel bake, else ''.
+    Read for every object of the scene at each redraw (objects_showing_bake): it converts nothing."""
+    if _record(obj, METADATA_KEY) is not None:
         return "vertices"
-    return "texels" if _metadata(obj, TEXELS_METADATA_KEY) is not None else ""
+    return "texels" if _record(obj, TEXELS_METADATA_KEY) is not None else ""
 
 
 def bake_status(obj):

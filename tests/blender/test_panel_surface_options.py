@@ -38,6 +38,11 @@ def test_the_panel_offers_fit_and_denoise_from_the_core_vocabulary(scene):
     scene.shprt.bake_target = 'TEXELS'
     props = draw(bpy.context).props
     assert "fit" not in props and "denoise" in props        # texels are traced where they are
+    # ... but a Fit left at Least Squares (set for vertices, then Bake Into: Texels), which a texel bake
+    # refuses by name, stays on view so that it can be set back (it was hidden: the refusal named a setting
+    # the panel did not show).
+    scene.shprt.fit = 'LEAST-SQUARES'
+    assert "fit" in draw(bpy.context).props
 
 
 def test_the_bake_operator_denoises_and_fits_as_set(scene):

@@ -103,7 +103,9 @@ class SHPRT_PT_main(bpy.types.Panel):
         box.prop(settings, "rays")
         box.prop(settings, "sampler")
         box.prop(settings, "traversal")
-        if settings.bake_target == 'VERTICES':
+        # Fit is for vertices (texels are traced where they are); a texel bake shows it only while it is not
+        # Point, as the bake then refuses it by name: it must be on view to be set back.
+        if settings.bake_target == 'VERTICES' or settings.fit != 'POINT':
             box.prop(settings, "fit")
         box.prop(settings, "denoise")
         box.prop(settings, "seed")

@@ -630,13 +630,18 @@ def _report_notes(result_notes):
 def _bake_report(args, job, result, compression, light_origin, light_sources, own_lights=None):
     light = job.light.tolist() if job.light is not None else None
     objects = [dict(o.as_report(), **(own_lights or {}).get(o.name, {})) for o in result.objects]
+    # What packed the objects: the flags' settings, or with --target-error each object's own (the pilot's
+    # methods, its quantizer), which the flags' --method float does not tell.
+    used = [own for _, own in getattr(job, "target_settings", {}).values()] or [compression]
+    packed = [c for c in used if c.quantized]
+    fixed = [c for c in packed if c.method != "auto"]
     return {
         "rays": int(result.rays),
         "seconds": result.seconds,
         "stages": result.stages,
         "bands": args.bands,
         "method": args.method if args.method != "auto" else f"auto{args.budget}",
-        "quantizer": args.quantizer if compression.quantized and args.method != "auto" else None,
+        "quantizer": fixed[0].quantizer if fixed else None,
         "light": light,
         "light_unwindowed": job.unwindowed_light.tolist() if job.unwindowed_light is not None else None,
         "light_source": light_origin,
@@ -660,7 +665,7 @@ def _bake_report(args, job, result, compression, light_origin, light_sources, ow
         "bounces_stopped_early": getattr(result, "bounces_stopped_early", False),
         "albedo": _bounce_options(args)[1],
         "light_centre": getattr(args, "light_centre", "group"),
-        "rgb_codec": compression.rgb_codec if compression.quantized and args.bounces else None,
+        "rgb_codec": packed[0].rgb_codec if packed and args.bounces else None,
         "objects": objects,
     }
 

@@ -190,3 +190,18 @@ def test_cli_target_error_keeps_the_rgb_codec_given(saved_pair, tmp_path, cli):
     assert packed, f"the pilot packed no object, so the test shows nothing: {codecs}"
     for name, codec in packed.items():
         assert codec["rgb_codec"] == "3x32", (name, codec.to_dict())
+
+
+def test_cli_target_error_reports_the_quantizer_and_rgb_codec_the_pilot_packed_with(saved_pair, tmp_path, cli):
+    """The report's top level named the flags' settings: with --target-error (the default --method float,
+    which the pilot does not use) 'quantizer' and 'rgb_codec' were null beside objects the pilot packed
+    (their own 'rgb_codec' 3x48) and a top-level 'method' M-something. Now they name what packed them."""
+    report = tmp_path / "target.json"
+    run = cli("bake", saved_pair, "--target-error", "5", "--bounces", "1", "--report", report)
+    assert run.returncode == 0, run.stderr
+    data = json.loads(report.read_text())
+    packed = {o["name"]: o["rgb_codec"] for o in data["objects"] if o.get("rgb_codec")}
+    assert packed, f"the pilot packed no object, so the test shows nothing: {data['objects']}"
+    assert data["rgb_codec"] == "3x48" and set(packed.values()) == {"3x48"}, (data["rgb_codec"], packed)
+    if any(o["preset"]["method"].startswith("M") for o in data["objects"]):
+        assert data["quantizer"] == "midrise", data["quantizer"]

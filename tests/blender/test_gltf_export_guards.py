@@ -276,6 +276,18 @@ def _texel_baked_plate_under_roof(scene):
     return plate
 
 
+def _cli_texel_baked_plate_under_roof(scene, tmp_path):
+    """A UV grid 'plate' under a roof, texel-baked (16 x 16, 8 rays) by ``bake --target texels`` into
+    tmp_path/baked.blend, which is then open."""
+    uv_grid(scene, "plate", segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    blend = save_blend(tmp_path / "scene.blend")
+    result = run_cli("bake", blend, "--objects", "plate", "--target", "texels", "--resolution", 16, "--rays", 8,
+                     "--save", tmp_path / "baked.blend")
+    assert result.returncode == 0, result
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "baked.blend"))
+
+
 def test_a_texel_bake_records_the_vertex_bakes_fingerprints(scene):
     """The texel metadata recorded none of what the staleness check reads; now the same keys as a vertex
     bake's, with the same values for the same group (one shared computation)."""
@@ -290,13 +302,7 @@ def test_a_texel_bake_records_the_vertex_bakes_fingerprints(scene):
 def test_a_moved_texel_bake_is_left_out_of_the_cli_gltf_with_the_stale_warning(scene, tmp_path):
     """The user's case: a plate texel-baked, then moved; ``bake --objects roof --gltf`` exported the plate's
     maps as if they still held. Now it is left out with the vertex bake's warning, and the roof's bake goes in."""
-    uv_grid(scene, "plate", segments=2)
-    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
-    blend = save_blend(tmp_path / "scene.blend")
-    result = run_cli("bake", blend, "--objects", "plate", "--target", "texels", "--resolution", 16, "--rays", 8,
-                     "--save", tmp_path / "baked.blend")
-    assert result.returncode == 0, result
-    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "baked.blend"))
+    _cli_texel_baked_plate_under_roof(scene, tmp_path)
     bpy.data.objects["plate"].location.z -= 0.1
     moved = save_blend(tmp_path / "moved.blend")
     out = tmp_path / "out.glb"
@@ -319,13 +325,7 @@ def test_a_texel_bake_whose_uv_map_or_maps_changed_is_left_out_of_the_gltf(scene
     its place and its shadows unchanged) makes the bake stale; a map deleted or resized since cannot be
     exported as baked either (a deleted one once made the mesh go out silently without its maps); each
     is left out with a warning naming why. An up-to-date one exports its maps."""
-    uv_grid(scene, "plate", segments=2)
-    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
-    blend = save_blend(tmp_path / "scene.blend")
-    result = run_cli("bake", blend, "--objects", "plate", "--target", "texels", "--resolution", 16, "--rays", 8,
-                     "--save", tmp_path / "baked.blend")
-    assert result.returncode == 0, result
-    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "baked.blend"))
+    _cli_texel_baked_plate_under_roof(scene, tmp_path)
     layer = bpy.data.objects["plate"].data.uv_layers["UVMap"]
     if edit == "moved":
         layer.uv[0].vector = (layer.uv[0].vector[0] + 0.25, layer.uv[0].vector[1])

@@ -262,15 +262,18 @@ def test_the_exporters_named_vertex_colour_set_to_shprt_t0_is_not_written(scene,
 FINGERPRINT_KEYS = ("inputs_hash", "object_inputs_hash", "light_hash", "occluders", "group_hash")
 
 
-def _texel_baked_plate_under_roof(scene):
-    """A UV grid 'plate' under a roof, texel-baked (16 x 16, 8 rays) through the panel's operator."""
+def _texel_baked_plate_under_roof(scene, bounces=0, roof_material=None):
+    """A UV grid 'plate' under a roof (of ``roof_material``), texel-baked (16 x 16, 8 rays, ``bounces``)
+    through the panel's operator."""
     plate = uv_grid(scene, "plate", segments=2)
-    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    roof = uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    if roof_material is not None:
+        roof.data.materials.append(roof_material)
     for obj in scene.objects:
         obj.select_set(obj is plate)
     bpy.context.view_layer.objects.active = plate
     settings = scene.shprt
-    settings.bake_target, settings.rays, settings.assign_preview = 'TEXELS', 8, False
+    settings.bake_target, settings.rays, settings.bounces, settings.assign_preview = 'TEXELS', 8, bounces, False
     settings.texel_width = settings.texel_height = 16
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     return plate
@@ -413,17 +416,8 @@ def test_a_texel_bake_with_bounces_is_stale_once_a_colour_it_read_changed(scene,
     """With bounces the texel bake read the materials' colours, as a vertex bake with bounces does: it keeps
     their fingerprint too, and a new colour on the roof leaves the plate out."""
     from bounce_scenes import diffuse_material
-    plate = uv_grid(scene, "plate", segments=2)
-    roof = uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
     red = diffuse_material("red", (0.8, 0.1, 0.1))
-    roof.data.materials.append(red)
-    for obj in scene.objects:
-        obj.select_set(obj is plate)
-    bpy.context.view_layer.objects.active = plate
-    settings = scene.shprt
-    settings.bake_target, settings.rays, settings.bounces, settings.assign_preview = 'TEXELS', 8, 1, False
-    settings.texel_width = settings.texel_height = 16
-    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    plate = _texel_baked_plate_under_roof(scene, bounces=1, roof_material=red)
     assert plate.data["shprt_texels"]["albedo_hash"]
     assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "fresh.glb")) == {'FINISHED'}
     assert Glb(tmp_path / "fresh.glb").mesh("plate")["extras"]["shprt"]["maps"]["textures"]
@@ -444,15 +438,7 @@ def test_a_texel_bake_whose_rgb_map_was_deleted_or_resized_is_left_out_of_the_gl
     out silently without its bounced light (the direct maps only, as a bake without bounces), one resized
     failed the whole export in the hook (maps read at two sizes). Either is left out with the warning naming
     the map, as a deleted or resized direct map is."""
-    plate = uv_grid(scene, "plate", segments=2)
-    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
-    for obj in scene.objects:
-        obj.select_set(obj is plate)
-    bpy.context.view_layer.objects.active = plate
-    settings = scene.shprt
-    settings.bake_target, settings.rays, settings.bounces, settings.assign_preview = 'TEXELS', 8, 1, False
-    settings.texel_width = settings.texel_height = 16
-    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    plate = _texel_baked_plate_under_roof(scene, bounces=1)
     assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "fresh.glb")) == {'FINISHED'}
     assert Glb(tmp_path / "fresh.glb").mesh("plate")["extras"]["shprt"]["maps"]["rgb_textures"]
     name = plate.data["shprt_texels"]["rgb_maps"][1]

@@ -92,7 +92,7 @@ def test_a_failed_texel_rebake_keeps_the_previous_maps_and_metadata(scene, monke
     assert "plate_SHPRT_Q1" in before
     import shprt_addon.blender.scene.texel_images as texel_images
 
-    def failing_store(image, texel_map, folder):
+    def failing_store(image, texel_map, *where):
         raise OSError("disk full")
     monkeypatch.setattr(texel_images, "_store", failing_store)
     settings.method = 'FLOAT'

@@ -275,11 +275,11 @@ def test_a_failed_write_leaves_the_previous_maps(scene, monkeypatch):
     import shprt_addon.blender.scene.texel_images as texel_images
     real, calls = texel_images._store, []
 
-    def failing_store(image, texel_map, folder):
+    def failing_store(image, texel_map, *where):          # (the folder and the file name)
         calls.append(texel_map.name)
         if len(calls) == 2:
             raise OSError("disk full")
-        return real(image, texel_map, folder)
+        return real(image, texel_map, *where)
     monkeypatch.setattr(texel_images, "_store", failing_store)
     with pytest.raises(OSError, match="disk full"):
         texel_bake([plane], width=8, rays=16)

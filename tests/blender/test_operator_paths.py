@@ -45,6 +45,10 @@ def test_a_bake_out_of_memory_is_one_line_naming_the_sizes_and_keeps_the_previou
     scene.shprt.bake_target = target
     scene.shprt.texel_width = scene.shprt.texel_height = 65535
     monkeypatch.setattr(TexelBakeJob if target == 'TEXELS' else BakeJob, "run", _out_of_memory)
+    # A machine of 1 TiB, so that the check before the bake (core/texels/texel_memory.py: 192 GiB of float
+    # maps at this size) lets it start, and the memory runs out during it.
+    from shprt_addon.core.texels import texel_memory
+    monkeypatch.setattr(texel_memory, "physical_memory_bytes", lambda: 2 ** 40)
     with pytest.raises(RuntimeError) as raised:
         bpy.ops.shprt.bake()
     message = str(raised.value).strip()

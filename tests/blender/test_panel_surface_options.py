@@ -144,3 +144,15 @@ def test_target_error_without_a_light_or_with_a_cluster_is_one_line_and_changes_
     with pytest.raises(RuntimeError, match="Cluster traces the settings as they are; set Target Error to 0"):
         bpy.ops.shprt.bake()
     assert all(METADATA_KEY not in o.data for o in objects)
+
+
+def test_the_panel_says_the_target_error_chooses_the_bands_for_the_group(scene):
+    """Under Target Error the panel said 'Bands, rays and method: chosen per object', but one band count is
+    chosen for all the objects baked together (one light lights them all); only rays and method are each
+    object's."""
+    from test_panel_draw import draw
+    _ground_under_box(scene)
+    assert not any("Chosen" in text for text in draw(bpy.context).labels)
+    scene.shprt.target_error = 1.0
+    labels = draw(bpy.context).labels
+    assert "Chosen: the bands for all, rays and method per object" in labels, labels

@@ -99,7 +99,7 @@ class SHPRT_PT_main(bpy.types.Panel):
         box.label(text="Bake", icon='RENDER_STILL')
         box.prop(settings, "target_error")
         if settings.target_error > 0:
-            box.label(text="Bands, rays and method: chosen per object", icon='INFO')
+            box.label(text="Chosen: the bands for all, rays and method per object", icon='INFO')
         box.prop(settings, "rays")
         box.prop(settings, "sampler")
         box.prop(settings, "traversal")

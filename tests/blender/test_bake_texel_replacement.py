@@ -218,3 +218,24 @@ def shows_texel_preview(obj):
     """Whether obj's first slot shows its texel preview material (preview/texel_material.py's name)."""
     material = obj.material_slots[0].material if obj.material_slots else None
     return material is not None and material.name == f"SHPRT Texel Preview ({obj.name})"
+
+
+@pytest.mark.parametrize("first, second", [('VERTICES', 'TEXELS'), ('TEXELS', 'VERTICES')])
+def test_a_bake_of_the_other_kind_without_preview_drops_the_replaced_bakes_preview(scene, first, second):
+    """A mesh that had no material gets the preview of its first bake in its own slot (Preview After Bake).
+    A bake of the other kind with Preview After Bake off replaced the bake but left that preview, which then
+    read attributes or maps that were gone: the viewport showed the mesh black (vertex preview) or pink
+    (texel preview, its maps removed). Now the mesh has no material again, as after Clear; and with Preview
+    After Bake on it shows the new bake's preview (test_the_panels_bakes_switch_kind_and_the_preview_follows)."""
+    plate = uv_grid(scene, "plate", segments=2)
+    plate.select_set(True)
+    bpy.context.view_layer.objects.active = plate
+    settings = scene.shprt
+    settings.assign_preview, settings.rays, settings.bake_target = True, 8, first
+    settings.texel_width = settings.texel_height = 16
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert len(plate.data.materials) == 1 and plate.material_slots[0].material is not None
+    settings.assign_preview, settings.bake_target = False, second
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert list(plate.data.materials) == [], [m.name for m in plate.data.materials if m]
+    assert not any(slot.material for slot in plate.material_slots)

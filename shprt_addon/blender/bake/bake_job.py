@@ -34,7 +34,7 @@ from ...raytrace.timed_occluder import TimedOccluder
 from ...raytrace.traversal import DEFAULT_TRAVERSAL, check_traversal
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
-from ..scene.materials import release_preview_slots
+from ..scene.materials import drop_replaced_previews, release_preview_slots
 from ..scene.texel_images import previous_texel_images, remove_unnamed_images
 from ..scene.bounce_inputs import gather_inputs, kept_rows, part_reader
 from ..scene.bake_inputs import BakeInputError, commit_targets, discard_targets, drop_zero_area, read_bake_inputs
@@ -632,6 +632,7 @@ class BakeJob:
             remove_unnamed_images(replaced)
             for target in self.targets:
                 release_preview_slots(target.object, texels=True)
+                drop_replaced_previews(target.object.data, texels=True)
         seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
         result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders,
                             dict(self.stages))

@@ -44,7 +44,7 @@ from ...core.bake.bounces import BounceSettings, bake_with_bounces
 from ...core.codec.metrics import json_number
 from ...core.texels.maps import RGB_CHANNELS, rgb_code_map_names, rgb_map_names
 from ..scene.bake_inputs import BakeInputError
-from ..scene.materials import release_preview_slots
+from ..scene.materials import drop_replaced_previews, release_preview_slots
 from ..scene.texel_images import TexelMap, commit_texel_bakes, previous_texel_images, remove_unnamed_images
 from ..scene.texel_inputs import TexelInputError, check_uv_map, read_texel_inputs
 from .bake_job import BakeJob, ObjectResult, bake_record, run_to_the_end
@@ -433,6 +433,7 @@ class TexelBakeJob(BakeJob):
             remove_unnamed_images(replaced)          # the previous bake's maps that this one did not write again
             for target in self.targets:
                 release_preview_slots(target.object, texels=False)
+                drop_replaced_previews(target.object.data, texels=False)
         seconds = time.perf_counter() - self.start
         result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders,
                             dict(self.stages))

@@ -53,6 +53,20 @@ def release_preview_slots(obj, texels):
             slot.link = 'DATA'
 
 
+def drop_replaced_previews(mesh, texels):
+    """Empty the material list of a mesh whose only materials are previews of the bake just replaced (texel
+    previews when ``texels``, else vertex previews): what showing that bake gave a mesh that had none. They
+    read attributes or maps that are gone (black, or pink). The bake's albedo fingerprint does not change:
+    it reads such a preview as no material (own_materials), and no material as a slot without one.
+    Returns whether it did."""
+    materials = mesh.materials
+    if len(materials) and all(m is not None and m.get(PREVIEW_MATERIAL_TAG) and is_texel_preview(m) == texels
+                              for m in materials):
+        materials.clear()
+        return True
+    return False
+
+
 def drop_preview_only_materials(mesh):
     """Empty the material list of a mesh whose only materials are preview materials (what showing a bake
     gave a mesh that had none), for Clear: without the bake they shade black (or pink, their maps gone).

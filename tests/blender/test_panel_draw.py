@@ -130,3 +130,30 @@ def test_panel_draws_when_a_meshs_shprt_property_is_not_a_bake(scene):
     bpy.context.view_layer.objects.active = ground
     labels = draw(bpy.context).labels
     assert "Active object: not baked" in labels and "No object shows the bake" in labels
+
+
+@pytest.mark.parametrize("target", ['VERTICES', 'TEXELS'])
+def test_a_fresh_bake_is_not_called_stale_in_edit_mode(scene, target):
+    """In Edit Mode the evaluated mesh holds none of the mesh's arrays, so the check said 'Stale: it was
+    edited or moved after the bake' of a bake just made (vertex or texel) as soon as Edit Mode was entered.
+    The panel says the check waits for Object Mode instead, and checks again there."""
+    from shprt_addon.blender.ui.panel import EDIT_MODE_STATUS
+    from texel_scenes import uv_grid
+    plate = uv_grid(scene, "plate", segments=2)
+    plate.select_set(True)
+    bpy.context.view_layer.objects.active = plate
+    settings = scene.shprt
+    settings.bake_target, settings.rays, settings.assign_preview = target, 8, False
+    settings.texel_width = settings.texel_height = 16
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    bpy.ops.object.mode_set(mode='EDIT')
+    bpy.context.view_layer.update()
+    labels = draw(bpy.context).labels
+    assert not any(text.startswith("Stale") for text in labels), labels
+    assert EDIT_MODE_STATUS in labels
+    bpy.ops.object.mode_set(mode='OBJECT')
+    plate.location.x += 1.0
+    bpy.context.view_layer.update()
+    labels = draw(bpy.context).labels
+    assert any(text.startswith("Stale: it was edited or moved") for text in labels), labels
+    assert EDIT_MODE_STATUS not in labels

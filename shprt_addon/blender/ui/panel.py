@@ -37,8 +37,13 @@ def bake_status(obj):
     kind = bake_kind(obj)
     if not kind:
         return None, ""
+    metadata = _metadata(obj, METADATA_KEY if kind == "vertices" else TEXELS_METADATA_KEY)
+    if obj.mode == 'EDIT':
+        # In Edit Mode the evaluated mesh holds none of the mesh's arrays (the edit mesh reaches them when
+        # Edit Mode is left): every check would say "edited", a fresh bake too. The panel says so instead.
+        return metadata, ""
     from ..preview.live import stale_reason_cached
-    return _metadata(obj, METADATA_KEY if kind == "vertices" else TEXELS_METADATA_KEY), stale_reason_cached(obj)
+    return metadata, stale_reason_cached(obj)
 
 
 def objects_showing_bake(scene):
@@ -211,6 +216,12 @@ class SHPRT_PT_main(bpy.types.Panel):
             col.label(text=f"Baked {metadata.get('baked_at', '?')}")
         if stale:
             col.label(text=f"Stale: {stale}", icon='ERROR')
+        elif obj.mode == 'EDIT':
+            col.label(text=EDIT_MODE_STATUS, icon='INFO')
+
+
+#: What the panel says of a baked object in Edit Mode, whose staleness cannot be checked there (bake_status).
+EDIT_MODE_STATUS = "In Edit Mode: whether the bake is up to date is checked once you leave it"
 
 
 classes = (SHPRT_PT_main,)

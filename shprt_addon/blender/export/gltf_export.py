@@ -402,6 +402,18 @@ def _prepare_imported(mesh, domain, record, ao_colour):
     return extras
 
 
+def _leave_edit_mode():
+    """Leave Edit Mode (or another mode) as the exporter does (io_scene_gltf2 export.save), but before this
+    hook reads the bakes: in Edit Mode the evaluated mesh holds none of the mesh's arrays, and every bake's
+    staleness check would say 'edited or moved'."""
+    active = bpy.context.active_object
+    if active is not None and active.mode != 'OBJECT':
+        try:
+            bpy.ops.object.mode_set(mode='OBJECT')
+        except RuntimeError:            # (a linked object cannot be put in Object Mode; the exporter goes on too)
+            pass
+
+
 class glTF2ExportUserExtension:
     """The exporter's entry point for shprt (see the module docstring)."""
 
@@ -416,6 +428,7 @@ class glTF2ExportUserExtension:
 
     @_recorded
     def pre_export_hook(self, export_settings):
+        _leave_edit_mode()
         remove_helpers()                         # leftovers of an export that failed
         _last_summary.clear()
         log = export_settings["log"]

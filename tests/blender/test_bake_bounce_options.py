@@ -205,3 +205,18 @@ def test_cli_target_error_reports_the_quantizer_and_rgb_codec_the_pilot_packed_w
     assert data["rgb_codec"] == "3x48" and set(packed.values()) == {"3x48"}, (data["rgb_codec"], packed)
     if any(o["preset"]["method"].startswith("M") for o in data["objects"]):
         assert data["quantizer"] == "midrise", data["quantizer"]
+
+
+def test_cli_target_error_keeps_the_quantizer_given(saved_pair, tmp_path, cli):
+    """--target-error chooses each object's method; --quantizer midtread stays the quantizer of the M1-M4
+    codes it packs (the pilot measured, and the bake packed, with midrise whatever --quantizer said)."""
+    out, report = tmp_path / "target.blend", tmp_path / "target.json"
+    run = cli("bake", saved_pair, "--target-error", "5", "--bounces", "1", "--quantizer", "midtread",
+              "--save", out, "--report", report)
+    assert run.returncode == 0, run.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(out), load_ui=False)
+    codecs = {name: bpy.data.objects[name].data["shprt"].get("codec") for name in ("ball", "plane")}
+    uniform = {name: c["quantizers"][0] for name, c in codecs.items() if c is not None and c["method"][0] == "M"}
+    assert uniform, f"the pilot packed no object with M1-M4, so the test shows nothing: {codecs}"
+    assert set(uniform.values()) == {"midtread"}, uniform
+    assert json.loads(report.read_text())["quantizer"] == "midtread"

@@ -32,10 +32,11 @@ def choose_presets(job, target_percent, light, seed, sampler, max_bands=MAX_BAND
     lights = lights_by_bands(light)
     # The pilot traces as the bake will: the same lift, nudge and horizon per point.
     groups = [(t.name, t.samples.positions, t.samples.normals, point_trace_options(t.samples)) for t in job.targets]
+    # The pilot chooses the direct codes' methods; the quantizer of M1-M4 and the RGB codec stay as given.
+    quantizer, rgb_codec = job.compression.quantizer, job.compression.rgb_codec
     chosen = choose_object_presets(groups, job.occluder, lights, target_percent, seed=seed,
-                                   max_bands=min(max_bands, max(lights)))
+                                   max_bands=min(max_bands, max(lights)), quantizer=quantizer)
     bands = chosen["bands"]
-    rgb_codec = job.compression.rgb_codec     # the pilot chooses the direct codes; the RGB codec stays as given
     if job.bounce_settings.bounces > 0:
         most = max((p["rays"] for p in chosen["objects"].values()), default=job.settings.rays)
         for preset in chosen["objects"].values():
@@ -43,11 +44,11 @@ def choose_presets(job, target_percent, light, seed, sampler, max_bands=MAX_BAND
     for name, preset in chosen["objects"].items():
         job.target_settings[name] = (
             TransferSettings(bands=bands, rays=preset["rays"], sampler=sampler, seed=seed),
-            CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading", rgb_codec))
+            CompressionSettings(preset["method"], quantizer, preset["budget"] or 48, "shading", rgb_codec))
     preset = max(chosen["objects"].values(), key=lambda p: p["rays"]) if chosen["objects"] else \
         {"rays": job.settings.rays, "method": "float", "budget": None}
     job.settings = TransferSettings(bands=bands, rays=preset["rays"], sampler=sampler, seed=seed)
-    job.compression = CompressionSettings(preset["method"], "midrise", preset["budget"] or 48, "shading", rgb_codec)
+    job.compression = CompressionSettings(preset["method"], quantizer, preset["budget"] or 48, "shading", rgb_codec)
     job.light = lights[bands]
     from ..scene.bake_inputs import BakeInputError
     try:

@@ -48,13 +48,14 @@ def _shaded_rms_percent(transfer, reference, light):
 
 
 def choose_preset(points, normals, occluder, lights, target_percent, seed=0, bands=None, trace_options=None,
-                  max_bands=MAX_BANDS):
+                  max_bands=MAX_BANDS, quantizer="midrise"):
     """Pick (bands, rays, method) for a target shaded RMS error in percent.
 
     lights : dict bands -> (bands**2, 3) light coefficients for bands 1..B (B = 5: every choice).
     bands : optional, the band count to use (then only rays and method are chosen).
     max_bands : the most bands the choice may take (the output cannot carry more: a texel bake
         exported to glTF has 3); a target its truncation misses there is out of reach.
+    quantizer : the uniform quantizer the bake's M1-M4 will use (core/codec/quantizers.py), measured so.
     trace_options : optional dict of the tracer's per-point geometry, each (p, ...) like
         points (spacing, inward, face_normals: core/sampling/surface_points.py
         point_trace_options), so that the pilot lifts and nudges its rays as the bake will.
@@ -93,7 +94,7 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
         if name == "float" or bands > 3:
             method = ("float", None)
             break
-        settings = CompressionSettings(name, "midrise", budget if name == "auto" else 48)
+        settings = CompressionSettings(name, quantizer, budget if name == "auto" else 48)
         t = mean[:, :bands * bands]
         codec = settings.design(t)
         error = _shaded_rms_percent(codec.decode(codec.encode(t)), t, light)
@@ -111,7 +112,8 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
             "quantization_percent": quantization, "pilot_points": len(p)}
 
 
-def choose_object_presets(objects, occluder, lights, target_percent, seed=0, max_bands=MAX_BANDS):
+def choose_object_presets(objects, occluder, lights, target_percent, seed=0, max_bands=MAX_BANDS,
+                          quantizer="midrise"):
     """Per-object presets for one group: what each object needs, not what the hardest one needs.
 
     objects : list of (name, points (p, 3), normals (p, 3)) or (name, points, normals,
@@ -120,12 +122,12 @@ def choose_object_presets(objects, occluder, lights, target_percent, seed=0, max
     object and goes into the report and the glTF): the most any object needs. Each
     object then gets the fewest rays and the cheapest method that meet the target on
     its own pilot (a ground plane's open points have no noise and quantize well).
-    max_bands : as choose_preset's.
+    max_bands, quantizer : as choose_preset's.
     Returns {"bands": B, "objects": {name: choose_preset's dict, bands B}}.
     """
     objects = [tuple(entry) + (None,) * (4 - len(entry)) for entry in objects]
     first = {name: choose_preset(p, n, occluder, lights, target_percent, seed, trace_options=options,
-                                 max_bands=max_bands)
+                                 max_bands=max_bands, quantizer=quantizer)
              for name, p, n, options in objects if len(p)}
     bands = max((preset["bands"] for preset in first.values()), default=1)
     chosen = {}
@@ -134,7 +136,7 @@ def choose_object_presets(objects, occluder, lights, target_percent, seed=0, max
             continue
         preset = first[name]
         chosen[name] = preset if preset["bands"] == bands else choose_preset(
-            p, n, occluder, lights, target_percent, seed, bands=bands, trace_options=options)
+            p, n, occluder, lights, target_percent, seed, bands=bands, trace_options=options, quantizer=quantizer)
     return {"bands": bands, "objects": chosen}
 
 

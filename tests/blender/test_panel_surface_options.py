@@ -156,3 +156,28 @@ def test_the_panel_says_the_target_error_chooses_the_bands_for_the_group(scene):
     scene.shprt.target_error = 1.0
     labels = draw(bpy.context).labels
     assert "Chosen: the bands for all, rays and method per object" in labels, labels
+
+
+def test_esc_during_the_target_error_pilot_cancels_it(scene):
+    """The panel's worker thread ran the pilot (3000 points x 64 rays, twice, per object) without looking at
+    Esc, then the bake looked: a large selection waited for every object's pilot. Now the pilot's own
+    traces stop at the next block once Esc is pressed: cancelled before the pilot has chosen, the mesh as it was."""
+    from shprt_addon.blender.ui.operators import panel_bake_job
+    from shprt_addon.core.bake.transfer import BakeCancelled
+    ground, box = _ground_under_box(scene)
+    _project_a_light(scene)
+    scene.shprt.target_error, scene.shprt.rays = 1.0, RAYS
+    job = panel_bake_job(bpy.context)
+    asked = []
+
+    def esc_once_the_pilot_traces():              # the modal operator's cancel_requested, after the first look
+        asked.append(True)
+        return len(asked) > 1
+
+    try:
+        with pytest.raises(BakeCancelled):
+            job.run(should_cancel=esc_once_the_pilot_traces)
+        assert job.chosen is None, "cancelled inside the pilot, not after it"
+    finally:
+        job.discard()
+    assert METADATA_KEY not in ground.data and METADATA_KEY not in box.data

@@ -15,12 +15,13 @@ def lights_by_bands(light):
     return {b: light[:b * b] for b in range(1, most + 1)}
 
 
-def choose_presets(job, target_percent, light, seed, sampler, max_bands=MAX_BANDS):
+def choose_presets(job, target_percent, light, seed, sampler, max_bands=MAX_BANDS, should_cancel=None):
     """Run the pilot on ``job``'s targets and give the job what it chose; returns core's choice
     ({"bands": B, "objects": {name: preset}}).
 
     light : (k, 3) light, not black, with as many bands as the choice may take (25 rows for all 5);
         the choice takes no more bands than it holds, nor than ``max_bands``.
+    should_cancel : optional callable (the panel's Esc): the pilot raises BakeCancelled once it says True.
     With bounces the gather traces the whole ray scene at one ray count, so every object gets the
     most demanding object's rays (its bands and method stay its own). The group's own settings
     (for anything not in the presets) follow the most demanding object.
@@ -35,7 +36,8 @@ def choose_presets(job, target_percent, light, seed, sampler, max_bands=MAX_BAND
     # The pilot chooses the direct codes' methods; the quantizer of M1-M4 and the RGB codec stay as given.
     quantizer, rgb_codec = job.compression.quantizer, job.compression.rgb_codec
     chosen = choose_object_presets(groups, job.occluder, lights, target_percent, seed=seed,
-                                   max_bands=min(max_bands, max(lights)), quantizer=quantizer)
+                                   max_bands=min(max_bands, max(lights)), quantizer=quantizer,
+                                   should_cancel=should_cancel)
     bands = chosen["bands"]
     if job.bounce_settings.bounces > 0:
         most = max((p["rays"] for p in chosen["objects"].values()), default=job.settings.rays)
@@ -122,11 +124,8 @@ class TargetErrorBake:
         return getattr(self.job, name)
 
     def run(self, progress=None, should_cancel=None):
-        if should_cancel is not None and should_cancel():
-            from ...core.bake.transfer import BakeCancelled
-            raise BakeCancelled()
         self.chosen = choose_presets(self.job, self.target_percent, self.light, self.seed, self.sampler,
-                                     self.max_bands)
+                                     self.max_bands, should_cancel=should_cancel)     # (Esc stops the pilot too)
         return self.job.run(progress=progress, should_cancel=should_cancel)
 
     def finish(self):

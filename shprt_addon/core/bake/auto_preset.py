@@ -48,7 +48,7 @@ def _shaded_rms_percent(transfer, reference, light):
 
 
 def choose_preset(points, normals, occluder, lights, target_percent, seed=0, bands=None, trace_options=None,
-                  max_bands=MAX_BANDS, quantizer="midrise"):
+                  max_bands=MAX_BANDS, quantizer="midrise", should_cancel=None):
     """Pick (bands, rays, method) for a target shaded RMS error in percent.
 
     lights : dict bands -> (bands**2, 3) light coefficients for bands 1..B (B = 5: every choice).
@@ -56,6 +56,7 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
     max_bands : the most bands the choice may take (the output cannot carry more: a texel bake
         exported to glTF has 3); a target its truncation misses there is out of reach.
     quantizer : the uniform quantizer the bake's M1-M4 will use (core/codec/quantizers.py), measured so.
+    should_cancel : optional callable; the pilot's bakes raise BakeCancelled once it returns True.
     trace_options : optional dict of the tracer's per-point geometry, each (p, ...) like
         points (spacing, inward, face_normals: core/sampling/surface_points.py
         point_trace_options), so that the pilot lifts and nudges its rays as the bake will.
@@ -66,8 +67,10 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
     picks = rng.choice(len(points), min(PILOT_POINTS, len(points)), replace=False)
     p, n = np.asarray(points)[picks], np.asarray(normals)[picks]
     options = {name: np.asarray(values)[picks] for name, values in (trace_options or {}).items()}
-    pilot_a = bake_transfer(p, n, occluder, TransferSettings(bands=5, rays=PILOT_RAYS, seed=seed + 1), **options)
-    pilot_b = bake_transfer(p, n, occluder, TransferSettings(bands=5, rays=PILOT_RAYS, seed=seed + 2), **options)
+    pilot_a = bake_transfer(p, n, occluder, TransferSettings(bands=5, rays=PILOT_RAYS, seed=seed + 1),
+                            should_cancel=should_cancel, **options)
+    pilot_b = bake_transfer(p, n, occluder, TransferSettings(bands=5, rays=PILOT_RAYS, seed=seed + 2),
+                            should_cancel=should_cancel, **options)
     mean = 0.5 * (pilot_a + pilot_b)
     noise_budget = target_percent / math.sqrt(2.0)
     other_budget = target_percent / 2.0
@@ -113,7 +116,7 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
 
 
 def choose_object_presets(objects, occluder, lights, target_percent, seed=0, max_bands=MAX_BANDS,
-                          quantizer="midrise"):
+                          quantizer="midrise", should_cancel=None):
     """Per-object presets for one group: what each object needs, not what the hardest one needs.
 
     objects : list of (name, points (p, 3), normals (p, 3)) or (name, points, normals,
@@ -122,12 +125,12 @@ def choose_object_presets(objects, occluder, lights, target_percent, seed=0, max
     object and goes into the report and the glTF): the most any object needs. Each
     object then gets the fewest rays and the cheapest method that meet the target on
     its own pilot (a ground plane's open points have no noise and quantize well).
-    max_bands, quantizer : as choose_preset's.
+    max_bands, quantizer, should_cancel : as choose_preset's.
     Returns {"bands": B, "objects": {name: choose_preset's dict, bands B}}.
     """
     objects = [tuple(entry) + (None,) * (4 - len(entry)) for entry in objects]
     first = {name: choose_preset(p, n, occluder, lights, target_percent, seed, trace_options=options,
-                                 max_bands=max_bands, quantizer=quantizer)
+                                 max_bands=max_bands, quantizer=quantizer, should_cancel=should_cancel)
              for name, p, n, options in objects if len(p)}
     bands = max((preset["bands"] for preset in first.values()), default=1)
     chosen = {}
@@ -136,7 +139,8 @@ def choose_object_presets(objects, occluder, lights, target_percent, seed=0, max
             continue
         preset = first[name]
         chosen[name] = preset if preset["bands"] == bands else choose_preset(
-            p, n, occluder, lights, target_percent, seed, bands=bands, trace_options=options, quantizer=quantizer)
+            p, n, occluder, lights, target_percent, seed, bands=bands, trace_options=options, quantizer=quantizer,
+            should_cancel=should_cancel)
     return {"bands": bands, "objects": chosen}
 
 

@@ -227,13 +227,9 @@ def test_a_bake_of_the_other_kind_without_preview_drops_the_replaced_bakes_previ
     read attributes or maps that were gone: the viewport showed the mesh black (vertex preview) or pink
     (texel preview, its maps removed). Now the mesh has no material again, as after Clear; and with Preview
     After Bake on it shows the new bake's preview (test_the_panels_bakes_switch_kind_and_the_preview_follows)."""
-    plate = uv_grid(scene, "plate", segments=2)
-    plate.select_set(True)
-    bpy.context.view_layer.objects.active = plate
+    from texel_scenes import panel_baked_plate
+    plate = panel_baked_plate(scene, first, assign_preview=True)
     settings = scene.shprt
-    settings.assign_preview, settings.rays, settings.bake_target = True, 8, first
-    settings.texel_width = settings.texel_height = 16
-    assert bpy.ops.shprt.bake() == {'FINISHED'}
     assert len(plate.data.materials) == 1 and plate.material_slots[0].material is not None
     settings.assign_preview, settings.bake_target = False, second
     assert bpy.ops.shprt.bake() == {'FINISHED'}

@@ -460,14 +460,8 @@ def test_an_export_from_edit_mode_keeps_an_up_to_date_bake(scene, gltf_hooks, tm
     """Blender's exporter leaves Edit Mode itself, but after shprt's pre-export hook, which checked the bakes
     in Edit Mode, where the evaluated mesh holds none of the mesh's arrays: a bake just made (vertex or texel)
     was left out as 'edited or moved'. The hook now leaves Edit Mode first, as the exporter then does."""
-    plate = uv_grid(scene, "plate", segments=2)
-    for obj in scene.objects:
-        obj.select_set(obj is plate)
-    bpy.context.view_layer.objects.active = plate
-    settings = scene.shprt
-    settings.bake_target, settings.rays, settings.assign_preview = target, 8, False
-    settings.texel_width = settings.texel_height = 16
-    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    from texel_scenes import panel_baked_plate
+    panel_baked_plate(scene, target)
     bpy.ops.object.mode_set(mode='EDIT')
     capfd.readouterr()
     assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "edit.glb")) == {'FINISHED'}

@@ -138,14 +138,8 @@ def test_a_fresh_bake_is_not_called_stale_in_edit_mode(scene, target):
     edited or moved after the bake' of a bake just made (vertex or texel) as soon as Edit Mode was entered.
     The panel says the check waits for Object Mode instead, and checks again there."""
     from shprt_addon.blender.ui.panel import EDIT_MODE_STATUS
-    from texel_scenes import uv_grid
-    plate = uv_grid(scene, "plate", segments=2)
-    plate.select_set(True)
-    bpy.context.view_layer.objects.active = plate
-    settings = scene.shprt
-    settings.bake_target, settings.rays, settings.assign_preview = target, 8, False
-    settings.texel_width = settings.texel_height = 16
-    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    from texel_scenes import panel_baked_plate
+    plate = panel_baked_plate(scene, target)
     bpy.ops.object.mode_set(mode='EDIT')
     bpy.context.view_layer.update()
     labels = draw(bpy.context).labels

@@ -225,3 +225,17 @@ def cycles_ao_image(scene, obj, width, height, samples, distance=1000.0, uv="UVM
     image.pixels.foreach_get(pixels)
     pixels = pixels.reshape(height, width, 4)
     return pixels[..., 0].astype(np.float64), pixels[..., 3] > 0
+
+
+def panel_baked_plate(scene, target, assign_preview=False):
+    """A UV grid 'plate' alone, selected and active, baked by the panel's operator into ``target``
+    ('VERTICES' or 'TEXELS': 16 x 16 texels), 8 rays, Preview After Bake as ``assign_preview``."""
+    plate = uv_grid(scene, "plate", segments=2)
+    for obj in scene.objects:
+        obj.select_set(obj is plate)
+    bpy.context.view_layer.objects.active = plate
+    settings = scene.shprt
+    settings.bake_target, settings.rays, settings.assign_preview = target, 8, assign_preview
+    settings.texel_width = settings.texel_height = 16
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    return plate

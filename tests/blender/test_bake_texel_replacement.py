@@ -92,7 +92,7 @@ def test_a_failed_texel_rebake_keeps_the_previous_maps_and_metadata(scene, monke
     assert "plate_SHPRT_Q1" in before
     import shprt_addon.blender.scene.texel_images as texel_images
 
-    def failing_store(image, texel_map, folder):
+    def failing_store(image, texel_map, *where):
         raise OSError("disk full")
     monkeypatch.setattr(texel_images, "_store", failing_store)
     settings.method = 'FLOAT'
@@ -218,3 +218,20 @@ def shows_texel_preview(obj):
     """Whether obj's first slot shows its texel preview material (preview/texel_material.py's name)."""
     material = obj.material_slots[0].material if obj.material_slots else None
     return material is not None and material.name == f"SHPRT Texel Preview ({obj.name})"
+
+
+@pytest.mark.parametrize("first, second", [('VERTICES', 'TEXELS'), ('TEXELS', 'VERTICES')])
+def test_a_bake_of_the_other_kind_without_preview_drops_the_replaced_bakes_preview(scene, first, second):
+    """A mesh that had no material gets the preview of its first bake in its own slot (Preview After Bake).
+    A bake of the other kind with Preview After Bake off replaced the bake but left that preview, which then
+    read attributes or maps that were gone: the viewport showed the mesh black (vertex preview) or pink
+    (texel preview, its maps removed). Now the mesh has no material again, as after Clear; and with Preview
+    After Bake on it shows the new bake's preview (test_the_panels_bakes_switch_kind_and_the_preview_follows)."""
+    from texel_scenes import panel_baked_plate
+    plate = panel_baked_plate(scene, first, assign_preview=True)
+    settings = scene.shprt
+    assert len(plate.data.materials) == 1 and plate.material_slots[0].material is not None
+    settings.assign_preview, settings.bake_target = False, second
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert list(plate.data.materials) == [], [m.name for m in plate.data.materials if m]
+    assert not any(slot.material for slot in plate.material_slots)

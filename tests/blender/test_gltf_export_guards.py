@@ -262,18 +262,33 @@ def test_the_exporters_named_vertex_colour_set_to_shprt_t0_is_not_written(scene,
 FINGERPRINT_KEYS = ("inputs_hash", "object_inputs_hash", "light_hash", "occluders", "group_hash")
 
 
-def _texel_baked_plate_under_roof(scene):
-    """A UV grid 'plate' under a roof, texel-baked (16 x 16, 8 rays) through the panel's operator."""
+def _texel_baked_plate_under_roof(scene, bounces=0, roof_material=None):
+    """A UV grid 'plate' under a roof (of ``roof_material``), texel-baked (16 x 16, 8 rays, ``bounces``)
+    through the panel's operator."""
     plate = uv_grid(scene, "plate", segments=2)
-    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    roof = uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    if roof_material is not None:
+        roof.data.materials.append(roof_material)
     for obj in scene.objects:
         obj.select_set(obj is plate)
     bpy.context.view_layer.objects.active = plate
     settings = scene.shprt
-    settings.bake_target, settings.rays, settings.assign_preview = 'TEXELS', 8, False
+    settings.bake_target, settings.rays, settings.bounces, settings.assign_preview = 'TEXELS', 8, bounces, False
     settings.texel_width = settings.texel_height = 16
     assert bpy.ops.shprt.bake() == {'FINISHED'}
     return plate
+
+
+def _cli_texel_baked_plate_under_roof(scene, tmp_path):
+    """A UV grid 'plate' under a roof, texel-baked (16 x 16, 8 rays) by ``bake --target texels`` into
+    tmp_path/baked.blend, which is then open."""
+    uv_grid(scene, "plate", segments=2)
+    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
+    blend = save_blend(tmp_path / "scene.blend")
+    result = run_cli("bake", blend, "--objects", "plate", "--target", "texels", "--resolution", 16, "--rays", 8,
+                     "--save", tmp_path / "baked.blend")
+    assert result.returncode == 0, result
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "baked.blend"))
 
 
 def test_a_texel_bake_records_the_vertex_bakes_fingerprints(scene):
@@ -290,13 +305,7 @@ def test_a_texel_bake_records_the_vertex_bakes_fingerprints(scene):
 def test_a_moved_texel_bake_is_left_out_of_the_cli_gltf_with_the_stale_warning(scene, tmp_path):
     """The user's case: a plate texel-baked, then moved; ``bake --objects roof --gltf`` exported the plate's
     maps as if they still held. Now it is left out with the vertex bake's warning, and the roof's bake goes in."""
-    uv_grid(scene, "plate", segments=2)
-    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
-    blend = save_blend(tmp_path / "scene.blend")
-    result = run_cli("bake", blend, "--objects", "plate", "--target", "texels", "--resolution", 16, "--rays", 8,
-                     "--save", tmp_path / "baked.blend")
-    assert result.returncode == 0, result
-    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "baked.blend"))
+    _cli_texel_baked_plate_under_roof(scene, tmp_path)
     bpy.data.objects["plate"].location.z -= 0.1
     moved = save_blend(tmp_path / "moved.blend")
     out = tmp_path / "out.glb"
@@ -319,13 +328,7 @@ def test_a_texel_bake_whose_uv_map_or_maps_changed_is_left_out_of_the_gltf(scene
     its place and its shadows unchanged) makes the bake stale; a map deleted or resized since cannot be
     exported as baked either (a deleted one once made the mesh go out silently without its maps); each
     is left out with a warning naming why. An up-to-date one exports its maps."""
-    uv_grid(scene, "plate", segments=2)
-    uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
-    blend = save_blend(tmp_path / "scene.blend")
-    result = run_cli("bake", blend, "--objects", "plate", "--target", "texels", "--resolution", 16, "--rays", 8,
-                     "--save", tmp_path / "baked.blend")
-    assert result.returncode == 0, result
-    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "baked.blend"))
+    _cli_texel_baked_plate_under_roof(scene, tmp_path)
     layer = bpy.data.objects["plate"].data.uv_layers["UVMap"]
     if edit == "moved":
         layer.uv[0].vector = (layer.uv[0].vector[0] + 0.25, layer.uv[0].vector[1])
@@ -413,17 +416,8 @@ def test_a_texel_bake_with_bounces_is_stale_once_a_colour_it_read_changed(scene,
     """With bounces the texel bake read the materials' colours, as a vertex bake with bounces does: it keeps
     their fingerprint too, and a new colour on the roof leaves the plate out."""
     from bounce_scenes import diffuse_material
-    plate = uv_grid(scene, "plate", segments=2)
-    roof = uv_grid(scene, "roof", segments=1, size=1, location=(0.5, 0.5, 0.3))
     red = diffuse_material("red", (0.8, 0.1, 0.1))
-    roof.data.materials.append(red)
-    for obj in scene.objects:
-        obj.select_set(obj is plate)
-    bpy.context.view_layer.objects.active = plate
-    settings = scene.shprt
-    settings.bake_target, settings.rays, settings.bounces, settings.assign_preview = 'TEXELS', 8, 1, False
-    settings.texel_width = settings.texel_height = 16
-    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    plate = _texel_baked_plate_under_roof(scene, bounces=1, roof_material=red)
     assert plate.data["shprt_texels"]["albedo_hash"]
     assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "fresh.glb")) == {'FINISHED'}
     assert Glb(tmp_path / "fresh.glb").mesh("plate")["extras"]["shprt"]["maps"]["textures"]
@@ -435,3 +429,42 @@ def test_a_texel_bake_with_bounces_is_stale_once_a_colour_it_read_changed(scene,
     assert "shprt: mesh 'plate' exported without PRT data: a material colour its bounces read changed" in text, \
         text[-3000:]
     assert "shprt" not in str(Glb(tmp_path / "green.glb").mesh("plate").get("extras", {}))
+
+
+@pytest.mark.parametrize("edit", ["deleted", "resized"])
+def test_a_texel_bake_whose_rgb_map_was_deleted_or_resized_is_left_out_of_the_gltf(scene, gltf_hooks, tmp_path,
+                                                                                   capfd, edit):
+    """A texel bake with bounces also names its RGB maps (``rgb_maps``): one deleted since made the mesh go
+    out silently without its bounced light (the direct maps only, as a bake without bounces), one resized
+    failed the whole export in the hook (maps read at two sizes). Either is left out with the warning naming
+    the map, as a deleted or resized direct map is."""
+    plate = _texel_baked_plate_under_roof(scene, bounces=1)
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "fresh.glb")) == {'FINISHED'}
+    assert Glb(tmp_path / "fresh.glb").mesh("plate")["extras"]["shprt"]["maps"]["rgb_textures"]
+    name = plate.data["shprt_texels"]["rgb_maps"][1]
+    if edit == "deleted":
+        bpy.data.images.remove(bpy.data.images[name])
+        reason = f"its texel map '{name}' is missing (deleted since"
+    else:
+        bpy.data.images[name].scale(4, 4)
+        reason = f"its texel map '{name}' is 4 x 4, not the bake's 16 x 16"
+    capfd.readouterr()
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "changed.glb")) == {'FINISHED'}
+    text = "".join(capfd.readouterr())
+    assert f"shprt: mesh 'plate' exported without PRT data: {reason}" in text, text[-3000:]
+    assert "shprt" not in str(Glb(tmp_path / "changed.glb").mesh("plate").get("extras", {}))
+
+
+@pytest.mark.parametrize("target", ['VERTICES', 'TEXELS'])
+def test_an_export_from_edit_mode_keeps_an_up_to_date_bake(scene, gltf_hooks, tmp_path, capfd, target):
+    """Blender's exporter leaves Edit Mode itself, but after shprt's pre-export hook, which checked the bakes
+    in Edit Mode, where the evaluated mesh holds none of the mesh's arrays: a bake just made (vertex or texel)
+    was left out as 'edited or moved'. The hook now leaves Edit Mode first, as the exporter then does."""
+    from texel_scenes import panel_baked_plate
+    panel_baked_plate(scene, target)
+    bpy.ops.object.mode_set(mode='EDIT')
+    capfd.readouterr()
+    assert bpy.ops.shprt.export_gltf(filepath=str(tmp_path / "edit.glb")) == {'FINISHED'}
+    text = "".join(capfd.readouterr())
+    assert "exported without PRT data" not in text, text[-3000:]
+    assert "shprt" in str(Glb(tmp_path / "edit.glb").mesh("plate").get("extras", {}))

@@ -38,6 +38,11 @@ def test_the_panel_offers_fit_and_denoise_from_the_core_vocabulary(scene):
     scene.shprt.bake_target = 'TEXELS'
     props = draw(bpy.context).props
     assert "fit" not in props and "denoise" in props        # texels are traced where they are
+    # ... but a Fit left at Least Squares (set for vertices, then Bake Into: Texels), which a texel bake
+    # refuses by name, stays on view so that it can be set back (it was hidden: the refusal named a setting
+    # the panel did not show).
+    scene.shprt.fit = 'LEAST-SQUARES'
+    assert "fit" in draw(bpy.context).props
 
 
 def test_the_bake_operator_denoises_and_fits_as_set(scene):
@@ -139,3 +144,40 @@ def test_target_error_without_a_light_or_with_a_cluster_is_one_line_and_changes_
     with pytest.raises(RuntimeError, match="Cluster traces the settings as they are; set Target Error to 0"):
         bpy.ops.shprt.bake()
     assert all(METADATA_KEY not in o.data for o in objects)
+
+
+def test_the_panel_says_the_target_error_chooses_the_bands_for_the_group(scene):
+    """Under Target Error the panel said 'Bands, rays and method: chosen per object', but one band count is
+    chosen for all the objects baked together (one light lights them all); only rays and method are each
+    object's."""
+    from test_panel_draw import draw
+    _ground_under_box(scene)
+    assert not any("Chosen" in text for text in draw(bpy.context).labels)
+    scene.shprt.target_error = 1.0
+    labels = draw(bpy.context).labels
+    assert "Chosen: the bands for all, rays and method per object" in labels, labels
+
+
+def test_esc_during_the_target_error_pilot_cancels_it(scene):
+    """The panel's worker thread ran the pilot (3000 points x 64 rays, twice, per object) without looking at
+    Esc, then the bake looked: a large selection waited for every object's pilot. Now the pilot's own
+    traces stop at the next block once Esc is pressed: cancelled before the pilot has chosen, the mesh as it was."""
+    from shprt_addon.blender.ui.operators import panel_bake_job
+    from shprt_addon.core.bake.transfer import BakeCancelled
+    ground, box = _ground_under_box(scene)
+    _project_a_light(scene)
+    scene.shprt.target_error, scene.shprt.rays = 1.0, RAYS
+    job = panel_bake_job(bpy.context)
+    asked = []
+
+    def esc_once_the_pilot_traces():              # the modal operator's cancel_requested, after the first look
+        asked.append(True)
+        return len(asked) > 1
+
+    try:
+        with pytest.raises(BakeCancelled):
+            job.run(should_cancel=esc_once_the_pilot_traces)
+        assert job.chosen is None, "cancelled inside the pilot, not after it"
+    finally:
+        job.discard()
+    assert METADATA_KEY not in ground.data and METADATA_KEY not in box.data

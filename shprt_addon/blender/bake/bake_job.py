@@ -34,7 +34,7 @@ from ...raytrace.timed_occluder import TimedOccluder
 from ...raytrace.traversal import DEFAULT_TRAVERSAL, check_traversal
 from ...raytrace.triangle_scene import TriangleScene, merge_triangle_sets
 from ..scene.attributes import write_bakes
-from ..scene.materials import release_preview_slots
+from ..scene.materials import drop_replaced_previews, release_preview_slots
 from ..scene.texel_images import previous_texel_images, remove_unnamed_images
 from ..scene.bounce_inputs import gather_inputs, kept_rows, part_reader
 from ..scene.bake_inputs import BakeInputError, commit_targets, discard_targets, drop_zero_area, read_bake_inputs
@@ -481,6 +481,10 @@ class BakeJob:
             self.window_shape = self.window
             self.light = apply_window(self.light, self.window)
 
+    def check_settings(self):
+        """Raise BakeInputError when the job cannot bake at its settings as they are now (the --target-error
+        pilot changes them after the job was made; a texel bake checks its maps' memory). Nothing here."""
+
     def _settings_of(self, target):
         """(TransferSettings, CompressionSettings): the group's, or the target's own (the per-object
         preset of --target-error)."""
@@ -628,6 +632,7 @@ class BakeJob:
             remove_unnamed_images(replaced)
             for target in self.targets:
                 release_preview_slots(target.object, texels=True)
+                drop_replaced_previews(target.object.data, texels=True)
         seconds = time.perf_counter() - self.start      # reading, tracing and writing; no file I/O
         result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders,
                             dict(self.stages))

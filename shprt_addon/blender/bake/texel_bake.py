@@ -44,7 +44,7 @@ from ...core.bake.bounces import BounceSettings, bake_with_bounces
 from ...core.codec.metrics import json_number
 from ...core.texels.maps import RGB_CHANNELS, rgb_code_map_names, rgb_map_names
 from ..scene.bake_inputs import BakeInputError
-from ..scene.materials import release_preview_slots
+from ..scene.materials import drop_replaced_previews, release_preview_slots
 from ..scene.texel_images import TexelMap, commit_texel_bakes, previous_texel_images, remove_unnamed_images
 from ..scene.texel_inputs import TexelInputError, check_uv_map, read_texel_inputs
 from .bake_job import BakeJob, ObjectResult, bake_record, run_to_the_end
@@ -58,6 +58,13 @@ class _SurfaceSamples:
 
     def __init__(self, triangle, barycentrics):
         self.triangle, self.barycentrics = triangle, barycentrics
+
+
+def _check_memory(texels, bands, bounces):
+    """BakeInputError when the float maps of a bake of ``texels`` at ``bands`` exceed the machine's memory."""
+    refusal = memory_refusal(texels.width, texels.height, bands, bounces)
+    if refusal:
+        raise BakeInputError(refusal)
 
 
 class TexelResult(ObjectResult):
@@ -83,10 +90,7 @@ class TexelBakeJob(BakeJob):
         except TexelInputError as error:
             raise BakeInputError(str(error)) from None
         bounces = job_options.get("bounces")
-        refusal = memory_refusal(texels.width, texels.height, settings.bands,
-                                 bounces.bounces if bounces is not None else 0)
-        if refusal:
-            raise BakeInputError(refusal)
+        _check_memory(texels, settings.bands, bounces.bounces if bounces is not None else 0)
         super().__init__(objects, depsgraph, settings, **job_options)
         try:
             with self.clock.stage("reading"):
@@ -111,6 +115,11 @@ class TexelBakeJob(BakeJob):
     @property
     def rays(self):
         return self.sample_rays + self.vertex_rays
+
+    def check_settings(self):
+        """The float maps at the bands chosen since the job was made (--target-error) must fit in memory
+        too: checked before the trace, as the bands given were before the scene was read."""
+        _check_memory(self.texel_settings, self.settings.bands, self.bounce_settings.bounces)
 
     def _vertex_sources(self, should_cancel):
         """GatherSources of every vertex of the ray scene with N - 1 bounces: what a texel sample's
@@ -424,6 +433,7 @@ class TexelBakeJob(BakeJob):
             remove_unnamed_images(replaced)          # the previous bake's maps that this one did not write again
             for target in self.targets:
                 release_preview_slots(target.object, texels=False)
+                drop_replaced_previews(target.object.data, texels=False)
         seconds = time.perf_counter() - self.start
         result = BakeResult(self.results, self.rays, seconds, self.occluder.name, self.notes, self.occluders,
                             dict(self.stages))

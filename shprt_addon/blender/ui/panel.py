@@ -8,20 +8,27 @@ from ..scene.texel_images import TEXELS_METADATA_KEY
 from .light_source_list import draw_light_sources
 
 
-def _metadata(obj, key):
-    """obj's mesh's ``key`` custom property as a dict, or None (not a mesh, absent, or not a dictionary:
-    a property of that name the user set by hand is not a bake)."""
+def _record(obj, key):
+    """obj's mesh's ``key`` custom property when it is a dictionary (an ID property group), else None (not a
+    mesh, absent, or a property of that name the user set by hand: not a bake)."""
     if obj is None or obj.type != 'MESH':
         return None
     value = obj.data.get(key)
-    return value.to_dict() if hasattr(value, "to_dict") else None
+    return value if hasattr(value, "to_dict") else None
+
+
+def _metadata(obj, key):
+    """obj's mesh's ``key`` bake record as a dict, or None (_record)."""
+    value = _record(obj, key)
+    return None if value is None else value.to_dict()
 
 
 def bake_kind(obj):
-    """'vertices' when obj's mesh holds a vertex bake, else 'texels' when it holds a texel bake, else ''."""
-    if _metadata(obj, METADATA_KEY) is not None:
+    """'vertices' when obj's mesh holds a vertex bake, else 'texels' when it holds a texel bake, else ''.
+    Read for every object of the scene at each redraw (objects_showing_bake): it converts nothing."""
+    if _record(obj, METADATA_KEY) is not None:
         return "vertices"
-    return "texels" if _metadata(obj, TEXELS_METADATA_KEY) is not None else ""
+    return "texels" if _record(obj, TEXELS_METADATA_KEY) is not None else ""
 
 
 def bake_status(obj):
@@ -30,8 +37,13 @@ def bake_status(obj):
     kind = bake_kind(obj)
     if not kind:
         return None, ""
+    metadata = _metadata(obj, METADATA_KEY if kind == "vertices" else TEXELS_METADATA_KEY)
+    if obj.mode == 'EDIT':
+        # In Edit Mode the evaluated mesh holds none of the mesh's arrays (the edit mesh reaches them when
+        # Edit Mode is left): every check would say "edited", a fresh bake too. The panel says so instead.
+        return metadata, ""
     from ..preview.live import stale_reason_cached
-    return _metadata(obj, METADATA_KEY if kind == "vertices" else TEXELS_METADATA_KEY), stale_reason_cached(obj)
+    return metadata, stale_reason_cached(obj)
 
 
 def objects_showing_bake(scene):
@@ -92,11 +104,13 @@ class SHPRT_PT_main(bpy.types.Panel):
         box.label(text="Bake", icon='RENDER_STILL')
         box.prop(settings, "target_error")
         if settings.target_error > 0:
-            box.label(text="Bands, rays and method: chosen per object", icon='INFO')
+            box.label(text="Chosen: the bands for all, rays and method per object", icon='INFO')
         box.prop(settings, "rays")
         box.prop(settings, "sampler")
         box.prop(settings, "traversal")
-        if settings.bake_target == 'VERTICES':
+        # Fit is for vertices (texels are traced where they are); a texel bake shows it only while it is not
+        # Point, as the bake then refuses it by name: it must be on view to be set back.
+        if settings.bake_target == 'VERTICES' or settings.fit != 'POINT':
             box.prop(settings, "fit")
         box.prop(settings, "denoise")
         box.prop(settings, "seed")
@@ -202,6 +216,12 @@ class SHPRT_PT_main(bpy.types.Panel):
             col.label(text=f"Baked {metadata.get('baked_at', '?')}")
         if stale:
             col.label(text=f"Stale: {stale}", icon='ERROR')
+        elif obj.mode == 'EDIT':
+            col.label(text=EDIT_MODE_STATUS, icon='INFO')
+
+
+#: What the panel says of a baked object in Edit Mode, whose staleness cannot be checked there (bake_status).
+EDIT_MODE_STATUS = "In Edit Mode: whether the bake is up to date is checked once you leave it"
 
 
 classes = (SHPRT_PT_main,)

@@ -44,7 +44,7 @@ def test_the_pilot_traces_with_the_bakes_per_point_geometry(monkeypatch):
     seen = []
 
     def recording_trace(points, normals, occluder, settings, **options):
-        seen.append({k: np.asarray(v).copy() for k, v in options.items()})
+        seen.append({k: np.asarray(v).copy() for k, v in options.items() if k != "should_cancel"})
         out = np.zeros((len(points), settings.bands ** 2))
         out[:, 0] = 0.886227 * 0.282095 * 2.0            # an open hemisphere's T_0 (any known value)
         return out

@@ -181,3 +181,24 @@ def test_esc_during_the_target_error_pilot_cancels_it(scene):
     finally:
         job.discard()
     assert METADATA_KEY not in ground.data and METADATA_KEY not in box.data
+
+
+def test_target_error_on_texels_keeps_to_the_bands_gltf_carries(scene):
+    """A tight target under a small bright light wants 5 bands: vertices get them; texel maps keep to the 3
+    that Export glTF carries (as bake --target-error --gltf does), so the panel's own export takes the bake."""
+    from shprt_addon.blender.export.gltf_texel_maps import GLTF_MAX_TEXEL_BANDS
+    from world_scenes import environment_world, equirect_cap, float_image
+    plate = uv_grid(scene, "plate", segments=4, size=2)
+    uv_grid(scene, "roof", segments=1, size=1.2, location=(0, 0, 0.3))
+    pixels = equirect_cap(64, 32, (0.6, 0.2, 0.77), 4.0, 20.0) + 0.05
+    environment_world(scene, float_image("sky", np.dstack([pixels, np.ones(pixels.shape[:2])]).astype(np.float32)))
+    scene.shprt.bands = 5
+    assert bpy.ops.shprt.project_world() == {'FINISHED'}
+    _selected([plate])
+    s = scene.shprt
+    s.target_error, s.texel_width, s.texel_height, s.assign_preview = 0.01, 8, 8, False
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert plate.data[METADATA_KEY]["bands"] == 5
+    s.bake_target = 'TEXELS'
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert plate.data["shprt_texels"]["bands"] == GLTF_MAX_TEXEL_BANDS

@@ -142,8 +142,13 @@ def target_error_job(scene, job):
     s = scene.shprt
     # The setting is a float32: as typed (0.001, not 0.0010000000474974513) for the pilot and its notes.
     target = float(f"{s.target_error:.6g}")
+    # Texel maps go to glTF with 3 bands at most (the panel's Export glTF refuses more): the pilot keeps
+    # to them, as bake --target-error --gltf does; the Bands setting can still ask for 4 or 5.
+    from ..export.gltf_texel_maps import GLTF_MAX_TEXEL_BANDS
+    from ...core.bands import MAX_BANDS
+    most = GLTF_MAX_TEXEL_BANDS if s.bake_target == 'TEXELS' else MAX_BANDS
     return TargetErrorBake(job, target, np.asarray(light, dtype=np.float64), int(s.seed),
-                           s.sampler.lower())
+                           s.sampler.lower(), max_bands=most)
 
 
 #: How errors name the panel's Cluster setting (scene.shprt.cluster).

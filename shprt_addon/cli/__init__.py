@@ -558,16 +558,20 @@ def _run_job(job, progress, scene, trace=None):
         return job.finish()
     except MemoryError as error:
         job.discard()
-        asked = str(error).strip().splitlines()[0] if str(error).strip() else "out of memory"
-        lower = ("a smaller --resolution" if getattr(job, "texel_settings", None) is not None
-                 else "fewer --rays, or fewer objects at once")
-        raise CommandError(f"not enough memory for the bake ({asked}); bake with {lower}; "
-                           f"nothing was written") from None
+        raise _out_of_memory(job, error) from None
     except BaseException:
         job.discard()
         raise
     finally:
         progress.close()
+
+
+def _out_of_memory(job, error):
+    """The one line for a bake (or its pilot) that ran out of memory: numpy's request, what to lower."""
+    asked = str(error).strip().splitlines()[0] if str(error).strip() else "out of memory"
+    lower = ("a smaller --resolution" if getattr(job, "texel_settings", None) is not None
+             else "fewer --rays, or fewer objects at once")
+    return CommandError(f"not enough memory for the bake ({asked}); bake with {lower}; nothing was written")
 
 
 def _bake_to_target(job, args, light, progress, scene):
@@ -578,6 +582,9 @@ def _bake_to_target(job, args, light, progress, scene):
         progress.stage("pilot bake for --target-error")
         chosen = choose_presets(job, args.target_error, light, args.seed, args.sampler,
                                 max_bands=_most_bands_the_output_carries(args))
+    except MemoryError as error:
+        job.discard()
+        raise _out_of_memory(job, error) from None
     except BaseException:
         job.discard()
         raise

@@ -203,6 +203,9 @@ def test_target_error_that_chooses_more_bands_checks_the_maps_memory_at_those(sc
     side = 16
     between = (float_map_bytes(side, side, 3) + float_map_bytes(side, side, 5)) // 2
     monkeypatch.setattr(texel_memory, "physical_memory_bytes", lambda: between)
+    # The panel keeps texels to glTF's 3 bands; the command line without --gltf may choose 5, as here.
+    from shprt_addon.blender.export import gltf_texel_maps
+    monkeypatch.setattr(gltf_texel_maps, "GLTF_MAX_TEXEL_BANDS", 5)
     plate = uv_grid(scene, "plate", segments=4)
     uv_grid(scene, "roof", segments=1, size=1.2, location=(0, 0, 0.3))
     light = np.full((25, 3), 0.5)

@@ -7,7 +7,7 @@ import bpy
 import numpy as np
 import pytest
 
-from bake_scenes import grid, snapshot
+from bake_scenes import cube, grid, snapshot
 from texel_scenes import uv_grid
 
 from shprt_addon.blender.bake.bake_job import BakeJob
@@ -336,3 +336,23 @@ def test_a_gltf_whose_bin_would_land_on_a_folder_is_one_line_and_writes_nothing(
     assert "Traceback" not in message and len(message.splitlines()) == 1, message
     assert f"its buffer '{tmp_path / 'out.bin'}', written beside it, is a folder" in message, message
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.bin"] and not any((tmp_path / "out.bin").iterdir())
+
+
+def test_a_preview_that_fails_after_the_bake_is_written_keeps_the_bake_and_says_so(scene, capfd, monkeypatch):
+    """Showing the preview runs after the bake is written. A failure there (here made to happen) said
+    only the error, cancelled the operator (so its undo step was lost) and, for memory, 'nothing was
+    changed'; now the bake stays, the operator finishes, and the warning says the bake was written."""
+    from shprt_addon.blender.preview import material
+    from shprt_addon.blender.scene.attributes import METADATA_KEY
+    box = cube(scene, "box")
+    box.select_set(True)
+    bpy.context.view_layer.objects.active = box
+    scene.shprt.rays = 8
+
+    def broken(obj):
+        raise ValueError("made to fail")
+    monkeypatch.setattr(material, "assign_preview", broken)
+    capfd.readouterr()
+    assert bpy.ops.shprt.bake() == {'FINISHED'}
+    assert METADATA_KEY in box.data and "SHPRT_T0" in box.data.attributes
+    assert "the bake was written, but showing its preview failed: made to fail" in capfd.readouterr().out

@@ -292,6 +292,15 @@ class SHPRT_OT_bake(bpy.types.Operator):
 
     def _finish(self, job):
         result = job.finish()
+        # The bake is written from here on: a failure while reporting it or showing its preview must not
+        # say that nothing changed, nor cancel the operator (its undo step holds the new bake).
+        try:
+            return self._after_commit(job, result)
+        except Exception as error:               # the preview is a view of the bake, not the bake
+            self._say({'WARNING'}, f"the bake was written, but showing its preview failed: {error}")
+            return {'FINISHED'}
+
+    def _after_commit(self, job, result):
         for note in result.notes:
             self._say({'WARNING'}, note)
         for entry in result.objects:

@@ -253,6 +253,16 @@ def test_saved_maps_stay_in_the_folder_whatever_the_objects_are_called(scene, tm
             assert tuple(image.size) == (8, 8) and image.has_data is not False
             paths.add(path)
     assert len(paths) == 9                       # 'a/b' and 'a_b' did not share a file
+    # A later bake of 'a_b' alone into the same folder writes its own files again, not 'a/b''s.
+    before = {f: (folder / f).read_bytes() for f in files}
+    again = run_cli("bake", saved, "--objects", "a_b", "--target", "texels", "--resolution", "8", "--rays", "8",
+                    "--save-images", folder, "--save", saved)
+    assert again.returncode == 0, again
+    bpy.ops.wm.open_mainfile(filepath=str(saved))
+    mine = {os.path.basename(bpy.path.abspath(bpy.data.images[f"a_b_SHPRT_T{i}"].filepath)) for i in range(3)}
+    theirs = {os.path.basename(bpy.path.abspath(bpy.data.images[f"a/b_SHPRT_T{i}"].filepath)) for i in range(3)}
+    assert not mine & theirs
+    assert all((folder / f).read_bytes() == before[f] for f in theirs)
 
 
 def test_the_bake_operator_bakes_texels_when_the_panel_says_texels(scene):

@@ -20,3 +20,8 @@ def test_names_that_meet_get_a_number_and_case_counts_as_the_same():
                            [".exr", ".exr", ".exr", ".png"])
     assert files == ["a_b_SHPRT_T0.exr", "a_b_SHPRT_T0-2.exr", "A_B_SHPRT_T0-3.exr", "a_b_SHPRT_Q0.png"]
     assert len({f.lower() for f in files}) == len(files)
+
+
+def test_files_other_images_use_are_not_taken():
+    """A second bake into the folder: 'a_b' after 'a/b' was baked there does not write over its file."""
+    assert map_file_names(["a_b_SHPRT_T0"], [".exr"], taken={"A_B_SHPRT_T0.exr"}) == ["a_b_SHPRT_T0-2.exr"]

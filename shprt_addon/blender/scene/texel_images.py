@@ -107,6 +107,22 @@ def _store(image, texel_map, folder, file_name):
     return path
 
 
+def _files_used_by_other_images(folder, replaced):
+    """File names in ``folder`` that images other than ``replaced`` (the maps this bake writes again) read."""
+    import bpy
+    if folder is None:
+        return set()
+    folder = os.path.realpath(folder)
+    used = set()
+    for image in bpy.data.images:
+        if image.name in replaced or not image.filepath or image.packed_file is not None:
+            continue
+        path = os.path.realpath(bpy.path.abspath(image.filepath))
+        if os.path.dirname(path) == folder:
+            used.add(os.path.basename(path))
+    return used
+
+
 def write_texel_images(maps, folder=None):
     """Make every TexelMap an image (saved into ``folder``, or packed); all or none. Returns the written paths."""
     import bpy
@@ -114,7 +130,8 @@ def write_texel_images(maps, folder=None):
     made, paths = [], []
     # Object names may hold "/", "../" or characters a file system refuses: the files are named safely,
     # and uniquely, inside the folder (core/texels/map_files.py); the images keep the maps' names.
-    files = map_file_names([m.name for m in maps], [".exr" if m.is_float else ".png" for m in maps])
+    files = map_file_names([m.name for m in maps], [".exr" if m.is_float else ".png" for m in maps],
+                           _files_used_by_other_images(folder, {m.name for m in maps}))
     try:
         for texel_map, file_name in zip(maps, files):
             image = _new_image(texel_map)

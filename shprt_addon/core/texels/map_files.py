@@ -6,7 +6,8 @@ the user chose), characters Windows refuses in file names (``<>:"|?*``), control
 leading dot (a hidden file), a trailing dot or space (which Windows drops). Each of those becomes
 "_". Two maps whose names then meet (``a/b`` and ``a_b``), also when they differ only in case (one
 file on macOS and Windows), get ``-2``, ``-3``, ... before the extension, so no map overwrites
-another; the image's own name is never changed, only its file.
+another, of this bake or of an earlier one into the same folder; the image's own name is never
+changed, only its file.
 """
 
 import re
@@ -25,10 +26,11 @@ def safe_file_stem(name):
     return stem or "_"
 
 
-def map_file_names(names, extensions):
+def map_file_names(names, extensions, taken=()):
     """[file name] for maps ``names`` with ``extensions`` (".exr", ".png"), in order: safe stems
-    (safe_file_stem), made unique ignoring case by a -2, -3, ... suffix."""
-    taken, files = set(), []
+    (safe_file_stem), made unique ignoring case by a -2, -3, ... suffix, also against ``taken`` (file
+    names in the folder that other images already use: an earlier bake's maps of other objects)."""
+    taken, files = {str(name).lower() for name in taken}, []
     for name, extension in zip(names, extensions):
         stem = safe_file_stem(name)
         candidate, number = stem + extension, 1

@@ -75,3 +75,28 @@ def test_adaptive_stop_is_exact_where_it_stops():
     full = bake_transfer(points, normals, occluder, settings)
     np.testing.assert_allclose(adaptive[0], full[0], atol=1e-12)
     assert traced < 3 * 256
+
+
+def test_the_pilot_measures_each_method_as_the_bake_packs_it(monkeypatch):
+    """The bake packs the chosen method for the shaded error under the bake's light (objective 'shading');
+    the pilot measured the automatic methods' coefficient-error allocation instead, a codec the bake never
+    made. Every codec the pilot designs now has the bake's objective and light."""
+    from shprt_addon.core.codec import compression
+    designed = []
+    original = compression.CompressionSettings.design
+
+    def recording(self, transfer, light=None):
+        designed.append((self.method, self.objective, light is not None))
+        return original(self, transfer, light)
+    monkeypatch.setattr(compression.CompressionSettings, "design", recording)
+    v, t = soup(60, 3)
+    rng = np.random.default_rng(1)
+    points = rng.uniform(-1, 1, (400, 3))
+    normals = rng.normal(size=(400, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    light = rng.normal(size=(25, 3)) * 0.3
+    light[0] = 3.0
+    choose_preset(points, normals, EmbreeOccluder(TriangleScene(v, t)), {b: light[:b * b] for b in range(1, 6)},
+                  0.5, bands=3)
+    assert any(method == "auto" for method, _, _ in designed)
+    assert all(objective == "shading" and lit for _, objective, lit in designed), designed

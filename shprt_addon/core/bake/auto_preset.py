@@ -97,9 +97,11 @@ def choose_preset(points, normals, occluder, lights, target_percent, seed=0, ban
         if name == "float" or bands > 3:
             method = ("float", None)
             break
-        settings = CompressionSettings(name, quantizer, budget if name == "auto" else 48)
+        # As the bake packs it: an automatic allocation for the shaded error under this light
+        # (blender/bake/target_error.py gives the bake objective 'shading' and lights[bands]).
+        settings = CompressionSettings(name, quantizer, budget if name == "auto" else 48, "shading")
         t = mean[:, :bands * bands]
-        codec = settings.design(t)
+        codec = settings.design(t, light)
         error = _shaded_rms_percent(codec.decode(codec.encode(t)), t, light)
         quantization[codec.method] = error
         if error <= other_budget:

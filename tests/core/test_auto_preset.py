@@ -28,17 +28,22 @@ def test_an_open_plane_under_a_constant_sky_needs_one_band_and_the_fewest_rays()
     assert preset["noise_percent_at_pilot"] < 1e-9
 
 
-def test_a_tighter_target_never_asks_for_less():
-    """Rays and bands are monotone in the target on an occluded scene with a directional light."""
+def occluded_scene():
+    """(occluder, points (400, 3), unit normals (400, 3), lights {bands: rows}): a triangle soup seen from
+    random points and normals, under a directional light with energy in every band."""
     v, t = soup(60, 3)
-    occluder = EmbreeOccluder(TriangleScene(v, t))
     rng = np.random.default_rng(1)
     points = rng.uniform(-1, 1, (400, 3))
     normals = rng.normal(size=(400, 3))
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     light = rng.normal(size=(25, 3)) * 0.3
     light[0] = 3.0
-    lights = {b: light[:b * b] for b in range(1, 6)}
+    return EmbreeOccluder(TriangleScene(v, t)), points, normals, {b: light[:b * b] for b in range(1, 6)}
+
+
+def test_a_tighter_target_never_asks_for_less():
+    """Rays and bands are monotone in the target on an occluded scene with a directional light."""
+    occluder, points, normals, lights = occluded_scene()
     chosen = [choose_preset(points, normals, occluder, lights, target) for target in (20.0, 5.0, 1.0)]
     assert [c["rays"] for c in chosen] == sorted(c["rays"] for c in chosen)
     assert [c["bands"] for c in chosen] == sorted(c["bands"] for c in chosen)
@@ -89,14 +94,7 @@ def test_the_pilot_measures_each_method_as_the_bake_packs_it(monkeypatch):
         designed.append((self.method, self.objective, light is not None))
         return original(self, transfer, light)
     monkeypatch.setattr(compression.CompressionSettings, "design", recording)
-    v, t = soup(60, 3)
-    rng = np.random.default_rng(1)
-    points = rng.uniform(-1, 1, (400, 3))
-    normals = rng.normal(size=(400, 3))
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    light = rng.normal(size=(25, 3)) * 0.3
-    light[0] = 3.0
-    choose_preset(points, normals, EmbreeOccluder(TriangleScene(v, t)), {b: light[:b * b] for b in range(1, 6)},
-                  0.5, bands=3)
+    occluder, points, normals, lights = occluded_scene()
+    choose_preset(points, normals, occluder, lights, 0.5, bands=3)
     assert any(method == "auto" for method, _, _ in designed)
     assert all(objective == "shading" and lit for _, objective, lit in designed), designed

@@ -43,14 +43,13 @@ def choose_presets(job, target_percent, light, seed, sampler, max_bands=MAX_BAND
         most = max((p["rays"] for p in chosen["objects"].values()), default=job.settings.rays)
         for preset in chosen["objects"].values():
             preset["rays"] = most
+
+    def settings_of(preset):
+        return (TransferSettings(bands=bands, rays=preset["rays"], sampler=sampler, seed=seed),
+                CompressionSettings(preset["method"], quantizer, preset["budget"] or 48, "shading", rgb_codec))
     for name, preset in chosen["objects"].items():
-        job.target_settings[name] = (
-            TransferSettings(bands=bands, rays=preset["rays"], sampler=sampler, seed=seed),
-            CompressionSettings(preset["method"], quantizer, preset["budget"] or 48, "shading", rgb_codec))
-    preset = max(chosen["objects"].values(), key=lambda p: p["rays"]) if chosen["objects"] else \
-        {"rays": job.settings.rays, "method": "float", "budget": None}
-    job.settings = TransferSettings(bands=bands, rays=preset["rays"], sampler=sampler, seed=seed)
-    job.compression = CompressionSettings(preset["method"], quantizer, preset["budget"] or 48, "shading", rgb_codec)
+        job.target_settings[name] = settings_of(preset)
+    job.settings, job.compression = settings_of(_most_demanding(chosen, job))
     job.light = lights[bands]
     from ..scene.bake_inputs import BakeInputError
     try:
@@ -61,13 +60,19 @@ def choose_presets(job, target_percent, light, seed, sampler, max_bands=MAX_BAND
     return chosen
 
 
+def _most_demanding(chosen, job):
+    """The preset with the most rays, which the group's own settings follow (for anything not in the
+    presets); with no object chosen, the job's rays in float."""
+    presets = chosen["objects"].values()
+    return max(presets, key=lambda p: p["rays"]) if presets else {"rays": job.settings.rays, "method": "float",
+                                                                   "budget": None}
+
+
 def group_preset(chosen, job):
     """The group's (rays, method as the report names it) after choose_presets: 'per-object' when the
     objects got different methods."""
-    presets = list(chosen["objects"].values())
-    methods = {(p["method"], p["budget"]) for p in presets}
-    top = max(presets, key=lambda p: p["rays"]) if presets else {"rays": job.settings.rays, "method": "float",
-                                                                  "budget": None}
+    methods = {(p["method"], p["budget"]) for p in chosen["objects"].values()}
+    top = _most_demanding(chosen, job)
     return top["rays"], ("per-object" if len(methods) > 1 else preset_method(top))
 
 

@@ -578,10 +578,11 @@ def _bake_to_target(job, args, light, progress, scene):
     """--target-error: a pilot per object picks rays and method, and one band count for the group
     (blender/bake/target_error.py), for ``job``; each object's report says what it got and why."""
     from ..blender.bake.target_error import choose_presets, group_preset, preset_line, record_presets
+    from ..blender.export.gltf_texel_maps import target_error_bands
     try:
         progress.stage("pilot bake for --target-error")
         chosen = choose_presets(job, args.target_error, light, args.seed, args.sampler,
-                                max_bands=_most_bands_the_output_carries(args))
+                                max_bands=target_error_bands(args.target == "texels", bool(args.gltf)))
     except MemoryError as error:
         job.discard()
         raise _out_of_memory(job, error) from None
@@ -596,14 +597,6 @@ def _bake_to_target(job, args, light, progress, scene):
     args.bands = chosen["bands"]
     args.rays, args.method = group_preset(chosen, job)
     return result
-
-
-def _most_bands_the_output_carries(args):
-    """The most bands --target-error may choose: texel maps exported to glTF carry 3 at most."""
-    if args.target == "texels" and args.gltf:
-        from ..blender.export.gltf_texel_maps import GLTF_MAX_TEXEL_BANDS
-        return GLTF_MAX_TEXEL_BANDS
-    return MAX_BANDS
 
 
 def _windowed_sources(light_sources, job):

@@ -27,6 +27,7 @@ import numpy as np
 
 import bpy
 
+from ...core.bands import MAX_BANDS
 from ...core.codec.compression import DEFAULT_RGB_CODEC, CompressionSettings
 from ...core.codec.rgb_codecs import design_rgb_codec
 from ...core.png_writer import encode_png
@@ -39,6 +40,12 @@ NEAREST, LINEAR, CLAMP_TO_EDGE = 9728, 9729, 33071
 #: M1), and the codecs store 3 bands at most (core/codec/compression.py). A vertex bake of 4 or 5
 #: bands exports float attributes; glTF images have no float texel to do the same with.
 GLTF_MAX_TEXEL_BANDS = 3
+
+
+def target_error_bands(texels, to_gltf):
+    """The most bands a target error may choose for a bake (blender/bake/target_error.py): texel maps
+    going to glTF carry GLTF_MAX_TEXEL_BANDS, anything else up to MAX_BANDS (the light's)."""
+    return GLTF_MAX_TEXEL_BANDS if texels and to_gltf else MAX_BANDS
 
 
 def texel_gltf_refusal(bands):

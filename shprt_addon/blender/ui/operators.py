@@ -132,6 +132,7 @@ def target_error_job(scene, job):
     light first. ValueError (and the job discarded) when there is no stored light, or it is black."""
     import numpy as np
     from ..bake.target_error import SETTING, TargetErrorBake
+    from ..export.gltf_texel_maps import target_error_bands
     from ..scene.light_store import stored_light
     light = stored_light(scene)
     if light is None or not np.any(light):
@@ -142,13 +143,10 @@ def target_error_job(scene, job):
     s = scene.shprt
     # The setting is a float32: as typed (0.001, not 0.0010000000474974513) for the pilot and its notes.
     target = float(f"{s.target_error:.6g}")
-    # Texel maps go to glTF with 3 bands at most (the panel's Export glTF refuses more): the pilot keeps
+    # The panel's texel maps are for its Export glTF (which refuses more than 3 bands): the pilot keeps
     # to them, as bake --target-error --gltf does; the Bands setting can still ask for 4 or 5.
-    from ..export.gltf_texel_maps import GLTF_MAX_TEXEL_BANDS
-    from ...core.bands import MAX_BANDS
-    most = GLTF_MAX_TEXEL_BANDS if s.bake_target == 'TEXELS' else MAX_BANDS
-    return TargetErrorBake(job, target, np.asarray(light, dtype=np.float64), int(s.seed),
-                           s.sampler.lower(), max_bands=most)
+    return TargetErrorBake(job, target, np.asarray(light, dtype=np.float64), int(s.seed), s.sampler.lower(),
+                           max_bands=target_error_bands(s.bake_target == 'TEXELS', to_gltf=True))
 
 
 #: How errors name the panel's Cluster setting (scene.shprt.cluster).

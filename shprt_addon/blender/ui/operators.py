@@ -105,8 +105,9 @@ def surface_options(settings):
     return FitSettings(fit), bool(settings.denoise)
 
 
-def texel_job(context, objects, transfer, compression, make_single_user, apply_modifiers):
-    """The panel's texel bake (Bake Into: Texels) as a TexelBakeJob; ValueError for bad settings."""
+def texel_job(context, objects, transfer, compression, make_single_user, apply_modifiers, denoise):
+    """The panel's texel bake (Bake Into: Texels) as a TexelBakeJob; ValueError for bad settings.
+    denoise : the panel's Denoise, as surface_options checked it."""
     from ..bake.texel_bake import TexelBakeJob
     from ..scene.light_store import stored_light
     from ..scene.texel_images import check_image_folder
@@ -124,7 +125,7 @@ def texel_job(context, objects, transfer, compression, make_single_user, apply_m
                         apply_modifiers=apply_modifiers, compression=compression, light=stored_light(context.scene),
                         occluder_scope=s.occluder_scope.lower(),
                         bounces=BounceSettings(s.bounces, s.bounce_tolerance), traversal=s.traversal.lower(),
-                        denoise=surface_options(s)[1])
+                        denoise=denoise)
 
 
 def target_error_job(scene, job):
@@ -173,7 +174,7 @@ def panel_bake_job(context, make_single_user=False, apply_modifiers=False):
         if cluster:
             raise ValueError(f"{CLUSTER_SETTING} '{cluster}' traces vertex bakes only: set Bake Into to "
                              f"Vertices, or clear {CLUSTER_SETTING} to bake texels on this machine")
-        job = texel_job(context, objects, transfer, compression, make_single_user, apply_modifiers)
+        job = texel_job(context, objects, transfer, compression, make_single_user, apply_modifiers, denoise)
     elif cluster:
         from ...core.bake.bounces import BounceSettings
         from ..bake.remote_bake import ClusterBake, SceneReading
